@@ -1,0 +1,1477 @@
+//! Export glue: serves a safe [`Model`] as the 34 `fmi2*` C functions of a Co-Simulation FMU
+//! (25 common + 9 Co-Simulation; FMI 2.0 has no more for CS). [`crate::export_fmu!`] emits the
+//! symbols, each a one-line call into the generic functions here.
+//!
+//! What every entry point does, in the manner of the Modelica Reference FMUs:
+//! - null-checks the instance and checks a magic word (a freed or foreign pointer is refused,
+//!   as far as that can be detected);
+//! - checks the call against the FMI 2.0 Co-Simulation state machine (instantiated,
+//!   initialisation mode, step complete, step failed, terminated, error, fatal);
+//! - checks every pointer, value reference, type, causality/variability and value (finite,
+//!   inside the variable's range, a valid enumeration item) before changing anything, so a
+//!   refused call changes nothing;
+//! - runs the model inside `catch_unwind`: a panic becomes fmi2Fatal, never an unwind into C;
+//! - logs every refused call through the host's logger with the instance name, the function,
+//!   the reason and a category (`logStatusError`, ...).
+//!
+//! Refused arguments return fmi2Error and leave the instance as it was (a host that carries on
+//! loses nothing); a model failure inside fmi2DoStep moves to the error state (or to step
+//! failed for fmi2Discard) as the standard says.
+
+#![allow(non_upper_case_globals)] // the FMI status names are the standard's
+
+use std::ffi::{CStr, CString, c_char};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+use serde::{Deserialize, Serialize};
+
+use crate::ffi::*;
+use crate::model::{
+    Context, EventLog, Kind, LOG_CATEGORIES, Model, ModelError, ModelInfo, Value, Values,
+};
+use crate::uri::file_uri_to_path;
+
+/// FMI 2.0 Co-Simulation states (FMI 2.0.4, section 4.2.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+    Fatal,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Instantiated => "instantiated",
+            Mode::InitializationMode => "initializationMode",
+            Mode::StepComplete => "stepComplete",
+            Mode::StepFailed => "stepFailed",
+            Mode::Terminated => "terminated",
+            Mode::Error => "error",
+            Mode::Fatal => "fatal",
+        }
+    }
+}
+
+use Mode::*;
+
+/// Where each function may be called (the state machine; fmi2Instantiate is "start").
+pub mod allowed {
+    use super::Mode::{self, *};
+    pub const ALIVE: &[Mode] = &[
+        Instantiated,
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ];
+    pub const GET: &[Mode] = &[
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ];
+    pub const SET: &[Mode] = &[Instantiated, InitializationMode, StepComplete];
+    pub const SETUP: &[Mode] = &[Instantiated];
+    pub const ENTER_INIT: &[Mode] = &[Instantiated];
+    pub const EXIT_INIT: &[Mode] = &[InitializationMode];
+    pub const DO_STEP: &[Mode] = &[StepComplete];
+    pub const TERMINATE: &[Mode] = &[StepComplete, StepFailed];
+    pub const GET_STATE: &[Mode] = &[
+        Instantiated,
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+    ];
+    pub const STATUS: &[Mode] = &[StepComplete, StepFailed, Terminated];
+}
+
+const MAGIC: u64 = 0x534b_4950_464d_5532; // "SKIPFMU2"
+const STATE_MAGIC: u64 = 0x534b_4950_5354_4154; // "SKIPSTAT"
+const STATE_HEADER: &[u8] = b"skipsim-fmi2-state-v1\0";
+
+/// The host's logger and the instance's logging switches.
+pub struct Logger {
+    callback: fmi2CallbackLogger,
+    env: fmi2ComponentEnvironment,
+    name: CString,
+    on: bool,
+    enabled: [bool; LOG_CATEGORIES.len()],
+}
+
+impl Logger {
+    fn category_index(category: &str) -> Option<usize> {
+        LOG_CATEGORIES.iter().position(|(n, _)| *n == category)
+    }
+
+    /// Calls the host's logger. The message goes as the format string with every `%` doubled:
+    /// a host that formats it (printf-style, as the standard says) and a host that shows the
+    /// string as it is (ctypes callbacks, which cannot see variadic arguments) both show the
+    /// text.
+    pub fn log(&self, status: fmi2Status, category: &str, message: &str) {
+        let Some(cb) = self.callback else { return };
+        let important = status >= fmi2Warning;
+        let wanted = self.on
+            && (Self::category_index(category).is_some_and(|i| self.enabled[i])
+                || self.enabled[LOG_CATEGORIES.len() - 1]);
+        if !(important || wanted) {
+            return;
+        }
+        let text = message.replace('%', "%%").replace('\0', " ");
+        let (Ok(msg), Ok(cat)) = (CString::new(text), CString::new(category)) else {
+            return;
+        };
+        // SAFETY: the host gave this function pointer for exactly this call signature; every
+        // string is a valid NUL-terminated C string that outlives the call.
+        unsafe {
+            cb(
+                self.env,
+                self.name.as_ptr(),
+                status,
+                cat.as_ptr(),
+                msg.as_ptr(),
+            )
+        };
+    }
+
+    fn refuse(&self, function: &str, r: &Refusal) {
+        let cat = match r.status {
+            fmi2Warning => "logStatusWarning",
+            fmi2Discard => "logStatusDiscard",
+            fmi2Fatal => "logStatusFatal",
+            _ => "logStatusError",
+        };
+        self.log(r.status, cat, &format!("{function}: {}", r.message));
+    }
+}
+
+impl EventLog for Logger {
+    fn event(&mut self, message: &str) {
+        self.log(fmi2OK, "logEvents", message);
+    }
+}
+
+/// A refused or failed call: the status to return and the reason to log.
+#[derive(Debug)]
+pub struct Refusal {
+    pub status: fmi2Status,
+    pub message: String,
+}
+
+fn refuse<T>(message: impl Into<String>) -> Result<T, Refusal> {
+    Err(Refusal {
+        status: fmi2Error,
+        message: message.into(),
+    })
+}
+
+/// One instance: what fmi2Component points to.
+pub struct Instance<M: Model> {
+    magic: u64,
+    logger: Logger,
+    info: ModelInfo,
+    ctx: Context,
+    mode: Mode,
+    time: f64,
+    stop_time: Option<f64>,
+    model: M,
+    values: Values,
+    outputs_stale: bool,
+    /// Backing store of the pointers the last fmi2GetString returned.
+    strings: Vec<CString>,
+}
+
+#[derive(Clone, Serialize, Deserialize)]
+struct Snapshot<M> {
+    mode: Mode,
+    time: f64,
+    stop_time: Option<f64>,
+    model: M,
+    values: Values,
+    outputs_stale: bool,
+}
+
+struct StateBox<M> {
+    magic: u64,
+    snap: Snapshot<M>,
+}
+
+impl<M: Model> Instance<M> {
+    fn snapshot(&self) -> Snapshot<M> {
+        Snapshot {
+            mode: self.mode,
+            time: self.time,
+            stop_time: self.stop_time,
+            model: self.model.clone(),
+            values: self.values.clone(),
+            outputs_stale: self.outputs_stale,
+        }
+    }
+
+    fn restore(&mut self, s: Snapshot<M>) {
+        self.mode = s.mode;
+        self.time = s.time;
+        self.stop_time = s.stop_time;
+        self.model = s.model;
+        self.values = s.values;
+        self.outputs_stale = s.outputs_stale;
+    }
+
+    /// Recomputes outputs if inputs changed since they were last computed (only where the
+    /// state machine allows calculation).
+    fn refresh_outputs(&mut self) -> Result<(), Refusal> {
+        if self.outputs_stale && matches!(self.mode, InitializationMode | StepComplete) {
+            self.model
+                .update_outputs(&mut self.values, self.time)
+                .or_else(|e| refuse(format!("cannot compute outputs: {e}")))?;
+            self.outputs_stale = false;
+        }
+        Ok(())
+    }
+
+    fn variable(&self, vr: u32, ty: &str) -> Result<&crate::model::Variable, Refusal> {
+        let Some(v) = self.info.by_vr(vr) else {
+            return refuse(format!("unknown value reference {vr}"));
+        };
+        let actual = match v.kind {
+            Kind::Enumeration { .. } => "Integer",
+            ref k => k.type_name(),
+        };
+        if actual != ty {
+            return refuse(format!(
+                "value reference {vr} (`{}`) is a {}, not a {ty}",
+                v.name,
+                v.kind.type_name()
+            ));
+        }
+        Ok(v)
+    }
+
+    /// Checks a value for a variable before it is stored.
+    fn check_value(&self, vr: u32, ty: &str, value: &Value) -> Result<(), Refusal> {
+        let v = self.variable(vr, ty)?;
+        v.settable_in(self.mode).or_else(refuse)?;
+        match (&v.kind, value) {
+            (Kind::Real { min, max, unit, .. }, Value::Real(x)) => {
+                if !x.is_finite() {
+                    return refuse(format!("`{}` = {x} refused: not a finite number", v.name));
+                }
+                if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) {
+                    return refuse(format!(
+                        "`{}` = {x} {unit} refused: outside its range [{}, {}] {unit}",
+                        v.name,
+                        min.map_or("-inf".into(), |m| m.to_string()),
+                        max.map_or("inf".into(), |m| m.to_string()),
+                    ));
+                }
+            }
+            (Kind::Integer { min, max, .. }, Value::Integer(x)) => {
+                if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) {
+                    return refuse(format!(
+                        "`{}` = {x} refused: outside its range [{:?}, {:?}]",
+                        v.name, min, max
+                    ));
+                }
+            }
+            (Kind::Enumeration { type_name, .. }, Value::Integer(x)) => {
+                let t = self.info.enum_type_of(v).expect("checked by finish()");
+                if t.name_of(*x).is_none() {
+                    let items: Vec<String> = t
+                        .items
+                        .iter()
+                        .enumerate()
+                        .map(|(i, (n, _))| format!("{} = {n}", i + 1))
+                        .collect();
+                    return refuse(format!(
+                        "`{}` = {x} refused: not an item of {type_name} ({})",
+                        v.name,
+                        items.join(", ")
+                    ));
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn set_values(&mut self, ty: &str, items: Vec<(u32, Value)>) -> Result<fmi2Status, Refusal> {
+        for (vr, value) in &items {
+            self.check_value(*vr, ty, value)?;
+        }
+        for (vr, value) in items {
+            self.values.put(vr, value);
+        }
+        self.outputs_stale = true;
+        Ok(fmi2OK)
+    }
+
+    fn get_values(&mut self, ty: &str, vrs: &[u32]) -> Result<Vec<Value>, Refusal> {
+        self.refresh_outputs()?;
+        vrs.iter()
+            .map(|vr| {
+                self.variable(*vr, ty)?;
+                Ok(self.values.get(*vr).clone())
+            })
+            .collect()
+    }
+}
+
+/// Runs `body` on the instance behind `c` if `function` is allowed in its state, catching
+/// panics and logging refusals.
+///
+/// # Safety
+/// `c` must be null or a pointer returned by [`instantiate`] for the same `M` and not freed.
+unsafe fn with_instance<M: Model>(
+    c: fmi2Component,
+    function: &str,
+    modes: &[Mode],
+    body: impl FnOnce(&mut Instance<M>) -> Result<fmi2Status, Refusal>,
+) -> fmi2Status {
+    if c.is_null() {
+        return fmi2Error;
+    }
+    let p = c as *mut Instance<M>;
+    // SAFETY: non-null and, by the contract above, a live Instance<M>.
+    let inst = unsafe { &mut *p };
+    if inst.magic != MAGIC {
+        return fmi2Error;
+    }
+    if !modes.contains(&inst.mode) {
+        let r = Refusal {
+            status: fmi2Error,
+            message: format!(
+                "not allowed in state {} (allowed in: {})",
+                inst.mode.name(),
+                modes
+                    .iter()
+                    .map(|m| m.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        };
+        inst.logger.refuse(function, &r);
+        return r.status;
+    }
+    match catch_unwind(AssertUnwindSafe(|| body(inst))) {
+        Ok(Ok(status)) => status,
+        Ok(Err(r)) => {
+            // SAFETY: the closure has returned; no other reference to the instance is live.
+            let inst = unsafe { &mut *p };
+            inst.logger.refuse(function, &r);
+            r.status
+        }
+        Err(payload) => {
+            // SAFETY: as above.
+            let inst = unsafe { &mut *p };
+            inst.mode = Fatal;
+            let what = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".to_string());
+            let r = Refusal {
+                status: fmi2Fatal,
+                message: format!("internal error (panic): {what}; the instance is unusable"),
+            };
+            inst.logger.refuse(function, &r);
+            fmi2Fatal
+        }
+    }
+}
+
+/// A slice from a C array; `n == 0` accepts a null pointer.
+///
+/// # Safety
+/// If non-null, `ptr` must point to `n` readable elements.
+unsafe fn c_slice<'a, T>(ptr: *const T, n: usize, what: &str) -> Result<&'a [T], Refusal> {
+    if n == 0 {
+        return Ok(&[]);
+    }
+    if ptr.is_null() {
+        return refuse(format!("{what} is NULL but its length is {n}"));
+    }
+    // SAFETY: caller contract.
+    Ok(unsafe { std::slice::from_raw_parts(ptr, n) })
+}
+
+/// # Safety
+/// If non-null, `ptr` must point to `n` writable elements.
+unsafe fn c_slice_mut<'a, T>(ptr: *mut T, n: usize, what: &str) -> Result<&'a mut [T], Refusal> {
+    if n == 0 {
+        return Ok(&mut []);
+    }
+    if ptr.is_null() {
+        return refuse(format!("{what} is NULL but its length is {n}"));
+    }
+    // SAFETY: caller contract.
+    Ok(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
+}
+
+/// # Safety
+/// `s` must be null or a NUL-terminated string.
+unsafe fn c_str(s: fmi2String) -> Option<String> {
+    if s.is_null() {
+        None
+    } else {
+        // SAFETY: caller contract.
+        Some(unsafe { CStr::from_ptr(s) }.to_string_lossy().into_owned())
+    }
+}
+
+pub fn types_platform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+pub fn version() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// The resource context for a model from the URI the host passed.
+fn resource_context(name: &str, uri: Option<String>) -> Context {
+    let (resources, resource_error) = match uri {
+        None => (None, Some("fmuResourceLocation is NULL".to_string())),
+        Some(u) => match file_uri_to_path(&u) {
+            Err(e) => (None, Some(e)),
+            Ok(p) if p.is_dir() => (Some(p), None),
+            Ok(p) => (
+                None,
+                Some(format!("resource folder {} does not exist", p.display())),
+            ),
+        },
+    };
+    Context {
+        instance_name: name.to_string(),
+        resources,
+        resource_error,
+    }
+}
+
+/// fmi2Instantiate.
+///
+/// # Safety
+/// Arguments as the FMI 2.0 standard defines them (strings NUL-terminated or null, `functions`
+/// null or valid).
+pub unsafe fn instantiate<M: Model>(
+    instance_name: fmi2String,
+    fmu_type: fmi2Type,
+    guid: fmi2String,
+    resource_location: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
+    if functions.is_null() {
+        return std::ptr::null_mut();
+    }
+    // SAFETY: non-null, and the host passes a valid struct.
+    let cb = unsafe { *functions };
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: strings from the host, NUL-terminated or null.
+        let name = unsafe { c_str(instance_name) };
+        let guid = unsafe { c_str(guid) };
+        let uri = unsafe { c_str(resource_location) };
+        let logger = Logger {
+            callback: cb.logger,
+            env: cb.componentEnvironment,
+            name: CString::new(
+                name.clone()
+                    .unwrap_or_else(|| "(null)".into())
+                    .replace('\0', " "),
+            )
+            .unwrap_or_default(),
+            on: logging_on != fmi2False,
+            enabled: [true; LOG_CATEGORIES.len()],
+        };
+        let fail = |msg: String| -> fmi2Component {
+            logger.log(
+                fmi2Error,
+                "logStatusError",
+                &format!("fmi2Instantiate: {msg}"),
+            );
+            std::ptr::null_mut()
+        };
+        let Some(name) = name else {
+            return fail("instanceName is NULL".into());
+        };
+        let info = M::info();
+        if fmu_type != fmi2CoSimulation {
+            return fail(format!(
+                "fmuType {fmu_type} refused: {} is a Co-Simulation FMU only (fmi2CoSimulation = 1)",
+                info.model_identifier
+            ));
+        }
+        let expected = info.guid();
+        match guid {
+            Some(g) if g == expected => {}
+            g => {
+                return fail(format!(
+                    "GUID mismatch: this binary is {expected}, the host passed {} (the \
+                     modelDescription.xml does not belong to this binary)",
+                    g.as_deref().unwrap_or("NULL")
+                ));
+            }
+        }
+        let ctx = resource_context(&name, uri);
+        let model = match M::instantiate(&ctx) {
+            Ok(m) => m,
+            Err(e) => return fail(e),
+        };
+        let values = info.start_values();
+        let inst = Box::new(Instance {
+            magic: MAGIC,
+            logger,
+            info,
+            ctx,
+            mode: Instantiated,
+            time: 0.0,
+            stop_time: None,
+            model,
+            values,
+            outputs_stale: true,
+            strings: Vec::new(),
+        });
+        Box::into_raw(inst) as fmi2Component
+    }));
+    result.unwrap_or(std::ptr::null_mut())
+}
+
+/// fmi2FreeInstance; NULL is harmless.
+///
+/// # Safety
+/// `c` null or from [`instantiate`] with the same `M`.
+pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
+    if c.is_null() {
+        return;
+    }
+    let p = c as *mut Instance<M>;
+    // SAFETY: caller contract.
+    if unsafe { (*p).magic } != MAGIC {
+        return;
+    }
+    // SAFETY: caller contract; the magic is cleared so a second free is caught (best effort).
+    unsafe {
+        (*p).magic = 0;
+        let _ = catch_unwind(AssertUnwindSafe(|| drop(Box::from_raw(p))));
+    }
+}
+
+/// # Safety
+/// See [`with_instance`]; `categories` valid for `n` strings.
+pub unsafe fn set_debug_logging<M: Model>(
+    c: fmi2Component,
+    on: fmi2Boolean,
+    n: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2SetDebugLogging", allowed::ALIVE, |inst| {
+            let cats = c_slice(categories, n, "categories")?;
+            let mut enabled = [false; LOG_CATEGORIES.len()];
+            for &cat in cats {
+                let name = c_str(cat).unwrap_or_default();
+                match Logger::category_index(&name) {
+                    Some(i) => enabled[i] = true,
+                    None => {
+                        return refuse(format!(
+                            "unknown log category `{name}` (known: {})",
+                            LOG_CATEGORIES.map(|c| c.0).join(", ")
+                        ));
+                    }
+                }
+            }
+            inst.logger.on = on != fmi2False;
+            inst.logger.enabled = if cats.is_empty() {
+                [true; LOG_CATEGORIES.len()]
+            } else {
+                enabled
+            };
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// # Safety
+/// See [`with_instance`].
+pub unsafe fn setup_experiment<M: Model>(
+    c: fmi2Component,
+    _tolerance_defined: fmi2Boolean,
+    _tolerance: fmi2Real,
+    start: fmi2Real,
+    stop_defined: fmi2Boolean,
+    stop: fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2SetupExperiment", allowed::SETUP, |inst| {
+            if !start.is_finite() {
+                return refuse(format!("startTime {start} is not finite"));
+            }
+            let stop = (stop_defined != fmi2False).then_some(stop);
+            if let Some(s) = stop
+                && !(s.is_finite() && s >= start)
+            {
+                return refuse(format!(
+                    "stopTime {s} is not a finite time >= startTime {start}"
+                ));
+            }
+            inst.time = start;
+            inst.stop_time = stop;
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// # Safety
+/// See [`with_instance`].
+pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(
+            c,
+            "fmi2EnterInitializationMode",
+            allowed::ENTER_INIT,
+            |inst| {
+                inst.mode = InitializationMode;
+                inst.outputs_stale = true;
+                Ok(fmi2OK)
+            },
+        )
+    }
+}
+
+/// # Safety
+/// See [`with_instance`].
+pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(
+            c,
+            "fmi2ExitInitializationMode",
+            allowed::EXIT_INIT,
+            |inst| {
+                // A refused parameter combination leaves the instance in initialisation mode, so
+                // the host can correct it and try again.
+                inst.model
+                    .exit_initialization(&inst.values, inst.time)
+                    .or_else(|e| refuse(format!("initialisation refused: {e}")))?;
+                inst.model
+                    .update_outputs(&mut inst.values, inst.time)
+                    .or_else(|e| refuse(format!("cannot compute initial outputs: {e}")))?;
+                inst.outputs_stale = false;
+                inst.mode = StepComplete;
+                Ok(fmi2OK)
+            },
+        )
+    }
+}
+
+/// # Safety
+/// See [`with_instance`].
+pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2Terminate", allowed::TERMINATE, |inst| {
+            inst.mode = Terminated;
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// # Safety
+/// See [`with_instance`].
+pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2Reset", allowed::ALIVE, |inst| {
+            let model = M::instantiate(&inst.ctx)
+                .or_else(|e| refuse(format!("cannot re-create the model: {e}")))?;
+            inst.model = model;
+            inst.values = inst.info.start_values();
+            inst.mode = Instantiated;
+            inst.time = 0.0;
+            inst.stop_time = None;
+            inst.outputs_stale = true;
+            Ok(fmi2OK)
+        })
+    }
+}
+
+macro_rules! getter {
+    ($fn_name:ident, $c_name:literal, $ty:literal, $c_ty:ty, $variant:ident, $conv:expr) => {
+        /// # Safety
+        /// See [`with_instance`]; arrays valid for `n` elements.
+        pub unsafe fn $fn_name<M: Model>(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            n: usize,
+            out: *mut $c_ty,
+        ) -> fmi2Status {
+            unsafe {
+                with_instance::<M>(c, $c_name, allowed::GET, |inst| {
+                    let vrs = c_slice(vr, n, "vr")?;
+                    let out = c_slice_mut(out, n, "value")?;
+                    let values = inst.get_values($ty, vrs)?;
+                    for (o, v) in out.iter_mut().zip(values) {
+                        let Value::$variant(x) = v else {
+                            return refuse("internal: stored value has the wrong type");
+                        };
+                        *o = $conv(x);
+                    }
+                    Ok(fmi2OK)
+                })
+            }
+        }
+    };
+}
+
+macro_rules! setter {
+    ($fn_name:ident, $c_name:literal, $ty:literal, $c_ty:ty, $conv:expr) => {
+        /// # Safety
+        /// See [`with_instance`]; arrays valid for `n` elements.
+        pub unsafe fn $fn_name<M: Model>(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            n: usize,
+            value: *const $c_ty,
+        ) -> fmi2Status {
+            unsafe {
+                with_instance::<M>(c, $c_name, allowed::SET, |inst| {
+                    let vrs = c_slice(vr, n, "vr")?;
+                    let vals = c_slice(value, n, "value")?;
+                    let items = vrs
+                        .iter()
+                        .zip(vals)
+                        .map(|(r, v)| Ok((*r, $conv(*v)?)))
+                        .collect::<Result<Vec<_>, Refusal>>()?;
+                    inst.set_values($ty, items)
+                })
+            }
+        }
+    };
+}
+
+getter!(get_real, "fmi2GetReal", "Real", fmi2Real, Real, |x: f64| x);
+getter!(
+    get_integer,
+    "fmi2GetInteger",
+    "Integer",
+    fmi2Integer,
+    Integer,
+    |x: i32| x
+);
+getter!(
+    get_boolean,
+    "fmi2GetBoolean",
+    "Boolean",
+    fmi2Boolean,
+    Boolean,
+    |x: bool| { if x { fmi2True } else { fmi2False } }
+);
+setter!(set_real, "fmi2SetReal", "Real", fmi2Real, |x: f64| Ok::<
+    _,
+    Refusal,
+>(
+    Value::Real(x)
+));
+setter!(
+    set_integer,
+    "fmi2SetInteger",
+    "Integer",
+    fmi2Integer,
+    |x: i32| { Ok::<_, Refusal>(Value::Integer(x)) }
+);
+setter!(
+    set_boolean,
+    "fmi2SetBoolean",
+    "Boolean",
+    fmi2Boolean,
+    |x: i32| { Ok::<_, Refusal>(Value::Boolean(x != fmi2False)) }
+);
+setter!(
+    set_string,
+    "fmi2SetString",
+    "String",
+    fmi2String,
+    |s: fmi2String| {
+        if s.is_null() {
+            return refuse("a string value is NULL");
+        }
+        // SAFETY: the host passes NUL-terminated strings (this closure is expanded inside the
+        // setter's unsafe block).
+        let s = CStr::from_ptr(s);
+        s.to_str()
+            .map(|t| Value::String(t.to_string()))
+            .or_else(|_| refuse("a string value is not UTF-8"))
+    }
+);
+
+/// fmi2GetString: the pointers stay valid until the next call on this instance.
+///
+/// # Safety
+/// See [`with_instance`]; arrays valid for `n` elements.
+pub unsafe fn get_string<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    out: *mut fmi2String,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2GetString", allowed::GET, |inst| {
+            let vrs = c_slice(vr, n, "vr")?;
+            let out = c_slice_mut(out, n, "value")?;
+            let values = inst.get_values("String", vrs)?;
+            inst.strings = values
+                .into_iter()
+                .map(|v| match v {
+                    Value::String(s) => CString::new(s.replace('\0', " ")).unwrap_or_default(),
+                    _ => CString::default(),
+                })
+                .collect();
+            for (o, s) in out.iter_mut().zip(&inst.strings) {
+                *o = s.as_ptr();
+            }
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// # Safety
+/// See [`with_instance`].
+pub unsafe fn do_step<M: Model>(
+    c: fmi2Component,
+    t: fmi2Real,
+    h: fmi2Real,
+    _no_set_prior: fmi2Boolean,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2DoStep", allowed::DO_STEP, |inst| {
+            if !(h.is_finite() && h > 0.0) {
+                return refuse(format!(
+                    "communication step size {h} is not a positive number"
+                ));
+            }
+            let tol = 1e-9 * inst.time.abs().max(1.0);
+            if !t.is_finite() || (t - inst.time).abs() > tol {
+                return refuse(format!(
+                    "currentCommunicationPoint {t} does not match the instance time {}",
+                    inst.time
+                ));
+            }
+            if let Some(stop) = inst.stop_time
+                && t + h > stop + 1e-9 * stop.abs().max(1.0)
+            {
+                return refuse(format!("step to {} goes past stopTime {stop}", t + h));
+            }
+            let outcome = inst.model.do_step(&mut inst.values, t, h, &mut inst.logger);
+            match outcome {
+                Ok(()) => {}
+                Err(ModelError::Discard(e)) => {
+                    inst.mode = StepFailed;
+                    return Err(Refusal {
+                        status: fmi2Discard,
+                        message: format!("step from t = {t} discarded: {e}"),
+                    });
+                }
+                Err(ModelError::Error(e)) => {
+                    inst.mode = Error;
+                    return refuse(format!("step from t = {t} failed: {e}"));
+                }
+            }
+            inst.time = t + h;
+            if let Err(e) = inst.model.update_outputs(&mut inst.values, inst.time) {
+                inst.mode = Error;
+                return refuse(format!("cannot compute outputs at t = {}: {e}", inst.time));
+            }
+            inst.outputs_stale = false;
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// # Safety
+/// See [`with_instance`]; `state` valid.
+pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2GetFMUstate", allowed::GET_STATE, |inst| {
+            if state.is_null() {
+                return refuse("FMUstate pointer is NULL");
+            }
+            let snap = inst.snapshot();
+            let existing = *state as *mut StateBox<M>;
+            if existing.is_null() {
+                *state = Box::into_raw(Box::new(StateBox {
+                    magic: STATE_MAGIC,
+                    snap,
+                })) as fmi2FMUstate;
+            } else if (*existing).magic == STATE_MAGIC {
+                (*existing).snap = snap;
+            } else {
+                return refuse("*FMUstate is not NULL and not a state of this FMU");
+            }
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// # Safety
+/// `state` null or from [`get_fmu_state`] / [`deserialize_fmu_state`] with the same `M`.
+unsafe fn state_ref<'a, M>(state: fmi2FMUstate) -> Result<&'a StateBox<M>, Refusal> {
+    let p = state as *const StateBox<M>;
+    // SAFETY: caller contract; the magic catches foreign pointers (best effort).
+    if p.is_null() || unsafe { (*p).magic } != STATE_MAGIC {
+        return refuse("FMUstate is NULL or not a state of this FMU");
+    }
+    Ok(unsafe { &*p })
+}
+
+/// # Safety
+/// See [`with_instance`] and [`state_ref`].
+pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2SetFMUstate", allowed::GET_STATE, |inst| {
+            let s = state_ref::<M>(state)?;
+            inst.restore(s.snap.clone());
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// # Safety
+/// See [`with_instance`] and [`state_ref`].
+pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2FreeFMUstate", allowed::ALIVE, |_inst| {
+            if state.is_null() || (*state).is_null() {
+                return Ok(fmi2OK);
+            }
+            state_ref::<M>(*state)?;
+            let p = *state as *mut StateBox<M>;
+            (*p).magic = 0;
+            drop(Box::from_raw(p));
+            *state = std::ptr::null_mut();
+            Ok(fmi2OK)
+        })
+    }
+}
+
+fn encode_state<M: Model>(guid: &str, snap: &Snapshot<M>) -> Result<Vec<u8>, Refusal> {
+    let mut bytes = STATE_HEADER.to_vec();
+    bytes.extend_from_slice(guid.as_bytes());
+    bytes.push(0);
+    postcard::to_extend(snap, bytes).or_else(|e| refuse(format!("cannot serialize state: {e}")))
+}
+
+/// # Safety
+/// See [`with_instance`] and [`state_ref`]; `size` valid.
+pub unsafe fn serialized_fmu_state_size<M: Model>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2SerializedFMUstateSize", allowed::ALIVE, |inst| {
+            let s = state_ref::<M>(state)?;
+            if size.is_null() {
+                return refuse("size pointer is NULL");
+            }
+            *size = encode_state(&inst.info.guid(), &s.snap)?.len();
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// # Safety
+/// See [`with_instance`] and [`state_ref`]; `buf` valid for `size` bytes.
+pub unsafe fn serialize_fmu_state<M: Model>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    buf: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2SerializeFMUstate", allowed::ALIVE, |inst| {
+            let s = state_ref::<M>(state)?;
+            let bytes = encode_state(&inst.info.guid(), &s.snap)?;
+            if bytes.len() > size {
+                return refuse(format!(
+                    "buffer of {size} bytes is too small for the {}-byte state",
+                    bytes.len()
+                ));
+            }
+            let out = c_slice_mut(buf as *mut u8, bytes.len(), "serializedState")?;
+            out.copy_from_slice(&bytes);
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// # Safety
+/// See [`with_instance`]; `bytes` valid for `size` bytes; `state` valid.
+pub unsafe fn deserialize_fmu_state<M: Model>(
+    c: fmi2Component,
+    bytes: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2DeSerializeFMUstate", allowed::ALIVE, |inst| {
+            let data = c_slice(bytes as *const u8, size, "serializedState")?;
+            if state.is_null() {
+                return refuse("FMUstate pointer is NULL");
+            }
+            let guid = inst.info.guid();
+            let rest = data
+                .strip_prefix(STATE_HEADER)
+                .ok_or(())
+                .or_else(|_| refuse("the bytes are not a serialized skipsim FMU state"))?;
+            let nul = rest
+                .iter()
+                .position(|b| *b == 0)
+                .ok_or(())
+                .or_else(|_| refuse("serialized state is truncated"))?;
+            let their = String::from_utf8_lossy(&rest[..nul]);
+            if their != guid {
+                return refuse(format!(
+                    "serialized state belongs to the FMU with GUID {their}, not {guid}"
+                ));
+            }
+            let snap: Snapshot<M> = postcard::from_bytes(&rest[nul + 1..])
+                .or_else(|e| refuse(format!("serialized state is corrupt: {e}")))?;
+            let existing = *state as *mut StateBox<M>;
+            if !existing.is_null() && (*existing).magic == STATE_MAGIC {
+                (*existing).snap = snap;
+            } else {
+                *state = Box::into_raw(Box::new(StateBox {
+                    magic: STATE_MAGIC,
+                    snap,
+                })) as fmi2FMUstate;
+            }
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// Capability the FMU declares false; the call is refused with a reason.
+///
+/// # Safety
+/// See [`with_instance`].
+pub unsafe fn unsupported<M: Model>(c: fmi2Component, function: &str, why: &str) -> fmi2Status {
+    unsafe { with_instance::<M>(c, function, allowed::ALIVE, |_| refuse(why.to_string())) }
+}
+
+/// # Safety
+/// See [`with_instance`]; `value` valid.
+pub unsafe fn get_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Status,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2GetStatus", allowed::STATUS, |_| {
+            let _ = value;
+            refuse(format!(
+                "status kind {kind}: no asynchronous step is ever pending (canRunAsynchronuously \
+                 is false)"
+            ))
+        })
+    }
+}
+
+/// fmi2GetRealStatus: fmi2LastSuccessfulTime.
+///
+/// # Safety
+/// See [`with_instance`]; `value` valid.
+pub unsafe fn get_real_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2GetRealStatus", allowed::STATUS, |inst| {
+            if value.is_null() {
+                return refuse("value pointer is NULL");
+            }
+            if kind != fmi2LastSuccessfulTime {
+                return refuse(format!("status kind {kind} has no Real value"));
+            }
+            *value = inst.time;
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// fmi2GetBooleanStatus: fmi2Terminated (this FMU never asks to terminate early).
+///
+/// # Safety
+/// See [`with_instance`]; `value` valid.
+pub unsafe fn get_boolean_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    unsafe {
+        with_instance::<M>(c, "fmi2GetBooleanStatus", allowed::STATUS, |_| {
+            if value.is_null() {
+                return refuse("value pointer is NULL");
+            }
+            if kind != fmi2Terminated {
+                return refuse(format!("status kind {kind} has no Boolean value"));
+            }
+            *value = fmi2False;
+            Ok(fmi2OK)
+        })
+    }
+}
+
+/// Writes the model description XML into `buf` (NUL-terminated if it fits) and returns its
+/// length without the NUL, like `snprintf`. The packager calls this on the built library so
+/// that the shipped XML always matches the binary. Not an FMI function.
+///
+/// # Safety
+/// `buf` null or valid for `size` bytes.
+pub unsafe fn model_description_xml<M: Model>(buf: *mut c_char, size: usize) -> usize {
+    let xml = catch_unwind(|| M::info().description().to_xml())
+        .ok()
+        .and_then(Result::ok);
+    let Some(xml) = xml else { return 0 };
+    if !buf.is_null() && size > xml.len() {
+        // SAFETY: caller contract; size > len so the NUL fits.
+        unsafe {
+            std::ptr::copy_nonoverlapping(xml.as_ptr() as *const c_char, buf, xml.len());
+            *buf.add(xml.len()) = 0;
+        }
+    }
+    xml.len()
+}
+
+/// Exports the 34 FMI 2.0 Co-Simulation functions for a [`Model`] type, plus
+/// `skipsim_fmi2_model_description` for the packager. Call once, in the crate root of a
+/// `cdylib`:
+///
+/// ```ignore
+/// fmi2::export_fmu!(crate::fmu::WaterFmu);
+/// ```
+#[macro_export]
+macro_rules! export_fmu {
+    ($model:ty) => {
+        #[allow(
+            unsafe_code,
+            non_snake_case,
+            unused_imports,
+            clippy::missing_safety_doc
+        )]
+        mod __fmi2_exports {
+            use super::*;
+            use std::ffi::c_char;
+            use $crate::export as e;
+            use $crate::ffi::*;
+            type M = $model;
+
+            #[unsafe(no_mangle)]
+            pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+                e::types_platform()
+            }
+            #[unsafe(no_mangle)]
+            pub extern "C" fn fmi2GetVersion() -> *const c_char {
+                e::version()
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetDebugLogging(
+                c: fmi2Component,
+                on: fmi2Boolean,
+                n: usize,
+                cats: *const fmi2String,
+            ) -> fmi2Status {
+                unsafe { e::set_debug_logging::<M>(c, on, n, cats) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Instantiate(
+                name: fmi2String,
+                ty: fmi2Type,
+                guid: fmi2String,
+                res: fmi2String,
+                f: *const fmi2CallbackFunctions,
+                visible: fmi2Boolean,
+                logging: fmi2Boolean,
+            ) -> fmi2Component {
+                unsafe { e::instantiate::<M>(name, ty, guid, res, f, visible, logging) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+                unsafe { e::free_instance::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetupExperiment(
+                c: fmi2Component,
+                tol_defined: fmi2Boolean,
+                tol: fmi2Real,
+                start: fmi2Real,
+                stop_defined: fmi2Boolean,
+                stop: fmi2Real,
+            ) -> fmi2Status {
+                unsafe { e::setup_experiment::<M>(c, tol_defined, tol, start, stop_defined, stop) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+                unsafe { e::enter_initialization_mode::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+                unsafe { e::exit_initialization_mode::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+                unsafe { e::terminate::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+                unsafe { e::reset::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetReal(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe { e::get_real::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetInteger(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2Integer,
+            ) -> fmi2Status {
+                unsafe { e::get_integer::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetBoolean(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe { e::get_boolean::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetString(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2String,
+            ) -> fmi2Status {
+                unsafe { e::get_string::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetReal(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2Real,
+            ) -> fmi2Status {
+                unsafe { e::set_real::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetInteger(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2Integer,
+            ) -> fmi2Status {
+                unsafe { e::set_integer::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetBoolean(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe { e::set_boolean::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetString(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2String,
+            ) -> fmi2Status {
+                unsafe { e::set_string::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetFMUstate(
+                c: fmi2Component,
+                s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                unsafe { e::get_fmu_state::<M>(c, s) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetFMUstate(
+                c: fmi2Component,
+                s: fmi2FMUstate,
+            ) -> fmi2Status {
+                unsafe { e::set_fmu_state::<M>(c, s) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2FreeFMUstate(
+                c: fmi2Component,
+                s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                unsafe { e::free_fmu_state::<M>(c, s) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+                c: fmi2Component,
+                s: fmi2FMUstate,
+                size: *mut usize,
+            ) -> fmi2Status {
+                unsafe { e::serialized_fmu_state_size::<M>(c, s, size) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SerializeFMUstate(
+                c: fmi2Component,
+                s: fmi2FMUstate,
+                buf: *mut fmi2Byte,
+                size: usize,
+            ) -> fmi2Status {
+                unsafe { e::serialize_fmu_state::<M>(c, s, buf, size) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+                c: fmi2Component,
+                buf: *const fmi2Byte,
+                size: usize,
+                s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                unsafe { e::deserialize_fmu_state::<M>(c, buf, size, s) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+                c: fmi2Component,
+                _u: *const fmi2ValueReference,
+                _nu: usize,
+                _z: *const fmi2ValueReference,
+                _nz: usize,
+                _dv: *const fmi2Real,
+                _df: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe {
+                    e::unsupported::<M>(
+                        c,
+                        "fmi2GetDirectionalDerivative",
+                        "providesDirectionalDerivative is false",
+                    )
+                }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+                c: fmi2Component,
+                _vr: *const fmi2ValueReference,
+                _n: usize,
+                _order: *const fmi2Integer,
+                _v: *const fmi2Real,
+            ) -> fmi2Status {
+                unsafe {
+                    e::unsupported::<M>(
+                        c,
+                        "fmi2SetRealInputDerivatives",
+                        "canInterpolateInputs is false",
+                    )
+                }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+                c: fmi2Component,
+                _vr: *const fmi2ValueReference,
+                _n: usize,
+                _order: *const fmi2Integer,
+                _v: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe {
+                    e::unsupported::<M>(
+                        c,
+                        "fmi2GetRealOutputDerivatives",
+                        "maxOutputDerivativeOrder is 0",
+                    )
+                }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2DoStep(
+                c: fmi2Component,
+                t: fmi2Real,
+                h: fmi2Real,
+                no_prior: fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe { e::do_step::<M>(c, t, h, no_prior) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+                unsafe {
+                    e::unsupported::<M>(
+                        c,
+                        "fmi2CancelStep",
+                        "no asynchronous step to cancel (canRunAsynchronuously is false)",
+                    )
+                }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2Status,
+            ) -> fmi2Status {
+                unsafe { e::get_status::<M>(c, k, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetRealStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe { e::get_real_status::<M>(c, k, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetIntegerStatus(
+                c: fmi2Component,
+                _k: fmi2StatusKind,
+                _v: *mut fmi2Integer,
+            ) -> fmi2Status {
+                unsafe {
+                    e::unsupported::<M>(c, "fmi2GetIntegerStatus", "no Integer status is defined")
+                }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetBooleanStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe { e::get_boolean_status::<M>(c, k, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetStringStatus(
+                c: fmi2Component,
+                _k: fmi2StatusKind,
+                _v: *mut fmi2String,
+            ) -> fmi2Status {
+                unsafe {
+                    e::unsupported::<M>(
+                        c,
+                        "fmi2GetStringStatus",
+                        "no asynchronous step is ever pending",
+                    )
+                }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn skipsim_fmi2_model_description(
+                buf: *mut c_char,
+                size: usize,
+            ) -> usize {
+                unsafe { e::model_description_xml::<M>(buf, size) }
+            }
+        }
+    };
+}

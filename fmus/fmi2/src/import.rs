@@ -1,0 +1,774 @@
+//! The importer: open any FMI 2.0 Co-Simulation FMU and drive it through a safe API.
+//!
+//! [`Fmu::open`] unzips the archive (or takes an extracted folder), reads and checks
+//! `modelDescription.xml` (fmiVersion 2.0, a CoSimulation element), loads
+//! `binaries/linux64/<modelIdentifier>.so` with `dlopen(RTLD_NOW | RTLD_LOCAL)` and resolves
+//! all 34 Co-Simulation functions (a missing one is an error naming it). [`Instance`] wraps one
+//! `fmi2Component`: every call checks the returned status and, on failure, returns an error
+//! carrying what the FMU logged about it. Instances are freed on drop, FMU states too.
+//!
+//! The logger handed to the FMU is a C shim (`logger_shim.c`) that formats the variadic
+//! message and passes the text to [`skipsim_fmi2_log_sink`], which stores it per instance.
+
+#![allow(non_upper_case_globals, non_snake_case)] // FMI names are the standard's
+
+use std::ffi::{CStr, CString, c_char, c_int, c_void};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use libloading::os::unix::{Library, RTLD_LOCAL, RTLD_NOW};
+
+use crate::description::{DescriptionError, ModelDescription};
+use crate::ffi::*;
+use crate::uri::path_to_file_uri;
+
+/// Errors opening an FMU or calling it.
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    #[error("{path}: {message}")]
+    Open { path: PathBuf, message: String },
+    #[error("{path}: {source}")]
+    Description {
+        path: PathBuf,
+        source: DescriptionError,
+    },
+    #[error("{path}: cannot load the shared library: {message}")]
+    Load { path: PathBuf, message: String },
+    #[error("{path}: the library does not export {symbol}")]
+    Symbol { path: PathBuf, symbol: String },
+    #[error("{instance}: {function} returned {status}{}", log_suffix(.log))]
+    Call {
+        instance: String,
+        function: &'static str,
+        status: &'static str,
+        log: Vec<String>,
+    },
+    #[error("{instance}: {function} refused before calling the FMU: {message}")]
+    Argument {
+        instance: String,
+        function: &'static str,
+        message: String,
+    },
+}
+
+fn log_suffix(log: &[String]) -> String {
+    if log.is_empty() {
+        String::new()
+    } else {
+        format!(": {}", log.join("; "))
+    }
+}
+
+/// Name of an fmi2Status value.
+pub fn status_name(s: fmi2Status) -> &'static str {
+    match s {
+        fmi2OK => "fmi2OK",
+        fmi2Warning => "fmi2Warning",
+        fmi2Discard => "fmi2Discard",
+        fmi2Error => "fmi2Error",
+        fmi2Fatal => "fmi2Fatal",
+        fmi2Pending => "fmi2Pending",
+        _ => "an invalid fmi2Status",
+    }
+}
+
+/// One message the FMU logged.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogRecord {
+    pub instance: String,
+    pub status: fmi2Status,
+    pub category: String,
+    pub message: String,
+}
+
+impl std::fmt::Display for LogRecord {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "[{}] {} ({}): {}",
+            status_name(self.status),
+            self.instance,
+            self.category,
+            self.message
+        )
+    }
+}
+
+/// Where an instance's log messages go: kept in order, optionally echoed to stderr.
+#[derive(Debug, Default)]
+pub struct LogSink {
+    records: Mutex<Vec<LogRecord>>,
+    echo: bool,
+}
+
+/// # Safety
+/// Called by the C shim with `env` = a live `LogSink` and valid C strings (or null).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn skipsim_fmi2_log_sink(
+    env: fmi2ComponentEnvironment,
+    instance: *const c_char,
+    status: c_int,
+    category: *const c_char,
+    message: *const c_char,
+) {
+    let _ = std::panic::catch_unwind(|| {
+        if env.is_null() {
+            return;
+        }
+        let text = |p: *const c_char| {
+            if p.is_null() {
+                String::new()
+            } else {
+                // SAFETY: the FMU passes NUL-terminated strings.
+                unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+            }
+        };
+        // SAFETY: env is the LogSink this importer registered for the instance.
+        let sink = unsafe { &*(env as *const LogSink) };
+        let rec = LogRecord {
+            instance: text(instance),
+            status,
+            category: text(category),
+            message: text(message),
+        };
+        if sink.echo {
+            eprintln!("{rec}");
+        }
+        if let Ok(mut r) = sink.records.lock() {
+            r.push(rec);
+        }
+    });
+}
+
+unsafe extern "C" {
+    fn skipsim_fmi2_logger(
+        env: fmi2ComponentEnvironment,
+        instance: fmi2String,
+        status: fmi2Status,
+        category: fmi2String,
+        message: fmi2String,
+        ...
+    );
+    fn calloc(n: usize, size: usize) -> *mut c_void;
+    fn free(p: *mut c_void);
+}
+
+unsafe extern "C" fn alloc_cb(n: usize, size: usize) -> *mut c_void {
+    // SAFETY: plain libc calloc.
+    unsafe { calloc(n, size) }
+}
+
+unsafe extern "C" fn free_cb(p: *mut c_void) {
+    // SAFETY: pointers from alloc_cb (or null, which free accepts).
+    unsafe { free(p) }
+}
+
+macro_rules! api {
+    ($($name:ident : $ty:ty),* $(,)?) => {
+        /// The resolved functions of one loaded FMU library.
+        #[allow(non_snake_case)]
+        pub struct Api {
+            $(pub $name: $ty,)*
+            _lib: Library,
+        }
+
+        impl Api {
+            fn load(path: &Path) -> Result<Api, ImportError> {
+                // SAFETY: loading a library runs its initialisers; that is what importing an
+                // FMU means. RTLD_LOCAL keeps its symbols apart from other FMUs'.
+                let lib = unsafe { Library::open(Some(path), RTLD_NOW | RTLD_LOCAL) }.map_err(|e| {
+                    ImportError::Load { path: path.to_path_buf(), message: e.to_string() }
+                })?;
+                $(
+                    // SAFETY: the symbol is declared with its fmi2FunctionTypes.h signature.
+                    let $name: $ty = unsafe {
+                        *lib.get::<$ty>(concat!(stringify!($name), "\0").as_bytes())
+                            .map_err(|_| ImportError::Symbol {
+                                path: path.to_path_buf(),
+                                symbol: stringify!($name).to_string(),
+                            })?
+                    };
+                )*
+                Ok(Api { $($name,)* _lib: lib })
+            }
+        }
+    };
+}
+
+api! {
+    fmi2GetTypesPlatform: fmi2GetTypesPlatformTYPE,
+    fmi2GetVersion: fmi2GetVersionTYPE,
+    fmi2SetDebugLogging: fmi2SetDebugLoggingTYPE,
+    fmi2Instantiate: fmi2InstantiateTYPE,
+    fmi2FreeInstance: fmi2FreeInstanceTYPE,
+    fmi2SetupExperiment: fmi2SetupExperimentTYPE,
+    fmi2EnterInitializationMode: fmi2EnterInitializationModeTYPE,
+    fmi2ExitInitializationMode: fmi2ExitInitializationModeTYPE,
+    fmi2Terminate: fmi2TerminateTYPE,
+    fmi2Reset: fmi2ResetTYPE,
+    fmi2GetReal: fmi2GetRealTYPE,
+    fmi2GetInteger: fmi2GetIntegerTYPE,
+    fmi2GetBoolean: fmi2GetBooleanTYPE,
+    fmi2GetString: fmi2GetStringTYPE,
+    fmi2SetReal: fmi2SetRealTYPE,
+    fmi2SetInteger: fmi2SetIntegerTYPE,
+    fmi2SetBoolean: fmi2SetBooleanTYPE,
+    fmi2SetString: fmi2SetStringTYPE,
+    fmi2GetFMUstate: fmi2GetFMUstateTYPE,
+    fmi2SetFMUstate: fmi2SetFMUstateTYPE,
+    fmi2FreeFMUstate: fmi2FreeFMUstateTYPE,
+    fmi2SerializedFMUstateSize: fmi2SerializedFMUstateSizeTYPE,
+    fmi2SerializeFMUstate: fmi2SerializeFMUstateTYPE,
+    fmi2DeSerializeFMUstate: fmi2DeSerializeFMUstateTYPE,
+    fmi2GetDirectionalDerivative: fmi2GetDirectionalDerivativeTYPE,
+    fmi2SetRealInputDerivatives: fmi2SetRealInputDerivativesTYPE,
+    fmi2GetRealOutputDerivatives: fmi2GetRealOutputDerivativesTYPE,
+    fmi2DoStep: fmi2DoStepTYPE,
+    fmi2CancelStep: fmi2CancelStepTYPE,
+    fmi2GetStatus: fmi2GetStatusTYPE,
+    fmi2GetRealStatus: fmi2GetRealStatusTYPE,
+    fmi2GetIntegerStatus: fmi2GetIntegerStatusTYPE,
+    fmi2GetBooleanStatus: fmi2GetBooleanStatusTYPE,
+    fmi2GetStringStatus: fmi2GetStringStatusTYPE,
+}
+
+/// An opened FMU: its unpacked files, description and loaded library.
+pub struct Fmu {
+    root: PathBuf,
+    _unpacked: Option<tempfile::TempDir>,
+    pub description: ModelDescription,
+    api: Arc<Api>,
+    library: PathBuf,
+}
+
+/// Options for [`Fmu::instantiate_with`]; the defaults are what an importer should pass.
+#[derive(Debug, Clone, Default)]
+pub struct InstantiateOptions {
+    /// Call with fmi2Instantiate's loggingOn set (debug messages as well as errors).
+    pub logging_on: bool,
+    /// Echo log messages to stderr as they arrive.
+    pub echo_log: bool,
+    /// Pass this GUID instead of the description's (to test the FMU's check).
+    pub guid: Option<String>,
+    /// Pass this resource URI instead of the unpacked `resources/` folder's.
+    pub resource_uri: Option<String>,
+}
+
+impl Fmu {
+    /// Opens a `.fmu` archive (unpacked into a temporary folder removed on drop) or an
+    /// already extracted FMU folder.
+    pub fn open(path: impl AsRef<Path>) -> Result<Fmu, ImportError> {
+        let path = path.as_ref();
+        let open_err = |message: String| ImportError::Open {
+            path: path.to_path_buf(),
+            message,
+        };
+        let (root, unpacked) = if path.is_dir() {
+            (path.to_path_buf(), None)
+        } else {
+            let file = std::fs::File::open(path).map_err(|e| open_err(e.to_string()))?;
+            let mut zip = zip::ZipArchive::new(file)
+                .map_err(|e| open_err(format!("not a valid FMU (zip) archive: {e}")))?;
+            let dir = tempfile::Builder::new()
+                .prefix("skipsim-fmu-")
+                .tempdir()
+                .map_err(|e| open_err(format!("cannot create a temporary folder: {e}")))?;
+            zip.extract(dir.path())
+                .map_err(|e| open_err(format!("cannot unpack: {e}")))?;
+            (dir.path().to_path_buf(), Some(dir))
+        };
+        let md_path = root.join("modelDescription.xml");
+        let xml = std::fs::read_to_string(&md_path)
+            .map_err(|e| open_err(format!("no readable modelDescription.xml: {e}")))?;
+        let description =
+            ModelDescription::from_xml(&xml).map_err(|source| ImportError::Description {
+                path: md_path.clone(),
+                source,
+            })?;
+        let Some(cs) = &description.co_simulation else {
+            return Err(open_err(
+                "not a Co-Simulation FMU (no CoSimulation element in modelDescription.xml)".into(),
+            ));
+        };
+        let library = root
+            .join("binaries")
+            .join("linux64")
+            .join(format!("{}.so", cs.model_identifier));
+        if !library.is_file() {
+            let found: Vec<String> = std::fs::read_dir(root.join("binaries"))
+                .map(|d| {
+                    d.filter_map(|e| e.ok())
+                        .map(|e| e.file_name().to_string_lossy().into_owned())
+                        .collect()
+                })
+                .unwrap_or_default();
+            return Err(open_err(format!(
+                "no binaries/linux64/{}.so in the FMU (platforms found: {})",
+                cs.model_identifier,
+                if found.is_empty() {
+                    "none".to_string()
+                } else {
+                    found.join(", ")
+                }
+            )));
+        }
+        let api = Api::load(&library)?;
+        // SAFETY: resolved with its declared signature; returns a static string.
+        let version = unsafe { CStr::from_ptr((api.fmi2GetVersion)()) }
+            .to_string_lossy()
+            .into_owned();
+        if !version.starts_with("2.") {
+            return Err(open_err(format!(
+                "the library reports fmiVersion {version}, the description 2.0"
+            )));
+        }
+        Ok(Fmu {
+            root,
+            _unpacked: unpacked,
+            description,
+            api: Arc::new(api),
+            library,
+        })
+    }
+
+    /// The folder the FMU is unpacked in.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// The shared library that was loaded.
+    pub fn library(&self) -> &Path {
+        &self.library
+    }
+
+    /// The model identifier (name of the shared library).
+    pub fn model_identifier(&self) -> &str {
+        &self
+            .description
+            .co_simulation
+            .as_ref()
+            .expect("checked in open")
+            .model_identifier
+    }
+
+    /// The value reference of a variable by name, or an error naming the variable.
+    pub fn value_reference(&self, name: &str) -> Result<u32, ImportError> {
+        self.description
+            .variable(name)
+            .map(|v| v.value_reference)
+            .ok_or_else(|| ImportError::Open {
+                path: self.root.clone(),
+                message: format!("no variable `{name}` in {}", self.description.model_name),
+            })
+    }
+
+    pub fn instantiate(&self, name: &str) -> Result<Instance, ImportError> {
+        self.instantiate_with(name, &InstantiateOptions::default())
+    }
+
+    pub fn instantiate_with(
+        &self,
+        name: &str,
+        opts: &InstantiateOptions,
+    ) -> Result<Instance, ImportError> {
+        let sink = Box::new(LogSink {
+            records: Mutex::new(Vec::new()),
+            echo: opts.echo_log,
+        });
+        let callbacks = Box::new(fmi2CallbackFunctions {
+            logger: Some(skipsim_fmi2_logger),
+            allocateMemory: Some(alloc_cb),
+            freeMemory: Some(free_cb),
+            stepFinished: None,
+            componentEnvironment: &*sink as *const LogSink as *mut c_void,
+        });
+        let arg_err = |message: String| ImportError::Argument {
+            instance: name.to_string(),
+            function: "fmi2Instantiate",
+            message,
+        };
+        let c_name = CString::new(name).map_err(|_| arg_err("name contains NUL".into()))?;
+        let guid = opts
+            .guid
+            .clone()
+            .unwrap_or_else(|| self.description.guid.clone());
+        let c_guid = CString::new(guid).map_err(|_| arg_err("GUID contains NUL".into()))?;
+        let uri = opts
+            .resource_uri
+            .clone()
+            .unwrap_or_else(|| path_to_file_uri(&self.root.join("resources")));
+        let c_uri = CString::new(uri).map_err(|_| arg_err("URI contains NUL".into()))?;
+        // SAFETY: valid strings and callbacks that outlive the instance (owned by it).
+        let c = unsafe {
+            (self.api.fmi2Instantiate)(
+                c_name.as_ptr(),
+                fmi2CoSimulation,
+                c_guid.as_ptr(),
+                c_uri.as_ptr(),
+                &*callbacks,
+                fmi2False,
+                if opts.logging_on { fmi2True } else { fmi2False },
+            )
+        };
+        if c.is_null() {
+            return Err(ImportError::Call {
+                instance: name.to_string(),
+                function: "fmi2Instantiate",
+                status: "NULL",
+                log: take_messages(&sink),
+            });
+        }
+        Ok(Instance {
+            api: self.api.clone(),
+            c,
+            name: name.to_string(),
+            sink,
+            _callbacks: callbacks,
+        })
+    }
+}
+
+fn take_messages(sink: &LogSink) -> Vec<String> {
+    sink.records
+        .lock()
+        .map(|mut r| r.drain(..).map(|m| m.message).collect())
+        .unwrap_or_default()
+}
+
+/// Reads the model description a skipsim FMU library carries
+/// (`skipsim_fmi2_model_description`), for the packager.
+pub fn embedded_description(library: &Path) -> Result<String, ImportError> {
+    // SAFETY: as in Api::load.
+    let lib = unsafe { Library::open(Some(library), RTLD_NOW | RTLD_LOCAL) }.map_err(|e| {
+        ImportError::Load {
+            path: library.to_path_buf(),
+            message: e.to_string(),
+        }
+    })?;
+    type Describe = unsafe extern "C" fn(*mut c_char, usize) -> usize;
+    // SAFETY: the signature the export macro gives this symbol.
+    let f: Describe = unsafe {
+        *lib.get::<Describe>(b"skipsim_fmi2_model_description\0")
+            .map_err(|_| ImportError::Symbol {
+                path: library.to_path_buf(),
+                symbol: "skipsim_fmi2_model_description".into(),
+            })?
+    };
+    // SAFETY: null buffer asks for the length; then a buffer of length + 1.
+    let n = unsafe { f(std::ptr::null_mut(), 0) };
+    if n == 0 {
+        return Err(ImportError::Load {
+            path: library.to_path_buf(),
+            message: "the library could not produce its model description".into(),
+        });
+    }
+    let mut buf = vec![0u8; n + 1];
+    // SAFETY: buffer of n + 1 bytes.
+    unsafe { f(buf.as_mut_ptr() as *mut c_char, buf.len()) };
+    buf.truncate(n);
+    String::from_utf8(buf).map_err(|_| ImportError::Load {
+        path: library.to_path_buf(),
+        message: "model description is not UTF-8".into(),
+    })
+}
+
+/// How a step ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepOutcome {
+    Ok,
+    /// fmi2Discard: the FMU did not complete the step (it may be restored from a saved state).
+    Discard,
+}
+
+/// One instance of an FMU. Not thread-safe; may be moved to another thread.
+pub struct Instance {
+    api: Arc<Api>,
+    c: fmi2Component,
+    name: String,
+    sink: Box<LogSink>,
+    _callbacks: Box<fmi2CallbackFunctions>,
+}
+
+// SAFETY: an FMI 2.0 instance may be used from any thread as long as calls are not concurrent;
+// `Instance` is not `Sync`, and its methods take `&mut self` or the instance is owned.
+unsafe impl Send for Instance {}
+
+/// A saved FMU state, freed when dropped.
+pub struct FmuState<'a> {
+    inst: &'a Instance,
+    ptr: fmi2FMUstate,
+}
+
+impl Drop for FmuState<'_> {
+    fn drop(&mut self) {
+        // SAFETY: a state this instance created, freed once.
+        unsafe { (self.inst.api.fmi2FreeFMUstate)(self.inst.c, &mut self.ptr) };
+    }
+}
+
+impl Instance {
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The raw component pointer (for tests of the FMU's own checks).
+    pub fn raw(&self) -> fmi2Component {
+        self.c
+    }
+
+    /// The resolved library functions (for tests that call the C API directly).
+    pub fn api(&self) -> &Api {
+        &self.api
+    }
+
+    /// Takes the messages logged so far.
+    pub fn take_log(&self) -> Vec<LogRecord> {
+        self.sink
+            .records
+            .lock()
+            .map(|mut r| std::mem::take(&mut *r))
+            .unwrap_or_default()
+    }
+
+    fn check(&self, function: &'static str, status: fmi2Status) -> Result<fmi2Status, ImportError> {
+        if status == fmi2OK || status == fmi2Warning {
+            return Ok(status);
+        }
+        Err(ImportError::Call {
+            instance: self.name.clone(),
+            function,
+            status: status_name(status),
+            log: take_messages(&self.sink),
+        })
+    }
+
+    fn arg(&self, function: &'static str, message: String) -> ImportError {
+        ImportError::Argument {
+            instance: self.name.clone(),
+            function,
+            message,
+        }
+    }
+
+    pub fn set_debug_logging(&self, on: bool, categories: &[&str]) -> Result<(), ImportError> {
+        let cats: Vec<CString> = categories
+            .iter()
+            .map(|c| CString::new(*c).map_err(|_| self.arg("fmi2SetDebugLogging", "NUL".into())))
+            .collect::<Result<_, _>>()?;
+        let ptrs: Vec<fmi2String> = cats.iter().map(|c| c.as_ptr()).collect();
+        // SAFETY: valid instance and array.
+        let s = unsafe {
+            (self.api.fmi2SetDebugLogging)(
+                self.c,
+                if on { fmi2True } else { fmi2False },
+                ptrs.len(),
+                ptrs.as_ptr(),
+            )
+        };
+        self.check("fmi2SetDebugLogging", s).map(drop)
+    }
+
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<(), ImportError> {
+        // SAFETY: valid instance.
+        let s = unsafe {
+            (self.api.fmi2SetupExperiment)(
+                self.c,
+                tolerance.is_some() as fmi2Boolean,
+                tolerance.unwrap_or(0.0),
+                start,
+                stop.is_some() as fmi2Boolean,
+                stop.unwrap_or(0.0),
+            )
+        };
+        self.check("fmi2SetupExperiment", s).map(drop)
+    }
+
+    pub fn enter_initialization_mode(&self) -> Result<(), ImportError> {
+        // SAFETY: valid instance.
+        let s = unsafe { (self.api.fmi2EnterInitializationMode)(self.c) };
+        self.check("fmi2EnterInitializationMode", s).map(drop)
+    }
+
+    pub fn exit_initialization_mode(&self) -> Result<(), ImportError> {
+        // SAFETY: valid instance.
+        let s = unsafe { (self.api.fmi2ExitInitializationMode)(self.c) };
+        self.check("fmi2ExitInitializationMode", s).map(drop)
+    }
+
+    pub fn terminate(&self) -> Result<(), ImportError> {
+        // SAFETY: valid instance.
+        let s = unsafe { (self.api.fmi2Terminate)(self.c) };
+        self.check("fmi2Terminate", s).map(drop)
+    }
+
+    pub fn reset(&self) -> Result<(), ImportError> {
+        // SAFETY: valid instance.
+        let s = unsafe { (self.api.fmi2Reset)(self.c) };
+        self.check("fmi2Reset", s).map(drop)
+    }
+
+    pub fn get_real(&self, vrs: &[u32]) -> Result<Vec<f64>, ImportError> {
+        let mut out = vec![0.0; vrs.len()];
+        // SAFETY: arrays of len vrs.len().
+        let s =
+            unsafe { (self.api.fmi2GetReal)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        self.check("fmi2GetReal", s).map(|_| out)
+    }
+
+    pub fn get_integer(&self, vrs: &[u32]) -> Result<Vec<i32>, ImportError> {
+        let mut out = vec![0; vrs.len()];
+        // SAFETY: arrays of len vrs.len().
+        let s =
+            unsafe { (self.api.fmi2GetInteger)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        self.check("fmi2GetInteger", s).map(|_| out)
+    }
+
+    pub fn get_boolean(&self, vrs: &[u32]) -> Result<Vec<bool>, ImportError> {
+        let mut out = vec![0; vrs.len()];
+        // SAFETY: arrays of len vrs.len().
+        let s =
+            unsafe { (self.api.fmi2GetBoolean)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        self.check("fmi2GetBoolean", s)
+            .map(|_| out.into_iter().map(|b| b != fmi2False).collect())
+    }
+
+    pub fn get_string(&self, vrs: &[u32]) -> Result<Vec<String>, ImportError> {
+        let mut out: Vec<fmi2String> = vec![std::ptr::null(); vrs.len()];
+        // SAFETY: arrays of len vrs.len(); strings are copied before the next call.
+        let s =
+            unsafe { (self.api.fmi2GetString)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        self.check("fmi2GetString", s)?;
+        Ok(out
+            .into_iter()
+            .map(|p| {
+                if p.is_null() {
+                    String::new()
+                } else {
+                    // SAFETY: valid until the next call on this instance.
+                    unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+                }
+            })
+            .collect())
+    }
+
+    fn same_len(&self, f: &'static str, a: usize, b: usize) -> Result<(), ImportError> {
+        if a == b {
+            Ok(())
+        } else {
+            Err(self.arg(f, format!("{a} value references but {b} values")))
+        }
+    }
+
+    pub fn set_real(&self, vrs: &[u32], values: &[f64]) -> Result<(), ImportError> {
+        self.same_len("fmi2SetReal", vrs.len(), values.len())?;
+        // SAFETY: arrays of equal length.
+        let s = unsafe { (self.api.fmi2SetReal)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check("fmi2SetReal", s).map(drop)
+    }
+
+    pub fn set_integer(&self, vrs: &[u32], values: &[i32]) -> Result<(), ImportError> {
+        self.same_len("fmi2SetInteger", vrs.len(), values.len())?;
+        // SAFETY: arrays of equal length.
+        let s =
+            unsafe { (self.api.fmi2SetInteger)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check("fmi2SetInteger", s).map(drop)
+    }
+
+    pub fn set_boolean(&self, vrs: &[u32], values: &[bool]) -> Result<(), ImportError> {
+        self.same_len("fmi2SetBoolean", vrs.len(), values.len())?;
+        let v: Vec<fmi2Boolean> = values.iter().map(|b| *b as fmi2Boolean).collect();
+        // SAFETY: arrays of equal length.
+        let s = unsafe { (self.api.fmi2SetBoolean)(self.c, vrs.as_ptr(), vrs.len(), v.as_ptr()) };
+        self.check("fmi2SetBoolean", s).map(drop)
+    }
+
+    pub fn set_string(&self, vrs: &[u32], values: &[&str]) -> Result<(), ImportError> {
+        self.same_len("fmi2SetString", vrs.len(), values.len())?;
+        let owned: Vec<CString> = values
+            .iter()
+            .map(|s| {
+                CString::new(*s).map_err(|_| self.arg("fmi2SetString", "NUL in string".into()))
+            })
+            .collect::<Result<_, _>>()?;
+        let ptrs: Vec<fmi2String> = owned.iter().map(|s| s.as_ptr()).collect();
+        // SAFETY: arrays of equal length; strings live across the call.
+        let s = unsafe { (self.api.fmi2SetString)(self.c, vrs.as_ptr(), vrs.len(), ptrs.as_ptr()) };
+        self.check("fmi2SetString", s).map(drop)
+    }
+
+    /// fmi2DoStep. `Ok(StepOutcome::Discard)` when the FMU discarded the step.
+    pub fn do_step(&self, t: f64, h: f64) -> Result<StepOutcome, ImportError> {
+        // SAFETY: valid instance.
+        let s = unsafe { (self.api.fmi2DoStep)(self.c, t, h, fmi2True) };
+        if s == fmi2Discard {
+            return Ok(StepOutcome::Discard);
+        }
+        self.check("fmi2DoStep", s).map(|_| StepOutcome::Ok)
+    }
+
+    pub fn get_state(&self) -> Result<FmuState<'_>, ImportError> {
+        let mut ptr: fmi2FMUstate = std::ptr::null_mut();
+        // SAFETY: valid instance; ptr starts null so the FMU allocates.
+        let s = unsafe { (self.api.fmi2GetFMUstate)(self.c, &mut ptr) };
+        self.check("fmi2GetFMUstate", s)?;
+        Ok(FmuState { inst: self, ptr })
+    }
+
+    /// Overwrites an existing saved state with the current one.
+    pub fn update_state(&self, state: &mut FmuState<'_>) -> Result<(), ImportError> {
+        // SAFETY: a state of this instance.
+        let s = unsafe { (self.api.fmi2GetFMUstate)(self.c, &mut state.ptr) };
+        self.check("fmi2GetFMUstate", s).map(drop)
+    }
+
+    pub fn set_state(&self, state: &FmuState<'_>) -> Result<(), ImportError> {
+        // SAFETY: a state of this instance.
+        let s = unsafe { (self.api.fmi2SetFMUstate)(self.c, state.ptr) };
+        self.check("fmi2SetFMUstate", s).map(drop)
+    }
+
+    pub fn serialize_state(&self, state: &FmuState<'_>) -> Result<Vec<u8>, ImportError> {
+        let mut size = 0usize;
+        // SAFETY: a state of this instance.
+        let s = unsafe { (self.api.fmi2SerializedFMUstateSize)(self.c, state.ptr, &mut size) };
+        self.check("fmi2SerializedFMUstateSize", s)?;
+        let mut buf = vec![0u8; size];
+        // SAFETY: buffer of `size` bytes.
+        let s = unsafe {
+            (self.api.fmi2SerializeFMUstate)(
+                self.c,
+                state.ptr,
+                buf.as_mut_ptr() as *mut fmi2Byte,
+                size,
+            )
+        };
+        self.check("fmi2SerializeFMUstate", s).map(|_| buf)
+    }
+
+    pub fn deserialize_state(&self, bytes: &[u8]) -> Result<FmuState<'_>, ImportError> {
+        let mut ptr: fmi2FMUstate = std::ptr::null_mut();
+        // SAFETY: buffer of bytes.len() bytes.
+        let s = unsafe {
+            (self.api.fmi2DeSerializeFMUstate)(
+                self.c,
+                bytes.as_ptr() as *const fmi2Byte,
+                bytes.len(),
+                &mut ptr,
+            )
+        };
+        self.check("fmi2DeSerializeFMUstate", s)?;
+        Ok(FmuState { inst: self, ptr })
+    }
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        // SAFETY: the instance is freed exactly once; the sink and callbacks outlive the call.
+        unsafe { (self.api.fmi2FreeInstance)(self.c) };
+    }
+}

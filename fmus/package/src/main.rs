@@ -1,0 +1,213 @@
+//! `fmu-package`: turns the release-built FMU libraries into `.fmu` archives.
+//!
+//! For each FMU it reads the model description from the built library itself (the
+//! `skipsim_fmi2_model_description` symbol the export macro adds), so the shipped XML is always
+//! the one the binary checks its GUID against, and writes
+//!
+//! ```text
+//! <out>/<name>.fmu
+//!   modelDescription.xml
+//!   binaries/linux64/<modelIdentifier>.so
+//!   resources/...            (the crate's resources/ folder, when it has one)
+//!   documentation/index.html (variables, units, ranges, capabilities)
+//! ```
+//!
+//! `scripts/build-fmus.sh` builds the libraries with cargo and then calls this program.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use fmi2::description::{ModelDescription, VariableKind};
+use zip::write::SimpleFileOptions;
+
+/// The FMUs of the project: library (crate) name, crate folder, output folder.
+const FMUS: &[(&str, &str, &str)] = &[
+    ("water", "fmus/water", "fmu"),
+    ("dahlquist", "fmus/testfmus/dahlquist", "test-fmu"),
+    ("table", "fmus/testfmus/table", "test-fmu"),
+];
+
+#[derive(Parser)]
+#[command(about = "Package the built FMU libraries into .fmu archives")]
+struct Args {
+    /// Cargo's target folder (the libraries are read from <target>/release).
+    #[arg(long, default_value = "target")]
+    target: PathBuf,
+    /// Package only these FMUs (default: all).
+    names: Vec<String>,
+}
+
+fn main() {
+    let args = Args::parse();
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut failed = false;
+    for (lib, dir, out) in FMUS {
+        if !args.names.is_empty() && !args.names.iter().any(|n| n == lib) {
+            continue;
+        }
+        let so = args.target.join("release").join(format!("lib{lib}.so"));
+        let dest = args.target.join(out).join(format!("{lib}.fmu"));
+        match package(&so, &root.join(dir), &dest) {
+            Ok(md) => println!(
+                "{}: {} variables, GUID {}",
+                dest.display(),
+                md.model_variables.variables.len(),
+                md.guid
+            ),
+            Err(e) => {
+                eprintln!("error: packaging {lib}: {e}");
+                failed = true;
+            }
+        }
+    }
+    if failed {
+        std::process::exit(1);
+    }
+}
+
+fn package(so: &Path, crate_dir: &Path, dest: &Path) -> Result<ModelDescription, String> {
+    let xml = fmi2::import::embedded_description(so).map_err(|e| e.to_string())?;
+    let md = ModelDescription::from_xml(&xml).map_err(|e| e.to_string())?;
+    let id = md
+        .co_simulation
+        .as_ref()
+        .ok_or("no CoSimulation element")?
+        .model_identifier
+        .clone();
+    if let Some(parent) = dest.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+    }
+    let tmp = dest.with_extension("fmu.part");
+    let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .unix_permissions(0o644);
+    let err = |e: zip::result::ZipError| e.to_string();
+    let io = |e: std::io::Error| e.to_string();
+    zip.start_file("modelDescription.xml", opts).map_err(err)?;
+    zip.write_all(xml.as_bytes()).map_err(io)?;
+    let binary = std::fs::read(so).map_err(|e| format!("{}: {e}", so.display()))?;
+    zip.start_file(
+        format!("binaries/linux64/{id}.so"),
+        opts.unix_permissions(0o755),
+    )
+    .map_err(err)?;
+    zip.write_all(&binary).map_err(io)?;
+    let resources = crate_dir.join("resources");
+    if resources.is_dir() {
+        add_tree(&mut zip, &resources, "resources", opts)?;
+    }
+    zip.start_file("documentation/index.html", opts)
+        .map_err(err)?;
+    zip.write_all(documentation(&md).as_bytes()).map_err(io)?;
+    zip.finish().map_err(err)?;
+    std::fs::rename(&tmp, dest).map_err(|e| format!("{}: {e}", dest.display()))?;
+    Ok(md)
+}
+
+fn add_tree(
+    zip: &mut zip::ZipWriter<std::fs::File>,
+    dir: &Path,
+    prefix: &str,
+    opts: SimpleFileOptions,
+) -> Result<(), String> {
+    let mut entries: Vec<_> = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(Result::ok)
+        .collect();
+    entries.sort_by_key(|e| e.file_name());
+    for e in entries {
+        let name = format!("{prefix}/{}", e.file_name().to_string_lossy());
+        let path = e.path();
+        if path.is_dir() {
+            add_tree(zip, &path, &name, opts)?;
+        } else {
+            zip.start_file(name, opts).map_err(|e| e.to_string())?;
+            let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            zip.write_all(&bytes).map_err(|e| e.to_string())?;
+        }
+    }
+    Ok(())
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// A self-contained HTML page describing the FMU's interface.
+fn documentation(md: &ModelDescription) -> String {
+    let mut rows = String::new();
+    for v in &md.model_variables.variables {
+        let (start, range) = match &v.kind {
+            VariableKind::Real(r) => (
+                r.start.map(|s| s.to_string()).unwrap_or_default(),
+                match (r.min, r.max) {
+                    (Some(a), Some(b)) => format!("[{a}, {b}]"),
+                    _ => String::new(),
+                },
+            ),
+            VariableKind::Integer(i) => (
+                i.start.map(|s| s.to_string()).unwrap_or_default(),
+                match (i.min, i.max) {
+                    (Some(a), Some(b)) => format!("[{a}, {b}]"),
+                    _ => String::new(),
+                },
+            ),
+            VariableKind::Boolean(b) => (
+                b.start.map(|s| s.to_string()).unwrap_or_default(),
+                String::new(),
+            ),
+            VariableKind::String(s) => (s.start.clone().unwrap_or_default(), String::new()),
+            VariableKind::Enumeration(e) => (
+                e.start.map(|s| s.to_string()).unwrap_or_default(),
+                e.declared_type.clone(),
+            ),
+        };
+        rows.push_str(&format!(
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            esc(&v.name),
+            v.value_reference,
+            v.causality(),
+            v.variability(),
+            v.type_name(),
+            esc(v.unit(md).unwrap_or("")),
+            esc(&format!("{start} {range}")),
+            esc(v.description.as_deref().unwrap_or("")),
+        ));
+    }
+    let mut enums = String::new();
+    for t in md.type_definitions.iter().flat_map(|t| &t.simple_types) {
+        if let fmi2::description::SimpleTypeKind::Enumeration(e) = &t.kind {
+            enums.push_str(&format!("<h3>{}</h3><ul>", esc(&t.name)));
+            for i in &e.items {
+                enums.push_str(&format!(
+                    "<li>{} = <code>{}</code>: {}</li>",
+                    i.value,
+                    esc(&i.name),
+                    esc(i.description.as_deref().unwrap_or(""))
+                ));
+            }
+            enums.push_str("</ul>");
+        }
+    }
+    format!(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title>\n\
+<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}}table{{border-collapse:collapse}}\
+td,th{{border:1px solid #ccc;padding:.2em .5em;text-align:left}}</style></head><body>\n\
+<h1>{name}</h1><p>{desc}</p>\n<p>FMI 2.0 Co-Simulation; GUID <code>{guid}</code>; generated by {tool}.\
+ Capabilities: variable step size, get/set and serialise FMU state, no directional derivatives,\
+ no input interpolation. Several instances per process are supported (no global state).</p>\n\
+<h2>Variables</h2><table><tr><th>name</th><th>vr</th><th>causality</th><th>variability</th>\
+<th>type</th><th>unit</th><th>start [range]</th><th>description</th></tr>\n{rows}</table>\n\
+<h2>Enumerations</h2>{enums}\n<p>Part of skipsim. Out-of-range, non-finite or unknown values are refused with a logged reason.</p>\n</body></html>\n",
+        name = esc(&md.model_name),
+        desc = esc(md.description.as_deref().unwrap_or("")),
+        guid = esc(&md.guid),
+        tool = esc(md.generation_tool.as_deref().unwrap_or("")),
+    )
+}
