@@ -1475,3 +1475,324 @@ macro_rules! export_fmu {
         }
     };
 }
+
+#[cfg(test)]
+mod tests {
+    //! The call-sequence state machine, driven through the generic entry points with a tiny
+    //! counter model (no dlopen needed; the importer tests cover the C boundary).
+    use super::*;
+    use crate::model::{Causality::*, ModelInfo};
+
+    #[derive(Clone, Serialize, Deserialize)]
+    struct Counter {
+        n: f64,
+    }
+
+    impl Model for Counter {
+        fn info() -> ModelInfo {
+            let mut m = ModelInfo::new("counter", "test");
+            m.real(0, "n", Output, "1").doc("count").depends_on(&[]);
+            m.real(1, "rate", Input, "1/s").start(1.0).doc("rate");
+            m.real(2, "gain", Parameter, "1")
+                .start(1.0)
+                .range(0.0, 10.0)
+                .doc("fixed gain");
+            m.real(3, "bias", Parameter, "1")
+                .start(0.0)
+                .range(-1.0, 1.0)
+                .tunable()
+                .doc("tunable bias");
+            m.finish()
+        }
+        fn instantiate(_: &Context) -> Result<Self, String> {
+            Ok(Counter { n: 0.0 })
+        }
+        fn exit_initialization(&mut self, v: &Values, _: f64) -> Result<(), String> {
+            if v.real(2) > 5.0 {
+                return Err("gain above 5 is refused at initialisation".into());
+            }
+            Ok(())
+        }
+        fn update_outputs(&self, v: &mut Values, _: f64) -> Result<(), String> {
+            v.set_real(0, self.n + v.real(3));
+            Ok(())
+        }
+        fn do_step(
+            &mut self,
+            v: &mut Values,
+            _: f64,
+            h: f64,
+            _: &mut dyn EventLog,
+        ) -> Result<(), ModelError> {
+            if v.real(1) < 0.0 {
+                return Err(ModelError::Discard("negative rate".into()));
+            }
+            if v.real(1) > 100.0 {
+                panic!("rate too high for the test model");
+            }
+            self.n += v.real(2) * v.real(1) * h;
+            Ok(())
+        }
+    }
+
+    type M = Counter;
+
+    fn new() -> fmi2Component {
+        let cb = fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        };
+        let guid = CString::new(M::info().guid()).unwrap();
+        let c = unsafe {
+            instantiate::<M>(
+                c"a".as_ptr(),
+                fmi2CoSimulation,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &cb,
+                0,
+                0,
+            )
+        };
+        assert!(!c.is_null());
+        c
+    }
+
+    fn mode(c: fmi2Component) -> Mode {
+        unsafe { (*(c as *mut Instance<M>)).mode }
+    }
+
+    fn get(c: fmi2Component, vr: u32) -> (fmi2Status, f64) {
+        let mut x = f64::NAN;
+        let s = unsafe { get_real::<M>(c, &vr, 1, &mut x) };
+        (s, x)
+    }
+
+    fn set(c: fmi2Component, vr: u32, x: f64) -> fmi2Status {
+        unsafe { set_real::<M>(c, &vr, 1, &x) }
+    }
+
+    fn step(c: fmi2Component, t: f64, h: f64) -> fmi2Status {
+        unsafe { do_step::<M>(c, t, h, 1) }
+    }
+
+    #[test]
+    fn lifecycle_and_refusals_per_state() {
+        let c = new();
+        // instantiated: no getters, no steps, no exit, no terminate
+        assert_eq!(mode(c), Instantiated);
+        assert_eq!(get(c, 0).0, fmi2Error);
+        assert_eq!(step(c, 0.0, 0.1), fmi2Error);
+        assert_eq!(unsafe { exit_initialization_mode::<M>(c) }, fmi2Error);
+        assert_eq!(unsafe { terminate::<M>(c) }, fmi2Error);
+        assert_eq!(mode(c), Instantiated, "refusals change nothing");
+        assert_eq!(set(c, 2, 2.0), fmi2OK);
+        assert_eq!(
+            unsafe { setup_experiment::<M>(c, 0, 0.0, 0.0, 1, 1.0) },
+            fmi2OK
+        );
+        assert_eq!(unsafe { enter_initialization_mode::<M>(c) }, fmi2OK);
+        // initialisation mode: setup and step refused, getters work
+        assert_eq!(
+            unsafe { setup_experiment::<M>(c, 0, 0.0, 0.0, 0, 0.0) },
+            fmi2Error
+        );
+        assert_eq!(step(c, 0.0, 0.1), fmi2Error);
+        assert_eq!(get(c, 0), (fmi2OK, 0.0));
+        assert_eq!(unsafe { exit_initialization_mode::<M>(c) }, fmi2OK);
+        // step complete: fixed parameter refused, tunable and input accepted, outputs not settable
+        assert_eq!(mode(c), StepComplete);
+        assert_eq!(set(c, 2, 3.0), fmi2Error);
+        assert_eq!(set(c, 3, 0.5), fmi2OK);
+        assert_eq!(set(c, 0, 1.0), fmi2Error);
+        assert_eq!(step(c, 0.0, 0.5), fmi2OK);
+        assert_eq!(get(c, 0), (fmi2OK, 2.0 * 0.5 + 0.5));
+        // wrong time, bad step size, beyond stop time
+        assert_eq!(step(c, 0.2, 0.1), fmi2Error);
+        assert_eq!(step(c, 0.5, 0.0), fmi2Error);
+        assert_eq!(step(c, 0.5, f64::NAN), fmi2Error);
+        assert_eq!(step(c, 0.5, 0.6), fmi2Error);
+        assert_eq!(mode(c), StepComplete);
+        // discard -> step failed: getters and terminate only
+        assert_eq!(set(c, 1, -1.0), fmi2OK);
+        assert_eq!(step(c, 0.5, 0.1), fmi2Discard);
+        assert_eq!(mode(c), StepFailed);
+        assert_eq!(step(c, 0.5, 0.1), fmi2Error);
+        assert_eq!(set(c, 1, 1.0), fmi2Error);
+        assert_eq!(get(c, 0).0, fmi2OK);
+        assert_eq!(unsafe { terminate::<M>(c) }, fmi2OK);
+        assert_eq!(mode(c), Terminated);
+        assert_eq!(step(c, 0.5, 0.1), fmi2Error);
+        assert_eq!(get(c, 0).0, fmi2OK);
+        // reset returns to instantiated with start values
+        assert_eq!(unsafe { reset::<M>(c) }, fmi2OK);
+        assert_eq!(mode(c), Instantiated);
+        assert_eq!(unsafe { enter_initialization_mode::<M>(c) }, fmi2OK);
+        assert_eq!(get(c, 0), (fmi2OK, 0.0));
+        unsafe { free_instance::<M>(c) };
+        unsafe { free_instance::<M>(std::ptr::null_mut()) };
+    }
+
+    #[test]
+    fn bad_values_are_refused_atomically() {
+        let c = new();
+        let vrs = [2u32, 3];
+        // the second value is out of range: neither is applied
+        let vals = [4.0, 7.0];
+        assert_eq!(
+            unsafe { set_real::<M>(c, vrs.as_ptr(), 2, vals.as_ptr()) },
+            fmi2Error
+        );
+        unsafe { enter_initialization_mode::<M>(c) };
+        let mut out = [0.0; 2];
+        assert_eq!(
+            unsafe { get_real::<M>(c, vrs.as_ptr(), 2, out.as_mut_ptr()) },
+            fmi2OK
+        );
+        assert_eq!(out, [1.0, 0.0]);
+        assert_eq!(set(c, 1, f64::NAN), fmi2Error);
+        assert_eq!(set(c, 1, f64::INFINITY), fmi2Error);
+        assert_eq!(set(c, 99, 1.0), fmi2Error);
+        let mut i = 0;
+        assert_eq!(
+            unsafe { get_integer::<M>(c, &0, 1, &mut i) },
+            fmi2Error,
+            "type check"
+        );
+        assert_eq!(
+            unsafe { get_real::<M>(c, std::ptr::null(), 1, out.as_mut_ptr()) },
+            fmi2Error
+        );
+        assert_eq!(
+            unsafe { get_real::<M>(c, std::ptr::null(), 0, std::ptr::null_mut()) },
+            fmi2OK
+        );
+        // a refused initialisation stays in initialisation mode and can be retried
+        assert_eq!(set(c, 2, 6.0), fmi2OK);
+        assert_eq!(unsafe { exit_initialization_mode::<M>(c) }, fmi2Error);
+        assert_eq!(mode(c), InitializationMode);
+        assert_eq!(set(c, 2, 1.0), fmi2OK);
+        assert_eq!(unsafe { exit_initialization_mode::<M>(c) }, fmi2OK);
+        unsafe { free_instance::<M>(c) };
+    }
+
+    #[test]
+    fn a_panic_becomes_fatal_and_nothing_else_is_allowed() {
+        let c = new();
+        unsafe {
+            enter_initialization_mode::<M>(c);
+            exit_initialization_mode::<M>(c);
+        }
+        assert_eq!(set(c, 1, 1000.0), fmi2OK);
+        assert_eq!(step(c, 0.0, 0.1), fmi2Fatal);
+        assert_eq!(mode(c), Fatal);
+        assert_eq!(get(c, 0).0, fmi2Error);
+        assert_eq!(unsafe { reset::<M>(c) }, fmi2Error);
+        unsafe { free_instance::<M>(c) };
+    }
+
+    #[test]
+    fn instantiate_checks_type_and_guid() {
+        let cb = fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        };
+        let good = CString::new(M::info().guid()).unwrap();
+        let me = unsafe {
+            instantiate::<M>(
+                c"a".as_ptr(),
+                fmi2ModelExchange,
+                good.as_ptr(),
+                std::ptr::null(),
+                &cb,
+                0,
+                0,
+            )
+        };
+        assert!(me.is_null());
+        let bad = unsafe {
+            instantiate::<M>(
+                c"a".as_ptr(),
+                fmi2CoSimulation,
+                c"{0}".as_ptr(),
+                std::ptr::null(),
+                &cb,
+                0,
+                0,
+            )
+        };
+        assert!(bad.is_null());
+        let no_cb = unsafe {
+            instantiate::<M>(
+                c"a".as_ptr(),
+                fmi2CoSimulation,
+                good.as_ptr(),
+                std::ptr::null(),
+                std::ptr::null(),
+                0,
+                0,
+            )
+        };
+        assert!(no_cb.is_null());
+    }
+
+    #[test]
+    fn state_round_trip_in_memory_and_serialized() {
+        let c = new();
+        unsafe {
+            enter_initialization_mode::<M>(c);
+            exit_initialization_mode::<M>(c);
+        }
+        assert_eq!(step(c, 0.0, 1.0), fmi2OK);
+        let mut s: fmi2FMUstate = std::ptr::null_mut();
+        assert_eq!(unsafe { get_fmu_state::<M>(c, &mut s) }, fmi2OK);
+        assert_eq!(step(c, 1.0, 1.0), fmi2OK);
+        assert_eq!(get(c, 0).1, 2.0);
+        assert_eq!(unsafe { set_fmu_state::<M>(c, s) }, fmi2OK);
+        assert_eq!(get(c, 0).1, 1.0);
+        assert_eq!(step(c, 1.0, 1.0), fmi2OK, "time restored too");
+        let mut size = 0;
+        assert_eq!(
+            unsafe { serialized_fmu_state_size::<M>(c, s, &mut size) },
+            fmi2OK
+        );
+        let mut buf = vec![0 as fmi2Byte; size];
+        assert_eq!(
+            unsafe { serialize_fmu_state::<M>(c, s, buf.as_mut_ptr(), size) },
+            fmi2OK
+        );
+        assert_eq!(
+            unsafe { serialize_fmu_state::<M>(c, s, buf.as_mut_ptr(), size - 1) },
+            fmi2Error
+        );
+        let mut s2: fmi2FMUstate = std::ptr::null_mut();
+        assert_eq!(
+            unsafe { deserialize_fmu_state::<M>(c, buf.as_ptr(), size, &mut s2) },
+            fmi2OK
+        );
+        assert_eq!(unsafe { set_fmu_state::<M>(c, s2) }, fmi2OK);
+        assert_eq!(get(c, 0).1, 1.0);
+        // corrupt bytes are refused
+        buf[size - 1] ^= 0x7f;
+        buf.truncate(size - 3);
+        let mut s3: fmi2FMUstate = std::ptr::null_mut();
+        assert_eq!(
+            unsafe { deserialize_fmu_state::<M>(c, buf.as_ptr(), buf.len(), &mut s3) },
+            fmi2Error
+        );
+        assert!(s3.is_null());
+        unsafe {
+            assert_eq!(free_fmu_state::<M>(c, &mut s), fmi2OK);
+            assert!(s.is_null());
+            assert_eq!(free_fmu_state::<M>(c, &mut s2), fmi2OK);
+            assert_eq!(free_fmu_state::<M>(c, &mut s3), fmi2OK);
+            free_instance::<M>(c);
+        }
+    }
+}

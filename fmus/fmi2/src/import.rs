@@ -97,7 +97,8 @@ impl std::fmt::Display for LogRecord {
 /// Where an instance's log messages go: kept in order, optionally echoed to stderr.
 #[derive(Debug, Default)]
 pub struct LogSink {
-    records: Mutex<Vec<LogRecord>>,
+    /// All records, and how many of them an error has already quoted.
+    records: Mutex<(Vec<LogRecord>, usize)>,
     echo: bool,
 }
 
@@ -135,7 +136,7 @@ pub unsafe extern "C" fn skipsim_fmi2_log_sink(
             eprintln!("{rec}");
         }
         if let Ok(mut r) = sink.records.lock() {
-            r.push(rec);
+            r.0.push(rec);
         }
     });
 }
@@ -372,7 +373,7 @@ impl Fmu {
         opts: &InstantiateOptions,
     ) -> Result<Instance, ImportError> {
         let sink = Box::new(LogSink {
-            records: Mutex::new(Vec::new()),
+            records: Mutex::new((Vec::new(), 0)),
             echo: opts.echo_log,
         });
         let callbacks = Box::new(fmi2CallbackFunctions {
@@ -428,10 +429,19 @@ impl Fmu {
     }
 }
 
+/// The messages logged since the last error quoted them (they stay in the log).
 fn take_messages(sink: &LogSink) -> Vec<String> {
     sink.records
         .lock()
-        .map(|mut r| r.drain(..).map(|m| m.message).collect())
+        .map(|mut r| {
+            let (records, quoted) = &mut *r;
+            let new = records[*quoted..]
+                .iter()
+                .map(|m| m.message.clone())
+                .collect();
+            *quoted = records.len();
+            new
+        })
         .unwrap_or_default()
 }
 
@@ -489,8 +499,8 @@ pub struct Instance {
     _callbacks: Box<fmi2CallbackFunctions>,
 }
 
-// SAFETY: an FMI 2.0 instance may be used from any thread as long as calls are not concurrent;
-// `Instance` is not `Sync`, and its methods take `&mut self` or the instance is owned.
+// SAFETY: an FMI 2.0 instance may be used from any thread as long as calls are not concurrent.
+// `Instance` is not `Sync` (raw pointers), so its `&self` methods never run concurrently.
 unsafe impl Send for Instance {}
 
 /// A saved FMU state, freed when dropped.
@@ -526,7 +536,7 @@ impl Instance {
         self.sink
             .records
             .lock()
-            .map(|mut r| std::mem::take(&mut *r))
+            .map(|mut r| std::mem::take(&mut *r).0)
             .unwrap_or_default()
     }
 
@@ -569,7 +579,7 @@ impl Instance {
     }
 
     pub fn setup_experiment(
-        &mut self,
+        &self,
         tolerance: Option<f64>,
         start: f64,
         stop: Option<f64>,

@@ -1,0 +1,88 @@
+"""Shared fixtures: where the built FMUs are, and an fmpy instance with a capturing logger."""
+import os
+import pathlib
+import shutil
+import tempfile
+
+import pytest
+from fmpy import read_model_description, extract, calloc, free
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+)
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+PRODUCT_FMUS = ["water"]
+TEST_FMUS = ["dahlquist", "table"]
+
+
+def fmu_path(name):
+    sub = "fmu" if name in PRODUCT_FMUS else "test-fmu"
+    p = TARGET / sub / f"{name}.fmu"
+    if not p.is_file():
+        pytest.fail(f"{p} is missing: run scripts/build-fmus.sh first")
+    return str(p)
+
+
+class Captured:
+    """An FMU2Slave whose log messages are kept in `messages` as (status, category, text)."""
+
+    def __init__(self, name, guid=None, unzip_dir=None, instance_name="test"):
+        path = fmu_path(name)
+        self.md = read_model_description(path)
+        self.dir = unzip_dir or extract(path)
+        self.messages = []
+
+        def logger(env, instance, status, category, message):
+            self.messages.append((status, category.decode(), message.decode()))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.callbacks = cb
+        self.fmu = FMU2Slave(
+            guid=guid or self.md.guid,
+            unzipDirectory=self.dir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+
+    def instantiate(self):
+        self.fmu.instantiate(callbacks=self.callbacks)
+        return self
+
+    def init(self, start=0.0, stop=None):
+        self.fmu.setupExperiment(startTime=start, stopTime=stop)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        return self
+
+    def errors(self):
+        return [m for s, c, m in self.messages if s >= 3]
+
+    def close(self):
+        try:
+            self.fmu.freeInstance()
+        except Exception:
+            pass
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+@pytest.fixture
+def captured():
+    made = []
+
+    def make(name, **kw):
+        c = Captured(name, **kw)
+        made.append(c)
+        return c
+
+    yield make
+    for c in made:
+        c.close()
