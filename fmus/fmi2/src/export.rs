@@ -272,13 +272,15 @@ impl<M: Model> Instance<M> {
                     ));
                 }
             }
-            (Kind::Integer { min, max, .. }, Value::Integer(x)) => {
-                if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) {
-                    return refuse(format!(
-                        "`{}` = {x} refused: outside its range [{:?}, {:?}]",
-                        v.name, min, max
-                    ));
-                }
+            (Kind::Integer { min, max, .. }, Value::Integer(x))
+                if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) =>
+            {
+                return refuse(format!(
+                    "`{}` = {x} refused: outside its range [{}, {}]",
+                    v.name,
+                    min.map_or("-inf".into(), |m| m.to_string()),
+                    max.map_or("inf".into(), |m| m.to_string()),
+                ));
             }
             (Kind::Enumeration { type_name, .. }, Value::Integer(x)) => {
                 let t = self.info.enum_type_of(v).expect("checked by finish()");

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Runs 1000 instantiate / initialise / step / save-restore / free cycles of each FMU under
+# valgrind's memcheck and fails on any definite or indirect leak or memory error.
+# Needs the FMUs (scripts/build-fmus.sh) and valgrind.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+target="${CARGO_TARGET_DIR:-target}"
+cycles="${1:-1000}"
+if ! command -v valgrind >/dev/null; then
+    echo "leak-check: valgrind is not installed (Debian package valgrind)" >&2
+    exit 1
+fi
+cargo build --release --quiet -p fmi2 --features import --example cycle
+for fmu in "$target/fmu/water.fmu" "$target/test-fmu/dahlquist.fmu"; do
+    log="$target/leak-check-$(basename "$fmu" .fmu).log"
+    if ! valgrind --quiet --leak-check=full --errors-for-leak-kinds=definite,indirect \
+        --show-leak-kinds=definite,indirect --error-exitcode=99 \
+        "$target/release/examples/cycle" "$fmu" "$cycles" >"$log" 2>&1; then
+        cat "$log" >&2
+        echo "leak-check: valgrind found leaks or errors in $fmu (log: $log)" >&2
+        exit 1
+    fi
+    echo "leak-check: $(tail -n 1 "$log"): no leaks, no memory errors"
+done
