@@ -388,6 +388,9 @@ pub struct ScalarVariable {
     pub initial: Option<String>,
     #[serde(rename = "$value")]
     pub kind: VariableKind,
+    /// Tool-specific `<Annotations>` of the variable: accepted on reading, never written.
+    #[serde(rename = "Annotations", default, skip_serializing)]
+    pub annotations: Option<Empty>,
 }
 
 impl ScalarVariable {
@@ -611,12 +614,19 @@ pub enum DescriptionError {
 impl ModelDescription {
     /// Parses a model description and checks that it is FMI 2.0.
     pub fn from_xml(xml: &str) -> Result<Self, DescriptionError> {
-        let md: ModelDescription =
-            quick_xml::de::from_str(xml).map_err(|e| DescriptionError::Parse(e.to_string()))?;
-        if !md.fmi_version.starts_with("2.") {
-            return Err(DescriptionError::Version(md.fmi_version));
+        // The version first, so that an FMI 1.0 or 3.0 file gets a clear answer rather than
+        // the first structural difference.
+        #[derive(Deserialize)]
+        struct VersionOnly {
+            #[serde(rename = "@fmiVersion")]
+            fmi_version: String,
         }
-        Ok(md)
+        let v: VersionOnly =
+            quick_xml::de::from_str(xml).map_err(|e| DescriptionError::Parse(e.to_string()))?;
+        if !v.fmi_version.starts_with("2.") {
+            return Err(DescriptionError::Version(v.fmi_version));
+        }
+        quick_xml::de::from_str(xml).map_err(|e| DescriptionError::Parse(e.to_string()))
     }
 
     /// Writes the XML document, with declaration, indented by two spaces.
@@ -646,5 +656,108 @@ impl ModelDescription {
             .units
             .iter()
             .find(|u| u.name == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A description written the way other tools write them: both interfaces with source
+    /// files, declared types carrying the unit, vendor annotations, per-variable annotations,
+    /// default causality/variability, `derivative`/`reinit`, Boolean `1`/`0` starts.
+    const FOREIGN: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Pendulum" guid="{11111111-2222-3333-4444-555555555555}"
+    generationTool="SomeTool 4.2" numberOfEventIndicators="1" variableNamingConvention="flat">
+  <ModelExchange modelIdentifier="Pendulum"><SourceFiles><File name="all.c"/></SourceFiles></ModelExchange>
+  <CoSimulation modelIdentifier="Pendulum" canHandleVariableCommunicationStepSize="true"
+      canGetAndSetFMUstate="false"><SourceFiles><File name="all.c"/></SourceFiles></CoSimulation>
+  <UnitDefinitions>
+    <Unit name="rad"><BaseUnit rad="1"/><DisplayUnit name="deg" factor="57.2957795130823"/></Unit>
+    <Unit name="rad/s"><BaseUnit s="-1" rad="1"/></Unit>
+    <Unit name="degC"><BaseUnit K="1" offset="273.15"/></Unit>
+  </UnitDefinitions>
+  <TypeDefinitions>
+    <SimpleType name="Angle"><Real quantity="Angle" unit="rad"/></SimpleType>
+    <SimpleType name="Mode"><Enumeration><Item name="off" value="1"/><Item name="on" value="2" description="running"/></Enumeration></SimpleType>
+  </TypeDefinitions>
+  <LogCategories><Category name="logAll"/></LogCategories>
+  <DefaultExperiment startTime="0" stopTime="10" tolerance="1e-6"/>
+  <VendorAnnotations><Tool name="SomeTool"><anything goes="here"/></Tool></VendorAnnotations>
+  <ModelVariables>
+    <ScalarVariable name="phi" valueReference="0" causality="output" initial="exact">
+      <Real declaredType="Angle" start="0.5"/>
+      <Annotations><Tool name="SomeTool"><x/></Tool></Annotations>
+    </ScalarVariable>
+    <ScalarVariable name="der(phi)" valueReference="1"><Real derivative="1" unit="rad/s"/></ScalarVariable>
+    <ScalarVariable name="damped" valueReference="0" causality="parameter" variability="fixed"><Boolean start="1"/></ScalarVariable>
+    <ScalarVariable name="mode" valueReference="0" causality="parameter" variability="tunable"><Enumeration declaredType="Mode" start="2"/></ScalarVariable>
+    <ScalarVariable name="label" valueReference="0" causality="parameter" variability="fixed"><String start="a &amp; b"/></ScalarVariable>
+    <ScalarVariable name="n" valueReference="5" variability="constant"><Integer start="3"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="1" dependencies="" /></Outputs>
+    <Derivatives><Unknown index="2" dependencies="1" dependenciesKind="dependent"/></Derivatives>
+    <InitialUnknowns><Unknown index="2"/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>"#;
+
+    #[test]
+    fn reads_descriptions_written_by_other_tools() {
+        let md = ModelDescription::from_xml(FOREIGN).unwrap();
+        assert_eq!(md.model_name, "Pendulum");
+        assert_eq!(md.model_exchange.as_ref().unwrap().model_identifier, "Pendulum");
+        let cs = md.co_simulation.as_ref().unwrap();
+        assert_eq!(cs.can_get_and_set_fmu_state, Some(false));
+        let phi = md.variable("phi").unwrap();
+        assert_eq!(phi.unit(&md), Some("rad"), "unit through the declared type");
+        assert_eq!(phi.variability(), "continuous");
+        let der = md.variable("der(phi)").unwrap();
+        assert_eq!(der.causality(), "local");
+        assert!(matches!(&der.kind, VariableKind::Real(r) if r.derivative == Some(1)));
+        assert!(matches!(
+            &md.variable("damped").unwrap().kind,
+            VariableKind::Boolean(b) if b.start == Some(true)
+        ));
+        assert!(matches!(
+            &md.variable("mode").unwrap().kind,
+            VariableKind::Enumeration(e) if e.start == Some(2) && e.declared_type == "Mode"
+        ));
+        assert!(matches!(
+            &md.variable("label").unwrap().kind,
+            VariableKind::String(s) if s.start.as_deref() == Some("a & b")
+        ));
+        let out = &md.model_structure.outputs.as_ref().unwrap().unknowns[0];
+        assert_eq!(out.dependencies, Some(IndexList(vec![])), "empty, not absent");
+        let deriv = &md.model_structure.derivatives.as_ref().unwrap().unknowns[0];
+        assert_eq!(deriv.dependencies, Some(IndexList(vec![1])));
+        let init = &md.model_structure.initial_unknowns.as_ref().unwrap().unknowns[0];
+        assert_eq!(init.dependencies, None, "absent: depends on all knowns");
+        let degc = md.unit("degC").unwrap().base_unit.as_ref().unwrap();
+        assert_eq!((degc.k, degc.offset), (1, Some(273.15)));
+        assert!(phi.annotations.is_some());
+        // what we read, we write back and read again unchanged (but for annotations)
+        let again = ModelDescription::from_xml(&md.to_xml().unwrap()).unwrap();
+        let mut without = md.clone();
+        for v in &mut without.model_variables.variables {
+            v.annotations = None;
+        }
+        assert_eq!(without, again);
+    }
+
+    #[test]
+    fn refuses_other_versions_and_broken_xml() {
+        let v3 = FOREIGN.replace("fmiVersion=\"2.0\"", "fmiVersion=\"3.0\"");
+        assert!(matches!(
+            ModelDescription::from_xml(&v3),
+            Err(DescriptionError::Version(v)) if v == "3.0"
+        ));
+        let truncated = &FOREIGN[..FOREIGN.len() / 2];
+        assert!(matches!(
+            ModelDescription::from_xml(truncated),
+            Err(DescriptionError::Parse(_))
+        ));
+        let no_vars = FOREIGN.replace("ModelVariables", "ModelVariablesX");
+        assert!(ModelDescription::from_xml(&no_vars).is_err());
     }
 }

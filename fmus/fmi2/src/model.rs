@@ -689,6 +689,7 @@ impl ModelInfo {
                     variability: Some(v.variability.as_str().to_string()),
                     initial: v.initial.map(|i| i.as_str().to_string()),
                     kind,
+                    annotations: None,
                 }
             })
             .collect();
