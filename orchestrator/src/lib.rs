@@ -103,13 +103,7 @@ pub fn check(path: &Path) -> Result<String, ImportError> {
     inst.enter_initialization_mode()?;
     inst.exit_initialization_mode()?;
     inst.do_step(0.0, step)?;
-    let outputs: Vec<u32> = md
-        .model_variables
-        .variables
-        .iter()
-        .filter(|v| v.causality() == "output" && v.type_name() == "Real")
-        .map(|v| v.value_reference)
-        .collect();
+    let outputs = md.real_refs("output");
     let values = inst.get_real(&outputs)?;
     inst.terminate()?;
     Ok(format!(

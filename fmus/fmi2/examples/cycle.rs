@@ -11,22 +11,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = args.next().ok_or("usage: cycle FMU [CYCLES]")?;
     let cycles: usize = args.next().map(|n| n.parse()).transpose()?.unwrap_or(1000);
     let fmu = Fmu::open(&path)?;
-    let inputs: Vec<u32> = fmu
-        .description
-        .model_variables
-        .variables
-        .iter()
-        .filter(|v| v.causality() == "input" && v.type_name() == "Real")
-        .map(|v| v.value_reference)
-        .collect();
-    let outputs: Vec<u32> = fmu
-        .description
-        .model_variables
-        .variables
-        .iter()
-        .filter(|v| v.causality() == "output" && v.type_name() == "Real")
-        .map(|v| v.value_reference)
-        .collect();
+    let inputs = fmu.description.real_refs("input");
+    let outputs = fmu.description.real_refs("output");
     let mut checksum = 0.0;
     for i in 0..cycles {
         let inst = fmu.instantiate(&format!("cycle{i}"))?;

@@ -649,6 +649,16 @@ impl ModelDescription {
             .find(|v| v.name == name)
     }
 
+    /// Value references of the Real variables with this causality ("input", "output", ...).
+    pub fn real_refs(&self, causality: &str) -> Vec<u32> {
+        self.model_variables
+            .variables
+            .iter()
+            .filter(|v| v.causality() == causality && matches!(v.kind, VariableKind::Real(_)))
+            .map(|v| v.value_reference)
+            .collect()
+    }
+
     /// The unit definition with this name.
     pub fn unit(&self, name: &str) -> Option<&Unit> {
         self.unit_definitions
@@ -706,7 +716,10 @@ mod tests {
     fn reads_descriptions_written_by_other_tools() {
         let md = ModelDescription::from_xml(FOREIGN).unwrap();
         assert_eq!(md.model_name, "Pendulum");
-        assert_eq!(md.model_exchange.as_ref().unwrap().model_identifier, "Pendulum");
+        assert_eq!(
+            md.model_exchange.as_ref().unwrap().model_identifier,
+            "Pendulum"
+        );
         let cs = md.co_simulation.as_ref().unwrap();
         assert_eq!(cs.can_get_and_set_fmu_state, Some(false));
         let phi = md.variable("phi").unwrap();
@@ -728,10 +741,19 @@ mod tests {
             VariableKind::String(s) if s.start.as_deref() == Some("a & b")
         ));
         let out = &md.model_structure.outputs.as_ref().unwrap().unknowns[0];
-        assert_eq!(out.dependencies, Some(IndexList(vec![])), "empty, not absent");
+        assert_eq!(
+            out.dependencies,
+            Some(IndexList(vec![])),
+            "empty, not absent"
+        );
         let deriv = &md.model_structure.derivatives.as_ref().unwrap().unknowns[0];
         assert_eq!(deriv.dependencies, Some(IndexList(vec![1])));
-        let init = &md.model_structure.initial_unknowns.as_ref().unwrap().unknowns[0];
+        let init = &md
+            .model_structure
+            .initial_unknowns
+            .as_ref()
+            .unwrap()
+            .unknowns[0];
         assert_eq!(init.dependencies, None, "absent: depends on all knowns");
         let degc = md.unit("degC").unwrap().base_unit.as_ref().unwrap();
         assert_eq!((degc.k, degc.offset), (1, Some(273.15)));

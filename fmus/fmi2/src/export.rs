@@ -1539,26 +1539,21 @@ mod tests {
 
     type M = Counter;
 
+    const NO_CALLBACKS: fmi2CallbackFunctions = fmi2CallbackFunctions {
+        logger: None,
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    };
+
+    fn try_new(ty: fmi2Type, guid: &CStr, cb: *const fmi2CallbackFunctions) -> fmi2Component {
+        unsafe { instantiate::<M>(c"a".as_ptr(), ty, guid.as_ptr(), std::ptr::null(), cb, 0, 0) }
+    }
+
     fn new() -> fmi2Component {
-        let cb = fmi2CallbackFunctions {
-            logger: None,
-            allocateMemory: None,
-            freeMemory: None,
-            stepFinished: None,
-            componentEnvironment: std::ptr::null_mut(),
-        };
         let guid = CString::new(M::info().guid()).unwrap();
-        let c = unsafe {
-            instantiate::<M>(
-                c"a".as_ptr(),
-                fmi2CoSimulation,
-                guid.as_ptr(),
-                std::ptr::null(),
-                &cb,
-                0,
-                0,
-            )
-        };
+        let c = try_new(fmi2CoSimulation, &guid, &NO_CALLBACKS);
         assert!(!c.is_null());
         c
     }
@@ -1698,50 +1693,10 @@ mod tests {
 
     #[test]
     fn instantiate_checks_type_and_guid() {
-        let cb = fmi2CallbackFunctions {
-            logger: None,
-            allocateMemory: None,
-            freeMemory: None,
-            stepFinished: None,
-            componentEnvironment: std::ptr::null_mut(),
-        };
         let good = CString::new(M::info().guid()).unwrap();
-        let me = unsafe {
-            instantiate::<M>(
-                c"a".as_ptr(),
-                fmi2ModelExchange,
-                good.as_ptr(),
-                std::ptr::null(),
-                &cb,
-                0,
-                0,
-            )
-        };
-        assert!(me.is_null());
-        let bad = unsafe {
-            instantiate::<M>(
-                c"a".as_ptr(),
-                fmi2CoSimulation,
-                c"{0}".as_ptr(),
-                std::ptr::null(),
-                &cb,
-                0,
-                0,
-            )
-        };
-        assert!(bad.is_null());
-        let no_cb = unsafe {
-            instantiate::<M>(
-                c"a".as_ptr(),
-                fmi2CoSimulation,
-                good.as_ptr(),
-                std::ptr::null(),
-                std::ptr::null(),
-                0,
-                0,
-            )
-        };
-        assert!(no_cb.is_null());
+        assert!(try_new(fmi2ModelExchange, &good, &NO_CALLBACKS).is_null());
+        assert!(try_new(fmi2CoSimulation, c"{0}", &NO_CALLBACKS).is_null());
+        assert!(try_new(fmi2CoSimulation, &good, std::ptr::null()).is_null());
     }
 
     #[test]

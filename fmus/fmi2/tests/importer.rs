@@ -227,3 +227,16 @@ fn log_messages_arrive_formatted() {
         log[0].message
     );
 }
+
+#[test]
+fn percent_signs_in_messages_are_not_format_directives() {
+    // The FMU passes its message as the printf format with `%` doubled: a host that formats
+    // it (this importer's C shim) gets the text back exactly, and `%s` reads no argument.
+    let fmu = dahlquist();
+    let inst = fmu.instantiate("pct").unwrap();
+    let e = inst
+        .set_debug_logging(true, &["log%s%n%dCategory"])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown log category `log%s%n%dCategory`"), "{e}");
+}
