@@ -314,13 +314,21 @@ impl Fmu {
             )));
         }
         let api = Api::load(&library)?;
-        // SAFETY: resolved with its declared signature; returns a static string.
-        let version = unsafe { CStr::from_ptr((api.fmi2GetVersion)()) }
-            .to_string_lossy()
-            .into_owned();
-        if !version.starts_with("2.") {
+        let text = |p: *const c_char| {
+            // SAFETY: a null check, then a C string the library returns (static by the standard).
+            (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+        };
+        // SAFETY: resolved with their declared signatures.
+        let (version, platform) =
+            unsafe { (text((api.fmi2GetVersion)()), text((api.fmi2GetTypesPlatform)())) };
+        if !version.as_deref().is_some_and(|v| v.starts_with("2.")) {
             return Err(open_err(format!(
-                "the library reports fmiVersion {version}, the description 2.0"
+                "the library reports fmiVersion {version:?}, the description 2.0"
+            )));
+        }
+        if platform.as_deref() != Some("default") {
+            return Err(open_err(format!(
+                "the library was built for types platform {platform:?}, not \"default\""
             )));
         }
         Ok(Fmu {
