@@ -319,8 +319,12 @@ impl Fmu {
             (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
         };
         // SAFETY: resolved with their declared signatures.
-        let (version, platform) =
-            unsafe { (text((api.fmi2GetVersion)()), text((api.fmi2GetTypesPlatform)())) };
+        let (version, platform) = unsafe {
+            (
+                text((api.fmi2GetVersion)()),
+                text((api.fmi2GetTypesPlatform)()),
+            )
+        };
         if !version.as_deref().is_some_and(|v| v.starts_with("2.")) {
             return Err(open_err(format!(
                 "the library reports fmiVersion {version:?}, the description 2.0"

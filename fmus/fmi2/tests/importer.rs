@@ -238,5 +238,8 @@ fn percent_signs_in_messages_are_not_format_directives() {
         .set_debug_logging(true, &["log%s%n%dCategory"])
         .unwrap_err()
         .to_string();
-    assert!(e.contains("unknown log category `log%s%n%dCategory`"), "{e}");
+    assert!(
+        e.contains("unknown log category `log%s%n%dCategory`"),
+        "{e}"
+    );
 }
