@@ -1,1 +1,295 @@
-//! Robot and scene data (URDF) read into typed kinematic trees: not built yet (see the arm FMU issue).
+//! Robot and scene data of skipsim, read into typed kinematic trees that the arm FMU and the
+//! planner share.
+//!
+//! The data files live in `models/data/` (credits in `data/CREDITS.md`): `iiwa7.urdf`,
+//! `iiwa14.urdf`, `wsg_50.urdf` and `scene.toml`. FMUs ship them in their `resources/`
+//! folder and read them from there; [`data_dir`] is the copy in this repository.
+//!
+//! - [`Robot`]: a URDF as links (mass properties, collision shapes) and joints (frames, axes,
+//!   limits, damping, armature from the motor's gear ratio and rotor inertia).
+//! - [`Scene`]: `scene.toml`: robot model and base, gripper mount and grasp frame, table,
+//!   rock, water.
+//! - [`Arm`]: the arm with the gripper mounted and the grasp frame, ready for kinematics.
+//!
+//! Every error names the file and, where it applies, the element.
+#![deny(unsafe_code)]
+
+pub mod robot;
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde::Deserialize;
+
+pub use robot::{Collision, Joint, JointKind, Limits, Link, MassProperties, Robot, Shape};
+
+/// An error reading model data.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("{file}: {message}")]
+    File { file: PathBuf, message: String },
+    #[error("{file}: {element}: {message}")]
+    Element {
+        file: PathBuf,
+        element: String,
+        message: String,
+    },
+}
+
+impl ModelError {
+    pub(crate) fn file(file: impl Into<PathBuf>, message: impl ToString) -> Self {
+        ModelError::File {
+            file: file.into(),
+            message: message.to_string(),
+        }
+    }
+}
+
+/// The `models/data` folder of this repository (for tests, tools and the command line; FMUs
+/// read the copy in their resources).
+pub fn data_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data")
+}
+
+/// The two arms the project models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ArmModel {
+    Iiwa7,
+    Iiwa14,
+}
+
+impl ArmModel {
+    pub fn urdf(self) -> &'static str {
+        match self {
+            ArmModel::Iiwa7 => "iiwa7.urdf",
+            ArmModel::Iiwa14 => "iiwa14.urdf",
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            ArmModel::Iiwa7 => "iiwa7",
+            ArmModel::Iiwa14 => "iiwa14",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    pub model: ArmModel,
+    pub base_xyz: [f64; 3],
+    pub base_rpy: [f64; 3],
+    pub q0: [f64; 7],
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GripperSpec {
+    pub urdf: String,
+    pub parent: String,
+    pub xyz: [f64; 3],
+    pub rpy: [f64; 3],
+    pub grasp_xyz: [f64; 3],
+    pub force_limit: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    pub center: [f64; 3],
+    pub size: [f64; 3],
+    pub friction: f64,
+}
+
+impl TableSpec {
+    /// Height of the table top (m).
+    pub fn top(&self) -> f64 {
+        self.center[2] + self.size[2] / 2.0
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RockSpec {
+    pub radius: f64,
+    pub thickness: f64,
+    pub mass: f64,
+    pub position: [f64; 3],
+    pub friction: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaterSpec {
+    pub surface_z: f64,
+    pub shore_x: f64,
+}
+
+/// `scene.toml`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub robot: RobotSpec,
+    pub gripper: GripperSpec,
+    pub table: TableSpec,
+    pub rock: RockSpec,
+    pub water: WaterSpec,
+    /// The folder the scene was read from (its URDFs are looked up there).
+    #[serde(skip)]
+    pub dir: PathBuf,
+}
+
+fn iso(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+impl Scene {
+    /// Reads `dir/scene.toml` and checks it (positive sizes and masses, the rock on the table).
+    pub fn load(dir: impl AsRef<Path>) -> Result<Scene, ModelError> {
+        let dir = dir.as_ref();
+        let path = dir.join("scene.toml");
+        let text = std::fs::read_to_string(&path).map_err(|e| ModelError::file(&path, e))?;
+        let mut scene: Scene = toml::from_str(&text).map_err(|e| ModelError::file(&path, e))?;
+        scene.dir = dir.to_path_buf();
+        scene.check(&path)?;
+        Ok(scene)
+    }
+
+    fn check(&self, path: &Path) -> Result<(), ModelError> {
+        let bad = |element: &str, message: String| ModelError::Element {
+            file: path.to_path_buf(),
+            element: element.to_string(),
+            message,
+        };
+        let r = &self.rock;
+        if !(r.radius > 0.0 && r.thickness > 0.0 && r.mass > 0.0) {
+            return Err(bad(
+                "[rock]",
+                "radius, thickness and mass must be positive".into(),
+            ));
+        }
+        if self.table.size.iter().any(|s| *s <= 0.0) {
+            return Err(bad("[table]", "size must be positive".into()));
+        }
+        if !(self.gripper.force_limit > 0.0 && self.gripper.force_limit.is_finite()) {
+            return Err(bad("[gripper]", "force_limit must be positive".into()));
+        }
+        if r.friction < 0.0 || self.table.friction < 0.0 {
+            return Err(bad(
+                "[rock] / [table]",
+                "friction must not be negative".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    pub fn base(&self) -> Isometry3<f64> {
+        iso(self.robot.base_xyz, self.robot.base_rpy)
+    }
+
+    /// Rock volume density (kg/m^3) for its mass and size.
+    pub fn rock_density(&self) -> f64 {
+        let r = &self.rock;
+        r.mass / (std::f64::consts::PI * r.radius * r.radius * r.thickness)
+    }
+}
+
+/// The arm with the gripper mounted, and where the grasp frame is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Arm {
+    pub model: ArmModel,
+    pub robot: Robot,
+    pub base: Isometry3<f64>,
+    /// Movable joints of the arm (indices into `robot.joints`), base to tip: `q[0..7]`.
+    pub arm_joints: [usize; 7],
+    /// The finger joints (left, right).
+    pub finger_joints: [usize; 2],
+    /// The link the grasp frame is attached to (the gripper body) and its offset.
+    pub grasp_link: usize,
+    pub grasp_offset: Isometry3<f64>,
+}
+
+impl Arm {
+    /// The arm of `scene` (its model unless `model` overrides it) with the gripper mounted.
+    pub fn load(scene: &Scene, model: Option<ArmModel>) -> Result<Arm, ModelError> {
+        let model = model.unwrap_or(scene.robot.model);
+        let arm_path = scene.dir.join(model.urdf());
+        let mut robot = Robot::load(&arm_path)?;
+        let gripper_path = scene.dir.join(&scene.gripper.urdf);
+        let gripper = Robot::load(&gripper_path)?;
+        let g = &scene.gripper;
+        robot.attach(&gripper, &g.parent, iso(g.xyz, g.rpy))?;
+        let names = |prefix: &str| -> Vec<usize> {
+            robot
+                .movable()
+                .into_iter()
+                .filter(|i| robot.joints[*i].name.starts_with(prefix))
+                .collect()
+        };
+        let arm: Vec<usize> = names("iiwa_joint_");
+        let fingers: Vec<usize> = names("wsg_");
+        let arm_joints: [usize; 7] = arm.try_into().map_err(|v: Vec<usize>| {
+            ModelError::file(
+                &arm_path,
+                format!("expected 7 arm joints `iiwa_joint_*`, found {}", v.len()),
+            )
+        })?;
+        let finger_joints: [usize; 2] = fingers.try_into().map_err(|v: Vec<usize>| {
+            ModelError::file(
+                &gripper_path,
+                format!("expected 2 finger joints `wsg_*`, found {}", v.len()),
+            )
+        })?;
+        let grasp_link = offset_root(&robot, &gripper);
+        Ok(Arm {
+            model,
+            robot,
+            base: scene.base(),
+            arm_joints,
+            finger_joints,
+            grasp_link,
+            grasp_offset: iso(g.grasp_xyz, [0.0; 3]),
+        })
+    }
+
+    /// Limits of the seven arm joints.
+    pub fn arm_limits(&self) -> [Limits; 7] {
+        self.arm_joints.map(|j| self.robot.joints[j].limits)
+    }
+
+    /// World pose of every link for arm joints `q` and finger openings `fingers`.
+    pub fn link_poses(&self, q: &[f64; 7], fingers: [f64; 2]) -> Vec<Isometry3<f64>> {
+        let movable = self.robot.movable();
+        let mut all = vec![0.0; movable.len()];
+        for (k, j) in movable.iter().enumerate() {
+            if let Some(i) = self.arm_joints.iter().position(|a| a == j) {
+                all[k] = q[i];
+            } else if let Some(i) = self.finger_joints.iter().position(|a| a == j) {
+                all[k] = fingers[i];
+            }
+        }
+        self.robot.forward_kinematics(&self.base, &all)
+    }
+
+    /// World pose of the grasp frame for arm joints `q`.
+    pub fn grasp_pose(&self, q: &[f64; 7]) -> Isometry3<f64> {
+        self.link_poses(q, [0.0, 0.0])[self.grasp_link] * self.grasp_offset
+    }
+
+    /// The direction the gripper approaches along (body +y) at `q`, world frame.
+    pub fn approach(&self, q: &[f64; 7]) -> Vector3<f64> {
+        self.grasp_pose(q).rotation * Vector3::y()
+    }
+}
+
+/// Index of `gripper`'s root link after it was attached to `robot` (its links come last).
+fn offset_root(robot: &Robot, gripper: &Robot) -> usize {
+    robot.links.len() - gripper.links.len() + gripper.root
+}
+
+#[cfg(test)]
+mod tests;

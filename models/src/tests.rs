@@ -1,0 +1,258 @@
+use super::*;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+fn scene() -> Scene {
+    Scene::load(data_dir()).unwrap()
+}
+
+fn close(a: &Isometry3<f64>, b: &Isometry3<f64>, tol: f64) -> bool {
+    (a.translation.vector - b.translation.vector).norm() < tol
+        && a.rotation.angle_to(&b.rotation) < tol
+}
+
+#[test]
+fn iiwa7_forward_kinematics_reproduces_the_sdf_link_poses() {
+    // The SDF poses each link in the model frame at q = 0 (angles 1.5708/3.14159 meaning
+    // pi/2 and pi); the URDF was derived parent-to-child, so FK at q = 0 must give them back.
+    let r = Robot::load(data_dir().join("iiwa7.urdf")).unwrap();
+    let sdf = [
+        ("iiwa_link_1", [0.0, 0.0, 0.1575], [0.0, 0.0, 0.0]),
+        ("iiwa_link_2", [0.0, 0.0, 0.3405], [FRAC_PI_2, 0.0, -PI]),
+        ("iiwa_link_3", [0.0, 0.0, 0.5245], [0.0, 0.0, 0.0]),
+        ("iiwa_link_4", [0.0, 0.0, 0.74], [FRAC_PI_2, 0.0, 0.0]),
+        ("iiwa_link_5", [0.0, 0.0, 0.924], [0.0, 0.0, -PI]),
+        ("iiwa_link_6", [0.0, 0.0, 1.1395], [FRAC_PI_2, 0.0, -PI]),
+        ("iiwa_link_7", [0.0, 0.0, 1.22], [0.0, 0.0, 0.0]),
+    ];
+    let poses = r.forward_kinematics(&Isometry3::identity(), &[0.0; 7]);
+    for (name, xyz, rpy) in sdf {
+        let got = poses[r.link(name).unwrap()];
+        assert!(close(&got, &iso(xyz, rpy), 1e-9), "{name}: {got:?}");
+    }
+    // joint axes in the model frame, as the SDF states them
+    let model_axes = [
+        [0., 0., 1.],
+        [0., 1., 0.],
+        [0., 0., 1.],
+        [0., -1., 0.],
+        [0., 0., 1.],
+        [0., 1., 0.],
+        [0., 0., 1.],
+    ];
+    for (j, axis) in r.joints.iter().zip(model_axes) {
+        let world = poses[j.child].rotation * j.axis.into_inner();
+        assert!(
+            (world - Vector3::from(axis)).norm() < 1e-9,
+            "{}: {world}",
+            j.name
+        );
+    }
+}
+
+#[test]
+fn bending_the_shoulder_swings_the_flange_on_a_circle() {
+    let r = Robot::load(data_dir().join("iiwa7.urdf")).unwrap();
+    let mut q = [0.0; 7];
+    q[1] = FRAC_PI_2; // joint 2 about model +y: +z turns towards +x
+    let p = r.forward_kinematics(&Isometry3::identity(), &q)[r.link("iiwa_link_7").unwrap()];
+    assert!((p.translation.vector - Vector3::new(1.22 - 0.3405, 0.0, 0.3405)).norm() < 1e-12);
+    // joint 1 then only turns that about z
+    q[0] = 0.3;
+    let p = r.forward_kinematics(&Isometry3::identity(), &q)[r.link("iiwa_link_7").unwrap()];
+    let expect = Vector3::new(0.8795 * 0.3f64.cos(), 0.8795 * 0.3f64.sin(), 0.3405);
+    assert!((p.translation.vector - expect).norm() < 1e-12);
+}
+
+#[test]
+fn published_limits_and_armature() {
+    let cases = [
+        (
+            "iiwa14.urdf",
+            [1.484, 1.484, 1.745, 1.309, 2.269, 2.356, 2.356],
+            [320., 320., 176., 176., 110., 40., 40.],
+            160.0f64.powi(2) * 1.321e-4,
+        ),
+        (
+            "iiwa7.urdf",
+            [1.71, 1.71, 1.745, 2.269, 2.443, PI, PI], // DESIGN.md: ... 3.142, 3.142
+            [176., 176., 110., 110., 110., 40., 40.],
+            160.0f64.powi(2) * 7.171875e-5,
+        ),
+    ];
+    for (file, vel, eff, armature_1) in cases {
+        let r = Robot::load(data_dir().join(file)).unwrap();
+        let joints: Vec<&Joint> = r.movable().into_iter().map(|i| &r.joints[i]).collect();
+        assert_eq!(joints.len(), 7, "{file}");
+        for (i, j) in joints.iter().enumerate() {
+            assert_eq!(j.kind, JointKind::Revolute);
+            assert!(
+                (j.limits.velocity - vel[i]).abs() < 1e-3,
+                "{file} {} velocity",
+                j.name
+            );
+            assert_eq!(j.limits.effort, eff[i], "{file} {} effort", j.name);
+            assert!(j.limits.acceleration.is_some_and(|a| a > 5.0));
+            assert!(j.limits.lower < -2.0 && j.limits.upper > 2.0);
+            assert!(
+                j.armature > 0.5,
+                "{file} {}: armature {}",
+                j.name,
+                j.armature
+            );
+        }
+        assert!(
+            (joints[0].armature - armature_1).abs() < 1e-9,
+            "{file}: {}",
+            joints[0].armature
+        );
+        assert!(r.links.iter().all(|l| l.mass.mass > 0.0));
+    }
+}
+
+#[test]
+fn gripper_is_mounted_and_the_grasp_frame_sits_between_the_fingers() {
+    let s = scene();
+    let arm = Arm::load(&s, None).unwrap();
+    assert_eq!(arm.model, ArmModel::Iiwa7);
+    assert_eq!(arm.robot.movable().len(), 9);
+    let q = [0.0; 7];
+    let poses = arm.link_poses(&q, [0.02, 0.02]);
+    let flange = poses[arm.robot.link("iiwa_link_7").unwrap()];
+    let grasp = arm.grasp_pose(&q);
+    // at q = 0 the arm points up: the gripper approaches along +z, 0.114 + 0.11 above link 7
+    assert!(
+        (grasp.translation.vector - flange.translation.vector - Vector3::new(0.0, 0.0, 0.224))
+            .norm()
+            < 1e-12
+    );
+    assert!((arm.approach(&q) - Vector3::z()).norm() < 1e-12);
+    // fingers open symmetrically about the grasp point
+    let l = poses[arm.robot.link("wsg_left_finger").unwrap()]
+        .translation
+        .vector;
+    let r = poses[arm.robot.link("wsg_right_finger").unwrap()]
+        .translation
+        .vector;
+    assert!(((l - r).norm() - 0.04).abs() < 1e-12);
+    let mid = (l + r) / 2.0;
+    assert!(
+        (mid - grasp.translation.vector).norm() < 0.04,
+        "finger centres near the grasp point"
+    );
+    // both arm models mount
+    assert_eq!(
+        Arm::load(&s, Some(ArmModel::Iiwa14)).unwrap().model,
+        ArmModel::Iiwa14
+    );
+}
+
+#[test]
+fn scene_matches_the_paper() {
+    let s = scene();
+    assert_eq!(
+        (s.rock.radius, s.rock.thickness, s.rock.mass),
+        (0.035, 0.015, 0.25)
+    );
+    assert!((s.table.top() - 0.25).abs() < 1e-12);
+    assert!(
+        (s.rock.position[2] - s.rock.thickness / 2.0 - s.table.top()).abs() < 1e-12,
+        "rock lies on the table"
+    );
+    assert_eq!(s.water.surface_z, 0.0);
+    // q0 holds the gripper above the table, pointing down
+    let arm = Arm::load(&s, None).unwrap();
+    let g = arm.grasp_pose(&s.robot.q0).translation.vector;
+    assert!((g.z - s.table.top() - 0.15).abs() < 0.01, "{g}");
+    assert!((g.y - (-0.45)).abs() < 0.01 && g.x.abs() < 1e-9, "{g}");
+    assert!(arm.approach(&s.robot.q0).z < -0.999);
+}
+
+fn from(text: &str) -> Result<Robot, ModelError> {
+    Robot::from_urdf(text, Path::new("test.urdf"))
+}
+
+const TWO_LINKS: &str = r#"<robot name="r">
+  <link name="a"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="b"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+</robot>"#;
+
+#[test]
+fn bad_files_name_the_file_and_the_element() {
+    assert!(from(TWO_LINKS).is_ok());
+    let e = from(&TWO_LINKS.replace(r#"<child link="b"/>"#, r#"<child link="c"/>"#))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("test.urdf")
+            && e.contains("joint `j`")
+            && e.contains("child link `c` does not exist"),
+        "{e}"
+    );
+    let e = from(&TWO_LINKS.replace(r#"effort="10""#, r#"effort="0""#))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("joint `j`") && e.contains("positive velocity and effort"),
+        "{e}"
+    );
+    let e = from(&TWO_LINKS.replace(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 0"/>"#))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("axis has zero length"), "{e}");
+    let e = from(
+        &TWO_LINKS
+            .replace(r#"ixx="1" ixy="0""#, r#"ixx="-5" ixy="0""#)
+            .replacen("-5", "1", 0),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("link `a`") && e.contains("positive semi-definite"),
+        "{e}"
+    );
+    let e = from("<robot name=\"r\"><link name=\"a\"")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("test.urdf: not a valid URDF"), "{e}");
+    let e = Robot::load("/nonexistent/arm.urdf")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("/nonexistent/arm.urdf:"), "{e}");
+    let two_roots = TWO_LINKS.replace(r#"<joint name="j""#, r#"<joint name="j" "#).replace(
+        "</robot>",
+        r#"<link name="c"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>"#,
+    );
+    let e = from(&two_roots).unwrap_err().to_string();
+    assert!(e.contains("exactly one root link, found 2"), "{e}");
+}
+
+#[test]
+fn bad_scene_files_are_refused_with_the_reason() {
+    let dir = std::env::temp_dir().join(format!("skipsim-scene-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = std::fs::read_to_string(data_dir().join("scene.toml")).unwrap();
+    std::fs::write(
+        dir.join("scene.toml"),
+        good.replace("mass = 0.25", "mass = -1"),
+    )
+    .unwrap();
+    let e = Scene::load(&dir).unwrap_err().to_string();
+    assert!(e.contains("scene.toml") && e.contains("[rock]"), "{e}");
+    std::fs::write(
+        dir.join("scene.toml"),
+        good.replace("[water]", "[water]\ncolour = \"blue\""),
+    )
+    .unwrap();
+    let e = Scene::load(&dir).unwrap_err().to_string();
+    assert!(e.contains("colour"), "{e}");
+    std::fs::write(
+        dir.join("scene.toml"),
+        good.replace("model = \"iiwa7\"", "model = \"ur5\""),
+    )
+    .unwrap();
+    let e = Scene::load(&dir).unwrap_err().to_string();
+    assert!(e.contains("ur5"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
