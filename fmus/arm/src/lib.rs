@@ -1,1 +1,9 @@
-//! The arm FMU: not built yet (see the project's issues). The crate exists so that the workspace has its final layout.
+//! The arm-plus-gripper multibody of skipsim (work in progress, see issue 3): the rapier3d-f64
+//! world of iiwa + WSG 50 + rock + table with the joint servo ([`world`]). The FMU export
+//! follows when the model is complete.
+#![deny(unsafe_code)]
+
+pub mod world;
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,605 @@
+//! The rapier3d-f64 world of the full scene: the arm as a reduced-coordinate multibody with
+//! the gripper's fingers as prismatic joints of the same multibody, the table fixed, the rock a
+//! dynamic cylinder with CCD. The water is not a collider: its force comes in as an input.
+//!
+//! The joint servo runs at every physics sub-step, as the iiwa's own controller does: PD on
+//! the set-points plus gravity compensation (computed from the same link data on the
+//! `models` kinematic tree at the measured posture) plus the feed-forward torque, clipped to the
+//! published effort limits when limits are enforced, applied as joint torques (equal and
+//! opposite body torques on child and parent). Touching rapier's motor targets every step would
+//! make it rebuild its joint set-up (DESIGN.md), hence computed torques.
+
+use std::f64::consts::FRAC_PI_2;
+
+use models::{Arm, JointKind, Scene};
+use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
+use rapier3d_f64::math::{Pose, Rotation, Vector};
+use rapier3d_f64::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub fn to_vec(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+pub fn from_vec(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+pub fn to_pose(iso: &Isometry3<f64>) -> Pose {
+    let q = iso.rotation;
+    Pose::from_parts(
+        to_vec(&iso.translation.vector),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
+}
+
+pub fn from_pose(p: &Pose) -> Isometry3<f64> {
+    let r = p.rotation;
+    Isometry3::from_parts(
+        from_vec(p.translation).into(),
+        UnitQuaternion::new_normalize(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)),
+    )
+}
+
+fn to_mat(m: &Matrix3<f64>) -> rapier3d_f64::math::Matrix {
+    rapier3d_f64::math::Matrix::from_cols(
+        Vector::new(m[(0, 0)], m[(1, 0)], m[(2, 0)]),
+        Vector::new(m[(0, 1)], m[(1, 1)], m[(2, 1)]),
+        Vector::new(m[(0, 2)], m[(1, 2)], m[(2, 2)]),
+    )
+}
+
+/// Servo gains and limits of the nine joints (seven arm joints, two fingers).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Servo {
+    pub kp: [f64; 7],
+    pub kd: [f64; 7],
+    /// Finger PD (per finger, on its opening) and the grip force limit (N).
+    pub finger_kp: f64,
+    pub finger_kd: f64,
+    pub force_limit: f64,
+    /// Clip arm torques to the published efforts.
+    pub limits: bool,
+    /// Add the gravity-compensation torques.
+    pub gravity_compensation: bool,
+}
+
+impl Default for Servo {
+    fn default() -> Self {
+        Servo {
+            kp: [4000.0, 4000.0, 3000.0, 3000.0, 1500.0, 800.0, 800.0],
+            kd: [200.0, 200.0, 120.0, 120.0, 50.0, 20.0, 20.0],
+            finger_kp: 2000.0,
+            finger_kd: 10.0,
+            force_limit: 40.0,
+            limits: true,
+            gravity_compensation: true,
+        }
+    }
+}
+
+/// Set-points and feed-forward the servo follows.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Commands {
+    pub q: [f64; 7],
+    pub qd: [f64; 7],
+    pub tau_ff: [f64; 7],
+    /// Commanded distance between the finger pads (m).
+    pub width: f64,
+}
+
+/// Measured state of the arm after a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ArmState {
+    pub q: [f64; 7],
+    pub qd: [f64; 7],
+    /// Joint torques the servo applied in the last sub-step (N m).
+    pub tau: [f64; 7],
+    pub width: f64,
+    /// Grip force of the last sub-step (N, positive closing).
+    pub grip_force: f64,
+}
+
+/// The physics of the full scene.
+#[derive(Serialize, Deserialize)]
+pub struct World {
+    pub params: IntegrationParameters,
+    islands: IslandManager,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    pub bodies: RigidBodySet,
+    pub colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    #[serde(skip)]
+    ccd: CCDSolver,
+    #[serde(skip, default = "PhysicsPipeline::new")]
+    pipeline: PhysicsPipeline,
+    /// Body of each `models` link.
+    link_body: Vec<RigidBodyHandle>,
+    /// Multibody joint of the seven arm joints and two fingers.
+    joints: [MultibodyJointHandle; 9],
+    /// Link indices of the child of each of those joints (for gravity compensation).
+    pub rock: RigidBodyHandle,
+    pub rock_collider: ColliderHandle,
+    pub finger_colliders: [ColliderHandle; 2],
+    pub gravity: Vector3<f64>,
+    /// Last applied torques and forces.
+    applied: [f64; 9],
+}
+
+impl Clone for World {
+    fn clone(&self) -> Self {
+        World {
+            params: self.params,
+            islands: self.islands.clone(),
+            broad_phase: self.broad_phase.clone(),
+            narrow_phase: self.narrow_phase.clone(),
+            bodies: self.bodies.clone(),
+            colliders: self.colliders.clone(),
+            impulse_joints: self.impulse_joints.clone(),
+            multibody_joints: self.multibody_joints.clone(),
+            ccd: self.ccd.clone(),
+            pipeline: PhysicsPipeline::new(),
+            link_body: self.link_body.clone(),
+            joints: self.joints,
+            rock: self.rock,
+            rock_collider: self.rock_collider,
+            finger_colliders: self.finger_colliders,
+            gravity: self.gravity,
+            applied: self.applied,
+        }
+    }
+}
+
+/// Collision groups: the arm does not collide with itself (one multibody; self-contacts are
+/// off) and nothing collides with the water (there is no water collider).
+const ARM: Group = Group::GROUP_1;
+const FINGERS: Group = Group::GROUP_2;
+const TABLE: Group = Group::GROUP_3;
+const ROCK: Group = Group::GROUP_4;
+
+/// Builds the scene. `q0` and `width0` are the initial posture and finger-pad distance.
+pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> World {
+    let mut bodies = RigidBodySet::new();
+    let mut colliders = ColliderSet::new();
+    let mut multibody_joints = MultibodyJointSet::new();
+    let robot = &arm.robot;
+    let poses = arm.link_poses(&[0.0; 7], [0.0, 0.0]);
+    let fingers: Vec<usize> = arm
+        .finger_joints
+        .iter()
+        .map(|j| robot.joints[*j].child)
+        .collect();
+    let mut link_body = Vec::with_capacity(robot.links.len());
+    for (i, link) in robot.links.iter().enumerate() {
+        let builder = if i == robot.root {
+            RigidBodyBuilder::fixed()
+        } else {
+            RigidBodyBuilder::dynamic()
+        };
+        let mp = MassProperties::with_inertia_matrix(
+            to_vec(&link.mass.com),
+            link.mass.mass,
+            to_mat(&link.mass.inertia),
+        );
+        let body = bodies.insert(
+            builder
+                .pose(to_pose(&poses[i]))
+                .additional_mass_properties(mp)
+                .can_sleep(false),
+        );
+        let is_finger = fingers.contains(&i);
+        let (member, filter) = if is_finger {
+            (FINGERS, ROCK)
+        } else {
+            (ARM, TABLE | ROCK)
+        };
+        for c in &link.collisions {
+            let shape = match c.shape {
+                models::Shape::Box { half_extents: h } => ColliderBuilder::cuboid(h.x, h.y, h.z),
+                models::Shape::Capsule {
+                    radius,
+                    half_length,
+                } => ColliderBuilder::capsule_z(half_length, radius),
+                models::Shape::Cylinder {
+                    radius,
+                    half_length,
+                } => ColliderBuilder::cylinder(half_length, radius).rotation(Vector::X * FRAC_PI_2),
+                models::Shape::Sphere { radius } => ColliderBuilder::ball(radius),
+            };
+            colliders.insert_with_parent(
+                shape
+                    .position(to_pose(&c.origin))
+                    .density(0.0)
+                    .friction(if is_finger { 1.0 } else { 0.5 })
+                    .collision_groups(InteractionGroups::new(
+                        member,
+                        filter,
+                        InteractionTestMode::And,
+                    )),
+                body,
+                &mut bodies,
+            );
+        }
+        link_body.push(body);
+    }
+    let mut handles = Vec::new();
+    for (k, j) in robot.joints.iter().enumerate() {
+        // joint frame: X along the URDF axis (child coordinates)
+        let r_axis =
+            UnitQuaternion::rotation_between(&Vector3::x(), &j.axis).unwrap_or_else(|| {
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+            });
+        let frame2 = Isometry3::from_parts(nalgebra::Translation3::identity(), r_axis);
+        let frame1 = j.origin * frame2;
+        let locked = match j.kind {
+            JointKind::Revolute => JointAxesMask::LOCKED_REVOLUTE_AXES,
+            JointKind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
+            JointKind::Fixed => JointAxesMask::LOCKED_FIXED_AXES,
+        };
+        let joint = GenericJointBuilder::new(locked)
+            .local_frame1(to_pose(&frame1))
+            .local_frame2(to_pose(&frame2))
+            .contacts_enabled(false)
+            .build();
+        let h = multibody_joints
+            .insert(link_body[j.parent], link_body[j.child], joint, true)
+            .expect("the models tree is a tree");
+        handles.push((k, h));
+    }
+    let joint_handle = |k: usize| handles.iter().find(|(i, _)| *i == k).expect("inserted").1;
+    let joints: [MultibodyJointHandle; 9] = std::array::from_fn(|i| {
+        if i < 7 {
+            joint_handle(arm.arm_joints[i])
+        } else {
+            joint_handle(arm.finger_joints[i - 7])
+        }
+    });
+    // armature and damping per degree of freedom, self-contacts off
+    let (mb_index, _) = {
+        let (mb, id) = multibody_joints.get(joints[0]).expect("inserted");
+        let _ = mb;
+        (
+            multibody_joints
+                .rigid_body_link(link_body[robot.root])
+                .expect("root")
+                .multibody,
+            id,
+        )
+    };
+    {
+        let mb = multibody_joints
+            .get_multibody_mut(mb_index)
+            .expect("multibody");
+        mb.set_self_contacts_enabled(false);
+    }
+    for (i, h) in joints.iter().enumerate() {
+        let jd = if i < 7 {
+            &robot.joints[arm.arm_joints[i]]
+        } else {
+            &robot.joints[arm.finger_joints[i - 7]]
+        };
+        let (mb, link_id) = multibody_joints.get_mut(*h).expect("inserted");
+        let dof = mb.link(link_id).expect("link").assembly_id();
+        mb.armature_mut()[dof] = jd.armature;
+        mb.damping_mut()[dof] = jd.damping;
+    }
+
+    // table and rock
+    let t = &scene.table;
+    let table_body = bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
+        t.center[0],
+        t.center[1],
+        t.center[2],
+    )));
+    colliders.insert_with_parent(
+        ColliderBuilder::cuboid(t.size[0] / 2.0, t.size[1] / 2.0, t.size[2] / 2.0)
+            .friction(t.friction)
+            .collision_groups(InteractionGroups::new(
+                TABLE,
+                ARM | ROCK,
+                InteractionTestMode::And,
+            )),
+        table_body,
+        &mut bodies,
+    );
+    let r = &scene.rock;
+    let rock = bodies.insert(
+        RigidBodyBuilder::dynamic()
+            .translation(Vector::new(r.position[0], r.position[1], r.position[2]))
+            .additional_mass_properties(rock_mass(r.mass, r.radius, r.thickness))
+            .ccd_enabled(true)
+            .can_sleep(false),
+    );
+    // parry's cylinder axis is y; the rock's axis is its body z
+    let rock_collider = colliders.insert_with_parent(
+        ColliderBuilder::cylinder(r.thickness / 2.0, r.radius)
+            .rotation(Vector::X * FRAC_PI_2)
+            .density(0.0)
+            .friction(r.friction)
+            .collision_groups(InteractionGroups::new(
+                ROCK,
+                ARM | FINGERS | TABLE,
+                InteractionTestMode::And,
+            )),
+        rock,
+        &mut bodies,
+    );
+    let finger_colliders = std::array::from_fn(|i| bodies[link_body[fingers[i]]].colliders()[0]);
+
+    let mut params = IntegrationParameters {
+        dt,
+        ..IntegrationParameters::default()
+    };
+    params.num_solver_iterations = 4;
+    params.contact_softness.natural_frequency = 200.0;
+    let mut world = World {
+        params,
+        islands: IslandManager::new(),
+        broad_phase: BroadPhaseBvh::new(),
+        narrow_phase: NarrowPhase::new(),
+        bodies,
+        colliders,
+        impulse_joints: ImpulseJointSet::new(),
+        multibody_joints,
+        ccd: CCDSolver::new(),
+        pipeline: PhysicsPipeline::new(),
+        link_body,
+        joints,
+        rock,
+        rock_collider,
+        finger_colliders,
+        gravity: Vector3::new(0.0, 0.0, -9.81),
+        applied: [0.0; 9],
+    };
+    let mut all = [0.0; 9];
+    all[..7].copy_from_slice(q0);
+    all[7] = width0 / 2.0;
+    all[8] = width0 / 2.0;
+    world.set_coordinates(&all);
+    world
+}
+
+/// Mass properties of a solid disc of axis body z.
+pub fn rock_mass(mass: f64, radius: f64, thickness: f64) -> MassProperties {
+    let axial = 0.5 * mass * radius * radius;
+    let transverse = mass * (3.0 * radius * radius + thickness * thickness) / 12.0;
+    MassProperties::new(
+        Vector::ZERO,
+        mass,
+        Vector::new(transverse, transverse, axial),
+    )
+}
+
+impl World {
+    fn dof(&self, i: usize) -> (MultibodyIndex, usize) {
+        let link = self
+            .multibody_joints
+            .rigid_body_link(self.joint_child_body(i))
+            .expect("joint body");
+        let mb = self
+            .multibody_joints
+            .get_multibody(link.multibody)
+            .expect("mb");
+        (
+            link.multibody,
+            mb.link(link.id).expect("link").assembly_id(),
+        )
+    }
+
+    fn joint_child_body(&self, i: usize) -> RigidBodyHandle {
+        let (mb, id) = self.multibody_joints.get(self.joints[i]).expect("joint");
+        mb.link(id).expect("link").rigid_body_handle()
+    }
+
+    fn multibody(&self) -> &Multibody {
+        let (mb, _) = self.multibody_joints.get(self.joints[0]).expect("joint");
+        mb
+    }
+
+    /// The nine joint coordinates (seven arm angles, two finger openings) and velocities.
+    pub fn coordinates(&self) -> ([f64; 9], [f64; 9]) {
+        let mb = self.multibody();
+        let mut q = [0.0; 9];
+        let mut qd = [0.0; 9];
+        for i in 0..9 {
+            let (_, id) = self.multibody_joints.get(self.joints[i]).expect("joint");
+            let link = mb.link(id).expect("link");
+            let coords = link.joint().coords();
+            q[i] = if i < 7 { coords[3] } else { coords[0] };
+            qd[i] = mb.joint_velocity(link)[0];
+        }
+        (q, qd)
+    }
+
+    /// Moves the joints to `q` at rest (initialisation).
+    pub fn set_coordinates(&mut self, target: &[f64; 9]) {
+        let (q, _) = self.coordinates();
+        let (index, _) = self.dof(0);
+        let ndofs = self.multibody().ndofs();
+        let mut disp = vec![0.0; ndofs];
+        for i in 0..9 {
+            let (_, dof) = self.dof(i);
+            disp[dof] = target[i] - q[i];
+        }
+        let mb = self.multibody_joints.get_multibody_mut(index).expect("mb");
+        mb.apply_displacements(&disp);
+        mb.generalized_velocity_mut().fill(0.0);
+        mb.forward_kinematics(&self.bodies, false);
+        mb.update_rigid_bodies(&mut self.bodies, true);
+    }
+
+    /// World poses of the links of the arm model (for the grasp frame and gravity
+    /// compensation), as rapier has them.
+    pub fn link_pose(&self, link: usize) -> Isometry3<f64> {
+        from_pose(self.bodies[self.link_body[link]].position())
+    }
+
+    pub fn link_velocity(&self, link: usize, point: &Vector3<f64>) -> Vector3<f64> {
+        from_vec(self.bodies[self.link_body[link]].velocity_at_point(to_vec(point)))
+    }
+
+    /// One physics step with the servo: commands in, external force and torque on the rock
+    /// (world frame, about its centre of mass).
+    pub fn step(
+        &mut self,
+        arm: &Arm,
+        servo: &Servo,
+        cmd: &Commands,
+        rock_force: &Vector3<f64>,
+        rock_torque: &Vector3<f64>,
+    ) {
+        let (q, qd) = self.coordinates();
+        let mut q7 = [0.0; 7];
+        q7.copy_from_slice(&q[..7]);
+        let gravity = if servo.gravity_compensation {
+            self.gravity_torques(arm, &q7, [q[7], q[8]])
+        } else {
+            [0.0; 9]
+        };
+        let limits = arm.arm_limits();
+        let mut tau = [0.0; 9];
+        for i in 0..7 {
+            let t = servo.kp[i] * (cmd.q[i] - q[i])
+                + servo.kd[i] * (cmd.qd[i] - qd[i])
+                + cmd.tau_ff[i]
+                + gravity[i];
+            tau[i] = if servo.limits {
+                t.clamp(-limits[i].effort, limits[i].effort)
+            } else {
+                t
+            };
+        }
+        // fingers: PD on each opening towards half the commanded width, force-limited like
+        // Drake's WSG controller; positive force opens
+        let half = 0.5 * cmd.width.clamp(0.0, 0.11);
+        for k in 0..2 {
+            let f =
+                servo.finger_kp * (half - q[7 + k]) - servo.finger_kd * qd[7 + k] + gravity[7 + k];
+            tau[7 + k] = f.clamp(-servo.force_limit, servo.force_limit);
+        }
+        for b in self.link_body.iter() {
+            let body = &mut self.bodies[*b];
+            body.reset_forces(false);
+            body.reset_torques(false);
+        }
+        for (i, t) in tau.iter().enumerate() {
+            self.apply_joint_effort(arm, i, *t);
+        }
+        self.applied = tau;
+        let rock = &mut self.bodies[self.rock];
+        rock.reset_forces(false);
+        rock.reset_torques(false);
+        rock.add_force(to_vec(rock_force), true);
+        rock.add_torque(to_vec(rock_torque), true);
+        self.pipeline.step(
+            to_vec(&self.gravity),
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut SoftBodySet::new(),
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+    }
+
+    /// Joint effort as equal and opposite wrenches on child and parent.
+    fn apply_joint_effort(&mut self, arm: &Arm, i: usize, effort: f64) {
+        let j = if i < 7 {
+            &arm.robot.joints[arm.arm_joints[i]]
+        } else {
+            &arm.robot.joints[arm.finger_joints[i - 7]]
+        };
+        let child = self.link_body[j.child];
+        let parent = self.link_body[j.parent];
+        let child_pose = *self.bodies[child].position();
+        let axis_world = child_pose.rotation * to_vec(&j.axis.into_inner());
+        match j.kind {
+            JointKind::Revolute => {
+                self.bodies[child].add_torque(axis_world * effort, true);
+                self.bodies[parent].add_torque(-axis_world * effort, true);
+            }
+            JointKind::Prismatic => {
+                let point = self.bodies[child].center_of_mass();
+                self.bodies[child].add_force(axis_world * effort, true);
+                self.bodies[parent].add_force_at_point(-axis_world * effort, point, true);
+            }
+            JointKind::Fixed => {}
+        }
+    }
+
+    /// Torques (and finger forces) that hold the arm and gripper against gravity at this
+    /// posture: tau_j = -sum over links after j of m g . d(com)/dq_j.
+    pub fn gravity_torques(&self, arm: &Arm, q: &[f64; 7], fingers: [f64; 2]) -> [f64; 9] {
+        let robot = &arm.robot;
+        let poses = arm.link_poses(q, fingers);
+        let mut out = [0.0; 9];
+        for (i, out_i) in out.iter_mut().enumerate() {
+            let jidx = if i < 7 {
+                arm.arm_joints[i]
+            } else {
+                arm.finger_joints[i - 7]
+            };
+            let j = &robot.joints[jidx];
+            let frame = poses[j.child];
+            let axis = frame.rotation * j.axis.into_inner();
+            let origin = frame.translation.vector;
+            let mut total = 0.0;
+            for l in subtree(robot, j.child) {
+                let link = &robot.links[l];
+                let com = poses[l] * nalgebra::Point3::from(link.mass.com);
+                let dcom = match j.kind {
+                    JointKind::Revolute => axis.cross(&(com.coords - origin)),
+                    _ => axis,
+                };
+                total += link.mass.mass * self.gravity.dot(&dcom);
+            }
+            *out_i = -total;
+        }
+        out
+    }
+
+    /// Measured arm state.
+    pub fn arm_state(&self) -> ArmState {
+        let (q, qd) = self.coordinates();
+        let mut s = ArmState::default();
+        s.q.copy_from_slice(&q[..7]);
+        s.qd.copy_from_slice(&qd[..7]);
+        s.tau.copy_from_slice(&self.applied[..7]);
+        s.width = q[7] + q[8];
+        s.grip_force = -0.5 * (self.applied[7] + self.applied[8]);
+        s
+    }
+
+    /// Whether both fingers touch the rock.
+    pub fn rock_grasped(&self) -> bool {
+        self.finger_colliders.iter().all(|f| {
+            self.narrow_phase
+                .contact_pair(*f, self.rock_collider)
+                .is_some_and(|p| p.has_any_active_contact())
+        })
+    }
+}
+
+/// Links in the subtree rooted at `link` (itself included).
+fn subtree(robot: &models::Robot, link: usize) -> Vec<usize> {
+    let mut out = vec![link];
+    let mut i = 0;
+    while i < out.len() {
+        let l = out[i];
+        for j in &robot.joints {
+            if j.parent == l {
+                out.push(j.child);
+            }
+        }
+        i += 1;
+    }
+    out
+}
