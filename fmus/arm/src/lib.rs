@@ -3,6 +3,7 @@
 //! follows when the model is complete.
 #![deny(unsafe_code)]
 
+pub mod rock;
 pub mod world;
 
 #[cfg(test)]

@@ -107,3 +107,113 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
     println!("gravity compensation only after 0.3 s: drift {drift:.3e} rad");
     assert!(drift < 1e-3, "drift {drift}");
 }
+
+/// All seven joints follow 0.5 Hz sines at 80 % of their velocity limits (amplitudes capped
+/// to stay inside the position limits), PD + gravity compensation only, no feed-forward. The
+/// RMS error is taken over the last two periods (the first seconds include the start, where the
+/// commanded velocity jumps from rest to its peak).
+fn track_sines(arm: &Arm, scene: &Scene, servo: &Servo) -> ([f64; 7], [f64; 7], f64) {
+    let q0 = scene.robot.q0;
+    let dt = 1e-3;
+    let mut w = build(arm, scene, &q0, 0.08, dt);
+    let limits = arm.arm_limits();
+    let omega = std::f64::consts::PI; // 0.5 Hz
+    let amp: [f64; 7] = std::array::from_fn(|i| {
+        let room = (limits[i].upper - q0[i]).min(q0[i] - limits[i].lower) - 0.05;
+        (0.8 * limits[i].velocity / omega).min(room)
+    });
+    let mut sq = [0.0; 7];
+    let mut worst_tau_ratio = 0.0f64;
+    let n = 8000;
+    let mut samples = 0;
+    for k in 0..n {
+        let t = k as f64 * dt;
+        let cmd = Commands {
+            q: std::array::from_fn(|i| q0[i] + amp[i] * (omega * t).sin()),
+            qd: std::array::from_fn(|i| amp[i] * omega * (omega * t).cos()),
+            tau_ff: [0.0; 7],
+            width: 0.08,
+        };
+        w.step(arm, servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
+        let s = w.arm_state();
+        let t1 = t + dt;
+        for i in 0..7 {
+            worst_tau_ratio = worst_tau_ratio.max(s.tau[i].abs() / limits[i].effort);
+        }
+        if k >= n / 2 {
+            samples += 1;
+            for i in 0..7 {
+                let e = s.q[i] - (q0[i] + amp[i] * (omega * t1).sin());
+                sq[i] += e * e;
+            }
+        }
+    }
+    (
+        std::array::from_fn(|i| (sq[i] / samples as f64).sqrt()),
+        amp,
+        worst_tau_ratio,
+    )
+}
+
+#[test]
+fn tracks_half_hertz_sines_within_five_milliradians_rms() {
+    let (arm, scene) = setup();
+    let (rms, amp, tau_ratio) = track_sines(&arm, &scene, &Servo::default());
+    println!(
+        "0.5 Hz sine tracking, amplitudes {amp:.3?} rad: RMS error per joint {:?} rad; largest |tau|/effort {tau_ratio:.3}",
+        rms.map(|e| format!("{e:.2e}"))
+    );
+    for i in 0..7 {
+        assert!(rms[i] < 5e-3, "joint {}: RMS {}", i + 1, rms[i]);
+    }
+    assert!(
+        tau_ratio <= 1.0 + 1e-12,
+        "torques stay within the published efforts"
+    );
+}
+
+#[test]
+fn with_limits_enforced_torques_never_exceed_the_efforts() {
+    // Stiff gains that ask for far more torque than the motors have: the applied torques
+    // saturate at the published efforts, never beyond.
+    let (arm, scene) = setup();
+    let stiff = Servo {
+        kp: [1e6; 7],
+        kd: [1e4; 7],
+        ..Servo::default()
+    };
+    let (_, _, ratio) = track_sines(&arm, &scene, &stiff);
+    println!("stiff gains: largest |tau|/effort {ratio:.6}");
+    assert!(ratio > 0.999 && ratio <= 1.0 + 1e-12, "{ratio}");
+}
+
+#[test]
+fn the_rock_rests_on_the_table() {
+    let (arm, scene) = setup();
+    let q0 = scene.robot.q0;
+    let mut w = build(&arm, &scene, &q0, 0.08, 1e-3);
+    let cmd = Commands {
+        q: q0,
+        qd: [0.0; 7],
+        tau_ff: [0.0; 7],
+        width: 0.08,
+    };
+    let start = w.bodies[w.rock].translation();
+    for _ in 0..2000 {
+        w.step(
+            &arm,
+            &Servo::default(),
+            &cmd,
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+        );
+    }
+    let end = w.bodies[w.rock].translation();
+    let drop = start.z - end.z;
+    println!(
+        "rock on the table after 2 s: moved {:.3e} m (sank {drop:.3e} m)",
+        (end - start).length()
+    );
+    assert!((end - start).length() < 1e-3, "{start:?} -> {end:?}");
+    assert!(!w.rock_grasped());
+}

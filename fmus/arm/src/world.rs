@@ -67,8 +67,10 @@ pub struct Servo {
 impl Default for Servo {
     fn default() -> Self {
         Servo {
-            kp: [4000.0, 4000.0, 3000.0, 3000.0, 1500.0, 800.0, 800.0],
-            kd: [200.0, 200.0, 120.0, 120.0, 50.0, 20.0, 20.0],
+            // natural frequency about 60 rad/s, critically damped, for the joint inertias
+            // including the reflected rotor inertia (about 1.4-3.5 kg m^2)
+            kp: [15000.0, 15000.0, 8000.0, 8000.0, 5000.0, 3000.0, 3000.0],
+            kd: [460.0, 460.0, 280.0, 265.0, 190.0, 130.0, 130.0],
             finger_kp: 2000.0,
             finger_kd: 10.0,
             force_limit: 40.0,
