@@ -19,7 +19,7 @@ pub mod robot;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 pub use robot::{Collision, Joint, JointKind, Limits, Link, MassProperties, Robot, Shape};
 
@@ -52,7 +52,7 @@ pub fn data_dir() -> PathBuf {
 }
 
 /// The two arms the project models.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ArmModel {
     Iiwa7,
@@ -74,7 +74,7 @@ impl ArmModel {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {
     pub model: ArmModel,
@@ -83,7 +83,7 @@ pub struct RobotSpec {
     pub q0: [f64; 7],
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GripperSpec {
     pub urdf: String,
@@ -94,7 +94,7 @@ pub struct GripperSpec {
     pub force_limit: f64,
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableSpec {
     pub center: [f64; 3],
@@ -109,7 +109,7 @@ impl TableSpec {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RockSpec {
     pub radius: f64,
@@ -119,7 +119,7 @@ pub struct RockSpec {
     pub friction: f64,
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaterSpec {
     pub surface_z: f64,
@@ -127,7 +127,7 @@ pub struct WaterSpec {
 }
 
 /// `scene.toml`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
     pub robot: RobotSpec,
@@ -199,7 +199,7 @@ impl Scene {
 }
 
 /// The arm with the gripper mounted, and where the grasp frame is.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Arm {
     pub model: ArmModel,
     pub robot: Robot,

@@ -6,11 +6,11 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::ModelError;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum JointKind {
     Revolute,
     Prismatic,
@@ -18,7 +18,7 @@ pub enum JointKind {
 }
 
 /// Joint limits (rad or m, rad/s or m/s, N m or N, rad/s^2 or m/s^2).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Limits {
     pub lower: f64,
     pub upper: f64,
@@ -28,7 +28,7 @@ pub struct Limits {
     pub acceleration: Option<f64>,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Joint {
     pub name: String,
     pub kind: JointKind,
@@ -67,14 +67,14 @@ impl Joint {
 
 /// Mass properties of a link: mass, centre of mass and rotational inertia about the centre of
 /// mass, both in the link frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MassProperties {
     pub mass: f64,
     pub com: Vector3<f64>,
     pub inertia: Matrix3<f64>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Shape {
     Box {
         half_extents: Vector3<f64>,
@@ -94,14 +94,14 @@ pub enum Shape {
     },
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Collision {
     /// Link frame to shape frame.
     pub origin: Isometry3<f64>,
     pub shape: Shape,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Link {
     pub name: String,
     pub mass: MassProperties,
@@ -110,7 +110,7 @@ pub struct Link {
 
 /// A robot: links and the joints between them, a tree rooted at `root`. Joints are stored in
 /// topological order (a joint's parent link is the root or the child of an earlier joint).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Robot {
     pub name: String,
     pub links: Vec<Link>,

@@ -1,10 +1,15 @@
-//! The arm-plus-gripper multibody of skipsim (work in progress, see issue 3): the rapier3d-f64
-//! world of iiwa + WSG 50 + rock + table with the joint servo ([`world`]). The FMU export
-//! follows when the model is complete.
+//! The arm-plus-gripper multibody of skipsim and its FMU (`arm.fmu`; work in progress, see
+//! issue 3): the rapier3d-f64 world of iiwa + WSG 50 + rock + table with the joint servo
+//! ([`world`]), the free rock of the `rock_only` scene ([`rock`]) and the FMI adapter
+//! ([`fmu`]). The URDFs and `scene.toml` come from the FMU's `resources/` folder (a copy of
+//! `models/data`).
 #![deny(unsafe_code)]
 
+pub mod fmu;
 pub mod rock;
 pub mod world;
+
+fmi2::export_fmu!(crate::fmu::ArmFmu);
 
 #[cfg(test)]
 mod tests;

@@ -580,6 +580,39 @@ impl World {
         s
     }
 
+    /// Rock position, orientation, velocity and angular velocity (world frame).
+    pub fn rock_state(
+        &self,
+    ) -> (
+        Vector3<f64>,
+        UnitQuaternion<f64>,
+        Vector3<f64>,
+        Vector3<f64>,
+    ) {
+        let b = &self.bodies[self.rock];
+        let pose = from_pose(b.position());
+        (
+            pose.translation.vector,
+            pose.rotation,
+            from_vec(b.linvel()),
+            from_vec(b.angvel()),
+        )
+    }
+
+    /// Places the rock (initialisation).
+    pub fn set_rock_state(
+        &mut self,
+        p: &Vector3<f64>,
+        q: &UnitQuaternion<f64>,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+    ) {
+        let b = &mut self.bodies[self.rock];
+        b.set_position(to_pose(&Isometry3::from_parts((*p).into(), *q)), true);
+        b.set_linvel(to_vec(v), true);
+        b.set_angvel(to_vec(w), true);
+    }
+
     /// Whether both fingers touch the rock.
     pub fn rock_grasped(&self) -> bool {
         self.finger_colliders.iter().all(|f| {

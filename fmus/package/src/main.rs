@@ -8,7 +8,7 @@
 //! <out>/<name>.fmu
 //!   modelDescription.xml
 //!   binaries/linux64/<modelIdentifier>.so
-//!   resources/...            (the crate's resources/ folder, when it has one)
+//!   resources/...            (the FMU's data folder, when it has one)
 //!   documentation/index.html (variables, units, ranges, capabilities)
 //! ```
 //!
@@ -21,11 +21,13 @@ use clap::Parser;
 use fmi2::description::{ModelDescription, VariableKind};
 use zip::write::SimpleFileOptions;
 
-/// The FMUs of the project: library (crate) name, crate folder, output folder.
-const FMUS: &[(&str, &str, &str)] = &[
-    ("water", "fmus/water", "fmu"),
-    ("dahlquist", "fmus/testfmus/dahlquist", "test-fmu"),
-    ("table", "fmus/testfmus/table", "test-fmu"),
+/// The FMUs of the project: library (crate) name, the folder shipped as `resources/` (if
+/// any), output folder.
+const FMUS: &[(&str, Option<&str>, &str)] = &[
+    ("water", None, "fmu"),
+    ("arm", Some("models/data"), "fmu"),
+    ("dahlquist", None, "test-fmu"),
+    ("table", Some("fmus/testfmus/table/resources"), "test-fmu"),
 ];
 
 #[derive(Parser)]
@@ -42,13 +44,13 @@ fn main() {
     let args = Args::parse();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mut failed = false;
-    for (lib, dir, out) in FMUS {
+    for (lib, resources, out) in FMUS {
         if !args.names.is_empty() && !args.names.iter().any(|n| n == lib) {
             continue;
         }
         let so = args.target.join("release").join(format!("lib{lib}.so"));
         let dest = args.target.join(out).join(format!("{lib}.fmu"));
-        match package(&so, &root.join(dir), &dest) {
+        match package(&so, resources.map(|r| root.join(r)).as_deref(), &dest) {
             Ok(md) => println!(
                 "{}: {} variables, GUID {}",
                 dest.display(),
@@ -66,7 +68,7 @@ fn main() {
     }
 }
 
-fn package(so: &Path, crate_dir: &Path, dest: &Path) -> Result<ModelDescription, String> {
+fn package(so: &Path, resources: Option<&Path>, dest: &Path) -> Result<ModelDescription, String> {
     let xml = fmi2::import::embedded_description(so).map_err(|e| e.to_string())?;
     let md = ModelDescription::from_xml(&xml).map_err(|e| e.to_string())?;
     let id = md
@@ -95,9 +97,8 @@ fn package(so: &Path, crate_dir: &Path, dest: &Path) -> Result<ModelDescription,
     )
     .map_err(err)?;
     zip.write_all(&binary).map_err(io)?;
-    let resources = crate_dir.join("resources");
-    if resources.is_dir() {
-        add_tree(&mut zip, &resources, "resources", opts)?;
+    if let Some(dir) = resources {
+        add_tree(&mut zip, dir, "resources", opts)?;
     }
     zip.start_file("documentation/index.html", opts)
         .map_err(err)?;

@@ -1,0 +1,508 @@
+//! The arm FMU: variable table (the signal contract of DESIGN.md) and the adapter between FMI
+//! values and the physics ([`World`] for the full scene, [`FreeRock`] for `rock_only`).
+
+use std::path::PathBuf;
+
+use fmi2::model::{Causality::*, ModelInfo};
+use fmi2::{Context, EventLog, Model, ModelError, Values};
+use models::{Arm, ArmModel, Scene};
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::rock::FreeRock;
+use crate::world::{self, Commands, Servo, World};
+
+/// Value references (unique across types; arrays consecutive).
+pub mod vr {
+    pub const Q_CMD: u32 = 0;
+    pub const QD_CMD: u32 = 7;
+    pub const TAU_FF: u32 = 14;
+    pub const WIDTH_CMD: u32 = 21;
+    pub const FORCE_LIMIT: u32 = 22;
+    pub const F_EXT: u32 = 23;
+    pub const TAU_EXT: u32 = 26;
+
+    pub const Q: u32 = 30;
+    pub const QD: u32 = 37;
+    pub const TAU: u32 = 44;
+    pub const WIDTH: u32 = 51;
+    pub const FORCE: u32 = 52;
+    pub const ROCK_P: u32 = 53;
+    pub const ROCK_QUAT: u32 = 56;
+    pub const ROCK_V: u32 = 60;
+    pub const ROCK_W: u32 = 63;
+    pub const EE_P: u32 = 66;
+    pub const EE_QUAT: u32 = 69;
+    pub const EE_V: u32 = 73;
+    pub const GRASPED: u32 = 76;
+
+    pub const ROBOT: u32 = 80;
+    pub const SCENE: u32 = 81;
+    pub const PHYSICS_STEP: u32 = 82;
+    pub const SOLVER_ITERATIONS: u32 = 83;
+    pub const LIMITS: u32 = 84;
+    pub const ROCK_RADIUS: u32 = 85;
+    pub const ROCK_THICKNESS: u32 = 86;
+    pub const ROCK_MASS: u32 = 87;
+    pub const ROCK_FRICTION: u32 = 88;
+    pub const TABLE_FRICTION: u32 = 89;
+    pub const TABLE_HEIGHT: u32 = 90;
+    pub const Q0: u32 = 93;
+    pub const ROCK_P0: u32 = 100;
+    pub const ROCK_QUAT0: u32 = 103;
+    pub const ROCK_V0: u32 = 107;
+    pub const ROCK_W0: u32 = 110;
+    pub const KP: u32 = 113;
+    pub const KD: u32 = 120;
+    pub const GRIPPER_KP: u32 = 127;
+    pub const GRIPPER_KD: u32 = 128;
+    pub const WIDTH0: u32 = 129;
+}
+
+/// Defaults of the shipped `scene.toml` (a unit test keeps them equal).
+pub const DEFAULT_Q0: [f64; 7] = [
+    -std::f64::consts::FRAC_PI_2,
+    0.14,
+    0.0,
+    -1.51,
+    0.0,
+    1.49,
+    0.0,
+];
+pub const DEFAULT_ROCK_P0: [f64; 3] = [0.0, -0.55, 0.2575];
+pub const DEFAULT_WIDTH0: f64 = 0.08;
+
+/// The variable table of `arm.fmu`.
+pub fn info() -> ModelInfo {
+    use vr::*;
+    let mut m = ModelInfo::new(
+        "arm",
+        "KUKA iiwa with a Schunk WSG 50 gripper, a table and a rock on rapier3d-f64 (skipsim)",
+    );
+    m.default_step = 1e-3;
+    m.default_stop = 5.0;
+    m.enum_type(
+        "Robot",
+        "Arm model",
+        &[
+            (
+                "iiwa7",
+                "KUKA LBR iiwa 7 R800 (Drake's manipulation station)",
+            ),
+            ("iiwa14", "KUKA LBR iiwa 14 R820"),
+        ],
+    );
+    m.enum_type(
+        "SceneKind",
+        "What is simulated",
+        &[
+            ("full", "arm, gripper, table and rock"),
+            (
+                "rock_only",
+                "the rock alone from rock.p0/quat0/v0/w0 (launcher-style experiments)",
+            ),
+        ],
+    );
+    let servo = Servo::default();
+    m.real_array(Q_CMD, "q_cmd", 7, Input, "rad", |i, v| {
+        v.start(DEFAULT_Q0[i])
+            .doc("Joint position set-point (start: q0, so the arm holds its posture)");
+    });
+    m.real_array(QD_CMD, "qd_cmd", 7, Input, "rad/s", |_, v| {
+        v.start(0.0).doc("Joint velocity set-point");
+    });
+    m.real_array(TAU_FF, "tau_ff", 7, Input, "N.m", |_, v| {
+        v.start(0.0)
+            .doc("Feed-forward joint torque added to the servo's");
+    });
+    m.real(WIDTH_CMD, "gripper.width_cmd", Input, "m")
+        .start(DEFAULT_WIDTH0)
+        .range(0.0, 0.11)
+        .doc("Commanded distance between the finger pads (0..110 mm)");
+    m.real(FORCE_LIMIT, "gripper.force_limit", Input, "N")
+        .start(40.0)
+        .range(0.0, 80.0)
+        .doc("Grip force limit per finger (Drake's default 40 N; the real WSG 50: 80 N)");
+    m.real_array(F_EXT, "rock.f_ext", 3, Input, "N", |_, v| {
+        v.start(0.0)
+            .doc("External force on the rock (the water's), world frame");
+    });
+    m.real_array(TAU_EXT, "rock.tau_ext", 3, Input, "N.m", |_, v| {
+        v.start(0.0)
+            .doc("External torque on the rock about its centre of mass, world frame");
+    });
+
+    // Outputs are states of the physics: none depends directly on an input.
+    let none: [u32; 0] = [];
+    m.real_array(Q, "q", 7, Output, "rad", |_, v| {
+        v.doc("Joint positions").depends_on(&none);
+    });
+    m.real_array(QD, "qd", 7, Output, "rad/s", |_, v| {
+        v.doc("Joint velocities").depends_on(&none);
+    });
+    m.real_array(TAU, "tau", 7, Output, "N.m", |_, v| {
+        v.doc("Joint torques the servo applied in the last physics step (clipped to the efforts with limits on)")
+            .depends_on(&none);
+    });
+    m.real(WIDTH, "gripper.width", Output, "m")
+        .doc("Distance between the finger pads")
+        .depends_on(&none);
+    m.real(FORCE, "gripper.force", Output, "N")
+        .doc("Grip force of the last physics step (positive closing)")
+        .depends_on(&none);
+    m.real_array(ROCK_P, "rock.p", 3, Output, "m", |_, v| {
+        v.doc("Rock centre of mass position, world frame")
+            .depends_on(&none);
+    });
+    m.real_array(ROCK_QUAT, "rock.quat", 4, Output, "1", |_, v| {
+        v.doc("Rock orientation (w, x, y, z); body z is the disc axis")
+            .depends_on(&none);
+    });
+    m.real_array(ROCK_V, "rock.v", 3, Output, "m/s", |_, v| {
+        v.doc("Rock centre of mass velocity, world frame")
+            .depends_on(&none);
+    });
+    m.real_array(ROCK_W, "rock.w", 3, Output, "rad/s", |_, v| {
+        v.doc("Rock angular velocity, world frame")
+            .depends_on(&none);
+    });
+    m.real_array(EE_P, "ee.p", 3, Output, "m", |_, v| {
+        v.doc("Grasp frame position (between the finger pads), world frame")
+            .depends_on(&none);
+    });
+    m.real_array(EE_QUAT, "ee.quat", 4, Output, "1", |_, v| {
+        v.doc("Grasp frame orientation (w, x, y, z); +y approach, x the finger motion")
+            .depends_on(&none);
+    });
+    m.real_array(EE_V, "ee.v", 3, Output, "m/s", |_, v| {
+        v.doc("Velocity of the grasp point, world frame")
+            .depends_on(&none);
+    });
+    m.boolean(GRASPED, "rock.grasped", Output)
+        .doc("Both fingers touch the rock")
+        .depends_on(&none);
+
+    m.enumeration(ROBOT, "robot", Parameter, "Robot")
+        .start(1)
+        .doc("Arm model: 1 iiwa7, 2 iiwa14");
+    m.enumeration(SCENE, "scene", Parameter, "SceneKind")
+        .start(1)
+        .doc("1 full, 2 rock_only");
+    m.real(PHYSICS_STEP, "physics_step", Parameter, "s")
+        .start(1e-3)
+        .range(1e-5, 0.01)
+        .doc("Internal physics step; a communication step is split into equal sub-steps no longer than this");
+    m.integer(SOLVER_ITERATIONS, "solver_iterations", Parameter)
+        .start(4)
+        .int_range(1, 50)
+        .doc("rapier's solver iterations (substeps) per physics step");
+    m.boolean(LIMITS, "limits", Parameter)
+        .start(true)
+        .doc("Enforce the arm's published joint limits (torques clipped to the efforts)");
+    m.real(ROCK_RADIUS, "rock.radius", Parameter, "m")
+        .start(0.035)
+        .range(0.005, 0.2)
+        .doc("Rock radius (the paper: 0.035 m)");
+    m.real(ROCK_THICKNESS, "rock.thickness", Parameter, "m")
+        .start(0.015)
+        .range(0.001, 0.1)
+        .doc("Rock thickness (the paper: 0.015 m)");
+    m.real(ROCK_MASS, "rock.mass", Parameter, "kg")
+        .start(0.25)
+        .range(0.001, 10.0)
+        .doc("Rock mass (the paper: 0.25 kg)");
+    m.real(ROCK_FRICTION, "friction.rock", Parameter, "1")
+        .start(1.0)
+        .range(0.0, 5.0)
+        .doc("Friction coefficient of the rock (combined with the other body's by averaging)");
+    m.real(TABLE_FRICTION, "friction.table", Parameter, "1")
+        .start(0.5)
+        .range(0.0, 5.0)
+        .doc("Friction coefficient of the table");
+    m.real(TABLE_HEIGHT, "table.height", Parameter, "m")
+        .start(0.25)
+        .range(0.05, 1.5)
+        .doc("Table height (the paper: 0.25 m)");
+    m.real_array(Q0, "q0", 7, Parameter, "rad", |i, v| {
+        v.start(DEFAULT_Q0[i])
+            .range(-3.1, 3.1)
+            .doc("Initial joint positions (set q_cmd to the same values to hold them)");
+    });
+    m.real_array(ROCK_P0, "rock.p0", 3, Parameter, "m", |i, v| {
+        v.start(DEFAULT_ROCK_P0[i])
+            .range(-100.0, 100.0)
+            .doc("Initial rock position (default: on the table centre)");
+    });
+    m.real_array(ROCK_QUAT0, "rock.quat0", 4, Parameter, "1", |i, v| {
+        v.start(if i == 0 { 1.0 } else { 0.0 })
+            .range(-1.0, 1.0)
+            .doc("Initial rock orientation (w, x, y, z)");
+    });
+    m.real_array(ROCK_V0, "rock.v0", 3, Parameter, "m/s", |_, v| {
+        v.start(0.0)
+            .range(-100.0, 100.0)
+            .doc("Initial rock velocity");
+    });
+    m.real_array(ROCK_W0, "rock.w0", 3, Parameter, "rad/s", |_, v| {
+        v.start(0.0)
+            .range(-2000.0, 2000.0)
+            .doc("Initial rock angular velocity (world frame)");
+    });
+    m.real_array(KP, "servo.kp", 7, Parameter, "N.m/rad", |i, v| {
+        v.start(servo.kp[i])
+            .range(0.0, 1e6)
+            .doc("Joint servo stiffness");
+    });
+    m.real_array(KD, "servo.kd", 7, Parameter, "N.m.s/rad", |i, v| {
+        v.start(servo.kd[i])
+            .range(0.0, 1e5)
+            .doc("Joint servo damping");
+    });
+    m.real(GRIPPER_KP, "gripper.kp", Parameter, "N/m")
+        .start(servo.finger_kp)
+        .range(0.0, 1e6)
+        .doc("Finger position gain");
+    m.real(GRIPPER_KD, "gripper.kd", Parameter, "N.s/m")
+        .start(servo.finger_kd)
+        .range(0.0, 1e4)
+        .doc("Finger damping gain");
+    m.real(WIDTH0, "gripper.width0", Parameter, "m")
+        .start(DEFAULT_WIDTH0)
+        .range(0.0, 0.11)
+        .doc("Initial distance between the finger pads");
+    m.finish()
+}
+
+#[derive(Clone, Serialize, Deserialize)]
+enum Sim {
+    /// Not initialised yet.
+    None,
+    Full {
+        world: Box<World>,
+        arm: Box<Arm>,
+    },
+    RockOnly {
+        rock: FreeRock,
+        arm: Box<Arm>,
+    },
+}
+
+/// The [`fmi2::Model`] adapter.
+#[derive(Clone, Serialize, Deserialize)]
+pub struct ArmFmu {
+    resources: PathBuf,
+    sim: Sim,
+    servo: Servo,
+    physics_step: f64,
+    q0: [f64; 7],
+    width0: f64,
+}
+
+fn commands(v: &Values) -> Commands {
+    use vr::*;
+    Commands {
+        q: v.reals::<7>(Q_CMD),
+        qd: v.reals::<7>(QD_CMD),
+        tau_ff: v.reals::<7>(TAU_FF),
+        width: v.real(WIDTH_CMD),
+    }
+}
+
+impl Model for ArmFmu {
+    fn info() -> ModelInfo {
+        info()
+    }
+
+    fn instantiate(ctx: &Context) -> Result<Self, String> {
+        let dir = ctx.require_resources()?;
+        // read now so that a broken resource folder fails at instantiation
+        Scene::load(dir).map_err(|e| e.to_string())?;
+        Ok(ArmFmu {
+            resources: dir.to_path_buf(),
+            sim: Sim::None,
+            servo: Servo::default(),
+            physics_step: 1e-3,
+            q0: DEFAULT_Q0,
+            width0: DEFAULT_WIDTH0,
+        })
+    }
+
+    fn exit_initialization(&mut self, v: &Values, _time: f64) -> Result<(), String> {
+        use vr::*;
+        let mut scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
+        let model = if v.integer(ROBOT) == 2 {
+            ArmModel::Iiwa14
+        } else {
+            ArmModel::Iiwa7
+        };
+        scene.rock.radius = v.real(ROCK_RADIUS);
+        scene.rock.thickness = v.real(ROCK_THICKNESS);
+        scene.rock.mass = v.real(ROCK_MASS);
+        scene.rock.friction = v.real(ROCK_FRICTION);
+        scene.table.friction = v.real(TABLE_FRICTION);
+        let h = v.real(TABLE_HEIGHT);
+        scene.table.center[2] = h / 2.0;
+        scene.table.size[2] = h;
+        scene.rock.position = v.reals::<3>(ROCK_P0);
+        let arm = Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
+        let q0 = v.reals::<7>(Q0);
+        for (i, l) in arm.arm_limits().iter().enumerate() {
+            if v.boolean(LIMITS) && !(l.lower..=l.upper).contains(&q0[i]) {
+                return Err(format!(
+                    "q0[{}] = {} rad is outside the joint range [{}, {}] of the {}",
+                    i + 1,
+                    q0[i],
+                    l.lower,
+                    l.upper,
+                    model.name()
+                ));
+            }
+        }
+        let [w, x, y, z] = v.reals::<4>(ROCK_QUAT0);
+        let quat = nalgebra::Quaternion::new(w, x, y, z);
+        if quat.norm() < 1e-9 {
+            return Err("rock.quat0 is not a rotation (zero norm)".into());
+        }
+        self.servo = Servo {
+            kp: v.reals::<7>(KP),
+            kd: v.reals::<7>(KD),
+            finger_kp: v.real(GRIPPER_KP),
+            finger_kd: v.real(GRIPPER_KD),
+            force_limit: v.real(FORCE_LIMIT),
+            limits: v.boolean(LIMITS),
+            gravity_compensation: true,
+        };
+        self.physics_step = v.real(PHYSICS_STEP);
+        self.q0 = q0;
+        self.width0 = v.real(WIDTH0);
+        let q_rock = UnitQuaternion::new_normalize(quat);
+        let p0 = Vector3::from(v.reals::<3>(ROCK_P0));
+        let v0 = Vector3::from(v.reals::<3>(ROCK_V0));
+        let w0 = Vector3::from(v.reals::<3>(ROCK_W0));
+        self.sim = if v.integer(SCENE) == 2 {
+            let mut rock = FreeRock::disc(scene.rock.mass, scene.rock.radius, scene.rock.thickness);
+            rock.p = p0;
+            rock.q = q_rock;
+            rock.v = v0;
+            rock.w = w0;
+            Sim::RockOnly {
+                rock,
+                arm: Box::new(arm),
+            }
+        } else {
+            let mut world = world::build(&arm, &scene, &q0, self.width0, self.physics_step);
+            world.params.num_solver_iterations = v.integer(SOLVER_ITERATIONS) as usize;
+            world.set_rock_state(&p0, &q_rock, &v0, &w0);
+            Sim::Full {
+                world: Box::new(world),
+                arm: Box::new(arm),
+            }
+        };
+        Ok(())
+    }
+
+    fn update_outputs(&self, out: &mut Values, _time: f64) -> Result<(), String> {
+        use vr::*;
+        let (state, rock, ee, ee_v, grasped) = match &self.sim {
+            Sim::None => return Ok(()),
+            Sim::Full { world, arm } => {
+                let s = world.arm_state();
+                let grasp_link = arm.grasp_link;
+                let ee = world.link_pose(grasp_link) * arm.grasp_offset;
+                let ee_v = world.link_velocity(grasp_link, &ee.translation.vector);
+                (s, world.rock_state(), ee, ee_v, world.rock_grasped())
+            }
+            Sim::RockOnly { rock, arm } => {
+                let s = world::ArmState {
+                    q: self.q0,
+                    width: self.width0,
+                    ..Default::default()
+                };
+                (
+                    s,
+                    (rock.p, rock.q, rock.v, rock.w),
+                    arm.grasp_pose(&self.q0),
+                    Vector3::zeros(),
+                    false,
+                )
+            }
+        };
+        out.set_reals(Q, &state.q);
+        out.set_reals(QD, &state.qd);
+        out.set_reals(TAU, &state.tau);
+        out.set_real(WIDTH, state.width);
+        out.set_real(FORCE, state.grip_force);
+        let (p, q, v, w) = rock;
+        out.set_reals(ROCK_P, p.as_slice());
+        out.set_reals(ROCK_QUAT, &[q.w, q.i, q.j, q.k]);
+        out.set_reals(ROCK_V, v.as_slice());
+        out.set_reals(ROCK_W, w.as_slice());
+        out.set_reals(EE_P, ee.translation.vector.as_slice());
+        let r = ee.rotation;
+        out.set_reals(EE_QUAT, &[r.w, r.i, r.j, r.k]);
+        out.set_reals(EE_V, ee_v.as_slice());
+        out.set_boolean(GRASPED, grasped);
+        Ok(())
+    }
+
+    fn do_step(
+        &mut self,
+        v: &mut Values,
+        _time: f64,
+        h: f64,
+        _log: &mut dyn EventLog,
+    ) -> Result<(), ModelError> {
+        use vr::*;
+        let n = (h / self.physics_step - 1e-9).ceil().max(1.0) as usize;
+        let dt = h / n as f64;
+        let f = Vector3::from(v.reals::<3>(F_EXT));
+        let tau = Vector3::from(v.reals::<3>(TAU_EXT));
+        let mut servo = self.servo;
+        servo.force_limit = v.real(FORCE_LIMIT);
+        match &mut self.sim {
+            Sim::None => return Err(ModelError::Error("not initialised".into())),
+            Sim::Full { world, arm } => {
+                let cmd = commands(v);
+                world.params.dt = dt;
+                for _ in 0..n {
+                    world.step(arm, &servo, &cmd, &f, &tau);
+                }
+                let (p, ..) = world.rock_state();
+                if !p.iter().all(|x| x.is_finite()) {
+                    return Err(ModelError::Error(
+                        "the physics diverged (non-finite rock state)".into(),
+                    ));
+                }
+            }
+            Sim::RockOnly { rock, .. } => {
+                let g = Vector3::new(0.0, 0.0, -9.81);
+                for _ in 0..n {
+                    rock.step(dt, &f, &tau, &g);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_defaults_match_the_shipped_scene() {
+        let m = info();
+        let scene = Scene::load(models::data_dir()).unwrap();
+        assert_eq!(DEFAULT_Q0, scene.robot.q0);
+        assert_eq!(DEFAULT_ROCK_P0, scene.rock.position);
+        let start = m.start_values();
+        assert_eq!(
+            start.reals::<7>(vr::Q_CMD),
+            scene.robot.q0,
+            "q_cmd starts at q0"
+        );
+        assert_eq!(start.real(vr::ROCK_MASS), scene.rock.mass);
+        assert_eq!(start.real(vr::TABLE_HEIGHT), scene.table.top());
+        assert_eq!(start.real(vr::FORCE_LIMIT), scene.gripper.force_limit);
+    }
+}
