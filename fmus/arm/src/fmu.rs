@@ -71,6 +71,9 @@ pub const DEFAULT_Q0: [f64; 7] = [
 ];
 pub const DEFAULT_ROCK_P0: [f64; 3] = [0.0, -0.55, 0.2575];
 pub const DEFAULT_WIDTH0: f64 = 0.08;
+/// Default physics step: 0.25 ms keeps the grasp's slip in a 4 m/s swing under 5 mm (1 ms:
+/// 5.7 mm; see docs/arm.md).
+pub const DEFAULT_PHYSICS_STEP: f64 = 2.5e-4;
 
 /// The variable table of `arm.fmu`.
 pub fn info() -> ModelInfo {
@@ -189,11 +192,11 @@ pub fn info() -> ModelInfo {
         .start(1)
         .doc("1 full, 2 rock_only");
     m.real(PHYSICS_STEP, "physics_step", Parameter, "s")
-        .start(1e-3)
+        .start(DEFAULT_PHYSICS_STEP)
         .range(1e-5, 0.01)
         .doc("Internal physics step; a communication step is split into equal sub-steps no longer than this");
     m.integer(SOLVER_ITERATIONS, "solver_iterations", Parameter)
-        .start(4)
+        .start(1)
         .int_range(1, 50)
         .doc("rapier's solver iterations (substeps) per physics step");
     m.boolean(LIMITS, "limits", Parameter)
@@ -321,7 +324,7 @@ impl Model for ArmFmu {
             resources: dir.to_path_buf(),
             sim: Sim::None,
             servo: Servo::default(),
-            physics_step: 1e-3,
+            physics_step: DEFAULT_PHYSICS_STEP,
             q0: DEFAULT_Q0,
             width0: DEFAULT_WIDTH0,
         })

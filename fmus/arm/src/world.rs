@@ -71,8 +71,8 @@ impl Default for Servo {
             // including the reflected rotor inertia (about 1.4-3.5 kg m^2)
             kp: [15000.0, 15000.0, 8000.0, 8000.0, 5000.0, 3000.0, 3000.0],
             kd: [460.0, 460.0, 280.0, 265.0, 190.0, 130.0, 130.0],
-            finger_kp: 2000.0,
-            finger_kd: 10.0,
+            finger_kp: 6000.0,
+            finger_kd: 15.0,
             force_limit: 40.0,
             limits: true,
             gravity_compensation: true,
@@ -334,7 +334,9 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> W
         dt,
         ..IntegrationParameters::default()
     };
-    params.num_solver_iterations = 4;
+    // one solver iteration: four cost 3.6x as much and hold the rock no better (measured with
+    // the swing test and examples/bench.rs)
+    params.num_solver_iterations = 1;
     params.contact_softness.natural_frequency = 200.0;
     let mut world = World {
         params,
@@ -613,12 +615,28 @@ impl World {
         b.set_angvel(to_vec(w), true);
     }
 
-    /// Whether both fingers touch the rock.
+    /// Number of active contact points between each finger and the rock.
+    pub fn finger_contacts(&self) -> [usize; 2] {
+        self.finger_colliders.map(|f| {
+            self.narrow_phase
+                .contact_pair(f, self.rock_collider)
+                .map_or(0, |p| {
+                    p.manifolds()
+                        .iter()
+                        .map(|m| m.data.solver_contacts.len())
+                        .sum()
+                })
+        })
+    }
+
+    /// Whether both fingers press on the rock (a contact that carried an impulse in the last
+    /// step; a contact the solver keeps within its prediction distance but that pushes nothing
+    /// does not count).
     pub fn rock_grasped(&self) -> bool {
         self.finger_colliders.iter().all(|f| {
             self.narrow_phase
                 .contact_pair(*f, self.rock_collider)
-                .is_some_and(|p| p.has_any_active_contact())
+                .is_some_and(|p| p.has_any_active_contact() && p.total_impulse_magnitude() > 0.0)
         })
     }
 }

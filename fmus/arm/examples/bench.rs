@@ -1,0 +1,78 @@
+//! Benchmark (not a test): the cost of one simulated second of the full scene with the arm
+//! holding the rock, at the FMU's default physics step and at 1 ms, and the cost per physics
+//! step; the rock-only scene for comparison.
+//!
+//! `cargo run --release -p arm --example bench`
+
+use std::time::Instant;
+
+use arm::fmu::DEFAULT_PHYSICS_STEP;
+use arm::world::{self, Commands, Servo};
+use models::{Arm, Scene, data_dir};
+use nalgebra::{UnitQuaternion, Vector3};
+
+fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
+    let q = scene.robot.q0;
+    let servo = Servo::default();
+    let mut w = world::build(arm, scene, &q, scene.rock.thickness + 0.002, dt);
+    let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
+    let rot = grasp.rotation
+        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
+    w.set_rock_state(
+        &grasp.translation.vector,
+        &rot,
+        &Vector3::zeros(),
+        &Vector3::zeros(),
+    );
+    let cmd = Commands {
+        q,
+        qd: [0.0; 7],
+        tau_ff: [0.0; 7],
+        width: 0.0,
+    };
+    let settle = (0.2 / dt) as usize;
+    for _ in 0..settle {
+        w.step(arm, &servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
+    }
+    let n = (1.0 / dt).round() as usize;
+    let start = Instant::now();
+    for _ in 0..n {
+        w.step(arm, &servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
+    }
+    (start.elapsed().as_secs_f64(), n, w.rock_grasped())
+}
+
+fn main() {
+    let scene = Scene::load(data_dir()).expect("scene");
+    let arm = Arm::load(&scene, None).expect("arm");
+    let iterations = world::build(&arm, &scene, &scene.robot.q0, 0.08, 1e-3)
+        .params
+        .num_solver_iterations;
+    println!(
+        "arm FMU physics benchmark (iiwa7 + WSG 50 holding the rock, {iterations} solver iteration(s))"
+    );
+    for dt in [DEFAULT_PHYSICS_STEP, 1e-3] {
+        let (wall, n, held) = held_second(&arm, &scene, dt);
+        println!(
+            "  physics step {:>7.2} ms: {:.3} s wall per simulated second (real-time factor {:.1}), {:.1} us per step, rock held: {held}",
+            dt * 1e3,
+            wall,
+            1.0 / wall,
+            wall / n as f64 * 1e6
+        );
+    }
+    let mut rock = arm::rock::FreeRock::disc(0.25, 0.035, 0.015);
+    let start = Instant::now();
+    for _ in 0..100_000 {
+        rock.step(
+            1e-4,
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+            &Vector3::new(0.0, 0.0, -9.81),
+        );
+    }
+    println!(
+        "  rock_only: {:.3} us per step",
+        start.elapsed().as_secs_f64() / 1e5 * 1e6
+    );
+}
