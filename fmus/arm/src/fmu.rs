@@ -395,6 +395,7 @@ impl Model for ArmFmu {
         } else {
             let mut world = world::build(&arm, &scene, &q0, self.width0, self.physics_step);
             world.params.num_solver_iterations = v.integer(SOLVER_ITERATIONS) as usize;
+            world.set_arm_position_limits(&arm, v.boolean(LIMITS));
             world.set_rock_state(&p0, &q_rock, &v0, &w0);
             Sim::Full {
                 world: Box::new(world),

@@ -332,10 +332,14 @@ fn swing(dt: f64) -> Swing {
             rock_after = Some(w.rock_state().2);
         }
     }
-    assert!(ee_at_leave.is_some(), "the rock left the fingers");
+    let ee_leave: Vector3<f64> = ee_at_leave.expect("the rock left the fingers");
     let rock_v = rock_after.expect("rock velocity after release");
     let ee_cmd = ee_at_command.expect("release commanded");
-    let release_error = (rock_v - ee_cmd).norm() / ee_cmd.norm();
+    let release_error = (rock_v - ee_leave).norm() / ee_leave.norm();
+    println!(
+        "  rock vs hand when the fingers were told to open: {:.2} %",
+        (rock_v - ee_cmd).norm() / ee_cmd.norm() * 100.0
+    );
     println!(
         "swing at dt {dt:e} s: grasp speed {peak_speed:.2} m/s at release, slip before release \
          {:.2} mm (grasp frame {:?} mm), rock leaves at {:.3} m/s vs hand {:.3} m/s ({:.2} %)",
@@ -384,4 +388,45 @@ fn at_a_one_millisecond_step_the_grasp_creeps_more() {
         "release velocity off by {}",
         s.release_error
     );
+}
+
+#[test]
+fn joint_stops_hold_the_published_position_limits_unless_turned_off() {
+    // command joint 4 far past its limit (2.09 rad) with gravity compensation only
+    let (arm, scene) = setup();
+    let q0 = scene.robot.q0;
+    let upper = arm.arm_limits()[3].upper;
+    let run = |on: bool| {
+        let mut w = build(&arm, &scene, &q0, 0.08, 1e-3);
+        w.set_arm_position_limits(&arm, on);
+        let mut q = q0;
+        q[3] = upper + 1.0;
+        let cmd = Commands {
+            q,
+            qd: [0.0; 7],
+            tau_ff: [0.0; 7],
+            width: 0.08,
+        };
+        let mut max_q = f64::MIN;
+        for _ in 0..2000 {
+            w.step(
+                &arm,
+                &Servo::default(),
+                &cmd,
+                &Vector3::zeros(),
+                &Vector3::zeros(),
+            );
+            max_q = max_q.max(w.arm_state().q[3]);
+        }
+        max_q
+    };
+    let limited = run(true);
+    let free = run(false);
+    println!(
+        "joint 4 commanded to {:.3}: with stops {limited:.4}, without {free:.4} (limit {upper:.4})",
+        upper + 1.0
+    );
+    // rapier's joint stops are stiff constraints, not exact: 110 N m pushing gives ~13 mrad
+    assert!(limited < upper + 0.02, "{limited}");
+    assert!(free > upper + 0.5, "{free}");
 }

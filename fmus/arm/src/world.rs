@@ -240,11 +240,21 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> W
             JointKind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
             JointKind::Fixed => JointAxesMask::LOCKED_FIXED_AXES,
         };
-        let joint = GenericJointBuilder::new(locked)
+        let mut builder = GenericJointBuilder::new(locked)
             .local_frame1(to_pose(&frame1))
             .local_frame2(to_pose(&frame2))
-            .contacts_enabled(false)
-            .build();
+            .contacts_enabled(false);
+        // published position limits (arm) and the finger stroke, as joint stops
+        builder = match j.kind {
+            JointKind::Revolute => {
+                builder.limits(JointAxis::AngX, [j.limits.lower, j.limits.upper])
+            }
+            JointKind::Prismatic => {
+                builder.limits(JointAxis::LinX, [j.limits.lower, j.limits.upper])
+            }
+            JointKind::Fixed => builder,
+        };
+        let joint = builder.build();
         let h = multibody_joints
             .insert(link_body[j.parent], link_body[j.child], joint, true)
             .expect("the models tree is a tree");
@@ -415,6 +425,28 @@ impl World {
             qd[i] = mb.joint_velocity(link)[0];
         }
         (q, qd)
+    }
+
+    /// Turns the arm's joint stops at the published position limits on or off (the fingers
+    /// keep their stroke limits). Off means stops at +-100 rad, i.e. none in practice.
+    pub fn set_arm_position_limits(&mut self, arm: &Arm, on: bool) {
+        for i in 0..7 {
+            let l = arm.robot.joints[arm.arm_joints[i]].limits;
+            let range = if on {
+                [l.lower, l.upper]
+            } else {
+                [-100.0, 100.0]
+            };
+            let (mb, id) = self
+                .multibody_joints
+                .get_mut(self.joints[i])
+                .expect("joint");
+            mb.link_mut(id)
+                .expect("link")
+                .joint
+                .data
+                .set_limits(JointAxis::AngX, range);
+        }
     }
 
     /// Moves the joints to `q` at rest (initialisation).
@@ -629,14 +661,21 @@ impl World {
         })
     }
 
-    /// Whether both fingers press on the rock (a contact that carried an impulse in the last
-    /// step; a contact the solver keeps within its prediction distance but that pushes nothing
-    /// does not count).
+    /// Whether both fingers touch the rock: the finger pad and the rock are within 0.1 mm
+    /// of each other (a geometric distance query). The narrow phase is not asked: it keeps
+    /// contacts, and their last impulses, while the fingers open within its prediction
+    /// distance, which would report a released rock as held for several milliseconds.
     pub fn rock_grasped(&self) -> bool {
+        let rock = &self.colliders[self.rock_collider];
         self.finger_colliders.iter().all(|f| {
-            self.narrow_phase
-                .contact_pair(*f, self.rock_collider)
-                .is_some_and(|p| p.has_any_active_contact() && p.total_impulse_magnitude() > 0.0)
+            let finger = &self.colliders[*f];
+            rapier3d_f64::parry::query::distance(
+                finger.position(),
+                finger.shape(),
+                rock.position(),
+                rock.shape(),
+            )
+            .is_ok_and(|d| d.distance <= 1e-4)
         })
     }
 }
