@@ -97,3 +97,27 @@ def test_state_save_restore_gives_identical_outputs(captured):
     assert first == second
     assert abs(first[-1][0] - first[0][0]) > 0.1, "the arm moved"
     c.fmu.freeFMUstate(state)
+
+
+def test_tracks_a_half_hertz_sine_within_five_milliradians_rms():
+    """Joint 2 and 4 follow 0.5 Hz sines at 80 % of their velocity limits (fed through fmpy's
+    inputs at every 1 ms communication step); RMS error over the last two periods."""
+    q0 = np.array([-np.pi / 2, 0.14, 0.0, -1.51, 0.0, 1.49, 0.0])
+    vmax = np.array([1.71, 1.71, 1.745, 2.269, 2.443, 3.142, 3.142])
+    omega = np.pi
+    amp = np.zeros(7)
+    amp[[1, 3]] = 0.8 * vmax[[1, 3]] / omega
+    t = np.arange(0.0, 4.0001, 0.001)
+    cols = [(ti, *(q0 + amp * np.sin(omega * ti)), *(amp * omega * np.cos(omega * ti))) for ti in t]
+    names = [f"q_cmd[{i}]" for i in range(1, 8)] + [f"qd_cmd[{i}]" for i in range(1, 8)]
+    signal = np.array(cols, dtype=[("time", float)] + [(n, float) for n in names])
+    r = simulate_fmu(fmu_path("arm"), stop_time=4.0, step_size=0.001, output_interval=0.001,
+                     input=signal, output=Q)
+    steady = r["time"] >= 2.0
+    rms = []
+    for i in (1, 3):
+        # the set-point at the time of the sample (the servo saw it, interpolated, one step earlier)
+        want = q0[i] + amp[i] * np.sin(omega * r["time"][steady])
+        rms.append(np.sqrt(np.mean((r[Q[i]][steady] - want) ** 2)))
+    print(f"0.5 Hz sine via fmpy: RMS error joint 2 {rms[0]:.2e} rad, joint 4 {rms[1]:.2e} rad")
+    assert max(rms) < 5e-3
