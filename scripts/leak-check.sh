@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Runs 1000 instantiate / initialise / step / save-restore / free cycles of each FMU under
-# valgrind's memcheck and fails on any definite or indirect leak or memory error.
+# Runs 1000 instantiate / initialise / step / save-restore / free cycles of the water and
+# Dahlquist FMUs, and 100 of the arm FMU (each builds a rapier world: 1000 would take 5
+# minutes under valgrind), under valgrind's memcheck and fails on any definite or indirect
+# leak or memory error.
 # Needs the FMUs (scripts/build-fmus.sh) and valgrind.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,11 +13,14 @@ if ! command -v valgrind >/dev/null; then
     exit 1
 fi
 cargo build --release --quiet -p fmi2 --features import --example cycle
-for fmu in "$target/fmu/water.fmu" "$target/test-fmu/dahlquist.fmu"; do
+for entry in "$target/fmu/water.fmu:$cycles" "$target/test-fmu/dahlquist.fmu:$cycles" \
+    "$target/fmu/arm.fmu:$(( (cycles + 9) / 10 ))"; do
+    fmu="${entry%:*}"
+    n="${entry##*:}"
     log="$target/leak-check-$(basename "$fmu" .fmu).log"
     if ! valgrind --quiet --leak-check=full --errors-for-leak-kinds=definite,indirect \
         --show-leak-kinds=definite,indirect --error-exitcode=99 \
-        "$target/release/examples/cycle" "$fmu" "$cycles" >"$log" 2>&1; then
+        "$target/release/examples/cycle" "$fmu" "$n" >"$log" 2>&1; then
         cat "$log" >&2
         echo "leak-check: valgrind found leaks or errors in $fmu (log: $log)" >&2
         exit 1
