@@ -121,3 +121,77 @@ def test_tracks_a_half_hertz_sine_within_five_milliradians_rms():
         rms.append(np.sqrt(np.mean((r[Q[i]][steady] - want) ** 2)))
     print(f"0.5 Hz sine via fmpy: RMS error joint 2 {rms[0]:.2e} rad, joint 4 {rms[1]:.2e} rad")
     assert max(rms) < 5e-3
+
+
+def quat_mul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1*w2 - x1*x2 - y1*y2 - z1*z2, w1*x2 + x1*w2 + y1*z2 - z1*y2,
+                     w1*y2 - x1*z2 + y1*w2 + z1*x2, w1*z2 + x1*y2 - y1*x2 + z1*w2])
+
+
+def rotate_inverse(q, v):
+    """Rotates the vector v by the inverse of the unit quaternion q (w, x, y, z)."""
+    qc = q * np.array([1, -1, -1, -1])
+    return quat_mul(quat_mul(qc, np.concatenate([[0.0], v])), q)[1:]
+
+
+def test_grasp_swing_and_release_through_the_fmu():
+    """The rock placed between the pads (rock.p0/quat0 from the grasp frame), the gripper
+    closed, then shoulder, elbow and wrist swing to 4 m/s and the fingers open at peak speed:
+    slip under 5 mm, the rock leaves at the hand's velocity within 3 %."""
+    q_start = np.array([0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0])
+    start = {f"q0[{i + 1}]": q for i, q in enumerate(q_start)}
+    start.update({f"q_cmd[{i + 1}]": q for i, q in enumerate(q_start)})
+    ee_names = [f"ee.p[{i}]" for i in (1, 2, 3)] + [f"ee.quat[{i}]" for i in (1, 2, 3, 4)]
+    first = simulate_fmu(fmu_path("arm"), stop_time=0.001, step_size=0.001, start_values=start,
+                         output=ee_names)
+    p_grasp = np.array([first[n][0] for n in ee_names[:3]])
+    q_grasp = np.array([first[n][0] for n in ee_names[3:]])
+    # rock axis (body z) along the finger motion (grasp x): rotate +90 deg about grasp y
+    q_rock = quat_mul(q_grasp, np.array([np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0]))
+    start.update({f"rock.p0[{i + 1}]": p for i, p in enumerate(p_grasp)})
+    start.update({f"rock.quat0[{i + 1}]": q for i, q in enumerate(q_rock)})
+    start["gripper.width0"] = 0.017
+
+    vmax = np.array([1.71, 1.71, 1.745, 2.269, 2.443, 3.142, 3.142])
+    direction = np.array([0.0, 1.0, 0.0, -1.0, 0.0, 1.0, 0.0])
+    peak = 0.92 * vmax * direction
+    settle, duration = 0.3, 0.8
+    release = settle + duration / 2
+    t = np.arange(0.0, settle + duration + 0.0005, 0.001)
+    rows = []
+    for ti in t:
+        s = np.clip((ti - settle) / duration, 0.0, 1.0)
+        x = np.pi * s
+        integral = duration * (s / 2 - np.sin(2 * x) / (4 * np.pi))
+        rows.append((ti, *(q_start + peak * integral), *(peak * np.sin(x) ** 2),
+                     0.11 if ti >= release else 0.0))
+    names = [f"q_cmd[{i}]" for i in range(1, 8)] + [f"qd_cmd[{i}]" for i in range(1, 8)] + ["gripper.width_cmd"]
+    signal = np.array(rows, dtype=[("time", float)] + [(n, float) for n in names])
+    rock = [f"rock.p[{i}]" for i in (1, 2, 3)] + [f"rock.v[{i}]" for i in (1, 2, 3)]
+    ee_v = [f"ee.v[{i}]" for i in (1, 2, 3)]
+    r = simulate_fmu(fmu_path("arm"), stop_time=settle + duration, step_size=0.001,
+                     output_interval=0.001, start_values=start, input=signal,
+                     output=ee_names + ee_v + rock + ["rock.grasped", "gripper.width"])
+    time = r["time"]
+    i0 = np.searchsorted(time, settle)
+    assert r["rock.grasped"][i0], "the fingers hold the rock after closing"
+    assert abs(r["gripper.width"][i0] - 0.015) < 1e-3, "closed on the flat faces"
+
+    def in_grasp(i):
+        p = np.array([r[n][i] for n in rock[:3]]) - np.array([r[n][i] for n in ee_names[:3]])
+        return rotate_inverse(np.array([r[n][i] for n in ee_names[3:]]), p)
+
+    ir = np.searchsorted(time, release)
+    slip = max(np.linalg.norm(in_grasp(i) - in_grasp(i0)) for i in range(i0, ir))
+    speed = np.linalg.norm(np.array([r[n][ir - 1] for n in ee_v]))
+    hand = np.array([r[n][ir] for n in ee_v])
+    free = next(i for i in range(ir, len(time)) if not r["rock.grasped"][i])
+    rock_v = np.array([r[n][free + 1] for n in rock[3:]])
+    err = np.linalg.norm(rock_v - hand) / np.linalg.norm(hand)
+    print(f"through the FMU: grasp speed {speed:.2f} m/s, slip {slip * 1e3:.2f} mm, "
+          f"release velocity error {err * 100:.2f} %")
+    assert speed >= 4.0
+    assert slip < 5e-3
+    assert err < 0.03
