@@ -19,7 +19,7 @@ step "build and package the FMUs"
 scripts/build-fmus.sh
 
 step "cargo test"
-cargo test --workspace --all-features --quiet
+cargo test --workspace --all-features --release --quiet
 
 step "pytest"
 set +e

@@ -109,7 +109,10 @@ pub fn check(path: &Path) -> Result<String, ImportError> {
     Ok(format!(
         "{}: loaded {}, instantiated, initialised, stepped {step} s; {} Real outputs, all finite: {}",
         path.display(),
-        fmu.library().display(),
+        fmu.library()
+            .strip_prefix(fmu.root())
+            .unwrap_or(fmu.library())
+            .display(),
         values.len(),
         values.iter().all(|v| v.is_finite())
     ))
