@@ -1,0 +1,426 @@
+//! Differential inverse kinematics, the formulation of Drake's
+//! `DifferentialInverseKinematics`, solved as a QP with clarabel.
+//!
+//! Given the commanded grasp-frame spatial velocity `V` (`[omega; v]`, world frame), find the
+//! joint velocities `qd` and a scale `alpha` in `[0, 1]`:
+//!
+//! ```text
+//! minimise   -w_alpha alpha + 1/2 w_null |P (qd - qd_nominal)|^2 + 1/2 eps |qd|^2
+//! subject to J qd = alpha V                      (follow V's direction exactly, scaled)
+//!            0 <= alpha <= 1
+//!            qd_lo <= qd <= qd_hi,  qd_lo = max(-v_max, (q_min - q)/dt, qd_prev - a_max dt)
+//!                                   qd_hi = min( v_max, (q_max - q)/dt, qd_prev + a_max dt)
+//! ```
+//!
+//! `P = I - J^+ J` projects onto the null space, `qd_nominal = k (q_nominal - q)` pulls the
+//! posture towards a nominal one without disturbing the hand. When the limits leave no room
+//! to move along `V`, `alpha` goes to zero and the result says `stuck` instead of moving the
+//! hand somewhere else.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
+    ZeroConeT,
+};
+use models::Limits;
+#[cfg(test)]
+use nalgebra::SMatrix;
+use nalgebra::{DMatrix, Matrix6x1};
+
+use crate::kinematics::Jacobian;
+
+/// Tuning of the QP.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Params {
+    /// Control period (s).
+    pub dt: f64,
+    /// Weight of `alpha` (tracking) against the posture term.
+    pub alpha_weight: f64,
+    /// Weight of the null-space posture term.
+    pub null_weight: f64,
+    /// Gain of the nominal-posture velocity (1/s).
+    pub nominal_gain: f64,
+    /// Fraction of the published velocity limits to use.
+    pub velocity_scale: f64,
+    /// Fraction of the acceleration limits to use.
+    pub acceleration_scale: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            dt: 1e-3,
+            alpha_weight: 100.0,
+            null_weight: 1.0,
+            nominal_gain: 1.0,
+            velocity_scale: 1.0,
+            acceleration_scale: 1.0,
+        }
+    }
+}
+
+/// The answer of one differential IK step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    pub qd: [f64; 7],
+    /// How much of the commanded velocity is achieved (1: all of it).
+    pub alpha: f64,
+    /// `alpha` below 1e-3, or no joint velocity inside the limits moves the hand along the
+    /// command: the limits leave no room to follow it.
+    pub stuck: bool,
+    /// The hand moves exactly along the command (`J qd = alpha V`). False when the limits
+    /// (typically a joint that cannot decelerate in one step) admit no such velocity; then the
+    /// hand velocity is the closest to `alpha V` in the least-squares sense, and `stuck` is set.
+    pub exact: bool,
+}
+
+/// Why a differential IK step has no answer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DiffIkError {
+    /// The solver failed (status); the limits may be inconsistent (e.g. q outside its range).
+    #[error("differential IK QP not solved: {0}")]
+    Solver(String),
+}
+
+/// Dense matrix to clarabel's CSC (upper triangle only when `triu`).
+fn csc(m: &DMatrix<f64>, triu: bool) -> CscMatrix<f64> {
+    let (rows, cols) = m.shape();
+    let mut colptr = vec![0];
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    for c in 0..cols {
+        for r in 0..rows {
+            if triu && r > c {
+                continue;
+            }
+            let v = m[(r, c)];
+            if v != 0.0 {
+                rowval.push(r);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(rows, cols, colptr, rowval, nzval)
+}
+
+/// One step: joint velocities that move the grasp frame at `alpha * v_cmd`.
+#[allow(clippy::too_many_arguments)]
+pub fn solve(
+    params: &Params,
+    limits: &[Limits; 7],
+    q: &[f64; 7],
+    qd_prev: &[f64; 7],
+    q_nominal: &[f64; 7],
+    jacobian: &Jacobian,
+    v_cmd: &Matrix6x1<f64>,
+) -> Result<Step, DiffIkError> {
+    const N: usize = 8; // qd (7), alpha
+    let j = jacobian;
+    // null-space projector P = I - J^+ J
+    let jdyn = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
+    let pinv = jdyn
+        .clone()
+        .pseudo_inverse(1e-9)
+        .map_err(|e| DiffIkError::Solver(format!("pseudo-inverse: {e}")))?;
+    let p = DMatrix::identity(7, 7) - &pinv * &jdyn;
+    let ptp = p.transpose() * &p;
+    let qd_nom: Vec<f64> = (0..7)
+        .map(|i| params.nominal_gain * (q_nominal[i] - q[i]))
+        .collect();
+    let eps = 1e-6;
+    let mut h = DMatrix::zeros(N, N);
+    let mut c = vec![0.0; N];
+    for r in 0..7 {
+        for k in 0..7 {
+            h[(r, k)] = params.null_weight * ptp[(r, k)];
+        }
+        h[(r, r)] += eps;
+        c[r] = -params.null_weight * (0..7).map(|k| ptp[(r, k)] * qd_nom[k]).sum::<f64>();
+    }
+    h[(7, 7)] = eps;
+    c[7] = -params.alpha_weight;
+
+    // rows: 6 equalities, then 2x7 velocity bounds, then 2 alpha bounds
+    let mut a = DMatrix::zeros(6 + 14 + 2, N);
+    let mut b = vec![0.0; 6 + 14 + 2];
+    let mut bounds = [(0.0, 0.0); 7];
+    for r in 0..6 {
+        for k in 0..7 {
+            a[(r, k)] = j[(r, k)];
+        }
+        a[(r, 7)] = -v_cmd[r];
+    }
+    for i in 0..7 {
+        let l = &limits[i];
+        let vmax = params.velocity_scale * l.velocity;
+        let amax = params.acceleration_scale * l.acceleration.unwrap_or(f64::INFINITY);
+        // position limits as velocity bounds that leave room to brake: moving towards a
+        // limit at most as fast as the acceleration limit can stop before it
+        let room_up = (l.upper - q[i]).max(0.0);
+        let room_down = (q[i] - l.lower).max(0.0);
+        let brake = |room: f64| {
+            if amax.is_finite() {
+                brake_bound(room, amax, params.dt)
+            } else {
+                room / params.dt
+            }
+        };
+        let mut hi = vmax.min(brake(room_up)).min(qd_prev[i] + amax * params.dt);
+        let mut lo = (-vmax)
+            .max(-brake(room_down))
+            .max(qd_prev[i] - amax * params.dt);
+        if lo > hi {
+            // only when the previous velocity already broke the bounds (e.g. a first call at
+            // speed): the position limit wins over the acceleration limit
+            if qd_prev[i] > hi {
+                lo = hi;
+            } else {
+                hi = lo;
+            }
+        }
+        bounds[i] = (lo, hi);
+        // qd_i <= hi  and  -qd_i <= -lo
+        a[(6 + 2 * i, i)] = 1.0;
+        b[6 + 2 * i] = hi;
+        a[(6 + 2 * i + 1, i)] = -1.0;
+        b[6 + 2 * i + 1] = -lo;
+    }
+    a[(20, 7)] = 1.0;
+    b[20] = 1.0;
+    a[(21, 7)] = -1.0;
+    b[21] = 0.0;
+    // the interior-point solution meets the bounds to the solver's tolerance; clip it so that
+    // the limits hold exactly
+    let clip =
+        |x: &[f64]| -> [f64; 7] { std::array::from_fn(|i| x[i].clamp(bounds[i].0, bounds[i].1)) };
+    let exact = qp(&h, &c, &a, &b, 6)?;
+    if let Some(x) = exact {
+        let alpha = x[7].clamp(0.0, 1.0);
+        return Ok(Step {
+            qd: clip(&x),
+            alpha,
+            stuck: alpha < 1e-3,
+            exact: true,
+        });
+    }
+    // No velocity inside the limits moves the hand along the command: the equality becomes a
+    // heavily weighted least-squares term, so the answer stays inside the limits.
+    const SOFT: f64 = 1e4;
+    let aeq = a.rows(0, 6).into_owned();
+    let h_soft = &h + aeq.transpose() * &aeq * SOFT;
+    let a_ineq = a.rows(6, 16).into_owned();
+    let x = qp(&h_soft, &c, &a_ineq, &b[6..], 0)?
+        .ok_or_else(|| DiffIkError::Solver("the joint limits are inconsistent".into()))?;
+    Ok(Step {
+        qd: clip(&x),
+        alpha: x[7].clamp(0.0, 1.0),
+        stuck: true,
+        exact: false,
+    })
+}
+
+/// The largest speed from which braking at `a` one control step at a time (speeds v,
+/// v - a dt, v - 2 a dt, ... each held for dt) stops within `room`. With `v = (n + f) a dt`
+/// the distance is `a dt^2 (n + 1) (n/2 + f)`; inverting it gives the bound. Using it as the
+/// velocity limit towards a joint limit keeps every later step feasible: the braking sequence
+/// from `v` fits in `room`, so the one from `v - a dt` fits in what is left.
+pub fn brake_bound(room: f64, a: f64, dt: f64) -> f64 {
+    let room = room.max(0.0);
+    let u = a * dt * dt;
+    let n = ((-1.0 + (1.0 + 8.0 * room / u).sqrt()) / 2.0)
+        .floor()
+        .max(0.0);
+    let f = (room / (u * (n + 1.0)) - n / 2.0).clamp(0.0, 1.0);
+    (n + f) * a * dt
+}
+
+/// Solves `min 1/2 x'Hx + c'x` s.t. the first `n_eq` rows of `A x = b` and the rest `A x <= b`.
+/// `Ok(None)` when infeasible.
+fn qp(
+    h: &DMatrix<f64>,
+    c: &[f64],
+    a: &DMatrix<f64>,
+    b: &[f64],
+    n_eq: usize,
+) -> Result<Option<Vec<f64>>, DiffIkError> {
+    let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
+    if n_eq > 0 {
+        cones.push(ZeroConeT(n_eq));
+    }
+    cones.push(NonnegativeConeT(a.nrows() - n_eq));
+    let settings = DefaultSettings {
+        verbose: false,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(&csc(h, true), c, &csc(a, false), b, &cones, settings)
+        .map_err(|e| DiffIkError::Solver(format!("{e:?}")))?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(Some(solver.solution.x.clone())),
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Ok(None),
+        s => Err(DiffIkError::Solver(format!("{s:?}"))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::{Kinematics, pose_error};
+    use models::{Arm, Scene, data_dir};
+    use nalgebra::Vector3;
+
+    fn kin() -> (Kinematics, [f64; 7]) {
+        let scene = Scene::load(data_dir()).unwrap();
+        (
+            Kinematics::new(Arm::load(&scene, None).unwrap()),
+            scene.robot.q0,
+        )
+    }
+
+    /// Drives a perfect kinematic arm (q += qd dt) with a pose-tracking command towards the
+    /// points of `path(t)` (orientation held), returning the largest distance from the line
+    /// and the final error.
+    fn follow(
+        k: &Kinematics,
+        q0: [f64; 7],
+        path: impl Fn(f64) -> Vector3<f64>,
+        velocity: impl Fn(f64) -> Vector3<f64>,
+        duration: f64,
+    ) -> (f64, f64, [f64; 7], Vec<Step>) {
+        let params = Params::default();
+        let limits = k.arm.arm_limits();
+        let start = k.grasp_pose(&q0);
+        let mut q = q0;
+        let mut qd = [0.0; 7];
+        let mut worst = 0.0f64;
+        let mut steps = Vec::new();
+        let n = (duration / params.dt) as usize;
+        for i in 0..n {
+            let t = i as f64 * params.dt;
+            let (pose, j) = k.jacobian(&q);
+            let mut target = start;
+            target.translation.vector = path(t + params.dt);
+            // feed-forward velocity plus a proportional correction of the pose error
+            let err = pose_error(&pose, &target);
+            let ff = velocity(t);
+            let v = Matrix6x1::new(0.0, 0.0, 0.0, ff.x, ff.y, ff.z) + err * 0.5 / params.dt;
+            let step = solve(&params, &limits, &q, &qd, &q0, &j, &v).unwrap();
+            qd = step.qd;
+            for (qi, vi) in q.iter_mut().zip(qd) {
+                *qi += vi * params.dt;
+            }
+            worst = worst.max((k.grasp_pose(&q).translation.vector - path(t + params.dt)).norm());
+            steps.push(step);
+        }
+        let end = (k.grasp_pose(&q).translation.vector - path(duration)).norm();
+        (worst, end, q, steps)
+    }
+
+    #[test]
+    fn brake_bound_stops_exactly_within_the_room() {
+        let (a, dt) = (13.76, 1e-3);
+        for room in [0.0, 1e-7, 1e-5, 1e-3, 0.05, 0.5, 2.0] {
+            let v0 = brake_bound(room, a, dt);
+            let (mut v, mut travelled) = (v0, 0.0);
+            while v > 0.0 {
+                travelled += v * dt;
+                v -= a * dt;
+            }
+            assert!(
+                travelled <= room + 1e-12,
+                "room {room}: travelled {travelled}"
+            );
+            assert!(
+                travelled >= room - a * dt * dt - 1e-12,
+                "room {room}: bound too tight"
+            );
+        }
+    }
+
+    #[test]
+    fn tracks_a_straight_cartesian_line_within_a_millimetre() {
+        let (k, q0) = kin();
+        let p0 = k.grasp_pose(&q0).translation.vector;
+        let d = Vector3::new(0.15, 0.1, -0.08);
+        let duration = 2.0;
+        // smooth start and stop: s(t) = 3 t^2 - 2 t^3 over the duration
+        let s = |t: f64| {
+            let u = (t / duration).clamp(0.0, 1.0);
+            3.0 * u * u - 2.0 * u * u * u
+        };
+        let ds = |t: f64| {
+            let u = (t / duration).clamp(0.0, 1.0);
+            (6.0 * u - 6.0 * u * u) / duration
+        };
+        let (worst, end, _, steps) = follow(&k, q0, |t| p0 + d * s(t), |t| d * ds(t), duration);
+        println!(
+            "straight line of {:.3} m: largest deviation {worst:.2e} m, end error {end:.2e} m",
+            d.norm()
+        );
+        assert!(worst < 1e-3 && end < 1e-3);
+        assert!(steps.iter().all(|s| !s.stuck));
+    }
+
+    #[test]
+    fn never_violates_a_limit_and_reports_stuck_instead_of_wandering() {
+        // ask for 1 m/s outwards for 3 s: the arm stretches until the limits stop it
+        let (k, q0) = kin();
+        let params = Params::default();
+        let limits = k.arm.arm_limits();
+        let mut q = q0;
+        let mut qd = [0.0; 7];
+        let dir = Vector3::new(0.0, -1.0, 0.0);
+        let mut stuck_at = None;
+        let mut inexact = 0;
+        for i in 0..3000 {
+            let (pose, j) = k.jacobian(&q);
+            let v = Matrix6x1::new(0.0, 0.0, 0.0, dir.x, dir.y, dir.z);
+            let step = solve(&params, &limits, &q, &qd, &q0, &j, &v).unwrap();
+            for (m, l) in limits.iter().enumerate() {
+                assert!(
+                    step.qd[m].abs() <= l.velocity * (1.0 + 1e-6),
+                    "velocity limit {m}"
+                );
+                let a = (step.qd[m] - qd[m]) / params.dt;
+                assert!(
+                    a.abs() <= l.acceleration.unwrap() * (1.0 + 1e-6) + 1e-6,
+                    "acceleration limit {m}: {a}"
+                );
+            }
+            // the hand moves along the command or not at all
+            let moved = j * SMatrix::<f64, 7, 1>::from_column_slice(&step.qd);
+            let lin = Vector3::new(moved[3], moved[4], moved[5]);
+            if step.exact {
+                assert!(
+                    (lin - dir * step.alpha).norm() < 1e-6,
+                    "hand velocity off the commanded direction"
+                );
+            } else {
+                inexact += 1;
+                assert!(step.stuck);
+            }
+            qd = step.qd;
+            for (m, qi) in q.iter_mut().enumerate() {
+                *qi += qd[m] * params.dt;
+                assert!(
+                    *qi >= limits[m].lower - 1e-9 && *qi <= limits[m].upper + 1e-9,
+                    "position limit {m}: q {} qd {} step {i} exact {} limits {:?}",
+                    *qi,
+                    qd[m],
+                    step.exact,
+                    limits[m]
+                );
+            }
+            if step.stuck && stuck_at.is_none() {
+                stuck_at = Some((i, pose.translation.vector));
+            }
+        }
+        let (i, p) = stuck_at.expect("reports stuck at the edge of the workspace");
+        println!(
+            "stuck after {:.3} s at {:?}; {inexact} of 3000 steps had no exact answer",
+            i as f64 * params.dt,
+            p.as_slice()
+        );
+    }
+}

@@ -1,0 +1,123 @@
+//! Forward kinematics of the arm and the 6x7 geometric Jacobian of the grasp frame, on the
+//! `models` tree (the same data the arm FMU simulates).
+//!
+//! Spatial velocities are `[omega; v]` (angular first, as Drake), world frame, `v` the velocity
+//! of the grasp frame's origin.
+
+use models::{Arm, JointKind};
+use nalgebra::{Isometry3, Matrix6x1, SMatrix, Vector3};
+
+/// 6x7 Jacobian: rows `[omega; v]`, columns the seven arm joints.
+pub type Jacobian = SMatrix<f64, 6, 7>;
+
+/// Kinematics of one arm (iiwa7 or iiwa14 with the gripper and grasp frame).
+#[derive(Debug, Clone)]
+pub struct Kinematics {
+    pub arm: Arm,
+}
+
+impl Kinematics {
+    pub fn new(arm: Arm) -> Self {
+        Kinematics { arm }
+    }
+
+    /// World poses of every link at arm joints `q` (fingers closed).
+    pub fn link_poses(&self, q: &[f64; 7]) -> Vec<Isometry3<f64>> {
+        self.arm.link_poses(q, [0.0, 0.0])
+    }
+
+    /// World pose of the grasp frame.
+    pub fn grasp_pose(&self, q: &[f64; 7]) -> Isometry3<f64> {
+        self.arm.grasp_pose(q)
+    }
+
+    /// Grasp-frame pose and its geometric Jacobian at `q`.
+    pub fn jacobian(&self, q: &[f64; 7]) -> (Isometry3<f64>, Jacobian) {
+        let poses = self.link_poses(q);
+        let grasp = poses[self.arm.grasp_link] * self.arm.grasp_offset;
+        let p = grasp.translation.vector;
+        let mut j = Jacobian::zeros();
+        for (col, &ji) in self.arm.arm_joints.iter().enumerate() {
+            let joint = &self.arm.robot.joints[ji];
+            debug_assert_eq!(joint.kind, JointKind::Revolute);
+            let frame = poses[joint.child];
+            let axis: Vector3<f64> = frame.rotation * joint.axis.into_inner();
+            let lin = axis.cross(&(p - frame.translation.vector));
+            j.set_column(
+                col,
+                &Matrix6x1::new(axis.x, axis.y, axis.z, lin.x, lin.y, lin.z),
+            );
+        }
+        (grasp, j)
+    }
+}
+
+/// The spatial displacement `[rotation vector; translation]` taking `from` to `to` (world frame).
+pub fn pose_error(from: &Isometry3<f64>, to: &Isometry3<f64>) -> Matrix6x1<f64> {
+    let rot = (to.rotation * from.rotation.inverse()).scaled_axis();
+    let lin = to.translation.vector - from.translation.vector;
+    Matrix6x1::new(rot.x, rot.y, rot.z, lin.x, lin.y, lin.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use models::{Scene, data_dir};
+
+    fn kin(model: models::ArmModel) -> Kinematics {
+        let scene = Scene::load(data_dir()).unwrap();
+        Kinematics::new(Arm::load(&scene, Some(model)).unwrap())
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        for model in [models::ArmModel::Iiwa7, models::ArmModel::Iiwa14] {
+            let k = kin(model);
+            for q in [
+                [0.0; 7],
+                [0.3, -0.5, 0.8, -1.2, 0.4, 1.1, -0.7],
+                [
+                    -std::f64::consts::FRAC_PI_2,
+                    0.14,
+                    0.0,
+                    -1.51,
+                    0.0,
+                    1.49,
+                    0.0,
+                ],
+            ] {
+                let (x0, j) = k.jacobian(&q);
+                let h = 1e-6;
+                for c in 0..7 {
+                    let mut qp = q;
+                    let mut qm = q;
+                    qp[c] += h;
+                    qm[c] -= h;
+                    let fd = (pose_error(&x0, &k.grasp_pose(&qp))
+                        - pose_error(&x0, &k.grasp_pose(&qm)))
+                        / (2.0 * h);
+                    let err = (fd - j.column(c)).norm();
+                    assert!(err < 1e-7, "{model:?} q {q:?} column {c}: {err}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn forward_kinematics_of_known_poses() {
+        let k = kin(models::ArmModel::Iiwa7);
+        // straight up: the grasp point is 1.22 (link 7) + 0.114 (mount) + 0.11 (grasp) high
+        let g = k.grasp_pose(&[0.0; 7]);
+        assert!((g.translation.vector - Vector3::new(0.0, 0.0, 1.444)).norm() < 1e-12);
+        // elbow bent 90 deg forward (joint 4 about -y): the forearm and hand point along +x
+        let mut q = [0.0; 7];
+        q[3] = -std::f64::consts::FRAC_PI_2;
+        let g = k.grasp_pose(&q);
+        let expect = Vector3::new(1.22 - 0.74 + 0.224, 0.0, 0.74);
+        assert!(
+            (g.translation.vector - expect).norm() < 1e-12,
+            "{}",
+            g.translation.vector
+        );
+    }
+}
