@@ -4,6 +4,7 @@ import pathlib
 import shutil
 import tempfile
 
+import numpy as np
 import pytest
 from fmpy import read_model_description, extract, calloc, free
 from fmpy.fmi2 import (
@@ -86,3 +87,11 @@ def captured():
     yield make
     for c in made:
         c.close()
+
+
+def quat_mul(a, b):
+    """Hamilton product of quaternions (w, x, y, z)."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1*w2 - x1*x2 - y1*y2 - z1*z2, w1*x2 + x1*w2 + y1*z2 - z1*y2,
+                     w1*y2 - x1*z2 + y1*w2 + z1*x2, w1*z2 + x1*y2 - y1*x2 + z1*w2])

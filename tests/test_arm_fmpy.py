@@ -2,7 +2,7 @@
 import numpy as np
 from fmpy import simulate_fmu
 
-from conftest import fmu_path
+from conftest import fmu_path, quat_mul
 
 Q = [f"q[{i}]" for i in range(1, 8)]
 TAU = [f"tau[{i}]" for i in range(1, 8)]
@@ -121,13 +121,6 @@ def test_tracks_a_half_hertz_sine_within_five_milliradians_rms():
         rms.append(np.sqrt(np.mean((r[Q[i]][steady] - want) ** 2)))
     print(f"0.5 Hz sine via fmpy: RMS error joint 2 {rms[0]:.2e} rad, joint 4 {rms[1]:.2e} rad")
     assert max(rms) < 5e-3
-
-
-def quat_mul(a, b):
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1*w2 - x1*x2 - y1*y2 - z1*z2, w1*x2 + x1*w2 + y1*z2 - z1*y2,
-                     w1*y2 - x1*z2 + y1*w2 + z1*x2, w1*z2 + x1*y2 - y1*x2 + z1*w2])
 
 
 def rotate_inverse(q, v):

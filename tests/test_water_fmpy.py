@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from conftest import fmu_path
+from conftest import fmu_path, quat_mul
 
 RADIUS, THICK, RHO, SURFACE = 0.04, 0.012, 1000.0, 0.02
 PARAMS = {"C_D": 0.5, "D": 0.15, "nagahiro.C_D": 1.4, "rosellini.C_L": 0.9, "rosellini.C_f": 0.03}
@@ -16,13 +16,6 @@ INPUTS = [f"rock.p[{i}]" for i in (1, 2, 3)] + [f"rock.quat[{i}]" for i in (1, 2
 ] + [f"rock.w[{i}]" for i in (1, 2, 3)]
 OUTPUTS = ["rock.f[1]", "rock.f[2]", "rock.f[3]", "rock.tau[1]", "rock.tau[2]", "rock.tau[3]",
            "wetted_area", "depth", "impact_angle", "attack_angle", "contact"]
-
-
-def quat_mul(a, b):
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1*w2 - x1*x2 - y1*y2 - z1*z2, w1*x2 + x1*w2 + y1*z2 - z1*y2,
-                     w1*y2 - x1*z2 + y1*w2 + z1*x2, w1*z2 + x1*y2 - y1*x2 + z1*w2])
 
 
 def axis_angle(axis, angle):

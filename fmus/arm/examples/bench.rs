@@ -9,21 +9,13 @@ use std::time::Instant;
 use arm::fmu::DEFAULT_PHYSICS_STEP;
 use arm::world::{self, Commands, Servo};
 use models::{Arm, Scene, data_dir};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 
 fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
     let q = scene.robot.q0;
     let servo = Servo::default();
     let mut w = world::build(arm, scene, &q, scene.rock.thickness + 0.002, dt);
-    let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
-    let rot = grasp.rotation
-        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
-    w.set_rock_state(
-        &grasp.translation.vector,
-        &rot,
-        &Vector3::zeros(),
-        &Vector3::zeros(),
-    );
+    w.place_rock_in_grasp(arm);
     let cmd = Commands {
         q,
         qd: [0.0; 7],

@@ -223,19 +223,7 @@ fn the_rock_rests_on_the_table() {
 fn grasped_world(arm: &Arm, scene: &Scene, q: &[f64; 7], servo: &Servo, dt: f64) -> World {
     let thickness = scene.rock.thickness;
     let mut w = build(arm, scene, q, thickness + 0.002, dt);
-    let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
-    // rock axis (body z) along the finger motion (gripper body x)
-    let rot = grasp.rotation
-        * nalgebra::UnitQuaternion::from_axis_angle(
-            &Vector3::y_axis(),
-            std::f64::consts::FRAC_PI_2,
-        );
-    w.set_rock_state(
-        &grasp.translation.vector,
-        &rot,
-        &Vector3::zeros(),
-        &Vector3::zeros(),
-    );
+    w.place_rock_in_grasp(arm);
     let hold = Commands {
         q: *q,
         qd: [0.0; 7],

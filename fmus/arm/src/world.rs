@@ -661,6 +661,19 @@ impl World {
         })
     }
 
+    /// Puts the rock, at rest, between the finger pads: centre at the grasp point, flat faces
+    /// towards the pads (the rock's axis along the finger motion, grasp x).
+    pub fn place_rock_in_grasp(&mut self, arm: &Arm) {
+        let grasp = self.link_pose(arm.grasp_link) * arm.grasp_offset;
+        let rot = grasp.rotation * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), FRAC_PI_2);
+        self.set_rock_state(
+            &grasp.translation.vector,
+            &rot,
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+        );
+    }
+
     /// Whether both fingers touch the rock: the finger pad and the rock are within 0.1 mm
     /// of each other (a geometric distance query). The narrow phase is not asked: it keeps
     /// contacts, and their last impulses, while the fingers open within its prediction
