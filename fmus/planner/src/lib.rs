@@ -4,5 +4,6 @@
 //! optimisation and the FMU follow.
 #![deny(unsafe_code)]
 
+pub mod bspline;
 pub mod diffik;
 pub mod kinematics;
