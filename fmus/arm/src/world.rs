@@ -121,7 +121,6 @@ pub struct World {
     link_body: Vec<RigidBodyHandle>,
     /// Multibody joint of the seven arm joints and two fingers.
     joints: [MultibodyJointHandle; 9],
-    /// Link indices of the child of each of those joints (for gravity compensation).
     pub rock: RigidBodyHandle,
     pub rock_collider: ColliderHandle,
     pub finger_colliders: [ColliderHandle; 2],
@@ -269,23 +268,14 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> W
         }
     });
     // armature and damping per degree of freedom, self-contacts off
-    let (mb_index, _) = {
-        let (mb, id) = multibody_joints.get(joints[0]).expect("inserted");
-        let _ = mb;
-        (
-            multibody_joints
-                .rigid_body_link(link_body[robot.root])
-                .expect("root")
-                .multibody,
-            id,
-        )
-    };
-    {
-        let mb = multibody_joints
-            .get_multibody_mut(mb_index)
-            .expect("multibody");
-        mb.set_self_contacts_enabled(false);
-    }
+    let mb_index = multibody_joints
+        .rigid_body_link(link_body[robot.root])
+        .expect("the root is part of the multibody")
+        .multibody;
+    multibody_joints
+        .get_multibody_mut(mb_index)
+        .expect("multibody")
+        .set_self_contacts_enabled(false);
     for (i, h) in joints.iter().enumerate() {
         let jd = if i < 7 {
             &robot.joints[arm.arm_joints[i]]
@@ -645,20 +635,6 @@ impl World {
         b.set_position(to_pose(&Isometry3::from_parts((*p).into(), *q)), true);
         b.set_linvel(to_vec(v), true);
         b.set_angvel(to_vec(w), true);
-    }
-
-    /// Number of active contact points between each finger and the rock.
-    pub fn finger_contacts(&self) -> [usize; 2] {
-        self.finger_colliders.map(|f| {
-            self.narrow_phase
-                .contact_pair(f, self.rock_collider)
-                .map_or(0, |p| {
-                    p.manifolds()
-                        .iter()
-                        .map(|m| m.data.solver_contacts.len())
-                        .sum()
-                })
-        })
     }
 
     /// Puts the rock, at rest, between the finger pads: centre at the grasp point, flat faces

@@ -91,7 +91,11 @@ impl Spline {
                     d = a[s2][0] * ndu[rk as usize][pk];
                 }
                 let j1 = if rk >= -1 { 1 } else { (-rk) as usize };
-                let j2 = if r as isize - 1 <= pk as isize { k - 1 } else { p - r };
+                let j2 = if r as isize - 1 <= pk as isize {
+                    k - 1
+                } else {
+                    p - r
+                };
                 for j in j1..=j2 {
                     let idx = (rk + j as isize) as usize;
                     a[s2][j] = (a[s1][j] - a[s1][j - 1]) / ndu[pk + 1][idx];
@@ -134,7 +138,12 @@ impl Spline {
     /// `(k, c_k)` for k = 0..n-1: `q'(s)` is bounded by `c_k (P_{k+1} - P_k)` over all k.
     pub fn velocity_rows(&self) -> Vec<(usize, f64)> {
         (0..self.n - 1)
-            .map(|k| (k, DEGREE as f64 / (self.knots[k + DEGREE + 1] - self.knots[k + 1])))
+            .map(|k| {
+                (
+                    k,
+                    DEGREE as f64 / (self.knots[k + DEGREE + 1] - self.knots[k + 1]),
+                )
+            })
             .collect()
     }
 
@@ -171,7 +180,10 @@ mod tests {
                 let s = i as f64 / 200.0;
                 let b = sp.basis(s);
                 assert!((b[0].iter().sum::<f64>() - 1.0).abs() < 1e-12);
-                assert!(b[1].iter().sum::<f64>().abs() < 1e-9, "derivatives of a constant");
+                assert!(
+                    b[1].iter().sum::<f64>().abs() < 1e-9,
+                    "derivatives of a constant"
+                );
                 assert!(b[2].iter().sum::<f64>().abs() < 1e-7);
                 assert!(b[0].iter().all(|w| *w >= -1e-15));
             }
@@ -203,8 +215,16 @@ mod tests {
             for j in 0..7 {
                 let fd1 = (qp[0][j] - qm[0][j]) / (2.0 * h);
                 let fd2 = (qp[0][j] - 2.0 * q[j] + qm[0][j]) / (h * h);
-                assert!((fd1 - d1[j]).abs() < 1e-6, "s {s} j {j}: {fd1} vs {}", d1[j]);
-                assert!((fd2 - d2[j]).abs() < 1e-3, "s {s} j {j}: {fd2} vs {}", d2[j]);
+                assert!(
+                    (fd1 - d1[j]).abs() < 1e-6,
+                    "s {s} j {j}: {fd1} vs {}",
+                    d1[j]
+                );
+                assert!(
+                    (fd2 - d2[j]).abs() < 1e-3,
+                    "s {s} j {j}: {fd2} vs {}",
+                    d2[j]
+                );
                 let fdd = (qp[1][j] - qm[1][j]) / (2.0 * h);
                 assert!((fdd - d2[j]).abs() < 1e-5);
             }
