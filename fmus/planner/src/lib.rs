@@ -7,3 +7,4 @@
 pub mod bspline;
 pub mod diffik;
 pub mod kinematics;
+pub mod throw;

@@ -1,0 +1,522 @@
+//! Throw optimisation: a clamped cubic B-spline in joint space from the load-up posture (at
+//! rest) to rest after the follow-through, with the release at the spline parameter `s_r`:
+//!
+//! - the grasp point at the release height (within 5 mm; x and y free),
+//! - the rock's face pitched by the attack angle along the heading (within 0.02 rad): the rock's
+//!   axis, which is the grasp frame's x (the finger motion), along `n = (-sin a cos h,
+//!   -sin a sin h, cos a)` up to sign,
+//! - the grasp point moving at the requested velocity (within 2 %),
+//! - joint position, velocity and acceleration limits (when enforced) on the whole spline,
+//!   through the convex hull of the control points and of their differences.
+//!
+//! With the duration `T` fixed, the limits are linear in the control points; the release
+//! conditions are not. They are met by sequential convex programming in the manner of TrajOpt:
+//! linearise the kinematics around the iterate, solve a QP (clarabel) with an L1 penalty on the
+//! linearised violations and a box trust region, accept the step if the true merit improves by
+//! at least a tenth of the predicted improvement (then grow the region), else shrink it; raise
+//! the penalty while violations remain. An outer bisection finds the shortest feasible `T`.
+
+#![allow(clippy::needless_range_loop)] // joint j and control point k index parallel arrays
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
+    ZeroConeT,
+};
+use nalgebra::Vector3;
+
+use crate::bspline::Spline;
+use crate::kinematics::Kinematics;
+
+/// What to throw.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Request {
+    /// Load-up posture (the throw starts here at rest).
+    pub q_load: [f64; 7],
+    /// Release height of the grasp point (m).
+    pub height: f64,
+    /// Release speed (m/s).
+    pub speed: f64,
+    /// Heading of the throw, from +x towards +y (rad).
+    pub heading: f64,
+    /// Launch elevation of the velocity above the horizontal (rad).
+    pub elevation: f64,
+    /// Attack angle: pitch of the rock's face along the heading, leading edge up (rad).
+    pub attack: f64,
+    /// Enforce the published position, velocity and acceleration limits.
+    pub limits: bool,
+    /// Spline parameter of the release.
+    pub release_s: f64,
+    /// Number of control points.
+    pub control_points: usize,
+}
+
+impl Request {
+    pub fn velocity(&self) -> Vector3<f64> {
+        let (h, e) = (self.heading, self.elevation);
+        self.speed * Vector3::new(h.cos() * e.cos(), h.sin() * e.cos(), e.sin())
+    }
+
+    pub fn normal(&self) -> Vector3<f64> {
+        let (h, a) = (self.heading, self.attack);
+        Vector3::new(-a.sin() * h.cos(), -a.sin() * h.sin(), a.cos())
+    }
+}
+
+/// Release tolerances of the plan.
+pub const HEIGHT_TOL: f64 = 5e-3;
+pub const SPEED_TOL: f64 = 0.02;
+pub const ANGLE_TOL: f64 = 0.02;
+
+/// A solved (or failed) throw at one duration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    pub duration: f64,
+    pub control_points: Vec<[f64; 7]>,
+    /// Grasp point, its velocity and the rock axis at release.
+    pub release_p: Vector3<f64>,
+    pub release_v: Vector3<f64>,
+    pub release_axis: Vector3<f64>,
+    /// Within all tolerances.
+    pub ok: bool,
+    pub iterations: usize,
+}
+
+fn csc(rows: usize, cols: usize, entries: &[(usize, usize, f64)], triu: bool) -> CscMatrix<f64> {
+    let mut by_col: Vec<Vec<(usize, f64)>> = vec![Vec::new(); cols];
+    for &(r, c, v) in entries {
+        if v != 0.0 && (!triu || r <= c) {
+            by_col[c].push((r, v));
+        }
+    }
+    let mut colptr = vec![0];
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    for col in &mut by_col {
+        col.sort_by_key(|e| e.0);
+        // merge duplicates
+        let mut merged: Vec<(usize, f64)> = Vec::new();
+        for &(r, v) in col.iter() {
+            match merged.last_mut() {
+                Some(last) if last.0 == r => last.1 += v,
+                _ => merged.push((r, v)),
+            }
+        }
+        for (r, v) in merged {
+            rowval.push(r);
+            nzval.push(v);
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(rows, cols, colptr, rowval, nzval)
+}
+
+/// The state at release.
+struct Release {
+    /// Grasp point and its velocity.
+    p: Vector3<f64>,
+    v: Vector3<f64>,
+    /// The rock's axis (grasp x).
+    axis: Vector3<f64>,
+    /// Joint positions and spline derivative `q'(s_r)` (not divided by T).
+    q: [f64; 7],
+    dq: [f64; 7],
+}
+
+fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], s_r: f64, t: f64) -> Release {
+    let [q, dq, _] = spline.eval(cp, s_r);
+    let (pose, j) = kin.jacobian(&q);
+    let qd = nalgebra::SVector::<f64, 7>::from_column_slice(&dq) / t;
+    let v6 = j * qd;
+    Release {
+        p: pose.translation.vector,
+        v: Vector3::new(v6[3], v6[4], v6[5]),
+        axis: pose.rotation * Vector3::x(),
+        q,
+        dq,
+    }
+}
+
+struct Eval {
+    path: f64,
+    violation: f64,
+    residuals: [f64; 7],
+}
+
+/// Path term (sum of squared control-point steps) and the release violations beyond the
+/// inner tolerance bands.
+fn evaluate(
+    kin: &Kinematics,
+    spline: &Spline,
+    req: &Request,
+    sign: f64,
+    bands: &[f64; 7],
+    cp: &[[f64; 7]],
+    t: f64,
+) -> Eval {
+    let path = cp
+        .windows(2)
+        .map(|w| (0..7).map(|j| (w[1][j] - w[0][j]).powi(2)).sum::<f64>())
+        .sum();
+    let Release { p, v, axis, .. } = release(kin, spline, cp, req.release_s, t);
+    let vd = req.velocity();
+    let nd = sign * req.normal();
+    let residuals = [
+        p.z - req.height,
+        v.x - vd.x,
+        v.y - vd.y,
+        v.z - vd.z,
+        axis.x - nd.x,
+        axis.y - nd.y,
+        axis.z - nd.z,
+    ];
+    let violation = residuals
+        .iter()
+        .zip(bands)
+        .map(|(r, b)| (r.abs() - b).max(0.0))
+        .sum();
+    Eval {
+        path,
+        violation,
+        residuals,
+    }
+}
+
+/// Solves the throw for a fixed duration `t`, from `init` control points (default: all at
+/// `q_load`).
+pub fn solve_fixed(
+    kin: &Kinematics,
+    req: &Request,
+    t: f64,
+    init: Option<Vec<[f64; 7]>>,
+) -> Solution {
+    let n = req.control_points;
+    let spline = Spline::new(n);
+    let limits = kin.arm.arm_limits();
+    let mut cp = init.unwrap_or_else(|| vec![req.q_load; n]);
+    // which way the rock's axis should point: the sign that is closer now
+    let axis0 = release(kin, &spline, &cp, req.release_s, t).axis;
+    let sign = if axis0.dot(&req.normal()) >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    };
+    let speed = req.speed.max(1e-3);
+    // inner bands: a quarter of the tolerances, in residual units
+    let bands = [
+        HEIGHT_TOL / 4.0,
+        SPEED_TOL * speed / 8.0,
+        SPEED_TOL * speed / 8.0,
+        SPEED_TOL * speed / 8.0,
+        ANGLE_TOL / 8.0,
+        ANGLE_TOL / 8.0,
+        ANGLE_TOL / 8.0,
+    ];
+    let [b0, b1, _] = spline.basis(req.release_s);
+    let nx = 7 * n + 7; // control points, then one slack per release residual
+    let var = |k: usize, j: usize| 7 * k + j;
+    let mut mu = 10.0;
+    let mut delta = 0.5;
+    let mut iterations = 0;
+    let mut current = evaluate(kin, &spline, req, sign, &bands, &cp, t);
+    while iterations < 200 && delta > 1e-6 {
+        iterations += 1;
+        // linearise the release residuals around cp
+        let Release {
+            axis,
+            q: q_r,
+            dq: dq_r,
+            ..
+        } = release(kin, &spline, &cp, req.release_s, t);
+        let (_, j) = kin.jacobian(&q_r);
+        let dq = nalgebra::SVector::<f64, 7>::from_column_slice(&dq_r);
+        // d(J_v dq)/dq by central differences
+        let h = 1e-6;
+        let mut hv = nalgebra::SMatrix::<f64, 3, 7>::zeros();
+        for c in 0..7 {
+            let mut qp = q_r;
+            let mut qm = q_r;
+            qp[c] += h;
+            qm[c] -= h;
+            let vp = kin.jacobian(&qp).1 * dq;
+            let vm = kin.jacobian(&qm).1 * dq;
+            for r in 0..3 {
+                hv[(r, c)] = (vp[3 + r] - vm[3 + r]) / (2.0 * h);
+            }
+        }
+        // gradient rows of the 7 residuals with respect to q_r and dq_r
+        let mut g_q = [[0.0; 7]; 7];
+        let mut g_dq = [[0.0; 7]; 7];
+        for c in 0..7 {
+            g_q[0][c] = j[(5, c)];
+            let w = Vector3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
+            let dn = w.cross(&axis);
+            for r in 0..3 {
+                g_q[1 + r][c] = hv[(r, c)] / t;
+                g_dq[1 + r][c] = j[(3 + r, c)] / t;
+                g_q[4 + r][c] = dn[r];
+            }
+        }
+        let res = current.residuals;
+
+        // QP: min sum |P_{k+1}-P_k|^2 + mu sum s_i (+ tiny regularisation)
+        let mut hess = Vec::new();
+        for k in 0..n - 1 {
+            for jj in 0..7 {
+                let (a, b) = (var(k, jj), var(k + 1, jj));
+                hess.push((a, a, 2.0));
+                hess.push((b, b, 2.0));
+                hess.push((a, b, -2.0));
+                hess.push((b, a, -2.0));
+            }
+        }
+        for i in 0..nx {
+            hess.push((i, i, 1e-8));
+        }
+        let mut c = vec![0.0; nx];
+        for ci in c.iter_mut().skip(7 * n) {
+            *ci = mu;
+        }
+        // linear term of the path around 0 is zero; the QP is in absolute variables
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        let mut row = 0;
+        // equalities: P0 = P1 = q_load, P_{n-1} = P_{n-2}
+        for jj in 0..7 {
+            a.push((row, var(0, jj), 1.0));
+            b.push(req.q_load[jj]);
+            row += 1;
+            a.push((row, var(1, jj), 1.0));
+            b.push(req.q_load[jj]);
+            row += 1;
+            a.push((row, var(n - 1, jj), 1.0));
+            a.push((row, var(n - 2, jj), -1.0));
+            b.push(0.0);
+            row += 1;
+        }
+        let n_eq = row;
+        // linearised residuals with slacks: |res + G (x - x0)| <= band + s
+        for i in 0..7 {
+            let mut lin = Vec::new();
+            let mut offset = res[i];
+            for k in 0..n {
+                for jj in 0..7 {
+                    let g = g_q[i][jj] * b0[k] + g_dq[i][jj] * b1[k];
+                    if g != 0.0 {
+                        lin.push((var(k, jj), g));
+                        offset -= g * cp[k][jj];
+                    }
+                }
+            }
+            // G x - s <= band - offset ; -G x - s <= band + offset
+            for (sgn, rhs) in [(1.0, bands[i] - offset), (-1.0, bands[i] + offset)] {
+                for &(col, g) in &lin {
+                    a.push((row, col, sgn * g));
+                }
+                a.push((row, 7 * n + i, -1.0));
+                b.push(rhs);
+                row += 1;
+            }
+            a.push((row, 7 * n + i, -1.0));
+            b.push(0.0);
+            row += 1;
+        }
+        // trust region and limits on the control points
+        for k in 0..n {
+            for jj in 0..7 {
+                let mut hi = cp[k][jj] + delta;
+                let mut lo = cp[k][jj] - delta;
+                if req.limits {
+                    hi = hi.min(limits[jj].upper);
+                    lo = lo.max(limits[jj].lower);
+                }
+                a.push((row, var(k, jj), 1.0));
+                b.push(hi);
+                row += 1;
+                a.push((row, var(k, jj), -1.0));
+                b.push(-lo);
+                row += 1;
+            }
+        }
+        if req.limits {
+            for (k, ck) in spline.velocity_rows() {
+                for jj in 0..7 {
+                    let bound = t * limits[jj].velocity;
+                    for sgn in [1.0, -1.0] {
+                        a.push((row, var(k + 1, jj), sgn * ck));
+                        a.push((row, var(k, jj), -sgn * ck));
+                        b.push(bound);
+                        row += 1;
+                    }
+                }
+            }
+            for w in spline.acceleration_rows() {
+                for jj in 0..7 {
+                    let bound = t * t * limits[jj].acceleration.unwrap_or(f64::INFINITY);
+                    if !bound.is_finite() {
+                        continue;
+                    }
+                    for sgn in [1.0, -1.0] {
+                        for &(k, wk) in &w {
+                            a.push((row, var(k, jj), sgn * wk));
+                        }
+                        b.push(bound);
+                        row += 1;
+                    }
+                }
+            }
+        }
+        let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(n_eq), NonnegativeConeT(row - n_eq)];
+        let settings = DefaultSettings {
+            verbose: false,
+            ..DefaultSettings::default()
+        };
+        let Ok(mut solver) = DefaultSolver::new(
+            &csc(nx, nx, &hess, true),
+            &c,
+            &csc(row, nx, &a, false),
+            &b,
+            &cones,
+            settings,
+        ) else {
+            break;
+        };
+        solver.solve();
+        if !matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ) {
+            delta *= 0.5;
+            continue;
+        }
+        let x = &solver.solution.x;
+        let mut candidate: Vec<[f64; 7]> = (0..n)
+            .map(|k| std::array::from_fn(|jj| x[var(k, jj)]))
+            .collect();
+        // the interior-point solution meets the equalities to its tolerance: make them exact
+        candidate[0] = req.q_load;
+        candidate[1] = req.q_load;
+        candidate[n - 1] = candidate[n - 2];
+        let predicted_violation: f64 = (0..7).map(|i| x[7 * n + i]).sum();
+        let predicted_path: f64 = candidate
+            .windows(2)
+            .map(|w| (0..7).map(|jj| (w[1][jj] - w[0][jj]).powi(2)).sum::<f64>())
+            .sum();
+        let merit = |e: &Eval| e.path + mu * e.violation;
+        let old = merit(&current);
+        let predicted = predicted_path + mu * predicted_violation;
+        let trial = evaluate(kin, &spline, req, sign, &bands, &candidate, t);
+        let actual = merit(&trial);
+        let improvement = old - actual;
+        let expected = old - predicted;
+        if expected <= 1e-12 * old.max(1.0) {
+            // the model sees no progress: converged at this penalty
+            if current.violation > 0.0 && mu < 1e6 {
+                mu *= 10.0;
+                continue;
+            }
+            break;
+        }
+        if improvement >= 0.1 * expected {
+            cp = candidate;
+            current = trial;
+            delta = (delta * 1.5).min(1.0);
+        } else {
+            delta *= 0.5;
+        }
+    }
+    let Release { p, v, axis, .. } = release(kin, &spline, &cp, req.release_s, t);
+    let nd = sign * req.normal();
+    let ok = (p.z - req.height).abs() <= HEIGHT_TOL
+        && (v - req.velocity()).norm() <= SPEED_TOL * speed
+        && axis.angle(&nd) <= ANGLE_TOL
+        && (!req.limits || within_limits(kin, &spline, &cp, t));
+    Solution {
+        duration: t,
+        control_points: cp,
+        release_p: p,
+        release_v: v,
+        release_axis: axis,
+        ok,
+        iterations,
+    }
+}
+
+/// Samples the spline every millisecond and checks position, velocity and acceleration
+/// against the published limits (independent of the convex-hull constraints used to plan).
+pub fn within_limits(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], t: f64) -> bool {
+    max_limit_ratio(kin, spline, cp, t) <= 1.0 + 1e-6
+}
+
+/// Largest of |q - mid| / half-range, |qd| / v_max and |qdd| / a_max along the spline sampled
+/// at 1 ms.
+pub fn max_limit_ratio(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], t: f64) -> f64 {
+    let limits = kin.arm.arm_limits();
+    let samples = (t / 1e-3).ceil().max(1.0) as usize;
+    let mut worst = 0.0f64;
+    for i in 0..=samples {
+        let [q, d1, d2] = spline.eval(cp, i as f64 / samples as f64);
+        for j in 0..7 {
+            let l = &limits[j];
+            let mid = 0.5 * (l.upper + l.lower);
+            let half = 0.5 * (l.upper - l.lower);
+            worst = worst
+                .max((q[j] - mid).abs() / half)
+                .max((d1[j] / t).abs() / l.velocity)
+                .max((d2[j] / (t * t)).abs() / l.acceleration.unwrap_or(f64::INFINITY));
+        }
+    }
+    worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use models::{Arm, Scene, data_dir};
+
+    fn kin() -> Kinematics {
+        let scene = Scene::load(data_dir()).unwrap();
+        Kinematics::new(Arm::load(&scene, None).unwrap())
+    }
+
+    fn request(speed: f64) -> Request {
+        Request {
+            q_load: [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0],
+            height: 0.5,
+            speed,
+            heading: 0.0,
+            elevation: 0.0,
+            attack: 20f64.to_radians(),
+            limits: true,
+            release_s: 0.6,
+            control_points: 10,
+        }
+    }
+
+    #[test]
+    fn a_slow_throw_meets_every_release_condition_within_the_limits() {
+        let k = kin();
+        let req = request(2.0);
+        let start = std::time::Instant::now();
+        let sol = solve_fixed(&k, &req, 1.5, None);
+        let spline = Spline::new(req.control_points);
+        println!(
+            "2 m/s throw, T = 1.5 s: ok {} after {} iterations ({:.0} ms); release z {:.4} m, v {:?}, \
+             axis angle {:.4} rad, max limit ratio {:.3}",
+            sol.ok,
+            sol.iterations,
+            start.elapsed().as_secs_f64() * 1e3,
+            sol.release_p.z,
+            sol.release_v.as_slice(),
+            sol.release_axis
+                .angle(&req.normal())
+                .min(sol.release_axis.angle(&-req.normal())),
+            max_limit_ratio(&k, &spline, &sol.control_points, sol.duration)
+        );
+        assert!(sol.ok);
+        assert!((sol.release_p.z - 0.5).abs() <= HEIGHT_TOL);
+        assert!((sol.release_v - req.velocity()).norm() <= SPEED_TOL * 2.0);
+        assert!(max_limit_ratio(&k, &spline, &sol.control_points, sol.duration) <= 1.0 + 1e-6);
+        assert_eq!(sol.control_points[0], req.q_load);
+    }
+}
