@@ -442,6 +442,50 @@ pub fn solve_fixed(
     }
 }
 
+/// The shortest feasible throw: a bisection on the duration between 0.2 s and 2 s (five
+/// halvings after a feasible 2 s), each solve warm-started from the last feasible one. `Err`
+/// with the best attempt when even 2 s is infeasible.
+pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
+    let (mut lo, mut hi) = (0.2, 2.0);
+    let mut best = solve_fixed(kin, req, hi, None);
+    if !best.ok {
+        return Err(best);
+    }
+    for _ in 0..5 {
+        let mid = 0.5 * (lo + hi);
+        let s = solve_fixed(kin, req, mid, Some(best.control_points.clone()));
+        if s.ok {
+            hi = mid;
+            best = s;
+        } else {
+            lo = mid;
+        }
+    }
+    Ok(best)
+}
+
+/// The largest release speed for which [`solve_fixed`] finds a feasible throw of duration
+/// `duration` with the other conditions of `req` (bisection to 1 % between 0 and `upper`).
+pub fn max_feasible_speed(kin: &Kinematics, req: &Request, duration: f64, upper: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, upper);
+    let mut warm: Option<Vec<[f64; 7]>> = None;
+    while hi - lo > 0.01 * hi.max(0.1) {
+        let mid = 0.5 * (lo + hi);
+        let trial = Request {
+            speed: mid,
+            ..req.clone()
+        };
+        let s = solve_fixed(kin, &trial, duration, warm.clone());
+        if s.ok {
+            lo = mid;
+            warm = Some(s.control_points);
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
 /// Samples the spline every millisecond and checks position, velocity and acceleration
 /// against the published limits (independent of the convex-hull constraints used to plan).
 pub fn within_limits(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], t: f64) -> bool {
@@ -518,5 +562,46 @@ mod tests {
         assert!((sol.release_v - req.velocity()).norm() <= SPEED_TOL * 2.0);
         assert!(max_limit_ratio(&k, &spline, &sol.control_points, sol.duration) <= 1.0 + 1e-6);
         assert_eq!(sol.control_points[0], req.q_load);
+    }
+
+    #[test]
+    fn shortest_duration_and_largest_feasible_speed_with_limits() {
+        let k = kin();
+        let start = std::time::Instant::now();
+        let sol = plan(&k, &request(2.0)).expect("2 m/s is feasible");
+        let plan_ms = start.elapsed().as_secs_f64() * 1e3;
+        let start = std::time::Instant::now();
+        let vmax = max_feasible_speed(&k, &request(2.0), 2.0, 8.0);
+        println!(
+            "iiwa7, release 0.5 m, attack 20 deg: shortest 2 m/s throw {:.3} s ({plan_ms:.0} ms); \
+             largest feasible speed with limits {vmax:.2} m/s ({:.0} ms)",
+            sol.duration,
+            start.elapsed().as_secs_f64() * 1e3
+        );
+        assert!(sol.duration < 2.0);
+        assert!((2.0..8.0).contains(&vmax), "{vmax}");
+        // just above the largest feasible speed the answer is a refusal, not another throw
+        let above = solve_fixed(&k, &request(vmax * 1.05), 2.0, None);
+        assert!(!above.ok);
+    }
+
+    #[test]
+    fn without_limits_the_papers_speeds_solve() {
+        let k = kin();
+        for speed in [15.0, 25.0] {
+            let req = Request {
+                limits: false,
+                ..request(speed)
+            };
+            let sol = solve_fixed(&k, &req, 1.0, None);
+            let spline = Spline::new(req.control_points);
+            println!(
+                "limits off, {speed} m/s: ok {} ({} iterations), joint speeds up to {:.1} x the limits",
+                sol.ok,
+                sol.iterations,
+                max_limit_ratio(&k, &spline, &sol.control_points, sol.duration)
+            );
+            assert!(sol.ok, "{speed} m/s");
+        }
     }
 }
