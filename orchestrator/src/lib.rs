@@ -2,6 +2,8 @@
 //! the `skipsim` program: `info` (what an FMU contains) and `check` (load, instantiate,
 //! initialise and step it once).
 
+pub mod plan;
+
 use std::fmt::Write as _;
 use std::path::Path;
 

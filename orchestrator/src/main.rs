@@ -28,6 +28,8 @@ enum Command {
         /// An .fmu file or an extracted FMU folder.
         fmu: PathBuf,
     },
+    /// Plan a throw without simulating; prints one JSON object.
+    Plan(orchestrator::plan::PlanArgs),
 }
 
 fn main() -> ExitCode {
@@ -36,6 +38,18 @@ fn main() -> ExitCode {
         Command::Info { fmu } => fmi2::import::Fmu::open(&fmu)
             .map(|f| print!("{}", orchestrator::describe(&f.description))),
         Command::Check { fmu } => orchestrator::check(&fmu).map(|r| println!("{r}")),
+        Command::Plan(args) => {
+            return match orchestrator::plan::run(&args) {
+                Ok(json) => {
+                    println!("{json}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("skipsim: {e}");
+                    ExitCode::FAILURE
+                }
+            };
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -442,16 +442,33 @@ pub fn solve_fixed(
     }
 }
 
-/// The shortest feasible throw: a bisection on the duration between 0.2 s and 2 s (five
-/// halvings after a feasible 2 s), each solve warm-started from the last feasible one. `Err`
-/// with the best attempt when even 2 s is infeasible.
+/// The shortest feasible throw. The problem is not convex, so feasibility is not monotone in
+/// the duration: the durations 2, 1.5, 1, 0.7 and 0.5 s are tried (each warm-started from the
+/// last feasible solution), then the gap below the shortest feasible one is bisected four
+/// times. `Err` with the 2 s attempt when none is feasible.
 pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
-    let (mut lo, mut hi) = (0.2, 2.0);
-    let mut best = solve_fixed(kin, req, hi, None);
-    if !best.ok {
-        return Err(best);
+    let mut best: Option<Solution> = None;
+    let mut last = None;
+    let mut infeasible_below = 0.2;
+    for t in [2.0, 1.5, 1.0, 0.7, 0.5] {
+        let warm = best.as_ref().map(|b| b.control_points.clone());
+        let s = solve_fixed(kin, req, t, warm);
+        if s.ok {
+            best = Some(s);
+        } else {
+            if best.is_some() {
+                infeasible_below = t;
+                break;
+            }
+            // keep the most relaxed (longest) attempt to report
+            last.get_or_insert(s);
+        }
     }
-    for _ in 0..5 {
+    let Some(mut best) = best else {
+        return Err(last.expect("at least one attempt"));
+    };
+    let (mut lo, mut hi) = (infeasible_below, best.duration);
+    for _ in 0..4 {
         let mid = 0.5 * (lo + hi);
         let s = solve_fixed(kin, req, mid, Some(best.control_points.clone()));
         if s.ok {
@@ -490,6 +507,20 @@ pub fn max_feasible_speed(kin: &Kinematics, req: &Request, duration: f64, upper:
 /// against the published limits (independent of the convex-hull constraints used to plan).
 pub fn within_limits(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], t: f64) -> bool {
     max_limit_ratio(kin, spline, cp, t) <= 1.0 + 1e-6
+}
+
+/// Largest |qd| / v_max along the spline sampled at 1 ms (the joint-speed ratio of a plan).
+pub fn max_limit_ratio_velocity(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], t: f64) -> f64 {
+    let limits = kin.arm.arm_limits();
+    let samples = (t / 1e-3).ceil().max(1.0) as usize;
+    (0..=samples)
+        .map(|i| {
+            let d1 = spline.eval(cp, i as f64 / samples as f64)[1];
+            (0..7)
+                .map(|j| (d1[j] / t).abs() / limits[j].velocity)
+                .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Largest of |q - mid| / half-range, |qd| / v_max and |qdd| / a_max along the spline sampled

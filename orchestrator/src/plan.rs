@@ -1,0 +1,137 @@
+//! `skipsim plan`: the throw planner as a command, without simulating.
+
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use models::{Arm, ArmModel, Scene};
+use planner::bspline::Spline;
+use planner::kinematics::Kinematics;
+use planner::throw::{self, Request};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Robot {
+    Iiwa7,
+    Iiwa14,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OnOff {
+    On,
+    Off,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct PlanArgs {
+    /// Arm model.
+    #[arg(long, value_enum, default_value = "iiwa7")]
+    pub robot: Robot,
+    /// Release speed (m/s).
+    #[arg(long)]
+    pub speed: f64,
+    /// Release height of the grasp point (m).
+    #[arg(long, default_value_t = 0.5)]
+    pub height: f64,
+    /// Attack angle: pitch of the rock's face along the heading, leading edge up (deg).
+    #[arg(long, default_value_t = 20.0)]
+    pub attack: f64,
+    /// Heading of the throw from +x towards +y (deg).
+    #[arg(long, default_value_t = 0.0)]
+    pub heading: f64,
+    /// Launch elevation above the horizontal (deg).
+    #[arg(long, default_value_t = 0.0)]
+    pub elevation: f64,
+    /// Enforce the published joint limits.
+    #[arg(long, value_enum, default_value = "on")]
+    pub limits: OnOff,
+    /// Skip the search for the largest feasible speed (it costs several solves).
+    #[arg(long)]
+    pub no_max_speed: bool,
+}
+
+/// The load-up posture the planner throws from: leaning back, elbow and wrist cocked.
+pub const LOAD_UP: [f64; 7] = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
+
+fn finite(name: &str, x: f64, lo: f64, hi: f64) -> Result<f64, String> {
+    if x.is_finite() && (lo..=hi).contains(&x) {
+        Ok(x)
+    } else {
+        Err(format!("--{name} {x} is outside [{lo}, {hi}]"))
+    }
+}
+
+/// Plans the throw and returns the JSON text.
+pub fn run(args: &PlanArgs) -> Result<String, String> {
+    let speed = finite("speed", args.speed, 0.0, 100.0)?;
+    let height = finite("height", args.height, 0.0, 2.0)?;
+    let attack = finite("attack", args.attack, -80.0, 80.0)?.to_radians();
+    let heading = finite("heading", args.heading, -180.0, 180.0)?.to_radians();
+    let elevation = finite("elevation", args.elevation, -60.0, 60.0)?.to_radians();
+    let scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+    let model = match args.robot {
+        Robot::Iiwa7 => ArmModel::Iiwa7,
+        Robot::Iiwa14 => ArmModel::Iiwa14,
+    };
+    let kin = Kinematics::new(Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?);
+    let req = Request {
+        q_load: LOAD_UP,
+        height,
+        speed,
+        heading,
+        elevation,
+        attack,
+        limits: args.limits == OnOff::On,
+        release_s: 0.6,
+        control_points: 10,
+    };
+    let start = Instant::now();
+    let result = throw::plan(&kin, &req);
+    let solve_ms = start.elapsed().as_secs_f64() * 1e3;
+    let (ok, sol) = match result {
+        Ok(s) => (true, s),
+        Err(s) => (false, s),
+    };
+    let spline = Spline::new(req.control_points);
+    let ratio = throw::max_limit_ratio_velocity(&kin, &spline, &sol.control_points, sol.duration);
+    let max_speed = (!args.no_max_speed).then(|| throw::max_feasible_speed(&kin, &req, 2.0, 30.0));
+    // the face normal, signed upwards, and its pitch along the heading
+    let n = if sol.release_axis.z >= 0.0 {
+        sol.release_axis
+    } else {
+        -sol.release_axis
+    };
+    let pitch = (-(n.x * heading.cos() + n.y * heading.sin()))
+        .clamp(-1.0, 1.0)
+        .asin();
+    let mut json = serde_json::json!({
+        "ok": ok,
+        "robot": model.name(),
+        "limits_enforced": req.limits,
+        "duration_s": sol.duration,
+        "release": {
+            "p": sol.release_p.as_slice(),
+            "v": sol.release_v.as_slice(),
+            "speed_mps": sol.release_v.norm(),
+            "pitch_deg": pitch.to_degrees(),
+        },
+        "max_joint_speed_ratio": ratio,
+        "solve_ms": solve_ms,
+    });
+    if let Some(v) = max_speed {
+        json["max_feasible_speed"] = serde_json::json!(v);
+    }
+    if !ok {
+        json["reason"] = serde_json::json!(format!(
+            "no throw of 0.5 to 2 s meets the release conditions (height within {} m, speed \
+             within {} %, face within {} rad){}; the reported release is the closest attempt",
+            throw::HEIGHT_TOL,
+            throw::SPEED_TOL * 100.0,
+            throw::ANGLE_TOL,
+            if req.limits {
+                " inside the published joint limits"
+            } else {
+                ""
+            }
+        ));
+    }
+    serde_json::to_string_pretty(&json).map_err(|e| e.to_string())
+}
