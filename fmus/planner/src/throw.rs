@@ -636,3 +636,62 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod grid {
+    use super::*;
+    use models::{Arm, ArmModel, Scene, data_dir};
+
+    /// Issue 4's solve-rate grid: release heights 0.1..0.8 m x speeds 1, 2, 3 m/s, limits
+    /// enforced, both arms; every solution re-checked by sampling the spline at 1 ms.
+    #[test]
+    fn solve_rate_on_the_grid_with_limits() {
+        let scene = Scene::load(data_dir()).unwrap();
+        let mut total = 0;
+        let mut solved = 0;
+        let mut failures = Vec::new();
+        let start = std::time::Instant::now();
+        for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
+            let kin = Kinematics::new(Arm::load(&scene, Some(model)).unwrap());
+            for h in 1..=8 {
+                for speed in [1.0, 2.0, 3.0] {
+                    let req = Request {
+                        q_load: [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0],
+                        height: h as f64 * 0.1,
+                        speed,
+                        heading: 0.0,
+                        elevation: 0.0,
+                        attack: 20f64.to_radians(),
+                        limits: true,
+                        release_s: 0.6,
+                        control_points: 10,
+                    };
+                    total += 1;
+                    match plan(&kin, &req) {
+                        Ok(sol) => {
+                            let spline = Spline::new(req.control_points);
+                            let ratio =
+                                max_limit_ratio(&kin, &spline, &sol.control_points, sol.duration);
+                            assert!(
+                                ratio <= 1.0 + 1e-6,
+                                "{model:?} h {h} v {speed}: limit ratio {ratio}"
+                            );
+                            solved += 1;
+                        }
+                        Err(_) => failures.push(format!(
+                            "{} h {:.1} v {speed}",
+                            model.name(),
+                            h as f64 * 0.1
+                        )),
+                    }
+                }
+            }
+        }
+        println!(
+            "grid: {solved} of {total} solved ({:.0} %) in {:.1} s; unsolved: {failures:?}",
+            100.0 * solved as f64 / total as f64,
+            start.elapsed().as_secs_f64()
+        );
+        assert!(solved as f64 >= 0.95 * total as f64);
+    }
+}
