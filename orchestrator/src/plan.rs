@@ -48,9 +48,6 @@ pub struct PlanArgs {
     pub no_max_speed: bool,
 }
 
-/// The load-up posture the planner throws from: leaning back, elbow and wrist cocked.
-pub const LOAD_UP: [f64; 7] = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
-
 fn finite(name: &str, x: f64, lo: f64, hi: f64) -> Result<f64, String> {
     if x.is_finite() && (lo..=hi).contains(&x) {
         Ok(x)
@@ -73,15 +70,10 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
     };
     let kin = Kinematics::new(Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?);
     let req = Request {
-        q_load: LOAD_UP,
-        height,
-        speed,
         heading,
         elevation,
-        attack,
         limits: args.limits == OnOff::On,
-        release_s: 0.6,
-        control_points: 10,
+        ..Request::new(height, speed, attack)
     };
     let start = Instant::now();
     let result = throw::plan(&kin, &req);

@@ -11,20 +11,8 @@ use models::{Arm, ArmModel, Scene, data_dir};
 use planner::kinematics::Kinematics;
 use planner::throw::{Request, max_feasible_speed, plan};
 
-const LOAD_UP: [f64; 7] = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
-
 fn request(height: f64, speed: f64, attack_deg: f64) -> Request {
-    Request {
-        q_load: LOAD_UP,
-        height,
-        speed,
-        heading: 0.0,
-        elevation: 0.0,
-        attack: attack_deg.to_radians(),
-        limits: true,
-        release_s: 0.6,
-        control_points: 10,
-    }
+    Request::new(height, speed, attack_deg.to_radians())
 }
 
 fn main() {

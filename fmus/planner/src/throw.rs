@@ -51,7 +51,28 @@ pub struct Request {
     pub control_points: usize,
 }
 
+/// The load-up posture the planner throws from for now: leaning back, elbow and wrist cocked
+/// (not yet "as far back as the arm allows").
+pub const LOAD_UP: [f64; 7] = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
+
 impl Request {
+    /// A throw from [`LOAD_UP`] along +x, released horizontally at `height` (m) and `speed`
+    /// (m/s) with the attack angle `attack` (rad), limits enforced, release at s = 0.6, ten
+    /// control points.
+    pub fn new(height: f64, speed: f64, attack: f64) -> Request {
+        Request {
+            q_load: LOAD_UP,
+            height,
+            speed,
+            heading: 0.0,
+            elevation: 0.0,
+            attack,
+            limits: true,
+            release_s: 0.6,
+            control_points: 10,
+        }
+    }
+
     pub fn velocity(&self) -> Vector3<f64> {
         let (h, e) = (self.heading, self.elevation);
         self.speed * Vector3::new(h.cos() * e.cos(), h.sin() * e.cos(), e.sin())
@@ -555,17 +576,7 @@ mod tests {
     }
 
     fn request(speed: f64) -> Request {
-        Request {
-            q_load: [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0],
-            height: 0.5,
-            speed,
-            heading: 0.0,
-            elevation: 0.0,
-            attack: 20f64.to_radians(),
-            limits: true,
-            release_s: 0.6,
-            control_points: 10,
-        }
+        Request::new(0.5, speed, 20f64.to_radians())
     }
 
     #[test]
@@ -655,17 +666,7 @@ mod grid {
             let kin = Kinematics::new(Arm::load(&scene, Some(model)).unwrap());
             for h in 1..=8 {
                 for speed in [1.0, 2.0, 3.0] {
-                    let req = Request {
-                        q_load: [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0],
-                        height: h as f64 * 0.1,
-                        speed,
-                        heading: 0.0,
-                        elevation: 0.0,
-                        attack: 20f64.to_radians(),
-                        limits: true,
-                        release_s: 0.6,
-                        control_points: 10,
-                    };
+                    let req = Request::new(h as f64 * 0.1, speed, 20f64.to_radians());
                     total += 1;
                     match plan(&kin, &req) {
                         Ok(sol) => {
