@@ -71,20 +71,22 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
         tau_ff: [0.0; 7],
         width: 0.08,
     };
+    // largest joint motion away from q0 after 0.3 s with this servo
+    let motion = |servo: &Servo| {
+        let mut w = build(&arm, &scene, &q0, 0.08, 1e-3);
+        for _ in 0..300 {
+            w.step(&arm, servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
+        }
+        let s = w.arm_state();
+        (0..7).map(|i| (s.q[i] - q0[i]).abs()).fold(0.0, f64::max)
+    };
     let limp = Servo {
         kp: [0.0; 7],
         kd: [0.0; 7],
         gravity_compensation: false,
         ..Servo::default()
     };
-    let mut w = build(&arm, &scene, &q0, 0.08, 1e-3);
-    for _ in 0..300 {
-        w.step(&arm, &limp, &cmd, &Vector3::zeros(), &Vector3::zeros());
-    }
-    let fallen = w.arm_state();
-    let sag = (0..7)
-        .map(|i| (fallen.q[i] - q0[i]).abs())
-        .fold(0.0, f64::max);
+    let sag = motion(&limp);
     println!("limp arm after 0.3 s: largest joint motion {sag:.3} rad");
     assert!(
         sag > 0.05,
@@ -96,14 +98,7 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
         kd: [0.0; 7],
         ..Servo::default()
     };
-    let mut w = build(&arm, &scene, &q0, 0.08, 1e-3);
-    for _ in 0..300 {
-        w.step(&arm, &comp, &cmd, &Vector3::zeros(), &Vector3::zeros());
-    }
-    let held = w.arm_state();
-    let drift = (0..7)
-        .map(|i| (held.q[i] - q0[i]).abs())
-        .fold(0.0, f64::max);
+    let drift = motion(&comp);
     println!("gravity compensation only after 0.3 s: drift {drift:.3e} rad");
     assert!(drift < 1e-3, "drift {drift}");
 }

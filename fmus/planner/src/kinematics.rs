@@ -73,19 +73,8 @@ mod tests {
     fn jacobian_matches_finite_differences() {
         for model in [models::ArmModel::Iiwa7, models::ArmModel::Iiwa14] {
             let k = kin(model);
-            for q in [
-                [0.0; 7],
-                [0.3, -0.5, 0.8, -1.2, 0.4, 1.1, -0.7],
-                [
-                    -std::f64::consts::FRAC_PI_2,
-                    0.14,
-                    0.0,
-                    -1.51,
-                    0.0,
-                    1.49,
-                    0.0,
-                ],
-            ] {
+            let q0 = Scene::load(data_dir()).unwrap().robot.q0;
+            for q in [[0.0; 7], [0.3, -0.5, 0.8, -1.2, 0.4, 1.1, -0.7], q0] {
                 let (x0, j) = k.jacobian(&q);
                 let h = 1e-6;
                 for c in 0..7 {
