@@ -17,7 +17,7 @@
 pub const DEGREE: usize = 3;
 
 /// A clamped uniform cubic B-spline basis with `n` control points.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Spline {
     pub n: usize,
     pub knots: Vec<f64>,

@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Matrix6x1, SMatrix, Vector3};
 pub type Jacobian = SMatrix<f64, 6, 7>;
 
 /// Kinematics of one arm (iiwa7 or iiwa14 with the gripper and grasp frame).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Kinematics {
     pub arm: Arm,
 }
@@ -57,6 +57,16 @@ pub fn pose_error(from: &Isometry3<f64>, to: &Isometry3<f64>) -> Matrix6x1<f64> 
     let rot = (to.rotation * from.rotation.inverse()).scaled_axis();
     let lin = to.translation.vector - from.translation.vector;
     Matrix6x1::new(rot.x, rot.y, rot.z, lin.x, lin.y, lin.z)
+}
+
+impl Kinematics {
+    /// The same arm with the tracked point moved by `tool` (grasp frame) from the grasp point,
+    /// orientation unchanged: e.g. the centre of the rock held in the fingers.
+    pub fn with_tool(&self, tool: &Vector3<f64>) -> Kinematics {
+        let mut arm = self.arm.clone();
+        arm.grasp_offset *= nalgebra::Translation3::from(*tool);
+        Kinematics { arm }
+    }
 }
 
 #[cfg(test)]

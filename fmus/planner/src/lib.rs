@@ -1,10 +1,20 @@
-//! The planner/controller of skipsim (work in progress, see issue 4): kinematics of the arm on
-//! the `models` tree ([`kinematics`]) and the differential inverse kinematics of Drake's
-//! DifferentialInverseKinematics as a clarabel QP ([`diffik`]). The state machine, the throw
-//! optimisation and the FMU follow.
+//! The planner/controller of skipsim:
+//!
+//! - [`kinematics`]: forward kinematics and the grasp frame's Jacobian on the `models` tree;
+//! - [`ik`]: inverse kinematics of a pose (projected Levenberg-Marquardt);
+//! - [`diffik`]: Drake's DifferentialInverseKinematics as a clarabel QP;
+//! - [`bspline`], [`throw`]: the throw as a joint-space B-spline, optimised by sequential
+//!   convex programming;
+//! - [`task`]: the pick's poses derived from the scene;
+//! - [`machine`]: the state machine that drives the arm through the pick and the throw;
+//! - [`double`]: a perfect kinematic arm to test the machine without physics.
 #![deny(unsafe_code)]
 
 pub mod bspline;
 pub mod diffik;
+pub mod double;
+pub mod ik;
 pub mod kinematics;
+pub mod machine;
+pub mod task;
 pub mod throw;

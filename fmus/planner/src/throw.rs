@@ -29,7 +29,7 @@ use crate::bspline::Spline;
 use crate::kinematics::Kinematics;
 
 /// What to throw.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Request {
     /// Load-up posture (the throw starts here at rest).
     pub q_load: [f64; 7],
@@ -90,7 +90,7 @@ pub const SPEED_TOL: f64 = 0.02;
 pub const ANGLE_TOL: f64 = 0.02;
 
 /// A solved (or failed) throw at one duration.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Solution {
     pub duration: f64,
     pub control_points: Vec<[f64; 7]>,

@@ -1,0 +1,919 @@
+//! The planner's state machine: approach, drag the rock to the table corner, pre-grasp, grasp
+//! on the flat faces, lift, load-up, throw, release (follow-through), idle.
+//!
+//! It runs at the control period `dt`. Every tick it reads the measured arm and rock state
+//! (perfect perception, as in the paper) and writes joint set-points for the arm's servo:
+//!
+//! - Cartesian moves (approach, drag, pre-grasp, grasp, lift) follow a straight line and a
+//!   constant-axis rotation with a quintic time scaling, through differential IK
+//!   ([`crate::diffik`]): the commanded spatial velocity is the path's plus a correction of the
+//!   commanded pose's drift; the joint set-point integrates the QP's joint velocities (Drake's
+//!   DifferentialInverseKinematicsIntegrator does the same). The IK of the move's target is the
+//!   nominal posture of the null-space term.
+//! - Joint moves (to the pre-grasp and the load-up postures) are quintic in joint space, at
+//!   most half the velocity and acceleration limits: a large reorientation of the hand is
+//!   safer in joint space than through a Cartesian line near the table.
+//! - The throw plays the optimised B-spline ([`crate::throw`]); the gripper opens at the
+//!   release parameter.
+//!
+//! Transitions wait for measured conditions: the hand within 3 mm and 0.03 rad of its target
+//! (or a timeout), the finger width and force of a grasp, the rock at the corner after the drag,
+//! the rock lifted with the hand, the arm at rest at the load-up posture. A failed grasp (the
+//! fingers close on nothing or the rock does not come along) is retried once from the
+//! pre-grasp (or the drag from the approach), then reported: the machine goes idle with the
+//! reason and `failed` set.
+
+#![allow(clippy::needless_range_loop)] // joint j indexes parallel arrays
+
+use models::{Arm, ArmModel, Limits, Scene};
+use nalgebra::{Isometry3, Matrix6x1, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::bspline::Spline;
+use crate::diffik;
+use crate::ik::{self, Target};
+use crate::kinematics::{Kinematics, pose_error};
+use crate::task::Geometry;
+use crate::throw::{self, Request, Solution};
+
+/// The phases (the `phase` output).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Phase {
+    Approach = 0,
+    Drag = 1,
+    PreGrasp = 2,
+    Grasp = 3,
+    Lift = 4,
+    LoadUp = 5,
+    Throw = 6,
+    Released = 7,
+    Idle = 8,
+}
+
+impl Phase {
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Approach => "approach",
+            Phase::Drag => "drag",
+            Phase::PreGrasp => "pre-grasp",
+            Phase::Grasp => "grasp",
+            Phase::Lift => "lift",
+            Phase::LoadUp => "load-up",
+            Phase::Throw => "throw",
+            Phase::Released => "released",
+            Phase::Idle => "idle",
+        }
+    }
+}
+
+/// What the planner is asked to do.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Config {
+    pub model: ArmModel,
+    /// The throw (its `q_load` is the load-up posture).
+    pub throw: Request,
+    /// Control period (s).
+    pub dt: f64,
+    /// Cartesian speed of the pick moves (m/s) and their rotation speed (rad/s).
+    pub move_speed: f64,
+    pub turn_speed: f64,
+    /// Grip force of the grasps (N).
+    pub grip_force: f64,
+    /// Clearance of the pre-grasp poses and the lift height (m).
+    pub clearance: f64,
+}
+
+impl Config {
+    pub fn new(model: ArmModel, throw: Request) -> Config {
+        Config {
+            model,
+            throw,
+            dt: 1e-3,
+            move_speed: 0.15,
+            turn_speed: 1.0,
+            grip_force: 40.0,
+            clearance: 0.1,
+        }
+    }
+}
+
+/// Measured state the planner reads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inputs {
+    pub q: [f64; 7],
+    pub qd: [f64; 7],
+    pub width: f64,
+    pub force: f64,
+    pub rock_p: Vector3<f64>,
+    pub rock_quat: UnitQuaternion<f64>,
+    pub rock_v: Vector3<f64>,
+}
+
+/// Set-points the planner writes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Commands {
+    pub q: [f64; 7],
+    pub qd: [f64; 7],
+    pub tau_ff: [f64; 7],
+    pub width: f64,
+    pub force_limit: f64,
+}
+
+/// A logged event (phase change, failure, re-plan).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    pub time: f64,
+    pub phase: Phase,
+    pub message: String,
+}
+
+/// The throw the machine will play.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ThrowPlan {
+    pub ok: bool,
+    pub solution: Solution,
+    /// Largest feasible release speed for this release point (the requested speed when ok).
+    pub max_speed: f64,
+    /// Why not ok.
+    pub reason: Option<String>,
+    /// Rock offset from the grasp point the plan was made for (grasp frame).
+    pub tool: Vector3<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+enum Motion {
+    Hold,
+    Cartesian {
+        from: Isometry3<f64>,
+        to: Isometry3<f64>,
+        t0: f64,
+        duration: f64,
+        nominal: [f64; 7],
+    },
+    Joint {
+        from: [f64; 7],
+        to: [f64; 7],
+        t0: f64,
+        duration: f64,
+    },
+    Throw {
+        t0: f64,
+    },
+}
+
+/// Quintic time scaling: s, ds/dtau, for tau in [0, 1].
+fn quintic(tau: f64) -> (f64, f64) {
+    let t = tau.clamp(0.0, 1.0);
+    (
+        t * t * t * (10.0 - 15.0 * t + 6.0 * t * t),
+        30.0 * t * t * (1.0 - t) * (1.0 - t),
+    )
+}
+
+/// Peak of ds/dtau and of d2s/dtau2 of the quintic.
+const QUINTIC_PEAK_VELOCITY: f64 = 1.875;
+const QUINTIC_PEAK_ACCELERATION: f64 = 5.773_502_691_896_258;
+
+/// Hand position and orientation tolerance of a reached target.
+const REACH_POSITION: f64 = 3e-3;
+const REACH_ANGLE: f64 = 0.03;
+/// Time a move may take beyond its plan before it counts as failed (s).
+const SETTLE_TIMEOUT: f64 = 2.0;
+/// Gain of the drift correction of the Cartesian moves (1/s).
+const POSE_GAIN: f64 = 10.0;
+
+/// The state machine.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Machine {
+    pub cfg: Config,
+    kin: Kinematics,
+    limits: [Limits; 7],
+    pub geometry: Geometry,
+    pub plan: ThrowPlan,
+    phase: Phase,
+    stage: u8,
+    motion: Motion,
+    cmd: Commands,
+    stage_t0: f64,
+    started: bool,
+    /// Failed grasp attempts (a grasp is retried once).
+    pub attempts: u32,
+    pub events: Vec<Event>,
+    pub failure: Option<String>,
+    /// Time of the release (the gripper opened), once it happened.
+    pub release_time: Option<f64>,
+    /// Where the drag goes (horizontal unit vector), fixed at the approach.
+    drag_dir: Vector3<f64>,
+    width_open: f64,
+    last_width: f64,
+    width_still_since: f64,
+}
+
+impl Machine {
+    /// Loads the arm, checks the task's poses, plans the throw (and, when it is infeasible,
+    /// finds the largest feasible speed for the release point).
+    pub fn new(scene: &Scene, cfg: Config, q0: [f64; 7]) -> Result<Machine, String> {
+        if !(cfg.dt > 0.0 && cfg.dt <= 0.01) {
+            return Err(format!("control period {} s outside (0, 0.01] s", cfg.dt));
+        }
+        let arm = Arm::load(scene, Some(cfg.model)).map_err(|e| e.to_string())?;
+        let kin = Kinematics::new(arm);
+        let limits = kin.arm.arm_limits();
+        let geometry = Geometry::new(scene);
+        let tool = geometry.nominal_tool();
+        let plan = plan_throw(&kin, &cfg.throw, &tool, None);
+        let width_open = kin.arm.robot.joints[kin.arm.finger_joints[0]].limits.upper
+            + kin.arm.robot.joints[kin.arm.finger_joints[1]].limits.upper;
+        let mut m = Machine {
+            cmd: Commands {
+                q: q0,
+                qd: [0.0; 7],
+                tau_ff: [0.0; 7],
+                width: width_open,
+                force_limit: cfg.grip_force,
+            },
+            cfg,
+            kin,
+            limits,
+            geometry,
+            plan,
+            phase: Phase::Approach,
+            stage: 0,
+            motion: Motion::Hold,
+            stage_t0: 0.0,
+            started: false,
+            attempts: 0,
+            events: Vec::new(),
+            failure: None,
+            release_time: None,
+            drag_dir: Vector3::x(),
+            width_open,
+            last_width: 0.0,
+            width_still_since: 0.0,
+        };
+        let msg = if m.plan.ok {
+            format!(
+                "throw planned: {:.3} s, release at {:.3} m/s",
+                m.plan.solution.duration,
+                m.plan.solution.release_v.norm()
+            )
+        } else {
+            format!(
+                "throw infeasible: {}; the arm will pick the rock and stop at the load-up",
+                m.plan.reason.clone().unwrap_or_default()
+            )
+        };
+        m.log(0.0, msg);
+        Ok(m)
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    pub fn commands(&self) -> &Commands {
+        &self.cmd
+    }
+
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kin
+    }
+
+    /// The planned release time (absolute), once the throw started.
+    pub fn planned_release_time(&self) -> Option<f64> {
+        match self.motion {
+            Motion::Throw { t0 } => {
+                Some(t0 + self.cfg.throw.release_s * self.plan.solution.duration)
+            }
+            _ => self.release_time,
+        }
+    }
+
+    fn log(&mut self, time: f64, message: String) {
+        self.events.push(Event {
+            time,
+            phase: self.phase,
+            message,
+        });
+    }
+
+    fn enter(&mut self, time: f64, phase: Phase) {
+        self.phase = phase;
+        self.stage = 0;
+        self.stage_t0 = time;
+        self.log(time, format!("enter {}", phase.name()));
+    }
+
+    fn next_stage(&mut self, time: f64) {
+        self.stage += 1;
+        self.stage_t0 = time;
+    }
+
+    /// A failed grasp or drag: retry once from `retry`, then report and go idle.
+    fn fail(&mut self, time: f64, reason: String, retry: Option<Phase>) {
+        self.attempts += 1;
+        match retry {
+            Some(phase) if self.attempts <= 1 => {
+                self.log(time, format!("{reason}; retrying from {}", phase.name()));
+                self.cmd.width = self.width_open;
+                self.enter(time, phase);
+            }
+            _ => self.give_up(time, reason),
+        }
+    }
+
+    fn give_up(&mut self, time: f64, reason: String) {
+        self.log(time, format!("failed: {reason}"));
+        self.failure = Some(reason);
+        self.motion = Motion::Hold;
+        self.cmd.qd = [0.0; 7];
+        self.enter(time, Phase::Idle);
+    }
+
+    /// Starts a Cartesian move of the grasp frame from the commanded pose to `to`.
+    fn move_to(&mut self, time: f64, to: Isometry3<f64>) -> Result<(), String> {
+        let from = self.kin.grasp_pose(&self.cmd.q);
+        let sol = ik::solve_seeded(
+            &self.kin,
+            &Target {
+                pose: to,
+                rotation_weight: 0.3,
+                free_roll: false,
+            },
+            &self.cmd.q,
+        );
+        if !sol.converged() {
+            return Err(format!(
+                "target {:?} unreachable (IK error {:.1} mm, {:.3} rad)",
+                to.translation.vector.as_slice(),
+                sol.position_error * 1e3,
+                sol.rotation_error
+            ));
+        }
+        let dist = (to.translation.vector - from.translation.vector).norm();
+        let angle = (to.rotation * from.rotation.inverse()).angle();
+        let duration = (QUINTIC_PEAK_VELOCITY
+            * (dist / self.cfg.move_speed).max(angle / self.cfg.turn_speed))
+        .max(0.2);
+        self.motion = Motion::Cartesian {
+            from,
+            to,
+            t0: time,
+            duration,
+            nominal: sol.q,
+        };
+        Ok(())
+    }
+
+    /// Starts a joint-space move to `to` at no more than half the limits.
+    fn joint_to(&mut self, time: f64, to: [f64; 7]) {
+        let from = self.cmd.q;
+        let mut duration: f64 = 0.3;
+        for j in 0..7 {
+            let d = (to[j] - from[j]).abs();
+            let l = &self.limits[j];
+            duration = duration.max(QUINTIC_PEAK_VELOCITY * d / (0.5 * l.velocity));
+            if let Some(a) = l.acceleration {
+                duration = duration.max((QUINTIC_PEAK_ACCELERATION * d / (0.5 * a)).sqrt());
+            }
+        }
+        self.motion = Motion::Joint {
+            from,
+            to,
+            t0: time,
+            duration,
+        };
+    }
+
+    /// IK of a pose near the commanded posture.
+    fn ik(&self, pose: Isometry3<f64>) -> Result<[f64; 7], String> {
+        let sol = ik::solve_seeded(
+            &self.kin,
+            &Target {
+                pose,
+                rotation_weight: 0.3,
+                free_roll: false,
+            },
+            &self.cmd.q,
+        );
+        if sol.converged() {
+            Ok(sol.q)
+        } else {
+            Err(format!(
+                "pose {:?} unreachable (IK error {:.1} mm)",
+                pose.translation.vector.as_slice(),
+                sol.position_error * 1e3
+            ))
+        }
+    }
+
+    /// Whether the current move is over and the measured hand (or arm) is at its target.
+    fn arrived(&self, time: f64, inp: &Inputs) -> Arrival {
+        let (end, target_q, target_pose) = match &self.motion {
+            Motion::Hold => return Arrival::Yes,
+            Motion::Cartesian {
+                t0, duration, to, ..
+            } => (t0 + duration, None, Some(*to)),
+            Motion::Joint {
+                t0, duration, to, ..
+            } => (t0 + duration, Some(*to), None),
+            Motion::Throw { .. } => return Arrival::NotYet,
+        };
+        if time < end {
+            return Arrival::NotYet;
+        }
+        let ok = if let Some(pose) = target_pose {
+            let e = pose_error(&self.kin.grasp_pose(&inp.q), &pose);
+            e.fixed_rows::<3>(3).norm() < REACH_POSITION
+                && e.fixed_rows::<3>(0).norm() < REACH_ANGLE
+        } else {
+            let q = target_q.expect("joint target");
+            (0..7).all(|j| (inp.q[j] - q[j]).abs() < 0.01 && inp.qd[j].abs() < 0.05)
+        };
+        if ok {
+            Arrival::Yes
+        } else if time > end + SETTLE_TIMEOUT {
+            Arrival::TimedOut
+        } else {
+            Arrival::NotYet
+        }
+    }
+
+    /// Advances the set-points by one control period from the measured state at `time`.
+    pub fn tick(&mut self, time: f64, inp: &Inputs) -> &Commands {
+        if !self.started {
+            self.started = true;
+            self.cmd.q = inp.q;
+            self.last_width = inp.width;
+            self.enter(time, Phase::Approach);
+        }
+        if let Err(reason) = self.logic(time, inp) {
+            self.give_up(time, reason);
+        }
+        self.follow(time, inp);
+        self.last_width = inp.width;
+        &self.cmd
+    }
+
+    /// Whether the measured finger width has stopped changing for 50 ms.
+    fn fingers_still(&mut self, time: f64, inp: &Inputs) -> bool {
+        if (inp.width - self.last_width).abs() > 2e-6 {
+            self.width_still_since = time;
+        }
+        time - self.width_still_since >= 0.05
+    }
+
+    /// The phase logic: starts moves, checks conditions, changes phases.
+    fn logic(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
+        let g = self.geometry.clone();
+        let up = Vector3::z() * self.cfg.clearance;
+        let diameter = 2.0 * g.rock_radius;
+        match (self.phase, self.stage) {
+            // ---- approach: above the rock, then down around its rim
+            (Phase::Approach, 0) => {
+                if self.arrived(t, inp) == Arrival::NotYet {
+                    return Ok(()); // a retry waits for the hand to back off
+                }
+                let rock = inp.rock_p;
+                let d = (g.rock_target - rock).xy();
+                if d.norm() < 5e-3 {
+                    // already at the corner
+                    self.enter(t, Phase::PreGrasp);
+                    return Ok(());
+                }
+                let d = d.normalize();
+                self.drag_dir = Vector3::new(d.x, d.y, 0.0);
+                self.cmd.width = diameter + 0.02;
+                let rim = g.rim_grasp(&rock, &self.drag_dir);
+                self.move_to(
+                    t,
+                    Isometry3::from_parts((rim.translation.vector + up).into(), rim.rotation),
+                )?;
+                self.next_stage(t);
+            }
+            (Phase::Approach, 1) => match self.arrived(t, inp) {
+                Arrival::Yes => {
+                    let rim = g.rim_grasp(&inp.rock_p, &self.drag_dir);
+                    self.move_to(t, rim)?;
+                    self.next_stage(t);
+                }
+                Arrival::TimedOut => {
+                    return Err("approach: hand did not reach above the rock".into());
+                }
+                Arrival::NotYet => {}
+            },
+            (Phase::Approach, _) => match self.arrived(t, inp) {
+                Arrival::Yes => self.enter(t, Phase::Drag),
+                Arrival::TimedOut => {
+                    return Err("approach: hand did not reach the rock's rim".into());
+                }
+                Arrival::NotYet => {}
+            },
+            // ---- drag: squeeze the rim, slide to the corner, let go, lift the hand
+            (Phase::Drag, 0) => {
+                self.cmd.width = diameter - 0.01;
+                self.cmd.force_limit = self.cfg.grip_force;
+                self.width_still_since = t;
+                self.next_stage(t);
+            }
+            (Phase::Drag, 1) => {
+                let still = self.fingers_still(t, inp);
+                if inp.width < diameter - 0.005 {
+                    self.fail(
+                        t,
+                        format!(
+                            "drag: fingers closed on nothing (width {:.1} mm)",
+                            inp.width * 1e3
+                        ),
+                        Some(Phase::Approach),
+                    );
+                } else if still
+                    && inp.width < diameter + 0.004
+                    && inp.force > 0.5 * self.cmd.force_limit
+                {
+                    let target = g.rim_grasp(&g.rock_target, &self.drag_dir);
+                    self.move_to(t, target)?;
+                    self.next_stage(t);
+                } else if t - self.stage_t0 > 2.0 {
+                    self.fail(
+                        t,
+                        format!(
+                            "drag: no grip on the rim (width {:.1} mm, force {:.1} N)",
+                            inp.width * 1e3,
+                            inp.force
+                        ),
+                        Some(Phase::Approach),
+                    );
+                }
+            }
+            (Phase::Drag, 2) => match self.arrived(t, inp) {
+                Arrival::Yes => {
+                    self.cmd.width = diameter + 0.02;
+                    self.next_stage(t);
+                }
+                Arrival::TimedOut => return Err("drag: hand did not reach the corner".into()),
+                Arrival::NotYet => {}
+            },
+            (Phase::Drag, 3) => {
+                if inp.width >= diameter + 0.015 || t - self.stage_t0 > 1.0 {
+                    let hand = self.kin.grasp_pose(&self.cmd.q);
+                    self.move_to(
+                        t,
+                        Isometry3::from_parts((hand.translation.vector + up).into(), hand.rotation),
+                    )?;
+                    self.next_stage(t);
+                }
+            }
+            (Phase::Drag, _) => match self.arrived(t, inp) {
+                Arrival::Yes => {
+                    let off = (inp.rock_p - g.rock_target).xy().norm();
+                    let dz = (inp.rock_p.z - g.rock_target.z).abs();
+                    if off < 5e-3 && dz < 3e-3 {
+                        self.log(t, format!("rock at the corner ({:.1} mm off)", off * 1e3));
+                        self.enter(t, Phase::PreGrasp);
+                    } else if dz < 3e-3 {
+                        self.fail(
+                            t,
+                            format!("drag: rock {:.1} mm from the corner", off * 1e3),
+                            Some(Phase::Approach),
+                        );
+                    } else {
+                        return Err(format!(
+                            "drag: rock left the table (z {:.3} m)",
+                            inp.rock_p.z
+                        ));
+                    }
+                }
+                Arrival::TimedOut => return Err("drag: hand did not lift".into()),
+                Arrival::NotYet => {}
+            },
+            // ---- pre-grasp: outside the corner, above, then down to the rock's height
+            (Phase::PreGrasp, 0) => {
+                if self.arrived(t, inp) == Arrival::NotYet {
+                    return Ok(()); // a retry waits for the hand to back off
+                }
+                if (inp.rock_p - g.rock_target).xy().norm() > 5e-3 {
+                    // the rock is not (or no longer) at the corner: drag it there first
+                    self.log(t, "rock not at the corner".into());
+                    self.enter(t, Phase::Approach);
+                    return Ok(());
+                }
+                let grasp = g.face_grasp(&inp.rock_p);
+                let pre = grasp.translation.vector + self.cfg.clearance * g.outward;
+                self.cmd.width = g.rock_thickness + 0.035;
+                let high = self.ik(Isometry3::from_parts((pre + up).into(), grasp.rotation))?;
+                self.joint_to(t, high);
+                self.next_stage(t);
+            }
+            (Phase::PreGrasp, 1) => match self.arrived(t, inp) {
+                Arrival::Yes => {
+                    let grasp = g.face_grasp(&inp.rock_p);
+                    let pre = grasp.translation.vector + self.cfg.clearance * g.outward;
+                    self.move_to(t, Isometry3::from_parts(pre.into(), grasp.rotation))?;
+                    self.next_stage(t);
+                }
+                Arrival::TimedOut => {
+                    return Err("pre-grasp: arm did not reach the pre-grasp posture".into());
+                }
+                Arrival::NotYet => {}
+            },
+            (Phase::PreGrasp, _) => match self.arrived(t, inp) {
+                Arrival::Yes => self.enter(t, Phase::Grasp),
+                Arrival::TimedOut => {
+                    return Err("pre-grasp: hand did not reach the pre-grasp pose".into());
+                }
+                Arrival::NotYet => {}
+            },
+            // ---- grasp: in along the bisector, close on the flat faces
+            (Phase::Grasp, 0) => {
+                let grasp = g.face_grasp(&inp.rock_p);
+                self.move_to(t, grasp)?;
+                self.next_stage(t);
+            }
+            (Phase::Grasp, 1) => match self.arrived(t, inp) {
+                Arrival::Yes => {
+                    self.cmd.width = 0.0;
+                    self.cmd.force_limit = self.cfg.grip_force;
+                    self.width_still_since = t;
+                    self.next_stage(t);
+                }
+                Arrival::TimedOut => return Err("grasp: hand did not reach the grasp pose".into()),
+                Arrival::NotYet => {}
+            },
+            (Phase::Grasp, _) => {
+                let still = self.fingers_still(t, inp);
+                let th = g.rock_thickness;
+                if inp.width < th - 0.004 {
+                    self.back_off_and_retry(
+                        t,
+                        format!(
+                            "grasp: fingers closed on nothing (width {:.1} mm)",
+                            inp.width * 1e3
+                        ),
+                    )?;
+                } else if still && inp.width < th + 0.003 && inp.force > 0.5 * self.cmd.force_limit
+                {
+                    self.log(
+                        t,
+                        format!(
+                            "grasped: width {:.1} mm, force {:.1} N",
+                            inp.width * 1e3,
+                            inp.force
+                        ),
+                    );
+                    self.enter(t, Phase::Lift);
+                } else if t - self.stage_t0 > 2.0 {
+                    self.back_off_and_retry(t, format!("grasp: fingers did not close on the rock (width {:.1} mm, force {:.1} N)", inp.width * 1e3, inp.force))?;
+                }
+            }
+            // ---- lift: straight up; the rock must come along
+            (Phase::Lift, 0) => {
+                let hand = self.kin.grasp_pose(&self.cmd.q);
+                self.move_to(
+                    t,
+                    Isometry3::from_parts((hand.translation.vector + up).into(), hand.rotation),
+                )?;
+                self.next_stage(t);
+            }
+            (Phase::Lift, _) => match self.arrived(t, inp) {
+                Arrival::Yes => {
+                    let hand = self.kin.grasp_pose(&inp.q);
+                    let offset = hand.inverse_transform_point(&inp.rock_p.into()).coords;
+                    let lifted = inp.rock_p.z > g.table_top + 0.5 * self.cfg.clearance;
+                    if lifted && offset.norm() < 0.05 {
+                        self.log(
+                            t,
+                            format!(
+                                "lifted; rock at {:?} mm in the grasp frame",
+                                (offset * 1e3).map(|v| v.round()).as_slice()
+                            ),
+                        );
+                        // re-plan for the measured rock offset (warm start from the first plan)
+                        self.replan(t, offset);
+                        self.enter(t, Phase::LoadUp);
+                    } else if (inp.rock_p - g.rock_target).norm() < 0.03 {
+                        self.back_off_and_retry(t, "lift: the rock stayed on the table".into())?;
+                    } else {
+                        return Err(format!("lift: rock lost (at {:?})", inp.rock_p.as_slice()));
+                    }
+                }
+                Arrival::TimedOut => return Err("lift: hand did not reach the lift pose".into()),
+                Arrival::NotYet => {}
+            },
+            // ---- load-up: to the throw's start posture, at rest
+            (Phase::LoadUp, 0) => {
+                self.joint_to(t, self.cfg.throw.q_load);
+                self.next_stage(t);
+            }
+            (Phase::LoadUp, _) => match self.arrived(t, inp) {
+                Arrival::Yes => {
+                    if self.plan.ok {
+                        self.motion = Motion::Throw { t0: t };
+                        self.enter(t, Phase::Throw);
+                    } else {
+                        let reason = format!(
+                            "no throw: {} (largest feasible speed {:.2} m/s)",
+                            self.plan.reason.clone().unwrap_or_default(),
+                            self.plan.max_speed
+                        );
+                        self.log(t, reason);
+                        self.motion = Motion::Hold;
+                        self.enter(t, Phase::Idle);
+                    }
+                }
+                Arrival::TimedOut => {
+                    return Err("load-up: arm did not come to rest at the load-up posture".into());
+                }
+                Arrival::NotYet => {}
+            },
+            // ---- throw: open at the release parameter
+            (Phase::Throw, _) => {
+                let t0 = match self.motion {
+                    Motion::Throw { t0 } => t0,
+                    _ => t,
+                };
+                let t_r = t0 + self.cfg.throw.release_s * self.plan.solution.duration;
+                // the set-point is for the end of this period: open when it passes the release
+                if t + self.cfg.dt >= t_r - 1e-12 {
+                    self.cmd.width = self.width_open;
+                    self.release_time = Some(t + self.cfg.dt);
+                    self.log(t, format!("release: rock at {:.3} m/s", inp.rock_v.norm()));
+                    self.enter(t, Phase::Released);
+                }
+            }
+            (Phase::Released, _) => {
+                if let Motion::Throw { t0 } = self.motion
+                    && t + self.cfg.dt >= t0 + self.plan.solution.duration
+                {
+                    self.motion = Motion::Hold;
+                    self.enter(t, Phase::Idle);
+                }
+            }
+            (Phase::Idle, _) => {}
+        }
+        Ok(())
+    }
+
+    /// A failed face grasp: open, back out along the bisector, and retry from the pre-grasp.
+    fn back_off_and_retry(&mut self, t: f64, reason: String) -> Result<(), String> {
+        self.cmd.width = self.width_open;
+        let hand = self.kin.grasp_pose(&self.cmd.q);
+        let out = hand.translation.vector + self.cfg.clearance * self.geometry.outward;
+        self.move_to(t, Isometry3::from_parts(out.into(), hand.rotation))?;
+        self.fail(t, reason, Some(Phase::PreGrasp));
+        Ok(())
+    }
+
+    fn replan(&mut self, t: f64, tool: Vector3<f64>) {
+        let warm = Some(self.plan.solution.clone());
+        let plan = plan_throw(&self.kin, &self.cfg.throw, &tool, warm);
+        let msg = format!(
+            "re-planned for the measured rock offset: ok {}, {:.3} s, release {:.3} m/s",
+            plan.ok,
+            plan.solution.duration,
+            plan.solution.release_v.norm()
+        );
+        if plan.ok || !self.plan.ok {
+            self.plan = plan;
+        }
+        self.log(t, msg);
+    }
+
+    /// Writes the set-points of the current motion for the end of this control period.
+    fn follow(&mut self, time: f64, _inp: &Inputs) {
+        let dt = self.cfg.dt;
+        let t1 = time + dt;
+        match self.motion.clone() {
+            Motion::Hold => {
+                self.cmd.qd = [0.0; 7];
+            }
+            Motion::Joint {
+                from,
+                to,
+                t0,
+                duration,
+            } => {
+                let (s, ds) = quintic((t1 - t0) / duration);
+                for j in 0..7 {
+                    self.cmd.q[j] = from[j] + s * (to[j] - from[j]);
+                    self.cmd.qd[j] = ds / duration * (to[j] - from[j]);
+                }
+            }
+            Motion::Cartesian {
+                from,
+                to,
+                t0,
+                duration,
+                nominal,
+            } => {
+                let (s, ds) = quintic((t1 - t0) / duration);
+                let dp = to.translation.vector - from.translation.vector;
+                let rot = (to.rotation * from.rotation.inverse()).scaled_axis();
+                let desired = Isometry3::from_parts(
+                    (from.translation.vector + s * dp).into(),
+                    UnitQuaternion::from_scaled_axis(s * rot) * from.rotation,
+                );
+                let rate = ds / duration;
+                let (pose, jac) = self.kin.jacobian(&self.cmd.q);
+                let ff = Matrix6x1::new(
+                    rot.x * rate,
+                    rot.y * rate,
+                    rot.z * rate,
+                    dp.x * rate,
+                    dp.y * rate,
+                    dp.z * rate,
+                );
+                let v = ff + pose_error(&pose, &desired) * POSE_GAIN;
+                let params = diffik::Params {
+                    dt,
+                    acceleration_scale: 0.5,
+                    ..Default::default()
+                };
+                match diffik::solve(
+                    &params,
+                    &self.limits,
+                    &self.cmd.q,
+                    &self.cmd.qd,
+                    &nominal,
+                    &jac,
+                    &v,
+                ) {
+                    Ok(step) => {
+                        for j in 0..7 {
+                            self.cmd.q[j] += step.qd[j] * dt;
+                        }
+                        self.cmd.qd = step.qd;
+                    }
+                    Err(e) => {
+                        self.cmd.qd = [0.0; 7];
+                        self.give_up(time, format!("differential IK: {e}"));
+                    }
+                }
+            }
+            Motion::Throw { t0 } => {
+                let sol = &self.plan.solution;
+                let spline = Spline::new(sol.control_points.len());
+                let s = ((t1 - t0) / sol.duration).clamp(0.0, 1.0);
+                let [q, dq, _] = spline.eval(&sol.control_points, s);
+                self.cmd.q = q;
+                for j in 0..7 {
+                    self.cmd.qd[j] = if s < 1.0 { dq[j] / sol.duration } else { 0.0 };
+                }
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Arrival {
+    Yes,
+    NotYet,
+    TimedOut,
+}
+
+/// Plans the throw of a rock held at `tool` (grasp frame) from `req.q_load`: the shortest
+/// feasible duration, or, when none is, the largest feasible speed for the release point and
+/// why.
+pub fn plan_throw(
+    kin: &Kinematics,
+    req: &Request,
+    tool: &Vector3<f64>,
+    warm: Option<Solution>,
+) -> ThrowPlan {
+    let kt = kin.with_tool(tool);
+    if let Some(w) = warm {
+        // the same duration from the previous solution: a small correction
+        let s = throw::solve_fixed(&kt, req, w.duration, Some(w.control_points.clone()));
+        if s.ok {
+            return ThrowPlan {
+                ok: true,
+                max_speed: req.speed,
+                solution: s,
+                reason: None,
+                tool: *tool,
+            };
+        }
+    }
+    match throw::plan(&kt, req) {
+        Ok(solution) => ThrowPlan {
+            ok: true,
+            max_speed: req.speed,
+            solution,
+            reason: None,
+            tool: *tool,
+        },
+        Err(solution) => {
+            let max_speed = throw::max_feasible_speed(&kt, req, 2.0, req.speed);
+            ThrowPlan {
+                ok: false,
+                reason: Some(format!(
+                    "{:.2} m/s at {:.2} m is beyond the arm's limits (largest feasible {:.2} m/s)",
+                    req.speed, req.height, max_speed
+                )),
+                max_speed,
+                solution,
+                tool: *tool,
+            }
+        }
+    }
+}
