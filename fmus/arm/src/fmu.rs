@@ -71,8 +71,8 @@ pub const DEFAULT_Q0: [f64; 7] = [
 ];
 pub const DEFAULT_ROCK_P0: [f64; 3] = [0.0, -0.55, 0.2575];
 pub const DEFAULT_WIDTH0: f64 = 0.08;
-/// Default physics step: 0.25 ms keeps the grasp's slip in a 4 m/s swing under 5 mm (1 ms:
-/// 5.7 mm; see docs/arm.md).
+/// Default physics step: 0.25 ms keeps the grasp's slip in a 4 m/s swing under 0.5 mm (1 ms:
+/// 1.5 mm; see docs/arm.md).
 pub const DEFAULT_PHYSICS_STEP: f64 = 2.5e-4;
 
 /// The variable table of `arm.fmu`.

@@ -350,22 +350,20 @@ fn grasp_survives_a_four_metre_per_second_swing_and_releases_at_the_hand_speed()
         "the swing reaches 4 m/s ({})",
         s.peak_speed
     );
-    assert!(s.slip < 5e-3, "slip {}", s.slip);
+    assert!(s.slip < 1e-3, "slip {}", s.slip);
     assert!(
-        s.release_error < 0.03,
+        s.release_error < 0.01,
         "release velocity off by {}",
         s.release_error
     );
 }
 
 #[test]
-fn at_a_one_millisecond_step_the_grasp_creeps_more() {
-    // Not the acceptance criterion: a record of why the default step is 0.25 ms. rapier's
-    // friction lets the squeezed rock creep outwards under the swing's load, about 5.7 mm at
-    // 1 ms and 4.7 mm at 0.25 ms, independent of the friction coefficient and grip force
-    // (docs/arm.md). This guards against it getting worse.
+fn at_a_one_millisecond_step_the_grasp_slips_a_little_more() {
+    // Not the acceptance criterion: a record of the step's effect (1.5 mm at 1 ms, 0.4 mm at
+    // 0.25 ms since contact recycling is off; 5.7 and 4.7 mm with it, docs/arm.md).
     let s = swing(1e-3);
-    assert!(s.slip < 6.5e-3, "slip {}", s.slip);
+    assert!(s.slip < 2.5e-3, "slip {}", s.slip);
     assert!(
         s.release_error < 0.03,
         "release velocity off by {}",

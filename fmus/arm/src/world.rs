@@ -192,7 +192,7 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> W
         );
         let is_finger = fingers.contains(&i);
         let (member, filter) = if is_finger {
-            (FINGERS, ROCK)
+            (FINGERS, ROCK | TABLE)
         } else {
             (ARM, TABLE | ROCK)
         };
@@ -300,7 +300,7 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> W
             .friction(t.friction)
             .collision_groups(InteractionGroups::new(
                 TABLE,
-                ARM | ROCK,
+                ARM | FINGERS | ROCK,
                 InteractionTestMode::And,
             )),
         table_body,
@@ -338,6 +338,11 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> W
     // the swing test and examples/bench.rs)
     params.num_solver_iterations = 1;
     params.contact_softness.natural_frequency = 200.0;
+    // Contact recycling (rapier 0.36, on by default) keeps a pair's contact points, with the
+    // solver's anchors and normal frozen, while the pair's relative pose drifts less than
+    // 5 cm: at the scale of a gripper that made fingers push on a rock 10-20 mm away and
+    // stall the fingers there. Every pair is updated every step instead.
+    params.contact_recycling = false;
     let mut world = World {
         params,
         islands: IslandManager::new(),
@@ -366,6 +371,26 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> W
 }
 
 /// Mass properties of a solid disc of axis body z.
+/// Sides of the rock's prism collider.
+pub const ROCK_SIDES: usize = 32;
+
+/// Vertices of the rock's collider: a prism whose regular polygon has the same area as the
+/// disc (radius r sqrt(2 pi / (n sin(2 pi / n)))), so that faces and rims sit where the
+/// cylinder's do on average.
+pub fn rock_prism(radius: f64, thickness: f64) -> Vec<Vector> {
+    let n = ROCK_SIDES as f64;
+    let r =
+        radius * (2.0 * std::f64::consts::PI / (n * (2.0 * std::f64::consts::PI / n).sin())).sqrt();
+    let mut pts = Vec::with_capacity(2 * ROCK_SIDES);
+    for z in [-thickness / 2.0, thickness / 2.0] {
+        for k in 0..ROCK_SIDES {
+            let a = 2.0 * std::f64::consts::PI * k as f64 / n;
+            pts.push(Vector::new(r * a.cos(), r * a.sin(), z));
+        }
+    }
+    pts
+}
+
 pub fn rock_mass(mass: f64, radius: f64, thickness: f64) -> MassProperties {
     let axial = 0.5 * mass * radius * radius;
     let transverse = mass * (3.0 * radius * radius + thickness * thickness) / 12.0;
@@ -648,6 +673,19 @@ impl World {
             &Vector3::zeros(),
             &Vector3::zeros(),
         );
+    }
+
+    /// Active contacts: the two colliders and the total normal impulse of their last step
+    /// (for diagnostics and tests).
+    pub fn contacts(&self) -> Vec<(ColliderHandle, ColliderHandle, f64)> {
+        self.narrow_phase
+            .contact_pairs()
+            .filter(|p| p.has_any_active_contact())
+            .map(|p| {
+                let impulse = p.total_impulse_magnitude();
+                (p.collider1, p.collider2, impulse)
+            })
+            .collect()
     }
 
     /// Whether both fingers touch the rock: the finger pad and the rock are within 0.1 mm

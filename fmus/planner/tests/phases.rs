@@ -114,10 +114,7 @@ fn iiwa14_goes_through_every_phase_and_releases_as_planned() {
 /// corner again), and after a second failure reported.
 fn knock_away(times: usize) -> Run {
     let scene = Scene::load(data_dir()).unwrap();
-    let cfg = Config::new(
-        ArmModel::Iiwa7,
-        Request::new(0.5, 2.0, 20f64.to_radians()),
-    );
+    let cfg = Config::new(ArmModel::Iiwa7, Request::new(0.5, 2.0, 20f64.to_radians()));
     let corner = planner::task::Geometry::new(&scene).rock_target;
     let centre = scene.rock.position;
     let knocked = std::cell::Cell::new(0);
@@ -143,7 +140,12 @@ fn a_failed_grasp_is_retried_once() {
     }
     assert_eq!(r.machine.attempts, 1);
     assert!(r.machine.failure.is_none());
-    assert!(r.machine.events.iter().any(|e| e.message.contains("retrying")));
+    assert!(
+        r.machine
+            .events
+            .iter()
+            .any(|e| e.message.contains("retrying"))
+    );
     assert!(r.phases.iter().any(|p| p.1 == Phase::Released));
     assert_eq!(r.machine.phase(), Phase::Idle);
 }
@@ -166,10 +168,7 @@ fn a_second_failed_grasp_is_reported() {
 #[test]
 fn an_infeasible_throw_is_refused_with_the_largest_feasible_speed() {
     let scene = Scene::load(data_dir()).unwrap();
-    let cfg = Config::new(
-        ArmModel::Iiwa7,
-        Request::new(0.5, 8.0, 20f64.to_radians()),
-    );
+    let cfg = Config::new(ArmModel::Iiwa7, Request::new(0.5, 8.0, 20f64.to_radians()));
     let r = run(&scene, cfg, 60.0, |_, _| {});
     let plan = &r.machine.plan;
     println!(

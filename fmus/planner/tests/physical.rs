@@ -1,0 +1,132 @@
+//! The planner driving the physical arm of `fmus/arm` (rapier multibody, PD servo, contacts)
+//! directly, without FMI: the pick (drag by the rim, face grasp at the corner) and the throw
+//! must work with real contacts, and the rock must leave at the planned velocity.
+
+use arm::world::{self, Commands as ArmCommands, Servo};
+use models::{Arm, ArmModel, Scene, data_dir};
+use nalgebra::Vector3;
+use planner::machine::{Config, Inputs, Machine, Phase};
+use planner::throw::Request;
+
+struct Outcome {
+    phases: Vec<Phase>,
+    machine: Machine,
+    /// Rock velocity once it is free of the fingers, and when.
+    free: Option<(f64, Vector3<f64>)>,
+    /// Largest |q - q_cmd| over the run (rad).
+    tracking: f64,
+}
+
+fn pick_and_throw(model: ArmModel, speed: f64) -> Outcome {
+    let scene = Scene::load(data_dir()).unwrap();
+    let arm = Arm::load(&scene, Some(model)).unwrap();
+    let cfg = Config::new(model, Request::new(0.5, speed, 20f64.to_radians()));
+    let q0 = scene.robot.q0;
+    let mut m = Machine::new(&scene, cfg.clone(), q0).unwrap();
+    let physics = arm::fmu::DEFAULT_PHYSICS_STEP;
+    let mut w = world::build(&arm, &scene, &q0, m.commands().width, physics);
+    w.set_arm_position_limits(&arm, true);
+    let n = (cfg.dt / physics).round() as usize;
+    let mut out = Outcome {
+        phases: vec![],
+        machine: m.clone(),
+        free: None,
+        tracking: 0.0,
+    };
+    let mut t = 0.0;
+    while t < 60.0 {
+        let s = w.arm_state();
+        let (p, q, v, _) = w.rock_state();
+        let inp = Inputs {
+            q: s.q,
+            qd: s.qd,
+            width: s.width,
+            force: s.grip_force,
+            rock_p: p,
+            rock_quat: q,
+            rock_v: v,
+        };
+        let cmd = *m.tick(t, &inp);
+        if out.phases.last() != Some(&m.phase()) {
+            out.phases.push(m.phase());
+        }
+        if m.phase() != Phase::Idle {
+            for j in 0..7 {
+                out.tracking = out.tracking.max((s.q[j] - cmd.q[j]).abs());
+            }
+        }
+        let servo = Servo {
+            force_limit: cmd.force_limit,
+            ..Servo::default()
+        };
+        let ac = ArmCommands {
+            q: cmd.q,
+            qd: cmd.qd,
+            tau_ff: cmd.tau_ff,
+            width: cmd.width,
+        };
+        for _ in 0..n {
+            w.step(&arm, &servo, &ac, &Vector3::zeros(), &Vector3::zeros());
+        }
+        t += cfg.dt;
+        if m.release_time.is_some() && out.free.is_none() && !w.rock_grasped() {
+            out.free = Some((t, w.rock_state().2));
+        }
+        if m.phase() == Phase::Idle {
+            break;
+        }
+    }
+    out.machine = m;
+    out
+}
+
+fn check(model: ArmModel, speed: f64) {
+    let start = std::time::Instant::now();
+    let o = pick_and_throw(model, speed);
+    for e in &o.machine.events {
+        println!("  {:7.3} s  [{}] {}", e.time, e.phase.name(), e.message);
+    }
+    assert!(o.machine.failure.is_none(), "{:?}", o.machine.failure);
+    assert_eq!(
+        o.phases,
+        vec![
+            Phase::Approach,
+            Phase::Drag,
+            Phase::PreGrasp,
+            Phase::Grasp,
+            Phase::Lift,
+            Phase::LoadUp,
+            Phase::Throw,
+            Phase::Released,
+            Phase::Idle
+        ]
+    );
+    let planned = o.machine.plan.solution.release_v;
+    let (t_free, v) = o.free.expect("the rock left the gripper");
+    let err = (v - planned).norm() / planned.norm();
+    println!(
+        "{model:?}: planned {:.3} m/s, rock free at {t_free:.3} s with {:?} ({:.3} m/s, {:.2} % off); \
+         largest tracking error {:.4} rad; {:.1} s wall",
+        planned.norm(),
+        v.as_slice(),
+        v.norm(),
+        100.0 * err,
+        o.tracking,
+        start.elapsed().as_secs_f64()
+    );
+    assert!(
+        err < 0.05,
+        "release velocity {:.2} % off the plan",
+        100.0 * err
+    );
+}
+
+#[test]
+fn iiwa7_picks_the_rock_and_throws_it_at_the_planned_velocity() {
+    check(ArmModel::Iiwa7, 3.0);
+}
+
+#[test]
+fn iiwa14_picks_the_rock_and_throws_it_at_the_planned_velocity() {
+    check(ArmModel::Iiwa14, 2.5);
+}
