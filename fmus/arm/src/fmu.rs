@@ -330,7 +330,12 @@ impl Model for ArmFmu {
         })
     }
 
-    fn exit_initialization(&mut self, v: &Values, _time: f64) -> Result<(), String> {
+    fn exit_initialization(
+        &mut self,
+        v: &Values,
+        _time: f64,
+        _log: &mut dyn EventLog,
+    ) -> Result<(), String> {
         use vr::*;
         let mut scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
         let model = if v.integer(ROBOT) == 2 {

@@ -658,7 +658,7 @@ pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status
                 // A refused parameter combination leaves the instance in initialisation mode, so
                 // the host can correct it and try again.
                 inst.model
-                    .exit_initialization(&inst.values, inst.time)
+                    .exit_initialization(&inst.values, inst.time, &mut inst.logger)
                     .or_else(|e| refuse(format!("initialisation refused: {e}")))?;
                 inst.model
                     .update_outputs(&mut inst.values, inst.time)
@@ -1509,7 +1509,12 @@ mod tests {
         fn instantiate(_: &Context) -> Result<Self, String> {
             Ok(Counter { n: 0.0 })
         }
-        fn exit_initialization(&mut self, v: &Values, _: f64) -> Result<(), String> {
+        fn exit_initialization(
+            &mut self,
+            v: &Values,
+            _: f64,
+            _: &mut dyn EventLog,
+        ) -> Result<(), String> {
             if v.real(2) > 5.0 {
                 return Err("gain above 5 is refused at initialisation".into());
             }

@@ -979,7 +979,13 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
 
     /// Called at fmi2ExitInitializationMode with all parameters and initial inputs set.
     /// Ranges of single variables were already checked by the glue.
-    fn exit_initialization(&mut self, values: &Values, time: f64) -> Result<(), String>;
+    /// Messages for the host (e.g. what was planned) go to `log` (category logEvents).
+    fn exit_initialization(
+        &mut self,
+        values: &Values,
+        time: f64,
+        log: &mut dyn EventLog,
+    ) -> Result<(), String>;
 
     /// Writes the outputs for the current state and inputs. Must not change the model state:
     /// getters may be called any number of times.

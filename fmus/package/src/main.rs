@@ -26,6 +26,7 @@ use zip::write::SimpleFileOptions;
 const FMUS: &[(&str, Option<&str>, &str)] = &[
     ("water", None, "fmu"),
     ("arm", Some("models/data"), "fmu"),
+    ("planner", Some("models/data"), "fmu"),
     ("dahlquist", None, "test-fmu"),
     ("table", Some("fmus/testfmus/table/resources"), "test-fmu"),
 ];

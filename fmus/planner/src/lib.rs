@@ -7,14 +7,18 @@
 //!   convex programming;
 //! - [`task`]: the pick's poses derived from the scene;
 //! - [`machine`]: the state machine that drives the arm through the pick and the throw;
+//! - [`fmu`]: `planner.fmu` (the signal contract of DESIGN.md);
 //! - [`double`]: a perfect kinematic arm to test the machine without physics.
 #![deny(unsafe_code)]
 
 pub mod bspline;
 pub mod diffik;
 pub mod double;
+pub mod fmu;
 pub mod ik;
 pub mod kinematics;
 pub mod machine;
 pub mod task;
 pub mod throw;
+
+fmi2::export_fmu!(crate::fmu::PlannerFmu);

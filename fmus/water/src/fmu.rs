@@ -274,7 +274,12 @@ impl Model for WaterFmu {
         })
     }
 
-    fn exit_initialization(&mut self, values: &Values, _time: f64) -> Result<(), String> {
+    fn exit_initialization(
+        &mut self,
+        values: &Values,
+        _time: f64,
+        _log: &mut dyn EventLog,
+    ) -> Result<(), String> {
         let w = self.with_values(values);
         if w.params.disk.thickness > 2.0 * w.params.disk.radius {
             return Err(format!(

@@ -64,7 +64,12 @@ impl Model for Dahlquist {
         Ok(Self::default())
     }
 
-    fn exit_initialization(&mut self, v: &Values, _t: f64) -> Result<(), String> {
+    fn exit_initialization(
+        &mut self,
+        v: &Values,
+        _t: f64,
+        _log: &mut dyn EventLog,
+    ) -> Result<(), String> {
         self.x = v.real(VR_X0);
         self.steps = 0;
         Ok(())

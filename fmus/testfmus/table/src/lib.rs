@@ -92,7 +92,12 @@ impl Model for Table {
         Table::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
-    fn exit_initialization(&mut self, _v: &Values, _t: f64) -> Result<(), String> {
+    fn exit_initialization(
+        &mut self,
+        _v: &Values,
+        _t: f64,
+        _log: &mut dyn EventLog,
+    ) -> Result<(), String> {
         Ok(())
     }
 

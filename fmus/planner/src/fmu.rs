@@ -1,0 +1,352 @@
+//! The planner FMU (`planner.fmu`): the signal contract of DESIGN.md around [`Machine`].
+//!
+//! The machine ticks at `control_period` inside each communication step, with the inputs held
+//! over the step (zero-order hold); the outputs are the set-points of the last tick. The throw
+//! is planned at fmi2ExitInitializationMode (0.3-2 s of solving; an infeasible request also
+//! searches the largest feasible speed), so `plan.ok`, `plan.max_speed` and
+//! `release.planned_v` are known from the start.
+
+use std::path::PathBuf;
+
+use fmi2::model::{Causality::*, ModelInfo};
+use fmi2::{Context, EventLog, Model, ModelError, Values};
+use models::{ArmModel, Scene};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::machine::{Config, Inputs, Machine};
+use crate::throw::Request;
+
+/// Value references (unique across types; arrays consecutive).
+pub mod vr {
+    // inputs
+    pub const Q: u32 = 0;
+    pub const QD: u32 = 7;
+    pub const WIDTH: u32 = 14;
+    pub const FORCE: u32 = 15;
+    pub const ROCK_P: u32 = 16;
+    pub const ROCK_QUAT: u32 = 19;
+    pub const ROCK_V: u32 = 23;
+    // outputs
+    pub const Q_CMD: u32 = 30;
+    pub const QD_CMD: u32 = 37;
+    pub const TAU_FF: u32 = 44;
+    pub const WIDTH_CMD: u32 = 51;
+    pub const FORCE_LIMIT: u32 = 52;
+    pub const PHASE: u32 = 53;
+    pub const PLANNED_V: u32 = 54;
+    pub const RELEASE_TIME: u32 = 57;
+    pub const PLAN_OK: u32 = 58;
+    pub const MAX_SPEED: u32 = 59;
+    pub const DURATION: u32 = 60;
+    pub const FAILED: u32 = 61;
+    pub const ATTEMPTS: u32 = 62;
+    // parameters
+    pub const ROBOT: u32 = 70;
+    pub const SPEED: u32 = 71;
+    pub const HEIGHT: u32 = 72;
+    pub const ATTACK: u32 = 73;
+    pub const HEADING: u32 = 74;
+    pub const ELEVATION: u32 = 75;
+    pub const LIMITS: u32 = 76;
+    pub const CONTROL_PERIOD: u32 = 77;
+    pub const MOVE_SPEED: u32 = 78;
+    pub const GRIP_FORCE: u32 = 79;
+}
+
+/// Defaults (the shipped scene's q0; a unit test keeps them equal).
+const DEFAULT_Q0: [f64; 7] = [
+    -std::f64::consts::FRAC_PI_2,
+    0.14,
+    0.0,
+    -1.51,
+    0.0,
+    1.49,
+    0.0,
+];
+const DEFAULT_ROCK_P: [f64; 3] = [0.0, -0.55, 0.2575];
+
+/// The variable table of `planner.fmu`.
+pub fn info() -> ModelInfo {
+    use vr::*;
+    let mut m = ModelInfo::new(
+        "planner",
+        "Planner/controller of the rock-skipping robot: pick (drag, grasp, lift), load-up and an optimised throw (skipsim)",
+    );
+    m.default_step = 1e-3;
+    m.default_stop = 30.0;
+    m.enum_type(
+        "Robot",
+        "Arm model",
+        &[
+            (
+                "iiwa7",
+                "KUKA LBR iiwa 7 R800 (Drake's manipulation station)",
+            ),
+            ("iiwa14", "KUKA LBR iiwa 14 R820"),
+        ],
+    );
+    m.real_array(Q, "q", 7, Input, "rad", |i, v| {
+        v.start(DEFAULT_Q0[i]).doc("Measured joint positions");
+    });
+    m.real_array(QD, "qd", 7, Input, "rad/s", |_, v| {
+        v.start(0.0).doc("Measured joint velocities");
+    });
+    m.real(WIDTH, "gripper.width", Input, "m")
+        .start(0.08)
+        .doc("Measured distance between the finger pads");
+    m.real(FORCE, "gripper.force", Input, "N")
+        .start(0.0)
+        .doc("Measured grip force (positive closing)");
+    m.real_array(ROCK_P, "rock.p", 3, Input, "m", |i, v| {
+        v.start(DEFAULT_ROCK_P[i])
+            .doc("Rock position, world frame (perfect perception)");
+    });
+    m.real_array(ROCK_QUAT, "rock.quat", 4, Input, "1", |i, v| {
+        v.start(if i == 0 { 1.0 } else { 0.0 })
+            .doc("Rock orientation (w, x, y, z)");
+    });
+    m.real_array(ROCK_V, "rock.v", 3, Input, "m/s", |_, v| {
+        v.start(0.0).doc("Rock velocity, world frame");
+    });
+
+    // outputs come from the last control tick: none depends directly on an input
+    let none: [u32; 0] = [];
+    m.real_array(Q_CMD, "q_cmd", 7, Output, "rad", |i, v| {
+        v.start(DEFAULT_Q0[i])
+            .doc("Joint position set-point")
+            .depends_on(&none);
+    });
+    m.real_array(QD_CMD, "qd_cmd", 7, Output, "rad/s", |_, v| {
+        v.doc("Joint velocity set-point").depends_on(&none);
+    });
+    m.real_array(TAU_FF, "tau_ff", 7, Output, "N.m", |_, v| {
+        v.doc("Feed-forward joint torque (gravity excluded: the arm's servo compensates it)")
+            .depends_on(&none);
+    });
+    m.real(WIDTH_CMD, "gripper.width_cmd", Output, "m")
+        .doc("Commanded distance between the finger pads")
+        .depends_on(&none);
+    m.real(FORCE_LIMIT, "gripper.force_limit", Output, "N")
+        .doc("Grip force limit")
+        .depends_on(&none);
+    m.integer(PHASE, "phase", Output)
+        .doc("0 approach, 1 drag, 2 pre-grasp, 3 grasp, 4 lift, 5 load-up, 6 throw, 7 released (follow-through), 8 idle")
+        .depends_on(&none);
+    m.real_array(PLANNED_V, "release.planned_v", 3, Output, "m/s", |_, v| {
+        v.doc("Planned velocity of the rock at release, world frame")
+            .depends_on(&none);
+    });
+    m.real(RELEASE_TIME, "release.time", Output, "s")
+        .doc("Time of the release: planned once the throw started, -1 before")
+        .depends_on(&none);
+    m.boolean(PLAN_OK, "plan.ok", Output)
+        .doc("The requested throw is feasible (with the limits when enforced)")
+        .depends_on(&none);
+    m.real(MAX_SPEED, "plan.max_speed", Output, "m/s")
+        .doc("Largest feasible release speed for the release point (the requested speed when plan.ok)")
+        .depends_on(&none);
+    m.real(DURATION, "plan.duration", Output, "s")
+        .doc("Duration of the planned throw, load-up to rest")
+        .depends_on(&none);
+    m.boolean(FAILED, "failed", Output)
+        .doc("The pick failed twice (the reason is logged); the arm holds still")
+        .depends_on(&none);
+    m.integer(ATTEMPTS, "grasp.failures", Output)
+        .doc("Failed grasp or drag attempts so far (one is retried)")
+        .depends_on(&none);
+
+    m.enumeration(ROBOT, "robot", Parameter, "Robot")
+        .start(1)
+        .doc("Arm model: 1 iiwa7, 2 iiwa14 (must match the arm FMU's)");
+    m.real(SPEED, "release.speed", Parameter, "m/s")
+        .start(3.0)
+        .range(0.1, 50.0)
+        .doc("Requested release speed of the rock");
+    m.real(HEIGHT, "release.height", Parameter, "m")
+        .start(0.5)
+        .range(0.05, 1.5)
+        .doc("Release height of the rock's centre above z = 0 (within 5 mm)");
+    m.real(ATTACK, "release.attack", Parameter, "rad")
+        .start(20f64.to_radians())
+        .range(-1.2, 1.2)
+        .doc("Attack angle: pitch of the rock's face along the heading, leading edge up (within 0.02 rad)");
+    m.real(HEADING, "release.heading", Parameter, "rad")
+        .start(0.0)
+        .range(-1.0, 1.0)
+        .doc("Heading of the throw from +x towards +y");
+    m.real(ELEVATION, "release.elevation", Parameter, "rad")
+        .start(0.0)
+        .range(-0.8, 0.8)
+        .doc("Elevation of the release velocity above the horizontal");
+    m.boolean(LIMITS, "limits", Parameter)
+        .start(true)
+        .doc("Plan within the arm's published position, velocity and acceleration limits");
+    m.real(CONTROL_PERIOD, "control_period", Parameter, "s")
+        .start(1e-3)
+        .range(1e-4, 0.01)
+        .doc("Period of the control loop (differential IK, set-points)");
+    m.real(MOVE_SPEED, "move_speed", Parameter, "m/s")
+        .start(0.15)
+        .range(0.01, 1.0)
+        .doc("Peak Cartesian speed of the pick moves");
+    m.real(GRIP_FORCE, "grip_force", Parameter, "N")
+        .start(40.0)
+        .range(1.0, 80.0)
+        .doc("Grip force limit of the grasps (Drake's WSG default 40 N)");
+    m.finish()
+}
+
+/// The [`fmi2::Model`] adapter.
+#[derive(Clone, Serialize, Deserialize)]
+pub struct PlannerFmu {
+    resources: PathBuf,
+    machine: Option<Box<Machine>>,
+    /// Start time and number of control ticks so far (tick k runs at t0 + k dt), and how many
+    /// of the machine's events were logged.
+    t0: f64,
+    ticks: u64,
+    logged: usize,
+}
+
+fn inputs(v: &Values) -> Result<Inputs, String> {
+    use vr::*;
+    let [w, x, y, z] = v.reals::<4>(ROCK_QUAT);
+    let quat = Quaternion::new(w, x, y, z);
+    if quat.norm() < 1e-9 {
+        return Err("rock.quat is not a rotation (zero norm)".into());
+    }
+    Ok(Inputs {
+        q: v.reals::<7>(Q),
+        qd: v.reals::<7>(QD),
+        width: v.real(WIDTH),
+        force: v.real(FORCE),
+        rock_p: Vector3::from(v.reals::<3>(ROCK_P)),
+        rock_quat: UnitQuaternion::new_normalize(quat),
+        rock_v: Vector3::from(v.reals::<3>(ROCK_V)),
+    })
+}
+
+impl Model for PlannerFmu {
+    fn info() -> ModelInfo {
+        info()
+    }
+
+    fn instantiate(ctx: &Context) -> Result<Self, String> {
+        let dir = ctx.require_resources()?;
+        Scene::load(dir).map_err(|e| e.to_string())?;
+        Ok(PlannerFmu {
+            resources: dir.to_path_buf(),
+            machine: None,
+            t0: 0.0,
+            ticks: 0,
+            logged: 0,
+        })
+    }
+
+    fn exit_initialization(
+        &mut self,
+        v: &Values,
+        time: f64,
+        log: &mut dyn EventLog,
+    ) -> Result<(), String> {
+        use vr::*;
+        let scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
+        let model = if v.integer(ROBOT) == 2 {
+            ArmModel::Iiwa14
+        } else {
+            ArmModel::Iiwa7
+        };
+        let mut req = Request::new(v.real(HEIGHT), v.real(SPEED), v.real(ATTACK));
+        req.heading = v.real(HEADING);
+        req.elevation = v.real(ELEVATION);
+        req.limits = v.boolean(LIMITS);
+        let mut cfg = Config::new(model, req);
+        cfg.dt = v.real(CONTROL_PERIOD);
+        cfg.move_speed = v.real(MOVE_SPEED);
+        cfg.grip_force = v.real(GRIP_FORCE);
+        // the set-points start at the measured posture the master passed in
+        let q0 = v.reals::<7>(Q);
+        let machine = Machine::new(&scene, cfg, q0)?;
+        for e in &machine.events {
+            log.event(&e.message);
+        }
+        self.logged = machine.events.len();
+        self.machine = Some(Box::new(machine));
+        self.t0 = time;
+        self.ticks = 0;
+        Ok(())
+    }
+
+    fn update_outputs(&self, out: &mut Values, _time: f64) -> Result<(), String> {
+        use vr::*;
+        let Some(m) = &self.machine else {
+            return Ok(());
+        };
+        let c = m.commands();
+        out.set_reals(Q_CMD, &c.q);
+        out.set_reals(QD_CMD, &c.qd);
+        out.set_reals(TAU_FF, &c.tau_ff);
+        out.set_real(WIDTH_CMD, c.width);
+        out.set_real(FORCE_LIMIT, c.force_limit);
+        out.set_integer(PHASE, m.phase() as i32);
+        out.set_reals(PLANNED_V, m.plan.solution.release_v.as_slice());
+        out.set_real(RELEASE_TIME, m.planned_release_time().unwrap_or(-1.0));
+        out.set_boolean(PLAN_OK, m.plan.ok);
+        out.set_real(MAX_SPEED, m.plan.max_speed);
+        out.set_real(DURATION, m.plan.solution.duration);
+        out.set_boolean(FAILED, m.failure.is_some());
+        out.set_integer(ATTEMPTS, m.attempts as i32);
+        Ok(())
+    }
+
+    fn do_step(
+        &mut self,
+        v: &mut Values,
+        time: f64,
+        h: f64,
+        log: &mut dyn EventLog,
+    ) -> Result<(), ModelError> {
+        let inp = inputs(v)?;
+        let m = self
+            .machine
+            .as_mut()
+            .ok_or_else(|| ModelError::Error("not initialised".into()))?;
+        let end = time + h;
+        // a tick at every multiple of the control period inside [time, time + h)
+        let dt = m.cfg.dt;
+        let eps = 1e-9 * dt;
+        loop {
+            let t = self.t0 + self.ticks as f64 * dt;
+            if t >= end - eps {
+                break;
+            }
+            m.tick(t.max(time), &inp);
+            self.ticks += 1;
+        }
+        for e in &m.events[self.logged..] {
+            log.event(&format!(
+                "t = {:.3} s [{}] {}",
+                e.time,
+                e.phase.name(),
+                e.message
+            ));
+        }
+        self.logged = m.events.len();
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_match_the_shipped_scene() {
+        let scene = Scene::load(models::data_dir()).unwrap();
+        assert_eq!(DEFAULT_Q0, scene.robot.q0);
+        assert_eq!(DEFAULT_ROCK_P, scene.rock.position);
+        let m = info();
+        assert!(m.variables.iter().any(|v| v.name == "release.planned_v[3]"));
+    }
+}
