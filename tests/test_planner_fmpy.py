@@ -117,4 +117,4 @@ def test_planner_and_arm_fmus_pick_and_throw_through_fmi(captured):
           f"({100 * err:.2f} % off) at {t:.2f} s")
     assert phases == list(range(9))
     assert not planner.fmu.getBoolean([planner.vr["failed"]])[0]
-    assert err < 0.05
+    assert err < 0.02

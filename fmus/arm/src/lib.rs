@@ -9,7 +9,5 @@ pub mod fmu;
 pub mod rock;
 pub mod world;
 
-fmi2::export_fmu!(crate::fmu::ArmFmu);
-
 #[cfg(test)]
 mod tests;

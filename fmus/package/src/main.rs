@@ -21,14 +21,19 @@ use clap::Parser;
 use fmi2::description::{ModelDescription, VariableKind};
 use zip::write::SimpleFileOptions;
 
-/// The FMUs of the project: library (crate) name, the folder shipped as `resources/` (if
-/// any), output folder.
-const FMUS: &[(&str, Option<&str>, &str)] = &[
-    ("water", None, "fmu"),
-    ("arm", Some("models/data"), "fmu"),
-    ("planner", Some("models/data"), "fmu"),
-    ("dahlquist", None, "test-fmu"),
-    ("table", Some("fmus/testfmus/table/resources"), "test-fmu"),
+/// The FMUs of the project: FMU name, library (crate lib) name, the folder shipped as
+/// `resources/` (if any), output folder.
+const FMUS: &[(&str, &str, Option<&str>, &str)] = &[
+    ("water", "water_fmu", None, "fmu"),
+    ("arm", "arm_fmu", Some("models/data"), "fmu"),
+    ("planner", "planner_fmu", Some("models/data"), "fmu"),
+    ("dahlquist", "dahlquist", None, "test-fmu"),
+    (
+        "table",
+        "table",
+        Some("fmus/testfmus/table/resources"),
+        "test-fmu",
+    ),
 ];
 
 #[derive(Parser)]
@@ -45,12 +50,12 @@ fn main() {
     let args = Args::parse();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mut failed = false;
-    for (lib, resources, out) in FMUS {
-        if !args.names.is_empty() && !args.names.iter().any(|n| n == lib) {
+    for (name, lib, resources, out) in FMUS {
+        if !args.names.is_empty() && !args.names.iter().any(|n| n == name) {
             continue;
         }
         let so = args.target.join("release").join(format!("lib{lib}.so"));
-        let dest = args.target.join(out).join(format!("{lib}.fmu"));
+        let dest = args.target.join(out).join(format!("{name}.fmu"));
         match package(&so, resources.map(|r| root.join(r)).as_deref(), &dest) {
             Ok(md) => println!(
                 "{}: {} variables, GUID {}",
@@ -59,7 +64,7 @@ fn main() {
                 md.guid
             ),
             Err(e) => {
-                eprintln!("error: packaging {lib}: {e}");
+                eprintln!("error: packaging {name}: {e}");
                 failed = true;
             }
         }

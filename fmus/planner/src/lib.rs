@@ -1,6 +1,7 @@
 //! The planner/controller of skipsim:
 //!
 //! - [`kinematics`]: forward kinematics and the grasp frame's Jacobian on the `models` tree;
+//! - [`dynamics`]: inverse dynamics (recursive Newton-Euler) for the feed-forward torques;
 //! - [`ik`]: inverse kinematics of a pose (projected Levenberg-Marquardt);
 //! - [`diffik`]: Drake's DifferentialInverseKinematics as a clarabel QP;
 //! - [`bspline`], [`throw`]: the throw as a joint-space B-spline, optimised by sequential
@@ -14,11 +15,10 @@
 pub mod bspline;
 pub mod diffik;
 pub mod double;
+pub mod dynamics;
 pub mod fmu;
 pub mod ik;
 pub mod kinematics;
 pub mod machine;
 pub mod task;
 pub mod throw;
-
-fmi2::export_fmu!(crate::fmu::PlannerFmu);

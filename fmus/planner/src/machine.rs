@@ -31,6 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::bspline::Spline;
 use crate::diffik;
+use crate::dynamics::Payload;
 use crate::ik::{self, Target};
 use crate::kinematics::{Kinematics, pose_error};
 use crate::task::Geometry;
@@ -81,6 +82,9 @@ pub struct Config {
     pub grip_force: f64,
     /// Clearance of the pre-grasp poses and the lift height (m).
     pub clearance: f64,
+    /// Send the inverse-dynamics torques of the commanded motion (gravity excluded) as the
+    /// servo's feed-forward.
+    pub feedforward: bool,
 }
 
 impl Config {
@@ -93,6 +97,7 @@ impl Config {
             turn_speed: 1.0,
             grip_force: 40.0,
             clearance: 0.1,
+            feedforward: true,
         }
     }
 }
@@ -161,12 +166,13 @@ enum Motion {
     },
 }
 
-/// Quintic time scaling: s, ds/dtau, for tau in [0, 1].
-fn quintic(tau: f64) -> (f64, f64) {
+/// Quintic time scaling: s, ds/dtau, d2s/dtau2, for tau in [0, 1].
+fn quintic(tau: f64) -> (f64, f64, f64) {
     let t = tau.clamp(0.0, 1.0);
     (
         t * t * t * (10.0 - 15.0 * t + 6.0 * t * t),
         30.0 * t * t * (1.0 - t) * (1.0 - t),
+        60.0 * t * (1.0 - t) * (1.0 - 2.0 * t),
     )
 }
 
@@ -207,6 +213,9 @@ pub struct Machine {
     width_open: f64,
     last_width: f64,
     width_still_since: f64,
+    rock_mass: f64,
+    /// The rock held in the grasp (for the feed-forward), from the grasp to the release.
+    payload: Option<Payload>,
 }
 
 impl Machine {
@@ -250,6 +259,8 @@ impl Machine {
             width_open,
             last_width: 0.0,
             width_still_since: 0.0,
+            rock_mass: scene.rock.mass,
+            payload: None,
         };
         let msg = if m.plan.ok {
             format!(
@@ -323,6 +334,7 @@ impl Machine {
     }
 
     fn give_up(&mut self, time: f64, reason: String) {
+        self.payload = None;
         self.log(time, format!("failed: {reason}"));
         self.failure = Some(reason);
         self.motion = Motion::Hold;
@@ -661,6 +673,14 @@ impl Machine {
                             inp.force
                         ),
                     );
+                    let hand = self.kin.grasp_pose(&inp.q);
+                    let com = hand.inverse_transform_point(&inp.rock_p.into()).coords;
+                    self.payload = Some(Payload::disc(
+                        self.rock_mass,
+                        g.rock_radius,
+                        g.rock_thickness,
+                        com,
+                    ));
                     self.enter(t, Phase::Lift);
                 } else if t - self.stage_t0 > 2.0 {
                     self.back_off_and_retry(t, format!("grasp: fingers did not close on the rock (width {:.1} mm, force {:.1} N)", inp.width * 1e3, inp.force))?;
@@ -736,6 +756,7 @@ impl Machine {
                 // the set-point is for the end of this period: open when it passes the release
                 if t + self.cfg.dt >= t_r - 1e-12 {
                     self.cmd.width = self.width_open;
+                    self.payload = None;
                     self.release_time = Some(t + self.cfg.dt);
                     self.log(t, format!("release: rock at {:.3} m/s", inp.rock_v.norm()));
                     self.enter(t, Phase::Released);
@@ -779,10 +800,13 @@ impl Machine {
         self.log(t, msg);
     }
 
-    /// Writes the set-points of the current motion for the end of this control period.
-    fn follow(&mut self, time: f64, _inp: &Inputs) {
+    /// Writes the set-points of the current motion for the end of this control period, and
+    /// the feed-forward torques of that motion.
+    fn follow(&mut self, time: f64, inp: &Inputs) {
         let dt = self.cfg.dt;
         let t1 = time + dt;
+        let qd_before = self.cmd.qd;
+        let mut qdd = [0.0; 7];
         match self.motion.clone() {
             Motion::Hold => {
                 self.cmd.qd = [0.0; 7];
@@ -793,10 +817,11 @@ impl Machine {
                 t0,
                 duration,
             } => {
-                let (s, ds) = quintic((t1 - t0) / duration);
+                let (s, ds, dds) = quintic((t1 - t0) / duration);
                 for j in 0..7 {
                     self.cmd.q[j] = from[j] + s * (to[j] - from[j]);
                     self.cmd.qd[j] = ds / duration * (to[j] - from[j]);
+                    qdd[j] = dds / (duration * duration) * (to[j] - from[j]);
                 }
             }
             Motion::Cartesian {
@@ -806,7 +831,7 @@ impl Machine {
                 duration,
                 nominal,
             } => {
-                let (s, ds) = quintic((t1 - t0) / duration);
+                let (s, ds, _) = quintic((t1 - t0) / duration);
                 let dp = to.translation.vector - from.translation.vector;
                 let rot = (to.rotation * from.rotation.inverse()).scaled_axis();
                 let desired = Isometry3::from_parts(
@@ -841,6 +866,7 @@ impl Machine {
                     Ok(step) => {
                         for j in 0..7 {
                             self.cmd.q[j] += step.qd[j] * dt;
+                            qdd[j] = (step.qd[j] - qd_before[j]) / dt;
                         }
                         self.cmd.qd = step.qd;
                     }
@@ -854,13 +880,31 @@ impl Machine {
                 let sol = &self.plan.solution;
                 let spline = Spline::new(sol.control_points.len());
                 let s = ((t1 - t0) / sol.duration).clamp(0.0, 1.0);
-                let [q, dq, _] = spline.eval(&sol.control_points, s);
+                let [q, dq, ddq] = spline.eval(&sol.control_points, s);
                 self.cmd.q = q;
                 for j in 0..7 {
-                    self.cmd.qd[j] = if s < 1.0 { dq[j] / sol.duration } else { 0.0 };
+                    if s < 1.0 {
+                        self.cmd.qd[j] = dq[j] / sol.duration;
+                        qdd[j] = ddq[j] / (sol.duration * sol.duration);
+                    } else {
+                        self.cmd.qd[j] = 0.0;
+                    }
                 }
             }
         }
+        self.cmd.tau_ff = if self.cfg.feedforward {
+            let half = 0.5 * inp.width.clamp(0.0, self.width_open);
+            self.kin.inverse_dynamics(
+                &self.cmd.q,
+                &self.cmd.qd,
+                &qdd,
+                [half, half],
+                self.payload.as_ref(),
+                false,
+            )
+        } else {
+            [0.0; 7]
+        };
     }
 }
 
@@ -903,7 +947,7 @@ pub fn plan_throw(
             tool: *tool,
         },
         Err(solution) => {
-            let max_speed = throw::max_feasible_speed(&kt, req, 2.0, req.speed);
+            let (max_speed, _) = throw::max_feasible(&kt, req, 2.0, req.speed);
             ThrowPlan {
                 ok: false,
                 reason: Some(format!(

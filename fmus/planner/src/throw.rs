@@ -49,6 +49,9 @@ pub struct Request {
     pub release_s: f64,
     /// Number of control points.
     pub control_points: usize,
+    /// Let the optimiser choose the load-up posture (the spline's start, at rest, within the
+    /// position limits) instead of starting at `q_load` (then only the initial guess).
+    pub free_load: bool,
 }
 
 /// The load-up posture the planner throws from for now: leaning back, elbow and wrist cocked
@@ -70,6 +73,7 @@ impl Request {
             limits: true,
             release_s: 0.6,
             control_points: 10,
+            free_load: false,
         }
     }
 
@@ -302,14 +306,21 @@ pub fn solve_fixed(
         let mut a = Vec::new();
         let mut b = Vec::new();
         let mut row = 0;
-        // equalities: P0 = P1 = q_load, P_{n-1} = P_{n-2}
+        // equalities: P0 = P1 = q_load (or P0 = P1 with a free load-up), P_{n-1} = P_{n-2}
         for jj in 0..7 {
-            a.push((row, var(0, jj), 1.0));
-            b.push(req.q_load[jj]);
-            row += 1;
-            a.push((row, var(1, jj), 1.0));
-            b.push(req.q_load[jj]);
-            row += 1;
+            if req.free_load {
+                a.push((row, var(0, jj), 1.0));
+                a.push((row, var(1, jj), -1.0));
+                b.push(0.0);
+                row += 1;
+            } else {
+                a.push((row, var(0, jj), 1.0));
+                b.push(req.q_load[jj]);
+                row += 1;
+                a.push((row, var(1, jj), 1.0));
+                b.push(req.q_load[jj]);
+                row += 1;
+            }
             a.push((row, var(n - 1, jj), 1.0));
             a.push((row, var(n - 2, jj), -1.0));
             b.push(0.0);
@@ -415,8 +426,12 @@ pub fn solve_fixed(
             .map(|k| std::array::from_fn(|jj| x[var(k, jj)]))
             .collect();
         // the interior-point solution meets the equalities to its tolerance: make them exact
-        candidate[0] = req.q_load;
-        candidate[1] = req.q_load;
+        if req.free_load {
+            candidate[1] = candidate[0];
+        } else {
+            candidate[0] = req.q_load;
+            candidate[1] = req.q_load;
+        }
         candidate[n - 1] = candidate[n - 2];
         let predicted_violation: f64 = (0..7).map(|i| x[7 * n + i]).sum();
         let predicted_path: f64 = candidate
@@ -503,25 +518,39 @@ pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
 }
 
 /// The largest release speed for which [`solve_fixed`] finds a feasible throw of duration
-/// `duration` with the other conditions of `req` (bisection to 1 % between 0 and `upper`).
-pub fn max_feasible_speed(kin: &Kinematics, req: &Request, duration: f64, upper: f64) -> f64 {
+/// `duration` with the other conditions of `req`: bisection to 1 % between 0 and `upper`, each
+/// trial warm-started from the fastest feasible throw so far. Returns that speed and its
+/// throw (`None` when not even the slowest trial is feasible). The problem is not convex, so
+/// this is the largest speed this solver reaches, a lower bound on the arm's.
+pub fn max_feasible(
+    kin: &Kinematics,
+    req: &Request,
+    duration: f64,
+    upper: f64,
+) -> (f64, Option<Solution>) {
     let (mut lo, mut hi) = (0.0, upper);
-    let mut warm: Option<Vec<[f64; 7]>> = None;
+    let mut best: Option<Solution> = None;
     while hi - lo > 0.01 * hi.max(0.1) {
         let mid = 0.5 * (lo + hi);
         let trial = Request {
             speed: mid,
             ..req.clone()
         };
-        let s = solve_fixed(kin, &trial, duration, warm.clone());
+        let warm = best.as_ref().map(|b| b.control_points.clone());
+        let s = solve_fixed(kin, &trial, duration, warm);
         if s.ok {
             lo = mid;
-            warm = Some(s.control_points);
+            best = Some(s);
         } else {
             hi = mid;
         }
     }
-    lo
+    (lo, best)
+}
+
+/// [`max_feasible`]'s speed.
+pub fn max_feasible_speed(kin: &Kinematics, req: &Request, duration: f64, upper: f64) -> f64 {
+    max_feasible(kin, req, duration, upper).0
 }
 
 /// Samples the spline every millisecond and checks position, velocity and acceleration
@@ -653,8 +682,9 @@ mod grid {
     use super::*;
     use models::{Arm, ArmModel, Scene, data_dir};
 
-    /// Issue 4's solve-rate grid: release heights 0.1..0.8 m x speeds 1, 2, 3 m/s, limits
-    /// enforced, both arms; every solution re-checked by sampling the spline at 1 ms.
+    /// Issue 4's solve-rate grid: release heights 0.1..0.8 m x speeds 1, 2, 3 m/s and the
+    /// largest feasible speed at that height, limits enforced, both arms; every solution
+    /// re-checked by sampling the spline at 1 ms.
     #[test]
     fn solve_rate_on_the_grid_with_limits() {
         let scene = Scene::load(data_dir()).unwrap();
@@ -664,9 +694,31 @@ mod grid {
         let start = std::time::Instant::now();
         for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
             let kin = Kinematics::new(Arm::load(&scene, Some(model)).unwrap());
+            let mut vmax_row = Vec::new();
             for h in 1..=8 {
+                let height = h as f64 * 0.1;
+                let (vmax, fastest) = max_feasible(
+                    &kin,
+                    &Request::new(height, 1.0, 20f64.to_radians()),
+                    2.0,
+                    8.0,
+                );
+                // the largest feasible speed's throw, re-checked like the others
+                total += 1;
+                match fastest {
+                    Some(sol) => {
+                        let spline = Spline::new(sol.control_points.len());
+                        let ratio =
+                            max_limit_ratio(&kin, &spline, &sol.control_points, sol.duration);
+                        assert!(ratio <= 1.0 + 1e-6, "{model:?} h {h} vmax: ratio {ratio}");
+                        assert!(((sol.release_v.norm() - vmax) / vmax).abs() <= SPEED_TOL);
+                        solved += 1;
+                    }
+                    None => failures.push(format!("{} h {height:.1} vmax", model.name())),
+                }
+                vmax_row.push(format!("{height:.1} m: {vmax:.2}"));
                 for speed in [1.0, 2.0, 3.0] {
-                    let req = Request::new(h as f64 * 0.1, speed, 20f64.to_radians());
+                    let req = Request::new(height, speed, 20f64.to_radians());
                     total += 1;
                     match plan(&kin, &req) {
                         Ok(sol) => {
@@ -679,14 +731,16 @@ mod grid {
                             );
                             solved += 1;
                         }
-                        Err(_) => failures.push(format!(
-                            "{} h {:.1} v {speed}",
-                            model.name(),
-                            h as f64 * 0.1
-                        )),
+                        Err(_) => {
+                            failures.push(format!("{} h {height:.1} v {speed:.2}", model.name()))
+                        }
                     }
                 }
             }
+            println!(
+                "{}: largest feasible speed (m/s) per height: {vmax_row:?}",
+                model.name()
+            );
         }
         println!(
             "grid: {solved} of {total} solved ({:.0} %) in {:.1} s; unsolved: {failures:?}",

@@ -130,3 +130,78 @@ fn iiwa7_picks_the_rock_and_throws_it_at_the_planned_velocity() {
 fn iiwa14_picks_the_rock_and_throws_it_at_the_planned_velocity() {
     check(ArmModel::Iiwa14, 2.5);
 }
+
+/// The planner's inverse dynamics against the simulator: the gravity torques equal the arm's
+/// exact gravity compensation, and with the servo's gains at zero the feed-forward alone
+/// (inverse dynamics without gravity, plus the servo's gravity compensation) drives rapier's
+/// multibody along a commanded trajectory.
+#[test]
+fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
+    use planner::kinematics::Kinematics;
+    let scene = Scene::load(data_dir()).unwrap();
+    for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
+        let arm = Arm::load(&scene, Some(model)).unwrap();
+        let kin = Kinematics::new(arm.clone());
+        // lifted away from the table so that nothing touches
+        let q0 = [0.0, -0.3, 0.2, 0.9, -0.3, 0.5, 0.1];
+        let width = 0.06;
+        let mut w = world::build(&arm, &scene, &q0, width, 2.5e-4);
+        let g_sim = w.gravity_torques(&arm, &q0, [width / 2.0; 2]);
+        let g_id = kin.inverse_dynamics(&q0, &[0.0; 7], &[0.0; 7], [width / 2.0; 2], None, true);
+        for j in 0..7 {
+            assert!(
+                (g_sim[j] - g_id[j]).abs() < 1e-9 * g_sim[j].abs().max(1.0),
+                "{model:?} joint {j}: {} vs {}",
+                g_sim[j],
+                g_id[j]
+            );
+        }
+        // q(t) = q0 + A (1 - cos(w t)) for 0.3 s, open loop
+        let amp = [0.3, 0.25, -0.3, 0.35, 0.4, -0.4, 0.5];
+        let om = 6.0;
+        let traj = |t: f64| {
+            let mut q = [0.0; 7];
+            let mut qd = [0.0; 7];
+            let mut qdd = [0.0; 7];
+            for j in 0..7 {
+                q[j] = q0[j] + amp[j] * (1.0 - (om * t).cos());
+                qd[j] = amp[j] * om * (om * t).sin();
+                qdd[j] = amp[j] * om * om * (om * t).cos();
+            }
+            (q, qd, qdd)
+        };
+        let servo = Servo {
+            kp: [0.0; 7],
+            kd: [0.0; 7],
+            limits: false,
+            ..Servo::default()
+        };
+        let dt = 2.5e-4;
+        let steps = 1200;
+        let mut worst = 0.0f64;
+        for i in 0..steps {
+            let t = i as f64 * dt;
+            // the torque for the middle of the step
+            let (q, qd, qdd) = traj(t + 0.5 * dt);
+            let tau = kin.inverse_dynamics(&q, &qd, &qdd, [width / 2.0; 2], None, false);
+            let cmd = ArmCommands {
+                q,
+                qd,
+                tau_ff: tau,
+                width,
+            };
+            w.step(&arm, &servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
+            let (q_sim, _) = w.coordinates();
+            let (q_ref, ..) = traj(t + dt);
+            for j in 0..7 {
+                worst = worst.max((q_sim[j] - q_ref[j]).abs());
+            }
+        }
+        println!(
+            "{model:?}: open loop on inverse dynamics for 0.3 s (joint speeds up to {:.1} rad/s): largest joint error {:.2e} rad",
+            amp.iter().fold(0.0f64, |m, a| m.max(a.abs())) * om,
+            worst
+        );
+        assert!(worst < 2e-3, "{model:?}: {worst}");
+    }
+}

@@ -24,8 +24,6 @@ use serde::{Deserialize, Serialize};
 pub use geometry::{Disk, Wetted};
 pub use hydro::{ForcePoint, WaterModel};
 
-fmi2::export_fmu!(crate::fmu::WaterFmu);
-
 /// Parameters of the water model (SI units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Params {
