@@ -6,6 +6,8 @@ use clap::{Args, ValueEnum};
 use models::{Arm, ArmModel, Scene};
 use planner::bspline::Spline;
 use planner::kinematics::Kinematics;
+use planner::machine::{HeldRock, plan_throw};
+use planner::task::Geometry;
 use planner::throw::{self, Request};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -28,7 +30,7 @@ pub struct PlanArgs {
     /// Release speed (m/s).
     #[arg(long)]
     pub speed: f64,
-    /// Release height of the grasp point (m).
+    /// Release height of the rock's centre (m).
     #[arg(long, default_value_t = 0.5)]
     pub height: f64,
     /// Attack angle: pitch of the rock's face along the heading, leading edge up (deg).
@@ -75,16 +77,22 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         limits: args.limits == OnOff::On,
         ..Request::new(height, speed, attack)
     };
+    // the rock held as the planner FMU holds it after the pick: its centre is the point thrown
+    let rock = HeldRock::new(&scene, Geometry::new(&scene).nominal_tool());
     let start = Instant::now();
-    let result = throw::plan(&kin, &req);
+    let plan = plan_throw(&kin, &req, &rock, None, !args.no_max_speed);
     let solve_ms = start.elapsed().as_secs_f64() * 1e3;
-    let (ok, sol) = match result {
-        Ok(s) => (true, s),
-        Err(s) => (false, s),
-    };
+    let sol = &plan.solution;
+    let kt = kin.with_tool(&rock.tool);
     let spline = Spline::new(req.control_points);
-    let ratio = throw::max_limit_ratio_velocity(&kin, &spline, &sol.control_points, sol.duration);
-    let max_speed = (!args.no_max_speed).then(|| throw::max_feasible_speed(&kin, &req, 2.0, 30.0));
+    let ratio = throw::max_limit_ratio_velocity(&kt, &spline, &sol.control_points, sol.duration);
+    let max_speed = if args.no_max_speed {
+        None
+    } else if plan.ok {
+        Some(throw::max_feasible_speed(&kt, &req, 2.0, 30.0))
+    } else {
+        Some(plan.max_speed)
+    };
     // the face normal, signed upwards, and its pitch along the heading
     let n = if sol.release_axis.z >= 0.0 {
         sol.release_axis
@@ -95,7 +103,7 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         .clamp(-1.0, 1.0)
         .asin();
     let mut json = serde_json::json!({
-        "ok": ok,
+        "ok": plan.ok,
         "robot": model.name(),
         "limits_enforced": req.limits,
         "duration_s": sol.duration,
@@ -106,23 +114,15 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
             "pitch_deg": pitch.to_degrees(),
         },
         "max_joint_speed_ratio": ratio,
+        "max_torque_ratio": plan.max_torque_ratio,
         "solve_ms": solve_ms,
     });
     if let Some(v) = max_speed {
         json["max_feasible_speed"] = serde_json::json!(v);
     }
-    if !ok {
+    if let Some(reason) = &plan.reason {
         json["reason"] = serde_json::json!(format!(
-            "no throw of 0.5 to 2 s meets the release conditions (height within {} m, speed \
-             within {} %, face within {} rad){}; the reported release is the closest attempt",
-            throw::HEIGHT_TOL,
-            throw::SPEED_TOL * 100.0,
-            throw::ANGLE_TOL,
-            if req.limits {
-                " inside the published joint limits"
-            } else {
-                ""
-            }
+            "{reason}; the reported release is the closest attempt"
         ));
     }
     serde_json::to_string_pretty(&json).map_err(|e| e.to_string())

@@ -143,6 +143,8 @@ pub struct ThrowPlan {
     pub reason: Option<String>,
     /// Rock offset from the grasp point the plan was made for (grasp frame).
     pub tool: Vector3<f64>,
+    /// Largest |tau| / effort along the throw (inverse dynamics with gravity and the rock).
+    pub max_torque_ratio: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -230,7 +232,8 @@ impl Machine {
         let limits = kin.arm.arm_limits();
         let geometry = Geometry::new(scene);
         let tool = geometry.nominal_tool();
-        let plan = plan_throw(&kin, &cfg.throw, &tool, None);
+        let held = HeldRock::new(scene, tool);
+        let plan = plan_throw(&kin, &cfg.throw, &held, None, true);
         let width_open = kin.arm.robot.joints[kin.arm.finger_joints[0]].limits.upper
             + kin.arm.robot.joints[kin.arm.finger_joints[1]].limits.upper;
         let mut m = Machine {
@@ -264,9 +267,10 @@ impl Machine {
         };
         let msg = if m.plan.ok {
             format!(
-                "throw planned: {:.3} s, release at {:.3} m/s",
+                "throw planned: {:.3} s, release at {:.3} m/s, torques up to {:.0} % of the efforts",
                 m.plan.solution.duration,
-                m.plan.solution.release_v.norm()
+                m.plan.solution.release_v.norm(),
+                100.0 * m.plan.max_torque_ratio
             )
         } else {
             format!(
@@ -787,7 +791,17 @@ impl Machine {
 
     fn replan(&mut self, t: f64, tool: Vector3<f64>) {
         let warm = Some(self.plan.solution.clone());
-        let plan = plan_throw(&self.kin, &self.cfg.throw, &tool, warm);
+        let held = HeldRock {
+            tool,
+            payload: Payload::disc(
+                self.rock_mass,
+                self.geometry.rock_radius,
+                self.geometry.rock_thickness,
+                Vector3::zeros(),
+            ),
+            grip_width: self.geometry.rock_thickness,
+        };
+        let plan = plan_throw(&self.kin, &self.cfg.throw, &held, warm, true);
         let msg = format!(
             "re-planned for the measured rock offset: ok {}, {:.3} s, release {:.3} m/s",
             plan.ok,
@@ -915,49 +929,111 @@ enum Arrival {
     TimedOut,
 }
 
-/// Plans the throw of a rock held at `tool` (grasp frame) from `req.q_load`: the shortest
-/// feasible duration, or, when none is, the largest feasible speed for the release point and
-/// why.
+/// The rock as the throw planner sees it: held at `tool` (grasp frame), its mass
+/// properties, and the finger opening that holds it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldRock {
+    pub tool: Vector3<f64>,
+    pub payload: Payload,
+    pub grip_width: f64,
+}
+
+impl HeldRock {
+    /// The scene's rock held on its faces at `tool`.
+    pub fn new(scene: &Scene, tool: Vector3<f64>) -> HeldRock {
+        let r = &scene.rock;
+        HeldRock {
+            tool,
+            payload: Payload::disc(r.mass, r.radius, r.thickness, Vector3::zeros()),
+            grip_width: r.thickness,
+        }
+    }
+}
+
+/// Plans the throw of `rock` from `req.q_load`: the shortest feasible duration; when there is
+/// none, why, and (with `search_max`) the largest feasible speed for the release point. With
+/// the limits enforced, a throw whose inverse-dynamics torques exceed the efforts is
+/// infeasible too.
 pub fn plan_throw(
     kin: &Kinematics,
     req: &Request,
-    tool: &Vector3<f64>,
+    rock: &HeldRock,
     warm: Option<Solution>,
+    search_max: bool,
 ) -> ThrowPlan {
-    let kt = kin.with_tool(tool);
+    let kt = kin.with_tool(&rock.tool);
+    let fingers = [0.5 * rock.grip_width; 2];
+    let torque_ratio = |s: &Solution| {
+        let spline = Spline::new(s.control_points.len());
+        throw::max_torque_ratio(
+            &kt,
+            &spline,
+            &s.control_points,
+            s.duration,
+            req.release_s,
+            fingers,
+            Some(&rock.payload),
+        )
+    };
+    let accept = |s: Solution| -> Result<ThrowPlan, Solution> {
+        let ratio = torque_ratio(&s);
+        if req.limits && ratio > 1.0 {
+            return Err(s);
+        }
+        Ok(ThrowPlan {
+            ok: true,
+            max_speed: req.speed,
+            max_torque_ratio: ratio,
+            solution: s,
+            reason: None,
+            tool: rock.tool,
+        })
+    };
     if let Some(w) = warm {
         // the same duration from the previous solution: a small correction
         let s = throw::solve_fixed(&kt, req, w.duration, Some(w.control_points.clone()));
-        if s.ok {
-            return ThrowPlan {
-                ok: true,
-                max_speed: req.speed,
-                solution: s,
-                reason: None,
-                tool: *tool,
-            };
+        if s.ok
+            && let Ok(plan) = accept(s)
+        {
+            return plan;
         }
     }
-    match throw::plan(&kt, req) {
-        Ok(solution) => ThrowPlan {
-            ok: true,
-            max_speed: req.speed,
-            solution,
-            reason: None,
-            tool: *tool,
+    let (solution, torque_limited) = match throw::plan(&kt, req) {
+        Ok(s) => match accept(s) {
+            Ok(plan) => return plan,
+            Err(s) => (s, true),
         },
-        Err(solution) => {
-            let (max_speed, _) = throw::max_feasible(&kt, req, 2.0, req.speed);
-            ThrowPlan {
-                ok: false,
-                reason: Some(format!(
-                    "{:.2} m/s at {:.2} m is beyond the arm's limits (largest feasible {:.2} m/s)",
-                    req.speed, req.height, max_speed
-                )),
-                max_speed,
-                solution,
-                tool: *tool,
-            }
-        }
+        Err(s) => (s, false),
+    };
+    let max_speed = if search_max {
+        throw::max_feasible(&kt, req, 2.0, req.speed).0
+    } else {
+        f64::NAN
+    };
+    let why = match (torque_limited, req.limits) {
+        (true, _) => "needs more torque than the arm's efforts".to_string(),
+        (false, true) => format!(
+            "has no throw of 0.5 to 2 s that meets the release conditions (height within {} m, speed within {} %, face within {} rad) inside the published joint limits",
+            throw::HEIGHT_TOL,
+            throw::SPEED_TOL * 100.0,
+            throw::ANGLE_TOL
+        ),
+        (false, false) => "has no throw of 0.5 to 2 s that meets the release conditions".into(),
+    };
+    let largest = if search_max {
+        format!(" (largest feasible {max_speed:.2} m/s)")
+    } else {
+        String::new()
+    };
+    ThrowPlan {
+        ok: false,
+        reason: Some(format!(
+            "{:.2} m/s at {:.2} m {why}{largest}",
+            req.speed, req.height
+        )),
+        max_speed,
+        max_torque_ratio: torque_ratio(&solution),
+        solution,
+        tool: rock.tool,
     }
 }

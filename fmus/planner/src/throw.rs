@@ -573,6 +573,36 @@ pub fn max_limit_ratio_velocity(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7
         .fold(0.0, f64::max)
 }
 
+/// Largest |tau| / effort along the spline sampled at 1 ms, with the torques of inverse
+/// dynamics including gravity, the fingers at `fingers`, and `payload` (the rock) held up to
+/// the release parameter `release_s`.
+#[allow(clippy::too_many_arguments)]
+pub fn max_torque_ratio(
+    kin: &Kinematics,
+    spline: &Spline,
+    cp: &[[f64; 7]],
+    t: f64,
+    release_s: f64,
+    fingers: [f64; 2],
+    payload: Option<&crate::dynamics::Payload>,
+) -> f64 {
+    let limits = kin.arm.arm_limits();
+    let samples = (t / 1e-3).ceil().max(1.0) as usize;
+    let mut worst = 0.0f64;
+    for i in 0..=samples {
+        let s = i as f64 / samples as f64;
+        let [q, d1, d2] = spline.eval(cp, s);
+        let qd = d1.map(|x| x / t);
+        let qdd = d2.map(|x| x / (t * t));
+        let held = if s <= release_s { payload } else { None };
+        let tau = kin.inverse_dynamics(&q, &qd, &qdd, fingers, held, true);
+        for j in 0..7 {
+            worst = worst.max(tau[j].abs() / limits[j].effort);
+        }
+    }
+    worst
+}
+
 /// Largest of |q - mid| / half-range, |qd| / v_max and |qdd| / a_max along the spline sampled
 /// at 1 ms.
 pub fn max_limit_ratio(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], t: f64) -> f64 {
