@@ -48,6 +48,10 @@ pub struct PlanArgs {
     /// Skip the search for the largest feasible speed (it costs several solves).
     #[arg(long)]
     pub no_max_speed: bool,
+    /// Let the optimiser choose the load-up posture too (reported as `load_up`); by default
+    /// the throw starts from the planner's fixed load-up posture.
+    #[arg(long)]
+    pub free_load_up: bool,
 }
 
 fn finite(name: &str, x: f64, lo: f64, hi: f64) -> Result<f64, String> {
@@ -75,6 +79,7 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         heading,
         elevation,
         limits: args.limits == OnOff::On,
+        free_load: args.free_load_up,
         ..Request::new(height, speed, attack)
     };
     // the rock held as the planner FMU holds it after the pick: its centre is the point thrown
@@ -115,6 +120,7 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         },
         "max_joint_speed_ratio": ratio,
         "max_torque_ratio": plan.max_torque_ratio,
+        "load_up": sol.control_points[0],
         "solve_ms": solve_ms,
     });
     if let Some(v) = max_speed {

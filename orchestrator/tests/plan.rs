@@ -50,3 +50,24 @@ fn bad_arguments_are_refused() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--speed"));
 }
+
+#[test]
+fn the_load_up_can_be_left_to_the_optimiser() {
+    let fixed = plan(&["--speed", "3", "--no-max-speed"]);
+    let free = plan(&["--speed", "3", "--no-max-speed", "--free-load-up"]);
+    assert_eq!(free["ok"], true);
+    let a: Vec<f64> = fixed["load_up"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let b: Vec<f64> = free["load_up"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(a, planner::throw::LOAD_UP.to_vec());
+    assert!(a.iter().zip(&b).any(|(x, y)| (x - y).abs() > 1e-3), "{b:?}");
+}

@@ -52,6 +52,18 @@ fn main() {
             start.elapsed().as_secs_f64()
         );
     }
+    for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
+        let kin = Kinematics::new(Arm::load(&scene, Some(model)).expect("arm"));
+        let req = Request {
+            free_load: true,
+            ..request(0.5, 1.0, 20.0)
+        };
+        let v = max_feasible_speed(&kin, &req, 2.0, 10.0);
+        println!(
+            "  the same with the load-up posture chosen by the optimiser, {}: {v:.2} m/s",
+            model.name()
+        );
+    }
     println!(
         "  for comparison (DESIGN.md): Drake KinematicTrajectoryOptimization + SNOPT, iiwa14, 0.5 m, gripper within 0.05 rad of flat: 2.36 m/s; joint-speed bounds without an orientation constraint: about 4 m/s (iiwa14), 5 m/s (iiwa7)"
     );
