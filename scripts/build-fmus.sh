@@ -4,5 +4,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 target="${CARGO_TARGET_DIR:-target}"
-cargo build --release --quiet -p water-fmu -p arm-fmu -p planner-fmu -p dahlquist -p table -p fmu-package
+cargo build --release --quiet -p water-fmu -p arm-fmu -p planner-fmu -p dahlquist -p mass -p table -p fmu-package
 "$target/release/fmu-package" --target "$target" "$@"

@@ -18,7 +18,7 @@ from fmpy.fmi2 import (
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
 PRODUCT_FMUS = ["water", "arm", "planner"]
-TEST_FMUS = ["dahlquist", "table"]
+TEST_FMUS = ["dahlquist", "mass", "table"]
 
 
 def fmu_path(name):

@@ -1,8 +1,18 @@
-//! The skipsim master algorithm (a later issue builds it here) and the inspection commands of
-//! the `skipsim` program: `info` (what an FMU contains) and `check` (load, instantiate,
-//! initialise and step it once).
+//! The skipsim master algorithm and the `skipsim` program's commands:
+//!
+//! - [`ssp`]: SSP 1.0 system structures (`.ssp` archives, `.ssd` files);
+//! - [`system`]: a system of FMI 2.0 Co-Simulation FMUs, its connections validated,
+//!   instantiated, parameterised and initialised;
+//! - [`master`]: fixed-step (Gauss-Seidel, Jacobi) and adaptive stepping with rollback;
+//! - [`run`]: `skipsim run` (an FMU, an SSP or a scenario), results.csv and summary.json;
+//! - [`plan`]: `skipsim plan`;
+//! - [`describe`], [`check`]: `skipsim info` and `skipsim check`.
 
+pub mod master;
 pub mod plan;
+pub mod run;
+pub mod ssp;
+pub mod system;
 
 use std::fmt::Write as _;
 use std::path::Path;

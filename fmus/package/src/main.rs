@@ -28,6 +28,7 @@ const FMUS: &[(&str, &str, Option<&str>, &str)] = &[
     ("arm", "arm_fmu", Some("models/data"), "fmu"),
     ("planner", "planner_fmu", Some("models/data"), "fmu"),
     ("dahlquist", "dahlquist", None, "test-fmu"),
+    ("mass", "mass", None, "test-fmu"),
     (
         "table",
         "table",
@@ -69,9 +70,78 @@ fn main() {
             }
         }
     }
+    if args.names.is_empty() {
+        match package_systems(&root.join("systems"), &args.target) {
+            Ok(list) => {
+                for l in list {
+                    println!("{l}");
+                }
+            }
+            Err(e) => {
+                eprintln!("error: packaging the systems: {e}");
+                failed = true;
+            }
+        }
+    }
     if failed {
         std::process::exit(1);
     }
+}
+
+/// Packs every `systems/<name>/SystemStructure.ssd` with the product FMUs it names
+/// (`source="resources/<fmu>.fmu"`, taken from `<target>/fmu`) into `<target>/ssp/<name>.ssp`.
+fn package_systems(systems: &Path, target: &Path) -> Result<Vec<String>, String> {
+    let mut done = Vec::new();
+    let Ok(entries) = std::fs::read_dir(systems) else {
+        return Ok(done);
+    };
+    let mut dirs: Vec<PathBuf> = entries.filter_map(Result::ok).map(|e| e.path()).collect();
+    dirs.sort();
+    for dir in dirs {
+        let ssd = dir.join("SystemStructure.ssd");
+        if !ssd.is_file() {
+            continue;
+        }
+        let text = std::fs::read_to_string(&ssd).map_err(|e| format!("{}: {e}", ssd.display()))?;
+        let mut sources: Vec<String> = text
+            .split("source=\"")
+            .skip(1)
+            .filter_map(|rest| rest.split('"').next())
+            .map(str::to_string)
+            .collect();
+        sources.sort();
+        sources.dedup();
+        let name = dir
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .to_string();
+        let dest = target.join("ssp").join(format!("{name}.ssp"));
+        std::fs::create_dir_all(dest.parent().expect("parent"))
+            .map_err(|e| format!("{}: {e}", dest.display()))?;
+        let file = std::fs::File::create(&dest).map_err(|e| format!("{}: {e}", dest.display()))?;
+        let mut zip = zip::ZipWriter::new(file);
+        let opts = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+        zip.start_file("SystemStructure.ssd", opts)
+            .map_err(|e| e.to_string())?;
+        zip.write_all(text.as_bytes()).map_err(|e| e.to_string())?;
+        for src in &sources {
+            let Some(fmu) = src.strip_prefix("resources/") else {
+                return Err(format!(
+                    "{}: source `{src}` is not under resources/",
+                    ssd.display()
+                ));
+            };
+            let from = target.join("fmu").join(fmu);
+            let bytes = std::fs::read(&from).map_err(|e| format!("{}: {e}", from.display()))?;
+            zip.start_file(src.as_str(), opts)
+                .map_err(|e| e.to_string())?;
+            zip.write_all(&bytes).map_err(|e| e.to_string())?;
+        }
+        zip.finish().map_err(|e| e.to_string())?;
+        done.push(format!("{}: {} FMUs", dest.display(), sources.len()));
+    }
+    Ok(done)
 }
 
 fn package(so: &Path, resources: Option<&Path>, dest: &Path) -> Result<ModelDescription, String> {

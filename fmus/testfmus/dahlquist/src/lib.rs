@@ -1,7 +1,8 @@
 //! Test FMU: the Dahlquist equation with an input, `x' = -k x + u`, stepped exactly for an
 //! input held over each step: `x(t + h) = x e^(-k h) + u (1 - e^(-k h)) / k`. With `u = 0` the
 //! result is the closed form `x0 e^(-k t)` to rounding, for any step: a reference against which
-//! importers and master algorithms are checked. Exported through the same glue as the product
+//! importers and master algorithms are checked. `fail_at` makes it return fmi2Error from a
+//! given time on, to test how a master reports an FMU that fails mid-run. Exported through the same glue as the product
 //! FMUs; it keeps no global state (tests run several instances in one process).
 #![deny(unsafe_code)]
 
@@ -14,6 +15,7 @@ pub const VR_U: u32 = 1;
 pub const VR_K: u32 = 2;
 pub const VR_X0: u32 = 3;
 pub const VR_STEPS: u32 = 4;
+pub const VR_FAIL_AT: u32 = 5;
 
 fmi2::export_fmu!(crate::Dahlquist);
 
@@ -54,6 +56,10 @@ impl Model for Dahlquist {
             .start(1.0)
             .range(-1e12, 1e12)
             .doc("Initial state");
+        m.real(VR_FAIL_AT, "fail_at", Parameter, "s")
+            .start(-1.0)
+            .range(-1.0, 1e12)
+            .doc("For testing masters: from this time on fmi2DoStep returns fmi2Error (negative: never)");
         m.integer(VR_STEPS, "steps", Output)
             .doc("Number of steps taken")
             .depends_on(&[]);
@@ -84,10 +90,16 @@ impl Model for Dahlquist {
     fn do_step(
         &mut self,
         v: &mut Values,
-        _t: f64,
+        t: f64,
         h: f64,
         _log: &mut dyn EventLog,
     ) -> Result<(), ModelError> {
+        let fail_at = v.real(VR_FAIL_AT);
+        if fail_at >= 0.0 && t >= fail_at {
+            return Err(ModelError::Error(format!(
+                "failing at t = {t} s as asked (fail_at = {fail_at} s)"
+            )));
+        }
         let x = exact_step(self.x, v.real(VR_U), v.real(VR_K), h);
         if !x.is_finite() {
             return Err(ModelError::Discard(format!(

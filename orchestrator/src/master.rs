@@ -1,0 +1,502 @@
+//! Stepping a [`System`]: fixed communication steps (Gauss-Seidel in a given or derived order,
+//! or Jacobi) and adaptive steps with rollback, recording chosen variables.
+//!
+//! Adaptive stepping follows the error control of Schierz, Arnold and Clauss ("Co-simulation
+//! with communication step size control in an FMI compatible master algorithm", 9th Modelica
+//! Conference, 2012), as MasterSim implements it: the local error of the zero-order hold is
+//! estimated from the coupling signals themselves, here as the change of every connected Real
+//! signal over the step, `|u(t+h) - u(t)|` weighted by `atol + rtol |u|` (the difference
+//! between the held value and the value at the step's end bounds the hold's error over the
+//! step). A step whose largest weighted change exceeds 1 is rolled back through
+//! fmi2GetFMUstate/fmi2SetFMUstate and retried shorter; an accepted step sets the next one
+//! from the same ratio (first order: `h * 0.9 / err`, growth at most x2, shrink at most
+//! x1/4). A change of a connected Boolean or Integer signal (an event: the rock touching the
+//! water) is refined down to the smallest step. libcosim's ECCO (energy-conservation-based
+//! control on power bonds) needs power-conjugate pairs declared in the system and is not
+//! implemented.
+
+use std::time::Instant;
+
+use fmi2::import::{FmuState, StepOutcome};
+
+use crate::system::{System, SystemError, VarRef, VarType};
+
+/// How the components exchange values within a communication step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coupling {
+    /// Each component in order reads the latest outputs (of components already stepped: at
+    /// `t + h`).
+    GaussSeidel,
+    /// Every component reads the outputs at `t`.
+    Jacobi,
+}
+
+/// Step-size control.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stepping {
+    Fixed {
+        step: f64,
+    },
+    Adaptive {
+        initial: f64,
+        min: f64,
+        max: f64,
+        rtol: f64,
+        atol: f64,
+    },
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    pub start: f64,
+    pub stop: f64,
+    pub coupling: Coupling,
+    pub stepping: Stepping,
+    /// Gauss-Seidel order (component indices); `None`: [`System::derived_order`].
+    pub order: Option<Vec<usize>>,
+    /// Stop early when this Boolean output becomes true.
+    pub end_when: Option<VarRef>,
+    /// Variables recorded after every accepted step (and at the start).
+    pub record: Vec<VarRef>,
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum End {
+    StopTime,
+    Condition(String),
+    Failed(String),
+}
+
+/// A run's record and statistics.
+#[derive(Debug, Clone)]
+pub struct Record {
+    pub names: Vec<String>,
+    pub units: Vec<Option<String>>,
+    pub times: Vec<f64>,
+    pub rows: Vec<Vec<f64>>,
+    pub steps: usize,
+    pub rejected: usize,
+    pub smallest_step: f64,
+    pub largest_step: f64,
+    pub end: End,
+    pub end_time: f64,
+    pub wall_s: f64,
+}
+
+/// A failure during stepping: which component, what, when.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepFailure {
+    pub time: f64,
+    pub component: String,
+    pub message: String,
+}
+
+impl std::fmt::Display for StepFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "at t = {} s, component `{}`: {}",
+            self.time, self.component, self.message
+        )
+    }
+}
+
+/// Buffers of the Real connections, grouped per component for one fmi2GetReal/SetReal each.
+struct Plan {
+    /// Per component: output value references read into `slots[..]`.
+    out_vr: Vec<Vec<u32>>,
+    out_slot: Vec<Vec<usize>>,
+    /// Per component: input value references and the slot, scale, offset they come from.
+    in_vr: Vec<Vec<u32>>,
+    in_src: Vec<Vec<(usize, f64, f64)>>,
+    /// Connections of other types (copied one by one).
+    other: Vec<usize>,
+    n_slots: usize,
+    /// Per component: recorded Real value references and their column; other recorded.
+    rec_vr: Vec<Vec<u32>>,
+    rec_col: Vec<Vec<usize>>,
+    rec_other: Vec<(usize, VarRef)>,
+}
+
+fn plan(sys: &System, record: &[VarRef]) -> Plan {
+    let n = sys.components.len();
+    let mut p = Plan {
+        out_vr: vec![Vec::new(); n],
+        out_slot: vec![Vec::new(); n],
+        in_vr: vec![Vec::new(); n],
+        in_src: vec![Vec::new(); n],
+        other: Vec::new(),
+        n_slots: 0,
+        rec_vr: vec![Vec::new(); n],
+        rec_col: vec![Vec::new(); n],
+        rec_other: Vec::new(),
+    };
+    let mut slot_of: std::collections::HashMap<(usize, u32), usize> = Default::default();
+    for (ci, c) in sys.connections.iter().enumerate() {
+        if c.from.ty != VarType::Real {
+            p.other.push(ci);
+            continue;
+        }
+        let key = (c.from.component, c.from.vr);
+        let slot = *slot_of.entry(key).or_insert_with(|| {
+            p.out_vr[key.0].push(key.1);
+            p.out_slot[key.0].push(p.n_slots);
+            p.n_slots += 1;
+            p.n_slots - 1
+        });
+        p.in_vr[c.to.component].push(c.to.vr);
+        p.in_src[c.to.component].push((slot, c.scale, c.offset));
+    }
+    for (col, v) in record.iter().enumerate() {
+        if v.ty == VarType::Real {
+            p.rec_vr[v.component].push(v.vr);
+            p.rec_col[v.component].push(col);
+        } else {
+            p.rec_other.push((col, v.clone()));
+        }
+    }
+    p
+}
+
+struct Runner<'a> {
+    sys: &'a System,
+    p: Plan,
+    slots: Vec<f64>,
+    inbuf: Vec<f64>,
+}
+
+impl Runner<'_> {
+    fn fail(&self, time: f64, c: usize, message: impl Into<String>) -> StepFailure {
+        StepFailure {
+            time,
+            component: self.sys.components[c].name.clone(),
+            message: message.into(),
+        }
+    }
+
+    fn read_outputs(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
+        if self.p.out_vr[c].is_empty() {
+            return Ok(());
+        }
+        let v = self.sys.components[c]
+            .instance
+            .get_real(&self.p.out_vr[c])
+            .map_err(|e| self.fail(time, c, e.to_string()))?;
+        for (k, &s) in self.p.out_slot[c].iter().enumerate() {
+            self.slots[s] = v[k];
+        }
+        Ok(())
+    }
+
+    fn write_inputs(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
+        if self.p.in_vr[c].is_empty() {
+            return Ok(());
+        }
+        self.inbuf.clear();
+        for &(s, scale, offset) in &self.p.in_src[c] {
+            self.inbuf.push(scale * self.slots[s] + offset);
+        }
+        self.sys.components[c]
+            .instance
+            .set_real(&self.p.in_vr[c], &self.inbuf)
+            .map_err(|e| self.fail(time, c, e.to_string()))
+    }
+
+    fn copy_other(&self, time: f64, into: Option<usize>) -> Result<(), StepFailure> {
+        for &ci in &self.p.other {
+            let c = &self.sys.connections[ci];
+            if into.is_some_and(|i| i != c.to.component) {
+                continue;
+            }
+            let src = &self.sys.components[c.from.component].instance;
+            let dst = &self.sys.components[c.to.component].instance;
+            let r = match c.from.ty {
+                VarType::Integer => src
+                    .get_integer(&[c.from.vr])
+                    .and_then(|x| dst.set_integer(&[c.to.vr], &x)),
+                VarType::Boolean => src
+                    .get_boolean(&[c.from.vr])
+                    .and_then(|x| dst.set_boolean(&[c.to.vr], &x)),
+                VarType::String => src.get_string(&[c.from.vr]).and_then(|x| {
+                    let r: Vec<&str> = x.iter().map(String::as_str).collect();
+                    dst.set_string(&[c.to.vr], &r)
+                }),
+                VarType::Real => Ok(()),
+            };
+            r.map_err(|e| self.fail(time, c.to.component, e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    fn other_values(&self) -> Vec<f64> {
+        self.p
+            .other
+            .iter()
+            .map(|&ci| {
+                let c = &self.sys.connections[ci];
+                self.sys.get_f64(&c.from).unwrap_or(f64::NAN)
+            })
+            .collect()
+    }
+
+    fn step_component(&mut self, c: usize, t: f64, h: f64) -> Result<(), StepFailure> {
+        match self.sys.components[c].instance.do_step(t, h) {
+            Ok(StepOutcome::Ok) => Ok(()),
+            Ok(StepOutcome::Discard) => {
+                let log: Vec<String> = self.sys.components[c]
+                    .instance
+                    .take_log()
+                    .iter()
+                    .map(|r| r.to_string())
+                    .collect();
+                Err(self.fail(
+                    t,
+                    c,
+                    format!(
+                        "fmi2DoStep({t}, {h}) discarded the step: {}",
+                        log.join("; ")
+                    ),
+                ))
+            }
+            Err(e) => Err(self.fail(t, c, e.to_string())),
+        }
+    }
+
+    /// One communication step of every component.
+    fn step(
+        &mut self,
+        coupling: Coupling,
+        order: &[usize],
+        t: f64,
+        h: f64,
+    ) -> Result<(), StepFailure> {
+        match coupling {
+            Coupling::GaussSeidel => {
+                for &c in order {
+                    self.write_inputs(c, t)?;
+                    self.copy_other(t, Some(c))?;
+                    self.step_component(c, t, h)?;
+                    self.read_outputs(c, t + h)?;
+                }
+            }
+            Coupling::Jacobi => {
+                for &c in order {
+                    self.write_inputs(c, t)?;
+                }
+                self.copy_other(t, None)?;
+                for &c in order {
+                    self.step_component(c, t, h)?;
+                }
+                for &c in order {
+                    self.read_outputs(c, t + h)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn record_row(&self, width: usize, t: f64) -> Result<Vec<f64>, StepFailure> {
+        let mut row = vec![f64::NAN; width];
+        for (c, vrs) in self.p.rec_vr.iter().enumerate() {
+            if vrs.is_empty() {
+                continue;
+            }
+            let v = self.sys.components[c]
+                .instance
+                .get_real(vrs)
+                .map_err(|e| self.fail(t, c, e.to_string()))?;
+            for (k, &col) in self.p.rec_col[c].iter().enumerate() {
+                row[col] = v[k];
+            }
+        }
+        for (col, v) in &self.p.rec_other {
+            row[*col] = self
+                .sys
+                .get_f64(v)
+                .map_err(|e| self.fail(t, v.component, e.to_string()))?;
+        }
+        Ok(row)
+    }
+}
+
+/// Runs an initialised system from `settings.start` to the stop time or the end condition.
+/// On a failure the record up to the failure is kept and `end` says what failed.
+pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> Record {
+    let wall = Instant::now();
+    let order = settings
+        .order
+        .clone()
+        .unwrap_or_else(|| sys.derived_order());
+    let mut r = Runner {
+        sys,
+        p: plan(sys, &settings.record),
+        slots: Vec::new(),
+        inbuf: Vec::new(),
+    };
+    r.slots = vec![0.0; r.p.n_slots];
+    let mut rec = Record {
+        names: settings.record.iter().map(|v| v.name.clone()).collect(),
+        units: settings.record.iter().map(|v| v.unit.clone()).collect(),
+        times: Vec::new(),
+        rows: Vec::new(),
+        steps: 0,
+        rejected: 0,
+        smallest_step: f64::INFINITY,
+        largest_step: 0.0,
+        end: End::StopTime,
+        end_time: settings.start,
+        wall_s: 0.0,
+    };
+    let width = settings.record.len();
+    let result = (|| -> Result<End, StepFailure> {
+        for c in 0..sys.components.len() {
+            r.read_outputs(c, settings.start)?;
+        }
+        rec.times.push(settings.start);
+        rec.rows.push(r.record_row(width, settings.start)?);
+        let mut t = settings.start;
+        let eps = 1e-12 * settings.stop.abs().max(1.0);
+        let (mut h, adaptive) = match settings.stepping {
+            Stepping::Fixed { step } => (step, None),
+            Stepping::Adaptive {
+                initial,
+                min,
+                max,
+                rtol,
+                atol,
+            } => {
+                if let Some(c) = sys.components.iter().find(|c| !c.can_get_set_state) {
+                    return Err(StepFailure {
+                        time: t,
+                        component: c.name.clone(),
+                        message: "cannot roll back: the FMU does not support fmi2GetFMUstate/fmi2SetFMUstate (canGetAndSetFMUstate), so adaptive stepping is not possible; use a fixed step".into(),
+                    });
+                }
+                if let Some(c) = sys.components.iter().find(|c| !c.can_vary_step) {
+                    return Err(StepFailure {
+                        time: t,
+                        component: c.name.clone(),
+                        message: "the FMU cannot handle a variable communication step (canHandleVariableCommunicationStepSize)".into(),
+                    });
+                }
+                (initial, Some((min, max, rtol, atol)))
+            }
+        };
+        let mut step_index: u64 = 0;
+        while t < settings.stop - eps {
+            let Some((hmin, hmax, rtol, atol)) = adaptive else {
+                // fixed: t_k = start + k h, without accumulating rounding
+                let t_next = (settings.start + (step_index + 1) as f64 * h).min(settings.stop);
+                let hk = t_next - t;
+                r.step(settings.coupling, &order, t, hk)?;
+                step_index += 1;
+                t = t_next;
+                rec.steps += 1;
+                rec.smallest_step = rec.smallest_step.min(hk);
+                rec.largest_step = rec.largest_step.max(hk);
+                rec.times.push(t);
+                rec.rows.push(r.record_row(width, t)?);
+                progress(t);
+                if let Some(end) = end_condition(sys, settings, t)? {
+                    return Ok(end);
+                }
+                continue;
+            };
+            let hk = h.min(settings.stop - t);
+            let states: Vec<FmuState<'_>> = sys
+                .components
+                .iter()
+                .enumerate()
+                .map(|(i, c)| {
+                    c.instance
+                        .get_state()
+                        .map_err(|e| r.fail(t, i, e.to_string()))
+                })
+                .collect::<Result<_, _>>()?;
+            let before = r.slots.clone();
+            let other_before = r.other_values();
+            r.step(settings.coupling, &order, t, hk)?;
+            let mut err = 0.0f64;
+            for (a, b) in before.iter().zip(&r.slots) {
+                err = err.max((b - a).abs() / (atol + rtol * a.abs().max(b.abs())));
+            }
+            let event = other_before != r.other_values();
+            if event && hk > hmin * (1.0 + 1e-9) {
+                err = f64::INFINITY;
+            }
+            if err <= 1.0 || hk <= hmin * (1.0 + 1e-9) {
+                t += hk;
+                rec.steps += 1;
+                rec.smallest_step = rec.smallest_step.min(hk);
+                rec.largest_step = rec.largest_step.max(hk);
+                rec.times.push(t);
+                rec.rows.push(r.record_row(width, t)?);
+                progress(t);
+                let grow = if err > 0.0 {
+                    (0.9 / err).clamp(0.25, 2.0)
+                } else {
+                    2.0
+                };
+                h = (hk * grow).clamp(hmin, hmax);
+                if let Some(end) = end_condition(sys, settings, t)? {
+                    return Ok(end);
+                }
+            } else {
+                rec.rejected += 1;
+                for (i, (c, s)) in sys.components.iter().zip(&states).enumerate() {
+                    c.instance
+                        .set_state(s)
+                        .map_err(|e| r.fail(t, i, format!("rollback: {e}")))?;
+                }
+                r.slots = before;
+                let shrink = if err.is_finite() {
+                    (0.9 / err).clamp(0.1, 0.5)
+                } else {
+                    0.25
+                };
+                h = (hk * shrink).max(hmin);
+            }
+        }
+        Ok(End::StopTime)
+    })();
+    rec.end = match result {
+        Ok(e) => e,
+        Err(f) => End::Failed(f.to_string()),
+    };
+    rec.end_time = rec.times.last().copied().unwrap_or(settings.start);
+    rec.wall_s = wall.elapsed().as_secs_f64();
+    rec
+}
+
+fn end_condition(sys: &System, s: &Settings, t: f64) -> Result<Option<End>, StepFailure> {
+    let Some(v) = &s.end_when else {
+        return Ok(None);
+    };
+    let x = sys.get_f64(v).map_err(|e| StepFailure {
+        time: t,
+        component: sys.components[v.component].name.clone(),
+        message: e.to_string(),
+    })?;
+    Ok((x > 0.5).then(|| End::Condition(format!("{} became true", v.name))))
+}
+
+/// Every connected output (the default recording), in connection order without repeats.
+pub fn connected_outputs(sys: &System) -> Vec<VarRef> {
+    let mut out: Vec<VarRef> = Vec::new();
+    for c in &sys.connections {
+        if !out
+            .iter()
+            .any(|v| v.component == c.from.component && v.vr == c.from.vr && v.ty == c.from.ty)
+        {
+            out.push(c.from.clone());
+        }
+    }
+    out
+}
+
+/// Errors of building and initialising, for the caller's message.
+pub fn describe_error(e: &SystemError) -> String {
+    e.to_string()
+}

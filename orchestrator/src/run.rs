@@ -1,0 +1,425 @@
+//! `skipsim run`: a single FMU, an SSP system or a scenario file, run to its stop time or end
+//! condition, recorded to `results.csv` and summarised in `summary.json`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use serde::Deserialize;
+
+use crate::master::{self, Coupling, End, Record, Settings, Stepping};
+use crate::ssp::{ComponentSpec, SystemSpec, Value};
+use crate::system::System;
+
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// An .fmu, an .ssp/.ssd, or a scenario .toml.
+    pub file: PathBuf,
+    /// Override a parameter or start value: `component.variable=value` (repeatable).
+    #[arg(long = "set", value_name = "COMP.VAR=VALUE")]
+    pub set: Vec<String>,
+    /// Stop time (s).
+    #[arg(long)]
+    pub stop_time: Option<f64>,
+    /// Fixed communication step (s).
+    #[arg(long)]
+    pub step: Option<f64>,
+    /// Folder for results.csv and summary.json.
+    #[arg(long, default_value = "results/run")]
+    pub out: PathBuf,
+    /// No progress bar, no status line.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print the summary as JSON on stdout (implies no progress bar).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Step settings of a scenario.
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct StepSpec {
+    /// "fixed" (default) or "adaptive".
+    pub mode: Option<String>,
+    pub size: Option<f64>,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    pub rtol: Option<f64>,
+    pub atol: Option<f64>,
+    /// "gauss-seidel" (default) or "jacobi".
+    pub coupling: Option<String>,
+    /// Gauss-Seidel order by component name (default: derived from the feedthrough).
+    pub order: Option<Vec<String>>,
+    /// Order in which the components leave initialisation mode, each taking its inputs from
+    /// those already out (default: declaration order).
+    pub init_order: Option<Vec<String>>,
+}
+
+/// A scenario file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// The system: an .ssp, .ssd or .fmu, relative to the scenario file.
+    pub system: PathBuf,
+    pub description: Option<String>,
+    pub start_time: Option<f64>,
+    pub stop_time: Option<f64>,
+    #[serde(default)]
+    pub step: StepSpec,
+    /// A Boolean output that ends the run when true (`component.variable`).
+    pub end_when: Option<String>,
+    /// Recorded variables (default: every connected output; a single FMU: its outputs).
+    pub outputs: Option<Vec<String>>,
+    /// Parameter and start values, `"component.variable" = value`.
+    #[serde(default)]
+    pub parameters: toml::Table,
+}
+
+fn toml_value(key: &str, v: &toml::Value) -> Result<Value, String> {
+    Ok(match v {
+        toml::Value::Float(x) => Value::Real(*x),
+        toml::Value::Integer(x) => Value::Integer(*x),
+        toml::Value::Boolean(b) => Value::Boolean(*b),
+        toml::Value::String(s) => Value::String(s.clone()),
+        other => return Err(format!("parameter `{key}`: unsupported value {other}")),
+    })
+}
+
+/// Parses `--set` values: true/false, integers, reals, otherwise a string.
+pub fn parse_value(s: &str) -> Value {
+    let t = s.trim();
+    match t {
+        "true" => Value::Boolean(true),
+        "false" => Value::Boolean(false),
+        _ => {
+            if let Ok(i) = t.parse::<i64>() {
+                Value::Integer(i)
+            } else if let Ok(x) = t.parse::<f64>() {
+                Value::Real(x)
+            } else {
+                Value::String(t.trim_matches('"').to_string())
+            }
+        }
+    }
+}
+
+fn parse_set(s: &str) -> Result<(String, Value), String> {
+    let (k, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("--set `{s}`: expected component.variable=value"))?;
+    Ok((k.trim().to_string(), parse_value(v)))
+}
+
+/// What a run needs, resolved from the file and the command line.
+pub struct Job {
+    pub spec: SystemSpec,
+    pub scenario: Option<Scenario>,
+    pub overrides: Vec<(String, Value)>,
+    _keep: Option<crate::ssp::Loaded>,
+}
+
+fn is_ext(p: &Path, ext: &str) -> bool {
+    p.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext))
+}
+
+/// Reads FILE: an FMU (a system of one component named after its model identifier), an SSP,
+/// or a scenario naming one of those.
+pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
+    let mut scenario = None;
+    let mut overrides = Vec::new();
+    let system_path = if is_ext(file, "toml") {
+        let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
+        let sc: Scenario = toml::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
+        for (k, v) in &sc.parameters {
+            overrides.push((
+                k.clone(),
+                toml_value(k, v).map_err(|e| format!("{}: {e}", file.display()))?,
+            ));
+        }
+        let p = file.parent().unwrap_or(Path::new(".")).join(&sc.system);
+        scenario = Some(sc);
+        p
+    } else {
+        file.to_path_buf()
+    };
+    for s in sets {
+        overrides.push(parse_set(s)?);
+    }
+    let (spec, keep) = if is_ext(&system_path, "fmu") {
+        let fmu = fmi2::import::Fmu::open(&system_path).map_err(|e| e.to_string())?;
+        let name = fmu.model_identifier().to_string();
+        (
+            SystemSpec {
+                name: name.clone(),
+                components: vec![ComponentSpec {
+                    name,
+                    source: system_path.clone(),
+                    parameters: Vec::new(),
+                }],
+                connections: Vec::new(),
+                start_time: fmu
+                    .description
+                    .default_experiment
+                    .as_ref()
+                    .and_then(|d| d.start_time),
+                stop_time: fmu
+                    .description
+                    .default_experiment
+                    .as_ref()
+                    .and_then(|d| d.stop_time),
+            },
+            None,
+        )
+    } else if is_ext(&system_path, "ssp") || is_ext(&system_path, "ssd") {
+        let loaded = crate::ssp::load(&system_path).map_err(|e| e.to_string())?;
+        (loaded.spec.clone(), Some(loaded))
+    } else {
+        return Err(format!(
+            "{}: expected an .fmu, .ssp, .ssd or scenario .toml",
+            system_path.display()
+        ));
+    };
+    Ok(Job {
+        spec,
+        scenario,
+        overrides,
+        _keep: keep,
+    })
+}
+
+/// The outcome of a run, with what is written.
+pub struct Outcome {
+    pub record: Record,
+    pub summary: serde_json::Value,
+}
+
+/// Builds, initialises and runs a job. Build and initialisation failures are errors; a
+/// failure while stepping keeps the record and is reported in it.
+pub fn execute(
+    job: &Job,
+    stop_override: Option<f64>,
+    step_override: Option<f64>,
+    progress: impl FnMut(f64),
+) -> Result<(System, Outcome), String> {
+    let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
+    let sc = job.scenario.as_ref();
+    let st = sc.map(|s| s.step.clone()).unwrap_or_default();
+    let start = sc
+        .and_then(|s| s.start_time)
+        .or(job.spec.start_time)
+        .unwrap_or(0.0);
+    let stop = stop_override
+        .or(sc.and_then(|s| s.stop_time))
+        .or(job.spec.stop_time)
+        .ok_or("no stop time: give --stop-time (the system has no default experiment)")?;
+    if !(stop.is_finite() && stop > start) {
+        return Err(format!(
+            "stop time {stop} s is not after the start {start} s"
+        ));
+    }
+    let default_step = if job.spec.components.len() == 1 {
+        sys.components[0]
+            .description()
+            .default_experiment
+            .as_ref()
+            .and_then(|d| d.step_size)
+    } else {
+        None
+    };
+    let size = step_override.or(st.size).or(default_step).unwrap_or(1e-3);
+    if !(size.is_finite() && size > 0.0) {
+        return Err(format!("step {size} s must be positive"));
+    }
+    let stepping = match st.mode.as_deref().unwrap_or("fixed") {
+        "fixed" => Stepping::Fixed { step: size },
+        "adaptive" if step_override.is_some() => Stepping::Fixed { step: size },
+        "adaptive" => Stepping::Adaptive {
+            initial: size,
+            min: st.min.unwrap_or(size * 1e-3),
+            max: st.max.unwrap_or(size * 100.0),
+            rtol: st.rtol.unwrap_or(1e-3),
+            atol: st.atol.unwrap_or(1e-6),
+        },
+        other => return Err(format!("step.mode `{other}`: expected fixed or adaptive")),
+    };
+    let coupling = match st.coupling.as_deref().unwrap_or("gauss-seidel") {
+        "gauss-seidel" => Coupling::GaussSeidel,
+        "jacobi" => Coupling::Jacobi,
+        other => {
+            return Err(format!(
+                "step.coupling `{other}`: expected gauss-seidel or jacobi"
+            ));
+        }
+    };
+    let names = |list: &Option<Vec<String>>| -> Result<Option<Vec<usize>>, String> {
+        match list {
+            Some(names) => {
+                let idx = names
+                    .iter()
+                    .map(|n| sys.component(n))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let mut sorted = idx.clone();
+                sorted.sort_unstable();
+                sorted.dedup();
+                if sorted.len() != sys.components.len() || idx.len() != sorted.len() {
+                    return Err(format!(
+                        "order {names:?} must name every component exactly once"
+                    ));
+                }
+                Ok(Some(idx))
+            }
+            None => Ok(None),
+        }
+    };
+    let order = names(&st.order).map_err(|e| format!("step.order: {e}"))?;
+    let init_order = names(&st.init_order)
+        .map_err(|e| format!("step.init_order: {e}"))?
+        .unwrap_or_else(|| (0..sys.components.len()).collect());
+    let end_when = match sc.and_then(|s| s.end_when.as_ref()) {
+        Some(p) => Some(sys.variable_path(p).map_err(|e| format!("end_when: {e}"))?),
+        None => None,
+    };
+    let record = match sc.and_then(|s| s.outputs.as_ref()) {
+        Some(list) => list
+            .iter()
+            .map(|p| sys.variable_path(p).map_err(|e| format!("outputs: {e}")))
+            .collect::<Result<Vec<_>, _>>()?,
+        None if job.spec.connections.is_empty() => {
+            // every output of every component
+            let mut v = Vec::new();
+            for c in &sys.components {
+                for var in &c.description().model_variables.variables {
+                    if var.causality() == "output" {
+                        v.push(sys.variable(&c.name, &var.name)?);
+                    }
+                }
+            }
+            v
+        }
+        None => master::connected_outputs(&sys),
+    };
+    sys.enter_initialization(&job.spec, &job.overrides, start, Some(stop))
+        .map_err(|e| e.to_string())?;
+    let order_used = order.clone().unwrap_or_else(|| sys.derived_order());
+    let iterations = sys
+        .exit_initialization(&init_order)
+        .map_err(|e| e.to_string())?;
+    let settings = Settings {
+        start,
+        stop,
+        coupling,
+        stepping,
+        order: Some(order_used.clone()),
+        end_when,
+        record,
+    };
+    let mut rec = master::run(&sys, &settings, progress);
+    if job.spec.components.len() == 1 {
+        // one FMU: its variable names, as fmpy records them
+        let prefix = format!("{}.", sys.components[0].name);
+        for n in &mut rec.names {
+            if let Some(s) = n.strip_prefix(&prefix) {
+                *n = s.to_string();
+            }
+        }
+    }
+    let summary = summary(&sys, job, &settings, &rec, iterations);
+    Ok((
+        sys,
+        Outcome {
+            record: rec,
+            summary,
+        },
+    ))
+}
+
+fn summary(
+    sys: &System,
+    job: &Job,
+    s: &Settings,
+    rec: &Record,
+    init_iterations: usize,
+) -> serde_json::Value {
+    let (status, reason) = match &rec.end {
+        End::StopTime => ("ok", "stop time reached".to_string()),
+        End::Condition(c) => ("ok", c.clone()),
+        End::Failed(f) => ("failed", f.clone()),
+    };
+    let last: serde_json::Map<String, serde_json::Value> = rec
+        .names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| {
+            let v = rec.rows.last().map_or(f64::NAN, |r| r[i]);
+            (n.clone(), serde_json::json!(v))
+        })
+        .collect();
+    let stepping = match s.stepping {
+        Stepping::Fixed { step } => serde_json::json!({"mode": "fixed", "step_s": step}),
+        Stepping::Adaptive {
+            initial,
+            min,
+            max,
+            rtol,
+            atol,
+        } => {
+            serde_json::json!({"mode": "adaptive", "initial_s": initial, "min_s": min, "max_s": max, "rtol": rtol, "atol": atol})
+        }
+    };
+    let sim = rec.end_time - s.start;
+    serde_json::json!({
+        "system": sys.name,
+        "status": status,
+        "end": reason,
+        "components": sys.components.iter().zip(&job.spec.components).map(|(c, spec)| serde_json::json!({
+            "name": c.name,
+            "fmu": spec.source.display().to_string(),
+            "model": c.description().model_name,
+            "guid": c.description().guid,
+        })).collect::<Vec<_>>(),
+        "coupling": match s.coupling { Coupling::GaussSeidel => "gauss-seidel", Coupling::Jacobi => "jacobi" },
+        "order": s.order.as_ref().map(|o| o.iter().map(|&i| sys.components[i].name.clone()).collect::<Vec<_>>()),
+        "stepping": stepping,
+        "start_s": s.start,
+        "stop_s": s.stop,
+        "end_s": rec.end_time,
+        "sim_s": sim,
+        "steps": rec.steps,
+        "rejected_steps": rec.rejected,
+        "smallest_step_s": if rec.steps > 0 { serde_json::json!(rec.smallest_step) } else { serde_json::Value::Null },
+        "largest_step_s": if rec.steps > 0 { serde_json::json!(rec.largest_step) } else { serde_json::Value::Null },
+        "init_iterations": init_iterations,
+        "wall_s": rec.wall_s,
+        "real_time_factor": if rec.wall_s > 0.0 { sim / rec.wall_s } else { f64::INFINITY },
+        "final": last,
+    })
+}
+
+/// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`
+/// and `read_csv` use) with every value at full precision.
+pub fn write_csv(path: &Path, rec: &Record) -> Result<(), String> {
+    let mut s = String::with_capacity(rec.rows.len() * (rec.names.len() + 1) * 12);
+    s.push_str("time");
+    for n in &rec.names {
+        s.push(',');
+        s.push_str(n);
+    }
+    s.push('\n');
+    for (t, row) in rec.times.iter().zip(&rec.rows) {
+        let _ = write!(s, "{t}");
+        for v in row {
+            let _ = write!(s, ",{v}");
+        }
+        s.push('\n');
+    }
+    std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Writes the outcome into `dir` (created).
+pub fn write(dir: &Path, out: &Outcome) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    write_csv(&dir.join("results.csv"), &out.record)?;
+    let json = serde_json::to_string_pretty(&out.summary).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("summary.json"), json + "\n")
+        .map_err(|e| format!("{}: {e}", dir.display()))
+}

@@ -1,0 +1,554 @@
+//! A system of FMI 2.0 Co-Simulation FMUs: loaded, connections validated, instantiated,
+//! parameterised and initialised. Stepping lives in [`crate::master`].
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use fmi2::description::{ModelDescription, ScalarVariable, VariableKind};
+use fmi2::import::{Fmu, ImportError, Instance, InstantiateOptions};
+
+use crate::ssp::{SystemSpec, Value};
+
+/// The FMI type of a variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VarType {
+    Real,
+    Integer,
+    Boolean,
+    String,
+}
+
+impl VarType {
+    fn of(v: &ScalarVariable) -> VarType {
+        match v.kind {
+            VariableKind::Real(_) => VarType::Real,
+            VariableKind::Integer(_) | VariableKind::Enumeration(_) => VarType::Integer,
+            VariableKind::Boolean(_) => VarType::Boolean,
+            VariableKind::String(_) => VarType::String,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            VarType::Real => "Real",
+            VarType::Integer => "Integer",
+            VarType::Boolean => "Boolean",
+            VarType::String => "String",
+        }
+    }
+}
+
+/// A variable of a component.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VarRef {
+    pub component: usize,
+    pub vr: u32,
+    pub ty: VarType,
+    /// `component.variable`.
+    pub name: String,
+    /// The variable's unit (Real only).
+    pub unit: Option<String>,
+}
+
+/// A validated connection; Real values are converted `to = scale * from + offset` between
+/// compatible units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Connection {
+    pub from: VarRef,
+    pub to: VarRef,
+    pub scale: f64,
+    pub offset: f64,
+}
+
+/// One FMU instance of the system.
+pub struct Component {
+    pub name: String,
+    /// The instance (declared before `fmu`: it is freed before the library is unloaded).
+    pub instance: Instance,
+    pub fmu: Fmu,
+    /// Whether fmi2Get/SetFMUstate are available (rollback).
+    pub can_get_set_state: bool,
+    pub can_vary_step: bool,
+    /// Input value references some output depends on directly (feedthrough).
+    pub feedthrough_inputs: Vec<u32>,
+}
+
+impl Component {
+    pub fn description(&self) -> &ModelDescription {
+        &self.fmu.description
+    }
+}
+
+/// Why a system cannot be built or run. Every message names the component and variable.
+#[derive(Debug, thiserror::Error)]
+pub enum SystemError {
+    #[error("{0}")]
+    Spec(String),
+    #[error("component `{component}`: {source}")]
+    Fmu {
+        component: String,
+        #[source]
+        source: ImportError,
+    },
+}
+
+fn fmu_err(component: &str) -> impl Fn(ImportError) -> SystemError + '_ {
+    move |source| SystemError::Fmu {
+        component: component.to_string(),
+        source,
+    }
+}
+
+/// The system: components in declaration order, connections.
+pub struct System {
+    pub name: String,
+    pub components: Vec<Component>,
+    pub connections: Vec<Connection>,
+    by_name: HashMap<String, usize>,
+}
+
+/// Factor and offset to SI of a unit (`si = factor * value + offset`) and its base-unit
+/// exponents; `None` for a unit the description does not define.
+fn si(md: &ModelDescription, unit: &str) -> Option<([i32; 8], f64, f64)> {
+    let u = md.unit(unit)?;
+    let b = u.base_unit.as_ref()?;
+    Some((
+        b.exponents(),
+        b.factor.unwrap_or(1.0),
+        b.offset.unwrap_or(0.0),
+    ))
+}
+
+impl System {
+    /// Opens every FMU of `spec` and validates the connections (nothing is instantiated yet).
+    pub fn load(spec: &SystemSpec) -> Result<System, SystemError> {
+        let mut by_name = HashMap::new();
+        let mut components = Vec::new();
+        for (i, c) in spec.components.iter().enumerate() {
+            if by_name.insert(c.name.clone(), i).is_some() {
+                return Err(SystemError::Spec(format!(
+                    "two components are named `{}`",
+                    c.name
+                )));
+            }
+            let fmu = Fmu::open(&c.source).map_err(fmu_err(&c.name))?;
+            let Some(cs) = fmu.description.co_simulation.clone() else {
+                return Err(SystemError::Spec(format!(
+                    "component `{}` ({}): not a Co-Simulation FMU",
+                    c.name,
+                    c.source.display()
+                )));
+            };
+            let instance = fmu
+                .instantiate_with(&c.name, &InstantiateOptions::default())
+                .map_err(fmu_err(&c.name))?;
+            let md = &fmu.description;
+            let mut feedthrough_inputs = Vec::new();
+            let vars = &md.model_variables.variables;
+            if let Some(outs) = md.model_structure.outputs.as_ref() {
+                for u in &outs.unknowns {
+                    match &u.dependencies {
+                        // absent: depends on every input
+                        None => feedthrough_inputs.extend(
+                            vars.iter()
+                                .filter(|v| v.causality() == "input")
+                                .map(|v| v.value_reference),
+                        ),
+                        Some(list) => {
+                            for &idx in &list.0 {
+                                if let Some(v) = vars.get(idx as usize - 1)
+                                    && v.causality() == "input"
+                                {
+                                    feedthrough_inputs.push(v.value_reference);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            feedthrough_inputs.sort_unstable();
+            feedthrough_inputs.dedup();
+            components.push(Component {
+                name: c.name.clone(),
+                instance,
+                fmu,
+                can_get_set_state: cs.can_get_and_set_fmu_state == Some(true),
+                can_vary_step: cs.can_handle_variable_communication_step_size == Some(true),
+                feedthrough_inputs,
+            });
+        }
+        let mut sys = System {
+            name: spec.name.clone(),
+            components,
+            connections: Vec::new(),
+            by_name,
+        };
+        let mut connected_inputs: HashMap<(usize, u32), String> = HashMap::new();
+        for c in &spec.connections {
+            let what = format!(
+                "connection {}.{} -> {}.{}",
+                c.from.0, c.from.1, c.to.0, c.to.1
+            );
+            let from = sys
+                .variable(&c.from.0, &c.from.1)
+                .map_err(|e| SystemError::Spec(format!("{what}: {e}")))?;
+            let to = sys
+                .variable(&c.to.0, &c.to.1)
+                .map_err(|e| SystemError::Spec(format!("{what}: {e}")))?;
+            let causality = |r: &VarRef| {
+                let md = sys.components[r.component].description();
+                md.model_variables
+                    .variables
+                    .iter()
+                    .find(|v| v.value_reference == r.vr && VarType::of(v) == r.ty)
+                    .map(|v| v.causality().to_string())
+                    .unwrap_or_default()
+            };
+            let (cf, ct) = (causality(&from), causality(&to));
+            if cf != "output" {
+                return Err(SystemError::Spec(format!(
+                    "{what}: `{}` is {} `{cf}`, not an output (connections go from an output to an input)",
+                    from.name,
+                    if cf.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                        "an"
+                    } else {
+                        "a"
+                    }
+                )));
+            }
+            if ct != "input" {
+                return Err(SystemError::Spec(format!(
+                    "{what}: `{}` is {} `{ct}`, not an input (connections go from an output to an input)",
+                    to.name,
+                    if ct.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                        "an"
+                    } else {
+                        "a"
+                    }
+                )));
+            }
+            if from.ty != to.ty {
+                return Err(SystemError::Spec(format!(
+                    "{what}: type mismatch, `{}` is {} and `{}` is {}",
+                    from.name,
+                    from.ty.name(),
+                    to.name,
+                    to.ty.name()
+                )));
+            }
+            let (mut scale, mut offset) = (1.0, 0.0);
+            if let (Some(uf), Some(ut)) = (&from.unit, &to.unit)
+                && uf != ut
+            {
+                let mf = sys.components[from.component].description();
+                let mt = sys.components[to.component].description();
+                match (si(mf, uf), si(mt, ut)) {
+                    (Some((ef, ff, of)), Some((et, ft, ot))) if ef == et => {
+                        // si = ff * x + of = ft * y + ot
+                        scale = ff / ft;
+                        offset = (of - ot) / ft;
+                    }
+                    (Some(_), Some(_)) => {
+                        return Err(SystemError::Spec(format!(
+                            "{what}: incompatible units `{uf}` and `{ut}`"
+                        )));
+                    }
+                    _ => {
+                        return Err(SystemError::Spec(format!(
+                            "{what}: units `{uf}` and `{ut}` differ and one is not defined in its model description"
+                        )));
+                    }
+                }
+            }
+            if let Some(prev) = connected_inputs.insert((to.component, to.vr), what.clone()) {
+                return Err(SystemError::Spec(format!(
+                    "{what}: `{}` is already driven by the {prev}",
+                    to.name
+                )));
+            }
+            sys.connections.push(Connection {
+                from,
+                to,
+                scale,
+                offset,
+            });
+        }
+        Ok(sys)
+    }
+
+    /// Index of the component with this name.
+    pub fn component(&self, name: &str) -> Result<usize, String> {
+        self.by_name.get(name).copied().ok_or_else(|| {
+            let mut names: Vec<&str> = self.by_name.keys().map(String::as_str).collect();
+            names.sort_unstable();
+            format!(
+                "no component `{name}` (the system has {})",
+                names.join(", ")
+            )
+        })
+    }
+
+    /// A variable by component and variable name.
+    pub fn variable(&self, component: &str, variable: &str) -> Result<VarRef, String> {
+        let ci = self.component(component)?;
+        let md = self.components[ci].description();
+        let v = md.variable(variable).ok_or_else(|| {
+            format!(
+                "component `{component}` ({}) has no variable `{variable}`",
+                md.model_name
+            )
+        })?;
+        Ok(VarRef {
+            component: ci,
+            vr: v.value_reference,
+            ty: VarType::of(v),
+            name: format!("{component}.{variable}"),
+            unit: v.unit(md).map(str::to_string),
+        })
+    }
+
+    /// A variable from `component.variable` (the component name is the part before the
+    /// first dot that names a component).
+    pub fn variable_path(&self, path: &str) -> Result<VarRef, String> {
+        let (c, v) = path
+            .split_once('.')
+            .ok_or_else(|| format!("`{path}` is not `component.variable`"))?;
+        self.variable(c, v)
+    }
+
+    /// Sets one value (a parameter or a start value), converting integers to reals and
+    /// checking the type.
+    pub fn set_value(&self, var: &VarRef, value: &Value) -> Result<(), String> {
+        let inst = &self.components[var.component].instance;
+        let bad = |got: &str| {
+            format!(
+                "`{}` is {} and cannot take the {got} value {value}",
+                var.name,
+                var.ty.name()
+            )
+        };
+        let r = match (var.ty, value) {
+            (VarType::Real, Value::Real(x)) => inst.set_real(&[var.vr], &[*x]),
+            (VarType::Real, Value::Integer(x)) => inst.set_real(&[var.vr], &[*x as f64]),
+            (VarType::Integer, Value::Integer(x)) => {
+                let x = i32::try_from(*x).map_err(|_| bad("out-of-range integer"))?;
+                inst.set_integer(&[var.vr], &[x])
+            }
+            (VarType::Boolean, Value::Boolean(b)) => inst.set_boolean(&[var.vr], &[*b]),
+            (VarType::String, Value::String(s)) => inst.set_string(&[var.vr], &[s.as_str()]),
+            (VarType::Integer, Value::String(s)) => {
+                // an enumeration item by name
+                let md = self.components[var.component].description();
+                let item = enumeration_item(md, var.vr, s).ok_or_else(|| bad("string"))?;
+                inst.set_integer(&[var.vr], &[item])
+            }
+            (_, Value::Real(_)) => return Err(bad("Real")),
+            (_, Value::Integer(_)) => return Err(bad("Integer")),
+            (_, Value::Boolean(_)) => return Err(bad("Boolean")),
+            (_, Value::String(_)) => return Err(bad("String")),
+        };
+        r.map_err(|e| format!("`{}` = {value}: {e}", var.name))
+    }
+
+    /// Reads one variable as f64 (Booleans as 0/1), for recording and end conditions.
+    pub fn get_f64(&self, var: &VarRef) -> Result<f64, ImportError> {
+        let inst = &self.components[var.component].instance;
+        Ok(match var.ty {
+            VarType::Real => inst.get_real(&[var.vr])?[0],
+            VarType::Integer => inst.get_integer(&[var.vr])?[0] as f64,
+            VarType::Boolean => inst.get_boolean(&[var.vr])?[0] as i32 as f64,
+            VarType::String => f64::NAN,
+        })
+    }
+
+    /// Gauss-Seidel order: components whose outputs feed another's direct-feedthrough inputs
+    /// come first (a topological order of those edges, ties and cycles in declaration order).
+    pub fn derived_order(&self) -> Vec<usize> {
+        let n = self.components.len();
+        let mut edges = vec![Vec::new(); n];
+        let mut indegree = vec![0usize; n];
+        for c in &self.connections {
+            let (a, b) = (c.from.component, c.to.component);
+            if a != b
+                && self.components[b]
+                    .feedthrough_inputs
+                    .binary_search(&c.to.vr)
+                    .is_ok()
+                && !edges[a].contains(&b)
+            {
+                edges[a].push(b);
+                indegree[b] += 1;
+            }
+        }
+        let mut order = Vec::with_capacity(n);
+        let mut done = vec![false; n];
+        while order.len() < n {
+            // the first (in declaration order) with no pending feedthrough source; on a cycle
+            // of feedthrough, the first not yet placed
+            let next = (0..n)
+                .find(|&i| !done[i] && indegree[i] == 0)
+                .or_else(|| (0..n).find(|&i| !done[i]))
+                .expect("a component is left");
+            done[next] = true;
+            order.push(next);
+            for &b in &edges[next] {
+                indegree[b] = indegree[b].saturating_sub(1);
+            }
+        }
+        order
+    }
+
+    /// Sets parameters (`component.variable` = value) and start values, refusing unknown
+    /// names with the component's variables in the message.
+    pub fn apply(&self, values: &[(String, Value)]) -> Result<(), SystemError> {
+        for (path, value) in values {
+            let var = self.variable_path(path).map_err(SystemError::Spec)?;
+            self.set_value(&var, value).map_err(SystemError::Spec)?;
+        }
+        Ok(())
+    }
+
+    /// fmi2SetupExperiment and fmi2EnterInitializationMode on every component, the bound
+    /// parameter values of `spec` and then `overrides`.
+    pub fn enter_initialization(
+        &self,
+        spec: &SystemSpec,
+        overrides: &[(String, Value)],
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<(), SystemError> {
+        for c in &self.components {
+            c.instance
+                .setup_experiment(None, start, stop)
+                .map_err(fmu_err(&c.name))?;
+            c.instance
+                .enter_initialization_mode()
+                .map_err(fmu_err(&c.name))?;
+        }
+        for c in &spec.components {
+            let prefixed: Vec<(String, Value)> = c
+                .parameters
+                .iter()
+                .map(|(n, v)| (format!("{}.{n}", c.name), v.clone()))
+                .collect();
+            self.apply(&prefixed)?;
+        }
+        self.apply(overrides)
+    }
+
+    /// Copies every connection's source value to its target once; the largest relative change
+    /// of a Real target (for the fixed-point iterations).
+    pub fn propagate(&self, only_from: Option<&[bool]>) -> Result<f64, SystemError> {
+        let mut change = 0.0f64;
+        for c in &self.connections {
+            if let Some(mask) = only_from
+                && !mask[c.from.component]
+            {
+                continue;
+            }
+            let src = &self.components[c.from.component];
+            let dst = &self.components[c.to.component];
+            match c.from.ty {
+                VarType::Real => {
+                    let x = src
+                        .instance
+                        .get_real(&[c.from.vr])
+                        .map_err(fmu_err(&src.name))?[0];
+                    let y = c.scale * x + c.offset;
+                    let old = dst
+                        .instance
+                        .get_real(&[c.to.vr])
+                        .map_err(fmu_err(&dst.name))?[0];
+                    change = change.max((y - old).abs() / (1e-12 + y.abs().max(old.abs())));
+                    dst.instance
+                        .set_real(&[c.to.vr], &[y])
+                        .map_err(fmu_err(&dst.name))?;
+                }
+                VarType::Integer => {
+                    let x = src
+                        .instance
+                        .get_integer(&[c.from.vr])
+                        .map_err(fmu_err(&src.name))?;
+                    dst.instance
+                        .set_integer(&[c.to.vr], &x)
+                        .map_err(fmu_err(&dst.name))?;
+                }
+                VarType::Boolean => {
+                    let x = src
+                        .instance
+                        .get_boolean(&[c.from.vr])
+                        .map_err(fmu_err(&src.name))?;
+                    dst.instance
+                        .set_boolean(&[c.to.vr], &x)
+                        .map_err(fmu_err(&dst.name))?;
+                }
+                VarType::String => {
+                    let x = src
+                        .instance
+                        .get_string(&[c.from.vr])
+                        .map_err(fmu_err(&src.name))?;
+                    let refs: Vec<&str> = x.iter().map(String::as_str).collect();
+                    dst.instance
+                        .set_string(&[c.to.vr], &refs)
+                        .map_err(fmu_err(&dst.name))?;
+                }
+            }
+        }
+        Ok(change)
+    }
+
+    /// Initialisation: each component leaves initialisation mode in `order` with its inputs
+    /// taken from the components already out (whose outputs are then final; the others keep
+    /// their start values), then the direct-feedthrough values are iterated to a fixed point.
+    /// Returns the iterations of that fixed point.
+    pub fn exit_initialization(&self, order: &[usize]) -> Result<usize, SystemError> {
+        let mut out = vec![false; self.components.len()];
+        for &i in order {
+            self.propagate(Some(&out))?;
+            let c = &self.components[i];
+            c.instance
+                .exit_initialization_mode()
+                .map_err(fmu_err(&c.name))?;
+            out[i] = true;
+        }
+        for k in 1..=50 {
+            if self.propagate(None)? < 1e-12 {
+                return Ok(k);
+            }
+        }
+        Err(SystemError::Spec(
+            "the initial values of the direct-feedthrough loop did not converge in 50 iterations"
+                .into(),
+        ))
+    }
+}
+
+/// The integer of an enumeration item by name, for an Integer-typed enumeration variable.
+fn enumeration_item(md: &ModelDescription, vr: u32, item: &str) -> Option<i32> {
+    let v = md
+        .model_variables
+        .variables
+        .iter()
+        .find(|v| v.value_reference == vr && matches!(v.kind, VariableKind::Enumeration(_)))?;
+    let VariableKind::Enumeration(e) = &v.kind else {
+        return None;
+    };
+    let ty = md
+        .type_definitions
+        .as_ref()?
+        .simple_types
+        .iter()
+        .find(|t| t.name == e.declared_type)?;
+    let fmi2::description::SimpleTypeKind::Enumeration(en) = &ty.kind else {
+        return None;
+    };
+    let items = &en.items;
+    items.iter().find(|i| i.name == item).map(|i| i.value)
+}
+
+/// Reads an SSP (or `.ssd`) and loads its system.
+pub fn load_ssp(path: &Path) -> Result<(crate::ssp::Loaded, System), String> {
+    let loaded = crate::ssp::load(path).map_err(|e| e.to_string())?;
+    let sys = System::load(&loaded.spec).map_err(|e| e.to_string())?;
+    Ok((loaded, sys))
+}
