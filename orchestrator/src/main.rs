@@ -91,7 +91,7 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
         bar.set_message(job.spec.name.clone());
     }
     let mut last = 0u64;
-    let result = run::execute(&job, args.stop_time, args.step, |t| {
+    let result = run::execute(&job, args.stop_time, args.step, &args.outputs, |t| {
         let ms = (t * 1000.0) as u64;
         if ms > last + 9 {
             last = ms;

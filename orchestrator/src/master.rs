@@ -75,7 +75,8 @@ pub struct Record {
     pub names: Vec<String>,
     pub units: Vec<Option<String>>,
     pub times: Vec<f64>,
-    pub rows: Vec<Vec<f64>>,
+    /// Recorded values, row-major: row `i` (time `times[i]`) is `values[i * names.len()..]`.
+    pub values: Vec<f64>,
     pub steps: usize,
     pub rejected: usize,
     pub smallest_step: f64,
@@ -91,6 +92,19 @@ pub struct StepFailure {
     pub time: f64,
     pub component: String,
     pub message: String,
+}
+
+impl Record {
+    /// The recorded row at index `i`.
+    pub fn row(&self, i: usize) -> &[f64] {
+        let w = self.names.len();
+        &self.values[i * w..(i + 1) * w]
+    }
+
+    /// The rows in time order.
+    pub fn rows(&self) -> impl Iterator<Item = &[f64]> {
+        (0..self.times.len()).map(|i| self.row(i))
+    }
 }
 
 impl std::fmt::Display for StepFailure {
@@ -165,6 +179,7 @@ struct Runner<'a> {
     p: Plan,
     slots: Vec<f64>,
     inbuf: Vec<f64>,
+    outbuf: Vec<f64>,
 }
 
 impl Runner<'_> {
@@ -180,12 +195,13 @@ impl Runner<'_> {
         if self.p.out_vr[c].is_empty() {
             return Ok(());
         }
-        let v = self.sys.components[c]
+        self.outbuf.resize(self.p.out_vr[c].len(), 0.0);
+        self.sys.components[c]
             .instance
-            .get_real(&self.p.out_vr[c])
+            .get_real_into(&self.p.out_vr[c], &mut self.outbuf)
             .map_err(|e| self.fail(time, c, e.to_string()))?;
         for (k, &s) in self.p.out_slot[c].iter().enumerate() {
-            self.slots[s] = v[k];
+            self.slots[s] = self.outbuf[k];
         }
         Ok(())
     }
@@ -297,27 +313,31 @@ impl Runner<'_> {
         Ok(())
     }
 
-    fn record_row(&self, width: usize, t: f64) -> Result<Vec<f64>, StepFailure> {
-        let mut row = vec![f64::NAN; width];
-        for (c, vrs) in self.p.rec_vr.iter().enumerate() {
+    /// Appends the recorded values at `t` to `rows` (row-major, `width` per row).
+    fn record_row(&mut self, rows: &mut Vec<f64>, width: usize, t: f64) -> Result<(), StepFailure> {
+        let base = rows.len();
+        rows.resize(base + width, f64::NAN);
+        for c in 0..self.p.rec_vr.len() {
+            let vrs = &self.p.rec_vr[c];
             if vrs.is_empty() {
                 continue;
             }
-            let v = self.sys.components[c]
+            self.outbuf.resize(vrs.len(), 0.0);
+            self.sys.components[c]
                 .instance
-                .get_real(vrs)
+                .get_real_into(vrs, &mut self.outbuf)
                 .map_err(|e| self.fail(t, c, e.to_string()))?;
             for (k, &col) in self.p.rec_col[c].iter().enumerate() {
-                row[col] = v[k];
+                rows[base + col] = self.outbuf[k];
             }
         }
         for (col, v) in &self.p.rec_other {
-            row[*col] = self
+            rows[base + *col] = self
                 .sys
                 .get_f64(v)
                 .map_err(|e| self.fail(t, v.component, e.to_string()))?;
         }
-        Ok(row)
+        Ok(())
     }
 }
 
@@ -334,13 +354,14 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         p: plan(sys, &settings.record),
         slots: Vec::new(),
         inbuf: Vec::new(),
+        outbuf: Vec::new(),
     };
     r.slots = vec![0.0; r.p.n_slots];
     let mut rec = Record {
         names: settings.record.iter().map(|v| v.name.clone()).collect(),
         units: settings.record.iter().map(|v| v.unit.clone()).collect(),
         times: Vec::new(),
-        rows: Vec::new(),
+        values: Vec::new(),
         steps: 0,
         rejected: 0,
         smallest_step: f64::INFINITY,
@@ -355,7 +376,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
             r.read_outputs(c, settings.start)?;
         }
         rec.times.push(settings.start);
-        rec.rows.push(r.record_row(width, settings.start)?);
+        r.record_row(&mut rec.values, width, settings.start)?;
         let mut t = settings.start;
         let eps = 1e-12 * settings.stop.abs().max(1.0);
         let (mut h, adaptive) = match settings.stepping {
@@ -397,7 +418,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
                 rec.smallest_step = rec.smallest_step.min(hk);
                 rec.largest_step = rec.largest_step.max(hk);
                 rec.times.push(t);
-                rec.rows.push(r.record_row(width, t)?);
+                r.record_row(&mut rec.values, width, t)?;
                 progress(t);
                 if let Some(end) = end_condition(sys, settings, t)? {
                     return Ok(end);
@@ -432,7 +453,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
                 rec.smallest_step = rec.smallest_step.min(hk);
                 rec.largest_step = rec.largest_step.max(hk);
                 rec.times.push(t);
-                rec.rows.push(r.record_row(width, t)?);
+                r.record_row(&mut rec.values, width, t)?;
                 progress(t);
                 let grow = if err > 0.0 {
                     (0.9 / err).clamp(0.25, 2.0)

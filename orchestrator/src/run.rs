@@ -33,6 +33,11 @@ pub struct RunArgs {
     /// Print the summary as JSON on stdout (implies no progress bar).
     #[arg(long)]
     pub json: bool,
+    /// Record this variable (`component.variable`, or the variable's name for a single FMU;
+    /// repeatable). Default: the scenario's outputs, else every connected output (every
+    /// output of a single FMU).
+    #[arg(long = "output", value_name = "VAR")]
+    pub outputs: Vec<String>,
 }
 
 /// Step settings of a scenario.
@@ -199,6 +204,7 @@ pub fn execute(
     job: &Job,
     stop_override: Option<f64>,
     step_override: Option<f64>,
+    outputs: &[String],
     progress: impl FnMut(f64),
 ) -> Result<(System, Outcome), String> {
     let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
@@ -279,7 +285,20 @@ pub fn execute(
         Some(p) => Some(sys.variable_path(p).map_err(|e| format!("end_when: {e}"))?),
         None => None,
     };
-    let record = match sc.and_then(|s| s.outputs.as_ref()) {
+    let single = (job.spec.components.len() == 1).then(|| job.spec.components[0].name.clone());
+    let qualified: Vec<String> = outputs
+        .iter()
+        .map(|o| match &single {
+            Some(c) if !o.starts_with(&format!("{c}.")) => format!("{c}.{o}"),
+            _ => o.clone(),
+        })
+        .collect();
+    let chosen = if qualified.is_empty() {
+        sc.and_then(|s| s.outputs.clone())
+    } else {
+        Some(qualified)
+    };
+    let record = match chosen.as_ref() {
         Some(list) => list
             .iter()
             .map(|p| sys.variable_path(p).map_err(|e| format!("outputs: {e}")))
@@ -350,7 +369,11 @@ fn summary(
         .iter()
         .enumerate()
         .map(|(i, n)| {
-            let v = rec.rows.last().map_or(f64::NAN, |r| r[i]);
+            let v = if rec.times.is_empty() {
+                f64::NAN
+            } else {
+                rec.row(rec.times.len() - 1)[i]
+            };
             (n.clone(), serde_json::json!(v))
         })
         .collect();
@@ -398,14 +421,14 @@ fn summary(
 /// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`
 /// and `read_csv` use) with every value at full precision.
 pub fn write_csv(path: &Path, rec: &Record) -> Result<(), String> {
-    let mut s = String::with_capacity(rec.rows.len() * (rec.names.len() + 1) * 12);
+    let mut s = String::with_capacity(rec.times.len() * (rec.names.len() + 1) * 12);
     s.push_str("time");
     for n in &rec.names {
         s.push(',');
         s.push_str(n);
     }
     s.push('\n');
-    for (t, row) in rec.times.iter().zip(&rec.rows) {
+    for (t, row) in rec.times.iter().zip(rec.rows()) {
         let _ = write!(s, "{t}");
         for v in row {
             let _ = write!(s, ",{v}");

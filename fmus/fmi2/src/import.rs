@@ -642,6 +642,24 @@ impl Instance {
         self.check("fmi2GetReal", s).map(|_| out)
     }
 
+    /// fmi2GetReal into `out` (no allocation; for masters that read every step).
+    pub fn get_real_into(&self, vrs: &[u32], out: &mut [f64]) -> Result<(), ImportError> {
+        if out.len() != vrs.len() {
+            return Err(self.arg(
+                "fmi2GetReal",
+                format!(
+                    "{} value references but room for {} values",
+                    vrs.len(),
+                    out.len()
+                ),
+            ));
+        }
+        // SAFETY: arrays of len vrs.len().
+        let s =
+            unsafe { (self.api.fmi2GetReal)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        self.check("fmi2GetReal", s).map(drop)
+    }
+
     pub fn get_integer(&self, vrs: &[u32]) -> Result<Vec<i32>, ImportError> {
         let mut out = vec![0; vrs.len()];
         // SAFETY: arrays of len vrs.len().
