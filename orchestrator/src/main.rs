@@ -65,7 +65,8 @@ fn main() -> ExitCode {
 
 fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
     use orchestrator::run;
-    let job = match run::job(&args.file, &args.set) {
+    let file = args.file.clone().unwrap_or_else(run::default_scenario);
+    let job = match run::job(&file, &args.set) {
         Ok(j) => j,
         Err(e) => {
             eprintln!("skipsim: {e}");
@@ -102,7 +103,7 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
     let (_sys, outcome) = match result {
         Ok(x) => x,
         Err(e) => {
-            eprintln!("skipsim: {}: {e}", args.file.display());
+            eprintln!("skipsim: {}: {e}", file.display());
             return ExitCode::FAILURE;
         }
     };

@@ -13,8 +13,9 @@ use crate::system::System;
 
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
-    /// An .fmu, an .ssp/.ssd, or a scenario .toml.
-    pub file: PathBuf,
+    /// An .fmu, an .ssp/.ssd, or a scenario .toml (default: the rock-skipping scenario,
+    /// scenarios/default.toml).
+    pub file: Option<PathBuf>,
     /// Override a parameter or start value: `component.variable=value` (repeatable).
     #[arg(long = "set", value_name = "COMP.VAR=VALUE")]
     pub set: Vec<String>,
@@ -38,6 +39,23 @@ pub struct RunArgs {
     /// output of a single FMU).
     #[arg(long = "output", value_name = "VAR")]
     pub outputs: Vec<String>,
+}
+
+/// The default scenario: `scenarios/default.toml` under the current folder, else in the
+/// repository the binary was built in (`target/release/skipsim` -> `scenarios/`).
+pub fn default_scenario() -> PathBuf {
+    let here = PathBuf::from("scenarios/default.toml");
+    if here.is_file() {
+        return here;
+    }
+    std::env::current_exe()
+        .ok()
+        .and_then(|exe| {
+            exe.ancestors()
+                .map(|a| a.join("scenarios/default.toml"))
+                .find(|p| p.is_file())
+        })
+        .unwrap_or(here)
 }
 
 /// Step settings of a scenario.
