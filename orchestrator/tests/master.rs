@@ -215,19 +215,19 @@ fn two_coupled_fmus_converge_to_the_monolithic_solution_at_first_order() {
     }
 }
 
-/// A fast, strongly damped coupling excited at the start, then a slow oscillation: the
-/// adaptive step is small only while the fast mode lives.
+/// A fast, damped oscillation of A at the start (its own stiff spring), weakly coupled to a
+/// slow B: the coupling signals change fast only while A's transient lives, then slowly.
 const TRANSIENT: TwoMasses = TwoMasses {
     m1: 1.0,
-    k1: 1.0,
-    d1: 0.05,
+    k1: 100.0,
+    d1: 2.0,
     m2: 1.0,
-    k2: 0.5,
-    d2: 0.05,
-    kc: 100.0,
-    dc: 4.0,
-    x1: 0.05,
-    x2: -0.05,
+    k2: 1.0,
+    d2: 0.0,
+    kc: 1.0,
+    dc: 0.0,
+    x1: 0.1,
+    x2: 0.0,
 };
 
 #[test]
@@ -236,9 +236,9 @@ fn adaptive_steps_reach_the_accuracy_with_fewer_steps_than_fixed() {
     let ssd = TRANSIENT.ssd(dir.path());
     let target = 1e-4;
     let mut fixed = None;
-    for k in 0..14 {
-        let h = 0.05 / 2f64.powi(k);
-        let sc = scenario(dir.path(), &ssd, 5.0, &format!("size = {h}"));
+    for k in 0..28 {
+        let h = 0.05 / 2f64.powf(0.5 * k as f64);
+        let sc = scenario(dir.path(), &ssd, 20.0, &format!("size = {h}"));
         let o = run_file(&sc, &[], None, None).unwrap();
         let e = TRANSIENT.error(&o);
         println!("fixed {h:.2e}: error {e:.2e} ({:?})", o.record.end);
@@ -249,8 +249,8 @@ fn adaptive_steps_reach_the_accuracy_with_fewer_steps_than_fixed() {
     }
     let (hf, nf, ef) = fixed.expect("a fixed step reaches 1e-4");
     let mut adaptive = None;
-    for k in 0..14 {
-        let rtol = 1e-2 / 2f64.powi(k);
+    for k in 0..28 {
+        let rtol = 0.2 / 2f64.powf(0.5 * k as f64);
         let sc = scenario(
             dir.path(),
             &ssd,
@@ -281,7 +281,7 @@ fn adaptive_steps_reach_the_accuracy_with_fewer_steps_than_fixed() {
     }
     let (rtol, na, rej, ea, hmin, hmax) = adaptive.expect("an adaptive tolerance reaches 1e-4");
     println!(
-        "error <= 1e-4 over 5 s: fixed step {hf:.2e} s, {nf} steps (error {ef:.1e}); adaptive rtol {rtol:.1e}: {na} accepted + {rej} rejected steps (error {ea:.1e}, steps {hmin:.1e} to {hmax:.1e} s)"
+        "error <= 1e-4 over 20 s: fixed step {hf:.2e} s, {nf} steps (error {ef:.1e}); adaptive rtol {rtol:.1e}: {na} accepted + {rej} rejected steps (error {ea:.1e}, steps {hmin:.1e} to {hmax:.1e} s)"
     );
     assert!(na + rej < nf, "adaptive {} steps vs fixed {nf}", na + rej);
 }
