@@ -188,3 +188,21 @@ def test_grasp_swing_and_release_through_the_fmu():
     assert speed >= 4.0
     assert slip < 5e-3
     assert err < 0.03
+
+
+def test_initialisation_mode_outputs_are_the_initial_state(captured):
+    """Masters (libcosim) read outputs before fmi2ExitInitializationMode: they are the state
+    the parameters describe, not zeros."""
+    a = captured("arm")
+    a.instantiate()
+    a.fmu.setupExperiment(startTime=0.0)
+    a.fmu.enterInitializationMode()
+    q0 = [0.1, 0.2, 0.0, -1.0, 0.0, 1.0, 0.3]
+    a.fmu.setReal([a.vr[f"q0[{i}]"] for i in range(1, 8)], q0)
+    a.fmu.setReal([a.vr["rock.p0[1]"]], [0.05])
+    q = a.fmu.getReal([a.vr[f"q[{i}]"] for i in range(1, 8)])
+    quat = a.fmu.getReal([a.vr[f"rock.quat[{i}]"] for i in range(1, 5)])
+    p = a.fmu.getReal([a.vr["rock.p[1]"]])
+    assert np.allclose(q, q0) and np.allclose(quat, [1, 0, 0, 0]) and abs(p[0] - 0.05) < 1e-15
+    a.fmu.exitInitializationMode()
+    assert np.allclose(a.fmu.getReal([a.vr[f"q[{i}]"] for i in range(1, 8)]), q0, atol=1e-9)

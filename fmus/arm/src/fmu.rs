@@ -413,7 +413,43 @@ impl Model for ArmFmu {
     fn update_outputs(&self, out: &mut Values, _time: f64) -> Result<(), String> {
         use vr::*;
         let (state, rock, ee, ee_v, grasped) = match &self.sim {
-            Sim::None => return Ok(()),
+            Sim::None => {
+                // initialisation mode: the initial state the parameters describe, so that a
+                // master reading outputs before fmi2ExitInitializationMode sees the arm at q0
+                // and the rock at rock.p0 (not zeros)
+                let scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
+                let model = if out.integer(ROBOT) == 2 {
+                    ArmModel::Iiwa14
+                } else {
+                    ArmModel::Iiwa7
+                };
+                let arm = Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
+                let q0 = out.reals::<7>(Q0);
+                let [w, x, y, z] = out.reals::<4>(ROCK_QUAT0);
+                let quat = nalgebra::Quaternion::new(w, x, y, z);
+                let q_rock = if quat.norm() > 1e-9 {
+                    UnitQuaternion::new_normalize(quat)
+                } else {
+                    UnitQuaternion::identity()
+                };
+                let s = world::ArmState {
+                    q: q0,
+                    width: out.real(WIDTH0),
+                    ..Default::default()
+                };
+                (
+                    s,
+                    (
+                        Vector3::from(out.reals::<3>(ROCK_P0)),
+                        q_rock,
+                        Vector3::from(out.reals::<3>(ROCK_V0)),
+                        Vector3::from(out.reals::<3>(ROCK_W0)),
+                    ),
+                    arm.grasp_pose(&q0),
+                    Vector3::zeros(),
+                    false,
+                )
+            }
             Sim::Full { world, arm } => {
                 let s = world.arm_state();
                 let grasp_link = arm.grasp_link;

@@ -281,6 +281,13 @@ impl Model for PlannerFmu {
     fn update_outputs(&self, out: &mut Values, _time: f64) -> Result<(), String> {
         use vr::*;
         let Some(m) = &self.machine else {
+            // initialisation mode: hold the measured posture, fingers open
+            out.set_reals(Q_CMD, &out.reals::<7>(Q));
+            out.set_reals(QD_CMD, &[0.0; 7]);
+            out.set_reals(TAU_FF, &[0.0; 7]);
+            out.set_real(WIDTH_CMD, 0.11);
+            out.set_real(FORCE_LIMIT, out.real(GRIP_FORCE));
+            out.set_real(RELEASE_TIME, -1.0);
             return Ok(());
         };
         let c = m.commands();
