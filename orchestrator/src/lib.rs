@@ -129,3 +129,26 @@ pub fn check(path: &Path) -> Result<String, ImportError> {
         values.iter().all(|v| v.is_finite())
     ))
 }
+
+/// Checks an SSP system (`.ssp` or `.ssd`): loads every FMU, validates every connection,
+/// instantiates, initialises and takes one communication step of `step` seconds.
+pub fn check_system(path: &Path, step: f64) -> Result<String, String> {
+    let job = run::job(path, &[])?;
+    let start = job.spec.start_time.unwrap_or(0.0);
+    let (sys, out) = run::execute(&job, Some(start + step), Some(step), &[], |_| {})?;
+    if let master::End::Failed(f) = &out.record.end {
+        return Err(f.clone());
+    }
+    Ok(format!(
+        "{}: system `{}`: {} components ({}), {} connections validated, instantiated, initialised, stepped {step} s",
+        path.display(),
+        sys.name,
+        sys.components.len(),
+        sys.components
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        sys.connections.len()
+    ))
+}

@@ -23,9 +23,10 @@ enum Command {
         /// An .fmu file or an extracted FMU folder.
         fmu: PathBuf,
     },
-    /// Load an FMU, instantiate, initialise and step it once.
+    /// Load an FMU (or every FMU of an SSP system, validating its connections), instantiate,
+    /// initialise and step once.
     Check {
-        /// An .fmu file or an extracted FMU folder.
+        /// An .fmu file, an extracted FMU folder, or an .ssp/.ssd system.
         fmu: PathBuf,
     },
     /// Plan a throw without simulating; prints one JSON object.
@@ -39,7 +40,24 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info { fmu } => fmi2::import::Fmu::open(&fmu)
             .map(|f| print!("{}", orchestrator::describe(&f.description))),
-        Command::Check { fmu } => orchestrator::check(&fmu).map(|r| println!("{r}")),
+        Command::Check { fmu } => {
+            let system = fmu
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("ssp") || e.eq_ignore_ascii_case("ssd"));
+            if system {
+                return match orchestrator::check_system(&fmu, 1e-3) {
+                    Ok(r) => {
+                        println!("{r}");
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => {
+                        eprintln!("skipsim: {e}");
+                        ExitCode::FAILURE
+                    }
+                };
+            }
+            orchestrator::check(&fmu).map(|r| println!("{r}"))
+        }
         Command::Run(args) => return run(&args),
         Command::Plan(args) => {
             return match orchestrator::plan::run(&args) {

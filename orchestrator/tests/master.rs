@@ -525,3 +525,47 @@ fn a_packed_ssp_archive_runs_like_its_ssd() {
     let b = run_file(&ssd, &[], Some(1.0), Some(0.01)).unwrap();
     assert_eq!(a.record.values, b.record.values);
 }
+
+#[test]
+fn skipsim_check_and_run_take_a_system() {
+    let dir = tempfile::tempdir().unwrap();
+    let ssd = OSCILLATOR.ssd(dir.path());
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_skipsim"))
+        .arg("check")
+        .arg(&ssd)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("2 components (a, b), 3 connections validated"),
+        "{text}"
+    );
+    let res = dir.path().join("res");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_skipsim"))
+        .args([
+            "run",
+            "--stop-time",
+            "1",
+            "--step",
+            "0.01",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&res)
+        .arg(&ssd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(res.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().next().unwrap(), "time,a.x,a.v,b.f_c");
+    assert_eq!(csv.lines().count(), 102);
+}

@@ -689,7 +689,7 @@ mod tests {
     #[test]
     fn without_limits_the_papers_speeds_solve() {
         let k = kin();
-        for speed in [15.0, 25.0] {
+        for speed in [15.0, 20.0, 25.0] {
             let req = Request {
                 limits: false,
                 ..request(speed)
