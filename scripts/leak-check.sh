@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Runs 1000 instantiate / initialise / step / save-restore / free cycles of the water and
-# Dahlquist FMUs, and 100 of the arm FMU (each builds a rapier world: 1000 would take 5
-# minutes under valgrind), under valgrind's memcheck and fails on any definite or indirect
-# leak or memory error.
+# Dahlquist FMUs, 100 of the arm FMU (each builds a rapier world: 1000 would take 5 minutes
+# under valgrind) and 2 of the planner FMU (each plans a throw at initialisation, about 30 s
+# under valgrind), under valgrind's memcheck and fails on any definite or indirect leak or
+# memory error.
 # Needs the FMUs (scripts/build-fmus.sh) and valgrind.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,7 +15,8 @@ if ! command -v valgrind >/dev/null; then
 fi
 cargo build --release --quiet -p fmi2 --features import --example cycle
 for entry in "$target/fmu/water.fmu:$cycles" "$target/test-fmu/dahlquist.fmu:$cycles" \
-    "$target/fmu/arm.fmu:$(( (cycles + 9) / 10 ))"; do
+    "$target/fmu/arm.fmu:$(( (cycles + 9) / 10 ))" \
+    "$target/fmu/planner.fmu:$(( (cycles + 499) / 500 ))"; do
     fmu="${entry%:*}"
     n="${entry##*:}"
     log="$target/leak-check-$(basename "$fmu" .fmu).log"

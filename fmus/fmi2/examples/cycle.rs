@@ -4,13 +4,25 @@
 //!
 //! `cargo run --release --features import --example cycle -- target/fmu/water.fmu 1000`
 
+use std::sync::OnceLock;
+
 use fmi2::import::Fmu;
+
+static KEEP: OnceLock<libloading::Library> = OnceLock::new();
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let path = args.next().ok_or("usage: cycle FMU [CYCLES]")?;
     let cycles: usize = args.next().map(|n| n.parse()).transpose()?.unwrap_or(1000);
     let fmu = Fmu::open(&path)?;
+    // A second reference to the library, held to the end of the process as hosts do: when the
+    // FMU is dropped its dlclose then does not unmap the library, whose static data would
+    // otherwise turn its one-time allocations into "definitely lost" blocks for valgrind
+    // (std's 1 KiB stdout buffer, which clarabel initialises inside planner.fmu, is one),
+    // although no instance leaked them. What an instance leaks is still reported.
+    // SAFETY: the library was loaded and initialised by `Fmu::open` already.
+    let keep = unsafe { libloading::Library::new(fmu.library()) }?;
+    KEEP.set(keep).map_err(|_| "loaded twice")?;
     let inputs = fmu.description.real_refs("input");
     let outputs = fmu.description.real_refs("output");
     let mut checksum = 0.0;
