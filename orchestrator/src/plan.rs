@@ -80,6 +80,8 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         elevation,
         limits: args.limits == OnOff::On,
         free_load: args.free_load_up,
+        // away from the table, as the planner FMU throws
+        keep_out: Some(Geometry::new(&scene).keep_out(&scene)),
         ..Request::new(height, speed, attack)
     };
     // the rock held as the planner FMU holds it after the pick: its centre is the point thrown

@@ -52,6 +52,21 @@ fn main() {
             start.elapsed().as_secs_f64()
         );
     }
+    let keep_out = planner::task::Geometry::new(&scene).keep_out(&scene);
+    for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
+        let kin = Kinematics::new(Arm::load(&scene, Some(model)).expect("arm"));
+        for h in [0.1, 0.5] {
+            let req = Request {
+                keep_out: Some(keep_out),
+                ..request(h, 1.0, 20.0)
+            };
+            let v = max_feasible_speed(&kin, &req, 2.0, 10.0);
+            println!(
+                "  kept 0.1 m off the table (as the planner FMU throws), {} at {h} m: {v:.2} m/s",
+                model.name()
+            );
+        }
+    }
     for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
         let kin = Kinematics::new(Arm::load(&scene, Some(model)).expect("arm"));
         let req = Request {

@@ -227,6 +227,11 @@ impl Machine {
         if !(cfg.dt > 0.0 && cfg.dt <= 0.01) {
             return Err(format!("control period {} s outside (0, 0.01] s", cfg.dt));
         }
+        let mut cfg = cfg;
+        if cfg.throw.keep_out.is_none() {
+            // keep the swing away from the table
+            cfg.throw.keep_out = Some(Geometry::new(scene).keep_out(scene));
+        }
         let arm = Arm::load(scene, Some(cfg.model)).map_err(|e| e.to_string())?;
         let kin = Kinematics::new(arm);
         let limits = kin.arm.arm_limits();

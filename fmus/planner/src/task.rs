@@ -101,6 +101,22 @@ impl Geometry {
         frame(-Vector3::z(), -self.outward, p)
     }
 
+    /// The half-space the throw keeps the grasp point in: the robot's side of the table's near
+    /// edge, 0.1 m before it (so the swing cannot touch the table).
+    pub fn keep_out(&self, scene: &Scene) -> crate::throw::KeepOut {
+        let t = &scene.table;
+        let sy = if scene.robot.base_xyz[1] >= t.center[1] {
+            1.0
+        } else {
+            -1.0
+        };
+        let edge = t.center[1] + sy * t.size[1] / 2.0;
+        crate::throw::KeepOut {
+            normal: Vector3::new(0.0, sy, 0.0),
+            offset: sy * edge + 0.1,
+        }
+    }
+
     /// The rock centre's offset from the grasp point in the face grasp (grasp frame).
     pub fn nominal_tool(&self) -> Vector3<f64> {
         // the rock centre lies ahead of the grasp point along the approach (grasp y)

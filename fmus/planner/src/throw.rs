@@ -52,7 +52,22 @@ pub struct Request {
     /// Let the optimiser choose the load-up posture (the spline's start, at rest, within the
     /// position limits) instead of starting at `q_load` (then only the initial guess).
     pub free_load: bool,
+    /// A half-space the grasp point must stay in along the whole throw (e.g. away from the
+    /// table), checked at `KEEP_OUT_SAMPLES` points of the spline.
+    pub keep_out: Option<KeepOut>,
 }
+
+/// The half-space `normal . p >= offset` (world frame, m).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct KeepOut {
+    pub normal: Vector3<f64>,
+    pub offset: f64,
+}
+
+/// Spline points at which a [`KeepOut`] is enforced (evenly spaced, ends included).
+pub const KEEP_OUT_SAMPLES: usize = 24;
+/// How far the grasp point may stray into the kept-out half-space at those points (m).
+pub const KEEP_OUT_TOL: f64 = 1e-3;
 
 /// The load-up posture the planner throws from for now: leaning back, elbow and wrist cocked
 /// (not yet "as far back as the arm allows").
@@ -74,6 +89,7 @@ impl Request {
             release_s: 0.6,
             control_points: 10,
             free_load: false,
+            keep_out: None,
         }
     }
 
@@ -166,6 +182,17 @@ struct Eval {
     path: f64,
     violation: f64,
     residuals: [f64; 7],
+    /// `normal . p - offset` at the keep-out samples (negative: inside the kept-out side).
+    keep: Vec<f64>,
+}
+
+fn keep_out_samples(req: &Request) -> Vec<f64> {
+    match req.keep_out {
+        Some(_) => (0..KEEP_OUT_SAMPLES)
+            .map(|k| k as f64 / (KEEP_OUT_SAMPLES - 1) as f64)
+            .collect(),
+        None => Vec::new(),
+    }
 }
 
 /// Path term (sum of squared control-point steps) and the release violations beyond the
@@ -195,15 +222,27 @@ fn evaluate(
         axis.y - nd.y,
         axis.z - nd.z,
     ];
+    let keep: Vec<f64> = match req.keep_out {
+        Some(ko) => keep_out_samples(req)
+            .iter()
+            .map(|&s| {
+                let q = spline.eval(cp, s)[0];
+                ko.normal.dot(&kin.grasp_pose(&q).translation.vector) - ko.offset
+            })
+            .collect(),
+        None => Vec::new(),
+    };
     let violation = residuals
         .iter()
         .zip(bands)
         .map(|(r, b)| (r.abs() - b).max(0.0))
-        .sum();
+        .sum::<f64>()
+        + keep.iter().map(|g| (-g).max(0.0)).sum::<f64>();
     Eval {
         path,
         violation,
         residuals,
+        keep,
     }
 }
 
@@ -238,7 +277,14 @@ pub fn solve_fixed(
         ANGLE_TOL / 8.0,
     ];
     let [b0, b1, _] = spline.basis(req.release_s);
-    let nx = 7 * n + 7; // control points, then one slack per release residual
+    let samples = keep_out_samples(req);
+    let sample_basis: Vec<Vec<f64>> = samples
+        .iter()
+        .map(|&s| spline.basis(s)[0].clone())
+        .collect();
+    let nk = samples.len();
+    // control points, one slack per release residual, one per keep-out sample
+    let nx = 7 * n + 7 + nk;
     let var = |k: usize, j: usize| 7 * k + j;
     let mut mu = 10.0;
     let mut delta = 0.5;
@@ -302,6 +348,32 @@ pub fn solve_fixed(
         for ci in c.iter_mut().skip(7 * n) {
             *ci = mu;
         }
+        // keep-out: g_k + G_k (x - cp) + s_k >= 0, i.e. -G_k x - s_k <= g_k - G_k cp; s_k >= 0
+        let mut keep_rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+        if let Some(ko) = req.keep_out {
+            for (k, &sk) in samples.iter().enumerate() {
+                let q = spline.eval(&cp, sk)[0];
+                let (_, jk) = kin.jacobian(&q);
+                let mut lin = Vec::new();
+                let mut rhs = current.keep[k];
+                for (i, &w) in sample_basis[k].iter().enumerate() {
+                    if w == 0.0 {
+                        continue;
+                    }
+                    for jj in 0..7 {
+                        let g = w
+                            * (ko.normal.x * jk[(3, jj)]
+                                + ko.normal.y * jk[(4, jj)]
+                                + ko.normal.z * jk[(5, jj)]);
+                        if g != 0.0 {
+                            lin.push((var(i, jj), -g));
+                            rhs -= g * cp[i][jj];
+                        }
+                    }
+                }
+                keep_rows.push((lin, rhs));
+            }
+        }
         // linear term of the path around 0 is zero; the QP is in absolute variables
         let mut a = Vec::new();
         let mut b = Vec::new();
@@ -350,6 +422,17 @@ pub fn solve_fixed(
                 row += 1;
             }
             a.push((row, 7 * n + i, -1.0));
+            b.push(0.0);
+            row += 1;
+        }
+        for (k, (lin, rhs)) in keep_rows.iter().enumerate() {
+            for &(col, g) in lin {
+                a.push((row, col, g));
+            }
+            a.push((row, 7 * n + 7 + k, -1.0));
+            b.push(*rhs);
+            row += 1;
+            a.push((row, 7 * n + 7 + k, -1.0));
             b.push(0.0);
             row += 1;
         }
@@ -433,7 +516,7 @@ pub fn solve_fixed(
             candidate[1] = req.q_load;
         }
         candidate[n - 1] = candidate[n - 2];
-        let predicted_violation: f64 = (0..7).map(|i| x[7 * n + i]).sum();
+        let predicted_violation: f64 = (0..7 + nk).map(|i| x[7 * n + i]).sum();
         let predicted_path: f64 = candidate
             .windows(2)
             .map(|w| (0..7).map(|jj| (w[1][jj] - w[0][jj]).powi(2)).sum::<f64>())
@@ -466,7 +549,11 @@ pub fn solve_fixed(
     let ok = (p.z - req.height).abs() <= HEIGHT_TOL
         && (v - req.velocity()).norm() <= SPEED_TOL * speed
         && axis.angle(&nd) <= ANGLE_TOL
-        && (!req.limits || within_limits(kin, &spline, &cp, t));
+        && (!req.limits || within_limits(kin, &spline, &cp, t))
+        && evaluate(kin, &spline, req, sign, &bands, &cp, t)
+            .keep
+            .iter()
+            .all(|g| *g >= -KEEP_OUT_TOL);
     Solution {
         duration: t,
         control_points: cp,
@@ -487,7 +574,10 @@ pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
     let mut last = None;
     let mut infeasible_below = 0.2;
     for t in [2.0, 1.5, 1.0, 0.7, 0.5] {
-        let warm = best.as_ref().map(|b| b.control_points.clone());
+        let warm = match &best {
+            Some(b) => Some(b.control_points.clone()),
+            None => seed(kin, req),
+        };
         let s = solve_fixed(kin, req, t, warm);
         if s.ok {
             best = Some(s);
@@ -517,6 +607,41 @@ pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
     Ok(best)
 }
 
+/// The initial guess of the SCP: every control point at the load-up posture, or, with a
+/// keep-out half-space, a sweep of joint 1 (a sidearm swing) towards the side the half-space
+/// allows: the one whose release point lies deeper inside it. The problem is not convex: from
+/// the load-up posture alone the SCP settles on the side it starts closer to, and for low
+/// releases that is the table's side.
+pub fn seed(kin: &Kinematics, req: &Request) -> Option<Vec<[f64; 7]>> {
+    let ko = req.keep_out?;
+    let n = req.control_points;
+    let limits = kin.arm.arm_limits();
+    let candidates: Vec<Vec<[f64; 7]>> = [-1.0, 1.0]
+        .iter()
+        .map(|sgn| {
+            (0..n)
+                .map(|k| {
+                    let mut q = req.q_load;
+                    let f = k as f64 / (n - 1) as f64;
+                    q[0] = (q[0] + sgn * std::f64::consts::FRAC_PI_2 * f)
+                        .clamp(limits[0].lower + 0.05, limits[0].upper - 0.05);
+                    q
+                })
+                .collect()
+        })
+        .collect();
+    // the sweep whose release point is deeper inside the allowed half-space
+    let spline = Spline::new(n);
+    let score = |cp: &Vec<[f64; 7]>| {
+        let q = spline.eval(cp, req.release_s)[0];
+        ko.normal.dot(&kin.grasp_pose(&q).translation.vector) - ko.offset
+    };
+    let best = candidates
+        .into_iter()
+        .max_by(|a, b| score(a).total_cmp(&score(b)))?;
+    Some(best)
+}
+
 /// The largest release speed for which [`solve_fixed`] finds a feasible throw of duration
 /// `duration` with the other conditions of `req`: bisection to 1 % between 0 and `upper`, each
 /// trial warm-started from the fastest feasible throw so far. Returns that speed and its
@@ -536,7 +661,10 @@ pub fn max_feasible(
             speed: mid,
             ..req.clone()
         };
-        let warm = best.as_ref().map(|b| b.control_points.clone());
+        let warm = match &best {
+            Some(b) => Some(b.control_points.clone()),
+            None => seed(kin, &trial),
+        };
         let s = solve_fixed(kin, &trial, duration, warm);
         if s.ok {
             lo = mid;
@@ -778,5 +906,49 @@ mod grid {
             start.elapsed().as_secs_f64()
         );
         assert!(solved as f64 >= 0.95 * total as f64);
+    }
+}
+
+#[cfg(test)]
+mod keep_out_tests {
+    use super::*;
+    use models::{Arm, Scene, data_dir};
+
+    /// A low, fast throw kept on the robot's side of a plane (the table's near edge): the
+    /// grasp point stays there along the whole spline (sampled at 1 ms, a few mm between the
+    /// constrained points), where unconstrained the optimiser releases beside the table.
+    #[test]
+    fn a_keep_out_plane_holds_along_the_whole_throw() {
+        let scene = Scene::load(data_dir()).unwrap();
+        let kin = Kinematics::new(Arm::load(&scene, None).unwrap());
+        let free = Request::new(0.15, 4.0, 20f64.to_radians());
+        let kept = Request {
+            keep_out: Some(KeepOut {
+                normal: Vector3::y(),
+                offset: -0.25,
+            }),
+            ..free.clone()
+        };
+        let lowest_y = |req: &Request, sol: &Solution| {
+            let spline = Spline::new(req.control_points);
+            (0..=2000)
+                .map(|i| {
+                    let q = spline.eval(&sol.control_points, i as f64 / 2000.0)[0];
+                    kin.grasp_pose(&q).translation.vector.y
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let a = plan(&kin, &free).expect("feasible without the plane");
+        let b = plan(&kin, &kept).expect("feasible with the plane");
+        println!(
+            "4 m/s at 0.15 m: lowest grasp y without the plane {:.3} m (release at y {:.3}), with y >= -0.25: {:.3} m (release at y {:.3}, {:.3} s)",
+            lowest_y(&free, &a),
+            a.release_p.y,
+            lowest_y(&kept, &b),
+            b.release_p.y,
+            b.duration
+        );
+        assert!(lowest_y(&kept, &b) >= -0.25 - 5e-3);
+        assert!(b.ok);
     }
 }
