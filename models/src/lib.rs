@@ -51,6 +51,18 @@ pub fn data_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data")
 }
 
+/// The initial posture of the shipped `scene.toml` (`robot.q0`), for the FMUs' start values (a
+/// test keeps them equal).
+pub const DEFAULT_Q0: [f64; 7] = [
+    -std::f64::consts::FRAC_PI_2,
+    0.14,
+    0.0,
+    -1.51,
+    0.0,
+    1.49,
+    0.0,
+];
+
 /// The two arms the project models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -60,6 +72,26 @@ pub enum ArmModel {
 }
 
 impl ArmModel {
+    /// Both, in the order of the FMUs' `robot` enumeration (1 iiwa7, 2 iiwa14).
+    pub const ALL: [ArmModel; 2] = [ArmModel::Iiwa7, ArmModel::Iiwa14];
+
+    /// The model of the FMUs' `robot` enumeration value (1 iiwa7, 2 iiwa14).
+    pub fn from_enumeration(value: i32) -> ArmModel {
+        if value == 2 {
+            ArmModel::Iiwa14
+        } else {
+            ArmModel::Iiwa7
+        }
+    }
+
+    /// What the FMUs' `robot` enumeration says of this model.
+    pub fn description(self) -> &'static str {
+        match self {
+            ArmModel::Iiwa7 => "KUKA LBR iiwa 7 R800 (Drake's manipulation station)",
+            ArmModel::Iiwa14 => "KUKA LBR iiwa 14 R820",
+        }
+    }
+
     pub fn urdf(self) -> &'static str {
         match self {
             ArmModel::Iiwa7 => "iiwa7.urdf",

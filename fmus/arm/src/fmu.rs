@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};
-use models::{Arm, ArmModel, Scene};
+use models::{Arm, ArmModel, DEFAULT_Q0, Scene};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -59,16 +59,6 @@ pub mod vr {
     pub const WIDTH0: u32 = 129;
 }
 
-/// Defaults of the shipped `scene.toml` (a unit test keeps them equal).
-pub const DEFAULT_Q0: [f64; 7] = [
-    -std::f64::consts::FRAC_PI_2,
-    0.14,
-    0.0,
-    -1.51,
-    0.0,
-    1.49,
-    0.0,
-];
 pub const DEFAULT_ROCK_P0: [f64; 3] = [0.0, -0.55, 0.2575];
 pub const DEFAULT_WIDTH0: f64 = 0.08;
 /// Default physics step: 0.25 ms keeps the grasp's slip in a 4 m/s swing under 0.5 mm (1 ms:
@@ -84,17 +74,11 @@ pub fn info() -> ModelInfo {
     );
     m.default_step = 1e-3;
     m.default_stop = 5.0;
-    m.enum_type(
-        "Robot",
-        "Arm model",
-        &[
-            (
-                "iiwa7",
-                "KUKA LBR iiwa 7 R800 (Drake's manipulation station)",
-            ),
-            ("iiwa14", "KUKA LBR iiwa 14 R820"),
-        ],
-    );
+    let robots: Vec<(&str, &str)> = ArmModel::ALL
+        .iter()
+        .map(|a| (a.name(), a.description()))
+        .collect();
+    m.enum_type("Robot", "Arm model", &robots);
     m.enum_type(
         "SceneKind",
         "What is simulated",
@@ -338,11 +322,7 @@ impl Model for ArmFmu {
     ) -> Result<(), String> {
         use vr::*;
         let mut scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
-        let model = if v.integer(ROBOT) == 2 {
-            ArmModel::Iiwa14
-        } else {
-            ArmModel::Iiwa7
-        };
+        let model = ArmModel::from_enumeration(v.integer(ROBOT));
         scene.rock.radius = v.real(ROCK_RADIUS);
         scene.rock.thickness = v.real(ROCK_THICKNESS);
         scene.rock.mass = v.real(ROCK_MASS);
@@ -418,11 +398,7 @@ impl Model for ArmFmu {
                 // master reading outputs before fmi2ExitInitializationMode sees the arm at q0
                 // and the rock at rock.p0 (not zeros)
                 let scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
-                let model = if out.integer(ROBOT) == 2 {
-                    ArmModel::Iiwa14
-                } else {
-                    ArmModel::Iiwa7
-                };
+                let model = ArmModel::from_enumeration(out.integer(ROBOT));
                 let arm = Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
                 let q0 = out.reals::<7>(Q0);
                 let [w, x, y, z] = out.reals::<4>(ROCK_QUAT0);

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};
-use models::{ArmModel, Scene};
+use models::{ArmModel, DEFAULT_Q0, Scene};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -54,16 +54,6 @@ pub mod vr {
     pub const GRIP_FORCE: u32 = 79;
 }
 
-/// Defaults (the shipped scene's q0; a unit test keeps them equal).
-const DEFAULT_Q0: [f64; 7] = [
-    -std::f64::consts::FRAC_PI_2,
-    0.14,
-    0.0,
-    -1.51,
-    0.0,
-    1.49,
-    0.0,
-];
 const DEFAULT_ROCK_P: [f64; 3] = [0.0, -0.55, 0.2575];
 
 /// The variable table of `planner.fmu`.
@@ -75,17 +65,11 @@ pub fn info() -> ModelInfo {
     );
     m.default_step = 1e-3;
     m.default_stop = 30.0;
-    m.enum_type(
-        "Robot",
-        "Arm model",
-        &[
-            (
-                "iiwa7",
-                "KUKA LBR iiwa 7 R800 (Drake's manipulation station)",
-            ),
-            ("iiwa14", "KUKA LBR iiwa 14 R820"),
-        ],
-    );
+    let robots: Vec<(&str, &str)> = ArmModel::ALL
+        .iter()
+        .map(|a| (a.name(), a.description()))
+        .collect();
+    m.enum_type("Robot", "Arm model", &robots);
     m.real_array(Q, "q", 7, Input, "rad", |i, v| {
         v.start(DEFAULT_Q0[i]).doc("Measured joint positions");
     });
@@ -252,11 +236,7 @@ impl Model for PlannerFmu {
     ) -> Result<(), String> {
         use vr::*;
         let scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
-        let model = if v.integer(ROBOT) == 2 {
-            ArmModel::Iiwa14
-        } else {
-            ArmModel::Iiwa7
-        };
+        let model = ArmModel::from_enumeration(v.integer(ROBOT));
         let mut req = Request::new(v.real(HEIGHT), v.real(SPEED), v.real(ATTACK));
         req.heading = v.real(HEADING);
         req.elevation = v.real(ELEVATION);

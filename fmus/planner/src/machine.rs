@@ -52,6 +52,19 @@ pub enum Phase {
 }
 
 impl Phase {
+    /// Every phase in the order a successful run goes through them.
+    pub const SEQUENCE: [Phase; 9] = [
+        Phase::Approach,
+        Phase::Drag,
+        Phase::PreGrasp,
+        Phase::Grasp,
+        Phase::Lift,
+        Phase::LoadUp,
+        Phase::Throw,
+        Phase::Released,
+        Phase::Idle,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             Phase::Approach => "approach",

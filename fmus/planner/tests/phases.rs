@@ -61,21 +61,7 @@ fn check_throw(model: ArmModel, speed: f64) {
         println!("  {:7.3} s  [{}] {}", e.time, e.phase.name(), e.message);
     }
     let order: Vec<Phase> = r.phases.iter().map(|p| p.1).collect();
-    assert_eq!(
-        order,
-        vec![
-            Phase::Approach,
-            Phase::Drag,
-            Phase::PreGrasp,
-            Phase::Grasp,
-            Phase::Lift,
-            Phase::LoadUp,
-            Phase::Throw,
-            Phase::Released,
-            Phase::Idle
-        ],
-        "{model:?}"
-    );
+    assert_eq!(order, Phase::SEQUENCE.to_vec(), "{model:?}");
     assert!(r.machine.failure.is_none());
     let (p, v, axis) = r.release.expect("released");
     let n = req.normal();

@@ -87,20 +87,7 @@ fn check(model: ArmModel, speed: f64) {
         println!("  {:7.3} s  [{}] {}", e.time, e.phase.name(), e.message);
     }
     assert!(o.machine.failure.is_none(), "{:?}", o.machine.failure);
-    assert_eq!(
-        o.phases,
-        vec![
-            Phase::Approach,
-            Phase::Drag,
-            Phase::PreGrasp,
-            Phase::Grasp,
-            Phase::Lift,
-            Phase::LoadUp,
-            Phase::Throw,
-            Phase::Released,
-            Phase::Idle
-        ]
-    );
+    assert_eq!(o.phases, Phase::SEQUENCE.to_vec());
     let planned = o.machine.plan.solution.release_v;
     let (t_free, v) = o.free.expect("the rock left the gripper");
     let err = (v - planned).norm() / planned.norm();
