@@ -71,8 +71,8 @@ impl Default for Servo {
             // including the reflected rotor inertia (about 1.4-3.5 kg m^2)
             kp: [15000.0, 15000.0, 8000.0, 8000.0, 5000.0, 3000.0, 3000.0],
             kd: [460.0, 460.0, 280.0, 265.0, 190.0, 130.0, 130.0],
-            finger_kp: 6000.0,
-            finger_kd: 15.0,
+            finger_kp: 20000.0,
+            finger_kd: 30.0,
             force_limit: 40.0,
             limits: true,
             gravity_compensation: true,

@@ -52,6 +52,9 @@ pub mod vr {
     pub const CONTROL_PERIOD: u32 = 77;
     pub const MOVE_SPEED: u32 = 78;
     pub const GRIP_FORCE: u32 = 79;
+    pub const ROCK_RADIUS: u32 = 80;
+    pub const ROCK_THICKNESS: u32 = 81;
+    pub const ROCK_MASS: u32 = 82;
 }
 
 const DEFAULT_ROCK_P: [f64; 3] = [0.0, -0.55, 0.2575];
@@ -178,6 +181,18 @@ pub fn info() -> ModelInfo {
         .start(40.0)
         .range(1.0, 80.0)
         .doc("Grip force limit of the grasps (Drake's WSG default 40 N)");
+    m.real(ROCK_RADIUS, "rock.radius", Parameter, "m")
+        .start(0.035)
+        .range(0.01, 0.05)
+        .doc("Rock radius (as the arm FMU's: the grasp and the drag are laid out for it)");
+    m.real(ROCK_THICKNESS, "rock.thickness", Parameter, "m")
+        .start(0.015)
+        .range(0.002, 0.05)
+        .doc("Rock thickness (as the arm FMU's; the face grasp closes on it)");
+    m.real(ROCK_MASS, "rock.mass", Parameter, "kg")
+        .start(0.25)
+        .range(0.001, 2.0)
+        .doc("Rock mass (as the arm FMU's; the feed-forward and the torque check carry it)");
     m.finish()
 }
 
@@ -235,7 +250,12 @@ impl Model for PlannerFmu {
         log: &mut dyn EventLog,
     ) -> Result<(), String> {
         use vr::*;
-        let scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
+        let mut scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
+        scene.rock.radius = v.real(ROCK_RADIUS);
+        scene.rock.thickness = v.real(ROCK_THICKNESS);
+        scene.rock.mass = v.real(ROCK_MASS);
+        // the rock lies on the table
+        scene.rock.position[2] = scene.table.top() + scene.rock.thickness / 2.0;
         let model = ArmModel::from_enumeration(v.integer(ROBOT));
         let mut req = Request::new(v.real(HEIGHT), v.real(SPEED), v.real(ATTACK));
         req.heading = v.real(HEADING);
