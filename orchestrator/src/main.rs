@@ -150,6 +150,11 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
         } else {
             println!("{line}")
         }
+        if !args.quiet && s["rockskip"].is_object() {
+            for l in orchestrator::report::lines(&s["rockskip"]) {
+                println!("  {l}");
+            }
+        }
     }
     if failed {
         ExitCode::FAILURE

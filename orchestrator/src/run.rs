@@ -360,7 +360,22 @@ pub fn execute(
             }
         }
     }
-    let summary = summary(&sys, job, &settings, &rec, iterations);
+    let mut summary = summary(&sys, job, &settings, &rec, iterations);
+    if let Some(r) = crate::report::rockskip(&sys, &rec) {
+        for key in [
+            "skips",
+            "distance_m",
+            "release_planned_mps",
+            "release_achieved_mps",
+            "release_height_m",
+            "attack_angle_deg",
+            "limits_enforced",
+            "robot",
+        ] {
+            summary[key] = r[key].clone();
+        }
+        summary["rockskip"] = r;
+    }
     Ok((
         sys,
         Outcome {

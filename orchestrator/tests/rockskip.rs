@@ -1,0 +1,55 @@
+//! The default rock-skipping scenario end to end (needs `scripts/build-fmus.sh`: the FMUs and
+//! target/ssp/rockskip.ssp): the iiwa7 with its limits enforced picks the stone, throws it at
+//! the planned velocity (within 5 %), and it skips at least once.
+
+use std::path::Path;
+
+use orchestrator::run;
+
+#[test]
+fn the_default_throw_skips_with_the_limits_enforced() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let scenario = root.join("scenarios/default.toml");
+    let ssp = root.join("target/ssp/rockskip.ssp");
+    assert!(
+        ssp.is_file(),
+        "{} missing: run scripts/build-fmus.sh",
+        ssp.display()
+    );
+    let job = run::job(&scenario, &[]).unwrap();
+    let (_, out) = run::execute(&job, None, None, &[], |_| {}).unwrap();
+    let s = &out.summary;
+    for l in orchestrator::report::lines(&s["rockskip"]) {
+        println!("{l}");
+    }
+    assert_eq!(s["status"], "ok");
+    assert_eq!(s["limits_enforced"], true);
+    let phases: Vec<&str> = s["rockskip"]["phase_timeline"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["phase"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        phases,
+        [
+            "approach",
+            "drag",
+            "pre-grasp",
+            "grasp",
+            "lift",
+            "load-up",
+            "throw",
+            "released",
+            "idle"
+        ]
+    );
+    let planned = s["release_planned_mps"].as_f64().unwrap();
+    let achieved = s["release_achieved_mps"].as_f64().unwrap();
+    assert!(
+        ((achieved - planned) / planned).abs() < 0.05,
+        "{achieved} vs {planned}"
+    );
+    assert!(s["skips"].as_i64().unwrap() >= 1, "{}", s["skips"]);
+    assert!(s["distance_m"].as_f64().unwrap() > 0.5);
+}
