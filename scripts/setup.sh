@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the tests need beyond the Rust toolchain, idempotently:
-# - Debian packages: valgrind (leak check), gcc (the importer's C logger shim);
+# - Debian packages: valgrind (leak check), gcc (the importer's C logger shim), the DejaVu
+#   fonts (text in the plots);
 # - a Python venv in .venv with tests/requirements.txt (fmpy, libcosimpy, numpy, pytest).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -8,6 +9,7 @@ cd "$(dirname "$0")/.."
 need=()
 command -v valgrind >/dev/null || need+=(valgrind)
 command -v cc >/dev/null || need+=(gcc)
+[ -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || need+=(fonts-dejavu-core)
 if [ ${#need[@]} -gt 0 ]; then
     echo "setup: installing Debian packages: ${need[*]}"
     sudo_cmd=""

@@ -6,11 +6,13 @@
 //! - [`master`]: fixed-step (Gauss-Seidel, Jacobi) and adaptive stepping with rollback;
 //! - [`run`]: `skipsim run` (an FMU, an SSP or a scenario), results.csv and summary.json;
 //! - [`report`]: what a rock-skipping run achieved (phases, release, skips, distance);
+//! - [`plots`]: PNG/SVG plots of a rock-skipping run;
 //! - [`plan`]: `skipsim plan`;
 //! - [`describe`], [`check`]: `skipsim info` and `skipsim check`.
 
 pub mod master;
 pub mod plan;
+pub mod plots;
 pub mod report;
 pub mod run;
 pub mod ssp;

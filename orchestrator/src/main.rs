@@ -129,6 +129,17 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
         eprintln!("skipsim: {e}");
         return ExitCode::FAILURE;
     }
+    match run::plots(&args.out, &outcome) {
+        Ok(files) if !files.is_empty() && show => {
+            eprintln!(
+                "skipsim: {} plots written to {}",
+                files.len(),
+                args.out.display()
+            )
+        }
+        Ok(_) => {}
+        Err(e) => eprintln!("skipsim: plots skipped: {e}"),
+    }
     let s = &outcome.summary;
     let failed = s["status"] != "ok";
     if args.json {

@@ -479,3 +479,19 @@ pub fn write(dir: &Path, out: &Outcome) -> Result<(), String> {
     std::fs::write(dir.join("summary.json"), json + "\n")
         .map_err(|e| format!("{}: {e}", dir.display()))
 }
+
+/// The plots of a rock-skipping run into `dir` (PNG and SVG); nothing for other systems.
+pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
+    let r = &out.summary["rockskip"];
+    if !r.is_object() {
+        return Ok(Vec::new());
+    }
+    let model = if r["robot"] == "iiwa14" {
+        models::ArmModel::Iiwa14
+    } else {
+        models::ArmModel::Iiwa7
+    };
+    let scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+    let arm = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
+    crate::plots::rockskip(dir, &out.record, r, &arm.arm_limits())
+}

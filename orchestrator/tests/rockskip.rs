@@ -52,4 +52,24 @@ fn the_default_throw_skips_with_the_limits_enforced() {
     );
     assert!(s["skips"].as_i64().unwrap() >= 1, "{}", s["skips"]);
     assert!(s["distance_m"].as_f64().unwrap() > 0.5);
+    // the plots
+    let dir = tempfile::tempdir().unwrap();
+    let files = run::plots(dir.path(), &out).unwrap();
+    let names: Vec<String> = files
+        .iter()
+        .map(|f| f.file_name().unwrap().to_string_lossy().to_string())
+        .collect();
+    for stem in [
+        "rock_path",
+        "release",
+        "phases",
+        "joint_positions",
+        "joint_velocities",
+    ] {
+        for ext in ["png", "svg"] {
+            let n = format!("{stem}.{ext}");
+            assert!(names.contains(&n), "{n} missing from {names:?}");
+            assert!(std::fs::metadata(dir.path().join(&n)).unwrap().len() > 1000);
+        }
+    }
 }

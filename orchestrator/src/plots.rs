@@ -1,0 +1,356 @@
+//! Plots of a rock-skipping run (PNG and SVG, plotters): the rock's path in the x-z plane with
+//! the water surface and each contact, the speed around the release against the plan, the
+//! phase timeline, and the joint positions and velocities against their limits.
+//!
+//! Text is drawn with ab_glyph from a TrueType font read at run time (DejaVu Sans, Debian's
+//! fonts-dejavu-core, which the scripts install), so that no system font library is needed to
+//! build; without the font the plots are skipped with a message.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::prelude::*;
+
+use crate::master::Record;
+
+const FONT_PATHS: [&str; 3] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+];
+
+static FONT: OnceLock<Result<(), String>> = OnceLock::new();
+
+fn font() -> Result<(), String> {
+    FONT.get_or_init(|| {
+        let path = FONT_PATHS
+            .iter()
+            .find(|p| Path::new(p).is_file())
+            .ok_or("no DejaVu Sans font (Debian package fonts-dejavu-core)")?;
+        let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+        // registered once for the process
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| format!("{path}: not a usable font"))
+    })
+    .clone()
+}
+
+/// One line series.
+pub struct Series {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A chart: title, axis labels, series, horizontal reference lines (value, label), marked
+/// points (label, points).
+pub struct Chart<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub series: Vec<Series>,
+    pub hlines: Vec<(f64, String)>,
+    pub marks: Vec<(String, Vec<(f64, f64)>)>,
+    pub equal_aspect: bool,
+}
+
+fn bounds(c: &Chart) -> ((f64, f64), (f64, f64)) {
+    let mut xs = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut ys = (f64::INFINITY, f64::NEG_INFINITY);
+    let all = c
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .chain(c.marks.iter().flat_map(|m| m.1.iter()));
+    for &(x, y) in all {
+        if x.is_finite() && y.is_finite() {
+            xs = (xs.0.min(x), xs.1.max(x));
+            ys = (ys.0.min(y), ys.1.max(y));
+        }
+    }
+    for (y, _) in &c.hlines {
+        ys = (ys.0.min(*y), ys.1.max(*y));
+    }
+    let pad = |(a, b): (f64, f64)| {
+        if !a.is_finite() {
+            return (0.0, 1.0);
+        }
+        let d = ((b - a) * 0.05).max(1e-6);
+        (a - d, b + d)
+    };
+    (pad(xs), pad(ys))
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    c: &Chart,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let ((x0, x1), (mut y0, mut y1)) = bounds(c);
+    if c.equal_aspect {
+        // the same metres per pixel on both axes (the plot area is about 860 x 440)
+        let need = (x1 - x0) * 440.0 / 860.0;
+        if need > y1 - y0 {
+            let mid = 0.5 * (y0 + y1);
+            y0 = mid - 0.5 * need;
+            y1 = mid + 0.5 * need;
+        }
+    }
+    let mut chart = ChartBuilder::on(&root)
+        .caption(c.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(c.x_label)
+        .y_desc(c.y_label)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(e)?;
+    for (y, label) in &c.hlines {
+        chart
+            .draw_series(LineSeries::new(
+                [(x0, *y), (x1, *y)],
+                ShapeStyle::from(&BLACK.mix(0.5)).stroke_width(1),
+            ))
+            .map_err(e)?
+            .label(label.clone())
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.mix(0.5)));
+    }
+    for (i, s) in c.series.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(
+                s.points.iter().copied(),
+                ShapeStyle::from(&color).stroke_width(2),
+            ))
+            .map_err(e)?
+            .label(s.name.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 16, y)],
+                    ShapeStyle::from(&color).stroke_width(2),
+                )
+            });
+    }
+    for (label, pts) in &c.marks {
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 5, RED.filled())))
+            .map_err(e)?
+            .label(label.clone())
+            .legend(|(x, y)| Circle::new((x + 8, y), 5, RED.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes `stem.png` and `stem.svg`.
+pub fn write(dir: &Path, stem: &str, c: &Chart) -> Result<Vec<PathBuf>, String> {
+    font()?;
+    let png = dir.join(format!("{stem}.png"));
+    let svg = dir.join(format!("{stem}.svg"));
+    draw(BitMapBackend::new(&png, (960, 540)).into_drawing_area(), c)?;
+    draw(SVGBackend::new(&svg, (960, 540)).into_drawing_area(), c)?;
+    Ok(vec![png, svg])
+}
+
+fn col(rec: &Record, name: &str) -> Option<usize> {
+    rec.names.iter().position(|n| n == name)
+}
+
+fn series(rec: &Record, x: Option<usize>, y: usize, from: usize, to: usize) -> Vec<(f64, f64)> {
+    (from..to)
+        .map(|i| {
+            let r = rec.row(i);
+            (x.map_or(rec.times[i], |c| r[c]), r[y])
+        })
+        .collect()
+}
+
+/// The rock-skipping plots of a run (those whose columns were recorded).
+pub fn rockskip(
+    dir: &Path,
+    rec: &Record,
+    report: &serde_json::Value,
+    limits: &[models::Limits; 7],
+) -> Result<Vec<PathBuf>, String> {
+    let n = rec.times.len();
+    let mut written = Vec::new();
+    let release_i = report["release_time_s"]
+        .as_f64()
+        .and_then(|t| rec.times.iter().position(|&x| x >= t));
+    // the rock's path after the release, x-z, water surface and contacts
+    if let (Some(px), Some(pz), Some(r)) = (
+        col(rec, "arm.rock.p[1]"),
+        col(rec, "arm.rock.p[3]"),
+        release_i,
+    ) {
+        let from = r.saturating_sub(50);
+        let path = series(rec, Some(px), pz, from, n);
+        let x_end = path.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+        let x_start = path.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+        let contacts: Vec<(f64, f64)> = report["contacts"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .map(|c| {
+                        let t = c["t_s"].as_f64().unwrap_or(f64::NAN);
+                        let i = rec.times.iter().position(|&x| x >= t).unwrap_or(n - 1);
+                        (rec.row(i)[px], rec.row(i)[pz])
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        written.extend(write(
+            dir,
+            "rock_path",
+            &Chart {
+                title: &format!(
+                    "rock path after the release: {} skips, {:.2} m",
+                    report["skips"].as_i64().unwrap_or(0),
+                    report["distance_m"].as_f64().unwrap_or(f64::NAN)
+                ),
+                x_label: "x (m)",
+                y_label: "z (m)",
+                series: vec![
+                    Series {
+                        name: "rock centre".into(),
+                        points: path,
+                    },
+                    Series {
+                        name: "water surface".into(),
+                        points: vec![(x_start, 0.0), (x_end, 0.0)],
+                    },
+                ],
+                hlines: vec![],
+                marks: vec![("water contacts".into(), contacts)],
+                equal_aspect: true,
+            },
+        )?);
+    }
+    // speed around the release against the plan
+    if let (Some(vx), Some(r)) = (col(rec, "arm.rock.v[1]"), release_i) {
+        let (from, to) = (r.saturating_sub(600), (r + 200).min(n));
+        let speed: Vec<(f64, f64)> = (from..to)
+            .map(|i| {
+                let row = rec.row(i);
+                let v = (row[vx].powi(2) + row[vx + 1].powi(2) + row[vx + 2].powi(2)).sqrt();
+                (rec.times[i], v)
+            })
+            .collect();
+        let planned = report["release_planned_mps"].as_f64().unwrap_or(f64::NAN);
+        written.extend(write(
+            dir,
+            "release",
+            &Chart {
+                title: &format!(
+                    "rock speed through the throw: planned {planned:.3} m/s, achieved {:.3} m/s",
+                    report["release_achieved_mps"].as_f64().unwrap_or(f64::NAN)
+                ),
+                x_label: "t (s)",
+                y_label: "|v| (m/s)",
+                series: vec![Series {
+                    name: "rock speed".into(),
+                    points: speed,
+                }],
+                hlines: vec![(planned, "planned release speed".into())],
+                marks: vec![(
+                    "release".into(),
+                    vec![(
+                        report["release_time_s"].as_f64().unwrap_or(f64::NAN),
+                        report["release_achieved_mps"].as_f64().unwrap_or(f64::NAN),
+                    )],
+                )],
+                equal_aspect: false,
+            },
+        )?);
+    }
+    // phase timeline
+    if let Some(ph) = col(rec, "planner.phase") {
+        written.extend(write(
+            dir,
+            "phases",
+            &Chart {
+                title: "planner phase: 0 approach, 1 drag, 2 pre-grasp, 3 grasp, 4 lift, 5 load-up, 6 throw, 7 released, 8 idle",
+                x_label: "t (s)",
+                y_label: "phase",
+                series: vec![Series {
+                    name: "phase".into(),
+                    points: series(rec, None, ph, 0, n),
+                }],
+                hlines: vec![],
+                marks: vec![],
+                equal_aspect: false,
+            },
+        )?);
+    }
+    // joints against their limits
+    if let (Some(q), Some(qd)) = (col(rec, "arm.q[1]"), col(rec, "arm.qd[1]")) {
+        let norm_series = |base: usize, scale: &dyn Fn(usize) -> f64, what: &str| -> Vec<Series> {
+            (0..7)
+                .map(|j| Series {
+                    name: format!("{what} {}", j + 1),
+                    points: (0..n)
+                        .step_by(5)
+                        .map(|i| (rec.times[i], rec.row(i)[base + j] / scale(j)))
+                        .collect(),
+                })
+                .collect()
+        };
+        let pos = |j: usize| {
+            let l = &limits[j];
+            if rec_range_centered(l) {
+                l.upper
+            } else {
+                0.5 * (l.upper - l.lower)
+            }
+        };
+        written.extend(write(
+            dir,
+            "joint_positions",
+            &Chart {
+                title: "joint positions / their limits (published position limits at +-1)",
+                x_label: "t (s)",
+                y_label: "q / q_max",
+                series: norm_series(q, &pos, "joint"),
+                hlines: vec![(1.0, "limit".into()), (-1.0, "limit".into())],
+                marks: vec![],
+                equal_aspect: false,
+            },
+        )?);
+        written.extend(write(
+            dir,
+            "joint_velocities",
+            &Chart {
+                title: "joint velocities / their limits (published velocity limits at +-1)",
+                x_label: "t (s)",
+                y_label: "qd / qd_max",
+                series: norm_series(qd, &|j| limits[j].velocity, "joint"),
+                hlines: vec![(1.0, "limit".into()), (-1.0, "limit".into())],
+                marks: vec![],
+                equal_aspect: false,
+            },
+        )?);
+    }
+    Ok(written)
+}
+
+/// The iiwa's position limits are symmetric: q / upper is the fraction of the range.
+fn rec_range_centered(l: &models::Limits) -> bool {
+    (l.upper + l.lower).abs() < 1e-9
+}
