@@ -8,17 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 target="${CARGO_TARGET_DIR:-target}"
-# Debian packages the build and the plots need (gcc for the importer's C shim, DejaVu fonts)
-need=()
-command -v cc >/dev/null || need+=(gcc)
-[ -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || need+=(fonts-dejavu-core)
-if [ ${#need[@]} -gt 0 ]; then
-    echo "run: installing Debian packages: ${need[*]}"
-    sudo_cmd=""
-    [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
-    $sudo_cmd apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq "${need[@]}" >/dev/null
-fi
+scripts/debian-packages.sh
 scripts/build-fmus.sh
 cargo build --release --quiet -p orchestrator
 for fmu in "$target"/fmu/*.fmu; do

@@ -414,11 +414,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
                 r.step(settings.coupling, &order, t, hk)?;
                 step_index += 1;
                 t = t_next;
-                rec.steps += 1;
-                rec.smallest_step = rec.smallest_step.min(hk);
-                rec.largest_step = rec.largest_step.max(hk);
-                rec.times.push(t);
-                r.record_row(&mut rec.values, width, t)?;
+                accept(&mut r, &mut rec, width, t, hk)?;
                 progress(t);
                 if let Some(end) = end_condition(sys, settings, t)? {
                     return Ok(end);
@@ -449,11 +445,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
             }
             if err <= 1.0 || hk <= hmin * (1.0 + 1e-9) {
                 t += hk;
-                rec.steps += 1;
-                rec.smallest_step = rec.smallest_step.min(hk);
-                rec.largest_step = rec.largest_step.max(hk);
-                rec.times.push(t);
-                r.record_row(&mut rec.values, width, t)?;
+                accept(&mut r, &mut rec, width, t, hk)?;
                 progress(t);
                 let grow = if err > 0.0 {
                     (0.9 / err).clamp(0.25, 2.0)
@@ -489,6 +481,21 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
     rec.end_time = rec.times.last().copied().unwrap_or(settings.start);
     rec.wall_s = wall.elapsed().as_secs_f64();
     rec
+}
+
+/// Books an accepted step of `h` ending at `t` and records the row.
+fn accept(
+    r: &mut Runner<'_>,
+    rec: &mut Record,
+    width: usize,
+    t: f64,
+    h: f64,
+) -> Result<(), StepFailure> {
+    rec.steps += 1;
+    rec.smallest_step = rec.smallest_step.min(h);
+    rec.largest_step = rec.largest_step.max(h);
+    rec.times.push(t);
+    r.record_row(&mut rec.values, width, t)
 }
 
 fn end_condition(sys: &System, s: &Settings, t: f64) -> Result<Option<End>, StepFailure> {

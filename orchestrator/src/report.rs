@@ -5,18 +5,6 @@
 use crate::master::Record;
 use crate::system::System;
 
-const PHASES: [&str; 9] = [
-    "approach",
-    "drag",
-    "pre-grasp",
-    "grasp",
-    "lift",
-    "load-up",
-    "throw",
-    "released",
-    "idle",
-];
-
 fn col(rec: &Record, name: &str) -> Option<usize> {
     rec.names.iter().position(|n| n == name)
 }
@@ -49,7 +37,9 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
     for i in 0..n {
         let p = rec.row(i)[phase];
         if p != last {
-            let name = PHASES.get(p as usize).copied().unwrap_or("?");
+            let name = planner::machine::Phase::SEQUENCE
+                .get(p as usize)
+                .map_or("?", |ph| ph.name());
             timeline.push(serde_json::json!({"phase": name, "start_s": rec.times[i]}));
             last = p;
         }
