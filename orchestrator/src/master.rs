@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use fmi2::import::{FmuState, StepOutcome};
 
-use crate::system::{System, SystemError, VarRef, VarType};
+use crate::system::{System, VarRef, VarType};
 
 /// How the components exchange values within a communication step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -522,9 +522,4 @@ pub fn connected_outputs(sys: &System) -> Vec<VarRef> {
         }
     }
     out
-}
-
-/// Errors of building and initialising, for the caller's message.
-pub fn describe_error(e: &SystemError) -> String {
-    e.to_string()
 }

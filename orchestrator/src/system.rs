@@ -2,7 +2,6 @@
 //! parameterised and initialised. Stepping lives in [`crate::master`].
 
 use std::collections::HashMap;
-use std::path::Path;
 
 use fmi2::description::{ModelDescription, ScalarVariable, VariableKind};
 use fmi2::import::{Fmu, ImportError, Instance, InstantiateOptions};
@@ -544,11 +543,4 @@ fn enumeration_item(md: &ModelDescription, vr: u32, item: &str) -> Option<i32> {
     };
     let items = &en.items;
     items.iter().find(|i| i.name == item).map(|i| i.value)
-}
-
-/// Reads an SSP (or `.ssd`) and loads its system.
-pub fn load_ssp(path: &Path) -> Result<(crate::ssp::Loaded, System), String> {
-    let loaded = crate::ssp::load(path).map_err(|e| e.to_string())?;
-    let sys = System::load(&loaded.spec).map_err(|e| e.to_string())?;
-    Ok((loaded, sys))
 }

@@ -211,6 +211,20 @@ fn the_rock_rests_on_the_table() {
     );
     assert!((end - start).length() < 1e-3, "{start:?} -> {end:?}");
     assert!(!w.rock_grasped());
+    // the table alone carries it: one contact pair, whose impulse per step is the weight's
+    let pairs: Vec<_> = w
+        .contacts()
+        .into_iter()
+        .filter(|(a, b, _)| *a == w.rock_collider || *b == w.rock_collider)
+        .collect();
+    assert_eq!(pairs.len(), 1, "{pairs:?}");
+    let weight = scene.rock.mass * 9.81;
+    let force = pairs[0].2 / 1e-3;
+    println!("contact force {force:.4} N for a weight of {weight:.4} N");
+    assert!(
+        (force - weight).abs() < 0.02 * weight,
+        "{force} vs {weight}"
+    );
 }
 
 /// The arm at `q` with the rock placed between the finger pads (flat faces towards the pads)
