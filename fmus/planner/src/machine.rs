@@ -367,23 +367,8 @@ impl Machine {
     /// Starts a Cartesian move of the grasp frame from the commanded pose to `to`.
     fn move_to(&mut self, time: f64, to: Isometry3<f64>) -> Result<(), String> {
         let from = self.kin.grasp_pose(&self.cmd.q);
-        let sol = ik::solve_seeded(
-            &self.kin,
-            &Target {
-                pose: to,
-                rotation_weight: 0.3,
-                free_roll: false,
-            },
-            &self.cmd.q,
-        );
-        if !sol.converged() {
-            return Err(format!(
-                "target {:?} unreachable (IK error {:.1} mm, {:.3} rad)",
-                to.translation.vector.as_slice(),
-                sol.position_error * 1e3,
-                sol.rotation_error
-            ));
-        }
+        // the IK of the target is the null-space posture of the move
+        let nominal = self.ik(to)?;
         let dist = (to.translation.vector - from.translation.vector).norm();
         let angle = (to.rotation * from.rotation.inverse()).angle();
         let duration = (QUINTIC_PEAK_VELOCITY
@@ -394,7 +379,7 @@ impl Machine {
             to,
             t0: time,
             duration,
-            nominal: sol.q,
+            nominal,
         };
         Ok(())
     }
@@ -434,9 +419,10 @@ impl Machine {
             Ok(sol.q)
         } else {
             Err(format!(
-                "pose {:?} unreachable (IK error {:.1} mm)",
+                "pose {:?} unreachable (IK error {:.1} mm, {:.3} rad)",
                 pose.translation.vector.as_slice(),
-                sol.position_error * 1e3
+                sol.position_error * 1e3,
+                sol.rotation_error
             ))
         }
     }
