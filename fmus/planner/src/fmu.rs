@@ -41,6 +41,7 @@ pub mod vr {
     pub const DURATION: u32 = 60;
     pub const FAILED: u32 = 61;
     pub const ATTEMPTS: u32 = 62;
+    pub const LOADED: u32 = 63;
     // parameters
     pub const ROBOT: u32 = 70;
     pub const SPEED: u32 = 71;
@@ -55,6 +56,7 @@ pub mod vr {
     pub const ROCK_RADIUS: u32 = 80;
     pub const ROCK_THICKNESS: u32 = 81;
     pub const ROCK_MASS: u32 = 82;
+    pub const HOLD: u32 = 83;
 }
 
 const DEFAULT_ROCK_P: [f64; 3] = [0.0, -0.55, 0.2575];
@@ -142,6 +144,9 @@ pub fn info() -> ModelInfo {
     m.integer(ATTEMPTS, "grasp.failures", Output)
         .doc("Failed grasp or drag attempts so far (one is retried)")
         .depends_on(&none);
+    m.boolean(LOADED, "loaded", Output)
+        .doc("At rest at the load-up posture, holding the rock, waiting for hold_at_load_up to clear")
+        .depends_on(&none);
 
     m.enumeration(ROBOT, "robot", Parameter, "Robot")
         .start(1)
@@ -149,23 +154,32 @@ pub fn info() -> ModelInfo {
     m.real(SPEED, "release.speed", Parameter, "m/s")
         .start(3.0)
         .range(0.1, 50.0)
-        .doc("Requested release speed of the rock");
+        .tunable()
+        .doc("Requested release speed of the rock (tunable until the throw starts: the throw is re-planned)");
     m.real(HEIGHT, "release.height", Parameter, "m")
         .start(0.5)
         .range(0.05, 1.5)
+        .tunable()
         .doc("Release height of the rock's centre above z = 0 (within 5 mm)");
     m.real(ATTACK, "release.attack", Parameter, "rad")
         .start(20f64.to_radians())
         .range(-1.2, 1.2)
+        .tunable()
         .doc("Attack angle: pitch of the rock's face along the heading, leading edge up (within 0.02 rad)");
     m.real(HEADING, "release.heading", Parameter, "rad")
         .start(0.0)
         .range(-1.0, 1.0)
+        .tunable()
         .doc("Heading of the throw from +x towards +y");
     m.real(ELEVATION, "release.elevation", Parameter, "rad")
         .start(0.0)
         .range(-0.8, 0.8)
+        .tunable()
         .doc("Elevation of the release velocity above the horizontal");
+    m.boolean(HOLD, "hold_at_load_up", Parameter)
+        .start(false)
+        .tunable()
+        .doc("Wait at rest at the load-up posture (output loaded) instead of throwing; clear it to throw. A sweep saves the state there and branches every throw from it");
     m.boolean(LIMITS, "limits", Parameter)
         .start(true)
         .doc("Plan within the arm's published position, velocity and acceleration limits");
@@ -206,6 +220,24 @@ pub struct PlannerFmu {
     t0: f64,
     ticks: u64,
     logged: usize,
+}
+
+/// The release request of the (tunable) release parameters.
+fn request(v: &Values) -> Request {
+    use vr::*;
+    let mut req = Request::new(v.real(HEIGHT), v.real(SPEED), v.real(ATTACK));
+    req.heading = v.real(HEADING);
+    req.elevation = v.real(ELEVATION);
+    req
+}
+
+/// Whether two requests ask for the same release.
+fn same_release(a: &Request, b: &Request) -> bool {
+    a.height == b.height
+        && a.speed == b.speed
+        && a.attack == b.attack
+        && a.heading == b.heading
+        && a.elevation == b.elevation
 }
 
 fn inputs(v: &Values) -> Result<Inputs, String> {
@@ -257,11 +289,10 @@ impl Model for PlannerFmu {
         // the rock lies on the table
         scene.rock.position[2] = scene.table.top() + scene.rock.thickness / 2.0;
         let model = ArmModel::from_enumeration(v.integer(ROBOT));
-        let mut req = Request::new(v.real(HEIGHT), v.real(SPEED), v.real(ATTACK));
-        req.heading = v.real(HEADING);
-        req.elevation = v.real(ELEVATION);
+        let mut req = request(v);
         req.limits = v.boolean(LIMITS);
         let mut cfg = Config::new(model, req);
+        cfg.hold_at_load_up = v.boolean(HOLD);
         cfg.dt = v.real(CONTROL_PERIOD);
         cfg.move_speed = v.real(MOVE_SPEED);
         cfg.grip_force = v.real(GRIP_FORCE);
@@ -304,6 +335,7 @@ impl Model for PlannerFmu {
         out.set_real(DURATION, m.plan.solution.duration);
         out.set_boolean(FAILED, m.failure.is_some());
         out.set_integer(ATTEMPTS, m.attempts as i32);
+        out.set_boolean(LOADED, m.loaded());
         Ok(())
     }
 
@@ -314,11 +346,27 @@ impl Model for PlannerFmu {
         h: f64,
         log: &mut dyn EventLog,
     ) -> Result<(), ModelError> {
+        use vr::*;
         let inp = inputs(v)?;
         let m = self
             .machine
             .as_mut()
             .ok_or_else(|| ModelError::Error("not initialised".into()))?;
+        // tunable parameters: a changed release request is re-planned before the throw starts
+        m.cfg.hold_at_load_up = v.boolean(HOLD);
+        let req = request(v);
+        if !same_release(&req, &m.cfg.throw) {
+            if let Err(e) = m.retarget(time, &req) {
+                // keep the FMU's parameters equal to the request in force
+                let r = m.cfg.throw.clone();
+                v.set_real(HEIGHT, r.height);
+                v.set_real(SPEED, r.speed);
+                v.set_real(ATTACK, r.attack);
+                v.set_real(HEADING, r.heading);
+                v.set_real(ELEVATION, r.elevation);
+                log.event(&format!("t = {time:.3} s: release parameters ignored: {e}"));
+            }
+        }
         let end = time + h;
         // a tick at every multiple of the control period inside [time, time + h)
         let dt = m.cfg.dt;

@@ -38,7 +38,7 @@ use crate::task::Geometry;
 use crate::throw::{self, Request, Solution};
 
 /// The phases (the `phase` output).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Phase {
     Approach = 0,
     Drag = 1,
@@ -98,6 +98,9 @@ pub struct Config {
     /// Send the inverse-dynamics torques of the commanded motion (gravity excluded) as the
     /// servo's feed-forward.
     pub feedforward: bool,
+    /// Wait at rest at the load-up posture instead of throwing (a sweep saves the state
+    /// there and branches every throw from it); clearing it lets the throw start.
+    pub hold_at_load_up: bool,
 }
 
 impl Config {
@@ -111,6 +114,7 @@ impl Config {
             grip_force: 40.0,
             clearance: 0.1,
             feedforward: true,
+            hold_at_load_up: false,
         }
     }
 }
@@ -231,6 +235,10 @@ pub struct Machine {
     rock_mass: f64,
     /// The rock held in the grasp (for the feed-forward), from the grasp to the release.
     payload: Option<Payload>,
+    /// The rock as the current plan holds it (nominal until the lift measures it).
+    held: HeldRock,
+    /// At rest at the load-up posture, waiting (`hold_at_load_up`).
+    loaded: bool,
 }
 
 impl Machine {
@@ -252,6 +260,7 @@ impl Machine {
         let tool = geometry.nominal_tool();
         let held = HeldRock::new(scene, tool);
         let plan = plan_throw(&kin, &cfg.throw, &held, None, true);
+        let held_now = held;
         let width_open = kin.arm.robot.joints[kin.arm.finger_joints[0]].limits.upper
             + kin.arm.robot.joints[kin.arm.finger_joints[1]].limits.upper;
         let mut m = Machine {
@@ -282,6 +291,8 @@ impl Machine {
             width_still_since: 0.0,
             rock_mass: scene.rock.mass,
             payload: None,
+            held: held_now,
+            loaded: false,
         };
         let msg = if m.plan.ok {
             format!(
@@ -734,7 +745,15 @@ impl Machine {
                 self.next_stage(t);
             }
             (Phase::LoadUp, _) => match self.arrived(t, inp) {
+                Arrival::Yes if self.cfg.hold_at_load_up => {
+                    if !self.loaded {
+                        self.loaded = true;
+                        self.motion = Motion::Hold;
+                        self.log(t, "at the load-up posture; holding".into());
+                    }
+                }
                 Arrival::Yes => {
+                    self.loaded = false;
                     if self.plan.ok {
                         self.motion = Motion::Throw { t0: t };
                         self.enter(t, Phase::Throw);
@@ -793,6 +812,48 @@ impl Machine {
         Ok(())
     }
 
+    /// Whether the arm waits at rest at the load-up posture (`hold_at_load_up`).
+    pub fn loaded(&self) -> bool {
+        self.loaded
+    }
+
+    /// Changes the requested release (height, speed, attack, heading, elevation) and
+    /// re-plans the throw for the rock as held. Only before the throw starts: afterwards the
+    /// request is kept and an error returned. The largest feasible speed of an infeasible
+    /// request is not searched (NaN): a sweep asks for many.
+    pub fn retarget(&mut self, t: f64, new: &Request) -> Result<(), String> {
+        if self.phase > Phase::LoadUp {
+            return Err(format!(
+                "the release request cannot change in phase {}: the throw has started",
+                self.phase.name()
+            ));
+        }
+        let r = &mut self.cfg.throw;
+        r.height = new.height;
+        r.speed = new.speed;
+        r.attack = new.attack;
+        r.heading = new.heading;
+        r.elevation = new.elevation;
+        let warm = self.plan.ok.then(|| self.plan.solution.clone());
+        self.plan = plan_throw(&self.kin, &self.cfg.throw, &self.held, warm, false);
+        let msg = if self.plan.ok {
+            format!(
+                "re-planned for {:.3} m/s at {:.3} m, attack {:.1} deg: {:.3} s",
+                new.speed,
+                new.height,
+                new.attack.to_degrees(),
+                self.plan.solution.duration
+            )
+        } else {
+            format!(
+                "re-planned: {}",
+                self.plan.reason.clone().unwrap_or_default()
+            )
+        };
+        self.log(t, msg);
+        Ok(())
+    }
+
     fn replan(&mut self, t: f64, tool: Vector3<f64>) {
         let warm = Some(self.plan.solution.clone());
         let held = HeldRock {
@@ -806,6 +867,7 @@ impl Machine {
             grip_width: self.geometry.rock_thickness,
         };
         let plan = plan_throw(&self.kin, &self.cfg.throw, &held, warm, true);
+        self.held = held;
         let msg = format!(
             "re-planned for the measured rock offset: ok {}, {:.3} s, release {:.3} m/s",
             plan.ok,
@@ -935,7 +997,7 @@ enum Arrival {
 
 /// The rock as the throw planner sees it: held at `tool` (grasp frame), its mass
 /// properties, and the finger opening that holds it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HeldRock {
     pub tool: Vector3<f64>,
     pub payload: Payload,

@@ -169,3 +169,61 @@ fn an_infeasible_throw_is_refused_with_the_largest_feasible_speed() {
     assert_eq!(r.machine.phase(), Phase::Idle);
     assert!(r.machine.failure.is_none());
 }
+
+/// With `hold_at_load_up` the arm waits at the load-up posture; a new request re-plans the
+/// throw there, and clearing the hold throws it: the sweep's branch point.
+#[test]
+fn a_held_load_up_takes_a_new_request_and_throws_it() {
+    let scene = Scene::load(data_dir()).unwrap();
+    let mut cfg = Config::new(ArmModel::Iiwa7, Request::new(0.5, 3.0, 20f64.to_radians()));
+    cfg.hold_at_load_up = true;
+    let q0 = scene.robot.q0;
+    let mut m = Machine::new(&scene, cfg.clone(), q0).expect("machine");
+    let kin = Kinematics::new(Arm::load(&scene, Some(cfg.model)).unwrap());
+    let mut arm = KinematicArm::new(kin, &scene, q0, m.commands().width);
+    let dt = cfg.dt;
+    let mut t = 0.0;
+    let mut held_since = None;
+    let mut release = None;
+    while t < 60.0 {
+        let cmd = *m.tick(t, &arm.inputs());
+        let was_held = arm.held.is_some();
+        arm.step(&cmd, dt);
+        if was_held && arm.held.is_none() && release.is_none() && m.release_time.is_some() {
+            release = Some((arm.rock.translation.vector, arm.rock_v));
+        }
+        if m.loaded() && held_since.is_none() {
+            held_since = Some(t);
+        }
+        if let Some(t0) = held_since
+            && m.cfg.hold_at_load_up
+            && t >= t0 + 1.0
+        {
+            // held for a second without throwing: still at the load-up
+            assert_eq!(m.phase(), Phase::LoadUp);
+            let mut new = m.cfg.throw.clone();
+            new.speed = 4.0;
+            new.height = 0.3;
+            new.attack = 10f64.to_radians();
+            m.retarget(t, &new).expect("retarget");
+            assert!(m.plan.ok, "{:?}", m.plan.reason);
+            m.cfg.hold_at_load_up = false;
+        }
+        if m.phase() == Phase::Idle {
+            break;
+        }
+        t += dt;
+    }
+    assert!(held_since.is_some(), "never held at the load-up");
+    let (p, v) = release.expect("released");
+    assert!(
+        (v.norm() - 4.0).abs() < 4.0 * SPEED_TOL + 0.01,
+        "speed {}",
+        v.norm()
+    );
+    assert!((p.z - 0.3).abs() < HEIGHT_TOL + 0.002, "height {}", p.z);
+    // after the throw started the request is refused
+    let mut late = m.cfg.throw.clone();
+    late.speed = 2.0;
+    assert!(m.retarget(t, &late).is_err());
+}
