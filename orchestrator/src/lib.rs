@@ -16,6 +16,7 @@ pub mod plots;
 pub mod report;
 pub mod run;
 pub mod ssp;
+pub mod sweep;
 pub mod system;
 
 use std::fmt::Write as _;

@@ -33,6 +33,12 @@ enum Command {
     Plan(orchestrator::plan::PlanArgs),
     /// Run an FMU, an SSP system or a scenario; writes DIR/results.csv and DIR/summary.json.
     Run(orchestrator::run::RunArgs),
+    /// Run many throws of a scenario over a design (grid or random) in parallel, branching
+    /// from a saved state at the load-up where the factors allow; writes sweep.csv, sweep.json
+    /// and plots.
+    Sweep(orchestrator::sweep::SweepArgs),
+    /// Join the sweep.csv tables of shards into one table with its plots.
+    Merge(orchestrator::sweep::MergeArgs),
 }
 
 fn main() -> ExitCode {
@@ -59,6 +65,8 @@ fn main() -> ExitCode {
             orchestrator::check(&fmu).map(|r| println!("{r}"))
         }
         Command::Run(args) => return run(&args),
+        Command::Sweep(args) => return report(sweep(&args)),
+        Command::Merge(args) => return report(merge(&args)),
         Command::Plan(args) => {
             return match orchestrator::plan::run(&args) {
                 Ok(json) => {
@@ -171,5 +179,137 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
+    use orchestrator::sweep;
+    let shard = match &args.shard {
+        Some(s) => sweep::parse_shard(s)?,
+        None => (1, 1),
+    };
+    let sw = sweep::Sweep::load(&args.file, args.samples)?;
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let total = (0..sw.points.len())
+        .filter(|k| k % shard.1 == shard.0 - 1)
+        .count();
+    let branching = match &sw.no_branch {
+        None => "every throw branches from the state saved at the branch point".to_string(),
+        Some(why) => format!("no branching: {why}"),
+    };
+    if !args.quiet {
+        eprintln!(
+            "skipsim: sweep {}: {} points ({:?} design), shard {}/{}: {total} throws on {jobs} workers; {branching}",
+            args.file.display(),
+            sw.points.len(),
+            sw.spec.design,
+            shard.0,
+            shard.1
+        );
+    }
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(total as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} throws [{bar:40}] {pos}/{len} {elapsed} (ETA {eta}) {per_sec}",
+            )
+            .expect("template")
+            .progress_chars("=> "),
+        );
+        b
+    };
+    let out = sweep::execute(&sw, shard, jobs, |n| bar.set_position(n as u64))?;
+    bar.finish_and_clear();
+    let per_throw = out.wall_s / out.throws.max(1) as f64;
+    let info = serde_json::json!({
+        "sweep": args.file.display().to_string(),
+        "description": sw.spec.description,
+        "design": format!("{:?}", sw.spec.design).to_lowercase(),
+        "points": sw.points.len(),
+        "shard": format!("{}/{}", shard.0, shard.1),
+        "throws": out.throws,
+        "workers": out.workers,
+        "branching": sw.no_branch.is_none(),
+        "no_branch_reason": sw.no_branch,
+        "branch_time_s": out.branch.as_ref().map(|b| b.time),
+        "base_run_wall_s": out.branch.as_ref().map(|b| b.wall_s),
+        "wall_s": out.wall_s,
+        "wall_per_throw_s": per_throw,
+    });
+    let files = sweep::write(&args.out, &out.table, info.clone())?;
+    let summary: serde_json::Value = std::fs::read_to_string(args.out.join("sweep.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+        .unwrap_or(info);
+    println!(
+        "skipsim: {} throws in {:.1} s wall on {} workers: {:.3} s per throw{}; {} ok, {} without a throw, {} failed; results in {} ({} plots)",
+        out.throws,
+        out.wall_s,
+        out.workers,
+        per_throw,
+        out.branch.as_ref().map_or(String::new(), |b| format!(
+            " (branched at t = {:.3} s after a {:.1} s base run)",
+            b.time, b.wall_s
+        )),
+        summary["ok"],
+        summary["no_throw"],
+        summary["failed"],
+        args.out.display(),
+        files.len()
+    );
+    if let Some(b) = summary["best"].as_object() {
+        let parts: Vec<String> = b
+            .iter()
+            .filter(|(k, _)| {
+                sw.names.contains(k)
+                    || ["skips", "distance_m", "release_achieved_mps"].contains(&k.as_str())
+            })
+            .map(|(k, v)| format!("{k} = {}", v.as_str().unwrap_or("")))
+            .collect();
+        println!("  most skips: {}", parts.join(", "));
+    }
+    Ok(())
+}
+
+fn merge(args: &orchestrator::sweep::MergeArgs) -> Result<(), String> {
+    use orchestrator::sweep;
+    let tables = args
+        .tables
+        .iter()
+        .map(|p| sweep::read_table(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (table, missing) = sweep::merge(&tables)?;
+    let info = serde_json::json!({
+        "merged": args.tables.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "throws": table.rows.len(),
+        "missing_indices": missing,
+    });
+    let files = sweep::write(&args.out, &table, info)?;
+    println!(
+        "skipsim: merged {} tables: {} throws{}; results in {} ({} plots)",
+        tables.len(),
+        table.rows.len(),
+        if missing.is_empty() {
+            String::new()
+        } else {
+            format!(", {} indices missing (shards not run?)", missing.len())
+        },
+        args.out.display(),
+        files.len()
+    );
+    Ok(())
+}
+
+fn report(r: Result<(), String>) -> ExitCode {
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("skipsim: {e}");
+            ExitCode::FAILURE
+        }
     }
 }

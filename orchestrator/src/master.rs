@@ -55,8 +55,8 @@ pub struct Settings {
     pub stepping: Stepping,
     /// Gauss-Seidel order (component indices); `None`: [`System::derived_order`].
     pub order: Option<Vec<usize>>,
-    /// Stop early when this Boolean output becomes true.
-    pub end_when: Option<VarRef>,
+    /// Stop early when one of these Boolean outputs becomes true.
+    pub end_when: Vec<VarRef>,
     /// Variables recorded after every accepted step (and at the start).
     pub record: Vec<VarRef>,
 }
@@ -499,15 +499,17 @@ fn accept(
 }
 
 fn end_condition(sys: &System, s: &Settings, t: f64) -> Result<Option<End>, StepFailure> {
-    let Some(v) = &s.end_when else {
-        return Ok(None);
-    };
-    let x = sys.get_f64(v).map_err(|e| StepFailure {
-        time: t,
-        component: sys.components[v.component].name.clone(),
-        message: e.to_string(),
-    })?;
-    Ok((x > 0.5).then(|| End::Condition(format!("{} became true", v.name))))
+    for v in &s.end_when {
+        let x = sys.get_f64(v).map_err(|e| StepFailure {
+            time: t,
+            component: sys.components[v.component].name.clone(),
+            message: e.to_string(),
+        })?;
+        if x > 0.5 {
+            return Ok(Some(End::Condition(format!("{} became true", v.name))));
+        }
+    }
+    Ok(None)
 }
 
 /// Every connected output (the default recording), in connection order without repeats.

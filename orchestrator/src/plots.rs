@@ -354,3 +354,296 @@ pub fn rockskip(
 fn rec_range_centered(l: &models::Limits) -> bool {
     (l.upper + l.lower).abs() < 1e-9
 }
+
+/// Groups of a numeric column: its distinct values when there are at most `max`, otherwise
+/// `max` equal bins. Returns the group centres and each row's group.
+fn groups(values: &[Option<f64>], max: usize) -> (Vec<f64>, Vec<Option<usize>>) {
+    let mut distinct: Vec<f64> = values.iter().flatten().copied().collect();
+    distinct.sort_by(f64::total_cmp);
+    distinct.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs().max(1.0));
+    if distinct.len() <= max {
+        let idx = values
+            .iter()
+            .map(|v| {
+                v.and_then(|x| {
+                    distinct
+                        .iter()
+                        .position(|d| (x - d).abs() <= 1e-9 * d.abs().max(1.0))
+                })
+            })
+            .collect();
+        return (distinct, idx);
+    }
+    let (lo, hi) = (distinct[0], *distinct.last().expect("values"));
+    let w = (hi - lo) / max as f64;
+    let centres = (0..max).map(|i| lo + (i as f64 + 0.5) * w).collect();
+    let idx = values
+        .iter()
+        .map(|v| v.map(|x| (((x - lo) / w) as usize).min(max - 1)))
+        .collect();
+    (centres, idx)
+}
+
+fn first_column(t: &crate::sweep::Table, names: &[&str]) -> Option<(String, Vec<Option<f64>>)> {
+    names
+        .iter()
+        .find_map(|n| crate::sweep::column(t, n).map(|c| (n.to_string(), c)))
+}
+
+/// Mean of `y` per group of `x` (groups without a value left out).
+fn means(
+    xc: &[f64],
+    xi: &[Option<usize>],
+    y: &[Option<f64>],
+    keep: impl Fn(usize) -> bool,
+) -> Vec<(f64, f64)> {
+    let mut sum = vec![(0.0, 0usize); xc.len()];
+    for (r, (g, v)) in xi.iter().zip(y).enumerate() {
+        if let (Some(g), Some(v)) = (g, v)
+            && keep(r)
+        {
+            sum[*g].0 += v;
+            sum[*g].1 += 1;
+        }
+    }
+    xc.iter()
+        .zip(&sum)
+        .filter(|(_, s)| s.1 > 0)
+        .map(|(x, s)| (*x, s.0 / s.1 as f64))
+        .collect()
+}
+
+/// The plots of a sweep table: skips against the release speed per attack angle, skips
+/// against the release height, and a speed x attack heat map of the mean skips, for the
+/// factors the table has (planner.release.* or launch.*). Throws without a result (no throw,
+/// failed) are left out.
+pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String> {
+    let Some(skips) = crate::sweep::column(t, "skips") else {
+        return Ok(Vec::new());
+    };
+    let status = t.header.iter().position(|h| h == "status");
+    let ok = |r: usize| status.is_none_or(|s| t.rows[r][s] == "ok");
+    let speed = first_column(t, &["planner.release.speed", "launch.speed"]);
+    let attack = first_column(t, &["planner.release.attack", "launch.attack"]);
+    let height = first_column(t, &["planner.release.height", "launch.height"]);
+    let mut files = Vec::new();
+    if let Some((sname, s)) = &speed {
+        let (sc, si) = groups(s, 12);
+        let mut series = Vec::new();
+        match &attack {
+            Some((_, a)) => {
+                let (ac, ai) = groups(a, 6);
+                for (g, centre) in ac.iter().enumerate() {
+                    let pts = means(&sc, &si, &skips, |r| ok(r) && ai[r] == Some(g));
+                    if !pts.is_empty() {
+                        series.push(Series {
+                            name: format!("attack {:.1} deg", centre.to_degrees()),
+                            points: pts,
+                        });
+                    }
+                }
+            }
+            None => series.push(Series {
+                name: "mean".into(),
+                points: means(&sc, &si, &skips, ok),
+            }),
+        }
+        files.extend(write(
+            dir,
+            "skips_vs_speed",
+            &Chart {
+                title: "Skips against the requested release speed",
+                x_label: &format!("{sname} (m/s)"),
+                y_label: "mean skips",
+                series,
+                hlines: Vec::new(),
+                marks: Vec::new(),
+                equal_aspect: false,
+            },
+        )?);
+    }
+    if let Some((hname, h)) = &height {
+        let (hc, hi) = groups(h, 12);
+        let mut series = Vec::new();
+        match &speed {
+            Some((_, s)) => {
+                let (sc, si) = groups(s, 5);
+                for (g, centre) in sc.iter().enumerate() {
+                    let pts = means(&hc, &hi, &skips, |r| ok(r) && si[r] == Some(g));
+                    if !pts.is_empty() {
+                        series.push(Series {
+                            name: format!("{centre:.2} m/s"),
+                            points: pts,
+                        });
+                    }
+                }
+            }
+            None => series.push(Series {
+                name: "mean".into(),
+                points: means(&hc, &hi, &skips, ok),
+            }),
+        }
+        files.extend(write(
+            dir,
+            "skips_vs_height",
+            &Chart {
+                title: "Skips against the release height",
+                x_label: &format!("{hname} (m)"),
+                y_label: "mean skips",
+                series,
+                hlines: Vec::new(),
+                marks: Vec::new(),
+                equal_aspect: false,
+            },
+        )?);
+    }
+    if let (Some((sname, s)), Some((aname, a))) = (&speed, &attack) {
+        let (sc, si) = groups(s, 16);
+        let (ac, ai) = groups(a, 16);
+        let mut cells = vec![vec![(0.0, 0usize); ac.len()]; sc.len()];
+        for r in 0..t.rows.len() {
+            if let (Some(i), Some(j), Some(k)) = (si[r], ai[r], skips[r])
+                && ok(r)
+            {
+                cells[i][j].0 += k;
+                cells[i][j].1 += 1;
+            }
+        }
+        let heat = Heat {
+            title: "Mean skips: release speed x attack angle",
+            x_label: format!("{sname} (m/s)"),
+            y_label: format!("{aname} (deg)"),
+            x: sc,
+            y: ac.iter().map(|a| a.to_degrees()).collect(),
+            cells: cells
+                .iter()
+                .map(|row| {
+                    row.iter()
+                        .map(|c| (c.1 > 0).then(|| c.0 / c.1 as f64))
+                        .collect()
+                })
+                .collect(),
+        };
+        files.extend(write_heat(dir, "skips_heatmap", &heat)?);
+    }
+    Ok(files)
+}
+
+/// A heat map: cell (i, j) at x[i], y[j]; `None` cells are grey.
+pub struct Heat<'a> {
+    pub title: &'a str,
+    pub x_label: String,
+    pub y_label: String,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub cells: Vec<Vec<Option<f64>>>,
+}
+
+fn edges(c: &[f64]) -> Vec<f64> {
+    if c.len() == 1 {
+        return vec![c[0] - 0.5, c[0] + 0.5];
+    }
+    let mut e = vec![c[0] - 0.5 * (c[1] - c[0])];
+    for w in c.windows(2) {
+        e.push(0.5 * (w[0] + w[1]));
+    }
+    let n = c.len();
+    e.push(c[n - 1] + 0.5 * (c[n - 1] - c[n - 2]));
+    e
+}
+
+fn draw_heat<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    h: &Heat,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let (xe, ye) = (edges(&h.x), edges(&h.y));
+    let vmax = h
+        .cells
+        .iter()
+        .flatten()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(*v))
+        .max(1.0);
+    let (main, bar) = root.split_horizontally(860);
+    let mut chart = ChartBuilder::on(&main)
+        .caption(h.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(
+            xe[0]..*xe.last().expect("edges"),
+            ye[0]..*ye.last().expect("edges"),
+        )
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(h.x_label.as_str())
+        .y_desc(h.y_label.as_str())
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(e)?;
+    let colour = |v: f64| ViridisRGB::get_color_normalized(v, 0.0, vmax);
+    for (i, row) in h.cells.iter().enumerate() {
+        for (j, c) in row.iter().enumerate() {
+            let style = match c {
+                Some(v) => colour(*v).filled(),
+                None => RGBColor(200, 200, 200).filled(),
+            };
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(xe[i], ye[j]), (xe[i + 1], ye[j + 1])],
+                    style,
+                )))
+                .map_err(e)?;
+            if let Some(v) = c {
+                let text_colour = if *v > 0.6 * vmax { BLACK } else { WHITE };
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        format!("{v:.1}"),
+                        (h.x[i], h.y[j]),
+                        ("sans-serif", 12).into_font().color(&text_colour),
+                    )))
+                    .map_err(e)?;
+            }
+        }
+    }
+    // colour bar
+    let mut cb = ChartBuilder::on(&bar)
+        .margin_top(50)
+        .margin_bottom(52)
+        .margin_right(40)
+        .y_label_area_size(30)
+        .build_cartesian_2d(0.0..1.0, 0.0..vmax)
+        .map_err(e)?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(e)?;
+    let n = 50;
+    cb.draw_series((0..n).map(|k| {
+        let a = vmax * k as f64 / n as f64;
+        let b = vmax * (k + 1) as f64 / n as f64;
+        Rectangle::new([(0.0, a), (1.0, b)], colour(0.5 * (a + b)).filled())
+    }))
+    .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes `stem.png` and `stem.svg` of a heat map.
+pub fn write_heat(dir: &Path, stem: &str, h: &Heat) -> Result<Vec<PathBuf>, String> {
+    font()?;
+    let png = dir.join(format!("{stem}.png"));
+    let svg = dir.join(format!("{stem}.svg"));
+    draw_heat(BitMapBackend::new(&png, (960, 540)).into_drawing_area(), h)?;
+    draw_heat(SVGBackend::new(&svg, (960, 540)).into_drawing_area(), h)?;
+    Ok(vec![png, svg])
+}

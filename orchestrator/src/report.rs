@@ -21,10 +21,12 @@ fn norm(v: [f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
-/// The report, or `None` when the record is not of the rock-skipping system (no
-/// `planner.phase`, `arm.rock.p[..]`, `arm.rock.v[..]` columns).
+/// The report, or `None` when the record is not of a rock-skipping system (no
+/// `arm.rock.p[..]`, `arm.rock.v[..]` and `water.skips` columns). Without a planner (the
+/// launcher system) the release is the start of the record.
 pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
-    let phase = col(rec, "planner.phase")?;
+    col(rec, "water.skips")?;
+    let phase = col(rec, "planner.phase");
     vec3(rec, 0, "arm.rock.p")?;
     vec3(rec, 0, "arm.rock.v")?;
     let n = rec.times.len();
@@ -34,8 +36,8 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
     // phase timeline
     let mut timeline = Vec::new();
     let mut last = f64::NAN;
-    for i in 0..n {
-        let p = rec.row(i)[phase];
+    for i in (0..n).filter(|_| phase.is_some()) {
+        let p = rec.row(i)[phase?];
         if p != last {
             let name = planner::machine::Phase::SEQUENCE
                 .get(p as usize)
@@ -46,7 +48,10 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
     }
     // the release: the first record after the planner opened the gripper in which the rock is
     // free of the fingers
-    let released = (0..n).find(|&i| rec.row(i)[phase] >= 7.0);
+    let released = match phase {
+        Some(ph) => (0..n).find(|&i| rec.row(i)[ph] >= 7.0),
+        None => Some(0),
+    };
     let grasped = col(rec, "arm.rock.grasped");
     let free = released.and_then(|r| (r..n).find(|&i| grasped.is_none_or(|g| rec.row(i)[g] < 0.5)));
     let planned = if let Some(c) = col(rec, "planner.release.planned_v[1]") {

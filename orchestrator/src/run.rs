@@ -89,8 +89,9 @@ pub struct Scenario {
     pub stop_time: Option<f64>,
     #[serde(default)]
     pub step: StepSpec,
-    /// A Boolean output that ends the run when true (`component.variable`).
-    pub end_when: Option<String>,
+    /// Boolean outputs that end the run when one becomes true (`component.variable`, one
+    /// name or a list).
+    pub end_when: Option<OneOrMany>,
     /// Recorded variables (default: every connected output; a single FMU: its outputs).
     pub outputs: Option<Vec<String>>,
     /// Parameter and start values, `"component.variable" = value`.
@@ -98,7 +99,24 @@ pub struct Scenario {
     pub parameters: toml::Table,
 }
 
-fn toml_value(key: &str, v: &toml::Value) -> Result<Value, String> {
+/// One name or a list of names.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum OneOrMany {
+    One(String),
+    Many(Vec<String>),
+}
+
+impl OneOrMany {
+    pub fn names(&self) -> Vec<String> {
+        match self {
+            OneOrMany::One(s) => vec![s.clone()],
+            OneOrMany::Many(v) => v.clone(),
+        }
+    }
+}
+
+pub(crate) fn toml_value(key: &str, v: &toml::Value) -> Result<Value, String> {
     Ok(match v {
         toml::Value::Float(x) => Value::Real(*x),
         toml::Value::Integer(x) => Value::Integer(*x),
@@ -226,6 +244,83 @@ pub fn execute(
     progress: impl FnMut(f64),
 ) -> Result<(System, Outcome), String> {
     let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
+    let (settings, init_order) = settings(job, &sys, stop_override, step_override, outputs)?;
+    let iterations = initialise(job, &sys, &settings, &init_order)?;
+    let mut rec = master::run(&sys, &settings, progress);
+    let summary = outcome_summary(&sys, job, &settings, &mut rec, iterations);
+    Ok((
+        sys,
+        Outcome {
+            record: rec,
+            summary,
+        },
+    ))
+}
+
+/// Puts every component through initialisation: the system's and the job's parameter
+/// values, then the initial fixed point in `init_order`. Returns the fixed-point iterations.
+pub fn initialise(
+    job: &Job,
+    sys: &System,
+    settings: &Settings,
+    init_order: &[usize],
+) -> Result<usize, String> {
+    sys.enter_initialization(
+        &job.spec,
+        &job.overrides,
+        settings.start,
+        Some(settings.stop),
+    )
+    .map_err(|e| e.to_string())?;
+    sys.exit_initialization(init_order)
+        .map_err(|e| e.to_string())
+}
+
+/// The summary of a finished run, with the rock-skipping report's keys at the top level
+/// when the record has them. A single FMU's recorded names lose the component prefix.
+pub fn outcome_summary(
+    sys: &System,
+    job: &Job,
+    settings: &Settings,
+    rec: &mut Record,
+    iterations: usize,
+) -> serde_json::Value {
+    if job.spec.components.len() == 1 {
+        // one FMU: its variable names, as fmpy records them
+        let prefix = format!("{}.", sys.components[0].name);
+        for n in &mut rec.names {
+            if let Some(s) = n.strip_prefix(&prefix) {
+                *n = s.to_string();
+            }
+        }
+    }
+    let mut summary = summary(sys, job, settings, rec, iterations);
+    if let Some(r) = crate::report::rockskip(sys, rec) {
+        for key in [
+            "skips",
+            "distance_m",
+            "release_planned_mps",
+            "release_achieved_mps",
+            "release_height_m",
+            "attack_angle_deg",
+            "limits_enforced",
+            "robot",
+        ] {
+            summary[key] = r[key].clone();
+        }
+        summary["rockskip"] = r;
+    }
+    summary
+}
+
+/// The run settings of a job on a loaded system, and the initialisation order.
+pub fn settings(
+    job: &Job,
+    sys: &System,
+    stop_override: Option<f64>,
+    step_override: Option<f64>,
+    outputs: &[String],
+) -> Result<(Settings, Vec<usize>), String> {
     let sc = job.scenario.as_ref();
     let st = sc.map(|s| s.step.clone()).unwrap_or_default();
     let start = sc
@@ -299,10 +394,13 @@ pub fn execute(
     let init_order = names(&st.init_order)
         .map_err(|e| format!("step.init_order: {e}"))?
         .unwrap_or_else(|| (0..sys.components.len()).collect());
-    let end_when = match sc.and_then(|s| s.end_when.as_ref()) {
-        Some(p) => Some(sys.variable_path(p).map_err(|e| format!("end_when: {e}"))?),
-        None => None,
-    };
+    let end_when = sc
+        .and_then(|s| s.end_when.as_ref())
+        .map(OneOrMany::names)
+        .unwrap_or_default()
+        .iter()
+        .map(|p| sys.variable_path(p).map_err(|e| format!("end_when: {e}")))
+        .collect::<Result<Vec<_>, _>>()?;
     let single = (job.spec.components.len() == 1).then(|| job.spec.components[0].name.clone());
     let qualified: Vec<String> = outputs
         .iter()
@@ -335,53 +433,18 @@ pub fn execute(
         }
         None => master::connected_outputs(&sys),
     };
-    sys.enter_initialization(&job.spec, &job.overrides, start, Some(stop))
-        .map_err(|e| e.to_string())?;
-    let order_used = order.clone().unwrap_or_else(|| sys.derived_order());
-    let iterations = sys
-        .exit_initialization(&init_order)
-        .map_err(|e| e.to_string())?;
-    let settings = Settings {
-        start,
-        stop,
-        coupling,
-        stepping,
-        order: Some(order_used.clone()),
-        end_when,
-        record,
-    };
-    let mut rec = master::run(&sys, &settings, progress);
-    if job.spec.components.len() == 1 {
-        // one FMU: its variable names, as fmpy records them
-        let prefix = format!("{}.", sys.components[0].name);
-        for n in &mut rec.names {
-            if let Some(s) = n.strip_prefix(&prefix) {
-                *n = s.to_string();
-            }
-        }
-    }
-    let mut summary = summary(&sys, job, &settings, &rec, iterations);
-    if let Some(r) = crate::report::rockskip(&sys, &rec) {
-        for key in [
-            "skips",
-            "distance_m",
-            "release_planned_mps",
-            "release_achieved_mps",
-            "release_height_m",
-            "attack_angle_deg",
-            "limits_enforced",
-            "robot",
-        ] {
-            summary[key] = r[key].clone();
-        }
-        summary["rockskip"] = r;
-    }
+    let order_used = order.unwrap_or_else(|| sys.derived_order());
     Ok((
-        sys,
-        Outcome {
-            record: rec,
-            summary,
+        Settings {
+            start,
+            stop,
+            coupling,
+            stepping,
+            order: Some(order_used),
+            end_when,
+            record,
         },
+        init_order,
     ))
 }
 

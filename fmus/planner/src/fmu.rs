@@ -14,7 +14,7 @@ use models::{ArmModel, DEFAULT_Q0, Scene};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::machine::{Config, Inputs, Machine};
+use crate::machine::{Config, Inputs, Machine, Phase};
 use crate::throw::Request;
 
 /// Value references (unique across types; arrays consecutive).
@@ -42,6 +42,7 @@ pub mod vr {
     pub const FAILED: u32 = 61;
     pub const ATTEMPTS: u32 = 62;
     pub const LOADED: u32 = 63;
+    pub const GAVE_UP: u32 = 64;
     // parameters
     pub const ROBOT: u32 = 70;
     pub const SPEED: u32 = 71;
@@ -143,6 +144,9 @@ pub fn info() -> ModelInfo {
         .depends_on(&none);
     m.integer(ATTEMPTS, "grasp.failures", Output)
         .doc("Failed grasp or drag attempts so far (one is retried)")
+        .depends_on(&none);
+    m.boolean(GAVE_UP, "gave_up", Output)
+        .doc("The arm stopped without throwing: the pick failed or the throw is infeasible (the reason is logged)")
         .depends_on(&none);
     m.boolean(LOADED, "loaded", Output)
         .doc("At rest at the load-up posture, holding the rock, waiting for hold_at_load_up to clear")
@@ -336,6 +340,10 @@ impl Model for PlannerFmu {
         out.set_boolean(FAILED, m.failure.is_some());
         out.set_integer(ATTEMPTS, m.attempts as i32);
         out.set_boolean(LOADED, m.loaded());
+        out.set_boolean(
+            GAVE_UP,
+            m.phase() == Phase::Idle && m.release_time.is_none(),
+        );
         Ok(())
     }
 

@@ -1,0 +1,943 @@
+//! `skipsim sweep`: many throws of one scenario over a design of parameter values, in
+//! parallel, into one table.
+//!
+//! A sweep file (TOML) names a base scenario, the factors (FMU variables, or the launcher's
+//! `launch.*` pseudo-factors) with their levels or ranges, and the design:
+//!
+//! - `grid`: every combination of the levels (a range `{ min, max, levels }` gives evenly
+//!   spaced levels);
+//! - `random`: `samples` points, each factor drawn uniformly from its range or levels
+//!   (ChaCha8 seeded with `seed`: the same design on every machine and in every shard).
+//!
+//! Branching: with `[branch]`, the base scenario runs once with the `hold` values (e.g. the
+//! planner's `hold_at_load_up`) until the Boolean output `when` becomes true (the arm at rest
+//! at the load-up posture); every component's state is then saved (fmi2GetFMUstate) and
+//! serialised, and every throw starts from it: the state is restored, the point's values and
+//! the `go` values set, and the throw runs for `throw_time`. That is only valid when every
+//! factor is a tunable parameter (FMI variability `tunable`); otherwise each point runs the
+//! whole scenario and the sweep says why.
+//!
+//! Workers: one thread per core (`--jobs`), each with its own instances of every FMU (the
+//! FMUs keep no global state), taking the next point from a shared counter. `--shard i/n`
+//! runs the points with index `k % n == i - 1`; `skipsim merge` joins shard tables.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use clap::Args;
+use rand::{Rng, SeedableRng};
+use serde::Deserialize;
+
+use crate::master::{self, End, Settings};
+use crate::run::{self, Job, OneOrMany};
+use crate::ssp::Value;
+use crate::system::System;
+
+#[derive(Debug, Clone, Args)]
+pub struct SweepArgs {
+    /// The sweep file (TOML).
+    pub file: PathBuf,
+    /// Output directory (sweep.csv, sweep.json, plots).
+    #[arg(long, default_value = "results/sweep")]
+    pub out: PathBuf,
+    /// Run only shard i of n (1-based): the points with index k % n == i - 1.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Override the design's number of random samples.
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct MergeArgs {
+    /// Shard tables (sweep.csv of each shard).
+    pub tables: Vec<PathBuf>,
+    /// Output directory of the merged table and its plots.
+    #[arg(long, default_value = "results/sweep")]
+    pub out: PathBuf,
+}
+
+/// The sweep file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    pub description: Option<String>,
+    /// The base scenario, relative to the sweep file.
+    pub scenario: PathBuf,
+    #[serde(default)]
+    pub design: Design,
+    /// Points of a random design.
+    pub samples: Option<usize>,
+    #[serde(default)]
+    pub seed: u64,
+    pub branch: Option<Branch>,
+    /// Simulated time per throw after the branch point (s); default: to the stop time.
+    pub throw_time: Option<f64>,
+    /// More end conditions, on top of the scenario's.
+    pub end_when: Option<OneOrMany>,
+    /// Base values of the launcher pseudo-factors (`launch.*`).
+    pub launch: Option<Launch>,
+    /// Factor name -> a list of levels, or `{ min, max, levels }`.
+    pub factors: toml::Table,
+    /// More fixed values on top of the scenario's.
+    #[serde(default)]
+    pub parameters: toml::Table,
+}
+
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Design {
+    #[default]
+    Grid,
+    Random,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Branch {
+    /// Boolean output at which the state is saved.
+    pub when: String,
+    /// Values set on the base run (e.g. `"planner.hold_at_load_up" = true`).
+    #[serde(default)]
+    pub hold: toml::Table,
+    /// Values set at every branch before stepping (e.g. `"planner.hold_at_load_up" = false`).
+    #[serde(default)]
+    pub go: toml::Table,
+}
+
+/// A launcher throw (the arm FMU's `rock_only` scene): the rock's centre at `height` above
+/// the water, moving at `speed` along `heading` and `angle` below the horizontal, its face
+/// pitched `attack` (leading edge up) and spinning at `spin` about its axis. SI units (m,
+/// m/s, rad, rad/s).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Launch {
+    pub speed: f64,
+    pub angle: f64,
+    pub attack: f64,
+    pub spin: f64,
+    pub height: f64,
+    pub heading: f64,
+}
+
+impl Default for Launch {
+    fn default() -> Self {
+        Launch {
+            speed: 3.0,
+            angle: 20f64.to_radians(),
+            attack: 20f64.to_radians(),
+            spin: 0.0,
+            height: 0.1,
+            heading: 0.0,
+        }
+    }
+}
+
+impl Launch {
+    /// Sets the field of a `launch.*` name.
+    fn set(&mut self, name: &str, x: f64) -> Result<(), String> {
+        match name {
+            "launch.speed" => self.speed = x,
+            "launch.angle" => self.angle = x,
+            "launch.attack" => self.attack = x,
+            "launch.spin" => self.spin = x,
+            "launch.height" => self.height = x,
+            "launch.heading" => self.heading = x,
+            _ => {
+                return Err(format!(
+                    "`{name}`: the launcher's factors are launch.speed, launch.angle, launch.attack, launch.spin, launch.height, launch.heading"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The rock's initial state: position, quaternion (w, x, y, z), velocity, angular
+    /// velocity.
+    pub fn state(&self) -> ([f64; 3], [f64; 4], [f64; 3], [f64; 3]) {
+        let (sh, ch) = self.heading.sin_cos();
+        let (sa, ca) = self.angle.sin_cos();
+        let v = [self.speed * ca * ch, self.speed * ca * sh, -self.speed * sa];
+        // face normal pitched back by the attack angle (leading edge up): Rz(heading) Ry(-attack)
+        let half_h = 0.5 * self.heading;
+        let half_a = -0.5 * self.attack;
+        let (qz, qy) = (
+            [half_h.cos(), 0.0, 0.0, half_h.sin()],
+            [half_a.cos(), 0.0, half_a.sin(), 0.0],
+        );
+        let q = quat_mul(qz, qy);
+        let n = [
+            -self.attack.sin() * ch,
+            -self.attack.sin() * sh,
+            self.attack.cos(),
+        ];
+        let w = n.map(|c| self.spin * c);
+        ([0.0, 0.0, self.height], q, v, w)
+    }
+
+    /// The arm FMU's parameter values of this throw.
+    pub fn parameters(&self) -> Vec<(String, Value)> {
+        let (p, q, v, w) = self.state();
+        let mut out = Vec::new();
+        for (name, vals) in [
+            ("arm.rock.p0", &p[..]),
+            ("arm.rock.quat0", &q[..]),
+            ("arm.rock.v0", &v[..]),
+            ("arm.rock.w0", &w[..]),
+        ] {
+            for (i, x) in vals.iter().enumerate() {
+                out.push((format!("{name}[{}]", i + 1), Value::Real(*x)));
+            }
+        }
+        out
+    }
+}
+
+fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// One factor's levels or range.
+#[derive(Debug, Clone)]
+pub enum Factor {
+    Levels(Vec<Value>),
+    Range {
+        min: f64,
+        max: f64,
+        levels: Option<usize>,
+    },
+}
+
+fn number(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Float(x) => Some(*x),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+fn factor(name: &str, v: &toml::Value) -> Result<Factor, String> {
+    match v {
+        toml::Value::Array(a) if !a.is_empty() => Ok(Factor::Levels(
+            a.iter()
+                .map(|x| run::toml_value(name, x))
+                .collect::<Result<_, _>>()?,
+        )),
+        toml::Value::Table(t) => {
+            for k in t.keys() {
+                if !["min", "max", "levels"].contains(&k.as_str()) {
+                    return Err(format!(
+                        "factor `{name}`: unknown key `{k}` (expected min, max, levels)"
+                    ));
+                }
+            }
+            let get = |k: &str| {
+                t.get(k)
+                    .and_then(number)
+                    .ok_or_else(|| format!("factor `{name}`: `{k}` must be a number"))
+            };
+            let (min, max) = (get("min")?, get("max")?);
+            if !(min.is_finite() && max.is_finite() && min <= max) {
+                return Err(format!("factor `{name}`: min {min} > max {max}"));
+            }
+            let levels = match t.get("levels") {
+                Some(toml::Value::Integer(n)) if *n >= 1 => Some(*n as usize),
+                Some(other) => {
+                    return Err(format!(
+                        "factor `{name}`: levels must be a positive integer, not {other}"
+                    ));
+                }
+                None => None,
+            };
+            Ok(Factor::Range { min, max, levels })
+        }
+        other => Err(format!(
+            "factor `{name}`: expected a non-empty list of levels or {{ min, max, levels }}, got {other}"
+        )),
+    }
+}
+
+fn grid_levels(name: &str, f: &Factor) -> Result<Vec<Value>, String> {
+    match f {
+        Factor::Levels(l) => Ok(l.clone()),
+        Factor::Range { min, max, levels } => {
+            let n = levels.ok_or_else(|| {
+                format!("factor `{name}`: a grid needs `levels` for a range (or a list)")
+            })?;
+            Ok((0..n)
+                .map(|i| {
+                    let s = if n == 1 {
+                        0.5
+                    } else {
+                        i as f64 / (n - 1) as f64
+                    };
+                    Value::Real(min + s * (max - min))
+                })
+                .collect())
+        }
+    }
+}
+
+/// The points of a design: one value per factor (in `names` order).
+pub fn design_points(
+    names: &[String],
+    factors: &[Factor],
+    design: Design,
+    samples: usize,
+    seed: u64,
+) -> Result<Vec<Vec<Value>>, String> {
+    match design {
+        Design::Grid => {
+            let levels: Vec<Vec<Value>> = names
+                .iter()
+                .zip(factors)
+                .map(|(n, f)| grid_levels(n, f))
+                .collect::<Result<_, _>>()?;
+            let mut points = vec![Vec::new()];
+            for l in &levels {
+                let mut next = Vec::with_capacity(points.len() * l.len());
+                for p in &points {
+                    for x in l {
+                        let mut q = p.clone();
+                        q.push(x.clone());
+                        next.push(q);
+                    }
+                }
+                points = next;
+            }
+            Ok(points)
+        }
+        Design::Random => {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            Ok((0..samples)
+                .map(|_| {
+                    factors
+                        .iter()
+                        .map(|f| match f {
+                            Factor::Levels(l) => l[rng.random_range(0..l.len())].clone(),
+                            Factor::Range { min, max, .. } => {
+                                Value::Real(min + (max - min) * rng.random::<f64>())
+                            }
+                        })
+                        .collect()
+                })
+                .collect())
+        }
+    }
+}
+
+/// Parses `i/n` (1-based).
+pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("--shard `{s}`: expected i/n with 1 <= i <= n");
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if i == 0 || n == 0 || i > n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// The columns every sweep table has after the index and the factors.
+pub const RESULT_COLUMNS: [&str; 13] = [
+    "status",
+    "end",
+    "skips",
+    "distance_m",
+    "release_planned_mps",
+    "release_achieved_mps",
+    "release_height_m",
+    "first_impact_angle_deg",
+    "first_attack_angle_deg",
+    "contacts",
+    "plan_ok",
+    "sim_s",
+    "wall_s",
+];
+
+/// One throw's result row (values as written).
+fn result_row(
+    summary_end: &End,
+    report: Option<&serde_json::Value>,
+    plan_ok: Option<bool>,
+    sim_s: f64,
+    wall_s: f64,
+) -> Vec<String> {
+    let (status, end) = match summary_end {
+        End::StopTime => ("ok", "stop time".to_string()),
+        End::Condition(c) => ("ok", c.clone()),
+        End::Failed(f) => ("failed", f.clone()),
+    };
+    let status = if plan_ok == Some(false) && status == "ok" {
+        "no-throw"
+    } else {
+        status
+    };
+    let f = |k: &str| {
+        report
+            .and_then(|r| r[k].as_f64())
+            .map_or(String::new(), |x| format!("{x}"))
+    };
+    let first = report.and_then(|r| r["contacts"].as_array().and_then(|c| c.first().cloned()));
+    let fc = |k: &str| {
+        first
+            .as_ref()
+            .and_then(|c| c[k].as_f64())
+            .map_or(String::new(), |x| format!("{x}"))
+    };
+    let contacts = report
+        .and_then(|r| r["contacts"].as_array().map(Vec::len))
+        .map_or(String::new(), |n| n.to_string());
+    vec![
+        status.to_string(),
+        end.replace([',', '\n'], ";"),
+        report
+            .and_then(|r| r["skips"].as_i64())
+            .map_or(String::new(), |s| s.to_string()),
+        f("distance_m"),
+        f("release_planned_mps"),
+        f("release_achieved_mps"),
+        f("release_height_m"),
+        fc("impact_angle_deg"),
+        fc("attack_angle_deg"),
+        contacts,
+        plan_ok.map_or(String::new(), |b| b.to_string()),
+        format!("{sim_s}"),
+        format!("{wall_s}"),
+    ]
+}
+
+/// A loaded sweep: the base job, the factors and the points.
+pub struct Sweep {
+    pub spec: SweepSpec,
+    pub job: Job,
+    pub names: Vec<String>,
+    pub points: Vec<Vec<Value>>,
+    /// Why the throws do not branch from a saved state (None: they do).
+    pub no_branch: Option<String>,
+    extra_end: Vec<String>,
+    hold: Vec<(String, Value)>,
+    go: Vec<(String, Value)>,
+}
+
+fn table_values(t: &toml::Table) -> Result<Vec<(String, Value)>, String> {
+    t.iter()
+        .map(|(k, v)| Ok((k.clone(), run::toml_value(k, v)?)))
+        .collect()
+}
+
+impl Sweep {
+    /// Reads the sweep file and its scenario and lays out the design.
+    pub fn load(file: &Path, samples: Option<usize>) -> Result<Sweep, String> {
+        let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
+        let spec: SweepSpec =
+            toml::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
+        let at = |e: String| format!("{}: {e}", file.display());
+        let scenario = file.parent().unwrap_or(Path::new(".")).join(&spec.scenario);
+        let mut job = run::job(&scenario, &[])?;
+        job.overrides
+            .extend(table_values(&spec.parameters).map_err(at)?);
+        let names: Vec<String> = spec.factors.keys().cloned().collect();
+        if names.is_empty() {
+            return Err(at("no factors".into()));
+        }
+        let factors: Vec<Factor> = spec
+            .factors
+            .iter()
+            .map(|(k, v)| factor(k, v))
+            .collect::<Result<_, _>>()
+            .map_err(at)?;
+        let samples = samples.or(spec.samples);
+        if spec.design == Design::Random && samples.is_none() {
+            return Err(at("a random design needs `samples`".into()));
+        }
+        let points = design_points(
+            &names,
+            &factors,
+            spec.design,
+            samples.unwrap_or(0),
+            spec.seed,
+        )
+        .map_err(at)?;
+        let (hold, go) = match &spec.branch {
+            Some(b) => (
+                table_values(&b.hold).map_err(at)?,
+                table_values(&b.go).map_err(at)?,
+            ),
+            None => (Vec::new(), Vec::new()),
+        };
+        let launch = names.iter().any(|n| n.starts_with("launch.")) || spec.launch.is_some();
+        let no_branch = if spec.branch.is_none() {
+            Some("the sweep has no [branch]".to_string())
+        } else if launch {
+            Some("the launch.* factors set the rock's initial state".to_string())
+        } else {
+            None
+        };
+        let extra_end = spec
+            .end_when
+            .as_ref()
+            .map(OneOrMany::names)
+            .unwrap_or_default();
+        let mut sweep = Sweep {
+            spec,
+            job,
+            names,
+            points,
+            no_branch,
+            extra_end,
+            hold,
+            go,
+        };
+        // check every name against the system once, and whether branching is valid
+        let sys = System::load(&sweep.job.spec).map_err(|e| e.to_string())?;
+        for n in &sweep.names {
+            if n.starts_with("launch.") {
+                Launch::default().set(n, 0.0).map_err(at)?;
+                continue;
+            }
+            let var = sys
+                .variable_path(n)
+                .map_err(|e| at(format!("factor: {e}")))?;
+            if sweep.no_branch.is_none() {
+                let c = &sys.components[var.component];
+                let local = n.split_once('.').map_or("", |x| x.1);
+                let variability = c
+                    .description()
+                    .model_variables
+                    .variables
+                    .iter()
+                    .find(|v| v.name == local)
+                    .map(|v| v.variability().to_string())
+                    .unwrap_or_default();
+                if variability != "tunable" {
+                    sweep.no_branch = Some(format!(
+                        "`{n}` is not a tunable parameter (variability {variability}): every throw runs the whole scenario"
+                    ));
+                }
+            }
+        }
+        if let Some(b) = &sweep.spec.branch {
+            sys.variable_path(&b.when)
+                .map_err(|e| at(format!("branch.when: {e}")))?;
+        }
+        for n in &sweep.extra_end {
+            sys.variable_path(n)
+                .map_err(|e| at(format!("end_when: {e}")))?;
+        }
+        Ok(sweep)
+    }
+
+    /// The values of point `k`: the launcher's initial state or the factor values.
+    fn point_values(&self, k: usize) -> Result<Vec<(String, Value)>, String> {
+        let mut launch = self.spec.launch.unwrap_or_default();
+        let mut uses_launch = self.spec.launch.is_some();
+        let mut out = Vec::new();
+        for (n, v) in self.names.iter().zip(&self.points[k]) {
+            if n.starts_with("launch.") {
+                let x = match v {
+                    Value::Real(x) => *x,
+                    Value::Integer(i) => *i as f64,
+                    other => return Err(format!("`{n}` = {other}: not a number")),
+                };
+                launch.set(n, x)?;
+                uses_launch = true;
+            } else {
+                out.push((n.clone(), v.clone()));
+            }
+        }
+        if uses_launch {
+            out.extend(launch.parameters());
+        }
+        Ok(out)
+    }
+}
+
+/// A worker's system, ready to run throws.
+struct Worker {
+    sys: System,
+    settings: Settings,
+    init_order: Vec<usize>,
+    fresh: bool,
+}
+
+fn with_extra_end(sys: &System, settings: &mut Settings, extra: &[String]) -> Result<(), String> {
+    for n in extra {
+        settings.end_when.push(sys.variable_path(n)?);
+    }
+    Ok(())
+}
+
+impl Worker {
+    fn new(sweep: &Sweep) -> Result<Worker, String> {
+        let sys = System::load(&sweep.job.spec).map_err(|e| e.to_string())?;
+        let (mut settings, init_order) = run::settings(&sweep.job, &sys, None, None, &[])?;
+        with_extra_end(&sys, &mut settings, &sweep.extra_end)?;
+        Ok(Worker {
+            sys,
+            settings,
+            init_order,
+            fresh: true,
+        })
+    }
+
+    /// Initialises every component with the job's values and `extra`.
+    fn initialise(&mut self, job: &Job, extra: &[(String, Value)]) -> Result<(), String> {
+        if !self.fresh {
+            for c in &self.sys.components {
+                c.instance.reset().map_err(|e| format!("{}: {e}", c.name))?;
+            }
+        }
+        self.fresh = false;
+        let mut values = job.overrides.clone();
+        values.extend_from_slice(extra);
+        self.sys
+            .enter_initialization(
+                &job.spec,
+                &values,
+                self.settings.start,
+                Some(self.settings.stop),
+            )
+            .map_err(|e| e.to_string())?;
+        self.sys
+            .exit_initialization(&self.init_order)
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    }
+
+    fn restore(&self, states: &[Vec<u8>]) -> Result<(), String> {
+        for (c, bytes) in self.sys.components.iter().zip(states) {
+            let s = c
+                .instance
+                .deserialize_state(bytes)
+                .map_err(|e| format!("{}: {e}", c.name))?;
+            c.instance
+                .set_state(&s)
+                .map_err(|e| format!("{}: {e}", c.name))?;
+        }
+        Ok(())
+    }
+
+    fn result(&self, rec: &master::Record, wall: f64) -> Vec<String> {
+        let report = crate::report::rockskip(&self.sys, rec);
+        let plan_ok = self
+            .sys
+            .variable_path("planner.plan.ok")
+            .ok()
+            .and_then(|v| self.sys.get_f64(&v).ok())
+            .map(|x| x > 0.5);
+        result_row(
+            &rec.end,
+            report.as_ref(),
+            plan_ok,
+            rec.end_time - rec.times.first().copied().unwrap_or(0.0),
+            wall,
+        )
+    }
+}
+
+/// The base run up to the branch point: the time and every component's serialised state.
+pub struct BranchPoint {
+    pub time: f64,
+    pub states: Vec<Vec<u8>>,
+    pub wall_s: f64,
+}
+
+fn branch_point(sweep: &Sweep) -> Result<BranchPoint, String> {
+    let b = sweep.spec.branch.as_ref().expect("branch");
+    let mut w = Worker::new(sweep)?;
+    w.initialise(&sweep.job, &sweep.hold)?;
+    let mut settings = w.settings.clone();
+    settings.end_when = vec![w.sys.variable_path(&b.when)?];
+    settings.record = Vec::new();
+    let rec = master::run(&w.sys, &settings, |_| {});
+    match &rec.end {
+        End::Condition(_) => {}
+        End::StopTime => {
+            return Err(format!(
+                "the base run reached its stop time {} s without `{}` becoming true",
+                settings.stop, b.when
+            ));
+        }
+        End::Failed(f) => return Err(format!("the base run failed before the branch point: {f}")),
+    }
+    let mut states = Vec::new();
+    for c in &w.sys.components {
+        let s = c
+            .instance
+            .get_state()
+            .map_err(|e| format!("{}: {e}", c.name))?;
+        states.push(
+            c.instance
+                .serialize_state(&s)
+                .map_err(|e| format!("{}: {e}", c.name))?,
+        );
+    }
+    Ok(BranchPoint {
+        time: rec.end_time,
+        states,
+        wall_s: rec.wall_s,
+    })
+}
+
+/// A finished sweep (or shard).
+pub struct Table {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+/// What a sweep did.
+pub struct Outcome {
+    pub table: Table,
+    pub wall_s: f64,
+    pub throws: usize,
+    pub branch: Option<BranchPoint>,
+    pub workers: usize,
+}
+
+/// Runs the points of `shard` (i, n) on `jobs` workers; `progress` is called after each
+/// throw with the number done.
+pub fn execute(
+    sweep: &Sweep,
+    shard: (usize, usize),
+    jobs: usize,
+    progress: impl Fn(usize) + Sync,
+) -> Result<Outcome, String> {
+    let wall = Instant::now();
+    let indices: Vec<usize> = (0..sweep.points.len())
+        .filter(|k| k % shard.1 == shard.0 - 1)
+        .collect();
+    let branch = match sweep.no_branch {
+        None => Some(branch_point(sweep)?),
+        Some(_) => None,
+    };
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let rows: Mutex<Vec<(usize, Vec<String>)>> = Mutex::new(Vec::new());
+    let first_error: Mutex<Option<String>> = Mutex::new(None);
+    let workers = jobs.max(1).min(indices.len().max(1));
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| {
+                let mut w = match Worker::new(sweep) {
+                    Ok(w) => w,
+                    Err(e) => {
+                        first_error.lock().expect("lock").get_or_insert(e);
+                        return;
+                    }
+                };
+                if branch.is_some()
+                    && let Err(e) = w.initialise(&sweep.job, &sweep.hold)
+                {
+                    first_error.lock().expect("lock").get_or_insert(e);
+                    return;
+                }
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&k) = indices.get(i) else { break };
+                    let t0 = Instant::now();
+                    let row = throw(sweep, &mut w, branch.as_ref(), k);
+                    let wall_s = t0.elapsed().as_secs_f64();
+                    let cells = match row {
+                        Ok(rec) => w.result(&rec, wall_s),
+                        Err(e) => result_row(&End::Failed(e), None, None, 0.0, wall_s),
+                    };
+                    let mut line = vec![k.to_string()];
+                    line.extend(sweep.points[k].iter().map(value_cell));
+                    line.extend(cells);
+                    rows.lock().expect("lock").push((k, line));
+                    progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+                }
+            });
+        }
+    });
+    if let Some(e) = first_error.into_inner().expect("lock") {
+        return Err(e);
+    }
+    let mut rows = rows.into_inner().expect("lock");
+    rows.sort_by_key(|r| r.0);
+    let mut header = vec!["index".to_string()];
+    header.extend(sweep.names.iter().cloned());
+    header.extend(RESULT_COLUMNS.iter().map(|s| s.to_string()));
+    Ok(Outcome {
+        throws: rows.len(),
+        table: Table {
+            header,
+            rows: rows.into_iter().map(|r| r.1).collect(),
+        },
+        wall_s: wall.elapsed().as_secs_f64(),
+        branch,
+        workers,
+    })
+}
+
+fn value_cell(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// One throw: from the saved state, or the whole scenario.
+fn throw(
+    sweep: &Sweep,
+    w: &mut Worker,
+    branch: Option<&BranchPoint>,
+    k: usize,
+) -> Result<master::Record, String> {
+    let values = sweep.point_values(k)?;
+    let mut settings = w.settings.clone();
+    match branch {
+        Some(b) => {
+            w.restore(&b.states)?;
+            w.sys.apply(&values).map_err(|e| e.to_string())?;
+            w.sys.apply(&sweep.go).map_err(|e| e.to_string())?;
+            settings.start = b.time;
+            if let Some(t) = sweep.spec.throw_time {
+                settings.stop = settings.stop.min(b.time + t);
+            }
+        }
+        None => {
+            w.initialise(&sweep.job, &values)?;
+            if let Some(t) = sweep.spec.throw_time {
+                settings.stop = settings.stop.min(settings.start + t);
+            }
+        }
+    }
+    Ok(master::run(&w.sys, &settings, |_| {}))
+}
+
+/// Writes `sweep.csv`.
+pub fn write_table(path: &Path, t: &Table) -> Result<(), String> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    w.write_record(&t.header).map_err(|e| e.to_string())?;
+    for r in &t.rows {
+        w.write_record(r).map_err(|e| e.to_string())?;
+    }
+    w.flush().map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Reads a sweep table.
+pub fn read_table(path: &Path) -> Result<Table, String> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let header: Vec<String> = r
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    if header.first().map(String::as_str) != Some("index") {
+        return Err(format!(
+            "{}: not a sweep table (no index column)",
+            path.display()
+        ));
+    }
+    let mut rows = Vec::new();
+    for rec in r.records() {
+        let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+        rows.push(rec.iter().map(str::to_string).collect());
+    }
+    Ok(Table { header, rows })
+}
+
+/// Joins shard tables: the same columns, no index twice; sorted by index. Missing indices
+/// (a shard not run) are reported, not invented.
+pub fn merge(tables: &[Table]) -> Result<(Table, Vec<usize>), String> {
+    let first = tables.first().ok_or("no tables to merge")?;
+    let mut rows: Vec<(usize, Vec<String>)> = Vec::new();
+    for (i, t) in tables.iter().enumerate() {
+        if t.header != first.header {
+            return Err(format!(
+                "table {} has other columns than table 1: {:?} vs {:?}",
+                i + 1,
+                t.header,
+                first.header
+            ));
+        }
+        for r in &t.rows {
+            let k: usize = r[0]
+                .parse()
+                .map_err(|_| format!("table {}: bad index `{}`", i + 1, r[0]))?;
+            rows.push((k, r.clone()));
+        }
+    }
+    rows.sort_by_key(|r| r.0);
+    for w in rows.windows(2) {
+        if w[0].0 == w[1].0 {
+            return Err(format!(
+                "index {} appears twice (overlapping shards)",
+                w[0].0
+            ));
+        }
+    }
+    let max = rows.last().map_or(0, |r| r.0);
+    let present: std::collections::HashSet<usize> = rows.iter().map(|r| r.0).collect();
+    let missing = (0..=max).filter(|k| !present.contains(k)).collect();
+    Ok((
+        Table {
+            header: first.header.clone(),
+            rows: rows.into_iter().map(|r| r.1).collect(),
+        },
+        missing,
+    ))
+}
+
+/// A numeric column of a table (None where empty or not a number).
+pub fn column(t: &Table, name: &str) -> Option<Vec<Option<f64>>> {
+    let c = t.header.iter().position(|h| h == name)?;
+    Some(t.rows.iter().map(|r| r[c].parse::<f64>().ok()).collect())
+}
+
+/// The best throw: most skips, then the longest distance.
+pub fn best(t: &Table) -> Option<usize> {
+    let skips = column(t, "skips")?;
+    let dist = column(t, "distance_m")?;
+    (0..t.rows.len())
+        .filter(|&i| skips[i].is_some())
+        .max_by(|&a, &b| {
+            let ka = (skips[a].unwrap_or(0.0), dist[a].unwrap_or(0.0));
+            let kb = (skips[b].unwrap_or(0.0), dist[b].unwrap_or(0.0));
+            ka.partial_cmp(&kb).unwrap_or(std::cmp::Ordering::Equal)
+        })
+}
+
+/// Writes the table, its JSON summary and plots into `dir`.
+pub fn write(dir: &Path, t: &Table, mut info: serde_json::Value) -> Result<Vec<PathBuf>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    write_table(&dir.join("sweep.csv"), t)?;
+    if let Some(b) = best(t) {
+        let obj: serde_json::Map<String, serde_json::Value> = t
+            .header
+            .iter()
+            .zip(&t.rows[b])
+            .map(|(h, v)| (h.clone(), serde_json::json!(v)))
+            .collect();
+        info["best"] = serde_json::Value::Object(obj);
+    }
+    let status = t.header.iter().position(|h| h == "status");
+    if let Some(s) = status {
+        let count = |x: &str| t.rows.iter().filter(|r| r[s] == x).count();
+        info["ok"] = serde_json::json!(count("ok"));
+        info["no_throw"] = serde_json::json!(count("no-throw"));
+        info["failed"] = serde_json::json!(count("failed"));
+    }
+    let json = serde_json::to_string_pretty(&info).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("sweep.json"), json + "\n")
+        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    crate::plots::sweep(dir, t)
+}
