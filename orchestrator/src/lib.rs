@@ -10,9 +10,11 @@
 //! - [`plan`]: `skipsim plan`;
 //! - [`describe`], [`check`]: `skipsim info` and `skipsim check`.
 
+pub mod accuracy;
 pub mod master;
 pub mod plan;
 pub mod plots;
+pub mod reference;
 pub mod report;
 pub mod run;
 pub mod ssp;

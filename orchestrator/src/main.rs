@@ -39,6 +39,13 @@ enum Command {
     Sweep(orchestrator::sweep::SweepArgs),
     /// Join the sweep.csv tables of shards into one table with its plots.
     Merge(orchestrator::sweep::MergeArgs),
+    /// Launcher throws: the co-simulation against the monolithic RK4 reference over a grid
+    /// of speeds and angles, and the convergence with the communication step (fixed and
+    /// adaptive); writes CSV and plots.
+    Accuracy(orchestrator::accuracy::AccuracyArgs),
+    /// Clanet et al.'s disc: the least speed that skips against the attack angle, per water
+    /// model; writes CSV and a plot.
+    Clanet(orchestrator::accuracy::ClanetArgs),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +74,12 @@ fn main() -> ExitCode {
         Command::Run(args) => return run(&args),
         Command::Sweep(args) => return report(sweep(&args)),
         Command::Merge(args) => return report(merge(&args)),
+        Command::Accuracy(args) => {
+            return report(study(|p| orchestrator::accuracy::accuracy(&args, p)));
+        }
+        Command::Clanet(args) => {
+            return report(study(|p| orchestrator::accuracy::clanet(&args, p)));
+        }
         Command::Plan(args) => {
             return match orchestrator::plan::run(&args) {
                 Ok(json) => {
@@ -312,4 +325,16 @@ fn report(r: Result<(), String>) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Runs a study with a spinner showing what it does, and prints its result lines.
+fn study(f: impl FnOnce(&dyn Fn(&str)) -> Result<Vec<String>, String>) -> Result<(), String> {
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let lines = f(&|m: &str| bar.set_message(m.to_string()));
+    bar.finish_and_clear();
+    for l in lines? {
+        println!("{l}");
+    }
+    Ok(())
 }

@@ -647,3 +647,60 @@ pub fn write_heat(dir: &Path, stem: &str, h: &Heat) -> Result<Vec<PathBuf>, Stri
     draw_heat(SVGBackend::new(&svg, (960, 540)).into_drawing_area(), h)?;
     Ok(vec![png, svg])
 }
+
+/// The convergence plot: relative distance error against the (mean) communication step,
+/// both on log10 axes, for fixed and adaptive stepping.
+pub fn convergence(
+    dir: &Path,
+    fixed: &[(f64, f64)],
+    adaptive: &[(f64, f64)],
+) -> Result<Vec<PathBuf>, String> {
+    let log = |p: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        p.iter().map(|(x, y)| (x.log10(), y.log10())).collect()
+    };
+    write(
+        dir,
+        "convergence",
+        &Chart {
+            title: "Co-simulation error against the communication step (launcher, 6 m/s)",
+            x_label: "log10 of the (mean) communication step (s)",
+            y_label: "log10 |distance error| (relative to RK4)",
+            series: vec![
+                Series {
+                    name: "fixed step".into(),
+                    points: log(fixed),
+                },
+                Series {
+                    name: "adaptive (mean step)".into(),
+                    points: log(adaptive),
+                },
+            ],
+            hlines: vec![(-2.0, "1 %".into())],
+            marks: Vec::new(),
+            equal_aspect: false,
+        },
+    )
+}
+
+/// The least speed that skips against the attack angle, per water model.
+pub fn clanet(dir: &Path, models: &[(String, Vec<(f64, f64)>)]) -> Result<Vec<PathBuf>, String> {
+    write(
+        dir,
+        "clanet",
+        &Chart {
+            title: "Least speed that skips: Clanet's disc (r 2.5 cm, 2.75 mm Al, 65 rev/s, impact 20 deg)",
+            x_label: "attack angle (deg)",
+            y_label: "least skipping speed (m/s)",
+            series: models
+                .iter()
+                .map(|(n, p)| Series {
+                    name: n.clone(),
+                    points: p.clone(),
+                })
+                .collect(),
+            hlines: vec![(2.5, "Clanet et al. 2004: about 2.5 m/s at 20 deg".into())],
+            marks: Vec::new(),
+            equal_aspect: false,
+        },
+    )
+}

@@ -431,7 +431,7 @@ pub fn settings(
             }
             v
         }
-        None => master::connected_outputs(&sys),
+        None => master::connected_outputs(sys),
     };
     let order_used = order.unwrap_or_else(|| sys.derived_order());
     Ok((

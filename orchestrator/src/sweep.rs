@@ -941,3 +941,125 @@ pub fn write(dir: &Path, t: &Table, mut info: serde_json::Value) -> Result<Vec<P
         .map_err(|e| format!("{}: {e}", dir.display()))?;
     crate::plots::sweep(dir, t)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn factors(t: &str) -> (Vec<String>, Vec<Factor>) {
+        let table: toml::Table = toml::from_str(t).unwrap();
+        let names = table.keys().cloned().collect();
+        let f = table.iter().map(|(k, v)| factor(k, v).unwrap()).collect();
+        (names, f)
+    }
+
+    #[test]
+    fn a_grid_is_every_combination() {
+        let (n, f) =
+            factors("a = [1.0, 2.0]\nb = { min = 0.0, max = 1.0, levels = 3 }\nc = [\"x\"]");
+        let p = design_points(&n, &f, Design::Grid, 0, 0).unwrap();
+        assert_eq!(p.len(), 6);
+        assert_eq!(
+            p[0],
+            vec![
+                Value::Real(1.0),
+                Value::Real(0.0),
+                Value::String("x".into())
+            ]
+        );
+        assert_eq!(
+            p[5],
+            vec![
+                Value::Real(2.0),
+                Value::Real(1.0),
+                Value::String("x".into())
+            ]
+        );
+        assert_eq!(p[1][1], Value::Real(0.5));
+        // a range without levels has no grid
+        let (n, f) = factors("b = { min = 0.0, max = 1.0 }");
+        assert!(design_points(&n, &f, Design::Grid, 0, 0).is_err());
+    }
+
+    #[test]
+    fn a_random_design_is_reproducible_and_inside_its_ranges() {
+        let (n, f) = factors("a = { min = 2.0, max = 3.0 }\nb = [1, 2, 3]");
+        let p = design_points(&n, &f, Design::Random, 500, 7).unwrap();
+        assert_eq!(p, design_points(&n, &f, Design::Random, 500, 7).unwrap());
+        assert_ne!(p, design_points(&n, &f, Design::Random, 500, 8).unwrap());
+        let mut seen = [false; 3];
+        for q in &p {
+            let Value::Real(a) = q[0] else { panic!() };
+            assert!((2.0..=3.0).contains(&a));
+            let Value::Integer(b) = q[1] else { panic!() };
+            seen[(b - 1) as usize] = true;
+        }
+        assert!(seen.iter().all(|s| *s));
+    }
+
+    #[test]
+    fn bad_factors_and_shards_are_refused() {
+        let t: toml::Table =
+            toml::from_str("a = { min = 3.0, max = 1.0 }\nb = []\nc = { lo = 1 }").unwrap();
+        for (k, v) in &t {
+            assert!(factor(k, v).is_err(), "{k}");
+        }
+        assert_eq!(parse_shard("2/3").unwrap(), (2, 3));
+        for bad in ["0/2", "3/2", "x", "1/0", "1-2"] {
+            assert!(parse_shard(bad).is_err(), "{bad}");
+        }
+    }
+
+    fn table(indices: &[usize]) -> Table {
+        Table {
+            header: vec!["index".into(), "a".into()],
+            rows: indices
+                .iter()
+                .map(|k| vec![k.to_string(), "1".into()])
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn shards_merge_in_index_order_and_report_gaps() {
+        let (t, missing) = merge(&[table(&[1, 3]), table(&[0, 2])]).unwrap();
+        let idx: Vec<&str> = t.rows.iter().map(|r| r[0].as_str()).collect();
+        assert_eq!(idx, ["0", "1", "2", "3"]);
+        assert!(missing.is_empty());
+        let (_, missing) = merge(&[table(&[0, 3])]).unwrap();
+        assert_eq!(missing, [1, 2]);
+        assert!(merge(&[table(&[0, 1]), table(&[1])]).is_err());
+        let mut other = table(&[5]);
+        other.header[1] = "b".into();
+        assert!(merge(&[table(&[0]), other]).is_err());
+    }
+
+    /// The launch state: speed and angle below the horizontal, the face normal pitched back
+    /// by the attack angle (its leading edge up), the spin about the normal.
+    #[test]
+    fn a_launch_points_where_it_says() {
+        let l = Launch {
+            speed: 5.0,
+            angle: 0.2,
+            attack: 0.3,
+            spin: 10.0,
+            height: 0.5,
+            heading: 0.4,
+        };
+        let (p, q, v, w) = l.state();
+        assert_eq!(p, [0.0, 0.0, 0.5]);
+        let vn = nalgebra::Vector3::from(v);
+        assert!((vn.norm() - 5.0).abs() < 1e-12);
+        assert!((v[2] / 5.0 + 0.2f64.sin()).abs() < 1e-12);
+        assert!((v[1].atan2(v[0]) - 0.4).abs() < 1e-12);
+        let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[0], q[1], q[2], q[3],
+        ));
+        let n = rot * nalgebra::Vector3::z();
+        // tilted back against the heading by the attack angle
+        let heading = nalgebra::Vector3::new(0.4f64.cos(), 0.4f64.sin(), 0.0);
+        assert!((n.dot(&heading) + 0.3f64.sin()).abs() < 1e-12);
+        assert!((n.z - 0.3f64.cos()).abs() < 1e-12);
+        assert!((nalgebra::Vector3::from(w) - 10.0 * n).norm() < 1e-12);
+    }
+}

@@ -363,17 +363,17 @@ impl Model for PlannerFmu {
         // tunable parameters: a changed release request is re-planned before the throw starts
         m.cfg.hold_at_load_up = v.boolean(HOLD);
         let req = request(v);
-        if !same_release(&req, &m.cfg.throw) {
-            if let Err(e) = m.retarget(time, &req) {
-                // keep the FMU's parameters equal to the request in force
-                let r = m.cfg.throw.clone();
-                v.set_real(HEIGHT, r.height);
-                v.set_real(SPEED, r.speed);
-                v.set_real(ATTACK, r.attack);
-                v.set_real(HEADING, r.heading);
-                v.set_real(ELEVATION, r.elevation);
-                log.event(&format!("t = {time:.3} s: release parameters ignored: {e}"));
-            }
+        if !same_release(&req, &m.cfg.throw)
+            && let Err(e) = m.retarget(time, &req)
+        {
+            // keep the FMU's parameters equal to the request in force
+            let r = m.cfg.throw.clone();
+            v.set_real(HEIGHT, r.height);
+            v.set_real(SPEED, r.speed);
+            v.set_real(ATTACK, r.attack);
+            v.set_real(HEADING, r.heading);
+            v.set_real(ELEVATION, r.elevation);
+            log.event(&format!("t = {time:.3} s: release parameters ignored: {e}"));
         }
         let end = time + h;
         // a tick at every multiple of the control period inside [time, time + h)

@@ -1,0 +1,365 @@
+//! Accuracy and physics checks of launcher throws (the rock-only system):
+//!
+//! - [`compare`]: the co-simulation (arm FMU `rock_only` + water FMU through the master)
+//!   against the monolithic RK4 reference ([`crate::reference`]) for one throw;
+//! - `skipsim accuracy`: a grid of speeds and angles at the launcher scenario's step, and a
+//!   convergence study (distance error against the communication step, fixed and adaptive);
+//! - `skipsim clanet`: for Clanet, Hersen & Bocquet's disc (Nature 427, 29, 2004: radius
+//!   2.5 cm, 2.75 mm aluminium, spin 65 rev/s, impact angle 20 deg), the least speed that
+//!   skips at each attack angle, per water model (bisection on the reference integration).
+
+use std::path::PathBuf;
+
+use clap::Args;
+use water::{Disk, ForcePoint, Params, WaterModel};
+
+use crate::master::{self, End, Stepping};
+use crate::reference::{self, Throw};
+use crate::run::{self, Job};
+use crate::ssp::Value;
+use crate::sweep::Launch;
+use crate::system::System;
+
+/// Step of the converged reference (s): halving it changes distances by < 1e-5 (test).
+pub const REFERENCE_STEP: f64 = 1e-5;
+
+#[derive(Debug, Clone, Args)]
+pub struct AccuracyArgs {
+    /// The launcher scenario.
+    #[arg(long, default_value = "scenarios/launcher.toml")]
+    pub scenario: PathBuf,
+    #[arg(long, default_value = "results/accuracy")]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct ClanetArgs {
+    #[arg(long, default_value = "results/clanet")]
+    pub out: PathBuf,
+}
+
+/// The water FMU's parameter values of `p`.
+pub fn water_values(p: &Params) -> Vec<(String, Value)> {
+    let mut v = vec![
+        ("water.rho".to_string(), Value::Real(p.rho)),
+        ("water.rock.radius".into(), Value::Real(p.disk.radius)),
+        ("water.rock.thickness".into(), Value::Real(p.disk.thickness)),
+        ("water.surface_z".into(), Value::Real(p.surface_z)),
+        ("water.skip_apex".into(), Value::Real(p.skip_apex)),
+        (
+            "water.sink_contact_time".into(),
+            Value::Real(p.sink_contact_time),
+        ),
+        (
+            "water.force_point".into(),
+            Value::Integer(if p.point == ForcePoint::Centroid {
+                2
+            } else {
+                1
+            }),
+        ),
+    ];
+    match p.model {
+        WaterModel::Seed { c_d, damping } => {
+            v.push(("water.model".into(), Value::Integer(1)));
+            v.push(("water.C_D".into(), Value::Real(c_d)));
+            v.push(("water.D".into(), Value::Real(damping)));
+        }
+        WaterModel::Nagahiro { c_d } => {
+            v.push(("water.model".into(), Value::Integer(2)));
+            v.push(("water.nagahiro.C_D".into(), Value::Real(c_d)));
+        }
+        WaterModel::Rosellini { c_l, c_f } => {
+            v.push(("water.model".into(), Value::Integer(3)));
+            v.push(("water.rosellini.C_L".into(), Value::Real(c_l)));
+            v.push(("water.rosellini.C_f".into(), Value::Real(c_f)));
+        }
+    }
+    v
+}
+
+/// Every value the launcher system needs for `throw` (rock, launch, water).
+pub fn launcher_values(throw: &Throw) -> Vec<(String, Value)> {
+    let mut v = vec![
+        ("arm.scene".to_string(), Value::Integer(2)),
+        ("arm.rock.mass".into(), Value::Real(throw.mass)),
+        (
+            "arm.rock.radius".into(),
+            Value::Real(throw.water.disk.radius),
+        ),
+        (
+            "arm.rock.thickness".into(),
+            Value::Real(throw.water.disk.thickness),
+        ),
+    ];
+    v.extend(throw.launch.parameters());
+    v.extend(water_values(&throw.water));
+    v
+}
+
+/// A co-simulated launcher throw.
+#[derive(Debug, Clone)]
+pub struct CoSim {
+    pub skips: i32,
+    pub distance_m: f64,
+    pub steps: usize,
+    pub end_s: f64,
+}
+
+/// Runs `throw` through the launcher system of `job` with `stepping`.
+pub fn cosim(job: &Job, throw: &Throw, stepping: Stepping, stop: f64) -> Result<CoSim, String> {
+    let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
+    let (mut settings, init_order) = run::settings(job, &sys, Some(stop), None, &[])?;
+    settings.stepping = stepping;
+    let mut values = job.overrides.clone();
+    values.extend(launcher_values(throw));
+    sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))
+        .map_err(|e| e.to_string())?;
+    sys.exit_initialization(&init_order)
+        .map_err(|e| e.to_string())?;
+    let rec = master::run(&sys, &settings, |_| {});
+    if let End::Failed(f) = &rec.end {
+        return Err(f.clone());
+    }
+    let r =
+        crate::report::rockskip(&sys, &rec).ok_or("the record has no rock and water columns")?;
+    Ok(CoSim {
+        skips: r["skips"].as_i64().unwrap_or(-1) as i32,
+        distance_m: r["distance_m"].as_f64().unwrap_or(f64::NAN),
+        steps: rec.steps,
+        end_s: rec.end_time,
+    })
+}
+
+/// The default stone of the launcher scenario with the given launch and water model.
+pub fn stone(launch: Launch, model: WaterModel) -> Throw {
+    Throw {
+        launch,
+        mass: 0.055,
+        water: Params {
+            model,
+            disk: Disk {
+                radius: 0.035,
+                thickness: 0.006,
+            },
+            ..Params::default()
+        },
+    }
+}
+
+/// The three water models with their default coefficients.
+pub fn models() -> [(&'static str, WaterModel); 3] {
+    [
+        (
+            "seed",
+            WaterModel::Seed {
+                c_d: 0.5,
+                damping: 0.15,
+            },
+        ),
+        ("nagahiro", WaterModel::Nagahiro { c_d: 1.4 }),
+        (
+            "rosellini",
+            WaterModel::Rosellini {
+                c_l: 1.0,
+                c_f: 0.02,
+            },
+        ),
+    ]
+}
+
+fn fixed_step(job: &Job) -> f64 {
+    job.scenario
+        .as_ref()
+        .and_then(|s| s.step.size)
+        .unwrap_or(1e-4)
+}
+
+/// `skipsim accuracy`: the grid and the convergence study into `args.out`.
+pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
+    let job = run::job(&args.scenario, &[])?;
+    let h = fixed_step(&job);
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let mut lines = Vec::new();
+    // the grid: speeds x angles x water models, at the scenario's step
+    let mut csv = String::from(
+        "model,speed_mps,angle_deg,attack_deg,ref_skips,cosim_skips,ref_distance_m,cosim_distance_m,distance_error\n",
+    );
+    let (mut worst, mut same, mut n) = (0.0f64, 0, 0);
+    for (name, model) in models() {
+        for speed in [3.0, 4.0, 5.0, 6.0] {
+            for angle in [5.0f64, 10.0, 15.0] {
+                progress(&format!("grid: {name} {speed} m/s {angle} deg"));
+                let launch = Launch {
+                    speed,
+                    angle: angle.to_radians(),
+                    attack: 20f64.to_radians(),
+                    spin: 60.0,
+                    height: 0.1,
+                    heading: 0.0,
+                };
+                let t = stone(launch, model);
+                let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
+                let c = cosim(&job, &t, Stepping::Fixed { step: h }, 10.0)?;
+                let err = (c.distance_m - r.distance_m) / r.distance_m;
+                worst = worst.max(err.abs());
+                same += usize::from(c.skips == r.skips);
+                n += 1;
+                csv.push_str(&format!(
+                    "{name},{speed},{angle},20,{},{},{},{},{err}\n",
+                    r.skips, c.skips, r.distance_m, c.distance_m
+                ));
+            }
+        }
+    }
+    std::fs::write(args.out.join("grid.csv"), &csv).map_err(|e| e.to_string())?;
+    lines.push(format!(
+        "grid (3 water models x 4 speeds x 3 angles, co-simulation at {} ms vs RK4 at {} ms): skip count equal in {same} of {n}, largest distance error {:.3} %",
+        h * 1e3,
+        REFERENCE_STEP * 1e3,
+        100.0 * worst
+    ));
+    // convergence: one throw with several skips
+    let launch = Launch {
+        speed: 6.0,
+        angle: 10f64.to_radians(),
+        attack: 20f64.to_radians(),
+        spin: 60.0,
+        height: 0.1,
+        heading: 0.0,
+    };
+    let t = stone(launch, models()[0].1);
+    let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
+    let mut conv = String::from("mode,setting,steps,mean_step_s,skips,distance_m,distance_error\n");
+    let mut fixed_pts = Vec::new();
+    let mut adaptive_pts = Vec::new();
+    for step in [4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5, 2.5e-5] {
+        progress(&format!("convergence: fixed {step} s"));
+        let c = cosim(&job, &t, Stepping::Fixed { step }, 10.0)?;
+        let err = ((c.distance_m - r.distance_m) / r.distance_m).abs();
+        conv.push_str(&format!(
+            "fixed,{step},{},{},{},{},{err}\n",
+            c.steps,
+            c.end_s / c.steps as f64,
+            c.skips,
+            c.distance_m
+        ));
+        fixed_pts.push((step, err.max(1e-9)));
+    }
+    for rtol in [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4] {
+        progress(&format!("convergence: adaptive rtol {rtol}"));
+        let stepping = Stepping::Adaptive {
+            initial: 1e-3,
+            min: 1e-6,
+            max: 1e-2,
+            rtol,
+            atol: 1e-6,
+        };
+        let c = cosim(&job, &t, stepping, 10.0)?;
+        let err = ((c.distance_m - r.distance_m) / r.distance_m).abs();
+        let mean = c.end_s / c.steps as f64;
+        conv.push_str(&format!(
+            "adaptive,{rtol},{},{mean},{},{},{err}\n",
+            c.steps, c.skips, c.distance_m
+        ));
+        adaptive_pts.push((mean, err.max(1e-9)));
+    }
+    std::fs::write(args.out.join("convergence.csv"), &conv).map_err(|e| e.to_string())?;
+    lines.push(format!(
+        "convergence (seed model, 6 m/s, {} skips, {:.3} m in the reference): fixed steps 4 ms .. 25 us and adaptive rtol 0.1 .. 3e-4 in convergence.csv",
+        r.skips, r.distance_m
+    ));
+    let files = crate::plots::convergence(&args.out, &fixed_pts, &adaptive_pts)?;
+    lines.push(format!("{} plots in {}", files.len(), args.out.display()));
+    Ok(lines)
+}
+
+/// Clanet's disc: radius 2.5 cm, 2.75 mm thick, aluminium (2700 kg/m^3).
+pub fn clanet_disc() -> (Disk, f64) {
+    let disk = Disk {
+        radius: 0.025,
+        thickness: 0.00275,
+    };
+    let mass = 2700.0 * std::f64::consts::PI * disk.radius * disk.radius * disk.thickness;
+    (disk, mass)
+}
+
+/// Whether Clanet's disc skips at `speed` with `attack`, impact angle 20 deg, 65 rev/s,
+/// released with its lowest point 1 mm above the water.
+pub fn clanet_skips(model: WaterModel, attack: f64, speed: f64) -> Result<bool, String> {
+    let (disk, mass) = clanet_disc();
+    let height = disk.radius * attack.sin() + 0.5 * disk.thickness * attack.cos() + 1e-3;
+    let t = Throw {
+        launch: Launch {
+            speed,
+            angle: 20f64.to_radians(),
+            attack,
+            spin: 65.0 * std::f64::consts::TAU,
+            height,
+            heading: 0.0,
+        },
+        mass,
+        water: Params {
+            model,
+            disk,
+            ..Params::default()
+        },
+    };
+    Ok(reference::integrate(&t, 2e-5, 5.0)?.skips >= 1)
+}
+
+/// The least speed that skips (bisection to 1 mm/s in [0.2, 30] m/s); None if even 30 m/s
+/// does not.
+pub fn least_speed(model: WaterModel, attack: f64) -> Result<Option<f64>, String> {
+    let (mut lo, mut hi) = (0.2, 30.0);
+    if !clanet_skips(model, attack, hi)? {
+        return Ok(None);
+    }
+    if clanet_skips(model, attack, lo)? {
+        return Ok(Some(lo));
+    }
+    while hi - lo > 1e-3 {
+        let mid = 0.5 * (lo + hi);
+        if clanet_skips(model, attack, mid)? {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Ok(Some(hi))
+}
+
+/// `skipsim clanet`: the least skipping speed against the attack angle per water model.
+pub fn clanet(args: &ClanetArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let attacks: Vec<f64> = (1..=12).map(|k| 5.0 * k as f64).collect();
+    let mut csv = String::from("model,attack_deg,least_speed_mps\n");
+    let mut lines = Vec::new();
+    let mut series = Vec::new();
+    for (name, model) in models() {
+        let mut pts = Vec::new();
+        for &a in &attacks {
+            progress(&format!("{name}: attack {a} deg"));
+            let v = least_speed(model, a.to_radians())?;
+            csv.push_str(&format!(
+                "{name},{a},{}\n",
+                v.map_or(String::new(), |v| format!("{v:.4}"))
+            ));
+            if let Some(v) = v {
+                pts.push((a, v));
+            }
+        }
+        let best = pts.iter().copied().min_by(|a, b| a.1.total_cmp(&b.1));
+        lines.push(match best {
+            Some((a, v)) => format!(
+                "{name}: least speed {v:.2} m/s at attack {a:.0} deg (Clanet et al.: about 2.5 m/s at about 20 deg)"
+            ),
+            None => format!("{name}: no skip up to 30 m/s at any attack angle"),
+        });
+        series.push((name.to_string(), pts));
+    }
+    std::fs::write(args.out.join("clanet.csv"), &csv).map_err(|e| e.to_string())?;
+    let files = crate::plots::clanet(&args.out, &series)?;
+    lines.push(format!("{} plots in {}", files.len(), args.out.display()));
+    Ok(lines)
+}

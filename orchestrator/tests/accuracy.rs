@@ -1,0 +1,99 @@
+//! Launcher throws (needs `scripts/build-fmus.sh`): the co-simulation of the rock-only system
+//! (arm FMU + water FMU through the master at the launcher scenario's 0.1 ms step) against the
+//! monolithic RK4 reference of the same rock and water model: the same skip count and the
+//! distance within 1 % over a grid of speeds, angles and water models; the fixed-step error
+//! is first order in the communication step.
+
+use std::path::Path;
+
+use orchestrator::accuracy::{self, REFERENCE_STEP};
+use orchestrator::master::Stepping;
+use orchestrator::reference;
+use orchestrator::run;
+use orchestrator::sweep::Launch;
+
+fn launch(speed: f64, angle_deg: f64) -> Launch {
+    Launch {
+        speed,
+        angle: angle_deg.to_radians(),
+        attack: 20f64.to_radians(),
+        spin: 60.0,
+        height: 0.1,
+        heading: 0.0,
+    }
+}
+
+fn job() -> run::Job {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    run::job(&root.join("scenarios/launcher.toml"), &[]).unwrap()
+}
+
+#[test]
+fn the_cosimulation_matches_the_reference_within_one_percent() {
+    let job = job();
+    let mut skipping = 0;
+    for (name, model) in accuracy::models() {
+        for speed in [3.0, 5.0, 7.0] {
+            for angle in [5.0, 15.0] {
+                let t = accuracy::stone(launch(speed, angle), model);
+                let r = reference::integrate(&t, REFERENCE_STEP, 10.0).unwrap();
+                let c = accuracy::cosim(&job, &t, Stepping::Fixed { step: 1e-4 }, 10.0).unwrap();
+                let err = (c.distance_m - r.distance_m) / r.distance_m;
+                println!(
+                    "{name} {speed} m/s {angle} deg: skips {} / {}, distance {:.4} / {:.4} m ({:+.3} %)",
+                    r.skips,
+                    c.skips,
+                    r.distance_m,
+                    c.distance_m,
+                    100.0 * err
+                );
+                assert!(r.sunk);
+                assert_eq!(c.skips, r.skips, "{name} {speed} {angle}");
+                assert!(err.abs() < 0.01, "{name} {speed} {angle}: {err}");
+                skipping += usize::from(r.skips > 0);
+            }
+        }
+    }
+    // the grid is not trivial: most throws skip
+    assert!(skipping >= 10, "{skipping}");
+}
+
+#[test]
+fn the_fixed_step_error_is_first_order() {
+    let job = job();
+    let t = accuracy::stone(launch(6.0, 10.0), accuracy::models()[0].1);
+    let r = reference::integrate(&t, REFERENCE_STEP, 10.0).unwrap();
+    let err = |h: f64| {
+        let c = accuracy::cosim(&job, &t, Stepping::Fixed { step: h }, 10.0).unwrap();
+        assert_eq!(c.skips, r.skips);
+        (c.distance_m - r.distance_m).abs() / r.distance_m
+    };
+    let (e1, e2, e4) = (err(1e-3), err(5e-4), err(2.5e-4));
+    println!("errors {e1:.3e} {e2:.3e} {e4:.3e}");
+    for ratio in [e1 / e2, e2 / e4] {
+        assert!((1.7..2.4).contains(&ratio), "ratio {ratio}");
+    }
+}
+
+/// The launcher scenario's stored launch is the one its comment names.
+#[test]
+fn the_launcher_scenario_holds_its_launch() {
+    let job = job();
+    let want = Launch {
+        speed: 4.0,
+        angle: 10f64.to_radians(),
+        attack: 20f64.to_radians(),
+        spin: 60.0,
+        height: 0.1,
+        heading: 0.0,
+    };
+    for (name, value) in want.parameters() {
+        let got = job.overrides.iter().find(|(n, _)| *n == name).expect(&name);
+        let (orchestrator::ssp::Value::Real(a), orchestrator::ssp::Value::Real(b)) =
+            (&got.1, &value)
+        else {
+            panic!("{name}")
+        };
+        assert!((a - b).abs() < 1e-12, "{name}: {a} vs {b}");
+    }
+}

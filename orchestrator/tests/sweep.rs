@@ -1,0 +1,190 @@
+//! `skipsim sweep` end to end (needs `scripts/build-fmus.sh`): launcher sweeps split into
+//! shards merge into the whole table; the launch factors put the rock where they say; a throw
+//! branched from the state saved at the load-up matches the same throw simulated from the
+//! start; bad factors are refused by name.
+
+use std::path::{Path, PathBuf};
+
+use orchestrator::sweep::{self, Sweep};
+use orchestrator::{run, ssp::Value};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn sweep_file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join(name);
+    std::fs::write(&p, text).unwrap();
+    (dir, p)
+}
+
+fn launcher_sweep() -> String {
+    format!(
+        r#"
+scenario = "{}"
+design = "grid"
+[launch]
+angle = 0.17453292519943295
+spin = 60.0
+height = 0.1
+[factors]
+"launch.speed" = [3.0, 5.0]
+"launch.attack" = [0.17453292519943295, 0.3490658503988659]
+"water.model" = ["seed", "rosellini"]
+"#,
+        root().join("scenarios/launcher.toml").display()
+    )
+}
+
+fn without_wall(t: &sweep::Table) -> Vec<Vec<String>> {
+    let w = t.header.iter().position(|h| h == "wall_s").unwrap();
+    t.rows
+        .iter()
+        .map(|r| {
+            let mut r = r.clone();
+            r.remove(w);
+            r
+        })
+        .collect()
+}
+
+#[test]
+fn launcher_shards_merge_into_the_whole_sweep() {
+    let (_d, file) = sweep_file("launcher.toml", &launcher_sweep());
+    let sw = Sweep::load(&file, None).unwrap();
+    assert_eq!(sw.points.len(), 8);
+    assert!(sw.no_branch.is_some());
+    let whole = sweep::execute(&sw, (1, 1), 2, |_| {}).unwrap();
+    assert_eq!(whole.throws, 8);
+    let a = sweep::execute(&sw, (1, 2), 1, |_| {}).unwrap();
+    let b = sweep::execute(&sw, (2, 2), 1, |_| {}).unwrap();
+    assert_eq!(a.throws + b.throws, 8);
+    let (merged, missing) = sweep::merge(&[b.table, a.table]).unwrap();
+    assert!(missing.is_empty());
+    assert_eq!(without_wall(&merged), without_wall(&whole.table));
+    let col = |name: &str| sweep::column(&whole.table, name).unwrap();
+    let (attack, skips) = (col("launch.attack"), col("skips"));
+    let (first_attack, speed) = (col("first_attack_angle_deg"), col("launch.speed"));
+    for i in 0..8 {
+        // no torque (force at the centre of mass): the face keeps its launch attitude
+        let a = attack[i].unwrap().to_degrees();
+        assert!((first_attack[i].unwrap() - a).abs() < 0.5, "row {i}");
+        assert!(skips[i].is_some());
+    }
+    // faster throws skip at least as often
+    for i in 0..8 {
+        for j in 0..8 {
+            let same_rest = (0..whole.table.header.len())
+                .filter(|&c| {
+                    ["launch.attack", "water.model"].contains(&whole.table.header[c].as_str())
+                })
+                .all(|c| whole.table.rows[i][c] == whole.table.rows[j][c]);
+            if same_rest && speed[i] < speed[j] {
+                assert!(skips[i] <= skips[j], "rows {i} {j}");
+            }
+        }
+    }
+    // the table and plots are written
+    let out = tempfile::tempdir().unwrap();
+    let files = sweep::write(out.path(), &whole.table, serde_json::json!({})).unwrap();
+    assert!(out.path().join("sweep.csv").is_file());
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(info["ok"], 8);
+    if !files.is_empty() {
+        assert!(out.path().join("skips_heatmap.png").is_file());
+    }
+}
+
+#[test]
+fn bad_sweeps_are_refused_by_name() {
+    let text = launcher_sweep().replace("\"water.model\"", "\"water.no_such\"");
+    let (_d, file) = sweep_file("bad.toml", &text);
+    let e = Sweep::load(&file, None).err().unwrap();
+    assert!(e.contains("no_such"), "{e}");
+    let text = launcher_sweep().replace("\"launch.attack\"", "\"launch.pitch\"");
+    let (_d, file) = sweep_file("bad.toml", &text);
+    let e = Sweep::load(&file, None).err().unwrap();
+    assert!(e.contains("launch.pitch"), "{e}");
+    let text = launcher_sweep().replace("design = \"grid\"", "design = \"random\"");
+    let (_d, file) = sweep_file("bad.toml", &text);
+    let e = Sweep::load(&file, None).err().unwrap();
+    assert!(e.contains("samples"), "{e}");
+}
+
+/// A fixed parameter (the rock's mass shapes the pick) cannot branch: the sweep says so and
+/// runs every throw from the start.
+#[test]
+fn a_fixed_factor_turns_branching_off() {
+    let text = format!(
+        r#"
+scenario = "{}"
+[branch]
+when = "planner.loaded"
+hold = {{ "planner.hold_at_load_up" = true }}
+go = {{ "planner.hold_at_load_up" = false }}
+[factors]
+"arm.rock.mass" = [0.05, 0.06]
+"#,
+        root().join("scenarios/default.toml").display()
+    );
+    let (_d, file) = sweep_file("fixed.toml", &text);
+    let sw = Sweep::load(&file, None).unwrap();
+    let why = sw.no_branch.unwrap();
+    assert!(
+        why.contains("arm.rock.mass") && why.contains("fixed"),
+        "{why}"
+    );
+}
+
+/// The sweep's branch point: one base run held at the load-up, its state saved and
+/// serialised; a throw restored from it with another release speed matches the same throw
+/// simulated from t = 0 (same skips, release speed within 0.5 %, distance within 5 %).
+#[test]
+fn a_branched_throw_matches_the_whole_run() {
+    let text = format!(
+        r#"
+scenario = "{}"
+throw_time = 4.0
+[branch]
+when = "planner.loaded"
+hold = {{ "planner.hold_at_load_up" = true }}
+go = {{ "planner.hold_at_load_up" = false }}
+[factors]
+"planner.release.speed" = [3.5]
+"#,
+        root().join("scenarios/default.toml").display()
+    );
+    let (_d, file) = sweep_file("branch.toml", &text);
+    let sw = Sweep::load(&file, None).unwrap();
+    assert!(sw.no_branch.is_none(), "{:?}", sw.no_branch);
+    let out = sweep::execute(&sw, (1, 1), 1, |_| {}).unwrap();
+    let b = out.branch.as_ref().expect("branched");
+    assert!(b.time > 10.0, "branch at {} s", b.time);
+    let col = |name: &str| sweep::column(&out.table, name).unwrap()[0];
+    let job = run::job(
+        &root().join("scenarios/default.toml"),
+        &["planner.release.speed=3.5".to_string()],
+    )
+    .unwrap();
+    let (_, whole) = run::execute(&job, None, None, &[], |_| {}).unwrap();
+    let s = &whole.summary;
+    println!(
+        "branched: {:?} skips, {:?} m/s, {:?} m; whole: {} skips, {} m/s, {} m",
+        col("skips"),
+        col("release_achieved_mps"),
+        col("distance_m"),
+        s["skips"],
+        s["release_achieved_mps"],
+        s["distance_m"]
+    );
+    assert_eq!(col("skips"), s["skips"].as_f64());
+    let v = s["release_achieved_mps"].as_f64().unwrap();
+    assert!((col("release_achieved_mps").unwrap() - v).abs() < 0.005 * v);
+    assert!((col("release_planned_mps").unwrap() - 3.5).abs() < 0.05);
+    let d = s["distance_m"].as_f64().unwrap();
+    assert!((col("distance_m").unwrap() - d).abs() < 0.05 * d);
+    let _ = Value::Real(0.0);
+}

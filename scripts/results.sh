@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Runs every study of docs/results.md and regenerates that page: the default throw, the
+# paper's experiments (seed), the 1000-throw sweep of the default throw, the launcher sweep,
+# the accuracy study and Clanet's check. About 15-20 minutes on 2 cores.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/build-fmus.sh >/dev/null
+cargo build --release -p orchestrator --bin skipsim
+S=target/release/skipsim
+$S run scenarios/default.toml --out results/default
+$S run scenarios/seed.toml --out results/seed-run
+$S sweep sweeps/seed.toml --out results/seed
+$S sweep sweeps/default.toml --out results/sweep-default
+$S sweep sweeps/launcher.toml --out results/sweep-launcher
+$S accuracy --out results/accuracy
+$S clanet --out results/clanet
+python3 scripts/gen-results-doc.py
