@@ -58,6 +58,8 @@ pub mod vr {
     pub const ROCK_THICKNESS: u32 = 81;
     pub const ROCK_MASS: u32 = 82;
     pub const HOLD: u32 = 83;
+    pub const LIMIT_TUMBLE: u32 = 84;
+    pub const MAX_TUMBLE: u32 = 85;
 }
 
 const DEFAULT_ROCK_P: [f64; 3] = [0.0, -0.55, 0.2575];
@@ -180,6 +182,15 @@ pub fn info() -> ModelInfo {
         .range(-0.8, 0.8)
         .tunable()
         .doc("Elevation of the release velocity above the horizontal");
+    m.boolean(LIMIT_TUMBLE, "release.limit_tumble", Parameter)
+        .start(false)
+        .tunable()
+        .doc("Limit the hand's tumble rate at release (release.max_tumble): the rock keeps the hand's angular velocity, and tumble turns its attack angle in flight");
+    m.real(MAX_TUMBLE, "release.max_tumble", Parameter, "rad/s")
+        .start(crate::throw::DEFAULT_MAX_TUMBLE)
+        .range(0.01, 100.0)
+        .tunable()
+        .doc("Largest tumble rate at release with release.limit_tumble: each component of the hand's angular velocity perpendicular to the rock's axis");
     m.boolean(HOLD, "hold_at_load_up", Parameter)
         .start(false)
         .tunable()
@@ -232,6 +243,7 @@ fn request(v: &Values) -> Request {
     let mut req = Request::new(v.real(HEIGHT), v.real(SPEED), v.real(ATTACK));
     req.heading = v.real(HEADING);
     req.elevation = v.real(ELEVATION);
+    req.max_tumble = v.boolean(LIMIT_TUMBLE).then(|| v.real(MAX_TUMBLE));
     req
 }
 
@@ -242,6 +254,7 @@ fn same_release(a: &Request, b: &Request) -> bool {
         && a.attack == b.attack
         && a.heading == b.heading
         && a.elevation == b.elevation
+        && a.max_tumble == b.max_tumble
 }
 
 fn inputs(v: &Values) -> Result<Inputs, String> {
@@ -373,6 +386,10 @@ impl Model for PlannerFmu {
             v.set_real(ATTACK, r.attack);
             v.set_real(HEADING, r.heading);
             v.set_real(ELEVATION, r.elevation);
+            v.set_boolean(LIMIT_TUMBLE, r.max_tumble.is_some());
+            if let Some(m) = r.max_tumble {
+                v.set_real(MAX_TUMBLE, m);
+            }
             log.event(&format!("t = {time:.3} s: release parameters ignored: {e}"));
         }
         let end = time + h;

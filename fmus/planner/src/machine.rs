@@ -817,7 +817,7 @@ impl Machine {
         self.loaded
     }
 
-    /// Changes the requested release (height, speed, attack, heading, elevation) and
+    /// Changes the requested release (height, speed, attack, heading, elevation, tumble) and
     /// re-plans the throw for the rock as held. Only before the throw starts: afterwards the
     /// request is kept and an error returned. The largest feasible speed of an infeasible
     /// request is not searched (NaN): a sweep asks for many.
@@ -834,6 +834,7 @@ impl Machine {
         r.attack = new.attack;
         r.heading = new.heading;
         r.elevation = new.elevation;
+        r.max_tumble = new.max_tumble;
         let warm = self.plan.ok.then(|| self.plan.solution.clone());
         self.plan = plan_throw(&self.kin, &self.cfg.throw, &self.held, warm, false);
         let msg = if self.plan.ok {

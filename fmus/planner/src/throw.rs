@@ -55,6 +55,11 @@ pub struct Request {
     /// A half-space the grasp point must stay in along the whole throw (e.g. away from the
     /// table), checked at `KEEP_OUT_SAMPLES` points of the spline.
     pub keep_out: Option<KeepOut>,
+    /// Largest tumble rate at release (rad/s): each component of the hand's angular
+    /// velocity perpendicular to the rock's axis. The rock keeps the hand's angular velocity
+    /// when it leaves the fingers; spin about its axis keeps the attack angle, tumble turns
+    /// it in flight (1.5 rad/s turned 20 deg into 27 deg in 0.1 s). `None`: unconstrained.
+    pub max_tumble: Option<f64>,
 }
 
 /// The half-space `normal . p >= offset` (world frame, m).
@@ -90,6 +95,7 @@ impl Request {
             control_points: 10,
             free_load: false,
             keep_out: None,
+            max_tumble: None,
         }
     }
 
@@ -103,6 +109,13 @@ impl Request {
         Vector3::new(-a.sin() * h.cos(), -a.sin() * h.sin(), a.cos())
     }
 }
+
+/// A tumble limit at release that keeps the attack angle within 2 deg over a 0.1 s flight
+/// (rad/s); the planner FMU's default `release.max_tumble`.
+pub const DEFAULT_MAX_TUMBLE: f64 = 0.3;
+
+/// Number of release residuals: height, velocity (3), axis (3), tumble (2).
+const NR: usize = 9;
 
 /// Release tolerances of the plan.
 pub const HEIGHT_TOL: f64 = 5e-3;
@@ -118,6 +131,8 @@ pub struct Solution {
     pub release_p: Vector3<f64>,
     pub release_v: Vector3<f64>,
     pub release_axis: Vector3<f64>,
+    /// Angular velocity of the hand at release (world frame).
+    pub release_w: Vector3<f64>,
     /// Within all tolerances.
     pub ok: bool,
     pub iterations: usize,
@@ -159,6 +174,8 @@ struct Release {
     v: Vector3<f64>,
     /// The rock's axis (grasp x).
     axis: Vector3<f64>,
+    /// Angular velocity of the hand.
+    w: Vector3<f64>,
     /// Joint positions and spline derivative `q'(s_r)` (not divided by T).
     q: [f64; 7],
     dq: [f64; 7],
@@ -173,6 +190,7 @@ fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], s_r: f64, t: f64)
         p: pose.translation.vector,
         v: Vector3::new(v6[3], v6[4], v6[5]),
         axis: pose.rotation * Vector3::x(),
+        w: Vector3::new(v6[0], v6[1], v6[2]),
         q,
         dq,
     }
@@ -181,9 +199,16 @@ fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], s_r: f64, t: f64)
 struct Eval {
     path: f64,
     violation: f64,
-    residuals: [f64; 7],
+    residuals: [f64; NR],
     /// `normal . p - offset` at the keep-out samples (negative: inside the kept-out side).
     keep: Vec<f64>,
+}
+
+/// Two unit vectors perpendicular to the desired rock axis `nd`: along the heading and across.
+fn tumble_axes(req: &Request, nd: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let h = Vector3::new(req.heading.cos(), req.heading.sin(), 0.0);
+    let e1 = (h - h.dot(nd) * nd).normalize();
+    (e1, nd.cross(&e1))
 }
 
 fn keep_out_samples(req: &Request) -> Vec<f64> {
@@ -202,7 +227,7 @@ fn evaluate(
     spline: &Spline,
     req: &Request,
     sign: f64,
-    bands: &[f64; 7],
+    bands: &[f64; NR],
     cp: &[[f64; 7]],
     t: f64,
 ) -> Eval {
@@ -210,9 +235,10 @@ fn evaluate(
         .windows(2)
         .map(|w| (0..7).map(|j| (w[1][j] - w[0][j]).powi(2)).sum::<f64>())
         .sum();
-    let Release { p, v, axis, .. } = release(kin, spline, cp, req.release_s, t);
+    let Release { p, v, axis, w, .. } = release(kin, spline, cp, req.release_s, t);
     let vd = req.velocity();
     let nd = sign * req.normal();
+    let (e1, e2) = tumble_axes(req, &nd);
     let residuals = [
         p.z - req.height,
         v.x - vd.x,
@@ -221,6 +247,8 @@ fn evaluate(
         axis.x - nd.x,
         axis.y - nd.y,
         axis.z - nd.z,
+        w.dot(&e1),
+        w.dot(&e2),
     ];
     let keep: Vec<f64> = match req.keep_out {
         Some(ko) => keep_out_samples(req)
@@ -267,6 +295,8 @@ pub fn solve_fixed(
     };
     let speed = req.speed.max(1e-3);
     // inner bands: a quarter of the tolerances, in residual units
+    // without a tumble limit its residuals get a band no throw reaches
+    let tumble_band = req.max_tumble.map_or(1e9, |m| m / 4.0);
     let bands = [
         HEIGHT_TOL / 4.0,
         SPEED_TOL * speed / 8.0,
@@ -275,7 +305,10 @@ pub fn solve_fixed(
         ANGLE_TOL / 8.0,
         ANGLE_TOL / 8.0,
         ANGLE_TOL / 8.0,
+        tumble_band,
+        tumble_band,
     ];
+    let (e1, e2) = tumble_axes(req, &(sign * req.normal()));
     let [b0, b1, _] = spline.basis(req.release_s);
     let samples = keep_out_samples(req);
     let sample_basis: Vec<Vec<f64>> = samples
@@ -284,7 +317,7 @@ pub fn solve_fixed(
         .collect();
     let nk = samples.len();
     // control points, one slack per release residual, one per keep-out sample
-    let nx = 7 * n + 7 + nk;
+    let nx = 7 * n + NR + nk;
     let var = |k: usize, j: usize| 7 * k + j;
     let mut mu = 10.0;
     let mut delta = 0.5;
@@ -301,8 +334,9 @@ pub fn solve_fixed(
         } = release(kin, &spline, &cp, req.release_s, t);
         let (_, j) = kin.jacobian(&q_r);
         let dq = nalgebra::SVector::<f64, 7>::from_column_slice(&dq_r);
-        // d(J_v dq)/dq by central differences
+        // d(J dq)/dq by central differences (angular rows 0-2, linear 3-5)
         let h = 1e-6;
+        let mut hw = nalgebra::SMatrix::<f64, 3, 7>::zeros();
         let mut hv = nalgebra::SMatrix::<f64, 3, 7>::zeros();
         for c in 0..7 {
             let mut qp = q_r;
@@ -312,12 +346,13 @@ pub fn solve_fixed(
             let vp = kin.jacobian(&qp).1 * dq;
             let vm = kin.jacobian(&qm).1 * dq;
             for r in 0..3 {
+                hw[(r, c)] = (vp[r] - vm[r]) / (2.0 * h);
                 hv[(r, c)] = (vp[3 + r] - vm[3 + r]) / (2.0 * h);
             }
         }
-        // gradient rows of the 7 residuals with respect to q_r and dq_r
-        let mut g_q = [[0.0; 7]; 7];
-        let mut g_dq = [[0.0; 7]; 7];
+        // gradient rows of the residuals with respect to q_r and dq_r
+        let mut g_q = [[0.0; 7]; NR];
+        let mut g_dq = [[0.0; 7]; NR];
         for c in 0..7 {
             g_q[0][c] = j[(5, c)];
             let w = Vector3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
@@ -326,6 +361,10 @@ pub fn solve_fixed(
                 g_q[1 + r][c] = hv[(r, c)] / t;
                 g_dq[1 + r][c] = j[(3 + r, c)] / t;
                 g_q[4 + r][c] = dn[r];
+            }
+            for (i, e) in [(7, e1), (8, e2)] {
+                g_q[i][c] = (0..3).map(|r| e[r] * hw[(r, c)]).sum::<f64>() / t;
+                g_dq[i][c] = (0..3).map(|r| e[r] * j[(r, c)]).sum::<f64>() / t;
             }
         }
         let res = current.residuals;
@@ -400,7 +439,7 @@ pub fn solve_fixed(
         }
         let n_eq = row;
         // linearised residuals with slacks: |res + G (x - x0)| <= band + s
-        for i in 0..7 {
+        for i in 0..NR {
             let mut lin = Vec::new();
             let mut offset = res[i];
             for k in 0..n {
@@ -429,10 +468,10 @@ pub fn solve_fixed(
             for &(col, g) in lin {
                 a.push((row, col, g));
             }
-            a.push((row, 7 * n + 7 + k, -1.0));
+            a.push((row, 7 * n + NR + k, -1.0));
             b.push(*rhs);
             row += 1;
-            a.push((row, 7 * n + 7 + k, -1.0));
+            a.push((row, 7 * n + NR + k, -1.0));
             b.push(0.0);
             row += 1;
         }
@@ -516,7 +555,7 @@ pub fn solve_fixed(
             candidate[1] = req.q_load;
         }
         candidate[n - 1] = candidate[n - 2];
-        let predicted_violation: f64 = (0..7 + nk).map(|i| x[7 * n + i]).sum();
+        let predicted_violation: f64 = (0..NR + nk).map(|i| x[7 * n + i]).sum();
         let predicted_path: f64 = candidate
             .windows(2)
             .map(|w| (0..7).map(|jj| (w[1][jj] - w[0][jj]).powi(2)).sum::<f64>())
@@ -544,11 +583,14 @@ pub fn solve_fixed(
             delta *= 0.5;
         }
     }
-    let Release { p, v, axis, .. } = release(kin, &spline, &cp, req.release_s, t);
+    let Release { p, v, axis, w, .. } = release(kin, &spline, &cp, req.release_s, t);
     let nd = sign * req.normal();
     let ok = (p.z - req.height).abs() <= HEIGHT_TOL
         && (v - req.velocity()).norm() <= SPEED_TOL * speed
         && axis.angle(&nd) <= ANGLE_TOL
+        && req
+            .max_tumble
+            .is_none_or(|m| w.dot(&e1).abs() <= m && w.dot(&e2).abs() <= m)
         && (!req.limits || within_limits(kin, &spline, &cp, t))
         && evaluate(kin, &spline, req, sign, &bands, &cp, t)
             .keep
@@ -560,6 +602,7 @@ pub fn solve_fixed(
         release_p: p,
         release_v: v,
         release_axis: axis,
+        release_w: w,
         ok,
         iterations,
     }
@@ -950,5 +993,50 @@ mod keep_out_tests {
         );
         assert!(lowest_y(&kept, &b) >= -0.25 - 5e-3);
         assert!(b.ok);
+    }
+}
+
+#[cfg(test)]
+mod tumble_tests {
+    use super::*;
+    use models::{Arm, Scene, data_dir};
+
+    /// With a tumble limit the hand's angular velocity at release lies along the rock's axis
+    /// (spin) up to the limit, checked on the solution by forward differences of the hand's
+    /// orientation, independent of the Jacobian the SCP used; unconstrained, the same throw
+    /// tumbles faster than the limit.
+    #[test]
+    fn a_tumble_limit_leaves_only_spin_at_release() {
+        let scene = Scene::load(data_dir()).unwrap();
+        let kin = Kinematics::new(Arm::load(&scene, None).unwrap());
+        let free = Request::new(0.3, 3.0, 20f64.to_radians());
+        let limited = Request {
+            max_tumble: Some(0.3),
+            ..free.clone()
+        };
+        let tumble = |req: &Request, sol: &Solution| {
+            let spline = Spline::new(req.control_points);
+            let ds = 1e-6;
+            let r0 = kin
+                .grasp_pose(&spline.eval(&sol.control_points, req.release_s)[0])
+                .rotation;
+            let r1 = kin
+                .grasp_pose(&spline.eval(&sol.control_points, req.release_s + ds)[0])
+                .rotation;
+            // angular velocity from the orientation change over ds * T seconds
+            let w = (r1 * r0.inverse()).scaled_axis() / (ds * sol.duration);
+            let axis = r0 * Vector3::x();
+            (w - w.dot(&axis) * axis).norm()
+        };
+        let a = plan(&kin, &free).expect("feasible without a tumble limit");
+        let b = plan(&kin, &limited).expect("feasible with a tumble limit");
+        let (ta, tb) = (tumble(&free, &a), tumble(&limited, &b));
+        println!(
+            "3 m/s at 0.3 m: tumble {ta:.3} rad/s unconstrained, {tb:.3} rad/s limited to 0.3 ({:.3} s)",
+            b.duration
+        );
+        assert!(tb <= 0.3 * std::f64::consts::SQRT_2 + 1e-3, "{tb}");
+        assert!(ta > 0.3 * std::f64::consts::SQRT_2, "{ta}");
+        assert!((b.release_v - limited.velocity()).norm() <= SPEED_TOL * 3.0);
     }
 }
