@@ -188,3 +188,44 @@ go = {{ "planner.hold_at_load_up" = false }}
     assert!((col("distance_m").unwrap() - d).abs() < 0.05 * d);
     let _ = Value::Real(0.0);
 }
+
+/// The paper's trend from its water model, without the robot (sweeps/seed-launch.toml: the
+/// paper's puck launched at its measured release speeds and faster, from three heights): at a
+/// 20 deg attack angle more speed gives more skips and a higher release no more; a flat face
+/// (the paper's request) never skips, since its corrected lift only brakes the fall.
+#[test]
+fn the_papers_trend_holds_for_its_puck_and_water_model() {
+    let sw = Sweep::load(&root().join("sweeps/seed-launch.toml"), None).unwrap();
+    let out = sweep::execute(&sw, (1, 1), 2, |_| {}).unwrap();
+    let t = &out.table;
+    let (speed, height, attack, skips) = (
+        sweep::column(t, "launch.speed").unwrap(),
+        sweep::column(t, "launch.height").unwrap(),
+        sweep::column(t, "launch.attack").unwrap(),
+        sweep::column(t, "skips").unwrap(),
+    );
+    let at = |v: f64, h: f64, a: f64| {
+        (0..t.rows.len())
+            .find(|&i| speed[i] == Some(v) && height[i] == Some(h) && attack[i] == Some(a))
+            .and_then(|i| skips[i])
+            .unwrap()
+    };
+    let tilted = 0.3490658503988659;
+    let speeds = [9.9, 12.6, 14.4, 20.0, 25.0];
+    let heights = [0.3, 0.5, 0.8];
+    for h in heights {
+        for w in speeds.windows(2) {
+            assert!(at(w[0], h, tilted) <= at(w[1], h, tilted), "{w:?} at {h} m");
+        }
+        assert!(at(25.0, h, tilted) > at(9.9, h, tilted) + 5.0);
+        for v in speeds {
+            assert_eq!(at(v, h, 0.0), 0.0, "flat at {v} m/s from {h} m");
+        }
+    }
+    for v in speeds {
+        for w in heights.windows(2) {
+            assert!(at(v, w[0], tilted) >= at(v, w[1], tilted), "{v} m/s: {w:?}");
+        }
+    }
+    assert!(at(25.0, 0.3, tilted) > at(25.0, 0.8, tilted));
+}

@@ -60,6 +60,7 @@ pub mod vr {
     pub const HOLD: u32 = 83;
     pub const LIMIT_TUMBLE: u32 = 84;
     pub const MAX_TUMBLE: u32 = 85;
+    pub const MIN_DURATION: u32 = 86;
 }
 
 const DEFAULT_ROCK_P: [f64; 3] = [0.0, -0.55, 0.2575];
@@ -191,6 +192,11 @@ pub fn info() -> ModelInfo {
         .range(0.01, 100.0)
         .tunable()
         .doc("Largest tumble rate at release with release.limit_tumble: each component of the hand's angular velocity perpendicular to the rock's axis");
+    m.real(MIN_DURATION, "throw.min_duration", Parameter, "s")
+        .start(0.2)
+        .range(0.2, 2.0)
+        .tunable()
+        .doc("Shortest throw (load-up to rest) the planner may choose; with the limits off nothing else bounds the accelerations");
     m.boolean(HOLD, "hold_at_load_up", Parameter)
         .start(false)
         .tunable()
@@ -244,6 +250,7 @@ fn request(v: &Values) -> Request {
     req.heading = v.real(HEADING);
     req.elevation = v.real(ELEVATION);
     req.max_tumble = v.boolean(LIMIT_TUMBLE).then(|| v.real(MAX_TUMBLE));
+    req.min_duration = v.real(MIN_DURATION);
     req
 }
 
@@ -255,6 +262,7 @@ fn same_release(a: &Request, b: &Request) -> bool {
         && a.heading == b.heading
         && a.elevation == b.elevation
         && a.max_tumble == b.max_tumble
+        && a.min_duration == b.min_duration
 }
 
 fn inputs(v: &Values) -> Result<Inputs, String> {
@@ -387,6 +395,7 @@ impl Model for PlannerFmu {
             v.set_real(HEADING, r.heading);
             v.set_real(ELEVATION, r.elevation);
             v.set_boolean(LIMIT_TUMBLE, r.max_tumble.is_some());
+            v.set_real(MIN_DURATION, r.min_duration);
             if let Some(m) = r.max_tumble {
                 v.set_real(MAX_TUMBLE, m);
             }

@@ -835,6 +835,7 @@ impl Machine {
         r.heading = new.heading;
         r.elevation = new.elevation;
         r.max_tumble = new.max_tumble;
+        r.min_duration = new.min_duration;
         let warm = self.plan.ok.then(|| self.plan.solution.clone());
         self.plan = plan_throw(&self.kin, &self.cfg.throw, &self.held, warm, false);
         let msg = if self.plan.ok {
@@ -1056,7 +1057,7 @@ pub fn plan_throw(
             tool: rock.tool,
         })
     };
-    if let Some(w) = warm {
+    if let Some(w) = warm.filter(|w| w.duration >= req.min_duration) {
         // the same duration from the previous solution: a small correction
         let s = throw::solve_fixed(&kt, req, w.duration, Some(w.control_points.clone()));
         if s.ok

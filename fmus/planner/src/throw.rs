@@ -60,6 +60,10 @@ pub struct Request {
     /// when it leaves the fingers; spin about its axis keeps the attack angle, tumble turns
     /// it in flight (1.5 rad/s turned 20 deg into 27 deg in 0.1 s). `None`: unconstrained.
     pub max_tumble: Option<f64>,
+    /// Shortest throw duration the search may return (s; default 0.2). With the limits off
+    /// nothing else bounds the accelerations: the shortest throw to 25 m/s lasts about 0.2 s
+    /// and flings the rock out of the fingers.
+    pub min_duration: f64,
 }
 
 /// The half-space `normal . p >= offset` (world frame, m).
@@ -96,6 +100,7 @@ impl Request {
             free_load: false,
             keep_out: None,
             max_tumble: None,
+            min_duration: 0.2,
         }
     }
 
@@ -609,14 +614,21 @@ pub fn solve_fixed(
 }
 
 /// The shortest feasible throw. The problem is not convex, so feasibility is not monotone in
-/// the duration: the durations 2, 1.5, 1, 0.7 and 0.5 s are tried (each warm-started from the
-/// last feasible solution), then the gap below the shortest feasible one is bisected four
-/// times. `Err` with the 2 s attempt when none is feasible.
+/// the duration: the durations 2, 1.5, 1, 0.7 and 0.5 s (those not below `min_duration`) are
+/// tried (each warm-started from the last feasible solution), then the gap below the shortest
+/// feasible one, down to `min_duration`, is bisected four times. `Err` with the 2 s attempt when none is feasible.
 pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
     let mut best: Option<Solution> = None;
     let mut last = None;
-    let mut infeasible_below = 0.2;
-    for t in [2.0, 1.5, 1.0, 0.7, 0.5] {
+    let mut infeasible_below = req.min_duration;
+    let mut durations: Vec<f64> = [2.0, 1.5, 1.0, 0.7, 0.5]
+        .into_iter()
+        .filter(|&t| t >= req.min_duration)
+        .collect();
+    if durations.is_empty() {
+        durations.push(req.min_duration);
+    }
+    for t in durations {
         let warm = match &best {
             Some(b) => Some(b.control_points.clone()),
             None => seed(kin, req),
@@ -638,6 +650,9 @@ pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
     };
     let (mut lo, mut hi) = (infeasible_below, best.duration);
     for _ in 0..4 {
+        if hi - lo < 1e-3 {
+            break;
+        }
         let mid = 0.5 * (lo + hi);
         let s = solve_fixed(kin, req, mid, Some(best.control_points.clone()));
         if s.ok {
