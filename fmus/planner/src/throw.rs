@@ -136,8 +136,6 @@ pub struct Solution {
     pub release_p: Vector3<f64>,
     pub release_v: Vector3<f64>,
     pub release_axis: Vector3<f64>,
-    /// Angular velocity of the hand at release (world frame).
-    pub release_w: Vector3<f64>,
     /// Within all tolerances.
     pub ok: bool,
     pub iterations: usize,
@@ -607,7 +605,6 @@ pub fn solve_fixed(
         release_p: p,
         release_v: v,
         release_axis: axis,
-        release_w: w,
         ok,
         iterations,
     }
