@@ -86,7 +86,8 @@ def main():
         tl = ", ".join(f"{p['phase']} {p['start_s']:.2f} s" for p in r.get("phase_timeline", []))
         out += [f"Phases: {tl}.", ""]
         for stem, cap in [("rock_path", "rock path"), ("release", "release speed"),
-                          ("phases", "phase timeline")]:
+                          ("phases", "phase timeline"), ("joint_velocities",
+                                                         "joint velocities against the limits")]:
             out += plot(RES / "default", stem, cap)
     else:
         out += ["(not run)", ""]
@@ -97,17 +98,37 @@ def main():
     if seed:
         paper = {"25": ("14.4", "4"), "20": ("12.6", "3"), "15": ("9.9", "0")}
         body = []
-        for r in sorted(seed, key=lambda r: (float(r["planner.release.height"]),
+        for r in sorted(seed, key=lambda r: (float(r.get("planner.release.attack", 0)),
+                                             float(r["planner.release.height"]),
                                              float(r["planner.release.speed"]))):
             v = f"{float(r['planner.release.speed']):g}"
             p = paper.get(v, ("", "")) if float(r["planner.release.height"]) == 0.5 else ("", "")
             body.append([v, num(r["planner.release.height"], "{:.2f}"),
+                         deg(r.get("planner.release.attack")),
                          num(r["release_planned_mps"], "{:.2f}"),
                          num(r["release_achieved_mps"], "{:.2f}"), r["skips"] or "-",
-                         num(r["distance_m"], "{:.2f}"), r["status"], p[0] or "-", p[1] or "-"])
-        out += ["Table II layout (the paper's numbers in the last two columns, at 0.5 m):", ""]
-        out += table(["desired (m/s)", "height (m)", "planned (m/s)", "achieved (m/s)", "skips",
-                      "distance (m)", "status", "paper: achieved", "paper: skips"], body)
+                         num(r["distance_m"], "{:.2f}"), num(r["first_attack_angle_deg"], "{:.1f}"),
+                         r["status"], p[0] or "-", p[1] or "-"])
+        out += ["Table II layout (the paper's numbers in the last two columns, at 0.5 m; the "
+                "paper released flat):", ""]
+        out += table(["desired (m/s)", "height (m)", "attack (deg)", "planned (m/s)",
+                      "achieved (m/s)", "skips", "distance (m)", "attack at 1st contact (deg)",
+                      "status", "paper: achieved", "paper: skips"], body)
+        sl = rows(RES / "seed-launch" / "sweep.csv")
+        if sl:
+            out += ["The paper's puck without the robot (`sweeps/seed-launch.toml`: launched "
+                    "horizontally, no spin), skips:", ""]
+            speeds = sorted({float(r["launch.speed"]) for r in sl})
+            body = []
+            for a in sorted({float(r["launch.attack"]) for r in sl}):
+                for h in sorted({float(r["launch.height"]) for r in sl}):
+                    cells = []
+                    for v in speeds:
+                        m = [r for r in sl if float(r["launch.speed"]) == v and
+                             float(r["launch.height"]) == h and float(r["launch.attack"]) == a]
+                        cells.append(m[0]["skips"] if m else "-")
+                    body.append([f"{math.degrees(a):.0f}", f"{h:.1f}"] + cells)
+            out += table(["attack (deg)", "height (m)"] + [f"{v:g} m/s" for v in speeds], body)
         for stem, cap in [("skips_vs_speed", "skips against speed"),
                           ("skips_vs_height", "skips against height")]:
             out += plot(RES / "seed", stem, cap)
@@ -128,7 +149,8 @@ def main():
                 f"(beyond the arm's limits), {info.get('failed')} failed.", ""]
         best = info.get("best", {})
         if best:
-            out += [f"Most skips: {best.get('skips')} skips, {num(best.get('distance_m'))} m, at "
+            out += [f"Most skips (then the longest distance): {best.get('skips')}, "
+                    f"{num(best.get('distance_m'))} m, at "
                     f"{num(best.get('planner.release.speed'), '{:.2f}')} m/s, attack "
                     f"{deg(best.get('planner.release.attack'))} deg, height "
                     f"{num(best.get('planner.release.height'), '{:.2f}')} m "
@@ -137,8 +159,8 @@ def main():
         by_skips = {}
         for r in thrown:
             by_skips[r["skips"]] = by_skips.get(r["skips"], 0) + 1
-        out += ["Throws by skip count: " + ", ".join(f"{k} skips: {v}" for k, v in
-                                                     sorted(by_skips.items())) + ".", ""]
+        out += ["Thrown points by skip count: " + ", ".join(f"{k}: {v}" for k, v in
+                                                            sorted(by_skips.items())) + ".", ""]
         for stem, cap in [("skips_vs_speed", "skips against speed per attack angle"),
                           ("skips_vs_height", "skips against release height"),
                           ("skips_heatmap", "speed x attack heat map")]:

@@ -10,6 +10,7 @@ S=target/release/skipsim
 $S run scenarios/default.toml --out results/default
 $S run scenarios/seed.toml --out results/seed-run
 $S sweep sweeps/seed.toml --out results/seed
+$S sweep sweeps/seed-launch.toml --out results/seed-launch
 $S sweep sweeps/default.toml --out results/sweep-default
 $S sweep sweeps/launcher.toml --out results/sweep-launcher
 $S accuracy --out results/accuracy

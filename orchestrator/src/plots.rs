@@ -432,7 +432,7 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
         let mut series = Vec::new();
         match &attack {
             Some((_, a)) => {
-                let (ac, ai) = groups(a, 6);
+                let (ac, ai) = groups(a, 10);
                 for (g, centre) in ac.iter().enumerate() {
                     let pts = means(&sc, &si, &skips, |r| ok(r) && ai[r] == Some(g));
                     if !pts.is_empty() {

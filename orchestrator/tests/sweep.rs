@@ -229,3 +229,60 @@ fn the_papers_trend_holds_for_its_puck_and_water_model() {
     }
     assert!(at(25.0, 0.3, tilted) > at(25.0, 0.8, tilted));
 }
+
+/// The command line as a batch system would use it: two shards in two processes, then
+/// `skipsim merge`; the merged table has every throw once, and a missing shard is reported.
+#[test]
+fn the_command_line_runs_shards_and_merges_them() {
+    let exe = env!("CARGO_BIN_EXE_skipsim");
+    let (dir, file) = sweep_file("launcher.toml", &launcher_sweep());
+    let out = |name: &str| dir.path().join(name);
+    for (i, name) in [(1, "a"), (2, "b")] {
+        let o = std::process::Command::new(exe)
+            .args(["sweep", file.to_str().unwrap(), "--quiet", "--shard"])
+            .arg(format!("{i}/2"))
+            .arg("--out")
+            .arg(out(name))
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success(),
+            "{stdout} {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(
+            stdout.contains("4 throws") && stdout.contains("per throw"),
+            "{stdout}"
+        );
+    }
+    let o = std::process::Command::new(exe)
+        .arg("merge")
+        .arg(out("a/sweep.csv"))
+        .arg(out("b/sweep.csv"))
+        .arg("--out")
+        .arg(out("all"))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let merged = sweep::read_table(&out("all/sweep.csv")).unwrap();
+    let idx: Vec<usize> = merged.rows.iter().map(|r| r[0].parse().unwrap()).collect();
+    assert_eq!(idx, (0..8).collect::<Vec<_>>());
+    // shard 2 alone: every other index missing, said so
+    let o = std::process::Command::new(exe)
+        .arg("merge")
+        .arg(out("b/sweep.csv"))
+        .arg("--out")
+        .arg(out("half"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("missing"), "{stdout}");
+    // a bad shard is refused
+    let o = std::process::Command::new(exe)
+        .args(["sweep", file.to_str().unwrap(), "--shard", "3/2"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
+}
