@@ -413,6 +413,38 @@ fn means(
         .collect()
 }
 
+/// A column to draw one line per group of: its values, the most groups, a group's label.
+type LinesBy<'a> = (&'a [Option<f64>], usize, &'a dyn Fn(f64) -> String);
+
+/// Mean skips against `x` (in up to `x_groups` groups), one line per group of `by`, or one
+/// line of the mean.
+fn skip_lines(
+    x: &[Option<f64>],
+    x_groups: usize,
+    by: Option<LinesBy>,
+    skips: &[Option<f64>],
+    ok: &dyn Fn(usize) -> bool,
+) -> Vec<Series> {
+    let (xc, xi) = groups(x, x_groups);
+    match by {
+        Some((b, n, label)) => {
+            let (bc, bi) = groups(b, n);
+            bc.iter()
+                .enumerate()
+                .map(|(g, centre)| Series {
+                    name: label(*centre),
+                    points: means(&xc, &xi, skips, |r| ok(r) && bi[r] == Some(g)),
+                })
+                .filter(|s| !s.points.is_empty())
+                .collect()
+        }
+        None => vec![Series {
+            name: "mean".into(),
+            points: means(&xc, &xi, skips, ok),
+        }],
+    }
+}
+
 /// The plots of a sweep table: skips against the release speed per attack angle, skips
 /// against the release height, and a speed x attack heat map of the mean skips, for the
 /// factors the table has (planner.release.* or launch.*). Throws without a result (no throw,
@@ -427,27 +459,12 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
     let attack = first_column(t, &["planner.release.attack", "launch.attack"]);
     let height = first_column(t, &["planner.release.height", "launch.height"]);
     let mut files = Vec::new();
+    let degrees = |a: f64| format!("attack {:.1} deg", a.to_degrees());
+    let mps = |v: f64| format!("{v:.2} m/s");
     if let Some((sname, s)) = &speed {
-        let (sc, si) = groups(s, 12);
-        let mut series = Vec::new();
-        match &attack {
-            Some((_, a)) => {
-                let (ac, ai) = groups(a, 10);
-                for (g, centre) in ac.iter().enumerate() {
-                    let pts = means(&sc, &si, &skips, |r| ok(r) && ai[r] == Some(g));
-                    if !pts.is_empty() {
-                        series.push(Series {
-                            name: format!("attack {:.1} deg", centre.to_degrees()),
-                            points: pts,
-                        });
-                    }
-                }
-            }
-            None => series.push(Series {
-                name: "mean".into(),
-                points: means(&sc, &si, &skips, ok),
-            }),
-        }
+        let by = attack
+            .as_ref()
+            .map(|(_, a)| (a.as_slice(), 10, &degrees as &dyn Fn(f64) -> String));
         files.extend(write(
             dir,
             "skips_vs_speed",
@@ -455,7 +472,7 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
                 title: "Skips against the requested release speed",
                 x_label: &format!("{sname} (m/s)"),
                 y_label: "mean skips",
-                series,
+                series: skip_lines(s, 12, by, &skips, &ok),
                 hlines: Vec::new(),
                 marks: Vec::new(),
                 equal_aspect: false,
@@ -463,26 +480,9 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
         )?);
     }
     if let Some((hname, h)) = &height {
-        let (hc, hi) = groups(h, 12);
-        let mut series = Vec::new();
-        match &speed {
-            Some((_, s)) => {
-                let (sc, si) = groups(s, 5);
-                for (g, centre) in sc.iter().enumerate() {
-                    let pts = means(&hc, &hi, &skips, |r| ok(r) && si[r] == Some(g));
-                    if !pts.is_empty() {
-                        series.push(Series {
-                            name: format!("{centre:.2} m/s"),
-                            points: pts,
-                        });
-                    }
-                }
-            }
-            None => series.push(Series {
-                name: "mean".into(),
-                points: means(&hc, &hi, &skips, ok),
-            }),
-        }
+        let by = speed
+            .as_ref()
+            .map(|(_, s)| (s.as_slice(), 5, &mps as &dyn Fn(f64) -> String));
         files.extend(write(
             dir,
             "skips_vs_height",
@@ -490,7 +490,7 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
                 title: "Skips against the release height",
                 x_label: &format!("{hname} (m)"),
                 y_label: "mean skips",
-                series,
+                series: skip_lines(h, 12, by, &skips, &ok),
                 hlines: Vec::new(),
                 marks: Vec::new(),
                 equal_aspect: false,
