@@ -111,12 +111,7 @@ pub fn cosim(job: &Job, throw: &Throw, stepping: Stepping, stop: f64) -> Result<
     let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
     let (mut settings, init_order) = run::settings(job, &sys, Some(stop), None, &[])?;
     settings.stepping = stepping;
-    let mut values = job.overrides.clone();
-    values.extend(launcher_values(throw));
-    sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))
-        .map_err(|e| e.to_string())?;
-    sys.exit_initialization(&init_order)
-        .map_err(|e| e.to_string())?;
+    run::initialise(job, &sys, &settings, &init_order, &launcher_values(throw))?;
     let rec = master::run(&sys, &settings, |_| {});
     if let End::Failed(f) = &rec.end {
         return Err(f.clone());

@@ -245,7 +245,7 @@ pub fn execute(
 ) -> Result<(System, Outcome), String> {
     let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
     let (settings, init_order) = settings(job, &sys, stop_override, step_override, outputs)?;
-    let iterations = initialise(job, &sys, &settings, &init_order)?;
+    let iterations = initialise(job, &sys, &settings, &init_order, &[])?;
     let mut rec = master::run(&sys, &settings, progress);
     let summary = outcome_summary(&sys, job, &settings, &mut rec, iterations);
     Ok((
@@ -258,20 +258,19 @@ pub fn execute(
 }
 
 /// Puts every component through initialisation: the system's and the job's parameter
-/// values, then the initial fixed point in `init_order`. Returns the fixed-point iterations.
+/// values, then `extra` (a sweep point, a launch), then the initial fixed point in
+/// `init_order`. Returns the fixed-point iterations.
 pub fn initialise(
     job: &Job,
     sys: &System,
     settings: &Settings,
     init_order: &[usize],
+    extra: &[(String, Value)],
 ) -> Result<usize, String> {
-    sys.enter_initialization(
-        &job.spec,
-        &job.overrides,
-        settings.start,
-        Some(settings.stop),
-    )
-    .map_err(|e| e.to_string())?;
+    let mut values = job.overrides.clone();
+    values.extend_from_slice(extra);
+    sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))
+        .map_err(|e| e.to_string())?;
     sys.exit_initialization(init_order)
         .map_err(|e| e.to_string())
 }

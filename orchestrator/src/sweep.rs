@@ -604,19 +604,7 @@ impl Worker {
             }
         }
         self.fresh = false;
-        let mut values = job.overrides.clone();
-        values.extend_from_slice(extra);
-        self.sys
-            .enter_initialization(
-                &job.spec,
-                &values,
-                self.settings.start,
-                Some(self.settings.stop),
-            )
-            .map_err(|e| e.to_string())?;
-        self.sys
-            .exit_initialization(&self.init_order)
-            .map_err(|e| e.to_string())?;
+        run::initialise(job, &self.sys, &self.settings, &self.init_order, extra)?;
         Ok(())
     }
 

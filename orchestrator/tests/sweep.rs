@@ -5,8 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
+use orchestrator::run;
 use orchestrator::sweep::{self, Sweep};
-use orchestrator::{run, ssp::Value};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -186,7 +186,6 @@ go = {{ "planner.hold_at_load_up" = false }}
     assert!((col("release_planned_mps").unwrap() - 3.5).abs() < 0.05);
     let d = s["distance_m"].as_f64().unwrap();
     assert!((col("distance_m").unwrap() - d).abs() < 0.05 * d);
-    let _ = Value::Real(0.0);
 }
 
 /// The paper's trend from its water model, without the robot (sweeps/seed-launch.toml: the
