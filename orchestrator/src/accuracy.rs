@@ -126,6 +126,19 @@ pub fn cosim(job: &Job, throw: &Throw, stepping: Stepping, stop: f64) -> Result<
     })
 }
 
+/// The launch `scenarios/launcher.toml` holds: 4 m/s, 10 deg down, attack 20 deg, spin 60
+/// rad/s, from 0.1 m.
+pub fn launcher_launch() -> Launch {
+    Launch {
+        speed: 4.0,
+        angle: 10f64.to_radians(),
+        attack: 20f64.to_radians(),
+        spin: 60.0,
+        height: 0.1,
+        heading: 0.0,
+    }
+}
+
 /// The default stone of the launcher scenario with the given launch and water model.
 pub fn stone(launch: Launch, model: WaterModel) -> Throw {
     Throw {
@@ -188,10 +201,7 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
                 let launch = Launch {
                     speed,
                     angle: angle.to_radians(),
-                    attack: 20f64.to_radians(),
-                    spin: 60.0,
-                    height: 0.1,
-                    heading: 0.0,
+                    ..launcher_launch()
                 };
                 let t = stone(launch, model);
                 let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
@@ -217,11 +227,7 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
     // convergence: one throw with several skips
     let launch = Launch {
         speed: 6.0,
-        angle: 10f64.to_radians(),
-        attack: 20f64.to_radians(),
-        spin: 60.0,
-        height: 0.1,
-        heading: 0.0,
+        ..launcher_launch()
     };
     let t = stone(launch, models()[0].1);
     let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;

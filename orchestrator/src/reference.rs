@@ -162,21 +162,8 @@ mod tests {
     use super::*;
 
     fn throw() -> Throw {
-        let mut water = Params::default();
-        water.disk.radius = 0.035;
-        water.disk.thickness = 0.006;
-        Throw {
-            launch: Launch {
-                speed: 4.0,
-                angle: 10f64.to_radians(),
-                attack: 20f64.to_radians(),
-                spin: 60.0,
-                height: 0.1,
-                heading: 0.0,
-            },
-            mass: 0.055,
-            water,
-        }
+        let (_, seed) = crate::accuracy::models()[0];
+        crate::accuracy::stone(crate::accuracy::launcher_launch(), seed)
     }
 
     /// Above the water the reference is a parabola (RK4 is exact for it up to rounding), and

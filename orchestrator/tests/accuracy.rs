@@ -16,10 +16,7 @@ fn launch(speed: f64, angle_deg: f64) -> Launch {
     Launch {
         speed,
         angle: angle_deg.to_radians(),
-        attack: 20f64.to_radians(),
-        spin: 60.0,
-        height: 0.1,
-        heading: 0.0,
+        ..accuracy::launcher_launch()
     }
 }
 
@@ -79,14 +76,7 @@ fn the_fixed_step_error_is_first_order() {
 #[test]
 fn the_launcher_scenario_holds_its_launch() {
     let job = job();
-    let want = Launch {
-        speed: 4.0,
-        angle: 10f64.to_radians(),
-        attack: 20f64.to_radians(),
-        spin: 60.0,
-        height: 0.1,
-        heading: 0.0,
-    };
+    let want = accuracy::launcher_launch();
     for (name, value) in want.parameters() {
         let got = job.overrides.iter().find(|(n, _)| *n == name).expect(&name);
         let (orchestrator::ssp::Value::Real(a), orchestrator::ssp::Value::Real(b)) =
