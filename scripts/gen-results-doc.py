@@ -180,11 +180,11 @@ def main():
         per_model = {}
         for r in lw:
             m = r["water.model"]
-            k = int(r["skips"] or 0)
-            if k > per_model.get(m, (-1, None))[0]:
-                per_model[m] = (k, r)
+            key = (int(r["skips"] or 0), float(r["distance_m"] or 0))
+            if m not in per_model or key > per_model[m][0]:
+                per_model[m] = (key, r)
         out += table(["water model", "most skips", "speed (m/s)", "attack (deg)", "distance (m)"],
-                     [[m, k, r["launch.speed"], deg(r["launch.attack"]), num(r["distance_m"])]
+                     [[m, k[0], r["launch.speed"], deg(r["launch.attack"]), num(r["distance_m"])]
                       for m, (k, r) in sorted(per_model.items())])
         for stem, cap in [("skips_vs_speed", "launcher: skips against speed"),
                           ("skips_heatmap", "launcher: speed x attack")]:
