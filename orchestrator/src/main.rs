@@ -238,7 +238,7 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
     let out = sweep::execute(&sw, shard, jobs, |n| bar.set_position(n as u64))?;
     bar.finish_and_clear();
     let per_throw = out.wall_s / out.throws.max(1) as f64;
-    let info = serde_json::json!({
+    let mut summary = serde_json::json!({
         "sweep": args.file.display().to_string(),
         "description": sw.spec.description,
         "design": format!("{:?}", sw.spec.design).to_lowercase(),
@@ -253,11 +253,7 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
         "wall_s": out.wall_s,
         "wall_per_throw_s": per_throw,
     });
-    let files = sweep::write(&args.out, &out.table, info.clone())?;
-    let summary: serde_json::Value = std::fs::read_to_string(args.out.join("sweep.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str(&s).ok())
-        .unwrap_or(info);
+    let files = sweep::write(&args.out, &out.table, &mut summary)?;
     println!(
         "skipsim: {} throws in {:.1} s wall on {} workers: {:.3} s per throw{}; {} ok, {} without a throw, {} failed; results in {} ({} plots)",
         out.throws,
@@ -296,12 +292,12 @@ fn merge(args: &orchestrator::sweep::MergeArgs) -> Result<(), String> {
         .map(|p| sweep::read_table(p))
         .collect::<Result<Vec<_>, _>>()?;
     let (table, missing) = sweep::merge(&tables)?;
-    let info = serde_json::json!({
+    let mut info = serde_json::json!({
         "merged": args.tables.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
         "throws": table.rows.len(),
         "missing_indices": missing,
     });
-    let files = sweep::write(&args.out, &table, info)?;
+    let files = sweep::write(&args.out, &table, &mut info)?;
     println!(
         "skipsim: merged {} tables: {} throws{}; results in {} ({} plots)",
         tables.len(),

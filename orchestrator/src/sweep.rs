@@ -904,8 +904,9 @@ pub fn best(t: &Table) -> Option<usize> {
         })
 }
 
-/// Writes the table, its JSON summary and plots into `dir`.
-pub fn write(dir: &Path, t: &Table, mut info: serde_json::Value) -> Result<Vec<PathBuf>, String> {
+/// Writes the table, its JSON summary and plots into `dir`. `info` gets the best throw and
+/// the counts per status added, as written to `sweep.json`.
+pub fn write(dir: &Path, t: &Table, info: &mut serde_json::Value) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     write_table(&dir.join("sweep.csv"), t)?;
     if let Some(b) = best(t) {
@@ -924,7 +925,7 @@ pub fn write(dir: &Path, t: &Table, mut info: serde_json::Value) -> Result<Vec<P
         info["no_throw"] = serde_json::json!(count("no-throw"));
         info["failed"] = serde_json::json!(count("failed"));
     }
-    let json = serde_json::to_string_pretty(&info).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(info).map_err(|e| e.to_string())?;
     std::fs::write(dir.join("sweep.json"), json + "\n")
         .map_err(|e| format!("{}: {e}", dir.display()))?;
     crate::plots::sweep(dir, t)

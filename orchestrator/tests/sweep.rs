@@ -87,7 +87,7 @@ fn launcher_shards_merge_into_the_whole_sweep() {
     }
     // the table and plots are written
     let out = tempfile::tempdir().unwrap();
-    let files = sweep::write(out.path(), &whole.table, serde_json::json!({})).unwrap();
+    let files = sweep::write(out.path(), &whole.table, &mut serde_json::json!({})).unwrap();
     assert!(out.path().join("sweep.csv").is_file());
     let info: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.path().join("sweep.json")).unwrap())
