@@ -86,20 +86,27 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
     };
     // the rock held as the planner FMU holds it after the pick: its centre is the point thrown
     let rock = HeldRock::new(&scene, Geometry::new(&scene).nominal_tool());
+    let kt = kin.with_tool(&rock.tool);
     let start = Instant::now();
     let plan = plan_throw(&kin, &req, &rock, None, !args.no_max_speed);
     let solve_ms = start.elapsed().as_secs_f64() * 1e3;
-    let sol = &plan.solution;
-    let kt = kin.with_tool(&rock.tool);
-    let spline = Spline::new(req.control_points);
-    let ratio = throw::max_limit_ratio_velocity(&kt, &spline, &sol.control_points, sol.duration);
+    let start = Instant::now();
     let max_speed = if args.no_max_speed {
         None
     } else if plan.ok {
-        Some(throw::max_feasible_speed(&kt, &req, 2.0, 30.0))
+        // from the throw just found: the largest speed is one more SCP
+        let upper = 30.0;
+        Some(
+            throw::max_feasible_from(&kt, &req, throw::LONGEST_THROW, upper, Some(&plan.solution))
+                .0,
+        )
     } else {
         Some(plan.max_speed)
     };
+    let max_speed_ms = start.elapsed().as_secs_f64() * 1e3;
+    let sol = &plan.solution;
+    let spline = Spline::new(req.control_points);
+    let ratio = throw::max_limit_ratio_velocity(&kt, &spline, &sol.control_points, sol.duration);
     // the face normal, signed upwards, and its pitch along the heading
     let n = if sol.release_axis.z >= 0.0 {
         sol.release_axis
@@ -124,9 +131,11 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         "max_torque_ratio": plan.max_torque_ratio,
         "load_up": sol.control_points[0],
         "solve_ms": solve_ms,
+        "scp_iterations": sol.iterations,
     });
     if let Some(v) = max_speed {
         json["max_feasible_speed"] = serde_json::json!(v);
+        json["max_speed_ms"] = serde_json::json!(max_speed_ms);
     }
     if let Some(reason) = &plan.reason {
         json["reason"] = serde_json::json!(format!(

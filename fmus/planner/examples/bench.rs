@@ -1,85 +1,154 @@
-//! Benchmark (not a test): solve time per throw (median over the grid of issue 4, limits on)
-//! and the largest release speed found for each arm at 0.5 m, with the attack angle of the
-//! default scenario (20 deg) and with the gripper flat (0 deg), printed next to the numbers
-//! measured with Drake's KinematicTrajectoryOptimization + SNOPT (DESIGN.md).
+//! Benchmark (not a test) of the throw optimiser, on the grid of requests the planner FMU
+//! makes: both arms, release heights 0.1-0.8 m, speeds 1-4.5 m/s, attack 20 deg, heading +x,
+//! limits on, the grasp point kept 0.1 m off the table (as the FMU throws).
 //!
-//! `cargo run --release -p planner --example bench`
+//! For each arm and height it first finds the largest feasible speed (one SCP with the speed
+//! free, timed); a grid point at or below it is feasible, and the solve rate is over those
+//! points. Points above it are refused requests: timed as the planner FMU refuses them (the
+//! shortest-throw SCP fails, then the largest-speed SCP from that attempt gives the speed to
+//! report). Prints the median and 95th percentile solve times of the feasible points, the
+//! solve rate, the refusal times and the largest feasible speeds with their solve times.
+//!
+//! `cargo run --release -p planner --example bench [-- --quick]` (`--quick`: heights 0.1, 0.5
+//! and 0.8 m only)
 
 use std::time::Instant;
 
 use models::{Arm, ArmModel, Scene, data_dir};
 use planner::kinematics::Kinematics;
-use planner::throw::{Request, max_feasible_speed, plan};
+use planner::throw::{LONGEST_THROW, Request, max_feasible, max_feasible_from, plan};
 
-fn request(height: f64, speed: f64, attack_deg: f64) -> Request {
-    Request::new(height, speed, attack_deg.to_radians())
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[i]
+}
+
+fn ms(start: Instant) -> f64 {
+    start.elapsed().as_secs_f64() * 1e3
 }
 
 fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
     let scene = Scene::load(data_dir()).expect("scene");
-    let mut times = Vec::new();
-    let mut solved = 0;
+    let keep_out = planner::task::Geometry::new(&scene).keep_out(&scene);
+    let heights: Vec<f64> = if quick {
+        vec![0.1, 0.5, 0.8]
+    } else {
+        (1..=8).map(|h| h as f64 * 0.1).collect()
+    };
+    let speeds = [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5];
+    let request = |height: f64, speed: f64| Request {
+        keep_out: Some(keep_out),
+        ..Request::new(height, speed, 20f64.to_radians())
+    };
+    let mut solve_ms = Vec::new();
+    let mut refuse_ms = Vec::new();
+    let mut max_ms = Vec::new();
+    let (mut feasible, mut solved, mut refused_ok) = (0, 0, 0);
+    let mut unsolved = Vec::new();
+    let mut iterations = Vec::new();
     for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
         let kin = Kinematics::new(Arm::load(&scene, Some(model)).expect("arm"));
-        for h in 1..=8 {
-            for speed in [1.0, 2.0, 3.0] {
+        let mut row = Vec::new();
+        for &height in &heights {
+            let start = Instant::now();
+            let (vmax, _) = max_feasible(&kin, &request(height, 1.0), LONGEST_THROW, 10.0);
+            max_ms.push(ms(start));
+            row.push(format!("{height:.1} m: {vmax:.2}"));
+            for &speed in &speeds {
+                let req = request(height, speed);
                 let start = Instant::now();
-                let ok = plan(&kin, &request(h as f64 * 0.1, speed, 20.0)).is_ok();
-                times.push(start.elapsed().as_secs_f64() * 1e3);
-                solved += ok as usize;
+                let result = plan(&kin, &req);
+                let plan_ms = ms(start);
+                match result {
+                    Ok(sol) => {
+                        iterations.push(sol.iterations as f64);
+                        solve_ms.push(plan_ms);
+                        feasible += 1;
+                        solved += 1;
+                    }
+                    Err(failed) if speed <= vmax => {
+                        solve_ms.push(plan_ms);
+                        feasible += 1;
+                        unsolved.push(format!("{} {height:.1} m {speed} m/s", model.name()));
+                        let _ = failed;
+                    }
+                    Err(failed) => {
+                        // refused as the planner FMU refuses: with the largest feasible speed
+                        let start = Instant::now();
+                        let (v, _) =
+                            max_feasible_from(&kin, &req, LONGEST_THROW, speed, Some(&failed));
+                        refuse_ms.push(plan_ms + ms(start));
+                        refused_ok += (v > 0.0 && v < speed) as usize;
+                    }
+                }
             }
         }
+        println!(
+            "{}: largest feasible speed (m/s) per release height: {}",
+            model.name(),
+            row.join(", ")
+        );
     }
-    times.sort_by(f64::total_cmp);
+    for v in [&mut solve_ms, &mut refuse_ms, &mut max_ms, &mut iterations] {
+        v.sort_by(f64::total_cmp);
+    }
     println!(
-        "planner benchmark: grid of {} throws (0.1-0.8 m x 1, 2, 3 m/s x 2 arms, limits on): {solved} solved, median {:.0} ms per throw (min {:.0}, max {:.0})",
-        times.len(),
-        times[times.len() / 2],
-        times[0],
-        times[times.len() - 1]
+        "grid ({} arms x {} heights x {} speeds, limits on, keep-out): {solved} of {feasible} feasible points solved ({:.1} %); unsolved: {unsolved:?}",
+        2,
+        heights.len(),
+        speeds.len(),
+        100.0 * solved as f64 / feasible.max(1) as f64
     );
-    for (model, attack) in [
-        (ArmModel::Iiwa7, 20.0),
-        (ArmModel::Iiwa14, 20.0),
-        (ArmModel::Iiwa14, 0.0),
+    println!(
+        "  solve time of a feasible point: median {:.1} ms, 95th percentile {:.1} ms, max {:.1} ms; SCP iterations median {:.0}",
+        percentile(&solve_ms, 0.5),
+        percentile(&solve_ms, 0.95),
+        solve_ms.last().copied().unwrap_or(f64::NAN),
+        percentile(&iterations, 0.5)
+    );
+    println!(
+        "  refused requests (above the largest feasible speed): {}, refused with a largest speed: {refused_ok}; median {:.1} ms, 95th percentile {:.1} ms, max {:.1} ms",
+        refuse_ms.len(),
+        percentile(&refuse_ms, 0.5),
+        percentile(&refuse_ms, 0.95),
+        refuse_ms.last().copied().unwrap_or(f64::NAN)
+    );
+    println!(
+        "  largest-feasible-speed search: median {:.1} ms, max {:.1} ms",
+        percentile(&max_ms, 0.5),
+        max_ms.last().copied().unwrap_or(f64::NAN)
+    );
+    // the reach at 0.5 m: nominal speed and the release speed its throw achieves
+    for (model, attack, kept) in [
+        (ArmModel::Iiwa7, 20.0, true),
+        (ArmModel::Iiwa14, 20.0, true),
+        (ArmModel::Iiwa7, 20.0, false),
+        (ArmModel::Iiwa14, 20.0, false),
+        (ArmModel::Iiwa14, 0.0, false),
     ] {
         let kin = Kinematics::new(Arm::load(&scene, Some(model)).expect("arm"));
-        let start = Instant::now();
-        let v = max_feasible_speed(&kin, &request(0.5, 1.0, attack), 2.0, 10.0);
-        println!(
-            "  largest feasible speed, {} at 0.5 m, attack {attack} deg, limits on: {v:.2} m/s ({:.1} s to find)",
-            model.name(),
-            start.elapsed().as_secs_f64()
-        );
-    }
-    let keep_out = planner::task::Geometry::new(&scene).keep_out(&scene);
-    for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
-        let kin = Kinematics::new(Arm::load(&scene, Some(model)).expect("arm"));
-        for h in [0.1, 0.5] {
-            let req = Request {
-                keep_out: Some(keep_out),
-                ..request(h, 1.0, 20.0)
-            };
-            let v = max_feasible_speed(&kin, &req, 2.0, 10.0);
-            println!(
-                "  kept 0.1 m off the table (as the planner FMU throws), {} at {h} m: {v:.2} m/s",
-                model.name()
-            );
-        }
-    }
-    for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
-        let kin = Kinematics::new(Arm::load(&scene, Some(model)).expect("arm"));
         let req = Request {
-            free_load: true,
-            ..request(0.5, 1.0, 20.0)
+            keep_out: kept.then_some(keep_out),
+            ..Request::new(0.5, 1.0, f64::to_radians(attack))
         };
-        let v = max_feasible_speed(&kin, &req, 2.0, 10.0);
+        let start = Instant::now();
+        let (v, sol) = max_feasible(&kin, &req, LONGEST_THROW, 10.0);
+        let t = ms(start);
+        let (release, duration) = sol.map_or((f64::NAN, f64::NAN), |s| {
+            (s.release_v.norm(), s.duration)
+        });
         println!(
-            "  the same with the load-up posture chosen by the optimiser, {}: {v:.2} m/s",
-            model.name()
+            "  largest feasible speed, {} at 0.5 m, attack {attack} deg, {}: {v:.3} m/s (its throw releases at {release:.3} m/s, lasts {duration:.2} s; {t:.0} ms to find)",
+            model.name(),
+            if kept {
+                "kept off the table"
+            } else {
+                "no keep-out"
+            }
         );
     }
-    println!(
-        "  for comparison (DESIGN.md): Drake KinematicTrajectoryOptimization + SNOPT, iiwa14, 0.5 m, gripper within 0.05 rad of flat: 2.36 m/s; joint-speed bounds without an orientation constraint: about 4 m/s (iiwa14), 5 m/s (iiwa7)"
-    );
 }

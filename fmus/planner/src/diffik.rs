@@ -17,7 +17,6 @@
 //! to move along `V`, `alpha` goes to zero and the result says `stuck` instead of moving the
 //! hand somewhere else.
 
-use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
     ZeroConeT,
@@ -28,6 +27,7 @@ use nalgebra::SMatrix;
 use nalgebra::{DMatrix, Matrix6x1};
 
 use crate::kinematics::Jacobian;
+use crate::sparse::from_dense;
 
 /// Tuning of the QP.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,28 +80,6 @@ pub enum DiffIkError {
     /// The solver failed (status); the limits may be inconsistent (e.g. q outside its range).
     #[error("differential IK QP not solved: {0}")]
     Solver(String),
-}
-
-/// Dense matrix to clarabel's CSC (upper triangle only when `triu`).
-fn csc(m: &DMatrix<f64>, triu: bool) -> CscMatrix<f64> {
-    let (rows, cols) = m.shape();
-    let mut colptr = vec![0];
-    let mut rowval = Vec::new();
-    let mut nzval = Vec::new();
-    for c in 0..cols {
-        for r in 0..rows {
-            if triu && r > c {
-                continue;
-            }
-            let v = m[(r, c)];
-            if v != 0.0 {
-                rowval.push(r);
-                nzval.push(v);
-            }
-        }
-        colptr.push(rowval.len());
-    }
-    CscMatrix::new(rows, cols, colptr, rowval, nzval)
 }
 
 /// One step: joint velocities that move the grasp frame at `alpha * v_cmd`.
@@ -253,7 +231,14 @@ fn qp(
         verbose: false,
         ..DefaultSettings::default()
     };
-    let mut solver = DefaultSolver::new(&csc(h, true), c, &csc(a, false), b, &cones, settings)
+    let mut solver = DefaultSolver::new(
+        &from_dense(h, true),
+        c,
+        &from_dense(a, false),
+        b,
+        &cones,
+        settings,
+    )
         .map_err(|e| DiffIkError::Solver(format!("{e:?}")))?;
     solver.solve();
     match solver.solution.status {

@@ -50,6 +50,40 @@ impl Kinematics {
         }
         (grasp, j)
     }
+
+    /// The grasp frame's pose, its Jacobian `J(q)` and the derivative with respect to `q` of
+    /// its spatial velocity `V = J(q) qd` at fixed `qd` (6x7, rows `[omega; v]`), in closed
+    /// form from the Jacobian's own columns. With `z_k` the axis of joint `k` and `J_v,k` its
+    /// linear column, for a serial chain of revolute joints:
+    ///
+    /// ```text
+    /// d omega / d q_k = z_k x sum_{i>k} z_i qd_i
+    /// d v / d q_k     = z_k x sum_{i>k} J_v,i qd_i + (sum_{i<=k} z_i qd_i) x J_v,k
+    /// ```
+    ///
+    /// (joint `k` turns every joint beyond it and the grasp point; joints up to `k` see the
+    /// grasp point moved by `J_v,k`). Tested against central differences of `J(q) qd`.
+    pub fn velocity_derivative(&self, q: &[f64; 7], qd: &[f64; 7]) -> (Isometry3<f64>, Jacobian, Jacobian) {
+        let (pose, j) = self.jacobian(q);
+        let z = |k: usize| Vector3::new(j[(0, k)], j[(1, k)], j[(2, k)]);
+        let jv = |k: usize| Vector3::new(j[(3, k)], j[(4, k)], j[(5, k)]);
+        // suffix sums of z_i qd_i and J_v,i qd_i beyond joint k, prefix sums up to it
+        let mut w_beyond = [Vector3::zeros(); 8];
+        let mut v_beyond = [Vector3::zeros(); 8];
+        for k in (0..7).rev() {
+            w_beyond[k] = w_beyond[k + 1] + z(k) * qd[k];
+            v_beyond[k] = v_beyond[k + 1] + jv(k) * qd[k];
+        }
+        let mut dv = Jacobian::zeros();
+        let mut w_upto = Vector3::zeros();
+        for k in 0..7 {
+            w_upto += z(k) * qd[k];
+            let dw = z(k).cross(&w_beyond[k + 1]);
+            let dl = z(k).cross(&v_beyond[k + 1]) + w_upto.cross(&jv(k));
+            dv.set_column(k, &Matrix6x1::new(dw.x, dw.y, dw.z, dl.x, dl.y, dl.z));
+        }
+        (pose, j, dv)
+    }
 }
 
 /// The spatial displacement `[rotation vector; translation]` taking `from` to `to` (world frame).
@@ -97,6 +131,32 @@ mod tests {
                         / (2.0 * h);
                     let err = (fd - j.column(c)).norm();
                     assert!(err < 1e-7, "{model:?} q {q:?} column {c}: {err}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn velocity_derivative_matches_central_differences() {
+        for model in [models::ArmModel::Iiwa7, models::ArmModel::Iiwa14] {
+            let k = kin(model).with_tool(&Vector3::new(0.01, -0.02, 0.03));
+            for (q, qd) in [
+                ([0.0; 7], [1.0, -0.5, 0.3, 0.7, -1.2, 0.4, 2.0]),
+                (
+                    [0.3, -0.5, 0.8, -1.2, 0.4, 1.1, -0.7],
+                    [-0.4, 1.1, 0.2, -0.9, 0.6, -1.5, 0.8],
+                ),
+            ] {
+                let (_, _, dv) = k.velocity_derivative(&q, &qd);
+                let qdv = nalgebra::SVector::<f64, 7>::from_column_slice(&qd);
+                let h = 1e-6;
+                for c in 0..7 {
+                    let (mut qp, mut qm) = (q, q);
+                    qp[c] += h;
+                    qm[c] -= h;
+                    let fd = (k.jacobian(&qp).1 * qdv - k.jacobian(&qm).1 * qdv) / (2.0 * h);
+                    let err = (fd - dv.column(c)).norm();
+                    assert!(err < 1e-7, "{model:?} column {c}: {err}");
                 }
             }
         }

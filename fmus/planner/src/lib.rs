@@ -6,6 +6,7 @@
 //! - [`diffik`]: Drake's DifferentialInverseKinematics as a clarabel QP;
 //! - [`bspline`], [`throw`]: the throw as a joint-space B-spline, optimised by sequential
 //!   convex programming;
+//! - [`sparse`]: the triplet-to-CSC helper of both QPs (a pattern built once, values updated);
 //! - [`task`]: the pick's poses derived from the scene;
 //! - [`machine`]: the state machine that drives the arm through the pick and the throw;
 //! - [`fmu`]: `planner.fmu` (the signal contract of DESIGN.md);
@@ -20,5 +21,6 @@ pub mod fmu;
 pub mod ik;
 pub mod kinematics;
 pub mod machine;
+pub mod sparse;
 pub mod task;
 pub mod throw;

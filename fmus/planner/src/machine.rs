@@ -1018,10 +1018,12 @@ impl HeldRock {
     }
 }
 
-/// Plans the throw of `rock` from `req.q_load`: the shortest feasible duration; when there is
-/// none, why, and (with `search_max`) the largest feasible speed for the release point. With
-/// the limits enforced, a throw whose inverse-dynamics torques exceed the efforts is
-/// infeasible too.
+/// Plans the throw of `rock` from `req.q_load`: the shortest feasible duration (one SCP with
+/// the duration free, warm-started from `warm` when given); when there is none, why, and
+/// (with `search_max`) the largest feasible speed for the release point (one SCP with the
+/// speed free, from the failed attempt). With the limits enforced, a throw whose
+/// inverse-dynamics torques exceed the efforts is infeasible too: a shortest throw that needs
+/// too much torque is stretched (the same path, longer) before it is refused.
 pub fn plan_throw(
     kin: &Kinematics,
     req: &Request,
@@ -1057,7 +1059,10 @@ pub fn plan_throw(
             tool: rock.tool,
         })
     };
-    if let Some(w) = warm.filter(|w| w.duration >= req.min_duration) {
+    let warm = warm.filter(|w| {
+        w.duration >= req.min_duration && w.control_points.len() == req.control_points
+    });
+    if let Some(w) = &warm {
         // the same duration from the previous solution: a small correction
         let s = throw::solve_fixed(&kt, req, w.duration, Some(w.control_points.clone()));
         if s.ok
@@ -1066,27 +1071,40 @@ pub fn plan_throw(
             return plan;
         }
     }
-    let (solution, torque_limited) = match throw::plan(&kt, req) {
+    let (solution, torque_limited) = match throw::plan_from(&kt, req, warm.as_ref()) {
         Ok(s) => match accept(s) {
             Ok(plan) => return plan,
-            Err(s) => (s, true),
+            Err(s) => {
+                // torque grows with the accelerations, as 1/T^2: a longer throw needs less
+                for stretch in [1.2, 1.5] {
+                    let t = (s.duration * stretch).min(throw::LONGEST_THROW);
+                    let longer = throw::solve_fixed(&kt, req, t, Some(s.control_points.clone()));
+                    if longer.ok
+                        && let Ok(plan) = accept(longer)
+                    {
+                        return plan;
+                    }
+                }
+                (s, true)
+            }
         },
         Err(s) => (s, false),
     };
     let max_speed = if search_max {
-        throw::max_feasible(&kt, req, 2.0, req.speed).0
+        throw::max_feasible_from(&kt, req, throw::LONGEST_THROW, req.speed, Some(&solution)).0
     } else {
         f64::NAN
     };
+    let durations = format!("{:.1} to {:.1} s", req.min_duration, throw::LONGEST_THROW);
     let why = match (torque_limited, req.limits) {
         (true, _) => "needs more torque than the arm's efforts".to_string(),
         (false, true) => format!(
-            "has no throw of 0.5 to 2 s that meets the release conditions (height within {} m, speed within {} %, face within {} rad) inside the published joint limits",
+            "has no throw of {durations} that meets the release conditions (height within {} m, speed within {} %, face within {} rad) inside the published joint limits",
             throw::HEIGHT_TOL,
             throw::SPEED_TOL * 100.0,
             throw::ANGLE_TOL
         ),
-        (false, false) => "has no throw of 0.5 to 2 s that meets the release conditions".into(),
+        (false, false) => format!("has no throw of {durations} that meets the release conditions"),
     };
     let largest = if search_max {
         format!(" (largest feasible {max_speed:.2} m/s)")

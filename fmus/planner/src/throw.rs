@@ -6,27 +6,38 @@
 //!   axis, which is the grasp frame's x (the finger motion), along `n = (-sin a cos h,
 //!   -sin a sin h, cos a)` up to sign,
 //! - the grasp point moving at the requested velocity (within 2 %),
+//! - optionally the hand's tumble rate at release and a half-space the grasp point keeps to,
 //! - joint position, velocity and acceleration limits (when enforced) on the whole spline,
 //!   through the convex hull of the control points and of their differences.
 //!
-//! With the duration `T` fixed, the limits are linear in the control points; the release
-//! conditions are not. They are met by sequential convex programming in the manner of TrajOpt:
-//! linearise the kinematics around the iterate, solve a QP (clarabel) with an L1 penalty on the
-//! linearised violations and a box trust region, accept the step if the true merit improves by
-//! at least a tenth of the predicted improvement (then grow the region), else shrink it; raise
-//! the penalty while violations remain. An outer bisection finds the shortest feasible `T`.
+//! The decision variables are the control points `P`, the duration `T` and the release speed
+//! `S`; each of `T` and `S` is either fixed or free in a range. Velocity limits are linear in
+//! `(P, T)` (`|c_k (P_k+1 - P_k)| <= v_max T`); acceleration limits `|w P| <= a_max T^2` are
+//! replaced by their inner linearisation `a_max (2 T0 T - T0^2) <= a_max T^2`, so a point the
+//! QP accepts meets the true limit. The release conditions are nonlinear and are met by
+//! sequential convex programming in the manner of TrajOpt: linearise them around the iterate
+//! with their closed-form derivatives (`Kinematics::velocity_derivative`), solve a QP
+//! (clarabel) with an L1 penalty on the linearised violations and a box trust region, accept
+//! the step if the true merit falls by at least a fraction of the predicted fall (then grow
+//! the region), else shrink it; raise the penalty while violations remain ([`ScpSettings`]).
+//!
+//! Three goals use the same SCP: [`solve_fixed`] (given `T` and `S`, the shortest path),
+//! [`plan`] (the shortest `T` for the requested speed, one SCP with `T` free) and
+//! [`max_feasible`] (the largest `S`, one SCP with `S` free). The QP's sparsity pattern is
+//! built once per SCP and each iteration updates its values in place, so clarabel keeps its
+//! symbolic factorisation.
 
 #![allow(clippy::needless_range_loop)] // joint j and control point k index parallel arrays
 
-use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
     ZeroConeT,
 };
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, SVector, Vector3};
 
 use crate::bspline::Spline;
 use crate::kinematics::Kinematics;
+use crate::sparse::{Pattern, Triplets};
 
 /// What to throw.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -141,33 +152,105 @@ pub struct Solution {
     pub iterations: usize,
 }
 
-fn csc(rows: usize, cols: usize, entries: &[(usize, usize, f64)], triu: bool) -> CscMatrix<f64> {
-    let mut by_col: Vec<Vec<(usize, f64)>> = vec![Vec::new(); cols];
-    for &(r, c, v) in entries {
-        if v != 0.0 && (!triu || r <= c) {
-            by_col[c].push((r, v));
+/// The longest throw the planner considers (s): the upper end of the duration in [`plan`]
+/// and in the largest-speed search. At 2.0 s the iiwa7's fastest throw at 0.5 m is held back
+/// by it (4.43 m/s at 2.0 s, 4.53 m/s at 2.11 s); beyond 2.5 s nothing more is gained.
+pub const LONGEST_THROW: f64 = 2.5;
+
+/// The literals of the sequential convex programme, each with what it does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScpSettings {
+    /// L1 penalty weight of the violations at the start (merit = objective + penalty x
+    /// violation, violation in m, m/s, rad and rad/s beyond the inner bands).
+    pub penalty: f64,
+    /// The penalty is multiplied by this when the model sees no more progress while
+    /// violations remain.
+    pub penalty_growth: f64,
+    /// Largest penalty: at it, a remaining violation means no feasible point from this start.
+    pub max_penalty: f64,
+    /// A raise of the penalty must cut the violation by at least this fraction by the next
+    /// raise; otherwise the SCP stops there, infeasible (the violation is at a local minimum).
+    pub infeasible_progress: f64,
+    /// Half-width of the box trust region on the control points at the start (rad).
+    pub trust_region: f64,
+    /// Largest half-width of the trust region (rad).
+    pub max_trust_region: f64,
+    /// The SCP stops when the trust region shrinks below this (rad).
+    pub min_trust_region: f64,
+    /// A free duration may change by this fraction of itself per radian of trust region.
+    pub duration_region: f64,
+    /// A step is accepted when the true merit falls by at least this fraction of the fall the
+    /// QP predicted.
+    pub accept_ratio: f64,
+    /// The trust region grows by this factor after an accepted step whose true fall is at
+    /// least `good_ratio` of the predicted one...
+    pub grow: f64,
+    pub good_ratio: f64,
+    /// ... and shrinks by this factor after a rejected one.
+    pub shrink: f64,
+    /// Cap on the QPs solved by one SCP.
+    pub max_iterations: usize,
+    /// Converged when the predicted fall of the merit (or, once feasible, of the objective) is
+    /// below this fraction of `1 + |merit|`.
+    pub tolerance: f64,
+    /// Violations (beyond the inner bands, a quarter of the tolerances and less) up to this
+    /// sum count as feasible: the penalty stops growing and the SCP stops on the objective.
+    pub feasibility: f64,
+    /// Weight of the path term (sum of squared control-point steps, rad^2) against the
+    /// duration (s) in [`plan`] and the speed (m/s) in [`max_feasible`]: it only shapes the
+    /// throw among those as short or as fast; [`solve_fixed`] minimises the path alone.
+    pub path_weight: f64,
+    /// Give the QP the curvature of the release conditions ([`Scp::curvature`]).
+    pub curvature: bool,
+    /// Diagonal regularisation of the QP's Hessian (keeps it positive definite in the
+    /// duration, speed and slack columns).
+    pub regularisation: f64,
+}
+
+impl Default for ScpSettings {
+    fn default() -> Self {
+        ScpSettings {
+            penalty: 10.0,
+            penalty_growth: 10.0,
+            max_penalty: 1e6,
+            infeasible_progress: 0.01,
+            trust_region: 0.5,
+            max_trust_region: 1.0,
+            min_trust_region: 1e-5,
+            duration_region: 0.5,
+            accept_ratio: 0.1,
+            grow: 1.5,
+            good_ratio: 0.5,
+            shrink: 0.5,
+            max_iterations: 100,
+            tolerance: 1e-4,
+            feasibility: 1e-5,
+            path_weight: 0.01,
+            curvature: true,
+            regularisation: 1e-8,
         }
     }
-    let mut colptr = vec![0];
-    let mut rowval = Vec::new();
-    let mut nzval = Vec::new();
-    for col in &mut by_col {
-        col.sort_by_key(|e| e.0);
-        // merge duplicates
-        let mut merged: Vec<(usize, f64)> = Vec::new();
-        for &(r, v) in col.iter() {
-            match merged.last_mut() {
-                Some(last) if last.0 == r => last.1 += v,
-                _ => merged.push((r, v)),
-            }
-        }
-        for (r, v) in merged {
-            rowval.push(r);
-            nzval.push(v);
-        }
-        colptr.push(rowval.len());
-    }
-    CscMatrix::new(rows, cols, colptr, rowval, nzval)
+}
+
+/// What one SCP optimises.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Goal {
+    /// Duration and speed given: the shortest path that meets the conditions.
+    Fixed { duration: f64 },
+    /// The shortest duration in `[req.min_duration, longest]` at the requested speed.
+    Shortest { longest: f64 },
+    /// The largest speed in `[0, upper]` with a duration in `[req.min_duration, longest]`.
+    Fastest { longest: f64, upper: f64 },
+}
+
+/// A point of the SCP.
+#[derive(Debug, Clone, PartialEq)]
+struct Iterate {
+    cp: Vec<[f64; 7]>,
+    /// Duration (s).
+    t: f64,
+    /// Release speed (m/s).
+    s: f64,
 }
 
 /// The state at release.
@@ -179,32 +262,24 @@ struct Release {
     axis: Vector3<f64>,
     /// Angular velocity of the hand.
     w: Vector3<f64>,
-    /// Joint positions and spline derivative `q'(s_r)` (not divided by T).
-    q: [f64; 7],
-    dq: [f64; 7],
 }
 
 fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], s_r: f64, t: f64) -> Release {
     let [q, dq, _] = spline.eval(cp, s_r);
     let (pose, j) = kin.jacobian(&q);
-    let qd = nalgebra::SVector::<f64, 7>::from_column_slice(&dq) / t;
-    let v6 = j * qd;
+    let v6 = j * SVector::<f64, 7>::from_column_slice(&dq) / t;
     Release {
         p: pose.translation.vector,
         v: Vector3::new(v6[3], v6[4], v6[5]),
         axis: pose.rotation * Vector3::x(),
         w: Vector3::new(v6[0], v6[1], v6[2]),
-        q,
-        dq,
     }
 }
 
-struct Eval {
-    path: f64,
-    violation: f64,
-    residuals: [f64; NR],
-    /// `normal . p - offset` at the keep-out samples (negative: inside the kept-out side).
-    keep: Vec<f64>,
+fn path_length(cp: &[[f64; 7]]) -> f64 {
+    cp.windows(2)
+        .map(|w| (0..7).map(|j| (w[1][j] - w[0][j]).powi(2)).sum::<f64>())
+        .sum()
 }
 
 /// Two unit vectors perpendicular to the desired rock axis `nd`: along the heading and across.
@@ -223,443 +298,986 @@ fn keep_out_samples(req: &Request) -> Vec<f64> {
     }
 }
 
-/// Path term (sum of squared control-point steps) and the release violations beyond the
-/// inner tolerance bands.
-fn evaluate(
-    kin: &Kinematics,
-    spline: &Spline,
-    req: &Request,
+/// An iterate's objective, release residuals and violations.
+struct Eval {
+    objective: f64,
+    violation: f64,
+    residuals: [f64; NR],
+    /// `normal . p - offset` at the keep-out samples (negative: inside the kept-out side).
+    keep: Vec<f64>,
+}
+
+/// A residual's (or keep-out sample's) linearisation: its value and its gradient as
+/// `(column, value)` entries, the same columns at every iterate.
+struct Row {
+    value: f64,
+    grad: Vec<(usize, f64)>,
+}
+
+/// One sequential convex programme: the request, the goal, and what stays fixed across its
+/// iterations (spline bases at the release and keep-out samples, the QP's layout).
+struct Scp<'a> {
+    kin: &'a Kinematics,
+    req: &'a Request,
+    settings: ScpSettings,
+    spline: Spline,
+    n: usize,
+    /// Which way the rock's axis points at release (+1 or -1 times `req.normal()`).
     sign: f64,
-    bands: &[f64; NR],
-    cp: &[[f64; 7]],
-    t: f64,
-) -> Eval {
-    let path = cp
-        .windows(2)
-        .map(|w| (0..7).map(|j| (w[1][j] - w[0][j]).powi(2)).sum::<f64>())
-        .sum();
-    let Release { p, v, axis, w, .. } = release(kin, spline, cp, req.release_s, t);
-    let vd = req.velocity();
-    let nd = sign * req.normal();
-    let (e1, e2) = tumble_axes(req, &nd);
-    let residuals = [
-        p.z - req.height,
-        v.x - vd.x,
-        v.y - vd.y,
-        v.z - vd.z,
-        axis.x - nd.x,
-        axis.y - nd.y,
-        axis.z - nd.z,
-        w.dot(&e1),
-        w.dot(&e2),
-    ];
-    let keep: Vec<f64> = match req.keep_out {
-        Some(ko) => keep_out_samples(req)
-            .iter()
-            .map(|&s| {
-                let q = spline.eval(cp, s)[0];
-                ko.normal.dot(&kin.grasp_pose(&q).translation.vector) - ko.offset
+    e1: Vector3<f64>,
+    e2: Vector3<f64>,
+    /// Control points with a weight in `q(s_r)` or `q'(s_r)`, and those weights.
+    release_span: Vec<(usize, f64, f64)>,
+    /// Keep-out samples: their parameter and the control points with a weight there.
+    samples: Vec<(f64, Vec<(usize, f64)>)>,
+    /// Bounds of the duration and the speed (equal: fixed).
+    t_range: (f64, f64),
+    s_range: (f64, f64),
+    /// Objective weights: `w_t T - w_s S + w_path path`.
+    w_t: f64,
+    w_s: f64,
+    w_path: f64,
+}
+
+impl<'a> Scp<'a> {
+    fn new(
+        kin: &'a Kinematics,
+        req: &'a Request,
+        goal: Goal,
+        settings: ScpSettings,
+        init: &Iterate,
+    ) -> Scp<'a> {
+        let n = req.control_points;
+        let spline = Spline::new(n);
+        // which way the rock's axis should point: the sign that is closer at the start
+        let axis0 = release(kin, &spline, &init.cp, req.release_s, init.t).axis;
+        let sign = if axis0.dot(&req.normal()) >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
+        let (e1, e2) = tumble_axes(req, &(sign * req.normal()));
+        let [b0, b1, _] = spline.basis(req.release_s);
+        let release_span = (0..n)
+            .filter(|&k| b0[k] != 0.0 || b1[k] != 0.0)
+            .map(|k| (k, b0[k], b1[k]))
+            .collect();
+        let samples = keep_out_samples(req)
+            .into_iter()
+            .map(|s| {
+                let b = spline.basis(s)[0].clone();
+                let w = (0..n).filter(|&k| b[k] != 0.0).map(|k| (k, b[k])).collect();
+                (s, w)
             })
-            .collect(),
-        None => Vec::new(),
-    };
-    let violation = residuals
-        .iter()
-        .zip(bands)
-        .map(|(r, b)| (r.abs() - b).max(0.0))
-        .sum::<f64>()
-        + keep.iter().map(|g| (-g).max(0.0)).sum::<f64>();
-    Eval {
-        path,
-        violation,
-        residuals,
-        keep,
+            .collect();
+        let shortest = req.min_duration.max(1e-3);
+        let (t_range, s_range, w_t, w_s, w_path) = match goal {
+            Goal::Fixed { duration } => ((duration, duration), (req.speed, req.speed), 0.0, 0.0, 1.0),
+            Goal::Shortest { longest } => (
+                (shortest.min(longest), longest),
+                (req.speed, req.speed),
+                1.0,
+                0.0,
+                settings.path_weight,
+            ),
+            Goal::Fastest { longest, upper } => (
+                (shortest.min(longest), longest),
+                (0.0, upper),
+                0.0,
+                1.0,
+                settings.path_weight,
+            ),
+        };
+        Scp {
+            kin,
+            req,
+            settings,
+            spline,
+            n,
+            sign,
+            e1,
+            e2,
+            release_span,
+            samples,
+            t_range,
+            s_range,
+            w_t,
+            w_s,
+            w_path,
+        }
+    }
+
+    fn t_free(&self) -> bool {
+        self.t_range.0 < self.t_range.1
+    }
+
+    fn s_free(&self) -> bool {
+        self.s_range.0 < self.s_range.1
+    }
+
+    // Columns of the QP: the independent control points, the duration, the speed, one slack
+    // per release residual and one per keep-out sample. The spline starts and ends at rest
+    // (P0 = P1, P_{n-1} = P_{n-2}) and, unless the load-up is free, at the load-up: those
+    // points are not variables but constants or copies, which keeps the QP small.
+
+    /// The first control point with columns of its own (P0 and P1 are the load-up, or with a
+    /// free load-up P0 is a copy of P1).
+    fn first_free(&self) -> usize {
+        if self.req.free_load { 1 } else { 2 }
+    }
+    /// The number of independent control points (the last, `n - 2`, stands for `n - 1` too).
+    fn free_points(&self) -> usize {
+        self.n - 1 - self.first_free()
+    }
+    /// The column of joint `j` of control point `k`, `None` for the load-up's constants.
+    fn col_p(&self, k: usize, j: usize) -> Option<usize> {
+        let k = if k == self.n - 1 {
+            self.n - 2
+        } else if self.req.free_load && k == 0 {
+            1
+        } else {
+            k
+        };
+        let lo = self.first_free();
+        (k >= lo).then(|| 7 * (k - lo) + j)
+    }
+    /// The control point and joint a control point column stands for.
+    fn point_of(&self, col: usize) -> (usize, usize) {
+        (col / 7 + self.first_free(), col % 7)
+    }
+    fn col_t(&self) -> usize {
+        7 * self.free_points()
+    }
+    fn col_s(&self) -> usize {
+        self.col_t() + 1
+    }
+    fn col_slack(&self, i: usize) -> usize {
+        self.col_t() + 2 + i
+    }
+    fn columns(&self) -> usize {
+        self.col_slack(NR + self.samples.len())
+    }
+
+    /// Inner bands of the release residuals: a quarter (height) or an eighth (per component)
+    /// of the tolerances, so that the solution meets them with room; without a tumble limit
+    /// its residuals get a band no throw reaches (1000 rad/s: a larger one spoils
+    /// the interior-point solver's infeasibility detection, which scales with the data).
+    fn bands(&self, speed: f64) -> [f64; NR] {
+        let v = SPEED_TOL * speed.max(1e-3) / 8.0;
+        let tumble = self.req.max_tumble.map_or(1e3, |m| m / 4.0);
+        [
+            HEIGHT_TOL / 4.0,
+            v,
+            v,
+            v,
+            ANGLE_TOL / 8.0,
+            ANGLE_TOL / 8.0,
+            ANGLE_TOL / 8.0,
+            tumble,
+            tumble,
+        ]
+    }
+
+    fn residuals(&self, it: &Iterate) -> [f64; NR] {
+        let Release { p, v, axis, w } =
+            release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
+        let vd = it.s * self.req.velocity().normalize();
+        let nd = self.sign * self.req.normal();
+        [
+            p.z - self.req.height,
+            v.x - vd.x,
+            v.y - vd.y,
+            v.z - vd.z,
+            axis.x - nd.x,
+            axis.y - nd.y,
+            axis.z - nd.z,
+            w.dot(&self.e1),
+            w.dot(&self.e2),
+        ]
+    }
+
+    fn keep(&self, cp: &[[f64; 7]]) -> Vec<f64> {
+        let Some(ko) = self.req.keep_out else {
+            return Vec::new();
+        };
+        self.samples
+            .iter()
+            .map(|(s, _)| {
+                let q = self.spline.eval(cp, *s)[0];
+                ko.normal.dot(&self.kin.grasp_pose(&q).translation.vector) - ko.offset
+            })
+            .collect()
+    }
+
+    fn evaluate(&self, it: &Iterate) -> Eval {
+        let residuals = self.residuals(it);
+        let keep = self.keep(&it.cp);
+        let violation = residuals
+            .iter()
+            .zip(self.bands(it.s))
+            .map(|(r, b)| (r.abs() - b).max(0.0))
+            .sum::<f64>()
+            + keep.iter().map(|g| (-g).max(0.0)).sum::<f64>();
+        Eval {
+            objective: self.w_t * it.t - self.w_s * it.s + self.w_path * path_length(&it.cp),
+            violation,
+            residuals,
+            keep,
+        }
+    }
+
+    /// The release residuals and keep-out values at `it` with their gradients in closed
+    /// form: `d p / dq = J_v`, `d axis / dq_c = z_c x axis`, `d (J dq) / dq` from
+    /// [`Kinematics::velocity_derivative`], chained through the spline's basis weights
+    /// (`q(s_r) = sum b0_k P_k`, `q'(s_r) = sum b1_k P_k`, velocities `q' / T`).
+    fn linearise(&self, it: &Iterate, eval: &Eval) -> (Vec<Row>, Vec<Row>) {
+        (self.release_rows(it, &eval.residuals), self.keep_rows(it, &eval.keep))
+    }
+
+    /// The release residuals `res` at `it` with their gradients: in the control points of the
+    /// release span, then the duration, then the speed.
+    fn release_rows(&self, it: &Iterate, res: &[f64; NR]) -> Vec<Row> {
+        let [q, dq, _] = self.spline.eval(&it.cp, self.req.release_s);
+        let (pose, j, dv) = self.kin.velocity_derivative(&q, &dq);
+        let axis = pose.rotation * Vector3::x();
+        let t = it.t;
+        let u = self.req.velocity().normalize();
+        // gradients of each residual with respect to q(s_r) and q'(s_r)
+        let mut g_q = [[0.0; 7]; NR];
+        let mut g_dq = [[0.0; 7]; NR];
+        for c in 0..7 {
+            g_q[0][c] = j[(5, c)];
+            let z = Vector3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
+            let dn = z.cross(&axis);
+            for r in 0..3 {
+                g_q[1 + r][c] = dv[(3 + r, c)] / t;
+                g_dq[1 + r][c] = j[(3 + r, c)] / t;
+                g_q[4 + r][c] = dn[r];
+            }
+            for (i, e) in [(7, self.e1), (8, self.e2)] {
+                g_q[i][c] = (0..3).map(|r| e[r] * dv[(r, c)]).sum::<f64>() / t;
+                g_dq[i][c] = (0..3).map(|r| e[r] * j[(r, c)]).sum::<f64>() / t;
+            }
+        }
+        (0..NR)
+            .map(|i| {
+                let mut grad = Vec::with_capacity(7 * self.release_span.len() + 2);
+                for &(k, b0, b1) in &self.release_span {
+                    for c in 0..7 {
+                        if let Some(col) = self.col_p(k, c) {
+                            grad.push((col, g_q[i][c] * b0 + g_dq[i][c] * b1));
+                        }
+                    }
+                }
+                // velocities scale as 1/T; the velocity residual is v - S u
+                let (d_t, d_s) = match i {
+                    1..=3 => (-(res[i] + it.s * u[i - 1]) / t, -u[i - 1]),
+                    7 | 8 => (-res[i] / t, 0.0),
+                    _ => (0.0, 0.0),
+                };
+                grad.push((self.col_t(), d_t));
+                grad.push((self.col_s(), d_s));
+                Row {
+                    value: res[i],
+                    grad,
+                }
+            })
+            .collect()
+    }
+
+    /// The keep-out values `values` at `it` with their gradients in the control points.
+    fn keep_rows(&self, it: &Iterate, values: &[f64]) -> Vec<Row> {
+        match self.req.keep_out {
+            Some(ko) => self
+                .samples
+                .iter()
+                .zip(values)
+                .map(|((s, weights), &g)| {
+                    let q = self.spline.eval(&it.cp, *s)[0];
+                    let (_, jk) = self.kin.jacobian(&q);
+                    let dg: [f64; 7] = std::array::from_fn(|c| {
+                        ko.normal.x * jk[(3, c)] + ko.normal.y * jk[(4, c)] + ko.normal.z * jk[(5, c)]
+                    });
+                    let mut grad = Vec::with_capacity(7 * weights.len());
+                    for &(k, w) in weights {
+                        for c in 0..7 {
+                            let Some(col) = self.col_p(k, c) else {
+                                continue;
+                            };
+                            // the last point is a copy of the one before: one entry for both
+                            match grad.iter_mut().find(|e: &&mut (usize, f64)| e.0 == col) {
+                                Some(e) => e.1 += w * dg[c],
+                                None => grad.push((col, w * dg[c])),
+                            }
+                        }
+                    }
+                    Row { value: g, grad }
+                })
+                .collect(),
+            None => Vec::new(),
+        }
+    }
+
+    /// The columns the release conditions curve in: the control points of the release span
+    /// and the duration (the speed enters linearly).
+    fn curved_columns(&self) -> Vec<usize> {
+        let mut cols: Vec<usize> = self
+            .release_span
+            .iter()
+            .flat_map(|&(k, _, _)| (0..7).filter_map(move |c| self.col_p(k, c)))
+            .collect();
+        cols.dedup();
+        cols.push(self.col_t());
+        cols
+    }
+
+    /// The Hessian of the Lagrangian's release part, `sum_i lambda_i d2 r_i`, over
+    /// [`Scp::curved_columns`], by central differences of the closed-form gradients, made
+    /// positive semidefinite (negative eigenvalues set to zero) so that the QP stays convex.
+    /// It gives the QP the curvature of the release conditions: without it, each step only
+    /// follows their tangents and the SCP crawls along the curved boundary of the feasible
+    /// set.
+    fn curvature(&self, it: &Iterate, lambda: &[f64; NR]) -> DMatrix<f64> {
+        let cols = self.curved_columns();
+        let m = cols.len();
+        let mut h = DMatrix::zeros(m, m);
+        let step = 1e-6;
+        let grads = |x: &Iterate| -> Vec<Vec<f64>> {
+            self.release_rows(x, &self.residuals(x))
+                .into_iter()
+                .map(|r| r.grad[..m].iter().map(|g| g.1).collect())
+                .collect()
+        };
+        for (c, &col) in cols.iter().enumerate() {
+            let (plus, minus) = (it.moved(self, col, step), it.moved(self, col, -step));
+            let (gp, gm) = (grads(&plus), grads(&minus));
+            for i in 0..NR {
+                if lambda[i] == 0.0 {
+                    continue;
+                }
+                for r in 0..m {
+                    h[(r, c)] += lambda[i] * (gp[i][r] - gm[i][r]) / (2.0 * step);
+                }
+            }
+        }
+        let sym = (&h + h.transpose()) * 0.5;
+        let eig = sym.symmetric_eigen();
+        let clamped = eig.eigenvalues.map(|v| v.max(0.0));
+        &eig.eigenvectors * DMatrix::from_diagonal(&clamped) * eig.eigenvectors.transpose()
+    }
+
+
+    /// The QP's objective: the path term's Hessian (constant) and the linear term.
+    fn hessian(&self) -> Triplets {
+        let mut h = Triplets::default();
+        let w = 2.0 * self.w_path;
+        for k in 0..self.n - 1 {
+            for c in 0..7 {
+                // (x_b - x_a)^2, either end possibly a constant; nothing between copies
+                match (self.col_p(k, c), self.col_p(k + 1, c)) {
+                    (Some(a), Some(b)) if a != b => {
+                        h.push(a, a, w);
+                        h.push(b, b, w);
+                        h.push(a.min(b), a.max(b), -w);
+                    }
+                    (None, Some(b)) => h.push(b, b, w),
+                    _ => {}
+                }
+            }
+        }
+        for i in 0..self.columns() {
+            h.push(i, i, self.settings.regularisation);
+        }
+        h
+    }
+
+    fn linear_cost(&self, mu: f64) -> Vec<f64> {
+        let mut q = vec![0.0; self.columns()];
+        // the path term's steps from the load-up's constants: (x_b - c)^2 = x_b^2 - 2 c x_b + ..
+        for k in 0..self.n - 1 {
+            for c in 0..7 {
+                if let (None, Some(b)) = (self.col_p(k, c), self.col_p(k + 1, c)) {
+                    q[b] -= 2.0 * self.w_path * self.req.q_load[c];
+                }
+            }
+        }
+        q[self.col_t()] = self.w_t;
+        q[self.col_s()] = -self.w_s;
+        for v in q.iter_mut().skip(self.col_slack(0)) {
+            *v = mu;
+        }
+        q
+    }
+
+    /// The QP's constraints `A x (+ s) = b`, equalities first (zero cone), then `A x <= b`
+    /// (nonnegative cone), in the same order at every iteration: returns the rows,
+    /// the right-hand side and the number of equalities.
+    ///
+    /// The trust region is centred on `it`; each row's value was taken at `anchor` (`it`
+    /// itself, or a trial point for a second-order correction: the same gradients with the
+    /// trial's values, so that the step also cancels the linearisation's error there).
+    fn constraints(
+        &self,
+        it: &Iterate,
+        anchor: &Iterate,
+        rows: &[Row],
+        keep: &[Row],
+        delta: f64,
+    ) -> (Triplets, Vec<f64>, usize) {
+        let mut a = Triplets::default();
+        let mut b = Vec::new();
+        let mut row = 0;
+        let mut push_row = |a: &mut Triplets, b: &mut Vec<f64>, entries: &[(usize, f64)], rhs| {
+            for &(c, v) in entries {
+                a.push(row, c, v);
+            }
+            b.push(rhs);
+            row += 1;
+        };
+        // equalities: the duration and the speed when they are fixed
+        if !self.t_free() {
+            push_row(&mut a, &mut b, &[(self.col_t(), 1.0)], self.t_range.0);
+        }
+        if !self.s_free() {
+            push_row(&mut a, &mut b, &[(self.col_s(), 1.0)], self.s_range.0);
+        }
+        let n_eq = b.len();
+        let x0 = |col: usize| anchor.value(self, col);
+        // linearised residuals with slacks: |r + G (x - x0)| <= band + slack
+        let bands = self.bands(it.s);
+        for (i, r) in rows.iter().enumerate() {
+            let offset = r.value - r.grad.iter().map(|&(c, g)| g * x0(c)).sum::<f64>();
+            let sl = self.col_slack(i);
+            // G x - slack <= band - offset; -G x - slack <= band + offset; -slack <= 0
+            let mut plus: Vec<(usize, f64)> = r.grad.clone();
+            plus.push((sl, -1.0));
+            push_row(&mut a, &mut b, &plus, bands[i] - offset);
+            let minus: Vec<(usize, f64)> = r
+                .grad
+                .iter()
+                .map(|&(c, g)| (c, -g))
+                .chain([(sl, -1.0)])
+                .collect();
+            push_row(&mut a, &mut b, &minus, bands[i] + offset);
+            push_row(&mut a, &mut b, &[(sl, -1.0)], 0.0);
+        }
+        // keep-out: g + G (x - x0) + slack >= 0
+        for (k, r) in keep.iter().enumerate() {
+            let sl = self.col_slack(NR + k);
+            let lin = r.grad.iter().map(|&(c, g)| g * x0(c)).sum::<f64>();
+            let entries: Vec<(usize, f64)> = r
+                .grad
+                .iter()
+                .map(|&(c, g)| (c, -g))
+                .chain([(sl, -1.0)])
+                .collect();
+            push_row(&mut a, &mut b, &entries, r.value - lin);
+            push_row(&mut a, &mut b, &[(sl, -1.0)], 0.0);
+        }
+        // trust region and position limits on the control points
+        let limits = self.kin.arm.arm_limits();
+        for col in 0..self.col_t() {
+            let (k, c) = self.point_of(col);
+            let (mut hi, mut lo) = (it.cp[k][c] + delta, it.cp[k][c] - delta);
+            if self.req.limits {
+                hi = hi.min(limits[c].upper);
+                lo = lo.max(limits[c].lower);
+            }
+            push_row(&mut a, &mut b, &[(col, 1.0)], hi);
+            push_row(&mut a, &mut b, &[(col, -1.0)], -lo);
+        }
+        // a weighted sum of control points as entries and the load-up's constant part
+        let combine = |weights: &[(usize, f64)], c: usize| -> (Vec<(usize, f64)>, f64) {
+            let mut entries = Vec::with_capacity(weights.len() + 1);
+            let mut constant = 0.0;
+            for &(k, w) in weights {
+                match self.col_p(k, c) {
+                    Some(col) => entries.push((col, w)),
+                    None => constant += w * self.req.q_load[c],
+                }
+            }
+            (entries, constant)
+        };
+        if self.t_free() {
+            let dt = self.settings.duration_region * delta * it.t;
+            let hi = (it.t + dt).min(self.t_range.1);
+            let lo = (it.t - dt).max(self.t_range.0);
+            push_row(&mut a, &mut b, &[(self.col_t(), 1.0)], hi);
+            push_row(&mut a, &mut b, &[(self.col_t(), -1.0)], -lo);
+        }
+        if self.s_free() {
+            // the speed enters the residuals linearly: no trust region, only its range
+            push_row(&mut a, &mut b, &[(self.col_s(), 1.0)], self.s_range.1);
+            push_row(&mut a, &mut b, &[(self.col_s(), -1.0)], -self.s_range.0);
+        }
+        if self.req.limits {
+            // |c_k (P_{k+1} - P_k)| <= v_max T (none between a point and its copy)
+            for (k, ck) in self.spline.velocity_rows() {
+                for c in 0..7 {
+                    if self.col_p(k, c) == self.col_p(k + 1, c) {
+                        continue;
+                    }
+                    let v = limits[c].velocity;
+                    for sgn in [1.0, -1.0] {
+                        let (mut e, constant) = combine(&[(k + 1, sgn * ck), (k, -sgn * ck)], c);
+                        e.push((self.col_t(), -v));
+                        push_row(&mut a, &mut b, &e, -constant);
+                    }
+                }
+            }
+            // |w P| <= a_max (2 T0 T - T0^2), the tangent of a_max T^2 at T0 from below
+            for w in self.spline.acceleration_rows() {
+                for c in 0..7 {
+                    let Some(acc) = limits[c].acceleration.filter(|a| a.is_finite()) else {
+                        continue;
+                    };
+                    for sgn in [1.0, -1.0] {
+                        let weights: Vec<(usize, f64)> =
+                            w.iter().map(|&(k, wk)| (k, sgn * wk)).collect();
+                        let (mut e, constant) = combine(&weights, c);
+                        e.push((self.col_t(), -2.0 * acc * it.t));
+                        push_row(&mut a, &mut b, &e, -acc * it.t * it.t - constant);
+                    }
+                }
+            }
+        }
+        (a, b, n_eq)
+    }
+
+    /// The iterate of the QP's solution `x`, its equalities made exact (the interior-point
+    /// solution meets them to its tolerance) and the duration and speed kept in range.
+    fn candidate(&self, x: &[f64]) -> Iterate {
+        let cp: Vec<[f64; 7]> = (0..self.n)
+            .map(|k| {
+                std::array::from_fn(|c| match self.col_p(k, c) {
+                    Some(col) => x[col],
+                    None => self.req.q_load[c],
+                })
+            })
+            .collect();
+        Iterate {
+            cp,
+            t: x[self.col_t()].clamp(self.t_range.0, self.t_range.1),
+            s: x[self.col_s()].clamp(self.s_range.0, self.s_range.1),
+        }
+    }
+
+    /// Runs the SCP from `init`: the last accepted iterate and the number of QPs solved.
+    fn run(&self, init: Iterate) -> (Iterate, usize) {
+        let st = self.settings;
+        let mut it = Iterate {
+            t: init.t.clamp(self.t_range.0, self.t_range.1),
+            s: init.s.clamp(self.s_range.0, self.s_range.1),
+            ..init
+        };
+        let mut current = self.evaluate(&it);
+        let mut mu = st.penalty;
+        let mut delta = st.trust_region;
+        let mut qp = Qp::new(self);
+        let m = self.curved_columns().len();
+        let mut lambda = [0.0; NR];
+        let mut curv = DMatrix::zeros(m, m);
+        let mut curv_at: Option<(Iterate, [f64; NR])> = None;
+        let mut violation_at_raise = None;
+        while qp.solves < st.max_iterations && delta >= st.min_trust_region {
+            let (rows, keep) = self.linearise(&it, &current);
+            if st.curvature && curv_at.as_ref() != Some(&(it.clone(), lambda)) {
+                curv = self.curvature(&it, &lambda);
+                curv_at = Some((it.clone(), lambda));
+            }
+            let Some(step) = qp.solve(self, &it, &it, &rows, &keep, &curv, delta, mu) else {
+                delta *= st.shrink;
+                continue;
+            };
+            let merit = |e: &Eval| e.objective + mu * e.violation;
+            let old = merit(&current);
+            let expected = old - step.predicted;
+            let feasible = current.violation <= st.feasibility;
+            if expected <= st.tolerance * (1.0 + old.abs()) || (feasible && step.objective_gain(self, &it) <= st.tolerance * (1.0 + current.objective.abs())) {
+                // the model sees no progress: converged at this penalty; while violations
+                // remain, raise it, unless the last raise did not reduce them (a local minimum
+                // of the violation: no feasible point near this one)
+                let stalled = violation_at_raise
+                    .is_some_and(|v: f64| current.violation > (1.0 - st.infeasible_progress) * v);
+                if !feasible && mu < st.max_penalty && !stalled {
+                    violation_at_raise = Some(current.violation);
+                    mu *= st.penalty_growth;
+                    continue;
+                }
+                break;
+            }
+            let mut trial = self.evaluate(&step.x);
+            let mut candidate = step.x;
+            let mut improvement = old - merit(&trial);
+            if improvement < st.accept_ratio * expected
+                && trial.violation > 0.0
+                && qp.solves < st.max_iterations
+            {
+                // second-order correction: the same step's gradients, the trial's values
+                let shifted = |rows: &[Row], values: &[f64]| -> Vec<Row> {
+                    rows.iter()
+                        .zip(values)
+                        .map(|(r, &v)| Row { value: v, grad: r.grad.clone() })
+                        .collect()
+                };
+                let soc_rows = shifted(&rows, &trial.residuals);
+                let soc_keep = shifted(&keep, &trial.keep);
+                if let Some(soc) =
+                    qp.solve(self, &it, &candidate, &soc_rows, &soc_keep, &curv, delta, mu)
+                {
+                    let soc_trial = self.evaluate(&soc.x);
+                    let soc_improvement = old - merit(&soc_trial);
+                    if soc_improvement > improvement {
+                        improvement = soc_improvement;
+                        trial = soc_trial;
+                        candidate = soc.x;
+                    }
+                }
+            }
+            if std::env::var("SCP_TRACE").is_ok() {
+                eprintln!("it {:3} delta {delta:.3e} mu {mu:.0e} viol {:.3e} obj {:.5} t {:.4} s {:.4} exp {expected:.3e} ratio {:.3}", qp.solves, current.violation, current.objective, it.t, it.s, improvement / expected);
+            }
+            lambda = step.lambda;
+            if improvement >= st.accept_ratio * expected {
+                it = candidate;
+                current = trial;
+                if improvement >= st.good_ratio * expected {
+                    delta = (delta * st.grow).min(st.max_trust_region);
+                }
+            } else {
+                delta *= st.shrink;
+            }
+        }
+        (it, qp.solves)
+    }
+
+    /// The iterate as a [`Solution`], checked against the full tolerances, the limits sampled
+    /// at 1 ms and the keep-out.
+    fn solution(&self, it: &Iterate, iterations: usize) -> Solution {
+        let Release { p, v, axis, w } =
+            release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
+        let nd = self.sign * self.req.normal();
+        let vd = it.s * self.req.velocity().normalize();
+        let ok = (p.z - self.req.height).abs() <= HEIGHT_TOL
+            && (v - vd).norm() <= SPEED_TOL * it.s.max(1e-3)
+            && axis.angle(&nd) <= ANGLE_TOL
+            && self
+                .req
+                .max_tumble
+                .is_none_or(|m| w.dot(&self.e1).abs() <= m && w.dot(&self.e2).abs() <= m)
+            && (!self.req.limits || within_limits(self.kin, &self.spline, &it.cp, it.t))
+            && self.keep(&it.cp).iter().all(|g| *g >= -KEEP_OUT_TOL);
+        Solution {
+            duration: it.t,
+            control_points: it.cp.clone(),
+            release_p: p,
+            release_v: v,
+            release_axis: axis,
+            ok,
+            iterations,
+        }
     }
 }
 
-/// Solves the throw for a fixed duration `t`, from `init` control points (default: all at
-/// `q_load`).
+/// The QP of one SCP: its constraint pattern built at the first solve, then updated in
+/// place (clarabel keeps the symbolic factorisation of the KKT system).
+struct Qp {
+    /// The Hessian's coordinates: the path term and the regularisation (values fixed), then
+    /// the upper triangle of the curvature block over `curved` (values per iteration).
+    hessian: Triplets,
+    hessian_pattern: Pattern,
+    curved: Vec<usize>,
+    solver: Option<(Pattern, DefaultSolver<f64>)>,
+    /// QPs solved so far.
+    solves: usize,
+}
+
+/// A QP's solution as an iterate, the merit the QP predicts for it, and the multipliers of
+/// the release conditions.
+struct Step {
+    x: Iterate,
+    predicted: f64,
+    lambda: [f64; NR],
+}
+
+impl Step {
+    /// The fall of the objective alone (without the penalty) that the step predicts.
+    fn objective_gain(&self, scp: &Scp, from: &Iterate) -> f64 {
+        let f = |x: &Iterate| scp.w_t * x.t - scp.w_s * x.s + scp.w_path * path_length(&x.cp);
+        f(from) - f(&self.x)
+    }
+}
+
+impl Qp {
+    fn new(scp: &Scp) -> Qp {
+        let mut hessian = scp.hessian();
+        let curved = scp.curved_columns();
+        for (a, &ca) in curved.iter().enumerate() {
+            for &cb in &curved[a..] {
+                hessian.push(ca.min(cb), ca.max(cb), 0.0);
+            }
+        }
+        let hessian_pattern = Pattern::new(scp.columns(), scp.columns(), &hessian.coords, true);
+        Qp {
+            hessian,
+            hessian_pattern,
+            curved,
+            solver: None,
+            solves: 0,
+        }
+    }
+
+    /// Solves the QP around `it` (rows anchored at `anchor`) with the curvature `curv` over
+    /// the curved columns; `None` when clarabel does not report a solution.
+    #[allow(clippy::too_many_arguments)]
+    fn solve(
+        &mut self,
+        scp: &Scp,
+        it: &Iterate,
+        anchor: &Iterate,
+        rows: &[Row],
+        keep: &[Row],
+        curv: &DMatrix<f64>,
+        delta: f64,
+        mu: f64,
+    ) -> Option<Step> {
+        self.solves += 1;
+        let (a, b, n_eq) = scp.constraints(it, anchor, rows, keep, delta);
+        // objective: the base terms plus 1/2 (x - x0)' H (x - x0) over the curved columns
+        let mut q = scp.linear_cost(mu);
+        let x0: Vec<f64> = self.curved.iter().map(|&c| it.value(scp, c)).collect();
+        let hx0 = curv * nalgebra::DVector::from_column_slice(&x0);
+        for (r, &c) in self.curved.iter().enumerate() {
+            q[c] -= hx0[r];
+        }
+        let m = self.curved.len();
+        let base = self.hessian.values.len() - m * (m + 1) / 2;
+        let mut hv = self.hessian.values.clone();
+        let mut k = base;
+        for a in 0..m {
+            for bb in a..m {
+                hv[k] = curv[(a, bb)];
+                k += 1;
+            }
+        }
+        let p_values = self.hessian_pattern.values(&hv);
+        let reused = match &mut self.solver {
+            Some((pattern, solver)) if pattern.coords_match(&a.coords) => {
+                solver.update_P(&p_values).is_ok()
+                    && solver.update_A(&pattern.values(&a.values)).is_ok()
+                    && solver.update_b(&b).is_ok()
+                    && solver.update_q(&q).is_ok()
+            }
+            _ => false,
+        };
+        if !reused {
+            let pattern = Pattern::new(b.len(), scp.columns(), &a.coords, false);
+            let cones: Vec<SupportedConeT<f64>> =
+                vec![ZeroConeT(n_eq), NonnegativeConeT(b.len() - n_eq)];
+            let settings = DefaultSettings {
+                verbose: false,
+                // in-place updates need the problem as given
+                presolve_enable: false,
+                tol_gap_abs: 1e-7,
+                tol_gap_rel: 1e-7,
+                tol_feas: 1e-7,
+                iterative_refinement_reltol: std::env::var("IR_REL").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-13),
+                iterative_refinement_abstol: std::env::var("IR_ABS").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-12),
+                iterative_refinement_max_iter: std::env::var("IR_MAX").ok().and_then(|v| v.parse().ok()).unwrap_or(10),
+                ..DefaultSettings::default()
+            };
+            let solver = DefaultSolver::new(
+                &self.hessian_pattern.matrix(&hv),
+                &q,
+                &pattern.matrix(&a.values),
+                &b,
+                &cones,
+                settings,
+            )
+            .ok()?;
+            self.solver = Some((pattern, solver));
+        }
+        let (_, solver) = self.solver.as_mut()?;
+        solver.solve();
+        if !matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ) {
+            return None;
+        }
+        let x = &solver.solution.x;
+        let z = &solver.solution.z;
+        // residual i's rows: +r <= band + slack, -r <= band + slack, slack >= 0
+        let lambda = std::array::from_fn(|i| z[n_eq + 3 * i] - z[n_eq + 3 * i + 1]);
+        let candidate = scp.candidate(x);
+        let slack: f64 = x[scp.col_slack(0)..].iter().map(|s| s.max(0.0)).sum();
+        let d: Vec<f64> = self
+            .curved
+            .iter()
+            .zip(&x0)
+            .map(|(&c, x0)| candidate.value(scp, c) - x0)
+            .collect();
+        let d = nalgebra::DVector::from_column_slice(&d);
+        let predicted = scp.w_t * candidate.t - scp.w_s * candidate.s
+            + scp.w_path * path_length(&candidate.cp)
+            + 0.5 * d.dot(&(curv * &d))
+            + mu * slack;
+        Some(Step {
+            x: candidate,
+            predicted,
+            lambda,
+        })
+    }
+}
+
+impl Iterate {
+    /// The value of the QP column `col` (control point, duration or speed).
+    fn value(&self, scp: &Scp, col: usize) -> f64 {
+        if col == scp.col_t() {
+            self.t
+        } else if col == scp.col_s() {
+            self.s
+        } else {
+            let (k, c) = scp.point_of(col);
+            self.cp[k][c]
+        }
+    }
+
+    /// The iterate with column `col` moved by `h` (a control point with its copies).
+    fn moved(&self, scp: &Scp, col: usize, h: f64) -> Iterate {
+        let mut x = self.clone();
+        if col == scp.col_t() {
+            x.t += h;
+        } else if col == scp.col_s() {
+            x.s += h;
+        } else {
+            for k in 0..scp.n {
+                for c in 0..7 {
+                    if scp.col_p(k, c) == Some(col) {
+                        x.cp[k][c] += h;
+                    }
+                }
+            }
+        }
+        x
+    }
+}
+
+/// The starting point: `init`'s control points or the [`seed`], at `duration`, with the
+/// release speed the control points have.
+fn start(
+    kin: &Kinematics,
+    req: &Request,
+    init: Option<Vec<[f64; 7]>>,
+    duration: f64,
+) -> Iterate {
+    let cp = init
+        .filter(|cp| cp.len() == req.control_points)
+        .or_else(|| seed(kin, req))
+        .unwrap_or_else(|| vec![req.q_load; req.control_points]);
+    let spline = Spline::new(req.control_points);
+    let s = release(kin, &spline, &cp, req.release_s, duration).v.norm();
+    Iterate {
+        cp,
+        t: duration,
+        s,
+    }
+}
+
+/// Solves the throw for a fixed duration `t` and the requested speed, from `init` control
+/// points (default: the [`seed`]): the shortest path that meets the release conditions.
 pub fn solve_fixed(
     kin: &Kinematics,
     req: &Request,
     t: f64,
     init: Option<Vec<[f64; 7]>>,
 ) -> Solution {
-    let n = req.control_points;
-    let spline = Spline::new(n);
-    let limits = kin.arm.arm_limits();
-    let mut cp = init.unwrap_or_else(|| vec![req.q_load; n]);
-    // which way the rock's axis should point: the sign that is closer now
-    let axis0 = release(kin, &spline, &cp, req.release_s, t).axis;
-    let sign = if axis0.dot(&req.normal()) >= 0.0 {
-        1.0
-    } else {
-        -1.0
+    let it = Iterate {
+        s: req.speed,
+        ..start(kin, req, init, t)
     };
-    let speed = req.speed.max(1e-3);
-    // inner bands: a quarter of the tolerances, in residual units
-    // without a tumble limit its residuals get a band no throw reaches
-    let tumble_band = req.max_tumble.map_or(1e9, |m| m / 4.0);
-    let bands = [
-        HEIGHT_TOL / 4.0,
-        SPEED_TOL * speed / 8.0,
-        SPEED_TOL * speed / 8.0,
-        SPEED_TOL * speed / 8.0,
-        ANGLE_TOL / 8.0,
-        ANGLE_TOL / 8.0,
-        ANGLE_TOL / 8.0,
-        tumble_band,
-        tumble_band,
-    ];
-    let (e1, e2) = tumble_axes(req, &(sign * req.normal()));
-    let [b0, b1, _] = spline.basis(req.release_s);
-    let samples = keep_out_samples(req);
-    let sample_basis: Vec<Vec<f64>> = samples
-        .iter()
-        .map(|&s| spline.basis(s)[0].clone())
-        .collect();
-    let nk = samples.len();
-    // control points, one slack per release residual, one per keep-out sample
-    let nx = 7 * n + NR + nk;
-    let var = |k: usize, j: usize| 7 * k + j;
-    let mut mu = 10.0;
-    let mut delta = 0.5;
-    let mut iterations = 0;
-    let mut current = evaluate(kin, &spline, req, sign, &bands, &cp, t);
-    while iterations < 200 && delta > 1e-6 {
-        iterations += 1;
-        // linearise the release residuals around cp
-        let Release {
-            axis,
-            q: q_r,
-            dq: dq_r,
-            ..
-        } = release(kin, &spline, &cp, req.release_s, t);
-        let (_, j) = kin.jacobian(&q_r);
-        let dq = nalgebra::SVector::<f64, 7>::from_column_slice(&dq_r);
-        // d(J dq)/dq by central differences (angular rows 0-2, linear 3-5)
-        let h = 1e-6;
-        let mut hw = nalgebra::SMatrix::<f64, 3, 7>::zeros();
-        let mut hv = nalgebra::SMatrix::<f64, 3, 7>::zeros();
-        for c in 0..7 {
-            let mut qp = q_r;
-            let mut qm = q_r;
-            qp[c] += h;
-            qm[c] -= h;
-            let vp = kin.jacobian(&qp).1 * dq;
-            let vm = kin.jacobian(&qm).1 * dq;
-            for r in 0..3 {
-                hw[(r, c)] = (vp[r] - vm[r]) / (2.0 * h);
-                hv[(r, c)] = (vp[3 + r] - vm[3 + r]) / (2.0 * h);
-            }
-        }
-        // gradient rows of the residuals with respect to q_r and dq_r
-        let mut g_q = [[0.0; 7]; NR];
-        let mut g_dq = [[0.0; 7]; NR];
-        for c in 0..7 {
-            g_q[0][c] = j[(5, c)];
-            let w = Vector3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
-            let dn = w.cross(&axis);
-            for r in 0..3 {
-                g_q[1 + r][c] = hv[(r, c)] / t;
-                g_dq[1 + r][c] = j[(3 + r, c)] / t;
-                g_q[4 + r][c] = dn[r];
-            }
-            for (i, e) in [(7, e1), (8, e2)] {
-                g_q[i][c] = (0..3).map(|r| e[r] * hw[(r, c)]).sum::<f64>() / t;
-                g_dq[i][c] = (0..3).map(|r| e[r] * j[(r, c)]).sum::<f64>() / t;
-            }
-        }
-        let res = current.residuals;
-
-        // QP: min sum |P_{k+1}-P_k|^2 + mu sum s_i (+ tiny regularisation)
-        let mut hess = Vec::new();
-        for k in 0..n - 1 {
-            for jj in 0..7 {
-                let (a, b) = (var(k, jj), var(k + 1, jj));
-                hess.push((a, a, 2.0));
-                hess.push((b, b, 2.0));
-                hess.push((a, b, -2.0));
-                hess.push((b, a, -2.0));
-            }
-        }
-        for i in 0..nx {
-            hess.push((i, i, 1e-8));
-        }
-        let mut c = vec![0.0; nx];
-        for ci in c.iter_mut().skip(7 * n) {
-            *ci = mu;
-        }
-        // keep-out: g_k + G_k (x - cp) + s_k >= 0, i.e. -G_k x - s_k <= g_k - G_k cp; s_k >= 0
-        let mut keep_rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
-        if let Some(ko) = req.keep_out {
-            for (k, &sk) in samples.iter().enumerate() {
-                let q = spline.eval(&cp, sk)[0];
-                let (_, jk) = kin.jacobian(&q);
-                let mut lin = Vec::new();
-                let mut rhs = current.keep[k];
-                for (i, &w) in sample_basis[k].iter().enumerate() {
-                    if w == 0.0 {
-                        continue;
-                    }
-                    for jj in 0..7 {
-                        let g = w
-                            * (ko.normal.x * jk[(3, jj)]
-                                + ko.normal.y * jk[(4, jj)]
-                                + ko.normal.z * jk[(5, jj)]);
-                        if g != 0.0 {
-                            lin.push((var(i, jj), -g));
-                            rhs -= g * cp[i][jj];
-                        }
-                    }
-                }
-                keep_rows.push((lin, rhs));
-            }
-        }
-        // linear term of the path around 0 is zero; the QP is in absolute variables
-        let mut a = Vec::new();
-        let mut b = Vec::new();
-        let mut row = 0;
-        // equalities: P0 = P1 = q_load (or P0 = P1 with a free load-up), P_{n-1} = P_{n-2}
-        for jj in 0..7 {
-            if req.free_load {
-                a.push((row, var(0, jj), 1.0));
-                a.push((row, var(1, jj), -1.0));
-                b.push(0.0);
-                row += 1;
-            } else {
-                a.push((row, var(0, jj), 1.0));
-                b.push(req.q_load[jj]);
-                row += 1;
-                a.push((row, var(1, jj), 1.0));
-                b.push(req.q_load[jj]);
-                row += 1;
-            }
-            a.push((row, var(n - 1, jj), 1.0));
-            a.push((row, var(n - 2, jj), -1.0));
-            b.push(0.0);
-            row += 1;
-        }
-        let n_eq = row;
-        // linearised residuals with slacks: |res + G (x - x0)| <= band + s
-        for i in 0..NR {
-            let mut lin = Vec::new();
-            let mut offset = res[i];
-            for k in 0..n {
-                for jj in 0..7 {
-                    let g = g_q[i][jj] * b0[k] + g_dq[i][jj] * b1[k];
-                    if g != 0.0 {
-                        lin.push((var(k, jj), g));
-                        offset -= g * cp[k][jj];
-                    }
-                }
-            }
-            // G x - s <= band - offset ; -G x - s <= band + offset
-            for (sgn, rhs) in [(1.0, bands[i] - offset), (-1.0, bands[i] + offset)] {
-                for &(col, g) in &lin {
-                    a.push((row, col, sgn * g));
-                }
-                a.push((row, 7 * n + i, -1.0));
-                b.push(rhs);
-                row += 1;
-            }
-            a.push((row, 7 * n + i, -1.0));
-            b.push(0.0);
-            row += 1;
-        }
-        for (k, (lin, rhs)) in keep_rows.iter().enumerate() {
-            for &(col, g) in lin {
-                a.push((row, col, g));
-            }
-            a.push((row, 7 * n + NR + k, -1.0));
-            b.push(*rhs);
-            row += 1;
-            a.push((row, 7 * n + NR + k, -1.0));
-            b.push(0.0);
-            row += 1;
-        }
-        // trust region and limits on the control points
-        for k in 0..n {
-            for jj in 0..7 {
-                let mut hi = cp[k][jj] + delta;
-                let mut lo = cp[k][jj] - delta;
-                if req.limits {
-                    hi = hi.min(limits[jj].upper);
-                    lo = lo.max(limits[jj].lower);
-                }
-                a.push((row, var(k, jj), 1.0));
-                b.push(hi);
-                row += 1;
-                a.push((row, var(k, jj), -1.0));
-                b.push(-lo);
-                row += 1;
-            }
-        }
-        if req.limits {
-            for (k, ck) in spline.velocity_rows() {
-                for jj in 0..7 {
-                    let bound = t * limits[jj].velocity;
-                    for sgn in [1.0, -1.0] {
-                        a.push((row, var(k + 1, jj), sgn * ck));
-                        a.push((row, var(k, jj), -sgn * ck));
-                        b.push(bound);
-                        row += 1;
-                    }
-                }
-            }
-            for w in spline.acceleration_rows() {
-                for jj in 0..7 {
-                    let bound = t * t * limits[jj].acceleration.unwrap_or(f64::INFINITY);
-                    if !bound.is_finite() {
-                        continue;
-                    }
-                    for sgn in [1.0, -1.0] {
-                        for &(k, wk) in &w {
-                            a.push((row, var(k, jj), sgn * wk));
-                        }
-                        b.push(bound);
-                        row += 1;
-                    }
-                }
-            }
-        }
-        let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(n_eq), NonnegativeConeT(row - n_eq)];
-        let settings = DefaultSettings {
-            verbose: false,
-            ..DefaultSettings::default()
-        };
-        let Ok(mut solver) = DefaultSolver::new(
-            &csc(nx, nx, &hess, true),
-            &c,
-            &csc(row, nx, &a, false),
-            &b,
-            &cones,
-            settings,
-        ) else {
-            break;
-        };
-        solver.solve();
-        if !matches!(
-            solver.solution.status,
-            SolverStatus::Solved | SolverStatus::AlmostSolved
-        ) {
-            delta *= 0.5;
-            continue;
-        }
-        let x = &solver.solution.x;
-        let mut candidate: Vec<[f64; 7]> = (0..n)
-            .map(|k| std::array::from_fn(|jj| x[var(k, jj)]))
-            .collect();
-        // the interior-point solution meets the equalities to its tolerance: make them exact
-        if req.free_load {
-            candidate[1] = candidate[0];
-        } else {
-            candidate[0] = req.q_load;
-            candidate[1] = req.q_load;
-        }
-        candidate[n - 1] = candidate[n - 2];
-        let predicted_violation: f64 = (0..NR + nk).map(|i| x[7 * n + i]).sum();
-        let predicted_path: f64 = candidate
-            .windows(2)
-            .map(|w| (0..7).map(|jj| (w[1][jj] - w[0][jj]).powi(2)).sum::<f64>())
-            .sum();
-        let merit = |e: &Eval| e.path + mu * e.violation;
-        let old = merit(&current);
-        let predicted = predicted_path + mu * predicted_violation;
-        let trial = evaluate(kin, &spline, req, sign, &bands, &candidate, t);
-        let actual = merit(&trial);
-        let improvement = old - actual;
-        let expected = old - predicted;
-        if expected <= 1e-12 * old.max(1.0) {
-            // the model sees no progress: converged at this penalty
-            if current.violation > 0.0 && mu < 1e6 {
-                mu *= 10.0;
-                continue;
-            }
-            break;
-        }
-        if improvement >= 0.1 * expected {
-            cp = candidate;
-            current = trial;
-            delta = (delta * 1.5).min(1.0);
-        } else {
-            delta *= 0.5;
-        }
-    }
-    let Release { p, v, axis, w, .. } = release(kin, &spline, &cp, req.release_s, t);
-    let nd = sign * req.normal();
-    let ok = (p.z - req.height).abs() <= HEIGHT_TOL
-        && (v - req.velocity()).norm() <= SPEED_TOL * speed
-        && axis.angle(&nd) <= ANGLE_TOL
-        && req
-            .max_tumble
-            .is_none_or(|m| w.dot(&e1).abs() <= m && w.dot(&e2).abs() <= m)
-        && (!req.limits || within_limits(kin, &spline, &cp, t))
-        && evaluate(kin, &spline, req, sign, &bands, &cp, t)
-            .keep
-            .iter()
-            .all(|g| *g >= -KEEP_OUT_TOL);
-    Solution {
-        duration: t,
-        control_points: cp,
-        release_p: p,
-        release_v: v,
-        release_axis: axis,
-        ok,
-        iterations,
-    }
+    let scp = Scp::new(kin, req, Goal::Fixed { duration: t }, ScpSettings::default(), &it);
+    let (it, iterations) = scp.run(it);
+    scp.solution(&it, iterations)
 }
 
-/// The shortest feasible throw. The problem is not convex, so feasibility is not monotone in
-/// the duration: the durations 2, 1.5, 1, 0.7 and 0.5 s (those not below `min_duration`) are
-/// tried (each warm-started from the last feasible solution), then the gap below the shortest
-/// feasible one, down to `min_duration`, is bisected four times. `Err` with the 2 s attempt when none is feasible.
+/// The shortest feasible throw of at most [`LONGEST_THROW`] and at least `req.min_duration`:
+/// one SCP with the duration free (minimised), from the [`seed`]. `Err` with the closest
+/// attempt when it finds none.
 pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
-    let mut best: Option<Solution> = None;
-    let mut last = None;
-    let mut infeasible_below = req.min_duration;
-    let mut durations: Vec<f64> = [2.0, 1.5, 1.0, 0.7, 0.5]
-        .into_iter()
-        .filter(|&t| t >= req.min_duration)
-        .collect();
-    if durations.is_empty() {
-        durations.push(req.min_duration);
-    }
-    for t in durations {
-        let warm = match &best {
-            Some(b) => Some(b.control_points.clone()),
-            None => seed(kin, req),
-        };
-        let s = solve_fixed(kin, req, t, warm);
-        if s.ok {
-            best = Some(s);
-        } else {
-            if best.is_some() {
-                infeasible_below = t;
-                break;
-            }
-            // keep the most relaxed (longest) attempt to report
-            last.get_or_insert(s);
-        }
-    }
-    let Some(mut best) = best else {
-        return Err(last.expect("at least one attempt"));
+    plan_from(kin, req, None)
+}
+
+/// [`plan`] from a previous solution (e.g. of a neighbouring request); when that start fails,
+/// once more from the [`seed`].
+pub fn plan_from(
+    kin: &Kinematics,
+    req: &Request,
+    warm: Option<&Solution>,
+) -> Result<Solution, Solution> {
+    let goal = Goal::Shortest {
+        longest: LONGEST_THROW,
     };
-    let (mut lo, mut hi) = (infeasible_below, best.duration);
-    for _ in 0..4 {
-        if hi - lo < 1e-3 {
-            break;
-        }
-        let mid = 0.5 * (lo + hi);
-        let s = solve_fixed(kin, req, mid, Some(best.control_points.clone()));
-        if s.ok {
-            hi = mid;
-            best = s;
-        } else {
-            lo = mid;
+    let attempt = |init: Option<&Solution>| {
+        let duration = init.map_or(LONGEST_THROW, |w| w.duration);
+        let it = Iterate {
+            s: req.speed,
+            ..start(kin, req, init.map(|w| w.control_points.clone()), duration)
+        };
+        let scp = Scp::new(kin, req, goal, ScpSettings::default(), &it);
+        let (it, iterations) = scp.run(it);
+        scp.solution(&it, iterations)
+    };
+    let first = attempt(warm);
+    if first.ok {
+        return Ok(first);
+    }
+    if warm.is_some() {
+        let cold = attempt(None);
+        if cold.ok {
+            return Ok(cold);
         }
     }
-    Ok(best)
+    Err(first)
+}
+
+/// The largest release speed (up to `upper`) of a throw with the other conditions of `req`
+/// and a duration of at most `duration`: one SCP with the speed free (maximised), from `warm`
+/// (e.g. the throw found for a slower request) or the [`seed`]. Returns that speed and its
+/// throw (`None` when no feasible throw was found). The problem is not convex, so this is
+/// the largest speed this solver reaches, a lower bound on the arm's.
+pub fn max_feasible_from(
+    kin: &Kinematics,
+    req: &Request,
+    duration: f64,
+    upper: f64,
+    warm: Option<&Solution>,
+) -> (f64, Option<Solution>) {
+    let goal = Goal::Fastest {
+        longest: duration,
+        upper,
+    };
+    let t0 = warm.map_or(duration, |w| w.duration.min(duration));
+    let it = start(kin, req, warm.map(|w| w.control_points.clone()), t0);
+    let scp = Scp::new(kin, req, goal, ScpSettings::default(), &it);
+    let (it, iterations) = scp.run(it);
+    let sol = scp.solution(&it, iterations);
+    if sol.ok { (it.s, Some(sol)) } else { (0.0, None) }
+}
+
+/// [`max_feasible_from`] from the [`seed`].
+pub fn max_feasible(
+    kin: &Kinematics,
+    req: &Request,
+    duration: f64,
+    upper: f64,
+) -> (f64, Option<Solution>) {
+    max_feasible_from(kin, req, duration, upper, None)
+}
+
+/// [`max_feasible`]'s speed.
+pub fn max_feasible_speed(kin: &Kinematics, req: &Request, duration: f64, upper: f64) -> f64 {
+    max_feasible(kin, req, duration, upper).0
 }
 
 /// The initial guess of the SCP: every control point at the load-up posture, or, with a
@@ -695,45 +1313,6 @@ pub fn seed(kin: &Kinematics, req: &Request) -> Option<Vec<[f64; 7]>> {
         .into_iter()
         .max_by(|a, b| score(a).total_cmp(&score(b)))?;
     Some(best)
-}
-
-/// The largest release speed for which [`solve_fixed`] finds a feasible throw of duration
-/// `duration` with the other conditions of `req`: bisection to 1 % between 0 and `upper`, each
-/// trial warm-started from the fastest feasible throw so far. Returns that speed and its
-/// throw (`None` when not even the slowest trial is feasible). The problem is not convex, so
-/// this is the largest speed this solver reaches, a lower bound on the arm's.
-pub fn max_feasible(
-    kin: &Kinematics,
-    req: &Request,
-    duration: f64,
-    upper: f64,
-) -> (f64, Option<Solution>) {
-    let (mut lo, mut hi) = (0.0, upper);
-    let mut best: Option<Solution> = None;
-    while hi - lo > 0.01 * hi.max(0.1) {
-        let mid = 0.5 * (lo + hi);
-        let trial = Request {
-            speed: mid,
-            ..req.clone()
-        };
-        let warm = match &best {
-            Some(b) => Some(b.control_points.clone()),
-            None => seed(kin, &trial),
-        };
-        let s = solve_fixed(kin, &trial, duration, warm);
-        if s.ok {
-            lo = mid;
-            best = Some(s);
-        } else {
-            hi = mid;
-        }
-    }
-    (lo, best)
-}
-
-/// [`max_feasible`]'s speed.
-pub fn max_feasible_speed(kin: &Kinematics, req: &Request, duration: f64, upper: f64) -> f64 {
-    max_feasible(kin, req, duration, upper).0
 }
 
 /// Samples the spline every millisecond and checks position, velocity and acceleration
@@ -887,6 +1466,74 @@ mod tests {
             );
             assert!(sol.ok, "{speed} m/s");
         }
+    }
+}
+
+#[cfg(test)]
+mod derivative_tests {
+    use super::*;
+    use models::{Arm, Scene, data_dir};
+
+    /// Every linearised condition (height, velocity, axis, tumble, keep-out) against central
+    /// differences of the true conditions, in the control points, the duration and the speed.
+    #[test]
+    fn linearisation_matches_central_differences() {
+        let scene = Scene::load(data_dir()).unwrap();
+        let kin = Kinematics::new(Arm::load(&scene, None).unwrap())
+            .with_tool(&Vector3::new(0.0, 0.01, 0.02));
+        let req = Request {
+            keep_out: Some(KeepOut {
+                normal: Vector3::new(0.3, 1.0, 0.0).normalize(),
+                offset: -0.25,
+            }),
+            max_tumble: Some(0.3),
+            heading: 0.3,
+            ..Request::new(0.4, 3.0, 20f64.to_radians())
+        };
+        let n = req.control_points;
+        // a curved throw: every joint moving, not at rest at the release
+        let cp: Vec<[f64; 7]> = (0..n)
+            .map(|k| {
+                let f = k as f64 / (n - 1) as f64;
+                std::array::from_fn(|j| LOAD_UP[j] + 0.8 * (f * (1.0 + j as f64 * 0.3)).sin())
+            })
+            .collect();
+        let it = Iterate { cp, t: 0.9, s: 3.0 };
+        let scp = Scp::new(&kin, &req, Goal::Fixed { duration: 0.9 }, ScpSettings::default(), &it);
+        let eval = scp.evaluate(&it);
+        let (rows, keep) = scp.linearise(&it, &eval);
+        let values = |x: &Iterate| {
+            let mut v = scp.residuals(x).to_vec();
+            v.extend(scp.keep(&x.cp));
+            v
+        };
+        let perturb = |col: usize, h: f64| it.moved(&scp, col, h);
+        let h = 1e-6;
+        let mut checked = 0;
+        for (i, row) in rows.iter().chain(&keep).enumerate() {
+            for &(col, g) in &row.grad {
+                let fd = (values(&perturb(col, h))[i] - values(&perturb(col, -h))[i]) / (2.0 * h);
+                assert!(
+                    (fd - g).abs() <= 1e-6 * (1.0 + fd.abs()),
+                    "condition {i}, column {col}: closed form {g}, central differences {fd}"
+                );
+                checked += 1;
+            }
+        }
+        // and no condition depends on a column its gradient leaves out
+        for col in 0..scp.col_slack(0) {
+            let fd: Vec<f64> = values(&perturb(col, h))
+                .iter()
+                .zip(values(&perturb(col, -h)))
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect();
+            for (i, row) in rows.iter().chain(&keep).enumerate() {
+                if !row.grad.iter().any(|&(c, _)| c == col) {
+                    assert!(fd[i].abs() < 1e-9, "condition {i} depends on column {col}: {}", fd[i]);
+                }
+            }
+        }
+        assert!(checked > 500, "{checked}");
     }
 }
 
