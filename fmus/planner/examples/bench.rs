@@ -40,8 +40,10 @@ fn main() {
         (1..=8).map(|h| h as f64 * 0.1).collect()
     };
     let speeds = [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5];
+    let tumble = std::env::args().any(|a| a == "--tumble");
     let request = |height: f64, speed: f64| Request {
         keep_out: Some(keep_out),
+        max_tumble: tumble.then_some(planner::throw::DEFAULT_MAX_TUMBLE),
         ..Request::new(height, speed, 20f64.to_radians())
     };
     let mut solve_ms = Vec::new();

@@ -168,9 +168,11 @@ pub struct ScpSettings {
     pub penalty_growth: f64,
     /// Largest penalty: at it, a remaining violation means no feasible point from this start.
     pub max_penalty: f64,
-    /// A raise of the penalty must cut the violation by at least this fraction by the next
-    /// raise; otherwise the SCP stops there, infeasible (the violation is at a local minimum).
+    /// From a penalty of `stall_penalty` on, a raise of the penalty must cut the violation by
+    /// at least this fraction by the next raise; otherwise the SCP stops there, infeasible
+    /// (the violation is at a local minimum).
     pub infeasible_progress: f64,
+    pub stall_penalty: f64,
     /// Half-width of the box trust region on the control points at the start (rad).
     pub trust_region: f64,
     /// Largest half-width of the trust region (rad).
@@ -214,6 +216,7 @@ impl Default for ScpSettings {
             penalty_growth: 10.0,
             max_penalty: 1e6,
             infeasible_progress: 0.01,
+            stall_penalty: std::env::var("STALL").ok().and_then(|v| v.parse().ok()).unwrap_or(1e2),
             trust_region: 0.5,
             max_trust_region: 1.0,
             min_trust_region: 1e-5,
@@ -897,8 +900,9 @@ impl<'a> Scp<'a> {
                 // the model sees no progress: converged at this penalty; while violations
                 // remain, raise it, unless the last raise did not reduce them (a local minimum
                 // of the violation: no feasible point near this one)
-                let stalled = violation_at_raise
-                    .is_some_and(|v: f64| current.violation > (1.0 - st.infeasible_progress) * v);
+                let stalled = mu >= st.stall_penalty
+                    && violation_at_raise
+                        .is_some_and(|v: f64| current.violation > (1.0 - st.infeasible_progress) * v);
                 if !feasible && mu < st.max_penalty && !stalled {
                     violation_at_raise = Some(current.violation);
                     mu *= st.penalty_growth;
@@ -1208,8 +1212,18 @@ pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
     plan_from(kin, req, None)
 }
 
-/// [`plan`] from a previous solution (e.g. of a neighbouring request); when that start fails,
-/// once more from the [`seed`].
+/// [`plan`] from a previous solution (e.g. of a neighbouring request). The problem is not
+/// convex and a start can lead to a local minimum of the violation; the starts tried, until
+/// one succeeds:
+///
+/// 1. `warm`, when given;
+/// 2. the [`seed`];
+/// 3. with a tumble limit, the throw without it (from the seed), then the limited throw from
+///    that one: the tumble limit narrows the feasible set, and from rest the SCP can settle
+///    on the wrong side of the arm (a 3 m/s throw at 0.3 m stalls 5 % short of its speed,
+///    and solves in 12 ms from the unlimited throw).
+///
+/// `Err` with the closest attempt (the last one made from the furthest start).
 pub fn plan_from(
     kin: &Kinematics,
     req: &Request,
@@ -1218,8 +1232,8 @@ pub fn plan_from(
     let goal = Goal::Shortest {
         longest: LONGEST_THROW,
     };
-    let attempt = |init: Option<&Solution>| {
-        let duration = init.map_or(LONGEST_THROW, |w| w.duration);
+    let attempt = |req: &Request, init: Option<&Solution>| {
+        let duration = init.map_or(LONGEST_THROW, |w| w.duration.min(LONGEST_THROW));
         let it = Iterate {
             s: req.speed,
             ..start(kin, req, init.map(|w| w.control_points.clone()), duration)
@@ -1228,17 +1242,34 @@ pub fn plan_from(
         let (it, iterations) = scp.run(it);
         scp.solution(&it, iterations)
     };
-    let first = attempt(warm);
-    if first.ok {
-        return Ok(first);
-    }
+    let mut closest = None;
     if warm.is_some() {
-        let cold = attempt(None);
-        if cold.ok {
-            return Ok(cold);
+        let s = attempt(req, warm);
+        if s.ok {
+            return Ok(s);
+        }
+        closest = Some(s);
+    }
+    let s = attempt(req, None);
+    if s.ok {
+        return Ok(s);
+    }
+    let mut closest = closest.unwrap_or(s);
+    if req.max_tumble.is_some() {
+        let relaxed = Request {
+            max_tumble: None,
+            ..req.clone()
+        };
+        let free = attempt(&relaxed, None);
+        if free.ok {
+            let s = attempt(req, Some(&free));
+            if s.ok {
+                return Ok(s);
+            }
+            closest = s;
         }
     }
-    Err(first)
+    Err(closest)
 }
 
 /// The largest release speed (up to `upper`) of a throw with the other conditions of `req`
@@ -1257,12 +1288,28 @@ pub fn max_feasible_from(
         longest: duration,
         upper,
     };
-    let t0 = warm.map_or(duration, |w| w.duration.min(duration));
-    let it = start(kin, req, warm.map(|w| w.control_points.clone()), t0);
-    let scp = Scp::new(kin, req, goal, ScpSettings::default(), &it);
-    let (it, iterations) = scp.run(it);
-    let sol = scp.solution(&it, iterations);
-    if sol.ok { (it.s, Some(sol)) } else { (0.0, None) }
+    let attempt = |req: &Request, init: Option<&Solution>| {
+        let t0 = init.map_or(duration, |w| w.duration.min(duration));
+        let it = start(kin, req, init.map(|w| w.control_points.clone()), t0);
+        let scp = Scp::new(kin, req, goal, ScpSettings::default(), &it);
+        let (it, iterations) = scp.run(it);
+        let sol = scp.solution(&it, iterations);
+        if sol.ok { (it.s, Some(sol)) } else { (0.0, None) }
+    };
+    let direct = attempt(req, warm);
+    if req.max_tumble.is_none() || std::env::var("NO_CONT").is_ok() {
+        return direct;
+    }
+    // with a tumble limit, also from the fastest throw without it (see [`plan_from`])
+    let relaxed = Request {
+        max_tumble: None,
+        ..req.clone()
+    };
+    let continued = match attempt(&relaxed, warm) {
+        (_, Some(free)) => attempt(req, Some(&free)),
+        _ => (0.0, None),
+    };
+    if continued.0 > direct.0 { continued } else { direct }
 }
 
 /// [`max_feasible_from`] from the [`seed`].
