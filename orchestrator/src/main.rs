@@ -187,6 +187,11 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
                 println!("  {l}");
             }
         }
+        if args.timing {
+            for l in run::timing_lines(&s["timing"]) {
+                println!("  {l}");
+            }
+        }
     }
     if failed {
         ExitCode::FAILURE

@@ -258,7 +258,8 @@ impl Runner<'_> {
     }
 
     fn step_component(&mut self, c: usize, t: f64, h: f64) -> Result<(), StepFailure> {
-        match self.sys.components[c].instance.do_step(t, h) {
+        let comp = &self.sys.components[c];
+        match comp.timing.step(|| comp.instance.do_step(t, h)) {
             Ok(StepOutcome::Ok) => Ok(()),
             Ok(StepOutcome::Discard) => {
                 let log: Vec<String> = self.sys.components[c]

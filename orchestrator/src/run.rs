@@ -34,6 +34,10 @@ pub struct RunArgs {
     /// Print the summary as JSON on stdout (implies no progress bar).
     #[arg(long)]
     pub json: bool,
+    /// Print where the wall time went: each component's initialisation and fmi2DoStep time
+    /// and share, and the master's (also in summary.json's `timing`).
+    #[arg(long)]
+    pub timing: bool,
     /// Record this variable (`component.variable`, or the variable's name for a single FMU;
     /// repeatable). Default: the scenario's outputs, else every connected output (every
     /// output of a single FMU).
@@ -507,10 +511,70 @@ fn summary(
         "smallest_step_s": if rec.steps > 0 { serde_json::json!(rec.smallest_step) } else { serde_json::Value::Null },
         "largest_step_s": if rec.steps > 0 { serde_json::json!(rec.largest_step) } else { serde_json::Value::Null },
         "init_iterations": init_iterations,
+        "timing": timing(sys, rec),
         "wall_s": rec.wall_s,
         "real_time_factor": if rec.wall_s > 0.0 { sim / rec.wall_s } else { f64::INFINITY },
         "final": last,
     })
+}
+
+/// Where the wall time went: per component, the time inside its FMI calls during the
+/// initialisation and in fmi2DoStep, and its share of the initialisation plus the run; the
+/// master's own share is the rest of the run (exchanging values, recording).
+pub fn timing(sys: &System, rec: &Record) -> serde_json::Value {
+    let per: Vec<(String, f64, f64)> = sys
+        .components
+        .iter()
+        .map(|c| {
+            let (init, step) = c.timing.seconds();
+            (c.name.clone(), init, step)
+        })
+        .collect();
+    let init: f64 = per.iter().map(|p| p.1).sum();
+    let total = init + rec.wall_s;
+    let stepping: f64 = per.iter().map(|p| p.2).sum();
+    let share = |x: f64| if total > 0.0 { x / total } else { 0.0 };
+    serde_json::json!({
+        "total_s": total,
+        "components": per.iter().map(|(name, i, st)| serde_json::json!({
+            "name": name,
+            "init_s": i,
+            "step_s": st,
+            "share": share(i + st),
+        })).collect::<Vec<_>>(),
+        "master_s": (rec.wall_s - stepping).max(0.0),
+        "master_share": share((rec.wall_s - stepping).max(0.0)),
+    })
+}
+
+/// The `--timing` table of a run summary's `timing`.
+pub fn timing_lines(t: &serde_json::Value) -> Vec<String> {
+    let mut lines = vec![format!(
+        "{:<12} {:>10} {:>10} {:>7}",
+        "component", "init (s)", "steps (s)", "share"
+    )];
+    for c in t["components"].as_array().into_iter().flatten() {
+        lines.push(format!(
+            "{:<12} {:>10.3} {:>10.3} {:>6.1}%",
+            c["name"].as_str().unwrap_or(""),
+            c["init_s"].as_f64().unwrap_or(0.0),
+            c["step_s"].as_f64().unwrap_or(0.0),
+            100.0 * c["share"].as_f64().unwrap_or(0.0)
+        ));
+    }
+    lines.push(format!(
+        "{:<12} {:>10} {:>10.3} {:>6.1}%",
+        "master",
+        "",
+        t["master_s"].as_f64().unwrap_or(0.0),
+        100.0 * t["master_share"].as_f64().unwrap_or(0.0)
+    ));
+    lines.push(format!(
+        "{:<12} {:>21.3} s",
+        "total",
+        t["total_s"].as_f64().unwrap_or(0.0)
+    ));
+    lines
 }
 
 /// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`

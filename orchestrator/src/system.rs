@@ -70,6 +70,53 @@ pub struct Component {
     pub can_vary_step: bool,
     /// Input value references some output depends on directly (feedthrough).
     pub feedthrough_inputs: Vec<u32>,
+    /// Wall time spent inside this FMU's calls ([`Timing`]).
+    pub timing: Timing,
+}
+
+/// Wall time spent inside one FMU's calls, split by phase, for `skipsim run --timing`: the
+/// initialisation (fmi2SetupExperiment, fmi2EnterInitializationMode, the parameter values,
+/// fmi2ExitInitializationMode) and fmi2DoStep. Atomics, so that a `System` stays `Sync`.
+#[derive(Debug, Default)]
+pub struct Timing {
+    init_ns: std::sync::atomic::AtomicU64,
+    step_ns: std::sync::atomic::AtomicU64,
+}
+
+impl Timing {
+    /// Runs `f`, adding its wall time to the initialisation's.
+    pub fn init<T>(&self, f: impl FnOnce() -> T) -> T {
+        Self::add(&self.init_ns, f)
+    }
+
+    /// Runs `f`, adding its wall time to the stepping's.
+    pub fn step<T>(&self, f: impl FnOnce() -> T) -> T {
+        Self::add(&self.step_ns, f)
+    }
+
+    fn add<T>(counter: &std::sync::atomic::AtomicU64, f: impl FnOnce() -> T) -> T {
+        let start = std::time::Instant::now();
+        let out = f();
+        counter.fetch_add(
+            start.elapsed().as_nanos() as u64,
+            std::sync::atomic::Ordering::Relaxed,
+        );
+        out
+    }
+
+    /// Seconds spent initialising and stepping.
+    pub fn seconds(&self) -> (f64, f64) {
+        let s = |c: &std::sync::atomic::AtomicU64| {
+            c.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
+        };
+        (s(&self.init_ns), s(&self.step_ns))
+    }
+
+    /// Back to zero (a sweep's next throw).
+    pub fn reset(&self) {
+        self.init_ns.store(0, std::sync::atomic::Ordering::Relaxed);
+        self.step_ns.store(0, std::sync::atomic::Ordering::Relaxed);
+    }
 }
 
 impl Component {
@@ -174,6 +221,7 @@ impl System {
                 can_get_set_state: cs.can_get_and_set_fmu_state == Some(true),
                 can_vary_step: cs.can_handle_variable_communication_step_size == Some(true),
                 feedthrough_inputs,
+                timing: Timing::default(),
             });
         }
         let mut sys = System {
@@ -417,12 +465,14 @@ impl System {
         stop: Option<f64>,
     ) -> Result<(), SystemError> {
         for c in &self.components {
-            c.instance
-                .setup_experiment(None, start, stop)
-                .map_err(fmu_err(&c.name))?;
-            c.instance
-                .enter_initialization_mode()
-                .map_err(fmu_err(&c.name))?;
+            c.timing.init(|| {
+                c.instance
+                    .setup_experiment(None, start, stop)
+                    .map_err(fmu_err(&c.name))?;
+                c.instance
+                    .enter_initialization_mode()
+                    .map_err(fmu_err(&c.name))
+            })?;
         }
         for c in &spec.components {
             let prefixed: Vec<(String, Value)> = c
@@ -505,9 +555,11 @@ impl System {
         for &i in order {
             self.propagate(Some(&out))?;
             let c = &self.components[i];
-            c.instance
-                .exit_initialization_mode()
-                .map_err(fmu_err(&c.name))?;
+            c.timing.init(|| {
+                c.instance
+                    .exit_initialization_mode()
+                    .map_err(fmu_err(&c.name))
+            })?;
             out[i] = true;
         }
         for k in 1..=50 {

@@ -93,6 +93,21 @@ pub fn solve(
     jacobian: &Jacobian,
     v_cmd: &Matrix6x1<f64>,
 ) -> Result<Step, DiffIkError> {
+    solve_with(params, limits, q, qd_prev, q_nominal, jacobian, v_cmd, true)
+}
+
+/// [`solve`], with the exact two-dimensional solution ([`reduced`]) or only the general QP.
+#[allow(clippy::too_many_arguments)]
+fn solve_with(
+    params: &Params,
+    limits: &[Limits; 7],
+    q: &[f64; 7],
+    qd_prev: &[f64; 7],
+    q_nominal: &[f64; 7],
+    jacobian: &Jacobian,
+    v_cmd: &Matrix6x1<f64>,
+    use_reduced: bool,
+) -> Result<Step, DiffIkError> {
     const N: usize = 8; // qd (7), alpha
     let j = jacobian;
     // null-space projector P = I - J^+ J
@@ -172,6 +187,16 @@ pub fn solve(
     // the limits hold exactly
     let clip =
         |x: &[f64]| -> [f64; 7] { std::array::from_fn(|i| x[i].clamp(bounds[i].0, bounds[i].1)) };
+    if use_reduced
+        && let Some((qd, alpha)) = reduced(params, &pinv, &p, &jdyn, v_cmd, &qd_nom, &bounds)
+    {
+        return Ok(Step {
+            qd: clip(&qd),
+            alpha,
+            stuck: alpha < 1e-3,
+            exact: true,
+        });
+    }
     let exact = qp(&h, &c, &a, &b, 6)?;
     if let Some(x) = exact {
         let alpha = x[7].clamp(0.0, 1.0);
@@ -196,6 +221,128 @@ pub fn solve(
         stuck: true,
         exact: false,
     })
+}
+
+/// The QP above solved exactly in the two dimensions its equality leaves, when the Jacobian
+/// has full rank. Then `J qd = alpha V` holds exactly for `qd = alpha J^+ V + z n`, with `n`
+/// the unit vector spanning the null space of `J` (a 7-joint arm has one redundant
+/// direction), and the objective separates:
+///
+/// ```text
+/// -w_alpha alpha + 1/2 w_null (z - n . qd_nominal)^2 + 1/2 eps (alpha^2 |J^+ V|^2 + z^2)
+/// ```
+///
+/// subject to 16 half-planes (the joint velocity bounds and `0 <= alpha <= 1`). The optimum of
+/// a convex quadratic over a polygon is its unconstrained minimum when that is inside,
+/// otherwise the minimum over one of the edges: each line of a constraint, restricted to the
+/// segment the others leave, is a one-dimensional quadratic. Enumerating them costs about a
+/// microsecond where clarabel takes 80 us per step of the 1 kHz controller (most of the
+/// planner FMU's time). `None` when the Jacobian is rank deficient or the polygon is empty
+/// (the caller falls back to the general QP).
+fn reduced(
+    params: &Params,
+    pinv: &DMatrix<f64>,
+    projector: &DMatrix<f64>,
+    j: &DMatrix<f64>,
+    v_cmd: &Matrix6x1<f64>,
+    qd_nom: &[f64],
+    bounds: &[(f64, f64); 7],
+) -> Option<([f64; 7], f64)> {
+    // the null space: P = I - J^+ J = n n' at full rank; its largest column is along n
+    let col = (0..7).max_by(|&a, &b| {
+        projector.column(a).norm().total_cmp(&projector.column(b).norm())
+    })?;
+    let norm = projector.column(col).norm();
+    let trace: f64 = (0..7).map(|i| projector[(i, i)]).sum();
+    if norm < 1e-6 || (trace - 1.0).abs() > 1e-6 {
+        return None; // not a one-dimensional null space: rank deficient
+    }
+    let n: [f64; 7] = std::array::from_fn(|i| projector[(i, col)] / norm);
+    let vp = pinv * nalgebra::DVector::from_column_slice(v_cmd.as_slice());
+    // J^+ V must solve J qd = V (V in the range of J)
+    if (j * &vp - nalgebra::DVector::from_column_slice(v_cmd.as_slice())).norm()
+        > 1e-9 * (1.0 + v_cmd.norm())
+    {
+        return None;
+    }
+    let vp: [f64; 7] = std::array::from_fn(|i| vp[i]);
+    let eps = 1e-6;
+    // separable objective 1/2 (h_a a^2 + h_z z^2) + g_a a + g_z z
+    let h_a = eps * vp.iter().map(|x| x * x).sum::<f64>();
+    let h_z = params.null_weight + eps;
+    let g_a = -params.alpha_weight;
+    let g_z = -params.null_weight * (0..7).map(|i| n[i] * qd_nom[i]).sum::<f64>();
+    let f = |a: f64, z: f64| 0.5 * (h_a * a * a + h_z * z * z) + g_a * a + g_z * z;
+    // half-planes r_a a + r_z z <= r_b
+    let mut planes: Vec<(f64, f64, f64)> = Vec::with_capacity(16);
+    for i in 0..7 {
+        planes.push((vp[i], n[i], bounds[i].1));
+        planes.push((-vp[i], -n[i], -bounds[i].0));
+    }
+    planes.push((1.0, 0.0, 1.0));
+    planes.push((-1.0, 0.0, 0.0));
+    let tol = |b: f64| 1e-12 * (1.0 + b.abs());
+    let inside = |a: f64, z: f64| planes.iter().all(|&(pa, pz, b)| pa * a + pz * z <= b + tol(b));
+    let mut best: Option<(f64, f64, f64)> = None;
+    let consider = |a: f64, z: f64, best: &mut Option<(f64, f64, f64)>| {
+        if inside(a, z) && best.is_none_or(|(fb, _, _)| f(a, z) < fb) {
+            *best = Some((f(a, z), a, z));
+        }
+    };
+    // the unconstrained minimum (alpha's curvature is tiny: usually far outside)
+    if h_a > 0.0 {
+        consider(-g_a / h_a, -g_z / h_z, &mut best);
+    }
+    for (i, &(pa, pz, b)) in planes.iter().enumerate() {
+        let len2 = pa * pa + pz * pz;
+        if len2 < 1e-24 {
+            continue;
+        }
+        // the line: x0 + t d, with x0 the point of the line closest to the origin
+        let (x0a, x0z) = (pa * b / len2, pz * b / len2);
+        let (da, dz) = (-pz, pa);
+        // the segment of the line inside the other half-planes
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        let mut empty = false;
+        for (k, &(qa, qz, c)) in planes.iter().enumerate() {
+            if k == i {
+                continue;
+            }
+            let slope = qa * da + qz * dz;
+            let room = c - (qa * x0a + qz * x0z);
+            if slope.abs() < 1e-14 {
+                if room < -tol(c) {
+                    empty = true;
+                    break;
+                }
+            } else if slope > 0.0 {
+                hi = hi.min(room / slope);
+            } else {
+                lo = lo.max(room / slope);
+            }
+        }
+        if empty || lo > hi + 1e-12 || !lo.is_finite() || !hi.is_finite() {
+            // every line here is bounded by the alpha and velocity limits; an unbounded
+            // segment means a degenerate plane: leave it to the general QP
+            if !empty && lo <= hi && (!lo.is_finite() || !hi.is_finite()) {
+                return None;
+            }
+            continue;
+        }
+        let hi = hi.max(lo);
+        // the one-dimensional quadratic along the line
+        let ht = h_a * da * da + h_z * dz * dz;
+        let gt = h_a * x0a * da + h_z * x0z * dz + g_a * da + g_z * dz;
+        let mut ts = vec![lo, hi];
+        if ht > 0.0 {
+            ts.push((-gt / ht).clamp(lo, hi));
+        }
+        for t in ts {
+            consider(x0a + t * da, x0z + t * dz, &mut best);
+        }
+    }
+    let (_, a, z) = best?;
+    Some((std::array::from_fn(|i| a * vp[i] + z * n[i]), a))
 }
 
 /// The largest speed from which braking at `a` one control step at a time (speeds v,
@@ -406,6 +553,85 @@ mod tests {
             "stuck after {:.3} s at {:?}; {inexact} of 3000 steps had no exact answer",
             i as f64 * params.dt,
             p.as_slice()
+        );
+    }
+
+    fn projector(j: &Jacobian) -> DMatrix<f64> {
+        let jd = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
+        let pinv = jd.clone().pseudo_inverse(1e-9).unwrap();
+        DMatrix::identity(7, 7) - &pinv * &jd
+    }
+
+    /// The exact two-dimensional solution against the general QP (clarabel) at random
+    /// postures, commands and previous velocities, with bounds active and not: an objective
+    /// no worse, the same alpha to 1e-6, `J qd = alpha V` to 1e-9, and joint velocities to
+    /// 1e-3 rad/s (the posture term is weak beside alpha's: a null-space error of 1e-4 rad/s
+    /// costs 1e-8, within the interior-point solver's gap).
+    #[test]
+    fn the_reduced_solution_is_the_qp_solution() {
+        let (k, q0) = kin();
+        let limits = k.arm.arm_limits();
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let (mut active, mut exact, mut full) = (0, 0, 0);
+        for trial in 0..300 {
+            let q: [f64; 7] = std::array::from_fn(|i| q0[i] + 0.5 * rnd());
+            // at rest, or moving as the previous step commanded (then consistent with J)
+            let qd_prev: [f64; 7] = if trial % 2 == 0 {
+                [0.0; 7]
+            } else {
+                std::array::from_fn(|_| 0.02 * rnd())
+            };
+            let nominal: [f64; 7] = std::array::from_fn(|i| q0[i] + 0.3 * rnd());
+            let scale = [5.0, 0.2, 0.002][trial % 3];
+            let v = Matrix6x1::from_fn(|_, _| scale * rnd());
+            let (_, j) = k.jacobian(&q);
+            let params = Params::default();
+            let a = solve_with(&params, &limits, &q, &qd_prev, &nominal, &j, &v, true).unwrap();
+            let b = solve_with(&params, &limits, &q, &qd_prev, &nominal, &j, &v, false).unwrap();
+            assert_eq!(a.exact, b.exact, "trial {trial}");
+            if !b.exact {
+                continue;
+            }
+            exact += 1;
+            active += (a.alpha < 1.0 - 1e-6) as usize;
+            full += (a.alpha > 1.0 - 1e-9) as usize;
+            // no worse than the interior-point solution, to its accuracy (its bounds and
+            // equalities hold to about 1e-8, its alpha is worth 100 per unit)
+            let objective = |st: &Step| {
+                let d = nalgebra::DVector::from_fn(7, |i, _| {
+                    st.qd[i] - params.nominal_gain * (nominal[i] - q[i])
+                });
+                let qd = nalgebra::DVector::from_column_slice(&st.qd);
+                -params.alpha_weight * st.alpha
+                    + 0.5 * params.null_weight * (&projector(&j) * d).norm_squared()
+                    + 0.5e-6 * qd.norm_squared()
+            };
+            assert!(
+                objective(&a) <= objective(&b) + 1e-6 * (1.0 + objective(&b).abs()),
+                "trial {trial}: {} vs {}",
+                objective(&a),
+                objective(&b)
+            );
+            assert!((a.alpha - b.alpha).abs() < 1e-6, "trial {trial}: {} vs {}", a.alpha, b.alpha);
+            for i in 0..7 {
+                assert!(
+                    (a.qd[i] - b.qd[i]).abs() < 1e-3,
+                    "trial {trial} joint {i}: {} vs {}",
+                    a.qd[i],
+                    b.qd[i]
+                );
+            }
+            // the hand moves exactly along the command
+            let qd = nalgebra::SVector::<f64, 7>::from_column_slice(&a.qd);
+            assert!((j * qd - v * a.alpha).norm() < 1e-9 * (1.0 + v.norm()), "trial {trial}");
+        }
+        assert!(
+            exact > 100 && active > 50 && full > 20,
+            "{exact} exact, {active} with a bound active, {full} followed in full"
         );
     }
 }
