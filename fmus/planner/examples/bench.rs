@@ -4,9 +4,8 @@
 //!
 //! For each arm and height it first finds the largest feasible speed (one SCP with the speed
 //! free, timed); a grid point at or below it is feasible, and the solve rate is over those
-//! points. Points above it are refused requests: timed as the planner FMU refuses them (the
-//! shortest-throw SCP fails, then the largest-speed SCP from that attempt gives the speed to
-//! report). Prints the median and 95th percentile solve times of the feasible points, the
+//! points. Points above it are refused requests, timed as `plan` refuses them: with the
+//! largest feasible speed for the release. Prints the median and 95th percentile solve times of the feasible points, the
 //! solve rate, the refusal times and the largest feasible speeds with their solve times.
 //!
 //! `cargo run --release -p planner --example bench [-- --quick]` (`--quick`: heights 0.1, 0.5
@@ -16,7 +15,7 @@ use std::time::Instant;
 
 use models::{Arm, ArmModel, Scene, data_dir};
 use planner::kinematics::Kinematics;
-use planner::throw::{LONGEST_THROW, Request, max_feasible, max_feasible_from, plan};
+use planner::throw::{LONGEST_THROW, Request, max_feasible, plan};
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
@@ -41,8 +40,9 @@ fn main() {
     };
     let speeds = [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5];
     let tumble = std::env::args().any(|a| a == "--tumble");
+    let kept = !std::env::args().any(|a| a == "--no-keep-out");
     let request = |height: f64, speed: f64| Request {
-        keep_out: Some(keep_out),
+        keep_out: kept.then_some(keep_out),
         max_tumble: tumble.then_some(planner::throw::DEFAULT_MAX_TUMBLE),
         ..Request::new(height, speed, 20f64.to_radians())
     };
@@ -72,19 +72,16 @@ fn main() {
                         feasible += 1;
                         solved += 1;
                     }
-                    Err(failed) if speed <= vmax => {
+                    Err(_) if speed <= vmax => {
                         solve_ms.push(plan_ms);
                         feasible += 1;
                         unsolved.push(format!("{} {height:.1} m {speed} m/s", model.name()));
-                        let _ = failed;
                     }
-                    Err(failed) => {
+                    Err(refusal) => {
                         // refused as the planner FMU refuses: with the largest feasible speed
-                        let start = Instant::now();
-                        let (v, _) =
-                            max_feasible_from(&kin, &req, LONGEST_THROW, speed, Some(&failed));
-                        refuse_ms.push(plan_ms + ms(start));
-                        refused_ok += (v > 0.0 && v < speed) as usize;
+                        refuse_ms.push(plan_ms);
+                        refused_ok +=
+                            (refusal.max_speed > 0.0 && refusal.max_speed < speed) as usize;
                     }
                 }
             }
@@ -140,9 +137,8 @@ fn main() {
         let start = Instant::now();
         let (v, sol) = max_feasible(&kin, &req, LONGEST_THROW, 10.0);
         let t = ms(start);
-        let (release, duration) = sol.map_or((f64::NAN, f64::NAN), |s| {
-            (s.release_v.norm(), s.duration)
-        });
+        let (release, duration) =
+            sol.map_or((f64::NAN, f64::NAN), |s| (s.release_v.norm(), s.duration));
         println!(
             "  largest feasible speed, {} at 0.5 m, attack {attack} deg, {}: {v:.3} m/s (its throw releases at {release:.3} m/s, lasts {duration:.2} s; {t:.0} ms to find)",
             model.name(),

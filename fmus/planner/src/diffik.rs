@@ -250,7 +250,10 @@ fn reduced(
 ) -> Option<([f64; 7], f64)> {
     // the null space: P = I - J^+ J = n n' at full rank; its largest column is along n
     let col = (0..7).max_by(|&a, &b| {
-        projector.column(a).norm().total_cmp(&projector.column(b).norm())
+        projector
+            .column(a)
+            .norm()
+            .total_cmp(&projector.column(b).norm())
     })?;
     let norm = projector.column(col).norm();
     let trace: f64 = (0..7).map(|i| projector[(i, i)]).sum();
@@ -282,7 +285,11 @@ fn reduced(
     planes.push((1.0, 0.0, 1.0));
     planes.push((-1.0, 0.0, 0.0));
     let tol = |b: f64| 1e-12 * (1.0 + b.abs());
-    let inside = |a: f64, z: f64| planes.iter().all(|&(pa, pz, b)| pa * a + pz * z <= b + tol(b));
+    let inside = |a: f64, z: f64| {
+        planes
+            .iter()
+            .all(|&(pa, pz, b)| pa * a + pz * z <= b + tol(b))
+    };
     let mut best: Option<(f64, f64, f64)> = None;
     let consider = |a: f64, z: f64, best: &mut Option<(f64, f64, f64)>| {
         if inside(a, z) && best.is_none_or(|(fb, _, _)| f(a, z) < fb) {
@@ -386,7 +393,7 @@ fn qp(
         &cones,
         settings,
     )
-        .map_err(|e| DiffIkError::Solver(format!("{e:?}")))?;
+    .map_err(|e| DiffIkError::Solver(format!("{e:?}")))?;
     solver.solve();
     match solver.solution.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(Some(solver.solution.x.clone())),
@@ -573,7 +580,9 @@ mod tests {
         let limits = k.arm.arm_limits();
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
         let (mut active, mut exact, mut full) = (0, 0, 0);
@@ -616,7 +625,12 @@ mod tests {
                 objective(&a),
                 objective(&b)
             );
-            assert!((a.alpha - b.alpha).abs() < 1e-6, "trial {trial}: {} vs {}", a.alpha, b.alpha);
+            assert!(
+                (a.alpha - b.alpha).abs() < 1e-6,
+                "trial {trial}: {} vs {}",
+                a.alpha,
+                b.alpha
+            );
             for i in 0..7 {
                 assert!(
                     (a.qd[i] - b.qd[i]).abs() < 1e-3,
@@ -627,7 +641,10 @@ mod tests {
             }
             // the hand moves exactly along the command
             let qd = nalgebra::SVector::<f64, 7>::from_column_slice(&a.qd);
-            assert!((j * qd - v * a.alpha).norm() < 1e-9 * (1.0 + v.norm()), "trial {trial}");
+            assert!(
+                (j * qd - v * a.alpha).norm() < 1e-9 * (1.0 + v.norm()),
+                "trial {trial}"
+            );
         }
         assert!(
             exact > 100 && active > 50 && full > 20,

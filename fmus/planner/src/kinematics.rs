@@ -63,7 +63,11 @@ impl Kinematics {
     ///
     /// (joint `k` turns every joint beyond it and the grasp point; joints up to `k` see the
     /// grasp point moved by `J_v,k`). Tested against central differences of `J(q) qd`.
-    pub fn velocity_derivative(&self, q: &[f64; 7], qd: &[f64; 7]) -> (Isometry3<f64>, Jacobian, Jacobian) {
+    pub fn velocity_derivative(
+        &self,
+        q: &[f64; 7],
+        qd: &[f64; 7],
+    ) -> (Isometry3<f64>, Jacobian, Jacobian) {
         let (pose, j) = self.jacobian(q);
         let z = |k: usize| Vector3::new(j[(0, k)], j[(1, k)], j[(2, k)]);
         let jv = |k: usize| Vector3::new(j[(3, k)], j[(4, k)], j[(5, k)]);

@@ -1059,9 +1059,8 @@ pub fn plan_throw(
             tool: rock.tool,
         })
     };
-    let warm = warm.filter(|w| {
-        w.duration >= req.min_duration && w.control_points.len() == req.control_points
-    });
+    let warm = warm
+        .filter(|w| w.duration >= req.min_duration && w.control_points.len() == req.control_points);
     if let Some(w) = &warm {
         // the same duration from the previous solution: a small correction
         let s = throw::solve_fixed(&kt, req, w.duration, Some(w.control_points.clone()));
@@ -1071,7 +1070,7 @@ pub fn plan_throw(
             return plan;
         }
     }
-    let (solution, torque_limited) = match throw::plan_from(&kt, req, warm.as_ref()) {
+    let (solution, torque_limited, largest) = match throw::plan_from(&kt, req, warm.as_ref()) {
         Ok(s) => match accept(s) {
             Ok(plan) => return plan,
             Err(s) => {
@@ -1085,15 +1084,18 @@ pub fn plan_throw(
                         return plan;
                     }
                 }
-                (s, true)
+                (s, true, None)
             }
         },
-        Err(s) => (s, false),
+        // the refusal carries the largest speed the search found
+        Err(r) => (r.closest, false, Some(r.max_speed)),
     };
-    let max_speed = if search_max {
-        throw::max_feasible_from(&kt, req, throw::LONGEST_THROW, req.speed, Some(&solution)).0
-    } else {
-        f64::NAN
+    let max_speed = match (search_max, largest) {
+        (false, _) => f64::NAN,
+        (true, Some(v)) => v,
+        (true, None) => {
+            throw::max_feasible_from(&kt, req, throw::LONGEST_THROW, req.speed, Some(&solution)).0
+        }
     };
     let durations = format!("{:.1} to {:.1} s", req.min_duration, throw::LONGEST_THROW);
     let why = match (torque_limited, req.limits) {

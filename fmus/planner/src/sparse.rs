@@ -41,7 +41,10 @@ impl Pattern {
         let mut last: Option<(usize, usize)> = None;
         for &i in &order {
             let (r, c) = coords[i];
-            assert!(r < rows && c < cols, "entry ({r}, {c}) outside {rows} x {cols}");
+            assert!(
+                r < rows && c < cols,
+                "entry ({r}, {c}) outside {rows} x {cols}"
+            );
             if last != Some((r, c)) {
                 rowval.push(r);
                 colptr[c + 1] += 1;

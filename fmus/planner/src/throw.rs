@@ -192,6 +192,9 @@ pub struct ScpSettings {
     pub shrink: f64,
     /// Cap on the QPs solved by one SCP.
     pub max_iterations: usize,
+    /// How many of the [`seeds`] [`plan`] and [`max_feasible`] start from, until one succeeds
+    /// (the largest-speed search: the fastest of them).
+    pub starts: usize,
     /// Converged when the predicted fall of the merit (or, once feasible, of the objective) is
     /// below this fraction of `1 + |merit|`.
     pub tolerance: f64,
@@ -199,11 +202,16 @@ pub struct ScpSettings {
     /// sum count as feasible: the penalty stops growing and the SCP stops on the objective.
     pub feasibility: f64,
     /// Weight of the path term (sum of squared control-point steps, rad^2) against the
-    /// duration (s) in [`plan`] and the speed (m/s) in [`max_feasible`]: it only shapes the
-    /// throw among those as short or as fast; [`solve_fixed`] minimises the path alone.
+    /// duration (s) in [`plan`]: it only shapes the throw among those as short;
+    /// [`solve_fixed`] minimises the path alone.
     pub path_weight: f64,
+    /// The same against the speed (m/s) in [`max_feasible`]. Small: at 0.01 the SCP traded
+    /// 0.01 m/s of speed for a shorter path and crept along that trade for 100 iterations.
+    pub speed_path_weight: f64,
     /// Give the QP the curvature of the release conditions ([`Scp::curvature`]).
     pub curvature: bool,
+    /// Clarabel's duality gap and feasibility tolerance for each QP.
+    pub qp_tolerance: f64,
     /// Diagonal regularisation of the QP's Hessian (keeps it positive definite in the
     /// duration, speed and slack columns).
     pub regularisation: f64,
@@ -216,7 +224,7 @@ impl Default for ScpSettings {
             penalty_growth: 10.0,
             max_penalty: 1e6,
             infeasible_progress: 0.01,
-            stall_penalty: std::env::var("STALL").ok().and_then(|v| v.parse().ok()).unwrap_or(1e2),
+            stall_penalty: 1e2,
             trust_region: 0.5,
             max_trust_region: 1.0,
             min_trust_region: 1e-5,
@@ -226,10 +234,13 @@ impl Default for ScpSettings {
             good_ratio: 0.5,
             shrink: 0.5,
             max_iterations: 100,
+            starts: 3,
             tolerance: 1e-4,
             feasibility: 1e-5,
             path_weight: 0.01,
+            speed_path_weight: 1e-3,
             curvature: true,
+            qp_tolerance: 1e-7,
             regularisation: 1e-8,
         }
     }
@@ -375,7 +386,9 @@ impl<'a> Scp<'a> {
             .collect();
         let shortest = req.min_duration.max(1e-3);
         let (t_range, s_range, w_t, w_s, w_path) = match goal {
-            Goal::Fixed { duration } => ((duration, duration), (req.speed, req.speed), 0.0, 0.0, 1.0),
+            Goal::Fixed { duration } => {
+                ((duration, duration), (req.speed, req.speed), 0.0, 0.0, 1.0)
+            }
             Goal::Shortest { longest } => (
                 (shortest.min(longest), longest),
                 (req.speed, req.speed),
@@ -388,7 +401,7 @@ impl<'a> Scp<'a> {
                 (0.0, upper),
                 0.0,
                 1.0,
-                settings.path_weight,
+                settings.speed_path_weight,
             ),
         };
         Scp {
@@ -534,7 +547,10 @@ impl<'a> Scp<'a> {
     /// [`Kinematics::velocity_derivative`], chained through the spline's basis weights
     /// (`q(s_r) = sum b0_k P_k`, `q'(s_r) = sum b1_k P_k`, velocities `q' / T`).
     fn linearise(&self, it: &Iterate, eval: &Eval) -> (Vec<Row>, Vec<Row>) {
-        (self.release_rows(it, &eval.residuals), self.keep_rows(it, &eval.keep))
+        (
+            self.release_rows(it, &eval.residuals),
+            self.keep_rows(it, &eval.keep),
+        )
     }
 
     /// The release residuals `res` at `it` with their gradients: in the control points of the
@@ -599,7 +615,9 @@ impl<'a> Scp<'a> {
                     let q = self.spline.eval(&it.cp, *s)[0];
                     let (_, jk) = self.kin.jacobian(&q);
                     let dg: [f64; 7] = std::array::from_fn(|c| {
-                        ko.normal.x * jk[(3, c)] + ko.normal.y * jk[(4, c)] + ko.normal.z * jk[(5, c)]
+                        ko.normal.x * jk[(3, c)]
+                            + ko.normal.y * jk[(4, c)]
+                            + ko.normal.z * jk[(5, c)]
                     });
                     let mut grad = Vec::with_capacity(7 * weights.len());
                     for &(k, w) in weights {
@@ -668,7 +686,6 @@ impl<'a> Scp<'a> {
         let clamped = eig.eigenvalues.map(|v| v.max(0.0));
         &eig.eigenvectors * DMatrix::from_diagonal(&clamped) * eig.eigenvectors.transpose()
     }
-
 
     /// The QP's objective: the path term's Hessian (constant) and the linear term.
     fn hessian(&self) -> Triplets {
@@ -896,13 +913,18 @@ impl<'a> Scp<'a> {
             let old = merit(&current);
             let expected = old - step.predicted;
             let feasible = current.violation <= st.feasibility;
-            if expected <= st.tolerance * (1.0 + old.abs()) || (feasible && step.objective_gain(self, &it) <= st.tolerance * (1.0 + current.objective.abs())) {
+            if expected <= st.tolerance * (1.0 + old.abs())
+                || (feasible
+                    && step.objective_gain(self, &it)
+                        <= st.tolerance * (1.0 + current.objective.abs()))
+            {
                 // the model sees no progress: converged at this penalty; while violations
                 // remain, raise it, unless the last raise did not reduce them (a local minimum
                 // of the violation: no feasible point near this one)
                 let stalled = mu >= st.stall_penalty
-                    && violation_at_raise
-                        .is_some_and(|v: f64| current.violation > (1.0 - st.infeasible_progress) * v);
+                    && violation_at_raise.is_some_and(|v: f64| {
+                        current.violation > (1.0 - st.infeasible_progress) * v
+                    });
                 if !feasible && mu < st.max_penalty && !stalled {
                     violation_at_raise = Some(current.violation);
                     mu *= st.penalty_growth;
@@ -921,14 +943,17 @@ impl<'a> Scp<'a> {
                 let shifted = |rows: &[Row], values: &[f64]| -> Vec<Row> {
                     rows.iter()
                         .zip(values)
-                        .map(|(r, &v)| Row { value: v, grad: r.grad.clone() })
+                        .map(|(r, &v)| Row {
+                            value: v,
+                            grad: r.grad.clone(),
+                        })
                         .collect()
                 };
                 let soc_rows = shifted(&rows, &trial.residuals);
                 let soc_keep = shifted(&keep, &trial.keep);
-                if let Some(soc) =
-                    qp.solve(self, &it, &candidate, &soc_rows, &soc_keep, &curv, delta, mu)
-                {
+                if let Some(soc) = qp.solve(
+                    self, &it, &candidate, &soc_rows, &soc_keep, &curv, delta, mu,
+                ) {
                     let soc_trial = self.evaluate(&soc.x);
                     let soc_improvement = old - merit(&soc_trial);
                     if soc_improvement > improvement {
@@ -937,9 +962,6 @@ impl<'a> Scp<'a> {
                         candidate = soc.x;
                     }
                 }
-            }
-            if std::env::var("SCP_TRACE").is_ok() {
-                eprintln!("it {:3} delta {delta:.3e} mu {mu:.0e} viol {:.3e} obj {:.5} t {:.4} s {:.4} exp {expected:.3e} ratio {:.3}", qp.solves, current.violation, current.objective, it.t, it.s, improvement / expected);
             }
             lambda = step.lambda;
             if improvement >= st.accept_ratio * expected {
@@ -1082,12 +1104,16 @@ impl Qp {
                 verbose: false,
                 // in-place updates need the problem as given
                 presolve_enable: false,
-                tol_gap_abs: 1e-7,
-                tol_gap_rel: 1e-7,
-                tol_feas: 1e-7,
-                iterative_refinement_reltol: std::env::var("IR_REL").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-13),
-                iterative_refinement_abstol: std::env::var("IR_ABS").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-12),
-                iterative_refinement_max_iter: std::env::var("IR_MAX").ok().and_then(|v| v.parse().ok()).unwrap_or(10),
+                // an SCP step needs neither clarabel's default 1e-8 gap nor its 1e-13
+                // refinement: measured, these cut the time per QP by a third with the same
+                // solutions (the equalities are made exact afterwards, the limits are
+                // re-checked at 1 ms)
+                tol_gap_abs: scp.settings.qp_tolerance,
+                tol_gap_rel: scp.settings.qp_tolerance,
+                tol_feas: scp.settings.qp_tolerance,
+                iterative_refinement_reltol: 1e-8,
+                iterative_refinement_abstol: 1e-9,
+                iterative_refinement_max_iter: 3,
                 ..DefaultSettings::default()
             };
             let solver = DefaultSolver::new(
@@ -1167,29 +1193,19 @@ impl Iterate {
     }
 }
 
-/// The starting point: `init`'s control points or the [`seed`], at `duration`, with the
+/// The starting point: `init`'s control points or the [`seeds`], at `duration`, with the
 /// release speed the control points have.
-fn start(
-    kin: &Kinematics,
-    req: &Request,
-    init: Option<Vec<[f64; 7]>>,
-    duration: f64,
-) -> Iterate {
+fn start(kin: &Kinematics, req: &Request, init: Option<Vec<[f64; 7]>>, duration: f64) -> Iterate {
     let cp = init
         .filter(|cp| cp.len() == req.control_points)
-        .or_else(|| seed(kin, req))
-        .unwrap_or_else(|| vec![req.q_load; req.control_points]);
+        .unwrap_or_else(|| seeds(kin, req).swap_remove(0));
     let spline = Spline::new(req.control_points);
     let s = release(kin, &spline, &cp, req.release_s, duration).v.norm();
-    Iterate {
-        cp,
-        t: duration,
-        s,
-    }
+    Iterate { cp, t: duration, s }
 }
 
 /// Solves the throw for a fixed duration `t` and the requested speed, from `init` control
-/// points (default: the [`seed`]): the shortest path that meets the release conditions.
+/// points (default: the [`seeds`]): the shortest path that meets the release conditions.
 pub fn solve_fixed(
     kin: &Kinematics,
     req: &Request,
@@ -1200,81 +1216,104 @@ pub fn solve_fixed(
         s: req.speed,
         ..start(kin, req, init, t)
     };
-    let scp = Scp::new(kin, req, Goal::Fixed { duration: t }, ScpSettings::default(), &it);
+    let scp = Scp::new(
+        kin,
+        req,
+        Goal::Fixed { duration: t },
+        ScpSettings::default(),
+        &it,
+    );
     let (it, iterations) = scp.run(it);
     scp.solution(&it, iterations)
 }
 
+/// Why [`plan`] found no throw: the closest attempt and the largest speed the search found for
+/// the same release (with its throw, when one was found).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Refusal {
+    pub closest: Solution,
+    pub max_speed: f64,
+    pub fastest: Option<Solution>,
+}
+
 /// The shortest feasible throw of at most [`LONGEST_THROW`] and at least `req.min_duration`:
-/// one SCP with the duration free (minimised), from the [`seed`]. `Err` with the closest
-/// attempt when it finds none.
-pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Solution> {
+/// one SCP with the duration free (minimised), from the [`seeds`]. When there is none, the
+/// largest feasible speed with the closest attempt ([`plan_from`]).
+pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Box<Refusal>> {
     plan_from(kin, req, None)
 }
 
 /// [`plan`] from a previous solution (e.g. of a neighbouring request). The problem is not
-/// convex and a start can lead to a local minimum of the violation; the starts tried, until
-/// one succeeds:
+/// convex and a start can lead to a local minimum of the violation, so a failed start is
+/// not yet a refusal:
 ///
-/// 1. `warm`, when given;
-/// 2. the [`seed`];
-/// 3. with a tumble limit, the throw without it (from the seed), then the limited throw from
-///    that one: the tumble limit narrows the feasible set, and from rest the SCP can settle
-///    on the wrong side of the arm (a 3 m/s throw at 0.3 m stalls 5 % short of its speed,
-///    and solves in 12 ms from the unlimited throw).
-///
-/// `Err` with the closest attempt (the last one made from the furthest start).
+/// 1. the shortest throw from `warm`, when given, else from the first of the [`seeds`]; with a
+///    tumble limit, when that fails, also from the throw without the limit (the limit
+///    narrows the feasible set: from rest a 3 m/s throw at 0.3 m stalls 5 % short of its
+///    speed, and solves in 12 ms from the unlimited throw);
+/// 2. when no start succeeded, the largest feasible speed up to the request
+///    ([`max_feasible_from`], from the closest attempt and the seeds): if it reaches the
+///    request, its throw meets every condition at the requested speed, and the shortest
+///    throw from it is the answer (or that throw itself); otherwise the request is beyond
+///    what this solver reaches, and the refusal carries that largest speed.
 pub fn plan_from(
     kin: &Kinematics,
     req: &Request,
     warm: Option<&Solution>,
-) -> Result<Solution, Solution> {
+) -> Result<Solution, Box<Refusal>> {
     let goal = Goal::Shortest {
         longest: LONGEST_THROW,
     };
-    let attempt = |req: &Request, init: Option<&Solution>| {
-        let duration = init.map_or(LONGEST_THROW, |w| w.duration.min(LONGEST_THROW));
+    let attempt = |req: &Request, init: &Solution| {
+        let duration = init.duration.min(LONGEST_THROW);
         let it = Iterate {
             s: req.speed,
-            ..start(kin, req, init.map(|w| w.control_points.clone()), duration)
+            ..start(kin, req, Some(init.control_points.clone()), duration)
         };
         let scp = Scp::new(kin, req, goal, ScpSettings::default(), &it);
         let (it, iterations) = scp.run(it);
         scp.solution(&it, iterations)
     };
-    let mut closest = None;
-    if warm.is_some() {
-        let s = attempt(req, warm);
-        if s.ok {
-            return Ok(s);
-        }
-        closest = Some(s);
+    let init = warm.cloned().unwrap_or_else(|| Solution {
+        duration: LONGEST_THROW,
+        control_points: seeds(kin, req).swap_remove(0),
+        ..empty_solution()
+    });
+    let mut closest = attempt(req, &init);
+    if closest.ok {
+        return Ok(closest);
     }
-    let s = attempt(req, None);
-    if s.ok {
-        return Ok(s);
-    }
-    let mut closest = closest.unwrap_or(s);
     if req.max_tumble.is_some() {
         let relaxed = Request {
             max_tumble: None,
             ..req.clone()
         };
-        let free = attempt(&relaxed, None);
+        let free = attempt(&relaxed, &init);
         if free.ok {
-            let s = attempt(req, Some(&free));
+            let s = attempt(req, &free);
             if s.ok {
                 return Ok(s);
             }
             closest = s;
         }
     }
-    Err(closest)
+    let (max_speed, fastest) = fastest_from(kin, req, LONGEST_THROW, req.speed, &[closest.clone()]);
+    if let Some(f) = &fastest
+        && max_speed >= req.speed * (1.0 - 1e-9)
+    {
+        let s = attempt(req, f);
+        return Ok(if s.ok { s } else { f.clone() });
+    }
+    Err(Box::new(Refusal {
+        closest,
+        max_speed,
+        fastest,
+    }))
 }
 
 /// The largest release speed (up to `upper`) of a throw with the other conditions of `req`
 /// and a duration of at most `duration`: one SCP with the speed free (maximised), from `warm`
-/// (e.g. the throw found for a slower request) or the [`seed`]. Returns that speed and its
+/// (e.g. the throw found for a slower request) or the [`seeds`]. Returns that speed and its
 /// throw (`None` when no feasible throw was found). The problem is not convex, so this is
 /// the largest speed this solver reaches, a lower bound on the arm's.
 pub fn max_feasible_from(
@@ -1284,35 +1323,93 @@ pub fn max_feasible_from(
     upper: f64,
     warm: Option<&Solution>,
 ) -> (f64, Option<Solution>) {
+    let mut starts: Vec<Solution> = warm.into_iter().cloned().collect();
+    starts.extend(
+        seeds(kin, req)
+            .into_iter()
+            .take(ScpSettings::default().starts)
+            .map(|cp| Solution {
+                duration,
+                control_points: cp,
+                ..empty_solution()
+            }),
+    );
+    fastest_from(kin, req, duration, upper, &starts)
+}
+
+/// The largest speed of [`max_feasible_from`] from each of `starts`, the fastest of them
+/// (stopping once one reaches `upper`).
+fn fastest_from(
+    kin: &Kinematics,
+    req: &Request,
+    duration: f64,
+    upper: f64,
+    starts: &[Solution],
+) -> (f64, Option<Solution>) {
     let goal = Goal::Fastest {
         longest: duration,
         upper,
     };
-    let attempt = |req: &Request, init: Option<&Solution>| {
-        let t0 = init.map_or(duration, |w| w.duration.min(duration));
-        let it = start(kin, req, init.map(|w| w.control_points.clone()), t0);
+    let attempt = |req: &Request, init: &Solution| {
+        let t0 = init.duration.min(duration);
+        let it = start(kin, req, Some(init.control_points.clone()), t0);
         let scp = Scp::new(kin, req, goal, ScpSettings::default(), &it);
         let (it, iterations) = scp.run(it);
         let sol = scp.solution(&it, iterations);
-        if sol.ok { (it.s, Some(sol)) } else { (0.0, None) }
+        if sol.ok {
+            (it.s, Some(sol))
+        } else {
+            (0.0, None)
+        }
     };
-    let direct = attempt(req, warm);
-    if req.max_tumble.is_none() || std::env::var("NO_CONT").is_ok() {
-        return direct;
+    // from one start: directly, and with a tumble limit also from the fastest throw without
+    // it (see [`plan_from`])
+    let from = |init: &Solution| {
+        let direct = attempt(req, init);
+        if req.max_tumble.is_none() {
+            return direct;
+        }
+        let relaxed = Request {
+            max_tumble: None,
+            ..req.clone()
+        };
+        let continued = match attempt(&relaxed, init) {
+            (_, Some(free)) => attempt(req, &free),
+            _ => (0.0, None),
+        };
+        if continued.0 > direct.0 {
+            continued
+        } else {
+            direct
+        }
+    };
+    let mut best = (0.0, None);
+    for init in starts {
+        let r = from(init);
+        if r.0 > best.0 {
+            best = r;
+        }
+        if best.0 >= upper * (1.0 - 1e-9) {
+            break;
+        }
     }
-    // with a tumble limit, also from the fastest throw without it (see [`plan_from`])
-    let relaxed = Request {
-        max_tumble: None,
-        ..req.clone()
-    };
-    let continued = match attempt(&relaxed, warm) {
-        (_, Some(free)) => attempt(req, Some(&free)),
-        _ => (0.0, None),
-    };
-    if continued.0 > direct.0 { continued } else { direct }
+    best
 }
 
-/// [`max_feasible_from`] from the [`seed`].
+/// A placeholder solution: a start for the SCP is its control points and duration.
+fn empty_solution() -> Solution {
+    Solution {
+        duration: LONGEST_THROW,
+        control_points: Vec::new(),
+        release_p: Vector3::zeros(),
+        release_v: Vector3::zeros(),
+        release_axis: Vector3::x(),
+        ok: false,
+        iterations: 0,
+    }
+}
+
+/// [`max_feasible_from`] from the [`seeds`].
 pub fn max_feasible(
     kin: &Kinematics,
     req: &Request,
@@ -1327,39 +1424,44 @@ pub fn max_feasible_speed(kin: &Kinematics, req: &Request, duration: f64, upper:
     max_feasible(kin, req, duration, upper).0
 }
 
-/// The initial guess of the SCP: every control point at the load-up posture, or, with a
-/// keep-out half-space, a sweep of joint 1 (a sidearm swing) towards the side the half-space
-/// allows: the one whose release point lies deeper inside it. The problem is not convex: from
-/// the load-up posture alone the SCP settles on the side it starts closer to, and for low
-/// releases that is the table's side.
-pub fn seed(kin: &Kinematics, req: &Request) -> Option<Vec<[f64; 7]>> {
-    let ko = req.keep_out?;
+/// The initial guesses of the SCP, best first. The problem is not convex: from the load-up
+/// posture alone the SCP settles on the side it starts closer to, and for low releases that
+/// can be the table's side, or a side where the throw stalls short of its speed. The guesses
+/// are sweeps of joint 1 (a sidearm swing) by a quarter turn either way, and every control
+/// point at the load-up posture. With a keep-out half-space the sweep whose release point lies
+/// deeper inside it comes first and the posture at rest last; without one the posture at rest
+/// comes first.
+pub fn seeds(kin: &Kinematics, req: &Request) -> Vec<Vec<[f64; 7]>> {
     let n = req.control_points;
     let limits = kin.arm.arm_limits();
-    let candidates: Vec<Vec<[f64; 7]>> = [-1.0, 1.0]
-        .iter()
-        .map(|sgn| {
-            (0..n)
-                .map(|k| {
-                    let mut q = req.q_load;
-                    let f = k as f64 / (n - 1) as f64;
-                    q[0] = (q[0] + sgn * std::f64::consts::FRAC_PI_2 * f)
-                        .clamp(limits[0].lower + 0.05, limits[0].upper - 0.05);
-                    q
-                })
-                .collect()
-        })
-        .collect();
-    // the sweep whose release point is deeper inside the allowed half-space
-    let spline = Spline::new(n);
-    let score = |cp: &Vec<[f64; 7]>| {
-        let q = spline.eval(cp, req.release_s)[0];
-        ko.normal.dot(&kin.grasp_pose(&q).translation.vector) - ko.offset
+    let rest = vec![req.q_load; n];
+    let sweep = |sgn: f64| -> Vec<[f64; 7]> {
+        (0..n)
+            .map(|k| {
+                let mut q = req.q_load;
+                let f = k as f64 / (n - 1) as f64;
+                q[0] = (q[0] + sgn * std::f64::consts::FRAC_PI_2 * f)
+                    .clamp(limits[0].lower + 0.05, limits[0].upper - 0.05);
+                q
+            })
+            .collect()
     };
-    let best = candidates
-        .into_iter()
-        .max_by(|a, b| score(a).total_cmp(&score(b)))?;
-    Some(best)
+    let (minus, plus) = (sweep(-1.0), sweep(1.0));
+    match req.keep_out {
+        Some(ko) => {
+            let spline = Spline::new(n);
+            let score = |cp: &Vec<[f64; 7]>| {
+                let q = spline.eval(cp, req.release_s)[0];
+                ko.normal.dot(&kin.grasp_pose(&q).translation.vector) - ko.offset
+            };
+            if score(&minus) >= score(&plus) {
+                vec![minus, plus, rest]
+            } else {
+                vec![plus, minus, rest]
+            }
+        }
+        None => vec![rest, minus, plus],
+    }
 }
 
 /// Samples the spline every millisecond and checks position, velocity and acceleration
@@ -1546,7 +1648,13 @@ mod derivative_tests {
             })
             .collect();
         let it = Iterate { cp, t: 0.9, s: 3.0 };
-        let scp = Scp::new(&kin, &req, Goal::Fixed { duration: 0.9 }, ScpSettings::default(), &it);
+        let scp = Scp::new(
+            &kin,
+            &req,
+            Goal::Fixed { duration: 0.9 },
+            ScpSettings::default(),
+            &it,
+        );
         let eval = scp.evaluate(&it);
         let (rows, keep) = scp.linearise(&it, &eval);
         let values = |x: &Iterate| {
@@ -1576,7 +1684,11 @@ mod derivative_tests {
                 .collect();
             for (i, row) in rows.iter().chain(&keep).enumerate() {
                 if !row.grad.iter().any(|&(c, _)| c == col) {
-                    assert!(fd[i].abs() < 1e-9, "condition {i} depends on column {col}: {}", fd[i]);
+                    assert!(
+                        fd[i].abs() < 1e-9,
+                        "condition {i} depends on column {col}: {}",
+                        fd[i]
+                    );
                 }
             }
         }
