@@ -16,8 +16,10 @@ describe` prints (base pose, grasp frame in iiwa_link_7, limits, load-up), on th
 own URDFs. The release velocity is a constraint on [control points at s = 0.6, duration]
 evaluated with an autodiff MultibodyPlant (J(q) qdot with qdot = q'(s) / T). Success on both
 sides is judged on the returned trajectory with the same checks (release height, speed, angle;
-limits sampled every millisecond), not on the solver's flag: SNOPT often reports "cannot be
-improved" (info 41) at a feasible point. Each solve is timed as the best of --repeats runs.
+limits sampled every millisecond; 1e-5 beyond a tolerance allowed, since SNOPT meets its
+constraints to 1e-6 and puts the release on the tolerance's edge), not on the solver's flag:
+SNOPT can report "cannot be improved" (info 41) at a feasible point. Each solve is timed as the
+best of --repeats runs.
 
     scripts/bench-planner-vs-drake.py [--repeats N] [--quick]
 """
@@ -186,7 +188,10 @@ class DrakeThrow:
             result = SnoptSolver().Solve(prog)
             best_time = min(best_time, time.perf_counter() - start)
         traj = trajopt.ReconstructTrajectory(result)
-        return best_time * 1e3, self.check(traj, height, speed, nd, limits), traj.end_time()
+        self.why = ""
+        ok = self.check(traj, height, speed, nd, limits)
+        self.snopt = result.get_solver_details().info
+        return best_time * 1e3, ok, traj.end_time()
 
     def check(self, traj, height, speed, nd, limits):
         """The project's acceptance of a throw, on Drake's trajectory."""
@@ -200,9 +205,15 @@ class DrakeThrow:
         p, v, axis = self.release(q, qdot)
         angle = min(math.acos(max(-1.0, min(1.0, float(axis @ nd)))),
                     math.acos(max(-1.0, min(1.0, float(-axis @ nd)))))
-        ok = (abs(p[2] - height) <= tol["height"] + 1e-9
-              and np.linalg.norm(v - np.array([speed, 0, 0])) <= tol["speed"] * speed + 1e-9
-              and angle <= tol["angle"] + 1e-9)
+        # SNOPT meets its constraints to its feasibility tolerance (1e-6) and puts Drake's
+        # release on the tolerance's edge: the checks allow that much beyond it
+        ok = (abs(p[2] - height) <= tol["height"] + 1e-5
+              and np.linalg.norm(v - np.array([speed, 0, 0])) <= tol["speed"] * speed * (1 + 1e-4)
+              and angle <= tol["angle"] + 1e-5)
+        if not ok:
+            self.why = (f"release: height {p[2]:.4f} m, velocity {np.round(v, 3)} m/s, "
+                        f"face {angle:.4f} rad off")
+            return False
         if limits:
             lim = d["limits"]
             for t in np.linspace(0.0, T, int(math.ceil(T / 1e-3)) + 1):
@@ -211,11 +222,13 @@ class DrakeThrow:
                 qdd = traj.EvalDerivative(t, 2).ravel()
                 for j, l in enumerate(lim):
                     a = l["acceleration"] or math.inf
-                    if (q[j] < l["lower"] - 1e-6 or q[j] > l["upper"] + 1e-6
-                            or abs(qd[j]) > l["velocity"] * (1 + 1e-6)
-                            or abs(qdd[j]) > a * (1 + 1e-6)):
+                    if (q[j] < l["lower"] - 1e-5 or q[j] > l["upper"] + 1e-5
+                            or abs(qd[j]) > l["velocity"] * (1 + 1e-5)
+                            or abs(qdd[j]) > a * (1 + 1e-5)):
+                        self.why = (f"joint {j + 1} at t = {t:.3f} s: q {q[j]:.3f}, qd {qd[j]:.3f}, "
+                                    f"qdd {qdd[j]:.2f} against {l}")
                         return False
-        return ok
+        return True
 
 
 def main():
@@ -252,7 +265,8 @@ def main():
         rows.append((r, o, d_ms, d_ok, d_T))
         print(f"{r['robot']:7} {r['height']:5.2f} {r['speed']:7.1f} {'on' if r['limits'] else 'off':>6} | "
               f"{'yes' if o['ok'] else 'no':>4} {o['solve_ms']:8.1f} {o['duration_s']:6.3f} | "
-              f"{'yes' if d_ok else 'no':>5} {d_ms:8.1f} {d_T:6.3f} | {d_ms / o['solve_ms']:10.1f}",
+              f"{'yes' if d_ok else 'no':>5} {d_ms:8.1f} {d_T:6.3f} | {d_ms / o['solve_ms']:10.1f}"
+              f"  (SNOPT info {drake[r['robot']].snopt}{'; ' + drake[r['robot']].why if not d_ok else ''})",
               flush=True)
     both = [(o["solve_ms"], d) for r, o, d, dok, _ in rows if o["ok"] and dok]
     if both:

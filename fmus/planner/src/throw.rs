@@ -1337,9 +1337,10 @@ pub fn max_feasible_from(
     fastest_from(kin, req, duration, upper, &starts)
 }
 
-/// The largest speed of [`max_feasible_from`] from each of `starts`, the fastest of them
-/// (stopping once one reaches `upper`).
-fn fastest_from(
+/// The largest speed of [`max_feasible_from`] from each of `starts` (e.g. only the throw just
+/// planned: one SCP, or two with a tumble limit), the fastest of them (stopping once one
+/// reaches `upper`).
+pub fn fastest_from(
     kin: &Kinematics,
     req: &Request,
     duration: f64,
@@ -1701,14 +1702,22 @@ mod grid {
     use super::*;
     use models::{Arm, ArmModel, Scene, data_dir};
 
-    /// Issue 4's solve-rate grid: release heights 0.1..0.8 m x speeds 1, 2, 3 m/s and the
-    /// largest feasible speed at that height, limits enforced, both arms; every solution
-    /// re-checked by sampling the spline at 1 ms.
+    /// The solve-rate grid (issues 4 and 11): release heights 0.1-0.8 m x speeds 1-4.5 m/s,
+    /// attack 20 deg, limits enforced, the grasp point kept off the table as the planner FMU
+    /// throws, both arms. A point is feasible when its speed is at most the largest feasible
+    /// speed found at its height, or when it is solved; at least 98 % of the feasible points
+    /// are solved, every solution within the limits sampled at 1 ms, every refusal with a
+    /// largest speed below its request. The reach at 0.5 m stays what it was before the
+    /// rewrite: iiwa7 at least 4.5 m/s, iiwa14 at least 3.3 m/s.
     #[test]
     fn solve_rate_on_the_grid_with_limits() {
         let scene = Scene::load(data_dir()).unwrap();
-        let mut total = 0;
-        let mut solved = 0;
+        let keep_out = crate::task::Geometry::new(&scene).keep_out(&scene);
+        let request = |height: f64, speed: f64| Request {
+            keep_out: Some(keep_out),
+            ..Request::new(height, speed, 20f64.to_radians())
+        };
+        let (mut feasible, mut solved) = (0, 0);
         let mut failures = Vec::new();
         let start = std::time::Instant::now();
         for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
@@ -1716,42 +1725,37 @@ mod grid {
             let mut vmax_row = Vec::new();
             for h in 1..=8 {
                 let height = h as f64 * 0.1;
-                let (vmax, fastest) = max_feasible(
-                    &kin,
-                    &Request::new(height, 1.0, 20f64.to_radians()),
-                    2.0,
-                    8.0,
-                );
+                let (vmax, fastest) = max_feasible(&kin, &request(height, 1.0), LONGEST_THROW, 8.0);
                 // the largest feasible speed's throw, re-checked like the others
-                total += 1;
-                match fastest {
-                    Some(sol) => {
-                        let spline = Spline::new(sol.control_points.len());
-                        let ratio =
-                            max_limit_ratio(&kin, &spline, &sol.control_points, sol.duration);
-                        assert!(ratio <= 1.0 + 1e-6, "{model:?} h {h} vmax: ratio {ratio}");
-                        assert!(((sol.release_v.norm() - vmax) / vmax).abs() <= SPEED_TOL);
-                        solved += 1;
-                    }
-                    None => failures.push(format!("{} h {height:.1} vmax", model.name())),
+                let sol = fastest.expect("a throw at some speed");
+                let spline = Spline::new(sol.control_points.len());
+                let ratio = max_limit_ratio(&kin, &spline, &sol.control_points, sol.duration);
+                assert!(ratio <= 1.0 + 1e-6, "{model:?} h {h} vmax: ratio {ratio}");
+                assert!(((sol.release_v.norm() - vmax) / vmax).abs() <= SPEED_TOL);
+                if h == 5 {
+                    let floor = if model == ArmModel::Iiwa7 { 4.5 } else { 3.3 };
+                    assert!(vmax >= floor, "{model:?} at 0.5 m: {vmax} m/s");
                 }
                 vmax_row.push(format!("{height:.1} m: {vmax:.2}"));
-                for speed in [1.0, 2.0, 3.0] {
-                    let req = Request::new(height, speed, 20f64.to_radians());
-                    total += 1;
-                    match plan(&kin, &req) {
+                for speed in [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5] {
+                    match plan(&kin, &request(height, speed)) {
                         Ok(sol) => {
-                            let spline = Spline::new(req.control_points);
+                            let spline = Spline::new(sol.control_points.len());
                             let ratio =
                                 max_limit_ratio(&kin, &spline, &sol.control_points, sol.duration);
                             assert!(
                                 ratio <= 1.0 + 1e-6,
                                 "{model:?} h {h} v {speed}: limit ratio {ratio}"
                             );
+                            feasible += 1;
                             solved += 1;
                         }
-                        Err(_) => {
-                            failures.push(format!("{} h {height:.1} v {speed:.2}", model.name()))
+                        Err(r) => {
+                            assert!(r.max_speed < speed, "{model:?} h {h} v {speed}: {r:?}");
+                            if speed <= vmax {
+                                feasible += 1;
+                                failures.push(format!("{} h {height:.1} v {speed}", model.name()));
+                            }
                         }
                     }
                 }
@@ -1762,11 +1766,11 @@ mod grid {
             );
         }
         println!(
-            "grid: {solved} of {total} solved ({:.0} %) in {:.1} s; unsolved: {failures:?}",
-            100.0 * solved as f64 / total as f64,
+            "grid: {solved} of {feasible} feasible points solved ({:.1} %) in {:.1} s; unsolved: {failures:?}",
+            100.0 * solved as f64 / feasible as f64,
             start.elapsed().as_secs_f64()
         );
-        assert!(solved as f64 >= 0.95 * total as f64);
+        assert!(solved as f64 >= 0.98 * feasible as f64);
     }
 }
 
