@@ -1,12 +1,14 @@
-//! Benchmark (not a test) of the throw optimiser, on the grid of requests the planner FMU
-//! makes: both arms, release heights 0.1-0.8 m, speeds 1-4.5 m/s, attack 20 deg, heading +x,
-//! limits on, the grasp point kept 0.1 m off the table (as the FMU throws).
+//! Benchmark (not a test) of the throw optimiser, on grids of requests: both arms, release
+//! heights 0.1-0.8 m, speeds 1-4.5 m/s, attack 20 deg, heading +x, limits on.
 //!
 //! For each arm and height it first finds the largest feasible speed (one SCP with the speed
 //! free, timed); a grid point at or below it is feasible, and the solve rate is over those
 //! points. Points above it are refused requests, timed as `plan` refuses them: with the
 //! largest feasible speed for the release. Prints the median and 95th percentile solve times of the feasible points, the
 //! solve rate, the refusal times and the largest feasible speeds with their solve times.
+//!
+//! Three grids: as the FMU throws, without the keep-out (the grid of issue 4), and with the
+//! tumble limit of the default scenario; then the reach at 0.5 m.
 //!
 //! `cargo run --release -p planner --example bench [-- --quick]` (`--quick`: heights 0.1, 0.5
 //! and 0.8 m only)
@@ -32,15 +34,34 @@ fn ms(start: Instant) -> f64 {
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let scene = Scene::load(data_dir()).expect("scene");
-    let keep_out = planner::task::Geometry::new(&scene).keep_out(&scene);
+    for (kept, tumble, what) in [
+        (
+            true,
+            false,
+            "as the planner FMU throws: kept 0.1 m off the table",
+        ),
+        (false, false, "no keep-out (issue 4's grid)"),
+        (
+            true,
+            true,
+            "kept off the table, tumble at release limited to 0.3 rad/s",
+        ),
+    ] {
+        println!("== {what}");
+        grid(&scene, quick, kept, tumble);
+    }
+    reach(&scene);
+}
+
+/// The grid's solve rate and times, and the refusals.
+fn grid(scene: &Scene, quick: bool, kept: bool, tumble: bool) {
+    let keep_out = planner::task::Geometry::new(scene).keep_out(scene);
     let heights: Vec<f64> = if quick {
         vec![0.1, 0.5, 0.8]
     } else {
         (1..=8).map(|h| h as f64 * 0.1).collect()
     };
     let speeds = [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5];
-    let tumble = std::env::args().any(|a| a == "--tumble");
-    let kept = !std::env::args().any(|a| a == "--no-keep-out");
     let request = |height: f64, speed: f64| Request {
         keep_out: kept.then_some(keep_out),
         max_tumble: tumble.then_some(planner::throw::DEFAULT_MAX_TUMBLE),
@@ -53,7 +74,7 @@ fn main() {
     let mut unsolved = Vec::new();
     let mut iterations = Vec::new();
     for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
-        let kin = Kinematics::new(Arm::load(&scene, Some(model)).expect("arm"));
+        let kin = Kinematics::new(Arm::load(scene, Some(model)).expect("arm"));
         let mut row = Vec::new();
         for &height in &heights {
             let start = Instant::now();
@@ -96,7 +117,7 @@ fn main() {
         v.sort_by(f64::total_cmp);
     }
     println!(
-        "grid ({} arms x {} heights x {} speeds, limits on, keep-out): {solved} of {feasible} feasible points solved ({:.1} %); unsolved: {unsolved:?}",
+        "grid ({} arms x {} heights x {} speeds, limits on): {solved} of {feasible} feasible points solved ({:.1} %); unsolved: {unsolved:?}",
         2,
         heights.len(),
         speeds.len(),
@@ -121,7 +142,12 @@ fn main() {
         percentile(&max_ms, 0.5),
         max_ms.last().copied().unwrap_or(f64::NAN)
     );
-    // the reach at 0.5 m: nominal speed and the release speed its throw achieves
+}
+
+/// The reach at 0.5 m: the largest feasible speed and the release speed its throw achieves.
+fn reach(scene: &Scene) {
+    println!("== the reach at 0.5 m");
+    let keep_out = planner::task::Geometry::new(scene).keep_out(scene);
     for (model, attack, kept) in [
         (ArmModel::Iiwa7, 20.0, true),
         (ArmModel::Iiwa14, 20.0, true),
@@ -129,7 +155,7 @@ fn main() {
         (ArmModel::Iiwa14, 20.0, false),
         (ArmModel::Iiwa14, 0.0, false),
     ] {
-        let kin = Kinematics::new(Arm::load(&scene, Some(model)).expect("arm"));
+        let kin = Kinematics::new(Arm::load(scene, Some(model)).expect("arm"));
         let req = Request {
             keep_out: kept.then_some(keep_out),
             ..Request::new(0.5, 1.0, f64::to_radians(attack))
@@ -140,7 +166,7 @@ fn main() {
         let (release, duration) =
             sol.map_or((f64::NAN, f64::NAN), |s| (s.release_v.norm(), s.duration));
         println!(
-            "  largest feasible speed, {} at 0.5 m, attack {attack} deg, {}: {v:.3} m/s (its throw releases at {release:.3} m/s, lasts {duration:.2} s; {t:.0} ms to find)",
+            "largest feasible speed, {} at 0.5 m, attack {attack} deg, {}: {v:.3} m/s (its throw releases at {release:.3} m/s, lasts {duration:.2} s; {t:.0} ms to find)",
             model.name(),
             if kept {
                 "kept off the table"

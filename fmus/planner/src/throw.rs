@@ -1461,7 +1461,7 @@ pub fn seeds(kin: &Kinematics, req: &Request) -> Vec<Vec<[f64; 7]>> {
                 vec![plus, minus, rest]
             }
         }
-        None => vec![rest, minus, plus],
+        None => vec![minus, rest, plus],
     }
 }
 
