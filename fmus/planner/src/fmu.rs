@@ -2,7 +2,7 @@
 //!
 //! The machine ticks at `control_period` inside each communication step, with the inputs held
 //! over the step (zero-order hold); the outputs are the set-points of the last tick. The throw
-//! is planned at fmi2ExitInitializationMode (0.3-2 s of solving; an infeasible request also
+//! is planned at fmi2ExitInitializationMode (tens of ms of solving; an infeasible request also
 //! searches the largest feasible speed), so `plan.ok`, `plan.max_speed` and
 //! `release.planned_v` are known from the start.
 

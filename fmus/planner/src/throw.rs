@@ -1250,7 +1250,9 @@ pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Box<Refusal>> {
 /// 1. the shortest throw from `warm`, when given, else from the first of the [`seeds`]; with a
 ///    tumble limit, when that fails, also from the throw without the limit (the limit
 ///    narrows the feasible set: from rest a 3 m/s throw at 0.3 m stalls 5 % short of its
-///    speed, and solves in 12 ms from the unlimited throw);
+///    speed, and solves in 12 ms from the unlimited throw); without a keep-out and a `warm`
+///    start, also from the second seed (from rest the SCP finds the shorter throws, 0.95 s
+///    against 1.30 s for 2 m/s at 0.5 m, but fails on 5 % of the grid);
 /// 2. when no start succeeded, the largest feasible speed up to the request
 ///    ([`max_feasible_from`], from the closest attempt and the seeds): if it reaches the
 ///    request, its throw meets every condition at the requested speed, and the shortest
@@ -1295,6 +1297,19 @@ pub fn plan_from(
                 return Ok(s);
             }
             closest = s;
+        }
+    }
+    if warm.is_none() && req.keep_out.is_none() {
+        // no side is kept out: from rest the SCP can settle on a side where the throw
+        // stalls; the sidearm sweep is the second start
+        let sweep = Solution {
+            duration: LONGEST_THROW,
+            control_points: seeds(kin, req).swap_remove(1),
+            ..empty_solution()
+        };
+        let s = attempt(req, &sweep);
+        if s.ok {
+            return Ok(s);
         }
     }
     let (max_speed, fastest) = fastest_from(kin, req, LONGEST_THROW, req.speed, &[closest.clone()]);
@@ -1461,7 +1476,7 @@ pub fn seeds(kin: &Kinematics, req: &Request) -> Vec<Vec<[f64; 7]>> {
                 vec![plus, minus, rest]
             }
         }
-        None => vec![minus, rest, plus],
+        None => vec![rest, minus, plus],
     }
 }
 
