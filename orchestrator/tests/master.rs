@@ -569,3 +569,67 @@ fn skipsim_check_and_run_take_a_system() {
     assert_eq!(csv.lines().next().unwrap(), "time,a.x,a.v,b.f_c");
     assert_eq!(csv.lines().count(), 102);
 }
+
+/// `--timing`: each component's time inside its FMI calls, the master's share the rest of the
+/// run, all of it adding up to the total; the table printed, the numbers in summary.json.
+#[test]
+fn timing_splits_the_wall_time_by_component() {
+    let dir = tempfile::tempdir().unwrap();
+    let ssd = OSCILLATOR.ssd(dir.path());
+    let res = dir.path().join("res");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_skipsim"))
+        .args([
+            "run",
+            "--stop-time",
+            "2",
+            "--step",
+            "0.001",
+            "--timing",
+            "--out",
+        ])
+        .arg(&res)
+        .arg(&ssd)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for head in [
+        "component",
+        "init (s)",
+        "steps (s)",
+        "share",
+        "master",
+        "total",
+    ] {
+        assert!(text.contains(head), "{head} missing: {text}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(res.join("summary.json")).unwrap()).unwrap();
+    let t = &summary["timing"];
+    let comps = t["components"].as_array().unwrap();
+    assert_eq!(
+        comps
+            .iter()
+            .map(|c| c["name"].as_str().unwrap())
+            .collect::<Vec<_>>(),
+        ["a", "b"]
+    );
+    let total = t["total_s"].as_f64().unwrap();
+    let mut shares = t["master_share"].as_f64().unwrap();
+    let mut seconds = t["master_s"].as_f64().unwrap();
+    for c in comps {
+        let (init, step) = (c["init_s"].as_f64().unwrap(), c["step_s"].as_f64().unwrap());
+        // 2000 steps each: the time inside fmi2DoStep is measured, not zero
+        assert!(step > 0.0 && init >= 0.0, "{c}");
+        assert!((c["share"].as_f64().unwrap() - (init + step) / total).abs() < 1e-12);
+        shares += c["share"].as_f64().unwrap();
+        seconds += init + step;
+    }
+    assert!((shares - 1.0).abs() < 1e-9, "shares add up to {shares}");
+    assert!((seconds - total).abs() < 1e-9 * total.max(1.0));
+    assert!(total >= summary["wall_s"].as_f64().unwrap());
+}

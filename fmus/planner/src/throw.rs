@@ -1250,14 +1250,17 @@ pub fn plan(kin: &Kinematics, req: &Request) -> Result<Solution, Box<Refusal>> {
 /// 1. the shortest throw from `warm`, when given, else from the first of the [`seeds`]; with a
 ///    tumble limit, when that fails, also from the throw without the limit (the limit
 ///    narrows the feasible set: from rest a 3 m/s throw at 0.3 m stalls 5 % short of its
-///    speed, and solves in 12 ms from the unlimited throw); without a keep-out and a `warm`
-///    start, also from the second seed (from rest the SCP finds the shorter throws, 0.95 s
-///    against 1.30 s for 2 m/s at 0.5 m, but fails on 5 % of the grid);
-/// 2. when no start succeeded, the largest feasible speed up to the request
-///    ([`max_feasible_from`], from the closest attempt and the seeds): if it reaches the
-///    request, its throw meets every condition at the requested speed, and the shortest
-///    throw from it is the answer (or that throw itself); otherwise the request is beyond
-///    what this solver reaches, and the refusal carries that largest speed.
+///    speed, and solves in 12 ms from the unlimited throw);
+/// 2. when no start succeeded, the largest feasible speed up to the request from the closest
+///    attempt ([`fastest_from`]): if it reaches the request, its throw meets every condition
+///    at the requested speed, and the shortest throw from it is the answer (or that throw
+///    itself);
+/// 3. without a keep-out and a `warm` start, the second seed (from rest the SCP finds the
+///    shorter throws, 0.95 s against 1.30 s for 2 m/s at 0.5 m, but fails on 5 % of the
+///    grid; the sweep's start saves most of those);
+///
+/// otherwise the request is beyond what this solver reaches, and the refusal carries the
+/// largest speed of step 2.
 pub fn plan_from(
     kin: &Kinematics,
     req: &Request,
@@ -1299,6 +1302,13 @@ pub fn plan_from(
             closest = s;
         }
     }
+    let (max_speed, fastest) = fastest_from(kin, req, LONGEST_THROW, req.speed, &[closest.clone()]);
+    if let Some(f) = &fastest
+        && max_speed >= req.speed * (1.0 - 1e-9)
+    {
+        let s = attempt(req, f);
+        return Ok(if s.ok { s } else { f.clone() });
+    }
     if warm.is_none() && req.keep_out.is_none() {
         // no side is kept out: from rest the SCP can settle on a side where the throw
         // stalls; the sidearm sweep is the second start
@@ -1311,13 +1321,6 @@ pub fn plan_from(
         if s.ok {
             return Ok(s);
         }
-    }
-    let (max_speed, fastest) = fastest_from(kin, req, LONGEST_THROW, req.speed, &[closest.clone()]);
-    if let Some(f) = &fastest
-        && max_speed >= req.speed * (1.0 - 1e-9)
-    {
-        let s = attempt(req, f);
-        return Ok(if s.ok { s } else { f.clone() });
     }
     Err(Box::new(Refusal {
         closest,
