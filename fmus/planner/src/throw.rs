@@ -19,13 +19,18 @@
 //! with their closed-form derivatives (`Kinematics::velocity_derivative`), solve a QP
 //! (clarabel) with an L1 penalty on the linearised violations and a box trust region, accept
 //! the step if the true merit falls by at least a fraction of the predicted fall (then grow
-//! the region), else shrink it; raise the penalty while violations remain ([`ScpSettings`]).
+//! the region), else retry it once with a second-order correction, else shrink the region;
+//! raise the penalty while violations remain ([`ScpSettings`]). The QP carries the curvature
+//! of the release conditions (the Lagrangian's Hessian, made convex): without it the SCP only
+//! follows their tangents and crawls along the curved boundary of the feasible set.
 //!
 //! Three goals use the same SCP: [`solve_fixed`] (given `T` and `S`, the shortest path),
 //! [`plan`] (the shortest `T` for the requested speed, one SCP with `T` free) and
-//! [`max_feasible`] (the largest `S`, one SCP with `S` free). The QP's sparsity pattern is
-//! built once per SCP and each iteration updates its values in place, so clarabel keeps its
-//! symbolic factorisation.
+//! [`max_feasible`] (the largest `S`, one SCP with `S` free). The problem is not convex:
+//! [`seeds`] are the starts, and [`plan_from`] says what is tried when a start fails before a
+//! request is refused with its largest feasible speed. The QP's sparsity pattern is built once
+//! per SCP and each iteration updates its values in place, so clarabel keeps its symbolic
+//! factorisation. `docs/planner.md` has the measurements.
 
 #![allow(clippy::needless_range_loop)] // joint j and control point k index parallel arrays
 
