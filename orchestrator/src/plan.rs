@@ -27,7 +27,7 @@ pub struct PlanArgs {
     /// Arm model.
     #[arg(long, value_enum, default_value = "iiwa7")]
     pub robot: Robot,
-    /// Release speed (m/s).
+    /// Release speed (m/s, 0.1-100).
     #[arg(long)]
     pub speed: f64,
     /// Release height of the rock's centre (m).
@@ -64,7 +64,8 @@ fn finite(name: &str, x: f64, lo: f64, hi: f64) -> Result<f64, String> {
 
 /// Plans the throw and returns the JSON text.
 pub fn run(args: &PlanArgs) -> Result<String, String> {
-    let speed = finite("speed", args.speed, 0.0, 100.0)?;
+    // as the planner FMU's release.speed: a throw releases the stone at some speed
+    let speed = finite("speed", args.speed, 0.1, 100.0)?;
     let height = finite("height", args.height, 0.0, 2.0)?;
     let attack = finite("attack", args.attack, -80.0, 80.0)?.to_radians();
     let heading = finite("heading", args.heading, -180.0, 180.0)?.to_radians();
