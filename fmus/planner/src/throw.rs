@@ -1110,9 +1110,9 @@ impl Qp {
                 // in-place updates need the problem as given
                 presolve_enable: false,
                 // an SCP step needs neither clarabel's default 1e-8 gap nor its 1e-13
-                // refinement: measured, these cut the time per QP by a third with the same
-                // solutions (the equalities are made exact afterwards, the limits are
-                // re-checked at 1 ms)
+                // refinement: measured, these cut the time per QP by about 30 % (2.6 to
+                // 1.9 ms) with the same solutions (the equalities are made exact afterwards,
+                // the limits are re-checked at 1 ms)
                 tol_gap_abs: scp.settings.qp_tolerance,
                 tol_gap_rel: scp.settings.qp_tolerance,
                 tol_feas: scp.settings.qp_tolerance,
