@@ -105,13 +105,14 @@ fn main() -> ExitCode {
 fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
     use orchestrator::run;
     let file = args.file.clone().unwrap_or_else(run::default_scenario);
-    let job = match run::job(&file, &args.set) {
+    let mut job = match run::job(&file, &args.set) {
         Ok(j) => j,
         Err(e) => {
             eprintln!("skipsim: {e}");
             return ExitCode::FAILURE;
         }
     };
+    job.timing = args.timing;
     let show = !(args.quiet || args.json);
     let bar = indicatif::ProgressBar::hidden();
     let stop_hint = args

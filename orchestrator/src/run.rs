@@ -34,8 +34,9 @@ pub struct RunArgs {
     /// Print the summary as JSON on stdout (implies no progress bar).
     #[arg(long)]
     pub json: bool,
-    /// Print where the wall time went: each component's initialisation and fmi2DoStep time
-    /// and share, and the master's (also in summary.json's `timing`).
+    /// Time each component's FMI calls and print where the wall time went: each component's
+    /// initialisation and fmi2DoStep time and share, and the master's (also in summary.json's
+    /// `timing`; off by default: the clock reads cost a little on every call).
     #[arg(long)]
     pub timing: bool,
     /// Record this variable (`component.variable`, or the variable's name for a single FMU;
@@ -160,6 +161,8 @@ pub struct Job {
     pub spec: SystemSpec,
     pub scenario: Option<Scenario>,
     pub overrides: Vec<(String, Value)>,
+    /// Time each component's FMI calls (`--timing`; the summary's `timing`).
+    pub timing: bool,
     _keep: Option<crate::ssp::Loaded>,
 }
 
@@ -228,6 +231,7 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
         spec,
         scenario,
         overrides,
+        timing: false,
         _keep: keep,
     })
 }
@@ -248,6 +252,9 @@ pub fn execute(
     progress: impl FnMut(f64),
 ) -> Result<(System, Outcome), String> {
     let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
+    if job.timing {
+        sys.enable_timing();
+    }
     let (settings, init_order) = settings(job, &sys, stop_override, step_override, outputs)?;
     let iterations = initialise(job, &sys, &settings, &init_order, &[])?;
     let mut rec = master::run(&sys, &settings, progress);
@@ -511,7 +518,7 @@ fn summary(
         "smallest_step_s": if rec.steps > 0 { serde_json::json!(rec.smallest_step) } else { serde_json::Value::Null },
         "largest_step_s": if rec.steps > 0 { serde_json::json!(rec.largest_step) } else { serde_json::Value::Null },
         "init_iterations": init_iterations,
-        "timing": timing(sys, rec),
+        "timing": if job.timing { timing(sys, rec) } else { serde_json::Value::Null },
         "wall_s": rec.wall_s,
         "real_time_factor": if rec.wall_s > 0.0 { sim / rec.wall_s } else { f64::INFINITY },
         "final": last,

@@ -75,26 +75,37 @@ pub struct Component {
 }
 
 /// Wall time spent inside one FMU's calls, split by phase, for `skipsim run --timing`: the
-/// initialisation (fmi2SetupExperiment, fmi2EnterInitializationMode, the parameter values,
-/// fmi2ExitInitializationMode) and fmi2DoStep. Atomics, so that a `System` stays `Sync`.
+/// initialisation (fmi2SetupExperiment, fmi2EnterInitializationMode,
+/// fmi2ExitInitializationMode) and fmi2DoStep. Off unless enabled ([`System::enable_timing`]):
+/// two clock reads per call cost 40-50 ns, a quarter of the master's own cost per step on a
+/// trivial FMU. Atomics, so that a `System` stays `Sync`.
 #[derive(Debug, Default)]
 pub struct Timing {
+    enabled: std::sync::atomic::AtomicBool,
     init_ns: std::sync::atomic::AtomicU64,
     step_ns: std::sync::atomic::AtomicU64,
 }
 
 impl Timing {
+    /// Whether the calls are timed.
+    pub fn enabled(&self) -> bool {
+        self.enabled.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
     /// Runs `f`, adding its wall time to the initialisation's.
     pub fn init<T>(&self, f: impl FnOnce() -> T) -> T {
-        Self::add(&self.init_ns, f)
+        self.add(&self.init_ns, f)
     }
 
     /// Runs `f`, adding its wall time to the stepping's.
     pub fn step<T>(&self, f: impl FnOnce() -> T) -> T {
-        Self::add(&self.step_ns, f)
+        self.add(&self.step_ns, f)
     }
 
-    fn add<T>(counter: &std::sync::atomic::AtomicU64, f: impl FnOnce() -> T) -> T {
+    fn add<T>(&self, counter: &std::sync::atomic::AtomicU64, f: impl FnOnce() -> T) -> T {
+        if !self.enabled() {
+            return f();
+        }
         let start = std::time::Instant::now();
         let out = f();
         counter.fetch_add(
@@ -166,6 +177,15 @@ fn si(md: &ModelDescription, unit: &str) -> Option<([i32; 8], f64, f64)> {
 }
 
 impl System {
+    /// Times every component's FMI calls from now on ([`Timing`]).
+    pub fn enable_timing(&self) {
+        for c in &self.components {
+            c.timing
+                .enabled
+                .store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+
     /// Opens every FMU of `spec` and validates the connections (nothing is instantiated yet).
     pub fn load(spec: &SystemSpec) -> Result<System, SystemError> {
         let mut by_name = HashMap::new();

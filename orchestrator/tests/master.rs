@@ -632,4 +632,16 @@ fn timing_splits_the_wall_time_by_component() {
     assert!((shares - 1.0).abs() < 1e-9, "shares add up to {shares}");
     assert!((seconds - total).abs() < 1e-9 * total.max(1.0));
     assert!(total >= summary["wall_s"].as_f64().unwrap());
+    // without --timing nothing is timed
+    let res = dir.path().join("plain");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_skipsim"))
+        .args(["run", "--stop-time", "0.1", "--quiet", "--out"])
+        .arg(&res)
+        .arg(&ssd)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(res.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["timing"].is_null(), "{}", summary["timing"]);
 }
