@@ -1,7 +1,6 @@
 //! `skipsim run`: a single FMU, an SSP system or a scenario file, run to its stop time or end
 //! condition, recorded to `results.csv` and summarised in `summary.json`.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
@@ -594,14 +593,30 @@ pub fn write_csv(path: &Path, rec: &Record) -> Result<(), String> {
         s.push_str(n);
     }
     s.push('\n');
+    let mut buf = ryu::Buffer::new();
     for (t, row) in rec.times.iter().zip(rec.rows()) {
-        let _ = write!(s, "{t}");
-        for v in row {
-            let _ = write!(s, ",{v}");
+        s.push_str(csv_number(&mut buf, *t));
+        for &v in row {
+            s.push(',');
+            s.push_str(csv_number(&mut buf, v));
         }
         s.push('\n');
     }
     std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The shortest text that reads back as exactly `v` (ryu; `NaN`, `inf`, `-inf` as Rust and
+/// numpy write and read them).
+fn csv_number(buf: &mut ryu::Buffer, v: f64) -> &str {
+    if v.is_finite() {
+        buf.format_finite(v)
+    } else if v.is_nan() {
+        "NaN"
+    } else if v > 0.0 {
+        "inf"
+    } else {
+        "-inf"
+    }
 }
 
 /// Writes the outcome into `dir` (created).
@@ -627,4 +642,76 @@ pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
     let scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
     let arm = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
     crate::plots::rockskip(dir, &out.record, r, &arm.arm_limits())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::master::End;
+
+    /// Every value written to results.csv reads back as exactly itself: the shortest
+    /// round-trip text (ryu) of ordinary, tiny, huge, subnormal, negative-zero and
+    /// non-finite values and of a million pseudo-random bit patterns.
+    #[test]
+    fn the_csv_reads_back_bit_for_bit() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            1.0,
+            0.1,
+            1.0 / 3.0,
+            -2.5e-7,
+            1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.30000000000000004,
+        ];
+        let mut x = 0x9e3779b97f4a7c15u64;
+        while values.len() < 1_000_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            values.push(f64::from_bits(x));
+        }
+        let width = 4;
+        let rows = values.len() / width;
+        let values = values[..rows * width].to_vec();
+        let rec = Record {
+            names: (0..width).map(|i| format!("v{i}")).collect(),
+            units: vec![None; width],
+            times: (0..rows).map(|i| i as f64 * 1e-3).collect(),
+            values: values.clone(),
+            steps: rows,
+            rejected: 0,
+            smallest_step: 1e-3,
+            largest_step: 1e-3,
+            end: End::StopTime,
+            end_time: 0.0,
+            wall_s: 0.0,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("results.csv");
+        write_csv(&path, &rec).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("time,v0,v1,v2,v3"));
+        let mut back = Vec::with_capacity(values.len());
+        for (i, line) in lines.enumerate() {
+            let mut fields = line.split(',');
+            let t: f64 = fields.next().unwrap().parse().unwrap();
+            assert_eq!(t.to_bits(), rec.times[i].to_bits());
+            back.extend(fields.map(|f| f.parse::<f64>().unwrap()));
+        }
+        assert_eq!(back.len(), values.len());
+        for (a, b) in values.iter().zip(&back) {
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "{a:e} -> {b:e}"
+            );
+        }
+    }
 }
