@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""Benchmark of the master algorithm's overhead per communication step (issue 5): the
+"""Benchmark of the master algorithm's overhead per communication step (issues 5 and 12): the
 Dahlquist test FMU (a few arithmetic operations per step, so the master's cost dominates)
 stepped N times with the same step and recording one output every step, by
-`skipsim run`, fmpy's simulate_fmu and libcosim (libcosimpy, time-series observer). Prints
-the time per step of each and the ratios, measured in this run.
+`skipsim run`, fmpy's simulate_fmu and libcosim (libcosimpy, time-series observer); then
+water.fmu with every output recorded (13 values a step: the recording's cost), by skipsim
+and fmpy. Prints the time per step of each and the ratios, measured in this run.
 
     .venv/bin/python scripts/bench-master.py [STEPS]
 """
@@ -16,14 +17,15 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 FMU = ROOT / "target" / "test-fmu" / "dahlquist.fmu"
+WATER = ROOT / "target" / "fmu" / "water.fmu"
 SKIPSIM = ROOT / "target" / "release" / "skipsim"
 
 
-def skipsim(steps, h):
+def skipsim(steps, h, fmu=FMU, output=("--output", "x")):
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
-        r = subprocess.run([str(SKIPSIM), "run", str(FMU), "--stop-time", str(steps * h),
-                            "--step", str(h), "--out", out, "--json", "--output", "x"],
+        r = subprocess.run([str(SKIPSIM), "run", str(fmu), "--stop-time", str(steps * h),
+                            "--step", str(h), "--out", out, "--json", *output],
                            capture_output=True, text=True, check=True)
         total = time.perf_counter() - t0
         s = json.loads(r.stdout)
@@ -32,11 +34,12 @@ def skipsim(steps, h):
         return s["wall_s"] / steps, total / steps
 
 
-def fmpy(steps, h):
+def fmpy(steps, h, fmu=FMU, output=("x",)):
     from fmpy import simulate_fmu
     t0 = time.perf_counter()
-    r = simulate_fmu(str(FMU), stop_time=steps * h, step_size=h, output_interval=h,
-                     output=["x"])
+    # output None: every output, as skipsim records a single FMU by default
+    r = simulate_fmu(str(fmu), stop_time=steps * h, step_size=h, output_interval=h,
+                     output=None if output is None else list(output))
     dt = time.perf_counter() - t0
     assert len(r) == steps + 1, len(r)
     return dt / steps
@@ -75,6 +78,14 @@ def main():
     print(f"  libcosimpy     {c * 1e6:8.3f} us per step   ({c / loop:7.1f} x skipsim)")
     print(f"  faster of fmpy and libcosimpy / skipsim: {best / loop:.1f} x "
           f"(target: at least 20 x); whole process: {best / whole:.1f} x")
+    wsteps = steps // 2
+    wloop, wwhole = skipsim(wsteps, h, WATER, ())
+    wf = fmpy(wsteps, h, WATER, None)
+    print(f"water.fmu, {wsteps} steps of {h} s, every output recorded every step:")
+    print(f"  skipsim run    {wloop * 1e6:8.3f} us per step (stepping loop; "
+          f"{wwhole * 1e6:.3f} us with loading, CSV writing and process start)")
+    print(f"  fmpy           {wf * 1e6:8.3f} us per step   ({wf / wloop:7.1f} x skipsim; "
+          f"whole process {wf / wwhole:.1f} x; target: at least 25 x)")
 
 
 if __name__ == "__main__":
