@@ -84,6 +84,9 @@ pub struct Record {
     pub end: End,
     pub end_time: f64,
     pub wall_s: f64,
+    /// Of `wall_s`, the master's time exchanging values and recording, when timed (else 0).
+    pub exchange_s: f64,
+    pub record_s: f64,
 }
 
 /// A failure during stepping: which component, what, when.
@@ -180,9 +183,60 @@ struct Runner<'a> {
     slots: Vec<f64>,
     inbuf: Vec<f64>,
     outbuf: Vec<f64>,
+    clock: Clock,
+}
+
+/// The master's own time split, when the system is timed (`skipsim run --timing`): exchanging
+/// values between the FMUs (fmi2Get/fmi2Set) and recording.
+#[derive(Default)]
+struct Clock {
+    on: bool,
+    exchange: std::cell::Cell<std::time::Duration>,
+    record: std::cell::Cell<std::time::Duration>,
+}
+
+impl Clock {
+    fn start(&self) -> Option<Instant> {
+        self.on.then(Instant::now)
+    }
+
+    fn add(cell: &std::cell::Cell<std::time::Duration>, start: Option<Instant>) {
+        if let Some(s) = start {
+            cell.set(cell.get() + s.elapsed());
+        }
+    }
 }
 
 impl Runner<'_> {
+    fn read_outputs(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
+        let start = self.clock.start();
+        let r = self.read_outputs_untimed(c, time);
+        Clock::add(&self.clock.exchange, start);
+        r
+    }
+
+    fn write_inputs(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
+        let start = self.clock.start();
+        let r = self.write_inputs_untimed(c, time);
+        Clock::add(&self.clock.exchange, start);
+        r
+    }
+
+    fn copy_other(&self, time: f64, into: Option<usize>) -> Result<(), StepFailure> {
+        let start = self.clock.start();
+        let r = self.copy_other_untimed(time, into);
+        Clock::add(&self.clock.exchange, start);
+        r
+    }
+
+    /// Appends the recorded values at `t` to `rows` (row-major, `width` per row).
+    fn record_row(&mut self, rows: &mut Vec<f64>, width: usize, t: f64) -> Result<(), StepFailure> {
+        let start = self.clock.start();
+        let r = self.record_row_untimed(rows, width, t);
+        Clock::add(&self.clock.record, start);
+        r
+    }
+
     fn fail(&self, time: f64, c: usize, message: impl Into<String>) -> StepFailure {
         StepFailure {
             time,
@@ -191,7 +245,7 @@ impl Runner<'_> {
         }
     }
 
-    fn read_outputs(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
+    fn read_outputs_untimed(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
         if self.p.out_vr[c].is_empty() {
             return Ok(());
         }
@@ -206,7 +260,7 @@ impl Runner<'_> {
         Ok(())
     }
 
-    fn write_inputs(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
+    fn write_inputs_untimed(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
         if self.p.in_vr[c].is_empty() {
             return Ok(());
         }
@@ -220,7 +274,7 @@ impl Runner<'_> {
             .map_err(|e| self.fail(time, c, e.to_string()))
     }
 
-    fn copy_other(&self, time: f64, into: Option<usize>) -> Result<(), StepFailure> {
+    fn copy_other_untimed(&self, time: f64, into: Option<usize>) -> Result<(), StepFailure> {
         for &ci in &self.p.other {
             let c = &self.sys.connections[ci];
             if into.is_some_and(|i| i != c.to.component) {
@@ -314,8 +368,12 @@ impl Runner<'_> {
         Ok(())
     }
 
-    /// Appends the recorded values at `t` to `rows` (row-major, `width` per row).
-    fn record_row(&mut self, rows: &mut Vec<f64>, width: usize, t: f64) -> Result<(), StepFailure> {
+    fn record_row_untimed(
+        &mut self,
+        rows: &mut Vec<f64>,
+        width: usize,
+        t: f64,
+    ) -> Result<(), StepFailure> {
         let base = rows.len();
         rows.resize(base + width, f64::NAN);
         for c in 0..self.p.rec_vr.len() {
@@ -356,6 +414,10 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         slots: Vec::new(),
         inbuf: Vec::new(),
         outbuf: Vec::new(),
+        clock: Clock {
+            on: sys.components.iter().any(|c| c.timing.enabled()),
+            ..Clock::default()
+        },
     };
     r.slots = vec![0.0; r.p.n_slots];
     let mut rec = Record {
@@ -370,6 +432,8 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         end: End::StopTime,
         end_time: settings.start,
         wall_s: 0.0,
+        exchange_s: 0.0,
+        record_s: 0.0,
     };
     let width = settings.record.len();
     let result = (|| -> Result<End, StepFailure> {
@@ -481,6 +545,8 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
     };
     rec.end_time = rec.times.last().copied().unwrap_or(settings.start);
     rec.wall_s = wall.elapsed().as_secs_f64();
+    rec.exchange_s = r.clock.exchange.get().as_secs_f64();
+    rec.record_s = r.clock.record.get().as_secs_f64();
     rec
 }
 

@@ -526,7 +526,9 @@ fn summary(
 
 /// Where the wall time went: per component, the time inside its FMI calls during the
 /// initialisation and in fmi2DoStep, and its share of the initialisation plus the run; the
-/// master's own share is the rest of the run (exchanging values, recording).
+/// master's own share is the rest of the run: exchanging values between the FMUs
+/// (fmi2Get/fmi2Set, the FMUs' side of those calls included), recording, and the rest (the
+/// loop, end conditions, progress).
 pub fn timing(sys: &System, rec: &Record) -> serde_json::Value {
     let per: Vec<(String, f64, f64)> = sys
         .components
@@ -550,6 +552,8 @@ pub fn timing(sys: &System, rec: &Record) -> serde_json::Value {
         })).collect::<Vec<_>>(),
         "master_s": (rec.wall_s - stepping).max(0.0),
         "master_share": share((rec.wall_s - stepping).max(0.0)),
+        "exchange_s": rec.exchange_s,
+        "record_s": rec.record_s,
     })
 }
 
@@ -574,6 +578,14 @@ pub fn timing_lines(t: &serde_json::Value) -> Vec<String> {
         "",
         t["master_s"].as_f64().unwrap_or(0.0),
         100.0 * t["master_share"].as_f64().unwrap_or(0.0)
+    ));
+    let master = t["master_s"].as_f64().unwrap_or(0.0);
+    let exchange = t["exchange_s"].as_f64().unwrap_or(0.0);
+    let record = t["record_s"].as_f64().unwrap_or(0.0);
+    lines.push(format!(
+        "{:<12} of which exchanging values {exchange:.3} s, recording {record:.3} s, the rest {:.3} s",
+        "",
+        (master - exchange - record).max(0.0)
     ));
     lines.push(format!(
         "{:<12} {:>21.3} s",
@@ -692,6 +704,8 @@ mod tests {
             end: End::StopTime,
             end_time: 0.0,
             wall_s: 0.0,
+            exchange_s: 0.0,
+            record_s: 0.0,
         };
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("results.csv");

@@ -632,6 +632,17 @@ fn timing_splits_the_wall_time_by_component() {
     assert!((shares - 1.0).abs() < 1e-9, "shares add up to {shares}");
     assert!((seconds - total).abs() < 1e-9 * total.max(1.0));
     assert!(total >= summary["wall_s"].as_f64().unwrap());
+    // the master's exchange and recording: measured, inside its share
+    let (exchange, record) = (
+        t["exchange_s"].as_f64().unwrap(),
+        t["record_s"].as_f64().unwrap(),
+    );
+    assert!(exchange > 0.0 && record > 0.0, "{t}");
+    assert!(
+        exchange + record <= t["master_s"].as_f64().unwrap() * (1.0 + 1e-9),
+        "{t}"
+    );
+    assert!(text.contains("of which exchanging values"), "{text}");
     // without --timing nothing is timed
     let res = dir.path().join("plain");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_skipsim"))
