@@ -2,10 +2,11 @@
 """Writes the project's own robot URDFs (models/data/*.urdf) from the reference model data
 (Drake's iiwa_description and wsg_50_description, see models/data/CREDITS.md).
 
-A developer tool: the reference files live outside the repository (../shared/reference), the
-generated URDFs are committed. Run it again only when the derivation changes:
+A developer tool: the generated URDFs are committed; the reference model data is not (it is
+Drake's, from the RobotLocomotion `models` repository: a folder holding `iiwa_description/` and
+`wsg_50_description/`). Run it again only when the derivation changes:
 
-    .venv/bin/python scripts/gen-robot-urdf.py ../shared/reference/models
+    .venv/bin/python scripts/gen-robot-urdf.py PATH/TO/MODELS
 
 - iiwa7: from iiwa7_no_collision.sdf. Its links are posed in the model frame at q = 0 and its
   joint axes are expressed in the model frame; a URDF joint origin is the parent-to-child
@@ -240,7 +241,10 @@ def write_iiwa(name, source, links, joints, out):
 
 
 def main():
-    ref = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "../shared/reference/models")
+    if len(sys.argv) != 2:
+        sys.exit("usage: gen-robot-urdf.py MODELS (the folder with iiwa_description/ and "
+                 "wsg_50_description/)")
+    ref = pathlib.Path(sys.argv[1])
     out = pathlib.Path(__file__).resolve().parent.parent / "models" / "data"
     out.mkdir(parents=True, exist_ok=True)
     src7 = ref / "iiwa_description/sdf/iiwa7_no_collision.sdf"

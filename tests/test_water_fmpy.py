@@ -1,5 +1,5 @@
 """fmpy drives the water FMU with a scripted rock trajectory through the surface; the outputs
-must equal forces computed here, independently, from the formulas in DESIGN.md (numpy), within
+must equal forces computed here, independently, from the formulas in docs/design.md (numpy), within
 1e-9 relative. The segment area and centroid use the central-angle forms
 A = r^2 (theta - sin theta) / 2 and ybar = 4 r sin^3(theta/2) / (3 (theta - sin theta)), not
 the chord-distance forms of the Rust code."""

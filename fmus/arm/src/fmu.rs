@@ -1,4 +1,4 @@
-//! The arm FMU: variable table (the signal contract of DESIGN.md) and the adapter between FMI
+//! The arm FMU: variable table (the signal contract of docs/design.md) and the adapter between FMI
 //! values and the physics ([`World`] for the full scene, [`FreeRock`] for `rock_only`).
 
 use std::path::PathBuf;

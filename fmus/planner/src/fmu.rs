@@ -1,4 +1,4 @@
-//! The planner FMU (`planner.fmu`): the signal contract of DESIGN.md around [`Machine`].
+//! The planner FMU (`planner.fmu`): the signal contract of docs/design.md around [`Machine`].
 //!
 //! The machine ticks at `control_period` inside each communication step, with the inputs held
 //! over the step (zero-order hold); the outputs are the set-points of the last tick. The throw

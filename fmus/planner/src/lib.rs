@@ -9,7 +9,7 @@
 //! - [`sparse`]: the triplet-to-CSC helper of both QPs (a pattern built once, values updated);
 //! - [`task`]: the pick's poses derived from the scene;
 //! - [`machine`]: the state machine that drives the arm through the pick and the throw;
-//! - [`fmu`]: `planner.fmu` (the signal contract of DESIGN.md);
+//! - [`fmu`]: `planner.fmu` (the signal contract of docs/design.md);
 //! - [`double`]: a perfect kinematic arm to test the machine without physics.
 #![deny(unsafe_code)]
 

@@ -1,4 +1,4 @@
-//! The water FMU: variable table (the signal contract of DESIGN.md) and the adapter that maps
+//! The water FMU: variable table (the signal contract of docs/design.md) and the adapter that maps
 //! FMI values onto [`Water`].
 
 use fmi2::model::{Causality::*, ModelInfo};
@@ -157,7 +157,7 @@ pub fn info() -> ModelInfo {
         .start(0.15)
         .range(0.0, 100.0)
         .tunable()
-        .doc("Linear damping of the seed model while wetted (DESIGN.md: about 0.15 N s/m)");
+        .doc("Linear damping of the seed model while wetted (the paper's cited value does not transfer; about 0.15 N s/m is defensible)");
     m.real(NAGAHIRO_C_D, "nagahiro.C_D", Parameter, "1")
         .start(1.4)
         .range(0.0, 10.0)

@@ -2,7 +2,7 @@
 //! force when nothing is wetted). `V` is the velocity of the rock's centre of mass, `n` the
 //! wetted face's normal pointing out of the water, `S` the wetted area.
 //!
-//! - [`WaterModel::Seed`], the paper's model with the corrections of DESIGN.md:
+//! - [`WaterModel::Seed`], the paper's model with the corrections of docs/design.md:
 //!   `F = rho C_D S |V|^2 max(0, -V_hat . n) n - D V`. The paper writes `sin(beta + alpha)` with
 //!   formulas for alpha and beta that hold only for motion along +x with no bank; in 3-D that
 //!   sine is exactly `-(V_hat . n)`. Its sign flips on exit and would suck the rock down, so
