@@ -121,7 +121,6 @@ class DrakeThrow:
         from pydrake.multibody.tree import JacobianWrtVariable
         from pydrake.solvers import SnoptSolver
         from pydrake.trajectories import BsplineTrajectory
-        from pydrake.autodiffutils import AutoDiffXd, ExtractValue, InitializeAutoDiff
 
         d = self.desc
         n_cp = d["control_points"]
@@ -188,13 +187,11 @@ class DrakeThrow:
             result = SnoptSolver().Solve(prog)
             best_time = min(best_time, time.perf_counter() - start)
         traj = trajopt.ReconstructTrajectory(result)
-        self.why = ""
-        ok = self.check(traj, height, speed, nd, limits)
-        self.snopt = result.get_solver_details().info
-        return best_time * 1e3, ok, traj.end_time()
+        why = self.check(traj, height, speed, nd, limits)
+        return best_time * 1e3, why, traj.end_time(), result.get_solver_details().info
 
     def check(self, traj, height, speed, nd, limits):
-        """The project's acceptance of a throw, on Drake's trajectory."""
+        """The project's acceptance of a throw, on Drake's trajectory: None, or what fails."""
         np = self.np
         d = self.desc
         tol = d["tolerances"]
@@ -211,9 +208,8 @@ class DrakeThrow:
               and np.linalg.norm(v - np.array([speed, 0, 0])) <= tol["speed"] * speed * (1 + 1e-4)
               and angle <= tol["angle"] + 1e-5)
         if not ok:
-            self.why = (f"release: height {p[2]:.4f} m, velocity {np.round(v, 3)} m/s, "
-                        f"face {angle:.4f} rad off")
-            return False
+            return (f"release: height {p[2]:.4f} m, velocity {np.round(v, 3)} m/s, "
+                    f"face {angle:.4f} rad off")
         if limits:
             lim = d["limits"]
             for t in np.linspace(0.0, T, int(math.ceil(T / 1e-3)) + 1):
@@ -225,10 +221,9 @@ class DrakeThrow:
                     if (q[j] < l["lower"] - 1e-5 or q[j] > l["upper"] + 1e-5
                             or abs(qd[j]) > l["velocity"] * (1 + 1e-5)
                             or abs(qdd[j]) > a * (1 + 1e-5)):
-                        self.why = (f"joint {j + 1} at t = {t:.3f} s: q {q[j]:.3f}, qd {qd[j]:.3f}, "
-                                    f"qdd {qdd[j]:.2f} against {l}")
-                        return False
-        return True
+                        return (f"joint {j + 1} at t = {t:.3f} s: q {q[j]:.3f}, qd {qd[j]:.3f}, "
+                                f"qdd {qdd[j]:.2f} against {l}")
+        return None
 
 
 def main():
@@ -260,13 +255,14 @@ def main():
           f"| {'Drake':>5} {'ms':>8} {'T (s)':>6} | {'Drake/ours':>10}")
     rows = []
     for r, o in zip(requests, ours):
-        d_ms, d_ok, d_T = drake[r["robot"]].solve(
+        d_ms, why, d_T, info = drake[r["robot"]].solve(
             r["height"], r["speed"], math.radians(r["attack_deg"]), r["limits"], args.repeats)
+        d_ok = why is None
         rows.append((r, o, d_ms, d_ok, d_T))
         print(f"{r['robot']:7} {r['height']:5.2f} {r['speed']:7.1f} {'on' if r['limits'] else 'off':>6} | "
               f"{'yes' if o['ok'] else 'no':>4} {o['solve_ms']:8.1f} {o['duration_s']:6.3f} | "
               f"{'yes' if d_ok else 'no':>5} {d_ms:8.1f} {d_T:6.3f} | {d_ms / o['solve_ms']:10.1f}"
-              f"  (SNOPT info {drake[r['robot']].snopt}{'; ' + drake[r['robot']].why if not d_ok else ''})",
+              f"  (SNOPT info {info}{'; ' + why if why else ''})",
               flush=True)
     both = [(o["solve_ms"], d) for r, o, d, dok, _ in rows if o["ok"] and dok]
     if both:

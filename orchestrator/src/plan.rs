@@ -97,8 +97,8 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
     } else if plan.ok {
         // from the throw just found: the largest speed is one more SCP
         let upper = 30.0;
-        let near = std::slice::from_ref(&plan.solution);
-        Some(throw::fastest_from(&kt, &req, throw::LONGEST_THROW, upper, near).0)
+        let near = [throw::Start::from(&plan.solution)];
+        Some(throw::fastest_from(&kt, &req, throw::LONGEST_THROW, upper, &near).0)
     } else {
         Some(plan.max_speed)
     };

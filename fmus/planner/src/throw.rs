@@ -121,8 +121,13 @@ impl Request {
     }
 
     pub fn velocity(&self) -> Vector3<f64> {
+        self.speed * self.direction()
+    }
+
+    /// The unit vector of the release velocity (heading and elevation).
+    pub fn direction(&self) -> Vector3<f64> {
         let (h, e) = (self.heading, self.elevation);
-        self.speed * Vector3::new(h.cos() * e.cos(), h.sin() * e.cos(), e.sin())
+        Vector3::new(h.cos() * e.cos(), h.sin() * e.cos(), e.sin())
     }
 
     pub fn normal(&self) -> Vector3<f64> {
@@ -197,8 +202,8 @@ pub struct ScpSettings {
     pub shrink: f64,
     /// Cap on the QPs solved by one SCP.
     pub max_iterations: usize,
-    /// How many of the [`seeds`] [`plan`] and [`max_feasible`] start from, until one succeeds
-    /// (the largest-speed search: the fastest of them).
+    /// How many of the [`seeds`] [`max_feasible`] starts from (it keeps the fastest);
+    /// [`plan_from`] says which starts [`plan`] tries.
     pub starts: usize,
     /// Converged when the predicted fall of the merit (or, once feasible, of the objective) is
     /// below this fraction of `1 + |merit|`.
@@ -502,7 +507,7 @@ impl<'a> Scp<'a> {
     fn residuals(&self, it: &Iterate) -> [f64; NR] {
         let Release { p, v, axis, w } =
             release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
-        let vd = it.s * self.req.velocity().normalize();
+        let vd = it.s * self.req.direction();
         let nd = self.sign * self.req.normal();
         [
             p.z - self.req.height,
@@ -540,11 +545,16 @@ impl<'a> Scp<'a> {
             .sum::<f64>()
             + keep.iter().map(|g| (-g).max(0.0)).sum::<f64>();
         Eval {
-            objective: self.w_t * it.t - self.w_s * it.s + self.w_path * path_length(&it.cp),
+            objective: self.objective(it),
             violation,
             residuals,
             keep,
         }
+    }
+
+    /// The objective `w_t T - w_s S + w_path path` (exact in the QP too: linear and quadratic).
+    fn objective(&self, it: &Iterate) -> f64 {
+        self.w_t * it.t - self.w_s * it.s + self.w_path * path_length(&it.cp)
     }
 
     /// The release residuals and keep-out values at `it` with their gradients in closed
@@ -565,7 +575,7 @@ impl<'a> Scp<'a> {
         let (pose, j, dv) = self.kin.velocity_derivative(&q, &dq);
         let axis = pose.rotation * Vector3::x();
         let t = it.t;
-        let u = self.req.velocity().normalize();
+        let u = self.req.direction();
         // gradients of each residual with respect to q(s_r) and q'(s_r)
         let mut g_q = [[0.0; 7]; NR];
         let mut g_dq = [[0.0; 7]; NR];
@@ -902,15 +912,18 @@ impl<'a> Scp<'a> {
         let m = self.curved_columns().len();
         let mut lambda = [0.0; NR];
         let mut curv = DMatrix::zeros(m, m);
-        let mut curv_at: Option<(Iterate, [f64; NR])> = None;
+        // the iterate's linearisation, and whether the curvature is out of date (a new
+        // iterate or new multipliers); a rejected step or a raised penalty keeps both
+        let mut lin = self.linearise(&it, &current);
+        let mut curv_stale = true;
         let mut violation_at_raise = None;
         while qp.solves < st.max_iterations && delta >= st.min_trust_region {
-            let (rows, keep) = self.linearise(&it, &current);
-            if st.curvature && curv_at.as_ref() != Some(&(it.clone(), lambda)) {
+            let (rows, keep) = &lin;
+            if st.curvature && curv_stale {
                 curv = self.curvature(&it, &lambda);
-                curv_at = Some((it.clone(), lambda));
+                curv_stale = false;
             }
-            let Some(step) = qp.solve(self, &it, &it, &rows, &keep, &curv, delta, mu) else {
+            let Some(step) = qp.solve(self, &it, &it, rows, keep, &curv, delta, mu) else {
                 delta *= st.shrink;
                 continue;
             };
@@ -954,8 +967,8 @@ impl<'a> Scp<'a> {
                         })
                         .collect()
                 };
-                let soc_rows = shifted(&rows, &trial.residuals);
-                let soc_keep = shifted(&keep, &trial.keep);
+                let soc_rows = shifted(rows, &trial.residuals);
+                let soc_keep = shifted(keep, &trial.keep);
                 if let Some(soc) = qp.solve(
                     self, &it, &candidate, &soc_rows, &soc_keep, &curv, delta, mu,
                 ) {
@@ -968,10 +981,15 @@ impl<'a> Scp<'a> {
                     }
                 }
             }
-            lambda = step.lambda;
+            if lambda != step.lambda {
+                lambda = step.lambda;
+                curv_stale = true;
+            }
             if improvement >= st.accept_ratio * expected {
                 it = candidate;
                 current = trial;
+                lin = self.linearise(&it, &current);
+                curv_stale = true;
                 if improvement >= st.good_ratio * expected {
                     delta = (delta * st.grow).min(st.max_trust_region);
                 }
@@ -988,7 +1006,7 @@ impl<'a> Scp<'a> {
         let Release { p, v, axis, w } =
             release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
         let nd = self.sign * self.req.normal();
-        let vd = it.s * self.req.velocity().normalize();
+        let vd = it.s * self.req.direction();
         let ok = (p.z - self.req.height).abs() <= HEIGHT_TOL
             && (v - vd).norm() <= SPEED_TOL * it.s.max(1e-3)
             && axis.angle(&nd) <= ANGLE_TOL
@@ -1034,8 +1052,7 @@ struct Step {
 impl Step {
     /// The fall of the objective alone (without the penalty) that the step predicts.
     fn objective_gain(&self, scp: &Scp, from: &Iterate) -> f64 {
-        let f = |x: &Iterate| scp.w_t * x.t - scp.w_s * x.s + scp.w_path * path_length(&x.cp);
-        f(from) - f(&self.x)
+        scp.objective(from) - scp.objective(&self.x)
     }
 }
 
@@ -1153,10 +1170,7 @@ impl Qp {
             .map(|(&c, x0)| candidate.value(scp, c) - x0)
             .collect();
         let d = nalgebra::DVector::from_column_slice(&d);
-        let predicted = scp.w_t * candidate.t - scp.w_s * candidate.s
-            + scp.w_path * path_length(&candidate.cp)
-            + 0.5 * d.dot(&(curv * &d))
-            + mu * slack;
+        let predicted = scp.objective(&candidate) + 0.5 * d.dot(&(curv * &d)) + mu * slack;
         Some(Step {
             x: candidate,
             predicted,
@@ -1198,15 +1212,52 @@ impl Iterate {
     }
 }
 
-/// The starting point: `init`'s control points or the [`seeds`], at `duration`, with the
-/// release speed the control points have.
-fn start(kin: &Kinematics, req: &Request, init: Option<Vec<[f64; 7]>>, duration: f64) -> Iterate {
-    let cp = init
-        .filter(|cp| cp.len() == req.control_points)
-        .unwrap_or_else(|| seeds(kin, req).swap_remove(0));
-    let spline = Spline::new(req.control_points);
-    let s = release(kin, &spline, &cp, req.release_s, duration).v.norm();
-    Iterate { cp, t: duration, s }
+/// Where an SCP starts: control points and a duration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    pub control_points: Vec<[f64; 7]>,
+    pub duration: f64,
+}
+
+impl From<&Solution> for Start {
+    fn from(s: &Solution) -> Start {
+        Start {
+            control_points: s.control_points.clone(),
+            duration: s.duration,
+        }
+    }
+}
+
+/// One SCP for `goal` from `start` (its control points, or the first of the [`seeds`] when
+/// they do not fit the request): the final iterate's speed and its [`Solution`]. The speed
+/// starts at the request's, or for the largest-speed goal at the speed the start has.
+fn solve_goal(kin: &Kinematics, req: &Request, goal: Goal, start: &Start) -> (f64, Solution) {
+    let cp = if start.control_points.len() == req.control_points {
+        start.control_points.clone()
+    } else {
+        seeds(kin, req).swap_remove(0)
+    };
+    let t = start.duration;
+    let s = match goal {
+        Goal::Fastest { .. } => {
+            release(kin, &Spline::new(req.control_points), &cp, req.release_s, t)
+                .v
+                .norm()
+        }
+        _ => req.speed,
+    };
+    let it = Iterate { cp, t, s };
+    let scp = Scp::new(kin, req, goal, ScpSettings::default(), &it);
+    let (it, iterations) = scp.run(it);
+    (it.s, scp.solution(&it, iterations))
+}
+
+/// The request without its tumble limit: a wider feasible set to continue from.
+fn without_tumble_limit(req: &Request) -> Request {
+    Request {
+        max_tumble: None,
+        ..req.clone()
+    }
 }
 
 /// Solves the throw for a fixed duration `t` and the requested speed, from `init` control
@@ -1217,19 +1268,11 @@ pub fn solve_fixed(
     t: f64,
     init: Option<Vec<[f64; 7]>>,
 ) -> Solution {
-    let it = Iterate {
-        s: req.speed,
-        ..start(kin, req, init, t)
+    let start = Start {
+        control_points: init.unwrap_or_default(),
+        duration: t,
     };
-    let scp = Scp::new(
-        kin,
-        req,
-        Goal::Fixed { duration: t },
-        ScpSettings::default(),
-        &it,
-    );
-    let (it, iterations) = scp.run(it);
-    scp.solution(&it, iterations)
+    solve_goal(kin, req, Goal::Fixed { duration: t }, &start).1
 }
 
 /// Why [`plan`] found no throw: the closest attempt and the largest speed the search found for
@@ -1274,55 +1317,45 @@ pub fn plan_from(
     let goal = Goal::Shortest {
         longest: LONGEST_THROW,
     };
-    let attempt = |req: &Request, init: &Solution| {
-        let duration = init.duration.min(LONGEST_THROW);
-        let it = Iterate {
-            s: req.speed,
-            ..start(kin, req, Some(init.control_points.clone()), duration)
+    let attempt = |req: &Request, start: &Start| {
+        let start = Start {
+            duration: start.duration.min(LONGEST_THROW),
+            ..start.clone()
         };
-        let scp = Scp::new(kin, req, goal, ScpSettings::default(), &it);
-        let (it, iterations) = scp.run(it);
-        scp.solution(&it, iterations)
+        solve_goal(kin, req, goal, &start).1
     };
-    let init = warm.cloned().unwrap_or_else(|| Solution {
+    let seeds = seeds(kin, req);
+    let from_seed = |k: usize| Start {
+        control_points: seeds[k].clone(),
         duration: LONGEST_THROW,
-        control_points: seeds(kin, req).swap_remove(0),
-        ..empty_solution()
-    });
+    };
+    let init = warm.map_or_else(|| from_seed(0), Start::from);
     let mut closest = attempt(req, &init);
     if closest.ok {
         return Ok(closest);
     }
     if req.max_tumble.is_some() {
-        let relaxed = Request {
-            max_tumble: None,
-            ..req.clone()
-        };
-        let free = attempt(&relaxed, &init);
+        let free = attempt(&without_tumble_limit(req), &init);
         if free.ok {
-            let s = attempt(req, &free);
+            let s = attempt(req, &Start::from(&free));
             if s.ok {
                 return Ok(s);
             }
             closest = s;
         }
     }
-    let (max_speed, fastest) = fastest_from(kin, req, LONGEST_THROW, req.speed, &[closest.clone()]);
+    let (max_speed, fastest) =
+        fastest_from(kin, req, LONGEST_THROW, req.speed, &[Start::from(&closest)]);
     if let Some(f) = &fastest
         && max_speed >= req.speed * (1.0 - 1e-9)
     {
-        let s = attempt(req, f);
+        let s = attempt(req, &Start::from(f));
         return Ok(if s.ok { s } else { f.clone() });
     }
     if warm.is_none() && req.keep_out.is_none() {
         // no side is kept out: from rest the SCP can settle on a side where the throw
         // stalls; the sidearm sweep is the second start
-        let sweep = Solution {
-            duration: LONGEST_THROW,
-            control_points: seeds(kin, req).swap_remove(1),
-            ..empty_solution()
-        };
-        let s = attempt(req, &sweep);
+        let s = attempt(req, &from_seed(1));
         if s.ok {
             return Ok(s);
         }
@@ -1346,15 +1379,14 @@ pub fn max_feasible_from(
     upper: f64,
     warm: Option<&Solution>,
 ) -> (f64, Option<Solution>) {
-    let mut starts: Vec<Solution> = warm.into_iter().cloned().collect();
+    let mut starts: Vec<Start> = warm.into_iter().map(Start::from).collect();
     starts.extend(
         seeds(kin, req)
             .into_iter()
             .take(ScpSettings::default().starts)
-            .map(|cp| Solution {
-                duration,
+            .map(|cp| Start {
                 control_points: cp,
-                ..empty_solution()
+                duration,
             }),
     );
     fastest_from(kin, req, duration, upper, &starts)
@@ -1368,37 +1400,33 @@ pub fn fastest_from(
     req: &Request,
     duration: f64,
     upper: f64,
-    starts: &[Solution],
+    starts: &[Start],
 ) -> (f64, Option<Solution>) {
     let goal = Goal::Fastest {
         longest: duration,
         upper,
     };
-    let attempt = |req: &Request, init: &Solution| {
-        let t0 = init.duration.min(duration);
-        let it = start(kin, req, Some(init.control_points.clone()), t0);
-        let scp = Scp::new(kin, req, goal, ScpSettings::default(), &it);
-        let (it, iterations) = scp.run(it);
-        let sol = scp.solution(&it, iterations);
+    let attempt = |req: &Request, start: &Start| {
+        let start = Start {
+            duration: start.duration.min(duration),
+            ..start.clone()
+        };
+        let (speed, sol) = solve_goal(kin, req, goal, &start);
         if sol.ok {
-            (it.s, Some(sol))
+            (speed, Some(sol))
         } else {
             (0.0, None)
         }
     };
     // from one start: directly, and with a tumble limit also from the fastest throw without
     // it (see [`plan_from`])
-    let from = |init: &Solution| {
-        let direct = attempt(req, init);
+    let from = |start: &Start| {
+        let direct = attempt(req, start);
         if req.max_tumble.is_none() {
             return direct;
         }
-        let relaxed = Request {
-            max_tumble: None,
-            ..req.clone()
-        };
-        let continued = match attempt(&relaxed, init) {
-            (_, Some(free)) => attempt(req, &free),
+        let continued = match attempt(&without_tumble_limit(req), start) {
+            (_, Some(free)) => attempt(req, &Start::from(&free)),
             _ => (0.0, None),
         };
         if continued.0 > direct.0 {
@@ -1408,8 +1436,8 @@ pub fn fastest_from(
         }
     };
     let mut best = (0.0, None);
-    for init in starts {
-        let r = from(init);
+    for start in starts {
+        let r = from(start);
         if r.0 > best.0 {
             best = r;
         }
@@ -1418,19 +1446,6 @@ pub fn fastest_from(
         }
     }
     best
-}
-
-/// A placeholder solution: a start for the SCP is its control points and duration.
-fn empty_solution() -> Solution {
-    Solution {
-        duration: LONGEST_THROW,
-        control_points: Vec::new(),
-        release_p: Vector3::zeros(),
-        release_v: Vector3::zeros(),
-        release_axis: Vector3::x(),
-        ok: false,
-        iterations: 0,
-    }
 }
 
 /// [`max_feasible_from`] from the [`seeds`].
