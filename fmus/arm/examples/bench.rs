@@ -14,7 +14,13 @@ use nalgebra::Vector3;
 fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
     let q = scene.robot.q0;
     let servo = Servo::default();
-    let mut w = world::build(arm, scene, &q, scene.rock.thickness + 0.002, dt);
+    let mut w = world::build(
+        arm,
+        scene,
+        &q,
+        scene.rock.thickness + 0.002,
+        &world::Physics::with_step(dt),
+    );
     w.place_rock_in_grasp(arm);
     let cmd = Commands {
         q,
@@ -37,9 +43,15 @@ fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
 fn main() {
     let scene = Scene::load(data_dir()).expect("scene");
     let arm = Arm::load(&scene, None).expect("arm");
-    let iterations = world::build(&arm, &scene, &scene.robot.q0, 0.08, 1e-3)
-        .params
-        .num_solver_iterations;
+    let iterations = world::build(
+        &arm,
+        &scene,
+        &scene.robot.q0,
+        0.08,
+        &world::Physics::default(),
+    )
+    .params
+    .num_solver_iterations;
     println!(
         "arm FMU physics benchmark (iiwa7 + WSG 50 holding the rock, {iterations} solver iteration(s))"
     );

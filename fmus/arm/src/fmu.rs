@@ -10,7 +10,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::rock::FreeRock;
-use crate::world::{self, Commands, Servo, World};
+use crate::world::{self, Commands, Physics, Servo, World};
 
 /// Value references (unique across types; arrays consecutive).
 pub mod vr {
@@ -378,8 +378,12 @@ impl Model for ArmFmu {
                 arm: Box::new(arm),
             }
         } else {
-            let mut world = world::build(&arm, &scene, &q0, self.width0, self.physics_step);
-            world.params.num_solver_iterations = v.integer(SOLVER_ITERATIONS) as usize;
+            let physics = Physics {
+                step: self.physics_step,
+                solver_iterations: v.integer(SOLVER_ITERATIONS) as usize,
+                ..Physics::default()
+            };
+            let mut world = world::build(&arm, &scene, &q0, self.width0, &physics);
             world.set_arm_position_limits(&arm, v.boolean(LIMITS));
             world.set_rock_state(&p0, &q_rock, &v0, &w0);
             Sim::Full {

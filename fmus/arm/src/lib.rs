@@ -7,6 +7,7 @@
 
 pub mod fmu;
 pub mod rock;
+pub mod swing;
 pub mod world;
 
 #[cfg(test)]

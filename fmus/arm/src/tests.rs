@@ -1,4 +1,5 @@
 #![allow(clippy::needless_range_loop)] // joint i of parallel arrays
+use crate::swing::swing;
 use crate::world::*;
 use models::{Arm, Scene, data_dir};
 use nalgebra::Vector3;
@@ -13,7 +14,7 @@ fn setup() -> (Arm, Scene) {
 fn rapier_links_match_the_models_kinematics() {
     let (arm, scene) = setup();
     let q0 = scene.robot.q0;
-    let w = build(&arm, &scene, &q0, 0.04, 1e-3);
+    let w = build(&arm, &scene, &q0, 0.04, &Physics::with_step(1e-3));
     let (q, _) = w.coordinates();
     for i in 0..7 {
         assert!(
@@ -41,7 +42,7 @@ fn holds_q0_for_five_seconds_within_a_milliradian() {
     let (arm, scene) = setup();
     let q0 = scene.robot.q0;
     let dt = 1e-3;
-    let mut w = build(&arm, &scene, &q0, 0.08, dt);
+    let mut w = build(&arm, &scene, &q0, 0.08, &Physics::with_step(dt));
     let servo = Servo::default();
     let cmd = Commands {
         q: q0,
@@ -73,7 +74,7 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
     };
     // largest joint motion away from q0 after 0.3 s with this servo
     let motion = |servo: &Servo| {
-        let mut w = build(&arm, &scene, &q0, 0.08, 1e-3);
+        let mut w = build(&arm, &scene, &q0, 0.08, &Physics::with_step(1e-3));
         for _ in 0..300 {
             w.step(&arm, servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
         }
@@ -110,7 +111,7 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
 fn track_sines(arm: &Arm, scene: &Scene, servo: &Servo) -> ([f64; 7], [f64; 7], f64) {
     let q0 = scene.robot.q0;
     let dt = 1e-3;
-    let mut w = build(arm, scene, &q0, 0.08, dt);
+    let mut w = build(arm, scene, &q0, 0.08, &Physics::with_step(dt));
     let limits = arm.arm_limits();
     let omega = std::f64::consts::PI; // 0.5 Hz
     let amp: [f64; 7] = std::array::from_fn(|i| {
@@ -186,7 +187,7 @@ fn with_limits_enforced_torques_never_exceed_the_efforts() {
 fn the_rock_rests_on_the_table() {
     let (arm, scene) = setup();
     let q0 = scene.robot.q0;
-    let mut w = build(&arm, &scene, &q0, 0.08, 1e-3);
+    let mut w = build(&arm, &scene, &q0, 0.08, &Physics::with_step(1e-3));
     let cmd = Commands {
         q: q0,
         qd: [0.0; 7],
@@ -227,138 +228,12 @@ fn the_rock_rests_on_the_table() {
     );
 }
 
-/// The arm at `q` with the rock placed between the finger pads (flat faces towards the pads)
-/// and the gripper squeezing it (width command 0, force-limited), settled for 0.3 s.
-fn grasped_world(arm: &Arm, scene: &Scene, q: &[f64; 7], servo: &Servo, dt: f64) -> World {
-    let thickness = scene.rock.thickness;
-    let mut w = build(arm, scene, q, thickness + 0.002, dt);
-    w.place_rock_in_grasp(arm);
-    let hold = Commands {
-        q: *q,
-        qd: [0.0; 7],
-        tau_ff: [0.0; 7],
-        width: 0.0,
-    };
-    for _ in 0..(0.3 / dt) as usize {
-        w.step(arm, servo, &hold, &Vector3::zeros(), &Vector3::zeros());
-    }
-    w
-}
-
-/// Rock centre in the grasp frame.
-fn rock_in_grasp(w: &World, arm: &Arm) -> Vector3<f64> {
-    let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
-    let (p, ..) = w.rock_state();
-    grasp.inverse_transform_point(&p.into()).coords
-}
-
-/// Result of [`swing`]: peak grasp speed before release, largest slip of the rock in the grasp
-/// frame before release, and the relative difference between the rock's velocity once free and
-/// the hand's velocity when the fingers were told to open.
-struct Swing {
-    peak_speed: f64,
-    slip: f64,
-    release_error: f64,
-}
-
-/// Grasps the rock, swings it to 4.1 m/s and opens the fingers at peak speed.
-fn swing(dt: f64) -> Swing {
-    let (arm, scene) = setup();
-    let servo = Servo::default();
-    let limits = arm.arm_limits();
-    // swing in the x-z plane: shoulder (2), elbow (4) and wrist (6) pitch forward together
-    let q_start = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
-    let dir = [0.0, 1.0, 0.0, -1.0, 0.0, 1.0, 0.0];
-    let mut w = grasped_world(&arm, &scene, &q_start, &servo, dt);
-    assert!(w.rock_grasped(), "both fingers touch the rock");
-    let width = w.arm_state().width;
-    assert!(
-        (width - scene.rock.thickness).abs() < 1e-3,
-        "closed on the flat faces: width {width}"
-    );
-    let before = rock_in_grasp(&w, &arm);
-
-    // velocity bump: peak 92 % of each joint's limit, raised-cosine profile over 0.8 s
-    let duration = 0.8;
-    let peak: [f64; 7] = std::array::from_fn(|i| 0.92 * limits[i].velocity * dir[i]);
-    let profile = |t: f64| -> (f64, f64) {
-        // (integral of the normalised bump, bump) for bump = sin^2(pi t / T)
-        let s = (t / duration).clamp(0.0, 1.0);
-        let x = std::f64::consts::PI * s;
-        (
-            duration * (s / 2.0 - (2.0 * x).sin() / (4.0 * std::f64::consts::PI)),
-            x.sin().powi(2),
-        )
-    };
-    let release_at = duration / 2.0; // peak speed
-    let mut max_slip = 0.0f64;
-    let mut peak_speed = 0.0f64;
-    let mut ee_at_leave = None;
-    let mut rock_after = None;
-    let mut released = false;
-    let mut ee_at_command = None;
-    let mut slip_vec = Vector3::zeros();
-    let n = (duration / dt) as usize;
-    for k in 0..n {
-        let t = (k + 1) as f64 * dt;
-        let (integral, bump) = profile(t);
-        let cmd = Commands {
-            q: std::array::from_fn(|i| q_start[i] + peak[i] * integral),
-            qd: std::array::from_fn(|i| peak[i] * bump),
-            tau_ff: [0.0; 7],
-            width: if t >= release_at { 0.11 } else { 0.0 },
-        };
-        let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
-        let ee_v = w.link_velocity(arm.grasp_link, &grasp.translation.vector);
-        let was_grasped = w.rock_grasped();
-        w.step(&arm, &servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
-        if t >= release_at && ee_at_command.is_none() {
-            ee_at_command = Some(ee_v);
-        }
-        if t < release_at {
-            let d = rock_in_grasp(&w, &arm) - before;
-            if d.norm() > max_slip {
-                max_slip = d.norm();
-                slip_vec = d;
-            }
-            peak_speed = peak_speed.max(ee_v.norm());
-        } else if !released && was_grasped && !w.rock_grasped() {
-            released = true;
-            ee_at_leave = Some(ee_v);
-        } else if released && rock_after.is_none() {
-            rock_after = Some(w.rock_state().2);
-        }
-    }
-    let ee_leave: Vector3<f64> = ee_at_leave.expect("the rock left the fingers");
-    let rock_v = rock_after.expect("rock velocity after release");
-    let ee_cmd = ee_at_command.expect("release commanded");
-    let release_error = (rock_v - ee_leave).norm() / ee_leave.norm();
-    println!(
-        "  rock vs hand when the fingers were told to open: {:.2} %",
-        (rock_v - ee_cmd).norm() / ee_cmd.norm() * 100.0
-    );
-    println!(
-        "swing at dt {dt:e} s: grasp speed {peak_speed:.2} m/s at release, slip before release \
-         {:.2} mm (grasp frame {:?} mm), rock leaves at {:.3} m/s vs hand {:.3} m/s ({:.2} %)",
-        max_slip * 1e3,
-        (slip_vec * 1e3)
-            .map(|x| (x * 100.0).round() / 100.0)
-            .as_slice(),
-        rock_v.norm(),
-        ee_cmd.norm(),
-        release_error * 100.0
-    );
-    Swing {
-        peak_speed,
-        slip: max_slip,
-        release_error,
-    }
-}
-
 #[test]
 fn grasp_survives_a_four_metre_per_second_swing_and_releases_at_the_hand_speed() {
     // at the FMU's default physics step
-    let s = swing(crate::fmu::DEFAULT_PHYSICS_STEP);
+    let (arm, scene) = setup();
+    let s = swing(&arm, &scene, &Physics::default(), 0);
+    println!("swing at the default physics: {s}");
     assert!(
         s.peak_speed >= 4.0,
         "the swing reaches 4 m/s ({})",
@@ -376,7 +251,9 @@ fn grasp_survives_a_four_metre_per_second_swing_and_releases_at_the_hand_speed()
 fn at_a_one_millisecond_step_the_grasp_slips_a_little_more() {
     // Not the acceptance criterion: a record of the step's effect (1.5 mm at 1 ms, 0.4 mm at
     // 0.25 ms since contact recycling is off; 5.7 and 4.7 mm with it, docs/arm.md).
-    let s = swing(1e-3);
+    let (arm, scene) = setup();
+    let s = swing(&arm, &scene, &Physics::with_step(1e-3), 0);
+    println!("swing at a 1 ms step: {s}");
     assert!(s.slip < 2.5e-3, "slip {}", s.slip);
     assert!(
         s.release_error < 0.03,
@@ -392,7 +269,7 @@ fn joint_stops_hold_the_published_position_limits_unless_turned_off() {
     let q0 = scene.robot.q0;
     let upper = arm.arm_limits()[3].upper;
     let run = |on: bool| {
-        let mut w = build(&arm, &scene, &q0, 0.08, 1e-3);
+        let mut w = build(&arm, &scene, &q0, 0.08, &Physics::with_step(1e-3));
         w.set_arm_position_limits(&arm, on);
         let mut q = q0;
         q[3] = upper + 1.0;

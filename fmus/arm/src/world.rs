@@ -160,8 +160,43 @@ const FINGERS: Group = Group::GROUP_2;
 const TABLE: Group = Group::GROUP_3;
 const ROCK: Group = Group::GROUP_4;
 
+/// rapier's settings for the scene, chosen by measurement (docs/arm.md, `examples/levers.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Physics {
+    /// Physics step (s).
+    pub step: f64,
+    /// rapier's solver iterations per step (each one a substep with its own integration).
+    pub solver_iterations: usize,
+    /// Projected Gauss-Seidel sweeps per solver iteration.
+    pub pgs_iterations: usize,
+    /// Natural frequency of the contacts' softness (Hz).
+    pub contact_frequency: f64,
+}
+
+impl Physics {
+    /// The default settings at another physics step.
+    pub fn with_step(step: f64) -> Self {
+        Physics {
+            step,
+            ..Physics::default()
+        }
+    }
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Physics {
+            step: 2.5e-4,
+            // four cost 3.6x as much and hold the rock no better (measured with the swing)
+            solver_iterations: 1,
+            pgs_iterations: 1,
+            contact_frequency: 200.0,
+        }
+    }
+}
+
 /// Builds the scene. `q0` and `width0` are the initial posture and finger-pad distance.
-pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> World {
+pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Physics) -> World {
     let mut bodies = RigidBodySet::new();
     let mut colliders = ColliderSet::new();
     let mut multibody_joints = MultibodyJointSet::new();
@@ -331,13 +366,12 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, dt: f64) -> W
     let finger_colliders = std::array::from_fn(|i| bodies[link_body[fingers[i]]].colliders()[0]);
 
     let mut params = IntegrationParameters {
-        dt,
+        dt: physics.step,
+        num_solver_iterations: physics.solver_iterations,
+        num_internal_pgs_iterations: physics.pgs_iterations,
         ..IntegrationParameters::default()
     };
-    // one solver iteration: four cost 3.6x as much and hold the rock no better (measured with
-    // the swing test and examples/bench.rs)
-    params.num_solver_iterations = 1;
-    params.contact_softness.natural_frequency = 200.0;
+    params.contact_softness.natural_frequency = physics.contact_frequency;
     // Contact recycling (rapier 0.36, on by default) keeps a pair's contact points, with the
     // solver's anchors and normal frozen, while the pair's relative pose drifts less than
     // 5 cm: at the scale of a gripper that made fingers push on a rock 10-20 mm away and

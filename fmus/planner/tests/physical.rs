@@ -24,7 +24,13 @@ fn pick_and_throw(model: ArmModel, speed: f64) -> Outcome {
     let q0 = scene.robot.q0;
     let mut m = Machine::new(&scene, cfg.clone(), q0).unwrap();
     let physics = arm::fmu::DEFAULT_PHYSICS_STEP;
-    let mut w = world::build(&arm, &scene, &q0, m.commands().width, physics);
+    let mut w = world::build(
+        &arm,
+        &scene,
+        &q0,
+        m.commands().width,
+        &world::Physics::with_step(physics),
+    );
     w.set_arm_position_limits(&arm, true);
     let n = (cfg.dt / physics).round() as usize;
     let mut out = Outcome {
@@ -132,7 +138,7 @@ fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
         // lifted away from the table so that nothing touches
         let q0 = [0.0, -0.3, 0.2, 0.9, -0.3, 0.5, 0.1];
         let width = 0.06;
-        let mut w = world::build(&arm, &scene, &q0, width, 2.5e-4);
+        let mut w = world::build(&arm, &scene, &q0, width, &world::Physics::default());
         let g_sim = w.gravity_torques(&arm, &q0, [width / 2.0; 2]);
         let g_id = kin.inverse_dynamics(&q0, &[0.0; 7], &[0.0; 7], [width / 2.0; 2], None, true);
         for j in 0..7 {
