@@ -28,6 +28,12 @@ struct Args {
     /// Stone as mass (kg), radius (m), thickness (m); the scene's puck if absent.
     #[arg(long, value_delimiter = ',')]
     stone: Option<Vec<f64>>,
+    /// Natural frequency of the contacts' softness (Hz).
+    #[arg(long, default_value_t = Physics::default().contact_frequency)]
+    contact_frequency: f64,
+    /// Plain velocity-level friction (no anchors on the pads).
+    #[arg(long)]
+    velocity_friction: bool,
     /// Print what the experiment is made of (servo, limits, swing, grasp) instead of running
     /// it, for a peer that rebuilds the scene.
     #[arg(long)]
@@ -51,6 +57,8 @@ fn main() {
         step: args.step,
         solver_iterations: args.iterations,
         pgs_iterations: args.pgs,
+        contact_frequency: args.contact_frequency,
+        anchored_friction: !args.velocity_friction,
         ..Physics::default()
     };
     if args.describe {
@@ -85,13 +93,15 @@ fn main() {
         .expect("one run");
     let s = &runs[0];
     let json = serde_json::json!({
-        "engine": "rapier3d-f64 (skipsim arm world)",
+        "engine": "skipsim arm world (rapier3d-f64)",
         "step_s": physics.step,
         "solver_iterations": physics.solver_iterations,
         "pgs_iterations": physics.pgs_iterations,
+        "contact_frequency": physics.contact_frequency,
         "stone": [scene.rock.mass, scene.rock.radius, scene.rock.thickness],
         "peak_speed": s.peak_speed,
         "slip_m": s.slip,
+        "shift_m": s.shift,
         "slip_vector_m": [s.slip_vector.x, s.slip_vector.y, s.slip_vector.z],
         "release_error": s.release_error,
         "release_error_at_command": s.release_error_at_command,

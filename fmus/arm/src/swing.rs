@@ -15,9 +15,15 @@ use crate::world::{Commands, Physics, Servo, World, build};
 pub struct Swing {
     /// Peak speed of the grasp point before release (m/s).
     pub peak_speed: f64,
-    /// Largest displacement of the rock's centre in the grasp frame before release (m).
+    /// Largest displacement of the rock's centre in the grasp frame before release, along
+    /// the pads (the grasp frame's y-z plane; m).
     pub slip: f64,
-    /// That displacement in the grasp frame (x along the finger motion, y along the fingers).
+    /// Largest displacement of the rock's centre along the finger motion (grasp x) before
+    /// release: the two force-limited fingers and the rock moving together between the pads,
+    /// not slip (m).
+    pub shift: f64,
+    /// The displacement at the largest slip, in the grasp frame (x along the finger motion, y
+    /// along the fingers).
     pub slip_vector: Vector3<f64>,
     /// Relative difference between the rock's velocity once free and the hand's velocity at
     /// the step the rock left the pads.
@@ -121,6 +127,7 @@ pub fn swing(arm: &Arm, scene: &Scene, physics: &Physics, cycles: usize) -> Swin
     let before = rock_in_grasp(&w, arm);
 
     let mut max_slip = 0.0f64;
+    let mut max_shift = 0.0f64;
     let mut slip_vector = Vector3::zeros();
     let mut peak_speed = 0.0f64;
     let mut ee_at_leave = None;
@@ -153,10 +160,12 @@ pub fn swing(arm: &Arm, scene: &Scene, physics: &Physics, cycles: usize) -> Swin
         }
         if !open {
             let d = rock_in_grasp(&w, arm) - before;
-            if d.norm() > max_slip {
-                max_slip = d.norm();
+            let along = d.y.hypot(d.z);
+            if along > max_slip {
+                max_slip = along;
                 slip_vector = d;
             }
+            max_shift = max_shift.max(d.x.abs());
             peak_speed = peak_speed.max(ee_v.norm());
         } else if !released && was_grasped && !w.rock_grasped() {
             released = true;
@@ -171,6 +180,7 @@ pub fn swing(arm: &Arm, scene: &Scene, physics: &Physics, cycles: usize) -> Swin
     Swing {
         peak_speed,
         slip: max_slip,
+        shift: max_shift,
         slip_vector,
         release_error: (rock_v - ee_leave).norm() / ee_leave.norm(),
         release_error_at_command: (rock_v - ee_cmd).norm() / ee_cmd.norm(),
@@ -183,13 +193,11 @@ impl std::fmt::Display for Swing {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "grasp speed {:.2} m/s at release, slip {:.2} mm ({:.2}, {:.2}, {:.2}), rock vs hand {:.2} % (at the open \
+            "grasp speed {:.2} m/s at release, slip along the pads {:.2} mm, between them {:.2} mm, rock vs hand {:.2} % (at the open \
              command {:.2} %), {:.1} us per step, {:.3} s per simulated second",
             self.peak_speed,
             self.slip * 1e3,
-            self.slip_vector.x * 1e3,
-            self.slip_vector.y * 1e3,
-            self.slip_vector.z * 1e3,
+            self.shift * 1e3,
             self.release_error * 100.0,
             self.release_error_at_command * 100.0,
             self.wall_per_step * 1e6,

@@ -127,6 +127,8 @@ pub struct World {
     pub gravity: Vector3<f64>,
     /// Last applied torques and forces.
     applied: [f64; 9],
+    /// Static friction between each finger pad and the rock (see [`GraspFriction`]).
+    pub grasp_friction: GraspFriction,
 }
 
 impl Clone for World {
@@ -149,6 +151,7 @@ impl Clone for World {
             finger_colliders: self.finger_colliders,
             gravity: self.gravity,
             applied: self.applied,
+            grasp_friction: self.grasp_friction.clone(),
         }
     }
 }
@@ -171,6 +174,9 @@ pub struct Physics {
     pub pgs_iterations: usize,
     /// Natural frequency of the contacts' softness (Hz).
     pub contact_frequency: f64,
+    /// Static friction between the finger pads and the rock holds position, not only
+    /// velocity ([`GraspFriction`]).
+    pub anchored_friction: bool,
 }
 
 impl Physics {
@@ -191,6 +197,7 @@ impl Default for Physics {
             solver_iterations: 1,
             pgs_iterations: 1,
             contact_frequency: 200.0,
+            anchored_friction: true,
         }
     }
 }
@@ -355,6 +362,7 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
             .rotation(Vector::X * FRAC_PI_2)
             .density(0.0)
             .friction(r.friction)
+            .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
             .collision_groups(InteractionGroups::new(
                 ROCK,
                 ARM | FINGERS | TABLE,
@@ -395,6 +403,14 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
         finger_colliders,
         gravity: Vector3::new(0.0, 0.0, -9.81),
         applied: [0.0; 9],
+        grasp_friction: GraspFriction {
+            rock: rock_collider,
+            fingers: finger_colliders,
+            anchors: [None; 2],
+            anchored: physics.anchored_friction,
+            rate: 0.0,
+            slides: 0,
+        },
     };
     let mut all = [0.0; 9];
     all[..7].copy_from_slice(q0);
@@ -556,14 +572,23 @@ impl World {
                 t
             };
         }
-        // fingers: PD on each opening towards half the commanded width, force-limited like
-        // Drake's WSG controller; positive force opens
+        // Fingers, as Drake's WSG controller: a force-limited PD on the opening (each finger
+        // towards half the commanded width; positive force opens) and an unlimited PD, same
+        // gains, that keeps the two fingers symmetric, as the real gripper's single drive
+        // does. Without it the squeezed rock and both saturated fingers float together
+        // between the pads under the swing's loads (5 mm for the 0.25 kg puck, docs/arm.md).
         let half = 0.5 * cmd.width.clamp(0.0, 0.11);
-        for k in 0..2 {
-            let f =
-                servo.finger_kp * (half - q[7 + k]) - servo.finger_kd * qd[7 + k] + gravity[7 + k];
-            tau[7 + k] = f.clamp(-servo.force_limit, servo.force_limit);
-        }
+        let mean = 0.5 * (q[7] + q[8]);
+        let mean_rate = 0.5 * (qd[7] + qd[8]);
+        let opening = (servo.finger_kp * (half - mean) - servo.finger_kd * mean_rate
+            + 0.5 * (gravity[7] + gravity[8]))
+            .clamp(-servo.force_limit, servo.force_limit);
+        let asymmetry = 0.5 * (q[7] - q[8]);
+        let asymmetry_rate = 0.5 * (qd[7] - qd[8]);
+        let centring = -servo.finger_kp * asymmetry - servo.finger_kd * asymmetry_rate
+            + 0.5 * (gravity[7] - gravity[8]);
+        tau[7] = opening + centring;
+        tau[8] = opening - centring;
         for b in self.link_body.iter() {
             let body = &mut self.bodies[*b];
             body.reset_forces(false);
@@ -578,6 +603,7 @@ impl World {
         rock.reset_torques(false);
         rock.add_force(to_vec(rock_force), true);
         rock.add_torque(to_vec(rock_torque), true);
+        self.grasp_friction.rate = self.params.contact_softness.erp_inv_dt(self.params.dt);
         self.pipeline.step(
             to_vec(&self.gravity),
             &self.params,
@@ -590,9 +616,11 @@ impl World {
             &mut self.multibody_joints,
             &mut SoftBodySet::new(),
             &mut self.ccd,
-            &(),
+            &self.grasp_friction,
             &(),
         );
+        self.grasp_friction
+            .update(&self.narrow_phase, &self.colliders, &self.bodies);
     }
 
     /// Joint effort as equal and opposite wrenches on child and parent.
@@ -738,6 +766,143 @@ impl World {
             )
             .is_ok_and(|d| d.distance <= 1e-4)
         })
+    }
+}
+
+/// Static friction that holds position between each finger pad and the rock.
+///
+/// rapier (like MuJoCo) solves friction on velocities: a sticking contact gets zero relative
+/// tangential velocity at the start of the step, but the positions are then integrated
+/// differently on the two sides (the fingers in joint space, along arcs; the free rock along
+/// a straight line), so a rock held in a swinging hand drifts along the pads by about
+/// `a dt^2` every step, towards the fingertips: 13 mm in a 4 s swing at 1 ms, in both
+/// engines (docs/arm.md). Real static friction has no such drift. As in PhysX's friction
+/// anchors, each pad keeps the rock's pose in the finger's frame from when the contact
+/// began, and the friction constraint's target relative velocity (rapier's
+/// `tangent_velocity`) pulls the rock's contact points back towards where that pose puts
+/// them, at the rate of the contacts' own penetration correction. The friction impulse stays
+/// inside the Coulomb cone: a rock that needs more than the cone allows still slides, and
+/// after a step at the cone's edge the anchor moves to where the rock is (kinetic friction
+/// has no memory of where sliding began).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct GraspFriction {
+    rock: ColliderHandle,
+    fingers: [ColliderHandle; 2],
+    /// The rock's pose in each finger's body frame while that pad sticks.
+    anchors: [Option<Isometry3<f64>>; 2],
+    /// Off: plain velocity-level friction.
+    anchored: bool,
+    /// Correction rate (1/s), the contacts' error reduction over the step.
+    rate: f64,
+    /// Steps at which a pad slid (was re-anchored), for diagnostics.
+    pub slides: u64,
+}
+
+/// A contact at this fraction of the Coulomb cone or more is sliding.
+const SLIDING: f64 = 0.999;
+
+impl GraspFriction {
+    /// Which pad a collider pair is and whether the rock is the pair's second collider.
+    fn pad(&self, c1: ColliderHandle, c2: ColliderHandle) -> Option<(usize, bool)> {
+        let (finger, rock_second) = if c2 == self.rock {
+            (c1, true)
+        } else if c1 == self.rock {
+            (c2, false)
+        } else {
+            return None;
+        };
+        self.fingers
+            .iter()
+            .position(|f| *f == finger)
+            .map(|k| (k, rock_second))
+    }
+
+    /// Whether each pad sticks (anchored).
+    pub fn sticking(&self) -> [bool; 2] {
+        [self.anchors[0].is_some(), self.anchors[1].is_some()]
+    }
+
+    /// After a step: a pad that touches the rock and did not slide keeps its anchor (or gets
+    /// one where the rock is now); one that slid is re-anchored where the rock is; one that
+    /// no longer touches has none.
+    fn update(&mut self, narrow: &NarrowPhase, colliders: &ColliderSet, bodies: &RigidBodySet) {
+        if !self.anchored {
+            return;
+        }
+        let rock_pose = || {
+            colliders[self.rock]
+                .parent()
+                .map(|b| from_pose(bodies[b].position()))
+        };
+        for k in 0..2 {
+            let finger = self.fingers[k];
+            let pair = narrow.contact_pair(finger, self.rock);
+            let touching = pair.is_some_and(|p| p.has_any_active_contact());
+            if !touching {
+                self.anchors[k] = None;
+                continue;
+            }
+            // the pad's resultant friction against the cone of its resultant normal force
+            // (single points at a face's edge carry little normal force and reach their own
+            // cone while the pad as a whole sticks)
+            let sliding = pair.is_some_and(|p| {
+                p.manifolds().iter().any(|m| {
+                    let normal: f64 = m.points.iter().map(|pt| pt.data.impulse).sum();
+                    let tangent = m.points.iter().fold(nalgebra::Vector2::zeros(), |t, pt| {
+                        t + pt.data.tangent_impulse
+                    });
+                    normal > 0.0 && tangent.norm() >= SLIDING * m.data.friction * normal
+                })
+            });
+            if sliding {
+                self.slides += 1;
+            }
+            if self.anchors[k].is_none() || sliding {
+                let (Some(fb), Some(rock)) = (colliders[finger].parent(), rock_pose()) else {
+                    continue;
+                };
+                self.anchors[k] = Some(from_pose(bodies[fb].position()).inverse() * rock);
+            }
+        }
+    }
+}
+
+impl PhysicsHooks for GraspFriction {
+    fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
+        if !self.anchored {
+            return;
+        }
+        let Some((k, rock_second)) = self.pad(context.collider1, context.collider2) else {
+            return;
+        };
+        let Some(anchor) = self.anchors[k] else {
+            return;
+        };
+        let (Some(fb), Some(rb)) = (
+            context.colliders[self.fingers[k]].parent(),
+            context.colliders[self.rock].parent(),
+        ) else {
+            return;
+        };
+        let finger = from_pose(context.bodies[fb].position());
+        let rock = from_pose(context.bodies[rb].position());
+        let target = finger * anchor;
+        let rate = self.rate;
+        let Some(m) = context.rigid_mut() else {
+            return;
+        };
+        let n = from_vec(*m.normal);
+        for c in m.solver_contacts.iter_mut() {
+            // the rock's material point at the contact, and where the anchored pose puts it
+            let p =
+                nalgebra::Point3::from(from_vec(if rock_second { c.anchor2 } else { c.anchor1 }));
+            let e = p - target * rock.inverse_transform_point(&p);
+            let e_t = e - n * n.dot(&e);
+            // the solver drives (v1 - v2) . t to -tangent_velocity . t: the rock should move
+            // by -e_t relative to the finger
+            let v_rock = -e_t * rate;
+            c.tangent_velocity = to_vec(&if rock_second { v_rock } else { -v_rock });
+        }
     }
 }
 
