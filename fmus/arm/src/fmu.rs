@@ -61,9 +61,7 @@ pub mod vr {
 
 pub const DEFAULT_ROCK_P0: [f64; 3] = [0.0, -0.55, 0.2575];
 pub const DEFAULT_WIDTH0: f64 = 0.08;
-/// Default physics step: 0.25 ms keeps the grasp's slip in a 4 m/s swing under 0.5 mm (1 ms:
-/// 1.5 mm; see docs/arm.md).
-pub const DEFAULT_PHYSICS_STEP: f64 = 2.5e-4;
+pub use crate::world::DEFAULT_PHYSICS_STEP;
 
 /// The variable table of `arm.fmu`.
 pub fn info() -> ModelInfo {

@@ -39,8 +39,13 @@ pub struct Swing {
 
 /// The arm at `q` with the rock placed between the finger pads (flat faces towards the pads)
 /// and the gripper squeezing it (width command 0, force-limited) for [`SETTLE_TIME`].
-pub fn grasped_world(arm: &Arm, scene: &Scene, q: &[f64; 7], physics: &Physics) -> World {
-    let servo = Servo::default();
+pub fn grasped_world(
+    arm: &Arm,
+    scene: &Scene,
+    q: &[f64; 7],
+    physics: &Physics,
+    servo: &Servo,
+) -> World {
     let thickness = scene.rock.thickness;
     let mut w = build(arm, scene, q, thickness + GRASP_CLEARANCE, physics);
     w.place_rock_in_grasp(arm);
@@ -51,7 +56,7 @@ pub fn grasped_world(arm: &Arm, scene: &Scene, q: &[f64; 7], physics: &Physics) 
         width: 0.0,
     };
     for _ in 0..(SETTLE_TIME / physics.step).round() as usize {
-        w.step(arm, &servo, &hold, &Vector3::zeros(), &Vector3::zeros());
+        w.step(arm, servo, &hold, &Vector3::zeros(), &Vector3::zeros());
     }
     w
 }
@@ -117,7 +122,7 @@ pub const GRASP_CLEARANCE: f64 = 0.002;
 pub fn swing(arm: &Arm, scene: &Scene, physics: &Physics, cycles: usize) -> Swing {
     let servo = Servo::default();
     let dt = physics.step;
-    let mut w = grasped_world(arm, scene, &SWING_START, physics);
+    let mut w = grasped_world(arm, scene, &SWING_START, physics, &servo);
     assert!(w.rock_grasped(), "both fingers touch the rock");
     let width = w.arm_state().width;
     assert!(

@@ -1,5 +1,5 @@
 #![allow(clippy::needless_range_loop)] // joint i of parallel arrays
-use crate::swing::swing;
+use crate::swing::{rock_in_grasp, swing};
 use crate::world::*;
 use models::{Arm, Scene, data_dir};
 use nalgebra::Vector3;
@@ -229,17 +229,19 @@ fn the_rock_rests_on_the_table() {
 }
 
 #[test]
-fn grasp_survives_a_four_metre_per_second_swing_and_releases_at_the_hand_speed() {
-    // at the FMU's default physics step
+fn grasp_survives_four_metre_per_second_swings_and_releases_at_the_hand_speed() {
+    // at the FMU's default physics: two swings forward and back holding the rock (3.6 s),
+    // then the release at the peak of a third
     let (arm, scene) = setup();
-    let s = swing(&arm, &scene, &Physics::default(), 0);
+    let s = swing(&arm, &scene, &Physics::default(), 2);
     println!("swing at the default physics: {s}");
     assert!(
         s.peak_speed >= 4.0,
         "the swing reaches 4 m/s ({})",
         s.peak_speed
     );
-    assert!(s.slip < 1e-3, "slip {}", s.slip);
+    assert!(s.slip < 1e-3, "slip along the pads {}", s.slip);
+    assert!(s.shift < 0.5e-3, "shift between the pads {}", s.shift);
     assert!(
         s.release_error < 0.01,
         "release velocity off by {}",
@@ -248,18 +250,115 @@ fn grasp_survives_a_four_metre_per_second_swing_and_releases_at_the_hand_speed()
 }
 
 #[test]
-fn at_a_one_millisecond_step_the_grasp_slips_a_little_more() {
-    // Not the acceptance criterion: a record of the step's effect (1.5 mm at 1 ms, 0.4 mm at
-    // 0.25 ms since contact recycling is off; 5.7 and 4.7 mm with it, docs/arm.md).
+fn velocity_level_friction_drifts_along_the_pads_in_proportion_to_the_step() {
+    // The drift the pads' anchors remove (GraspFriction): without them the rock creeps
+    // towards the fingertips by about a dt^2 per step, so the swing's total is first order
+    // in the step. MuJoCo gives the same figures (scripts/bench-arm-vs-mujoco.py).
     let (arm, scene) = setup();
-    let s = swing(&arm, &scene, &Physics::with_step(1e-3), 0);
-    println!("swing at a 1 ms step: {s}");
-    assert!(s.slip < 2.5e-3, "slip {}", s.slip);
+    let slip = |step: f64| {
+        let physics = Physics {
+            step,
+            anchored_friction: false,
+            ..Physics::default()
+        };
+        let s = swing(&arm, &scene, &physics, 1);
+        println!("velocity-level friction, step {step:e} s: {s}");
+        s
+    };
+    let (coarse, fine) = (slip(1e-3), slip(5e-4));
+    assert!(coarse.slip > 4e-3, "drift at 1 ms {}", coarse.slip);
+    let ratio = coarse.slip / fine.slip;
     assert!(
-        s.release_error < 0.03,
-        "release velocity off by {}",
-        s.release_error
+        (ratio - 2.0).abs() < 0.3,
+        "first order in the step: ratio {ratio}"
     );
+    // the anchors hold the rock at the coarse step
+    let anchored = swing(&arm, &scene, &Physics::with_step(1e-3), 1);
+    assert!(
+        anchored.slip < 0.1 * coarse.slip,
+        "anchored {}",
+        anchored.slip
+    );
+}
+
+/// The rock squeezed at q0 (gripper pointing down: gravity along the pads, towards the
+/// fingertips), then the grip force set to `force`: the rock's displacement along the pads,
+/// sampled every step for `duration`.
+fn slide_under_gravity(physics: &Physics, force: f64, duration: f64) -> Vec<(f64, f64)> {
+    let (arm, scene) = setup();
+    let q = scene.robot.q0;
+    let mut servo = Servo::default();
+    let mut w = crate::swing::grasped_world(&arm, &scene, &q, physics, &servo);
+    let hold = Commands {
+        q,
+        qd: [0.0; 7],
+        tau_ff: [0.0; 7],
+        width: 0.0,
+    };
+    let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
+    let down = grasp.inverse_transform_vector(&Vector3::new(0.0, 0.0, -1.0));
+    assert!(down.y > 0.999, "gravity along the pads ({down:?})");
+    let start = rock_in_grasp(&w, &arm).y;
+    servo.force_limit = force;
+    let mut out = Vec::new();
+    for k in 0..(duration / physics.step).round() as usize {
+        w.step(&arm, &servo, &hold, &Vector3::zeros(), &Vector3::zeros());
+        out.push((
+            (k + 1) as f64 * physics.step,
+            rock_in_grasp(&w, &arm).y - start,
+        ));
+    }
+    out
+}
+
+/// Least-squares acceleration of y(t) = c0 + c1 t + a t^2 / 2.
+fn fitted_acceleration(samples: &[(f64, f64)]) -> f64 {
+    let mut m = nalgebra::Matrix3::zeros();
+    let mut r = Vector3::zeros();
+    for (t, y) in samples {
+        let phi = Vector3::new(1.0, *t, 0.5 * t * t);
+        m += phi * phi.transpose();
+        r += phi * *y;
+    }
+    m.lu().solve(&r).expect("well posed").z
+}
+
+#[test]
+fn a_weak_grip_slides_at_the_rate_coulomb_friction_gives_and_a_firm_one_holds() {
+    // Two pads at friction mu (rock and finger 1.0, averaged) squeezing with force F hold
+    // at most 2 mu F along the pads: below m g the rock slides down with a = g - 2 mu F / m.
+    // The anchors of the static friction must not change that (they are not a weld).
+    let (_, scene) = setup();
+    let m = scene.rock.mass;
+    let mu = 1.0;
+    let g = 9.81;
+    for anchored in [true, false] {
+        let physics = Physics {
+            anchored_friction: anchored,
+            ..Physics::default()
+        };
+        let weak = 0.5;
+        let samples = slide_under_gravity(&physics, weak, 0.08);
+        // after the fingers have eased to the new force
+        let a = fitted_acceleration(&samples[samples.len() / 4..]);
+        let expected = g - 2.0 * mu * weak / m;
+        println!(
+            "anchored {anchored}: grip {weak} N: {a:.3} m/s^2 along the pads vs {expected:.3}"
+        );
+        assert!(
+            (a - expected).abs() < 0.05 * expected,
+            "sliding at {a} m/s^2, Coulomb says {expected}"
+        );
+        // twice the force that holds the weight: at rest in the pads
+        let firm = m * g / (2.0 * mu) * 2.0;
+        let held = slide_under_gravity(&physics, firm, 0.5);
+        let creep = held.last().expect("samples").1.abs();
+        println!(
+            "anchored {anchored}: grip {firm:.2} N: {:.4} mm in 0.5 s",
+            creep * 1e3
+        );
+        assert!(creep < 0.05e-3, "a held rock moved {creep} m");
+    }
 }
 
 #[test]

@@ -163,6 +163,11 @@ const FINGERS: Group = Group::GROUP_2;
 const TABLE: Group = Group::GROUP_3;
 const ROCK: Group = Group::GROUP_4;
 
+/// Default physics step: one step per millisecond, the master's communication step. With
+/// the pads' anchored static friction a held rock slips under 0.3 mm in 4 m/s swings at this
+/// step (docs/arm.md); without them it would drift 13 mm in 4 s.
+pub const DEFAULT_PHYSICS_STEP: f64 = 1e-3;
+
 /// rapier's settings for the scene, chosen by measurement (docs/arm.md, `examples/levers.rs`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Physics {
@@ -192,7 +197,7 @@ impl Physics {
 impl Default for Physics {
     fn default() -> Self {
         Physics {
-            step: 2.5e-4,
+            step: DEFAULT_PHYSICS_STEP,
             // four cost 3.6x as much and hold the rock no better (measured with the swing)
             solver_iterations: 1,
             pgs_iterations: 1,
@@ -764,7 +769,7 @@ impl World {
                 rock.position(),
                 rock.shape(),
             )
-            .is_ok_and(|d| d.distance <= 1e-4)
+            .is_ok_and(|d| d.distance <= TOUCHING)
         })
     }
 }
@@ -800,6 +805,9 @@ pub struct GraspFriction {
 
 /// A contact at this fraction of the Coulomb cone or more is sliding.
 const SLIDING: f64 = 0.999;
+/// A pad touches the rock when a contact point is this close or closer (m; the same
+/// threshold as [`World::rock_grasped`]).
+const TOUCHING: f64 = 1e-4;
 
 impl GraspFriction {
     /// Which pad a collider pair is and whether the rock is the pair's second collider.
@@ -837,7 +845,13 @@ impl GraspFriction {
         for k in 0..2 {
             let finger = self.fingers[k];
             let pair = narrow.contact_pair(finger, self.rock);
-            let touching = pair.is_some_and(|p| p.has_any_active_contact());
+            // touching, not merely within the narrow phase's prediction distance (2 cm: a
+            // finger that approaches or passes the rock has speculative contacts with it)
+            let touching = pair.is_some_and(|p| {
+                p.manifolds()
+                    .iter()
+                    .any(|m| m.points.iter().any(|pt| pt.dist <= TOUCHING))
+            });
             if !touching {
                 self.anchors[k] = None;
                 continue;
@@ -892,7 +906,7 @@ impl PhysicsHooks for GraspFriction {
             return;
         };
         let n = from_vec(*m.normal);
-        for c in m.solver_contacts.iter_mut() {
+        for c in m.solver_contacts.iter_mut().filter(|c| c.dist <= TOUCHING) {
             // the rock's material point at the contact, and where the anchored pose puts it
             let p =
                 nalgebra::Point3::from(from_vec(if rock_second { c.anchor2 } else { c.anchor1 }));

@@ -138,7 +138,7 @@ fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
         // lifted away from the table so that nothing touches
         let q0 = [0.0, -0.3, 0.2, 0.9, -0.3, 0.5, 0.1];
         let width = 0.06;
-        let mut w = world::build(&arm, &scene, &q0, width, &world::Physics::default());
+        let mut w = world::build(&arm, &scene, &q0, width, &world::Physics::with_step(2.5e-4));
         let g_sim = w.gravity_torques(&arm, &q0, [width / 2.0; 2]);
         let g_id = kin.inverse_dynamics(&q0, &[0.0; 7], &[0.0; 7], [width / 2.0; 2], None, true);
         for j in 0..7 {
