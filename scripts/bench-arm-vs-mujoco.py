@@ -28,8 +28,9 @@ which only differs when an effort saturates); fingers as position actuators on e
 towards half the commanded width, force-limited to 40 N. MuJoCo's settings for grasping:
 implicitfast integrator, elliptic friction cones, impratio 10, contact solref at twice the
 step (the stiffest MuJoCo allows), several contact points per pair (multiccd). The cost is
-the wall time of mj_step alone (one Python call per step, about a microsecond of it), the
-Rust cost that of World::step (servo, gravity torques and rapier's step).
+the wall time of mujoco.rollout over the held part (the same controls, stepped in C; also
+shown: mj_step called from Python each step, which adds the call's cost), the Rust cost that
+of World::step (servo, gravity torques and rapier's step).
 
     scripts/bench-arm-vs-mujoco.py [--steps 1e-3,5e-4,2.5e-4] [--cycles 2] [--stone m,r,t]
 """
@@ -144,7 +145,7 @@ def inertial(link):
     return f'<inertial pos="{fmt(xyz)}" mass="{m}" fullinertia="{fmt(full)}"/>'
 
 
-def mjcf(desc, scene, stone, step):
+def mjcf(desc, scene, stone, step, noslip=0):
     robot = ET.parse(DATA / f"{scene['robot']['model']}.urdf").getroot()
     gripper = ET.parse(DATA / scene["gripper"]["urdf"]).getroot()
     armature = {}
@@ -209,7 +210,7 @@ def mjcf(desc, scene, stone, step):
     solref = f"{2 * step} 1"
     return f"""<mujoco model="skipsim swing">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{step}" integrator="implicitfast" cone="elliptic" impratio="10" gravity="0 0 -9.81">
+  <option timestep="{step}" integrator="implicitfast" cone="elliptic" impratio="10" noslip_iterations="{noslip}" gravity="0 0 -9.81">
     <flag multiccd="enable"/>
   </option>
   <default><geom solref="{solref}" solimp="0.95 0.99 0.001"/></default>
@@ -245,11 +246,11 @@ def swing_command(desc, cycles, t):
     return q, qd, t >= swings * d + d / 2
 
 
-def mujoco_swing(desc, scene, stone, step, cycles):
+def mujoco_swing(desc, scene, stone, step, cycles, noslip=0):
     import mujoco
     import numpy as np
 
-    model = mujoco.MjModel.from_xml_string(mjcf(desc, scene, stone, step))
+    model = mujoco.MjModel.from_xml_string(mjcf(desc, scene, stone, step, noslip))
     data = mujoco.MjData(model)
     jq = [model.jnt_qposadr[model.joint(f"iiwa_joint_{i + 1}").id] for i in range(7)]
     fq = [model.jnt_qposadr[model.joint(f).id] for f in ("wsg_left_finger_joint", "wsg_right_finger_joint")]
@@ -300,6 +301,10 @@ def mujoco_swing(desc, scene, stone, step, cycles):
     assert grasped(), "MuJoCo: both fingers touch the stone"
     assert abs(width - stone[2]) < 1e-3, f"MuJoCo: closed on the faces: width {width}"
     before = in_grasp()
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    settled = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, settled, spec)
+    held_controls = []
     slip = shift = 0.0
     slip_vector = np.zeros(3)
     peak_speed = 0.0
@@ -319,6 +324,7 @@ def mujoco_swing(desc, scene, stone, step, cycles):
         if not opening:
             held_wall += time.perf_counter() - start
             held_steps += 1
+            held_controls.append(data.ctrl.copy())
             d = in_grasp() - before
             if math.hypot(d[1], d[2]) > slip:
                 slip = math.hypot(d[1], d[2])
@@ -331,16 +337,25 @@ def mujoco_swing(desc, scene, stone, step, cycles):
         elif released and rock_after is None:
             rock_after = data.qvel[model.jnt_dofadr[model.joint("stone").id]:][:3].copy()
     assert ee_leave is not None, "MuJoCo: the stone left the fingers"
+    # the held part again, stepped in C by mujoco.rollout (the same controls, open loop): the
+    # cost without a Python call per step
+    from mujoco import rollout
+    controls = np.array(held_controls)[None, :, :]
+    rollout.rollout(model, data, settled[None, :], controls)  # warm-up
+    start = time.perf_counter()
+    rollout.rollout(model, data, settled[None, :], controls)
+    c_wall = time.perf_counter() - start
     return {
-        "engine": f"MuJoCo {mujoco.__version__}",
+        "engine": f"MuJoCo {mujoco.__version__}" + (f", noslip {noslip}" if noslip else ""),
         "step_s": step,
         "peak_speed": peak_speed,
         "slip_m": slip,
         "shift_m": shift,
         "slip_vector_m": [float(x) for x in slip_vector],
         "release_error": float(np.linalg.norm(rock_after - ee_leave) / np.linalg.norm(ee_leave)),
-        "us_per_step": held_wall / held_steps * 1e6,
-        "s_per_simulated_s": held_wall / (held_steps * step),
+        "us_per_step_python_loop": held_wall / held_steps * 1e6,
+        "us_per_step": c_wall / held_steps * 1e6,
+        "s_per_simulated_s": c_wall / (held_steps * step),
     }
 
 
@@ -372,7 +387,11 @@ def main():
         ours_velocity["engine"] += ", velocity-level friction"
         runs = [mujoco_swing(desc, scene, stone, step, args.cycles) for _ in range(args.repeats)]
         theirs = min(runs, key=lambda r: r["us_per_step"])
-        for r in (ours, ours_velocity, theirs):
+        theirs["engine"] += " (rollout in C)"
+        python_loop = dict(theirs, engine=f"{theirs['engine'].split(' (')[0]} (mj_step from Python)",
+                           us_per_step=theirs["us_per_step_python_loop"],
+                           s_per_simulated_s=theirs["us_per_step_python_loop"] * 1e-6 / step)
+        for r in (ours, ours_velocity, theirs, python_loop):
             print(f"{r['engine']:<40} {step * 1e3:>7.2f} {r['us_per_step']:>8.1f} {r['s_per_simulated_s']:>8.4f} "
                   f"{r['slip_m'] * 1e3:>8.2f} {r['shift_m'] * 1e3:>8.2f} {r['release_error'] * 100:>9.2f} "
                   f"{r['peak_speed']:>8.2f}")

@@ -63,6 +63,31 @@ fn holds_q0_for_five_seconds_within_a_milliradian() {
 }
 
 #[test]
+fn gravity_torques_from_rapiers_poses_equal_the_models_trees() {
+    // the servo's per-step version against the forward-kinematics one, at postures away
+    // from q0 and with the fingers apart
+    let (arm, scene) = setup();
+    for q in [
+        scene.robot.q0,
+        [0.3, -0.7, 0.5, 1.2, -0.4, 0.9, 0.2],
+        [-1.0, 0.4, -0.8, -1.6, 1.1, -0.5, 2.0],
+    ] {
+        let width = 0.05;
+        let w = build(&arm, &scene, &q, width, &Physics::default());
+        let fk = w.gravity_torques(&arm, &q, [width / 2.0; 2]);
+        let now = w.gravity_torques_now(&arm);
+        for i in 0..9 {
+            assert!(
+                (fk[i] - now[i]).abs() < 1e-9 * fk[i].abs().max(1.0),
+                "joint {i}: {} vs {}",
+                fk[i],
+                now[i]
+            );
+        }
+    }
+}
+
+#[test]
 fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
     let (arm, scene) = setup();
     let q0 = scene.robot.q0;

@@ -117,8 +117,10 @@ pub struct World {
     ccd: CCDSolver,
     #[serde(skip, default = "PhysicsPipeline::new")]
     pipeline: PhysicsPipeline,
-    /// Body of each `models` link.
+    /// Body of each `models` link (a welded link shares its parent's) and the link's frame
+    /// in that body.
     link_body: Vec<RigidBodyHandle>,
+    frame_in_body: Vec<Isometry3<f64>>,
     /// Multibody joint of the seven arm joints and two fingers.
     joints: [MultibodyJointHandle; 9],
     pub rock: RigidBodyHandle,
@@ -129,6 +131,8 @@ pub struct World {
     applied: [f64; 9],
     /// Static friction between each finger pad and the rock (see [`GraspFriction`]).
     pub grasp_friction: GraspFriction,
+    /// Links moved by each of the nine joints (for gravity compensation).
+    subtrees: [Vec<usize>; 9],
 }
 
 impl Clone for World {
@@ -145,6 +149,7 @@ impl Clone for World {
             ccd: self.ccd.clone(),
             pipeline: PhysicsPipeline::new(),
             link_body: self.link_body.clone(),
+            frame_in_body: self.frame_in_body.clone(),
             joints: self.joints,
             rock: self.rock,
             rock_collider: self.rock_collider,
@@ -152,6 +157,7 @@ impl Clone for World {
             gravity: self.gravity,
             applied: self.applied,
             grasp_friction: self.grasp_friction.clone(),
+            subtrees: self.subtrees.clone(),
         }
     }
 }
@@ -219,24 +225,47 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
         .iter()
         .map(|j| robot.joints[*j].child)
         .collect();
-    let mut link_body = Vec::with_capacity(robot.links.len());
-    for (i, link) in robot.links.iter().enumerate() {
+    // A link welded to its parent (the gripper body on link 7) is part of its parent's
+    // rigid body, not a link of its own: every multibody link costs a term of the mass
+    // matrix and of its Jacobians each step (docs/arm.md), and a fixed joint of a reduced-
+    // coordinate multibody is exactly such a merge.
+    let mut owner: Vec<usize> = (0..robot.links.len()).collect();
+    let mut frame_in_owner = vec![Isometry3::identity(); robot.links.len()];
+    for j in &robot.joints {
+        if j.kind == JointKind::Fixed {
+            owner[j.child] = owner[j.parent];
+            frame_in_owner[j.child] = frame_in_owner[j.parent] * j.origin;
+        }
+    }
+    let mass_of = |l: usize| {
+        let m = &robot.links[l].mass;
+        MassProperties::with_inertia_matrix(to_vec(&m.com), m.mass, to_mat(&m.inertia))
+            .transform_by(&to_pose(&frame_in_owner[l]))
+    };
+    let mut link_body: Vec<Option<RigidBodyHandle>> = vec![None; robot.links.len()];
+    for i in (0..robot.links.len()).filter(|i| owner[*i] == *i) {
         let builder = if i == robot.root {
             RigidBodyBuilder::fixed()
         } else {
             RigidBodyBuilder::dynamic()
         };
-        let mp = MassProperties::with_inertia_matrix(
-            to_vec(&link.mass.com),
-            link.mass.mass,
-            to_mat(&link.mass.inertia),
-        );
+        let mut mp = mass_of(i);
+        for l in (0..robot.links.len()).filter(|l| *l != i && owner[*l] == i) {
+            mp += mass_of(l);
+        }
         let body = bodies.insert(
             builder
                 .pose(to_pose(&poses[i]))
                 .additional_mass_properties(mp)
                 .can_sleep(false),
         );
+        link_body[i] = Some(body);
+    }
+    let link_body: Vec<RigidBodyHandle> = (0..robot.links.len())
+        .map(|l| link_body[owner[l]].expect("every owner has a body"))
+        .collect();
+    for (i, link) in robot.links.iter().enumerate() {
+        let body = link_body[i];
         let is_finger = fingers.contains(&i);
         let (member, filter) = if is_finger {
             (FINGERS, ROCK | TABLE)
@@ -258,7 +287,7 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
             };
             colliders.insert_with_parent(
                 shape
-                    .position(to_pose(&c.origin))
+                    .position(to_pose(&(frame_in_owner[i] * c.origin)))
                     .density(0.0)
                     .friction(if is_finger { 1.0 } else { 0.5 })
                     .collision_groups(InteractionGroups::new(
@@ -270,17 +299,19 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
                 &mut bodies,
             );
         }
-        link_body.push(body);
     }
     let mut handles = Vec::new();
     for (k, j) in robot.joints.iter().enumerate() {
+        if j.kind == JointKind::Fixed {
+            continue; // merged above
+        }
         // joint frame: X along the URDF axis (child coordinates)
         let r_axis =
             UnitQuaternion::rotation_between(&Vector3::x(), &j.axis).unwrap_or_else(|| {
                 UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
             });
         let frame2 = Isometry3::from_parts(nalgebra::Translation3::identity(), r_axis);
-        let frame1 = j.origin * frame2;
+        let frame1 = frame_in_owner[j.parent] * j.origin * frame2;
         let locked = match j.kind {
             JointKind::Revolute => JointAxesMask::LOCKED_REVOLUTE_AXES,
             JointKind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
@@ -402,6 +433,7 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
         ccd: CCDSolver::new(),
         pipeline: PhysicsPipeline::new(),
         link_body,
+        frame_in_body: frame_in_owner,
         joints,
         rock,
         rock_collider,
@@ -416,6 +448,7 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
             rate: 0.0,
             slides: 0,
         },
+        subtrees: std::array::from_fn(|i| subtree(robot, robot.joints[joint_index(arm, i)].child)),
     };
     let mut all = [0.0; 9];
     all[..7].copy_from_slice(q0);
@@ -539,7 +572,7 @@ impl World {
     /// World poses of the links of the arm model (for the grasp frame and gravity
     /// compensation), as rapier has them.
     pub fn link_pose(&self, link: usize) -> Isometry3<f64> {
-        from_pose(self.bodies[self.link_body[link]].position())
+        from_pose(self.bodies[self.link_body[link]].position()) * self.frame_in_body[link]
     }
 
     pub fn link_velocity(&self, link: usize, point: &Vector3<f64>) -> Vector3<f64> {
@@ -557,10 +590,8 @@ impl World {
         rock_torque: &Vector3<f64>,
     ) {
         let (q, qd) = self.coordinates();
-        let mut q7 = [0.0; 7];
-        q7.copy_from_slice(&q[..7]);
         let gravity = if servo.gravity_compensation {
-            self.gravity_torques(arm, &q7, [q[7], q[8]])
+            self.gravity_torques_now(arm)
         } else {
             [0.0; 9]
         };
@@ -660,17 +691,12 @@ impl World {
         let poses = arm.link_poses(q, fingers);
         let mut out = [0.0; 9];
         for (i, out_i) in out.iter_mut().enumerate() {
-            let jidx = if i < 7 {
-                arm.arm_joints[i]
-            } else {
-                arm.finger_joints[i - 7]
-            };
-            let j = &robot.joints[jidx];
+            let j = &robot.joints[joint_index(arm, i)];
             let frame = poses[j.child];
             let axis = frame.rotation * j.axis.into_inner();
             let origin = frame.translation.vector;
             let mut total = 0.0;
-            for l in subtree(robot, j.child) {
+            for &l in &self.subtrees[i] {
                 let link = &robot.links[l];
                 let com = poses[l] * nalgebra::Point3::from(link.mass.com);
                 let dcom = match j.kind {
@@ -680,6 +706,32 @@ impl World {
                 total += link.mass.mass * self.gravity.dot(&dcom);
             }
             *out_i = -total;
+        }
+        out
+    }
+
+    /// [`World::gravity_torques`] at the world's posture, from rapier's own link poses (no
+    /// forward kinematics, no allocation: it runs every physics step).
+    pub(crate) fn gravity_torques_now(&self, arm: &Arm) -> [f64; 9] {
+        let robot = &arm.robot;
+        let mut out = [0.0; 9];
+        for (i, out_i) in out.iter_mut().enumerate() {
+            let j = &robot.joints[joint_index(arm, i)];
+            let frame = from_pose(self.bodies[self.link_body[j.child]].position());
+            let axis = frame.rotation * j.axis.into_inner();
+            let (mut mass, mut moment) = (0.0, Vector3::zeros());
+            for &l in &self.subtrees[i] {
+                // (rapier's world centre of mass is only refreshed inside its step)
+                let link = &robot.links[l];
+                let pose = self.link_pose(l);
+                mass += link.mass.mass;
+                moment += link.mass.mass * (pose * nalgebra::Point3::from(link.mass.com)).coords;
+            }
+            let dcom = match j.kind {
+                JointKind::Revolute => axis.cross(&(moment - mass * frame.translation.vector)),
+                _ => mass * axis,
+            };
+            *out_i = -self.gravity.dot(&dcom);
         }
         out
     }
@@ -917,6 +969,15 @@ impl PhysicsHooks for GraspFriction {
             let v_rock = -e_t * rate;
             c.tangent_velocity = to_vec(&if rock_second { v_rock } else { -v_rock });
         }
+    }
+}
+
+/// The `models` joint of the world's joint `i` (seven arm joints, then the two fingers).
+fn joint_index(arm: &Arm, i: usize) -> usize {
+    if i < 7 {
+        arm.arm_joints[i]
+    } else {
+        arm.finger_joints[i - 7]
     }
 }
 
