@@ -59,7 +59,6 @@ fn main() {
         pgs_iterations: args.pgs,
         contact_frequency: args.contact_frequency,
         anchored_friction: !args.velocity_friction,
-        ..Physics::default()
     };
     if args.describe {
         let servo = Servo::default();
