@@ -282,13 +282,19 @@ impl Runner<'_> {
             }
             let src = &self.sys.components[c.from.component].instance;
             let dst = &self.sys.components[c.to.component].instance;
+            let (from, to) = ([c.from.vr], [c.to.vr]);
             let r = match c.from.ty {
-                VarType::Integer => src
-                    .get_integer(&[c.from.vr])
-                    .and_then(|x| dst.set_integer(&[c.to.vr], &x)),
-                VarType::Boolean => src
-                    .get_boolean(&[c.from.vr])
-                    .and_then(|x| dst.set_boolean(&[c.to.vr], &x)),
+                VarType::Integer => {
+                    let mut x = [0];
+                    src.get_integer_into(&from, &mut x)
+                        .and_then(|_| dst.set_integer(&to, &x))
+                }
+                VarType::Boolean => {
+                    let mut x = [false];
+                    src.get_boolean_into(&from, &mut x)
+                        .and_then(|_| dst.set_boolean(&to, &x))
+                }
+                // strings are copied (rare; no string travels every step in this project)
                 VarType::String => src.get_string(&[c.from.vr]).and_then(|x| {
                     let r: Vec<&str> = x.iter().map(String::as_str).collect();
                     dst.set_string(&[c.to.vr], &r)
@@ -300,15 +306,13 @@ impl Runner<'_> {
         Ok(())
     }
 
-    fn other_values(&self) -> Vec<f64> {
-        self.p
-            .other
-            .iter()
-            .map(|&ci| {
-                let c = &self.sys.connections[ci];
-                self.sys.get_f64(&c.from).unwrap_or(f64::NAN)
-            })
-            .collect()
+    /// The non-real connected outputs into `out` (cleared first), for event detection.
+    fn other_values(&self, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend(self.p.other.iter().map(|&ci| {
+            let c = &self.sys.connections[ci];
+            self.sys.get_f64(&c.from).unwrap_or(f64::NAN)
+        }));
     }
 
     fn step_component(&mut self, c: usize, t: f64, h: f64) -> Result<(), StepFailure> {
@@ -471,6 +475,10 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
             }
         };
         let mut step_index: u64 = 0;
+        // adaptive stepping's buffers, reused from step to step
+        let mut states: Vec<FmuState<'_>> = Vec::with_capacity(sys.components.len());
+        let mut before: Vec<f64> = Vec::with_capacity(r.slots.len());
+        let (mut other_before, mut other_after) = (Vec::new(), Vec::new());
         while t < settings.stop - eps {
             let Some((hmin, hmax, rtol, atol)) = adaptive else {
                 // fixed: t_k = start + k h, without accumulating rounding
@@ -487,24 +495,23 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
                 continue;
             };
             let hk = h.min(settings.stop - t);
-            let states: Vec<FmuState<'_>> = sys
-                .components
-                .iter()
-                .enumerate()
-                .map(|(i, c)| {
+            states.clear(); // frees the previous step's FMU states
+            for (i, c) in sys.components.iter().enumerate() {
+                states.push(
                     c.instance
                         .get_state()
-                        .map_err(|e| r.fail(t, i, e.to_string()))
-                })
-                .collect::<Result<_, _>>()?;
-            let before = r.slots.clone();
-            let other_before = r.other_values();
+                        .map_err(|e| r.fail(t, i, e.to_string()))?,
+                );
+            }
+            before.clone_from(&r.slots);
+            r.other_values(&mut other_before);
             r.step(settings.coupling, &order, t, hk)?;
             let mut err = 0.0f64;
             for (a, b) in before.iter().zip(&r.slots) {
                 err = err.max((b - a).abs() / (atol + rtol * a.abs().max(b.abs())));
             }
-            let event = other_before != r.other_values();
+            r.other_values(&mut other_after);
+            let event = other_before != other_after;
             if event && hk > hmin * (1.0 + 1e-9) {
                 err = f64::INFINITY;
             }
@@ -528,7 +535,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
                         .set_state(s)
                         .map_err(|e| r.fail(t, i, format!("rollback: {e}")))?;
                 }
-                r.slots = before;
+                r.slots.clone_from(&before);
                 let shrink = if err.is_finite() {
                     (0.9 / err).clamp(0.1, 0.5)
                 } else {

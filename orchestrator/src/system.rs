@@ -420,10 +420,25 @@ impl System {
     /// Reads one variable as f64 (Booleans as 0/1), for recording and end conditions.
     pub fn get_f64(&self, var: &VarRef) -> Result<f64, ImportError> {
         let inst = &self.components[var.component].instance;
+        // one value through a stack slot: this runs every step for end conditions and
+        // recorded integers and booleans
+        let vr = [var.vr];
         Ok(match var.ty {
-            VarType::Real => inst.get_real(&[var.vr])?[0],
-            VarType::Integer => inst.get_integer(&[var.vr])?[0] as f64,
-            VarType::Boolean => inst.get_boolean(&[var.vr])?[0] as i32 as f64,
+            VarType::Real => {
+                let mut x = [0.0];
+                inst.get_real_into(&vr, &mut x)?;
+                x[0]
+            }
+            VarType::Integer => {
+                let mut x = [0];
+                inst.get_integer_into(&vr, &mut x)?;
+                x[0] as f64
+            }
+            VarType::Boolean => {
+                let mut x = [false];
+                inst.get_boolean_into(&vr, &mut x)?;
+                x[0] as i32 as f64
+            }
             VarType::String => f64::NAN,
         })
     }

@@ -51,6 +51,9 @@ pub enum ImportError {
     },
 }
 
+/// Booleans converted to and from the C type per call of fmi2Get/SetBoolean, on the stack.
+pub const BOOLEAN_CHUNK: usize = 32;
+
 fn log_suffix(log: &[String]) -> String {
     if log.is_empty() {
         String::new()
@@ -636,24 +639,12 @@ impl Instance {
 
     pub fn get_real(&self, vrs: &[u32]) -> Result<Vec<f64>, ImportError> {
         let mut out = vec![0.0; vrs.len()];
-        // SAFETY: arrays of len vrs.len().
-        let s =
-            unsafe { (self.api.fmi2GetReal)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
-        self.check("fmi2GetReal", s).map(|_| out)
+        self.get_real_into(vrs, &mut out).map(|_| out)
     }
 
     /// fmi2GetReal into `out` (no allocation; for masters that read every step).
     pub fn get_real_into(&self, vrs: &[u32], out: &mut [f64]) -> Result<(), ImportError> {
-        if out.len() != vrs.len() {
-            return Err(self.arg(
-                "fmi2GetReal",
-                format!(
-                    "{} value references but room for {} values",
-                    vrs.len(),
-                    out.len()
-                ),
-            ));
-        }
+        self.same_len("fmi2GetReal", vrs.len(), out.len())?;
         // SAFETY: arrays of len vrs.len().
         let s =
             unsafe { (self.api.fmi2GetReal)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
@@ -662,19 +653,39 @@ impl Instance {
 
     pub fn get_integer(&self, vrs: &[u32]) -> Result<Vec<i32>, ImportError> {
         let mut out = vec![0; vrs.len()];
+        self.get_integer_into(vrs, &mut out).map(|_| out)
+    }
+
+    /// fmi2GetInteger into `out` (no allocation).
+    pub fn get_integer_into(&self, vrs: &[u32], out: &mut [i32]) -> Result<(), ImportError> {
+        self.same_len("fmi2GetInteger", vrs.len(), out.len())?;
         // SAFETY: arrays of len vrs.len().
         let s =
             unsafe { (self.api.fmi2GetInteger)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
-        self.check("fmi2GetInteger", s).map(|_| out)
+        self.check("fmi2GetInteger", s).map(drop)
     }
 
     pub fn get_boolean(&self, vrs: &[u32]) -> Result<Vec<bool>, ImportError> {
-        let mut out = vec![0; vrs.len()];
-        // SAFETY: arrays of len vrs.len().
-        let s =
-            unsafe { (self.api.fmi2GetBoolean)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
-        self.check("fmi2GetBoolean", s)
-            .map(|_| out.into_iter().map(|b| b != fmi2False).collect())
+        let mut out = vec![false; vrs.len()];
+        self.get_boolean_into(vrs, &mut out).map(|_| out)
+    }
+
+    /// fmi2GetBoolean into `out` (no allocation: the C booleans go through a buffer on the
+    /// stack, [`BOOLEAN_CHUNK`] at a time).
+    pub fn get_boolean_into(&self, vrs: &[u32], out: &mut [bool]) -> Result<(), ImportError> {
+        self.same_len("fmi2GetBoolean", vrs.len(), out.len())?;
+        let mut buf = [fmi2False; BOOLEAN_CHUNK];
+        for (vrs, out) in vrs.chunks(BOOLEAN_CHUNK).zip(out.chunks_mut(BOOLEAN_CHUNK)) {
+            // SAFETY: vrs.len() <= BOOLEAN_CHUNK values into buf.
+            let s = unsafe {
+                (self.api.fmi2GetBoolean)(self.c, vrs.as_ptr(), vrs.len(), buf.as_mut_ptr())
+            };
+            self.check("fmi2GetBoolean", s)?;
+            for (o, b) in out.iter_mut().zip(&buf) {
+                *o = *b != fmi2False;
+            }
+        }
+        Ok(())
     }
 
     pub fn get_string(&self, vrs: &[u32]) -> Result<Vec<String>, ImportError> {
@@ -696,6 +707,7 @@ impl Instance {
             .collect())
     }
 
+    /// Value references and values must pair up (checked before any call into the FMU).
     fn same_len(&self, f: &'static str, a: usize, b: usize) -> Result<(), ImportError> {
         if a == b {
             Ok(())
@@ -719,12 +731,20 @@ impl Instance {
         self.check("fmi2SetInteger", s).map(drop)
     }
 
+    /// fmi2SetBoolean (no allocation: [`BOOLEAN_CHUNK`] values at a time through the stack).
     pub fn set_boolean(&self, vrs: &[u32], values: &[bool]) -> Result<(), ImportError> {
         self.same_len("fmi2SetBoolean", vrs.len(), values.len())?;
-        let v: Vec<fmi2Boolean> = values.iter().map(|b| *b as fmi2Boolean).collect();
-        // SAFETY: arrays of equal length.
-        let s = unsafe { (self.api.fmi2SetBoolean)(self.c, vrs.as_ptr(), vrs.len(), v.as_ptr()) };
-        self.check("fmi2SetBoolean", s).map(drop)
+        let mut buf = [fmi2False; BOOLEAN_CHUNK];
+        for (vrs, values) in vrs.chunks(BOOLEAN_CHUNK).zip(values.chunks(BOOLEAN_CHUNK)) {
+            for (b, v) in buf.iter_mut().zip(values) {
+                *b = *v as fmi2Boolean;
+            }
+            // SAFETY: vrs.len() <= BOOLEAN_CHUNK values from buf.
+            let s =
+                unsafe { (self.api.fmi2SetBoolean)(self.c, vrs.as_ptr(), vrs.len(), buf.as_ptr()) };
+            self.check("fmi2SetBoolean", s)?;
+        }
+        Ok(())
     }
 
     pub fn set_string(&self, vrs: &[u32], values: &[&str]) -> Result<(), ImportError> {

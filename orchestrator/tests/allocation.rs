@@ -1,0 +1,89 @@
+//! The master's hot path does not allocate: the default scenario (three FMUs; reals,
+//! integers and booleans exchanged, integers and booleans recorded, two end conditions read
+//! every step) counted by a global allocator between two points of one run. The FMUs'
+//! own allocations do not pass through it (each cdylib has its own allocator), only the
+//! master's and the importer's. Needs `scripts/build-fmus.sh`.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use orchestrator::run;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+// SAFETY: forwards to the system allocator; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: the caller's contract is System's.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: as above.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: as above.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations by the host between simulated times 0.5 s and 2 s of the default scenario
+/// (the approach phase), and the steps taken in between.
+fn allocations_in_the_approach(adaptive: bool) -> (u64, u64) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let ssp = root.join("target/ssp/rockskip.ssp");
+    assert!(
+        ssp.is_file(),
+        "{} missing: run scripts/build-fmus.sh",
+        ssp.display()
+    );
+    let mut job = run::job(&root.join("scenarios/default.toml"), &[]).unwrap();
+    if adaptive {
+        let step = &mut job.scenario.as_mut().expect("a scenario").step;
+        step.mode = Some("adaptive".into());
+        step.min = Some(1e-4);
+        step.max = Some(1e-3);
+    }
+    let (from, to) = (0.5, 2.0);
+    let (mut at_from, mut at_to) = (None, None);
+    let mut steps = 0u64;
+    run::execute(&job, Some(2.5), None, &[], |t| {
+        if t >= from && at_from.is_none() {
+            at_from = Some(ALLOCATIONS.load(Ordering::Relaxed));
+        }
+        if at_from.is_some() && at_to.is_none() {
+            steps += 1;
+        }
+        if t >= to && at_to.is_none() {
+            at_to = Some(ALLOCATIONS.load(Ordering::Relaxed));
+        }
+    })
+    .unwrap();
+    (at_to.unwrap() - at_from.unwrap(), steps)
+}
+
+#[test]
+fn neither_fixed_nor_adaptive_stepping_allocates_per_step() {
+    for adaptive in [false, true] {
+        let (n, steps) = allocations_in_the_approach(adaptive);
+        println!(
+            "adaptive {adaptive}: {n} allocations in {steps} steps ({:.4} per step)",
+            n as f64 / steps as f64
+        );
+        // the record's columns grow by doubling: a handful of reallocations over the stretch
+        assert!(
+            n <= 16,
+            "adaptive {adaptive}: {n} allocations in {steps} steps"
+        );
+    }
+}
