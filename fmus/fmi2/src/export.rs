@@ -303,17 +303,6 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
-    fn set_values(&mut self, ty: &str, items: Vec<(u32, Value)>) -> Result<fmi2Status, Refusal> {
-        for (vr, value) in &items {
-            self.check_value(*vr, ty, value)?;
-        }
-        for (vr, value) in items {
-            self.values.put(vr, value);
-        }
-        self.outputs_stale = true;
-        Ok(fmi2OK)
-    }
-
     fn get_values(&mut self, ty: &str, vrs: &[u32]) -> Result<Vec<Value>, Refusal> {
         self.refresh_outputs()?;
         vrs.iter()
@@ -714,12 +703,14 @@ macro_rules! getter {
                 with_instance::<M>(c, $c_name, allowed::GET, |inst| {
                     let vrs = c_slice(vr, n, "vr")?;
                     let out = c_slice_mut(out, n, "value")?;
-                    let values = inst.get_values($ty, vrs)?;
-                    for (o, v) in out.iter_mut().zip(values) {
-                        let Value::$variant(x) = v else {
+                    // straight from the store into the host's array: no allocation per call
+                    inst.refresh_outputs()?;
+                    for (o, vr) in out.iter_mut().zip(vrs) {
+                        inst.variable(*vr, $ty)?;
+                        let Value::$variant(x) = inst.values.get(*vr) else {
                             return refuse("internal: stored value has the wrong type");
                         };
-                        *o = $conv(x);
+                        *o = $conv(*x);
                     }
                     Ok(fmi2OK)
                 })
@@ -742,12 +733,16 @@ macro_rules! setter {
                 with_instance::<M>(c, $c_name, allowed::SET, |inst| {
                     let vrs = c_slice(vr, n, "vr")?;
                     let vals = c_slice(value, n, "value")?;
-                    let items = vrs
-                        .iter()
-                        .zip(vals)
-                        .map(|(r, v)| Ok((*r, $conv(*v)?)))
-                        .collect::<Result<Vec<_>, Refusal>>()?;
-                    inst.set_values($ty, items)
+                    // all values checked before any is stored (a refused call changes
+                    // nothing), without collecting them: no allocation per call for numbers
+                    for (r, v) in vrs.iter().zip(vals) {
+                        inst.check_value(*r, $ty, &$conv(*v)?)?;
+                    }
+                    for (r, v) in vrs.iter().zip(vals) {
+                        inst.values.put(*r, $conv(*v)?);
+                    }
+                    inst.outputs_stale = true;
+                    Ok(fmi2OK)
                 })
             }
         }
