@@ -55,7 +55,7 @@ fn main() {
     println!(
         "arm FMU physics benchmark (iiwa7 + WSG 50 holding the rock, {iterations} solver iteration(s))"
     );
-    for dt in [DEFAULT_PHYSICS_STEP, 1e-3] {
+    for dt in [DEFAULT_PHYSICS_STEP, 2.5e-4] {
         let (wall, n, held) = held_second(&arm, &scene, dt);
         println!(
             "  physics step {:>7.2} ms: {:.3} s wall per simulated second (real-time factor {:.1}), {:.1} us per step, rock held: {held}",
