@@ -346,8 +346,12 @@ pub fn load(path: &Path) -> Result<Loaded, SspError> {
     let mut zip =
         zip::ZipArchive::new(file).map_err(|e| err(path, format!("not an SSP archive: {e}")))?;
     let dir = tempfile::tempdir().map_err(|e| err(path, e.to_string()))?;
-    zip.extract(dir.path())
-        .map_err(|e| err(path, format!("cannot unpack: {e}")))?;
+    fmi2::import::unpack(
+        &mut zip,
+        dir.path(),
+        &fmi2::import::UnpackLimits::from_env(),
+    )
+    .map_err(|e| err(path, format!("cannot unpack: {e}")))?;
     let ssd = dir.path().join("SystemStructure.ssd");
     if !ssd.is_file() {
         return Err(err(path, "no SystemStructure.ssd in the archive"));

@@ -59,6 +59,20 @@ pub mod vr {
     pub const WIDTH0: u32 = 129;
 }
 
+/// Declared range of `q0[i]` (rad): the narrower of the iiwa7's and the iiwa14's joint ranges
+/// (they differ in the sixth digit; a test checks this against both URDFs), so that a host
+/// sampling inside the declared range is not refused at initialisation. With `limits` off
+/// the joints have no stops, but q0 stays in the published range.
+pub const Q0_RANGE: [f64; 7] = [
+    2.96705972839,
+    2.09439510239,
+    2.96705972839,
+    2.09439510239,
+    2.96705972839,
+    2.09439510239,
+    3.05432619099,
+];
+
 pub const DEFAULT_ROCK_P0: [f64; 3] = [0.0, -0.55, 0.2575];
 pub const DEFAULT_WIDTH0: f64 = 0.08;
 pub use crate::world::DEFAULT_PHYSICS_STEP;
@@ -210,7 +224,7 @@ pub fn info() -> ModelInfo {
         .doc("Table height (the paper: 0.25 m)");
     m.real_array(Q0, "q0", 7, Parameter, "rad", |i, v| {
         v.start(DEFAULT_Q0[i])
-            .range(-3.1, 3.1)
+            .range(-Q0_RANGE[i], Q0_RANGE[i])
             .doc("Initial joint positions (set q_cmd to the same values to hold them)");
     });
     m.real_array(ROCK_P0, "rock.p0", 3, Parameter, "m", |i, v| {
@@ -468,6 +482,40 @@ impl Model for ArmFmu {
         Ok(())
     }
 
+    fn check_state(&self) -> Result<(), String> {
+        let finite = |xs: &[f64]| xs.iter().all(|x| x.is_finite());
+        if !(self.physics_step.is_finite() && (1e-5..=0.01).contains(&self.physics_step)) {
+            return Err(format!(
+                "physics step {} s outside [1e-5, 0.01] s",
+                self.physics_step
+            ));
+        }
+        let ok = match &self.sim {
+            Sim::None => true,
+            Sim::Full { world, .. } => {
+                let (p, q, v, w) = world.rock_state();
+                let (q9, qd9) = world.coordinates();
+                finite(p.as_slice())
+                    && finite(q.coords.as_slice())
+                    && finite(v.as_slice())
+                    && finite(w.as_slice())
+                    && finite(&q9)
+                    && finite(&qd9)
+            }
+            Sim::RockOnly { rock, .. } => {
+                finite(rock.p.as_slice())
+                    && finite(rock.q.coords.as_slice())
+                    && finite(rock.v.as_slice())
+                    && finite(rock.w.as_slice())
+            }
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err("the arm's or the rock's state is not finite".into())
+        }
+    }
+
     fn do_step(
         &mut self,
         v: &mut Values,
@@ -476,7 +524,7 @@ impl Model for ArmFmu {
         _log: &mut dyn EventLog,
     ) -> Result<(), ModelError> {
         use vr::*;
-        let n = (h / self.physics_step - 1e-9).ceil().max(1.0) as usize;
+        let n = fmi2::model::internal_steps(h, self.physics_step, "physics steps")?;
         let dt = h / n as f64;
         let f = Vector3::from(v.reals::<3>(F_EXT));
         let tau = Vector3::from(v.reals::<3>(TAU_EXT));
@@ -511,6 +559,28 @@ impl Model for ArmFmu {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_declared_q0_range_is_inside_both_arms_joint_ranges() {
+        let scene = Scene::load(models::data_dir()).unwrap();
+        for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
+            let arm = Arm::load(&scene, Some(model)).unwrap();
+            for (i, l) in arm.arm_limits().iter().enumerate() {
+                assert!(
+                    -Q0_RANGE[i] >= l.lower && Q0_RANGE[i] <= l.upper,
+                    "{model:?} joint {}: [{}, {}] vs +-{}",
+                    i + 1,
+                    l.lower,
+                    l.upper,
+                    Q0_RANGE[i]
+                );
+                assert!(
+                    l.upper - Q0_RANGE[i] < 1e-5,
+                    "as wide as the narrower arm's"
+                );
+            }
+        }
+    }
 
     #[test]
     fn table_defaults_match_the_shipped_scene() {

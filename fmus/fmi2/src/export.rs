@@ -94,8 +94,117 @@ pub mod allowed {
 }
 
 const MAGIC: u64 = 0x534b_4950_464d_5532; // "SKIPFMU2"
+
+/// The tag every live instance of model `M` carries in its first word: derived from the
+/// model's type (its `TypeId`, which differs between models and between builds of different
+/// crate versions) and the instance's size, so that one FMU's instance handed to another
+/// FMU's functions is refused instead of read with the wrong layout. Never 0 (a freed
+/// instance's tag).
+fn tag<M: Model>() -> u64 {
+    use std::hash::{Hash, Hasher};
+    /// FNV-1a over what TypeId feeds it (no allocation, a few nanoseconds).
+    struct Fnv(u64);
+    impl Hasher for Fnv {
+        fn finish(&self) -> u64 {
+            self.0
+        }
+        fn write(&mut self, bytes: &[u8]) {
+            for b in bytes {
+                self.0 = (self.0 ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    let mut h = Fnv(MAGIC);
+    std::any::TypeId::of::<M>().hash(&mut h);
+    (std::mem::size_of::<Instance<M>>() as u64).hash(&mut h);
+    h.finish().max(1)
+}
+
+/// The instances with a call in progress on this thread, innermost last: a callback that
+/// calls back into the same instance is refused (and reported by the outer call), and one
+/// that frees it has the free deferred until the outer call returns.
+mod active {
+    use std::cell::RefCell;
+
+    struct Call {
+        instance: usize,
+        reentered: Option<&'static str>,
+        free: bool,
+    }
+
+    thread_local! {
+        static CALLS: RefCell<Vec<Call>> = const { RefCell::new(Vec::new()) };
+    }
+
+    /// Starts a call on `instance`; `Err` if one is already in progress (re-entry), which
+    /// is recorded for the outer call to report.
+    pub fn enter(instance: usize) -> Result<(), ()> {
+        CALLS.with_borrow_mut(|calls| {
+            if let Some(c) = calls.iter_mut().find(|c| c.instance == instance) {
+                c.reentered.get_or_insert("a function");
+                return Err(());
+            }
+            calls.push(Call {
+                instance,
+                reentered: None,
+                free: false,
+            });
+            Ok(())
+        })
+    }
+
+    /// Names the re-entering function (after [`enter`] refused it).
+    pub fn note_reentry(instance: usize, function: &'static str) {
+        CALLS.with_borrow_mut(|calls| {
+            if let Some(c) = calls.iter_mut().find(|c| c.instance == instance) {
+                c.reentered = Some(function);
+            }
+        })
+    }
+
+    /// Ends the call: (the function that re-entered, if one did; whether a free was asked).
+    pub fn leave(instance: usize) -> (Option<&'static str>, bool) {
+        CALLS.with_borrow_mut(
+            |calls| match calls.iter().rposition(|c| c.instance == instance) {
+                Some(i) => {
+                    let c = calls.remove(i);
+                    (c.reentered, c.free)
+                }
+                None => (None, false),
+            },
+        )
+    }
+
+    /// fmi2FreeInstance while a call on `instance` is in progress: deferred (true) or not.
+    pub fn defer_free(instance: usize) -> bool {
+        CALLS.with_borrow_mut(
+            |calls| match calls.iter_mut().find(|c| c.instance == instance) {
+                Some(c) => {
+                    c.free = true;
+                    c.reentered.get_or_insert("fmi2FreeInstance");
+                    true
+                }
+                None => false,
+            },
+        )
+    }
+}
 const STATE_MAGIC: u64 = 0x534b_4950_5354_4154; // "SKIPSTAT"
-const STATE_HEADER: &[u8] = b"skipsim-fmi2-state-v1\0";
+
+/// The tag of model `M`'s saved states (fmi2GetFMUstate), distinct from its instances' and
+/// from other models' states.
+fn state_tag<M: Model>() -> u64 {
+    (tag::<M>() ^ STATE_MAGIC).max(1)
+}
+const STATE_HEADER: &[u8] = b"skipsim-fmi2-state-v2\0";
+
+/// FNV-1a, 64 bits: the serialized state's checksum (against corruption, not forgery; the
+/// restored values are range-checked as well).
+fn checksum(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
 
 /// The host's logger and the instance's logging switches.
 pub struct Logger {
@@ -172,7 +281,9 @@ fn refuse<T>(message: impl Into<String>) -> Result<T, Refusal> {
     })
 }
 
-/// One instance: what fmi2Component points to.
+/// One instance: what fmi2Component points to. `repr(C)` keeps the tag the first word
+/// whatever the model.
+#[repr(C)]
 pub struct Instance<M: Model> {
     magic: u64,
     logger: Logger,
@@ -198,6 +309,7 @@ struct Snapshot<M> {
     outputs_stale: bool,
 }
 
+#[repr(C)]
 struct StateBox<M> {
     magic: u64,
     snap: Snapshot<M>,
@@ -258,49 +370,7 @@ impl<M: Model> Instance<M> {
     fn check_value(&self, vr: u32, ty: &str, value: &Value) -> Result<(), Refusal> {
         let v = self.variable(vr, ty)?;
         v.settable_in(self.mode).or_else(refuse)?;
-        match (&v.kind, value) {
-            (Kind::Real { min, max, unit, .. }, Value::Real(x)) => {
-                if !x.is_finite() {
-                    return refuse(format!("`{}` = {x} refused: not a finite number", v.name));
-                }
-                if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) {
-                    return refuse(format!(
-                        "`{}` = {x} {unit} refused: outside its range [{}, {}] {unit}",
-                        v.name,
-                        min.map_or("-inf".into(), |m| m.to_string()),
-                        max.map_or("inf".into(), |m| m.to_string()),
-                    ));
-                }
-            }
-            (Kind::Integer { min, max, .. }, Value::Integer(x))
-                if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) =>
-            {
-                return refuse(format!(
-                    "`{}` = {x} refused: outside its range [{}, {}]",
-                    v.name,
-                    min.map_or("-inf".into(), |m| m.to_string()),
-                    max.map_or("inf".into(), |m| m.to_string()),
-                ));
-            }
-            (Kind::Enumeration { type_name, .. }, Value::Integer(x)) => {
-                let t = self.info.enum_type_of(v).expect("checked by finish()");
-                if t.name_of(*x).is_none() {
-                    let items: Vec<String> = t
-                        .items
-                        .iter()
-                        .enumerate()
-                        .map(|(i, (n, _))| format!("{} = {n}", i + 1))
-                        .collect();
-                    return refuse(format!(
-                        "`{}` = {x} refused: not an item of {type_name} ({})",
-                        v.name,
-                        items.join(", ")
-                    ));
-                }
-            }
-            _ => {}
-        }
-        Ok(())
+        check_range(&self.info, v, value)
     }
 
     fn get_values(&mut self, ty: &str, vrs: &[u32]) -> Result<Vec<Value>, Refusal> {
@@ -314,6 +384,103 @@ impl<M: Model> Instance<M> {
     }
 }
 
+/// A value against its variable's declared range (finite reals, integer bounds, enumeration
+/// items), as set and as restored from a state.
+fn check_range(info: &ModelInfo, v: &crate::model::Variable, value: &Value) -> Result<(), Refusal> {
+    match (&v.kind, value) {
+        (Kind::Real { min, max, unit, .. }, Value::Real(x)) => {
+            if !x.is_finite() {
+                return refuse(format!("`{}` = {x} refused: not a finite number", v.name));
+            }
+            if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) {
+                return refuse(format!(
+                    "`{}` = {x} {unit} refused: outside its range [{}, {}] {unit}",
+                    v.name,
+                    min.map_or("-inf".into(), |m| m.to_string()),
+                    max.map_or("inf".into(), |m| m.to_string()),
+                ));
+            }
+        }
+        (Kind::Integer { min, max, .. }, Value::Integer(x))
+            if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) =>
+        {
+            return refuse(format!(
+                "`{}` = {x} refused: outside its range [{}, {}]",
+                v.name,
+                min.map_or("-inf".into(), |m| m.to_string()),
+                max.map_or("inf".into(), |m| m.to_string()),
+            ));
+        }
+        (Kind::Enumeration { type_name, .. }, Value::Integer(x)) => {
+            let t = info.enum_type_of(v).expect("checked by finish()");
+            if t.name_of(*x).is_none() {
+                let items: Vec<String> = t
+                    .items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (n, _))| format!("{} = {n}", i + 1))
+                    .collect();
+                return refuse(format!(
+                    "`{}` = {x} refused: not an item of {type_name} ({})",
+                    v.name,
+                    items.join(", ")
+                ));
+            }
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// A snapshot decoded from bytes, checked like a fresh initialisation before it may replace
+/// the instance's state: a restorable mode, finite times, every parameter and input present
+/// with its variable's type and inside its declared range, and the model's own invariants.
+/// Outputs are recomputed after a restore, so they are not checked here.
+fn verify_snapshot<M: Model>(info: &ModelInfo, snap: &Snapshot<M>) -> Result<(), Refusal> {
+    if !allowed::GET_STATE.contains(&snap.mode) {
+        return refuse(format!(
+            "the state's mode {} cannot be restored",
+            snap.mode.name()
+        ));
+    }
+    if !snap.time.is_finite() || snap.stop_time.is_some_and(|t| !t.is_finite()) {
+        return refuse("the state's time is not a finite number");
+    }
+    for v in &info.variables {
+        if !matches!(
+            v.causality,
+            crate::model::Causality::Parameter | crate::model::Causality::Input
+        ) {
+            continue;
+        }
+        let value = snap.values.get(v.vr);
+        let type_ok = matches!(
+            (&v.kind, value),
+            (Kind::Real { .. }, Value::Real(_))
+                | (
+                    Kind::Integer { .. } | Kind::Enumeration { .. },
+                    Value::Integer(_)
+                )
+                | (Kind::Boolean { .. }, Value::Boolean(_))
+                | (Kind::String { .. }, Value::String(_))
+        );
+        if !type_ok {
+            return refuse(format!(
+                "the state's value of `{}` is not a {}",
+                v.name,
+                v.kind.type_name()
+            ));
+        }
+        check_range(info, v, value).map_err(|r| Refusal {
+            status: r.status,
+            message: format!("the state is refused: {}", r.message),
+        })?;
+    }
+    snap.model
+        .check_state()
+        .or_else(|e| refuse(format!("the state is refused: {e}")))
+}
+
 /// Runs `body` on the instance behind `c` if `function` is allowed in its state, catching
 /// panics and logging refusals.
 ///
@@ -321,7 +488,7 @@ impl<M: Model> Instance<M> {
 /// `c` must be null or a pointer returned by [`instantiate`] for the same `M` and not freed.
 unsafe fn with_instance<M: Model>(
     c: fmi2Component,
-    function: &str,
+    function: &'static str,
     modes: &[Mode],
     body: impl FnOnce(&mut Instance<M>) -> Result<fmi2Status, Refusal>,
 ) -> fmi2Status {
@@ -329,11 +496,54 @@ unsafe fn with_instance<M: Model>(
         return fmi2Error;
     }
     let p = c as *mut Instance<M>;
-    // SAFETY: non-null and, by the contract above, a live Instance<M>.
-    let inst = unsafe { &mut *p };
-    if inst.magic != MAGIC {
+    // SAFETY: non-null and, by the contract above, a live Instance<M>. The tag is the first
+    // field: another model's instance (another FMU's, or a freed one) fails the check before
+    // anything else is read.
+    if unsafe { (*p).magic } != tag::<M>() {
         return fmi2Error;
     }
+    if active::enter(p as usize).is_err() {
+        // a callback of a call on this instance called back into it (the standard forbids
+        // it): refused without touching the instance; the outer call logs it when it returns
+        active::note_reentry(p as usize, function);
+        return fmi2Error;
+    }
+    // SAFETY: as above; no other reference is live (re-entry was refused just now).
+    let status = unsafe { run_on::<M>(p, function, modes, body) };
+    let (reentered, free) = active::leave(p as usize);
+    if let Some(what) = reentered {
+        // SAFETY: the call has returned; the instance is still live (a free was deferred).
+        let inst = unsafe { &mut *p };
+        inst.logger.refuse(
+            what,
+            &Refusal {
+                status: fmi2Error,
+                message: format!(
+                    "called from a callback during {function} on the same instance: refused                      (the standard forbids re-entrant calls)"
+                ),
+            },
+        );
+    }
+    if free {
+        // fmi2FreeInstance from a callback during this call: done now that it returned
+        // SAFETY: the tag was checked on entry; nothing refers to the instance any more.
+        unsafe { free_now::<M>(p) };
+    }
+    status
+}
+
+/// The body of [`with_instance`] once the tag and re-entry were checked.
+///
+/// # Safety
+/// `p` is a live `Instance<M>` with no other reference to it.
+unsafe fn run_on<M: Model>(
+    p: *mut Instance<M>,
+    function: &'static str,
+    modes: &[Mode],
+    body: impl FnOnce(&mut Instance<M>) -> Result<fmi2Status, Refusal>,
+) -> fmi2Status {
+    // SAFETY: caller contract.
+    let inst = unsafe { &mut *p };
     if !modes.contains(&inst.mode) {
         let r = Refusal {
             status: fmi2Error,
@@ -491,6 +701,9 @@ pub unsafe fn instantiate<M: Model>(
         let Some(name) = name else {
             return fail("instanceName is NULL".into());
         };
+        if name.trim().is_empty() {
+            return fail("instanceName is empty (the standard asks for a non-empty name)".into());
+        }
         let info = M::info();
         if fmu_type != fmi2CoSimulation {
             return fail(format!(
@@ -516,7 +729,7 @@ pub unsafe fn instantiate<M: Model>(
         };
         let values = info.start_values();
         let inst = Box::new(Instance {
-            magic: MAGIC,
+            magic: tag::<M>(),
             logger,
             info,
             ctx,
@@ -533,7 +746,9 @@ pub unsafe fn instantiate<M: Model>(
     result.unwrap_or(std::ptr::null_mut())
 }
 
-/// fmi2FreeInstance; NULL is harmless.
+/// fmi2FreeInstance; NULL, a freed instance and another model's instance are harmless
+/// (refused by the tag). Called from a callback during a call on the same instance, the free
+/// happens when that call returns.
 ///
 /// # Safety
 /// `c` null or from [`instantiate`] with the same `M`.
@@ -542,11 +757,24 @@ pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
         return;
     }
     let p = c as *mut Instance<M>;
-    // SAFETY: caller contract.
-    if unsafe { (*p).magic } != MAGIC {
+    // SAFETY: caller contract; only the tag is read.
+    if unsafe { (*p).magic } != tag::<M>() {
         return;
     }
-    // SAFETY: caller contract; the magic is cleared so a second free is caught (best effort).
+    if active::defer_free(p as usize) {
+        return;
+    }
+    // SAFETY: tag checked, no call in progress on it.
+    unsafe { free_now::<M>(p) };
+}
+
+/// Frees a tagged instance; its tag is cleared first so that a second free is caught (best
+/// effort: the memory may be reused).
+///
+/// # Safety
+/// `p` is a live `Instance<M>` nothing else refers to.
+unsafe fn free_now<M: Model>(p: *mut Instance<M>) {
+    // SAFETY: caller contract.
     unsafe {
         (*p).magic = 0;
         let _ = catch_unwind(AssertUnwindSafe(|| drop(Box::from_raw(p))));
@@ -784,7 +1012,15 @@ setter!(
     "fmi2SetBoolean",
     "Boolean",
     fmi2Boolean,
-    |x: i32| { Ok::<_, Refusal>(Value::Boolean(x != fmi2False)) }
+    |x: i32| {
+        match x {
+            fmi2False => Ok(Value::Boolean(false)),
+            fmi2True => Ok(Value::Boolean(true)),
+            other => refuse(format!(
+                "fmi2Boolean value {other} refused: fmi2True is 1 and fmi2False 0"
+            )),
+        }
+    }
 );
 setter!(
     set_string,
@@ -861,6 +1097,14 @@ pub unsafe fn do_step<M: Model>(
             {
                 return refuse(format!("step to {} goes past stopTime {stop}", t + h));
             }
+            // time must advance by the step at double precision (at t = 1e15 a 1 ms step
+            // does not advance it at all)
+            if ((t + h) - t - h).abs() > 1e-6 * h {
+                return refuse(format!(
+                    "a step of {h} s cannot advance the time {t} s at double precision                      (it would advance it by {} s)",
+                    (t + h) - t
+                ));
+            }
             let outcome = inst.model.do_step(&mut inst.values, t, h, &mut inst.logger);
             match outcome {
                 Ok(()) => {}
@@ -899,10 +1143,10 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate
             let existing = *state as *mut StateBox<M>;
             if existing.is_null() {
                 *state = Box::into_raw(Box::new(StateBox {
-                    magic: STATE_MAGIC,
+                    magic: state_tag::<M>(),
                     snap,
                 })) as fmi2FMUstate;
-            } else if (*existing).magic == STATE_MAGIC {
+            } else if (*existing).magic == state_tag::<M>() {
                 (*existing).snap = snap;
             } else {
                 return refuse("*FMUstate is not NULL and not a state of this FMU");
@@ -914,10 +1158,10 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate
 
 /// # Safety
 /// `state` null or from [`get_fmu_state`] / [`deserialize_fmu_state`] with the same `M`.
-unsafe fn state_ref<'a, M>(state: fmi2FMUstate) -> Result<&'a StateBox<M>, Refusal> {
+unsafe fn state_ref<'a, M: Model>(state: fmi2FMUstate) -> Result<&'a StateBox<M>, Refusal> {
     let p = state as *const StateBox<M>;
     // SAFETY: caller contract; the magic catches foreign pointers (best effort).
-    if p.is_null() || unsafe { (*p).magic } != STATE_MAGIC {
+    if p.is_null() || unsafe { (*p).magic } != state_tag::<M>() {
         return refuse("FMUstate is NULL or not a state of this FMU");
     }
     Ok(unsafe { &*p })
@@ -954,10 +1198,16 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstat
 }
 
 fn encode_state<M: Model>(guid: &str, snap: &Snapshot<M>) -> Result<Vec<u8>, Refusal> {
+    // header, GUID, NUL, body length (u64 LE), body checksum (u64 LE), body
+    let body =
+        postcard::to_stdvec(snap).or_else(|e| refuse(format!("cannot serialize state: {e}")))?;
     let mut bytes = STATE_HEADER.to_vec();
     bytes.extend_from_slice(guid.as_bytes());
     bytes.push(0);
-    postcard::to_extend(snap, bytes).or_else(|e| refuse(format!("cannot serialize state: {e}")))
+    bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&checksum(&body).to_le_bytes());
+    bytes.extend_from_slice(&body);
+    Ok(bytes)
 }
 
 /// # Safety
@@ -1034,14 +1284,37 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
                     "serialized state belongs to the FMU with GUID {their}, not {guid}"
                 ));
             }
-            let snap: Snapshot<M> = postcard::from_bytes(&rest[nul + 1..])
+            let after = &rest[nul + 1..];
+            if after.len() < 16 {
+                return refuse("serialized state is truncated");
+            }
+            let declared = u64::from_le_bytes(after[..8].try_into().expect("8 bytes"));
+            let sum = u64::from_le_bytes(after[8..16].try_into().expect("8 bytes"));
+            let body = &after[16..];
+            if declared != body.len() as u64 {
+                return refuse(format!(
+                    "serialized state declares a {declared}-byte body but {} bytes follow",
+                    body.len()
+                ));
+            }
+            if checksum(body) != sum {
+                return refuse("serialized state is corrupt (checksum mismatch)");
+            }
+            let (snap, left): (Snapshot<M>, _) = postcard::take_from_bytes(body)
                 .or_else(|e| refuse(format!("serialized state is corrupt: {e}")))?;
+            if !left.is_empty() {
+                return refuse(format!(
+                    "serialized state is corrupt: {} bytes after its end",
+                    left.len()
+                ));
+            }
+            verify_snapshot(&inst.info, &snap)?;
             let existing = *state as *mut StateBox<M>;
-            if !existing.is_null() && (*existing).magic == STATE_MAGIC {
+            if !existing.is_null() && (*existing).magic == state_tag::<M>() {
                 (*existing).snap = snap;
             } else {
                 *state = Box::into_raw(Box::new(StateBox {
-                    magic: STATE_MAGIC,
+                    magic: state_tag::<M>(),
                     snap,
                 })) as fmi2FMUstate;
             }
@@ -1054,7 +1327,11 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
 ///
 /// # Safety
 /// See [`with_instance`].
-pub unsafe fn unsupported<M: Model>(c: fmi2Component, function: &str, why: &str) -> fmi2Status {
+pub unsafe fn unsupported<M: Model>(
+    c: fmi2Component,
+    function: &'static str,
+    why: &str,
+) -> fmi2Status {
     unsafe { with_instance::<M>(c, function, allowed::ALIVE, |_| refuse(why.to_string())) }
 }
 

@@ -51,6 +51,120 @@ pub enum ImportError {
     },
 }
 
+/// What an archive (an FMU, an SSP) may unpack to: beyond it the unpacking stops with an
+/// error before the disk fills. The defaults are generous for FMUs (this project's largest is
+/// about 10 MB unpacked); `SKIPSIM_UNPACK_MAX_MB`, `SKIPSIM_UNPACK_MAX_ENTRIES` and
+/// `SKIPSIM_UNPACK_MAX_RATIO` override them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UnpackLimits {
+    /// Total bytes written.
+    pub max_bytes: u64,
+    /// Entries (files and folders).
+    pub max_entries: usize,
+    /// Unpacked bytes per compressed byte of an entry, once it exceeds `RATIO_FLOOR`.
+    pub max_ratio: u64,
+}
+
+/// Entries smaller than this are never refused for their compression ratio (small files of
+/// zeros compress very well legitimately).
+const RATIO_FLOOR: u64 = 16 << 20;
+
+impl Default for UnpackLimits {
+    fn default() -> Self {
+        UnpackLimits {
+            max_bytes: 1 << 30,
+            max_entries: 10_000,
+            max_ratio: 200,
+        }
+    }
+}
+
+impl UnpackLimits {
+    /// The defaults with the environment's overrides (unparsable values are ignored).
+    pub fn from_env() -> Self {
+        let get = |k: &str| {
+            std::env::var(k)
+                .ok()
+                .and_then(|v| v.trim().parse::<u64>().ok())
+        };
+        let d = UnpackLimits::default();
+        UnpackLimits {
+            max_bytes: get("SKIPSIM_UNPACK_MAX_MB").map_or(d.max_bytes, |mb| mb << 20),
+            max_entries: get("SKIPSIM_UNPACK_MAX_ENTRIES").map_or(d.max_entries, |n| n as usize),
+            max_ratio: get("SKIPSIM_UNPACK_MAX_RATIO").unwrap_or(d.max_ratio),
+        }
+    }
+}
+
+/// Unpacks `zip` into `dir` within `limits`. Refused: entries whose path leaves `dir`
+/// (absolute, `..`), symbolic links, more entries or bytes than allowed, an entry that
+/// expands more than `max_ratio` times (a zip bomb). Sizes are counted as bytes are written,
+/// not taken from the archive's headers (which can lie).
+pub fn unpack<R: std::io::Read + std::io::Seek>(
+    zip: &mut zip::ZipArchive<R>,
+    dir: &Path,
+    limits: &UnpackLimits,
+) -> Result<(), String> {
+    use std::io::Read;
+    if zip.len() > limits.max_entries {
+        return Err(format!(
+            "{} entries, more than the {} allowed (SKIPSIM_UNPACK_MAX_ENTRIES)",
+            zip.len(),
+            limits.max_entries
+        ));
+    }
+    let mut written = 0u64;
+    for i in 0..zip.len() {
+        let mut entry = zip.by_index(i).map_err(|e| format!("entry {i}: {e}"))?;
+        let name = entry
+            .name()
+            .map_err(|e| format!("entry {i}: {e}"))?
+            .to_string();
+        let Some(rel) = entry.enclosed_name() else {
+            return Err(format!("entry `{name}` leaves the archive's folder"));
+        };
+        if entry.is_symlink() {
+            return Err(format!("entry `{name}` is a symbolic link"));
+        }
+        let out = dir.join(rel);
+        if entry.is_dir() {
+            std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+            continue;
+        }
+        if let Some(parent) = out.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+        }
+        let room = limits.max_bytes - written;
+        let by_ratio = entry
+            .compressed_size()
+            .saturating_mul(limits.max_ratio)
+            .max(RATIO_FLOOR);
+        let cap = room.min(by_ratio);
+        let mut file =
+            std::fs::File::create(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+        let n = std::io::copy(&mut (&mut entry).take(cap + 1), &mut file)
+            .map_err(|e| format!("entry `{name}`: {e}"))?;
+        if n > cap {
+            drop(file);
+            let _ = std::fs::remove_file(&out);
+            return Err(if cap == room {
+                format!(
+                    "entry `{name}` takes the archive past {} MB unpacked (SKIPSIM_UNPACK_MAX_MB)",
+                    limits.max_bytes >> 20
+                )
+            } else {
+                format!(
+                    "entry `{name}` expands more than {} times its {} compressed bytes                      (a zip bomb? SKIPSIM_UNPACK_MAX_RATIO)",
+                    limits.max_ratio,
+                    entry.compressed_size()
+                )
+            });
+        }
+        written += n;
+    }
+    Ok(())
+}
+
 /// Booleans converted to and from the C type per call of fmi2Get/SetBoolean, on the stack.
 pub const BOOLEAN_CHUNK: usize = 32;
 
@@ -277,7 +391,7 @@ impl Fmu {
                 .prefix("skipsim-fmu-")
                 .tempdir()
                 .map_err(|e| open_err(format!("cannot create a temporary folder: {e}")))?;
-            zip.extract(dir.path())
+            unpack(&mut zip, dir.path(), &UnpackLimits::from_env())
                 .map_err(|e| open_err(format!("cannot unpack: {e}")))?;
             (dir.path().to_path_buf(), Some(dir))
         };

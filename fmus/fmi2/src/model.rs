@@ -951,6 +951,26 @@ pub enum ModelError {
     Error(String),
 }
 
+/// Most internal steps (physics steps, control ticks) one fmi2DoStep may take: a host that
+/// asks for a communication step longer than that many of the FMU's internal steps gets
+/// fmi2Discard with the longest step it may take, so no call does unbounded work (at the arm's
+/// 30 us per 1 ms physics step, 10,000 steps are 10 s simulated in about 0.3 s).
+pub const MAX_INTERNAL_STEPS: usize = 10_000;
+
+/// The number of internal steps of at most `dt` that cover a communication step `h`, or a
+/// discard that says why not (more than [`MAX_INTERNAL_STEPS`]; a step that is not a
+/// positive finite number of internal steps).
+pub fn internal_steps(h: f64, dt: f64, what: &str) -> Result<usize, ModelError> {
+    let n = (h / dt - 1e-9).ceil().max(1.0);
+    if !n.is_finite() || n > MAX_INTERNAL_STEPS as f64 {
+        return Err(ModelError::Discard(format!(
+            "a step of {h} s needs {n:e} {what} of {dt} s; at most {MAX_INTERNAL_STEPS} per              fmi2DoStep (a step of at most {} s)",
+            MAX_INTERNAL_STEPS as f64 * dt
+        )));
+    }
+    Ok(n as usize)
+}
+
 impl From<String> for ModelError {
     fn from(s: String) -> Self {
         ModelError::Error(s)
@@ -990,6 +1010,13 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
     /// Writes the outputs for the current state and inputs. Must not change the model state:
     /// getters may be called any number of times.
     fn update_outputs(&self, values: &mut Values, time: f64) -> Result<(), String>;
+
+    /// The model's own invariants, checked on a state restored from bytes
+    /// (fmi2DeSerializeFMUstate) before it is accepted; the glue has already checked every
+    /// parameter and input against its declared range.
+    fn check_state(&self) -> Result<(), String> {
+        Ok(())
+    }
 
     /// Advances from `time` to `time + h` with the inputs in `values`.
     fn do_step(

@@ -381,6 +381,8 @@ impl Model for PlannerFmu {
             .machine
             .as_mut()
             .ok_or_else(|| ModelError::Error("not initialised".into()))?;
+        // at most MAX_INTERNAL_STEPS ticks, checked before anything changes
+        fmi2::model::internal_steps(h, m.cfg.dt, "control ticks")?;
         // tunable parameters: a changed release request is re-planned before the throw starts
         m.cfg.hold_at_load_up = v.boolean(HOLD);
         let req = request(v);
@@ -402,7 +404,8 @@ impl Model for PlannerFmu {
             log.event(&format!("t = {time:.3} s: release parameters ignored: {e}"));
         }
         let end = time + h;
-        // a tick at every multiple of the control period inside [time, time + h)
+        // a tick at every multiple of the control period inside [time, time + h), at most
+        // MAX_INTERNAL_STEPS of them
         let dt = m.cfg.dt;
         let eps = 1e-9 * dt;
         loop {
