@@ -162,15 +162,22 @@ mod active {
         })
     }
 
-    /// Ends the call: (the function that re-entered, if one did; whether a free was asked).
-    pub fn leave(instance: usize) -> (Option<&'static str>, bool) {
+    /// The function that re-entered the call in progress on `instance`, once.
+    pub fn take_reentry(instance: usize) -> Option<&'static str> {
+        CALLS.with_borrow_mut(|calls| {
+            calls
+                .iter_mut()
+                .rfind(|c| c.instance == instance)
+                .and_then(|c| c.reentered.take())
+        })
+    }
+
+    /// Ends the call; whether a free was asked during it.
+    pub fn leave(instance: usize) -> bool {
         CALLS.with_borrow_mut(
             |calls| match calls.iter().rposition(|c| c.instance == instance) {
-                Some(i) => {
-                    let c = calls.remove(i);
-                    (c.reentered, c.free)
-                }
-                None => (None, false),
+                Some(i) => calls.remove(i).free,
+                None => false,
             },
         )
     }
@@ -181,7 +188,6 @@ mod active {
             |calls| match calls.iter_mut().find(|c| c.instance == instance) {
                 Some(c) => {
                     c.free = true;
-                    c.reentered.get_or_insert("fmi2FreeInstance");
                     true
                 }
                 None => false,
@@ -496,35 +502,37 @@ unsafe fn with_instance<M: Model>(
         return fmi2Error;
     }
     let p = c as *mut Instance<M>;
+    if active::enter(p as usize).is_err() {
+        // a callback of a call on this instance called back into it (the standard forbids
+        // it): refused without touching the instance; the outer call logs it
+        active::note_reentry(p as usize, function);
+        return fmi2Error;
+    }
     // SAFETY: non-null and, by the contract above, a live Instance<M>. The tag is the first
     // field: another model's instance (another FMU's, or a freed one) fails the check before
     // anything else is read.
     if unsafe { (*p).magic } != tag::<M>() {
+        active::leave(p as usize);
         return fmi2Error;
     }
-    if active::enter(p as usize).is_err() {
-        // a callback of a call on this instance called back into it (the standard forbids
-        // it): refused without touching the instance; the outer call logs it when it returns
-        active::note_reentry(p as usize, function);
-        return fmi2Error;
-    }
-    // SAFETY: as above; no other reference is live (re-entry was refused just now).
+    // SAFETY: as above; no other reference is live (re-entry is refused).
     let status = unsafe { run_on::<M>(p, function, modes, body) };
-    let (reentered, free) = active::leave(p as usize);
-    if let Some(what) = reentered {
-        // SAFETY: the call has returned; the instance is still live (a free was deferred).
+    if let Some(what) = active::take_reentry(p as usize) {
+        // logged while the call is still active, so the logger cannot re-enter either
+        // SAFETY: the call's body has returned; the instance is live (a free is deferred).
         let inst = unsafe { &mut *p };
         inst.logger.refuse(
             what,
             &Refusal {
                 status: fmi2Error,
                 message: format!(
-                    "called from a callback during {function} on the same instance: refused                      (the standard forbids re-entrant calls)"
+                    "called from a callback during {function} on the same instance: refused \
+                     (the standard forbids re-entrant calls)"
                 ),
             },
         );
     }
-    if free {
+    if active::leave(p as usize) {
         // fmi2FreeInstance from a callback during this call: done now that it returned
         // SAFETY: the tag was checked on entry; nothing refers to the instance any more.
         unsafe { free_now::<M>(p) };
@@ -757,11 +765,13 @@ pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
         return;
     }
     let p = c as *mut Instance<M>;
-    // SAFETY: caller contract; only the tag is read.
-    if unsafe { (*p).magic } != tag::<M>() {
+    // a call on it in progress (this is its callback): freed when that call returns; checked
+    // first, without reading the instance
+    if active::defer_free(p as usize) {
         return;
     }
-    if active::defer_free(p as usize) {
+    // SAFETY: caller contract; only the tag is read.
+    if unsafe { (*p).magic } != tag::<M>() {
         return;
     }
     // SAFETY: tag checked, no call in progress on it.
@@ -1101,7 +1111,8 @@ pub unsafe fn do_step<M: Model>(
             // does not advance it at all)
             if ((t + h) - t - h).abs() > 1e-6 * h {
                 return refuse(format!(
-                    "a step of {h} s cannot advance the time {t} s at double precision                      (it would advance it by {} s)",
+                    "a step of {h} s cannot advance the time {t} s at double precision \
+                     (it would advance it by {} s)",
                     (t + h) - t
                 ));
             }

@@ -154,7 +154,8 @@ pub fn unpack<R: std::io::Read + std::io::Seek>(
                 )
             } else {
                 format!(
-                    "entry `{name}` expands more than {} times its {} compressed bytes                      (a zip bomb? SKIPSIM_UNPACK_MAX_RATIO)",
+                    "entry `{name}` expands more than {} times its {} compressed bytes \
+                     (a zip bomb? SKIPSIM_UNPACK_MAX_RATIO)",
                     limits.max_ratio,
                     entry.compressed_size()
                 )

@@ -964,7 +964,8 @@ pub fn internal_steps(h: f64, dt: f64, what: &str) -> Result<usize, ModelError> 
     let n = (h / dt - 1e-9).ceil().max(1.0);
     if !n.is_finite() || n > MAX_INTERNAL_STEPS as f64 {
         return Err(ModelError::Discard(format!(
-            "a step of {h} s needs {n:e} {what} of {dt} s; at most {MAX_INTERNAL_STEPS} per              fmi2DoStep (a step of at most {} s)",
+            "a step of {h:e} s needs {n:e} {what} of {dt} s; at most {MAX_INTERNAL_STEPS} per \
+             fmi2DoStep (a step of at most {} s)",
             MAX_INTERNAL_STEPS as f64 * dt
         )));
     }
