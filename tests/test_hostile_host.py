@@ -135,17 +135,19 @@ def test_a_state_with_a_valid_checksum_but_a_bad_parameter_is_refused(captured):
 
 def test_one_fmus_instance_passed_to_another_fmu_is_refused(captured):
     # finding 3: the same magic word in every FMU: fmi2GetReal answered with the other
-    # model's value and fmi2FreeInstance corrupted the heap
-    water = captured("water").instantiate().init()
-    dq = captured("dahlquist").instantiate().init()
+    # model's value (the mass FMU's fmi2GetReal read `x` of a Dahlquist instance: OK, 1.0)
+    # and fmi2FreeInstance corrupted the heap
+    owner = captured("dahlquist").instantiate().init()
+    other = captured("mass").instantiate().init()
     value = (ctypes.c_double * 1)()
-    vr = (ctypes.c_uint * 1)(0)
-    got = fmi_status(dq.fmu.fmi2GetReal, water.fmu.component, vr, 1, value)
+    vr = (ctypes.c_uint * 1)(owner.vr["x"])
+    got = fmi_status(other.fmu.fmi2GetReal, owner.fmu.component, vr, 1, value)
     assert got == 3, f"fmi2GetReal on another FMU's instance: status {got}"
-    dq.fmu.fmi2FreeInstance(water.fmu.component)  # refused silently (the tag), no crash
+    other.fmu.fmi2FreeInstance(owner.fmu.component)  # ignored (the tag), no crash
     # both still work
-    water.fmu.doStep(0.0, 1e-3)
-    dq.fmu.doStep(0.0, 1e-3)
+    assert owner.fmu.getReal([owner.vr["x"]])[0] == 1.0
+    owner.fmu.doStep(0.0, 1e-3)
+    other.fmu.doStep(0.0, 1e-3)
 
 
 def test_a_logger_that_frees_the_instance_it_logs_for_does_not_crash(tmp_path):
