@@ -78,6 +78,10 @@ AFTER = {
     "fmi2DoStep": COMPLETE,
 }
 
+# variables the fuzzer leaves alone: the Dahlquist test FMU's switch that makes fmi2DoStep
+# hang on purpose (for the master's --step-timeout test)
+FUZZ_SKIP = {"failure"}
+
 LOGGER = CFUNCTYPE(None, c_void_p, c_char_p, c_int, c_char_p, c_char_p)
 ALLOC = CFUNCTYPE(c_void_p, c_size_t, c_size_t)
 FREE = CFUNCTYPE(None, c_void_p)
@@ -107,6 +111,8 @@ class Fmu:
         self.uri = ("file://" + os.path.join(self.dir, "resources")).encode()
         self.vars = {"Real": [], "Integer": [], "Boolean": [], "String": []}
         for v in md.find("ModelVariables"):
+            if v.get("name") in FUZZ_SKIP:
+                continue
             for t in ("Real", "Integer", "Enumeration", "Boolean", "String"):
                 if v.find(t) is not None:
                     self.vars["Integer" if t == "Enumeration" else t].append(int(v.get("valueReference")))

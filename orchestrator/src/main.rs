@@ -113,6 +113,14 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
         }
     };
     job.timing = args.timing;
+    match args.step_timeout {
+        Some(t) if !(t.is_finite() && t > 0.0) => {
+            eprintln!("skipsim: --step-timeout {t}: expected a positive number of seconds");
+            return ExitCode::FAILURE;
+        }
+        Some(t) => job.step_timeout = Some(std::time::Duration::from_secs_f64(t)),
+        None => {}
+    }
     let show = !(args.quiet || args.json);
     let bar = indicatif::ProgressBar::hidden();
     let stop_hint = args

@@ -59,6 +59,8 @@ pub struct Settings {
     pub end_when: Vec<VarRef>,
     /// Variables recorded after every accepted step (and at the start).
     pub record: Vec<VarRef>,
+    /// Give up on an fmi2DoStep that has not returned after this long.
+    pub step_timeout: Option<std::time::Duration>,
 }
 
 /// Why a run ended.
@@ -180,6 +182,7 @@ fn plan(sys: &System, record: &[VarRef]) -> Plan {
 struct Runner<'a> {
     sys: &'a System,
     p: Plan,
+    step_timeout: Option<std::time::Duration>,
     slots: Vec<f64>,
     inbuf: Vec<f64>,
     outbuf: Vec<f64>,
@@ -257,6 +260,29 @@ impl Runner<'_> {
         for (k, &s) in self.p.out_slot[c].iter().enumerate() {
             self.slots[s] = self.outbuf[k];
         }
+        // a connected output that is not a number would be passed on to the other FMUs:
+        // stop here, naming it (the check costs a comparison per value)
+        if let Some(k) = self.outbuf.iter().position(|x| !x.is_finite()) {
+            let vr = self.p.out_vr[c][k];
+            let name = self.sys.components[c]
+                .description()
+                .model_variables
+                .variables
+                .iter()
+                .find(|v| v.value_reference == vr && v.type_name() == "Real")
+                .map_or_else(
+                    || format!("value reference {vr}"),
+                    |v| format!("`{}`", v.name),
+                );
+            return Err(self.fail(
+                time,
+                c,
+                format!(
+                    "output {name} is {} (a connected output must be a finite number)",
+                    self.outbuf[k]
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -317,7 +343,12 @@ impl Runner<'_> {
 
     fn step_component(&mut self, c: usize, t: f64, h: f64) -> Result<(), StepFailure> {
         let comp = &self.sys.components[c];
-        match comp.timing.step(|| comp.instance.do_step(t, h)) {
+        let timeout = self.step_timeout;
+        let step = || match timeout {
+            Some(limit) => comp.instance.do_step_timeout(t, h, limit),
+            None => comp.instance.do_step(t, h),
+        };
+        match comp.timing.step(step) {
             Ok(StepOutcome::Ok) => Ok(()),
             Ok(StepOutcome::Discard) => {
                 let log: Vec<String> = self.sys.components[c]
@@ -415,6 +446,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
     let mut r = Runner {
         sys,
         p: plan(sys, &settings.record),
+        step_timeout: settings.step_timeout,
         slots: Vec::new(),
         inbuf: Vec::new(),
         outbuf: Vec::new(),

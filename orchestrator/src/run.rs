@@ -38,6 +38,12 @@ pub struct RunArgs {
     /// `timing`; off by default: the clock reads cost a little on every call).
     #[arg(long)]
     pub timing: bool,
+    /// Give up on a component whose fmi2DoStep has not returned after this many seconds: the
+    /// run stops naming it, the results so far are written, and the instance is abandoned
+    /// (never called again nor freed). Each step then runs on a thread of its own (some tens
+    /// of microseconds per call).
+    #[arg(long, value_name = "SECONDS")]
+    pub step_timeout: Option<f64>,
     /// Record this variable (`component.variable`, or the variable's name for a single FMU;
     /// repeatable). Default: the scenario's outputs, else every connected output (every
     /// output of a single FMU).
@@ -162,6 +168,8 @@ pub struct Job {
     pub overrides: Vec<(String, Value)>,
     /// Time each component's FMI calls (`--timing`; the summary's `timing`).
     pub timing: bool,
+    /// Give up on an fmi2DoStep after this long (`--step-timeout`).
+    pub step_timeout: Option<std::time::Duration>,
     _keep: Option<crate::ssp::Loaded>,
 }
 
@@ -231,6 +239,7 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
         scenario,
         overrides,
         timing: false,
+        step_timeout: None,
         _keep: keep,
     })
 }
@@ -452,6 +461,7 @@ pub fn settings(
             order: Some(order_used),
             end_when,
             record,
+            step_timeout: job.step_timeout,
         },
         init_order,
     ))

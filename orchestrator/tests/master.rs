@@ -468,6 +468,79 @@ fn an_fmu_failing_mid_run_keeps_the_record_and_says_who_when_and_what() {
     assert_eq!(summary["status"], "failed");
 }
 
+/// The Dahlquist FMU misbehaving from t = 0.5 s as `failure` says, stepped at 0.1 ms to 1 s
+/// with a step timeout of 1 s: the run's end message and the number of recorded rows.
+fn misbehaving(failure: i32, system: &Path) -> (String, usize, f64) {
+    let sets = vec![
+        "dahlquist.fail_at=0.5".to_string(),
+        format!("dahlquist.failure={failure}"),
+    ];
+    let mut job = run::job(system, &sets).unwrap();
+    job.step_timeout = Some(std::time::Duration::from_secs(1));
+    let start = std::time::Instant::now();
+    let (_, o) = run::execute(&job, Some(1.0), Some(0.1), &[], |_| {}).unwrap();
+    let wall = start.elapsed().as_secs_f64();
+    let End::Failed(f) = &o.record.end else {
+        panic!("failure {failure}: {:?}", o.record.end);
+    };
+    println!("failure {failure}: {f} ({wall:.2} s)");
+    (f.clone(), o.record.times.len(), wall)
+}
+
+#[test]
+fn a_hanging_a_panicking_and_a_nan_fmu_stop_the_run_naming_it_and_keep_the_record() {
+    let single = test_fmu("dahlquist");
+    // a hang in fmi2DoStep: given up after the step timeout, the instance abandoned
+    let (f, rows, wall) = misbehaving(2, &single);
+    assert!(
+        f.contains("`dahlquist`") && f.contains("did not return within 1 s"),
+        "{f}"
+    );
+    assert!(f.contains("t = 0.5"), "{f}");
+    assert!(wall < 10.0, "gave up after {wall} s");
+    assert_eq!(rows, 6, "recorded up to the hang: t = 0 .. 0.5");
+    // a panic in the model: fmi2Fatal from the glue
+    let (f, rows, _) = misbehaving(3, &single);
+    assert!(f.contains("`dahlquist`") && f.contains("fmi2Fatal"), "{f}");
+    assert!(f.contains("panic"), "{f}");
+    assert_eq!(rows, 6);
+    // a NaN output connected to another FMU: stopped at the step that produced it, the
+    // output named (before the other FMU refuses the NaN input)
+    let dir = tempfile::tempdir().unwrap();
+    let ssd = dir.path().join("chain.ssd");
+    let comp = |name: &str| {
+        format!(
+            r#"<ssd:Component name="{name}" source="{}"/>"#,
+            single.display()
+        )
+    };
+    std::fs::write(
+        &ssd,
+        format!(
+            r#"<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="chain"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription">
+  <ssd:System name="chain">
+    <ssd:Elements>{}{}</ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="dahlquist" startConnector="dxdt" endElement="follower" endConnector="u"/>
+    </ssd:Connections>
+  </ssd:System>
+</ssd:SystemStructureDescription>"#,
+            comp("dahlquist"),
+            comp("follower")
+        ),
+    )
+    .unwrap();
+    let (f, rows, _) = misbehaving(4, &ssd);
+    assert!(
+        f.contains("`dahlquist`") && f.contains("output `dxdt` is NaN"),
+        "{f}"
+    );
+    assert!(f.contains("t = 0.6"), "{f}");
+    assert_eq!(rows, 6);
+}
+
 #[test]
 fn bad_scenarios_and_overrides_are_refused() {
     let dir = tempfile::tempdir().unwrap();

@@ -49,6 +49,20 @@ pub enum ImportError {
         function: &'static str,
         message: String,
     },
+    #[error(
+        "{instance}: {function} did not return within {timeout_s} s; the instance is abandoned \
+         (the call may still be running: the instance is never called again nor freed)"
+    )]
+    Timeout {
+        instance: String,
+        function: &'static str,
+        timeout_s: f64,
+    },
+    #[error("{instance}: {function} refused: the instance was abandoned after a call timed out")]
+    Abandoned {
+        instance: String,
+        function: &'static str,
+    },
 }
 
 /// What an archive (an FMU, an SSP) may unpack to: beyond it the unpacking stops with an
@@ -555,6 +569,8 @@ impl Fmu {
             name: name.to_string(),
             sink,
             _callbacks: callbacks,
+            hung: std::cell::Cell::new(false),
+            worker: std::cell::OnceCell::new(),
         })
     }
 }
@@ -627,6 +643,49 @@ pub struct Instance {
     name: String,
     sink: Box<LogSink>,
     _callbacks: Box<fmi2CallbackFunctions>,
+    /// A call did not return within its timeout ([`Instance::do_step_timeout`]): it may still
+    /// be running on its thread, so the instance is never called again nor freed, and its
+    /// library never unloaded.
+    hung: std::cell::Cell<bool>,
+    /// The thread [`Instance::do_step_timeout`] calls fmi2DoStep on (started on first use).
+    worker: std::cell::OnceCell<Worker>,
+}
+
+/// A thread that makes an instance's fmi2DoStep calls, one at a time, so that the caller can
+/// stop waiting. It ends when its [`Worker::calls`] sender is dropped (with the instance).
+struct Worker {
+    calls: std::sync::mpsc::SyncSender<(f64, f64)>,
+    statuses: std::sync::mpsc::Receiver<fmi2Status>,
+}
+
+impl Worker {
+    fn start(name: &str, do_step: fmi2DoStepTYPE, c: fmi2Component) -> std::io::Result<Worker> {
+        /// The instance, movable to the worker.
+        struct Target(fmi2DoStepTYPE, fmi2Component);
+        // SAFETY: an FMI 2.0 instance may be called from any thread, one call at a time: the
+        // owner waits for each call's answer or abandons the instance.
+        unsafe impl Send for Target {}
+        impl Target {
+            fn step(&self, t: f64, h: f64) -> fmi2Status {
+                // SAFETY: a live instance (see above).
+                unsafe { (self.0)(self.1, t, h, fmi2True) }
+            }
+        }
+        let target = Target(do_step, c);
+        let (calls, requests) = std::sync::mpsc::sync_channel::<(f64, f64)>(1);
+        let (answers, statuses) = std::sync::mpsc::sync_channel(1);
+        std::thread::Builder::new()
+            .name(format!("{name} fmi2DoStep"))
+            .spawn(move || {
+                let target = target;
+                while let Ok((t, h)) = requests.recv() {
+                    if answers.send(target.step(t, h)).is_err() {
+                        return;
+                    }
+                }
+            })?;
+        Ok(Worker { calls, statuses })
+    }
 }
 
 // SAFETY: an FMI 2.0 instance may be used from any thread as long as calls are not concurrent.
@@ -641,6 +700,9 @@ pub struct FmuState<'a> {
 
 impl Drop for FmuState<'_> {
     fn drop(&mut self) {
+        if self.inst.hung.get() {
+            return; // an abandoned instance is not called again: the state is leaked
+        }
         // SAFETY: a state this instance created, freed once.
         unsafe { (self.inst.api.fmi2FreeFMUstate)(self.inst.c, &mut self.ptr) };
     }
@@ -691,6 +753,7 @@ impl Instance {
     }
 
     pub fn set_debug_logging(&self, on: bool, categories: &[&str]) -> Result<(), ImportError> {
+        self.alive("fmi2SetDebugLogging")?;
         let cats: Vec<CString> = categories
             .iter()
             .map(|c| CString::new(*c).map_err(|_| self.arg("fmi2SetDebugLogging", "NUL".into())))
@@ -714,6 +777,7 @@ impl Instance {
         start: f64,
         stop: Option<f64>,
     ) -> Result<(), ImportError> {
+        self.alive("fmi2SetupExperiment")?;
         // SAFETY: valid instance.
         let s = unsafe {
             (self.api.fmi2SetupExperiment)(
@@ -729,24 +793,28 @@ impl Instance {
     }
 
     pub fn enter_initialization_mode(&self) -> Result<(), ImportError> {
+        self.alive("fmi2EnterInitializationMode")?;
         // SAFETY: valid instance.
         let s = unsafe { (self.api.fmi2EnterInitializationMode)(self.c) };
         self.check("fmi2EnterInitializationMode", s).map(drop)
     }
 
     pub fn exit_initialization_mode(&self) -> Result<(), ImportError> {
+        self.alive("fmi2ExitInitializationMode")?;
         // SAFETY: valid instance.
         let s = unsafe { (self.api.fmi2ExitInitializationMode)(self.c) };
         self.check("fmi2ExitInitializationMode", s).map(drop)
     }
 
     pub fn terminate(&self) -> Result<(), ImportError> {
+        self.alive("fmi2Terminate")?;
         // SAFETY: valid instance.
         let s = unsafe { (self.api.fmi2Terminate)(self.c) };
         self.check("fmi2Terminate", s).map(drop)
     }
 
     pub fn reset(&self) -> Result<(), ImportError> {
+        self.alive("fmi2Reset")?;
         // SAFETY: valid instance.
         let s = unsafe { (self.api.fmi2Reset)(self.c) };
         self.check("fmi2Reset", s).map(drop)
@@ -759,6 +827,7 @@ impl Instance {
 
     /// fmi2GetReal into `out` (no allocation; for masters that read every step).
     pub fn get_real_into(&self, vrs: &[u32], out: &mut [f64]) -> Result<(), ImportError> {
+        self.alive("fmi2GetReal")?;
         self.same_len("fmi2GetReal", vrs.len(), out.len())?;
         // SAFETY: arrays of len vrs.len().
         let s =
@@ -773,6 +842,7 @@ impl Instance {
 
     /// fmi2GetInteger into `out` (no allocation).
     pub fn get_integer_into(&self, vrs: &[u32], out: &mut [i32]) -> Result<(), ImportError> {
+        self.alive("fmi2GetInteger")?;
         self.same_len("fmi2GetInteger", vrs.len(), out.len())?;
         // SAFETY: arrays of len vrs.len().
         let s =
@@ -788,6 +858,7 @@ impl Instance {
     /// fmi2GetBoolean into `out` (no allocation: the C booleans go through a buffer on the
     /// stack, [`BOOLEAN_CHUNK`] at a time).
     pub fn get_boolean_into(&self, vrs: &[u32], out: &mut [bool]) -> Result<(), ImportError> {
+        self.alive("fmi2GetBoolean")?;
         self.same_len("fmi2GetBoolean", vrs.len(), out.len())?;
         let mut buf = [fmi2False; BOOLEAN_CHUNK];
         for (vrs, out) in vrs.chunks(BOOLEAN_CHUNK).zip(out.chunks_mut(BOOLEAN_CHUNK)) {
@@ -804,6 +875,7 @@ impl Instance {
     }
 
     pub fn get_string(&self, vrs: &[u32]) -> Result<Vec<String>, ImportError> {
+        self.alive("fmi2GetString")?;
         let mut out: Vec<fmi2String> = vec![std::ptr::null(); vrs.len()];
         // SAFETY: arrays of len vrs.len(); strings are copied before the next call.
         let s =
@@ -832,6 +904,7 @@ impl Instance {
     }
 
     pub fn set_real(&self, vrs: &[u32], values: &[f64]) -> Result<(), ImportError> {
+        self.alive("fmi2SetReal")?;
         self.same_len("fmi2SetReal", vrs.len(), values.len())?;
         // SAFETY: arrays of equal length.
         let s = unsafe { (self.api.fmi2SetReal)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
@@ -839,6 +912,7 @@ impl Instance {
     }
 
     pub fn set_integer(&self, vrs: &[u32], values: &[i32]) -> Result<(), ImportError> {
+        self.alive("fmi2SetInteger")?;
         self.same_len("fmi2SetInteger", vrs.len(), values.len())?;
         // SAFETY: arrays of equal length.
         let s =
@@ -848,6 +922,7 @@ impl Instance {
 
     /// fmi2SetBoolean (no allocation: [`BOOLEAN_CHUNK`] values at a time through the stack).
     pub fn set_boolean(&self, vrs: &[u32], values: &[bool]) -> Result<(), ImportError> {
+        self.alive("fmi2SetBoolean")?;
         self.same_len("fmi2SetBoolean", vrs.len(), values.len())?;
         let mut buf = [fmi2False; BOOLEAN_CHUNK];
         for (vrs, values) in vrs.chunks(BOOLEAN_CHUNK).zip(values.chunks(BOOLEAN_CHUNK)) {
@@ -863,6 +938,7 @@ impl Instance {
     }
 
     pub fn set_string(&self, vrs: &[u32], values: &[&str]) -> Result<(), ImportError> {
+        self.alive("fmi2SetString")?;
         self.same_len("fmi2SetString", vrs.len(), values.len())?;
         let owned: Vec<CString> = values
             .iter()
@@ -878,15 +954,65 @@ impl Instance {
 
     /// fmi2DoStep. `Ok(StepOutcome::Discard)` when the FMU discarded the step.
     pub fn do_step(&self, t: f64, h: f64) -> Result<StepOutcome, ImportError> {
+        self.alive("fmi2DoStep")?;
         // SAFETY: valid instance.
         let s = unsafe { (self.api.fmi2DoStep)(self.c, t, h, fmi2True) };
+        self.step_outcome(s)
+    }
+
+    fn step_outcome(&self, s: fmi2Status) -> Result<StepOutcome, ImportError> {
         if s == fmi2Discard {
             return Ok(StepOutcome::Discard);
         }
         self.check("fmi2DoStep", s).map(|_| StepOutcome::Ok)
     }
 
+    /// fmi2DoStep on the instance's own worker thread, given up after `timeout`: then the
+    /// instance is abandoned ([`ImportError::Timeout`]; every later call is refused, it is
+    /// never freed). The hand-over to the worker costs some microseconds per call, so masters
+    /// use it only when asked.
+    pub fn do_step_timeout(
+        &self,
+        t: f64,
+        h: f64,
+        timeout: std::time::Duration,
+    ) -> Result<StepOutcome, ImportError> {
+        self.alive("fmi2DoStep")?;
+        if self.worker.get().is_none() {
+            let w = Worker::start(&self.name, self.api.fmi2DoStep, self.c)
+                .map_err(|e| self.arg("fmi2DoStep", format!("cannot start its thread: {e}")))?;
+            let _ = self.worker.set(w);
+        }
+        let w = self.worker.get().expect("started above");
+        if w.calls.send((t, h)).is_err() {
+            return Err(self.arg("fmi2DoStep", "its worker thread is gone".into()));
+        }
+        match w.statuses.recv_timeout(timeout) {
+            Ok(s) => self.step_outcome(s),
+            Err(_) => {
+                self.hung.set(true);
+                Err(ImportError::Timeout {
+                    instance: self.name.clone(),
+                    function: "fmi2DoStep",
+                    timeout_s: timeout.as_secs_f64(),
+                })
+            }
+        }
+    }
+
+    /// Refuses every call on an abandoned instance (before touching it).
+    fn alive(&self, function: &'static str) -> Result<(), ImportError> {
+        if self.hung.get() {
+            return Err(ImportError::Abandoned {
+                instance: self.name.clone(),
+                function,
+            });
+        }
+        Ok(())
+    }
+
     pub fn get_state(&self) -> Result<FmuState<'_>, ImportError> {
+        self.alive("fmi2GetFMUstate")?;
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: valid instance; ptr starts null so the FMU allocates.
         let s = unsafe { (self.api.fmi2GetFMUstate)(self.c, &mut ptr) };
@@ -896,18 +1022,21 @@ impl Instance {
 
     /// Overwrites an existing saved state with the current one.
     pub fn update_state(&self, state: &mut FmuState<'_>) -> Result<(), ImportError> {
+        self.alive("fmi2GetFMUstate")?;
         // SAFETY: a state of this instance.
         let s = unsafe { (self.api.fmi2GetFMUstate)(self.c, &mut state.ptr) };
         self.check("fmi2GetFMUstate", s).map(drop)
     }
 
     pub fn set_state(&self, state: &FmuState<'_>) -> Result<(), ImportError> {
+        self.alive("fmi2SetFMUstate")?;
         // SAFETY: a state of this instance.
         let s = unsafe { (self.api.fmi2SetFMUstate)(self.c, state.ptr) };
         self.check("fmi2SetFMUstate", s).map(drop)
     }
 
     pub fn serialize_state(&self, state: &FmuState<'_>) -> Result<Vec<u8>, ImportError> {
+        self.alive("fmi2SerializeFMUstate")?;
         let mut size = 0usize;
         // SAFETY: a state of this instance.
         let s = unsafe { (self.api.fmi2SerializedFMUstateSize)(self.c, state.ptr, &mut size) };
@@ -926,6 +1055,7 @@ impl Instance {
     }
 
     pub fn deserialize_state(&self, bytes: &[u8]) -> Result<FmuState<'_>, ImportError> {
+        self.alive("fmi2DeSerializeFMUstate")?;
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: buffer of bytes.len() bytes.
         let s = unsafe {
@@ -943,6 +1073,20 @@ impl Instance {
 
 impl Drop for Instance {
     fn drop(&mut self) {
+        if self.hung.get() {
+            // the timed-out call may still be running and logging: leak what it can touch
+            // (the library, the log sink, the callbacks) instead of freeing it under it
+            std::mem::forget(self.api.clone());
+            Box::leak(std::mem::take(&mut self.sink));
+            let copy = Box::new(*self._callbacks);
+            Box::leak(std::mem::replace(&mut self._callbacks, copy));
+            if let Some(w) = self.worker.take() {
+                std::mem::forget(w);
+            }
+            return;
+        }
+        // the worker (if any) is idle between calls: dropping it ends its loop
+        drop(self.worker.take());
         // SAFETY: the instance is freed exactly once; the sink and callbacks outlive the call.
         unsafe { (self.api.fmi2FreeInstance)(self.c) };
     }

@@ -16,6 +16,8 @@ pub const VR_K: u32 = 2;
 pub const VR_X0: u32 = 3;
 pub const VR_STEPS: u32 = 4;
 pub const VR_FAIL_AT: u32 = 5;
+pub const VR_FAILURE: u32 = 6;
+pub const VR_DXDT: u32 = 7;
 
 fmi2::export_fmu!(crate::Dahlquist);
 
@@ -59,7 +61,13 @@ impl Model for Dahlquist {
         m.real(VR_FAIL_AT, "fail_at", Parameter, "s")
             .start(-1.0)
             .range(-1.0, 1e12)
-            .doc("For testing masters: from this time on fmi2DoStep returns fmi2Error (negative: never)");
+            .doc("For testing masters: from this time on fmi2DoStep misbehaves as `failure` says (negative: never)");
+        m.integer(VR_FAILURE, "failure", Parameter)
+            .start(1)
+            .int_range(1, 4)
+            .doc("How fmi2DoStep misbehaves from fail_at on: 1 returns fmi2Error, 2 never returns (a hang), 3 panics (fmi2Fatal), 4 makes x NaN");
+        m.real(VR_DXDT, "dxdt", Output, "1/s")
+            .doc("The rate -k x + u (connectable to another Dahlquist FMU's input)");
         m.integer(VR_STEPS, "steps", Output)
             .doc("Number of steps taken")
             .depends_on(&[]);
@@ -83,6 +91,7 @@ impl Model for Dahlquist {
 
     fn update_outputs(&self, v: &mut Values, _t: f64) -> Result<(), String> {
         v.set_real(VR_X, self.x);
+        v.set_real(VR_DXDT, -v.real(VR_K) * self.x + v.real(VR_U));
         v.set_integer(VR_STEPS, self.steps);
         Ok(())
     }
@@ -96,9 +105,23 @@ impl Model for Dahlquist {
     ) -> Result<(), ModelError> {
         let fail_at = v.real(VR_FAIL_AT);
         if fail_at >= 0.0 && t >= fail_at {
-            return Err(ModelError::Error(format!(
-                "failing at t = {t} s as asked (fail_at = {fail_at} s)"
-            )));
+            match v.integer(VR_FAILURE) {
+                2 => loop {
+                    // a hang, as asked: a master must give up on it (skipsim run --step-timeout)
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                },
+                3 => panic!("panicking at t = {t} s as asked (failure = 3)"),
+                4 => {
+                    self.x = f64::NAN;
+                    self.steps += 1;
+                    return Ok(());
+                }
+                _ => {
+                    return Err(ModelError::Error(format!(
+                        "failing at t = {t} s as asked (fail_at = {fail_at} s)"
+                    )));
+                }
+            }
         }
         let x = exact_step(self.x, v.real(VR_U), v.real(VR_K), h);
         if !x.is_finite() {
