@@ -38,7 +38,6 @@ of World::step (servo, gravity torques and rapier's step).
 import argparse
 import json
 import math
-import os
 import subprocess
 import sys
 import time
@@ -53,19 +52,11 @@ DRAKE = "{http://drake.mit.edu}"
 
 
 def ensure_venv():
-    """Re-runs this script in .venv-mujoco, creating it (pip install mujoco numpy) if needed."""
-    py = VENV / "bin" / "python"
-    if Path(sys.prefix).resolve() == VENV.resolve():
-        return
-    if not py.exists():
-        print(f"bench: creating {VENV} with mujoco from PyPI (once)", file=sys.stderr)
-        subprocess.run([sys.executable, "-m", "venv", str(VENV)], check=True)
-        subprocess.run(
-            [str(py), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
-             "mujoco", "numpy"],
-            check=True,
-        )
-    os.execv(str(py), [str(py), __file__, *sys.argv[1:]])
+    """Re-runs this script in .venv-mujoco (created with mujoco, numpy from PyPI if needed)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import peer_venv
+
+    peer_venv.ensure(VENV, ["mujoco", "numpy"])
 
 
 def rust(args):

@@ -27,7 +27,6 @@ best of --repeats runs.
 import argparse
 import json
 import math
-import os
 import subprocess
 import sys
 import time
@@ -38,19 +37,11 @@ VENV = ROOT / ".venv-drake"
 
 
 def ensure_venv():
-    """Re-runs this script in .venv-drake, creating it (pip install drake numpy) if needed."""
-    py = VENV / "bin" / "python"
-    if Path(sys.prefix).resolve() == VENV.resolve():
-        return
-    if not py.exists():
-        print(f"bench: creating {VENV} with drake from PyPI (once)", file=sys.stderr)
-        subprocess.run([sys.executable, "-m", "venv", str(VENV)], check=True)
-        subprocess.run(
-            [str(py), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
-             "drake", "numpy"],
-            check=True,
-        )
-    os.execv(str(py), [str(py), __file__, *sys.argv[1:]])
+    """Re-runs this script in .venv-drake (created with drake, numpy from PyPI if needed)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import peer_venv
+
+    peer_venv.ensure(VENV, ["drake", "numpy"])
 
 
 def peer(args, stdin=None):
