@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every study of docs/results.md and regenerates that page: the default throw, the
 # paper's experiments (seed), the 1000-throw sweep of the default throw, the launcher sweep,
-# the accuracy study and Clanet's check. About 3 minutes on 2 cores (15-20 before the throw
+# the accuracy study and Clanet's check. About 2 minutes on 2 cores (3 before issue 12, 15-20 before the throw
 # optimiser was rewritten).
 set -euo pipefail
 cd "$(dirname "$0")/.."
