@@ -219,9 +219,25 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    // the journal: finished throws of an unfinished run into this folder are kept
+    let fingerprint = sweep::Fingerprint::of(&sw)?;
+    let done = if args.fresh {
+        Vec::new()
+    } else {
+        sweep::Journal::done(&args.out, &fingerprint)?
+    };
+    let journal = sweep::Journal::open(&args.out, &sweep::header(&sw), &fingerprint, &done)?;
+    static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    // Ctrl-C: no new throws; what finished is in the journal (a second Ctrl-C kills)
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+    });
     let total = (0..sw.points.len())
         .filter(|k| k % shard.1 == shard.0 - 1)
-        .count();
+        .count()
+        - done.len();
     let branching = match &sw.no_branch {
         None => "every throw branches from the state saved at the branch point".to_string(),
         Some(why) => format!("no branching: {why}"),
@@ -249,8 +265,26 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
         );
         b
     };
-    let out = sweep::execute(&sw, shard, jobs, |n| bar.set_position(n as u64))?;
+    if !done.is_empty() && !args.quiet {
+        eprintln!(
+            "skipsim: resuming the unfinished run in {}: {} throws done, {total} to go",
+            args.out.display(),
+            done.len()
+        );
+    }
+    let out = sweep::execute_with(&sw, shard, jobs, &done, Some(&journal), &STOP, |n| {
+        bar.set_position(n as u64)
+    })?;
     bar.finish_and_clear();
+    if out.interrupted {
+        return Err(format!(
+            "interrupted: {} throws done ({} of them now); they are kept in {}: run the same \
+             command again to resume",
+            out.table.rows.len(),
+            out.throws,
+            args.out.join(sweep::JOURNAL_CSV).display()
+        ));
+    }
     let per_throw = out.wall_s / out.throws.max(1) as f64;
     let mut summary = serde_json::json!({
         "sweep": args.file.display().to_string(),
@@ -267,7 +301,12 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
         "wall_s": out.wall_s,
         "wall_per_throw_s": per_throw,
     });
+    if out.resumed > 0 {
+        summary["resumed_throws"] = out.resumed.into();
+    }
     let files = sweep::write(&args.out, &out.table, &mut summary)?;
+    drop(journal);
+    sweep::Journal::finish(&args.out);
     println!(
         "skipsim: {} throws in {:.1} s wall on {} workers: {:.3} s per throw{}; {} ok, {} without a throw, {} failed; results in {} ({} plots)",
         out.throws,

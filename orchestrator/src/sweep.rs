@@ -23,7 +23,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use clap::Args;
@@ -54,6 +54,10 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Start over even if the output folder holds an unfinished run of this sweep (by default
+    /// it is resumed: the throws in its journal are kept, the others run).
+    #[arg(long)]
+    pub fresh: bool,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -693,7 +697,12 @@ pub struct Table {
 pub struct Outcome {
     pub table: Table,
     pub wall_s: f64,
+    /// Throws run now (not counting the resumed ones).
     pub throws: usize,
+    /// Rows taken from the journal of an earlier, unfinished run.
+    pub resumed: usize,
+    /// Stopped early (Ctrl-C): the table holds what finished.
+    pub interrupted: bool,
     pub branch: Option<BranchPoint>,
     pub workers: usize,
 }
@@ -706,9 +715,36 @@ pub fn execute(
     jobs: usize,
     progress: impl Fn(usize) + Sync,
 ) -> Result<Outcome, String> {
+    execute_with(
+        sweep,
+        shard,
+        jobs,
+        &[],
+        None,
+        &AtomicBool::new(false),
+        progress,
+    )
+}
+
+/// [`execute`], skipping the points whose rows are in `done` (a resumed journal's, in the
+/// table's layout), appending each new row to `journal`, and taking no new point once
+/// `stop` is set (Ctrl-C): the outcome then holds what finished.
+pub fn execute_with(
+    sweep: &Sweep,
+    shard: (usize, usize),
+    jobs: usize,
+    done_rows: &[Vec<String>],
+    journal: Option<&Journal>,
+    stop: &AtomicBool,
+    progress: impl Fn(usize) + Sync,
+) -> Result<Outcome, String> {
     let wall = Instant::now();
+    let already: std::collections::HashSet<usize> = done_rows
+        .iter()
+        .filter_map(|r| r.first().and_then(|k| k.parse().ok()))
+        .collect();
     let indices: Vec<usize> = (0..sweep.points.len())
-        .filter(|k| k % shard.1 == shard.0 - 1)
+        .filter(|k| k % shard.1 == shard.0 - 1 && !already.contains(k))
         .collect();
     let branch = match sweep.no_branch {
         None => Some(branch_point(sweep)?),
@@ -716,7 +752,12 @@ pub fn execute(
     };
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let rows: Mutex<Vec<(usize, Vec<String>)>> = Mutex::new(Vec::new());
+    let rows: Mutex<Vec<(usize, Vec<String>)>> = Mutex::new(
+        done_rows
+            .iter()
+            .filter_map(|r| Some((r.first()?.parse().ok()?, r.clone())))
+            .collect(),
+    );
     let first_error: Mutex<Option<String>> = Mutex::new(None);
     let workers = jobs.max(1).min(indices.len().max(1));
     std::thread::scope(|s| {
@@ -736,6 +777,9 @@ pub fn execute(
                     return;
                 }
                 loop {
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&k) = indices.get(i) else { break };
                     let t0 = Instant::now();
@@ -748,6 +792,15 @@ pub fn execute(
                     let mut line = vec![k.to_string()];
                     line.extend(sweep.points[k].iter().map(value_cell));
                     line.extend(cells);
+                    if let Some(j) = journal
+                        && let Err(e) = j.append(&line)
+                    {
+                        first_error
+                            .lock()
+                            .expect("lock")
+                            .get_or_insert(format!("the sweep's journal: {e}"));
+                        stop.store(true, Ordering::Relaxed);
+                    }
                     rows.lock().expect("lock").push((k, line));
                     progress(done.fetch_add(1, Ordering::Relaxed) + 1);
                 }
@@ -759,11 +812,11 @@ pub fn execute(
     }
     let mut rows = rows.into_inner().expect("lock");
     rows.sort_by_key(|r| r.0);
-    let mut header = vec!["index".to_string()];
-    header.extend(sweep.names.iter().cloned());
-    header.extend(RESULT_COLUMNS.iter().map(|s| s.to_string()));
+    let header = header(sweep);
     Ok(Outcome {
-        throws: rows.len(),
+        throws: rows.len() - already.len().min(rows.len()),
+        resumed: already.len(),
+        interrupted: stop.load(Ordering::Relaxed),
         table: Table {
             header,
             rows: rows.into_iter().map(|r| r.1).collect(),
@@ -808,6 +861,194 @@ fn throw(
         }
     }
     Ok(master::run(&w.sys, &settings, |_| {}))
+}
+
+/// FNV-1a, 64 bits (stable across Rust versions, unlike the standard hasher).
+fn fnv64(bytes: &[u8], mut h: u64) -> u64 {
+    for b in bytes {
+        h = (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+const FNV_START: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// What a sweep's results depend on, hashed: its design (factor names and every point), its
+/// scenario and settings (the sweep file, the scenario, the parameter overrides and bindings)
+/// and each component's FMU file. A journal started under one fingerprint is resumed only
+/// under the same.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Fingerprint {
+    pub design: String,
+    pub scenario: String,
+    /// (component, hash of its FMU file)
+    pub fmus: Vec<(String, String)>,
+}
+
+impl Fingerprint {
+    pub fn of(sweep: &Sweep) -> Result<Fingerprint, String> {
+        let hex = |h: u64| format!("{h:016x}");
+        let design = fnv64(
+            format!("{:?}{:?}", sweep.names, sweep.points).as_bytes(),
+            FNV_START,
+        );
+        let scenario = fnv64(
+            format!(
+                "{:?}{:?}{:?}{:?}{:?}",
+                sweep.spec,
+                sweep.job.scenario,
+                sweep.job.overrides,
+                sweep
+                    .job
+                    .spec
+                    .components
+                    .iter()
+                    .map(|c| &c.parameters)
+                    .collect::<Vec<_>>(),
+                sweep.job.spec.connections,
+            )
+            .as_bytes(),
+            FNV_START,
+        );
+        let fmus = sweep
+            .job
+            .spec
+            .components
+            .iter()
+            .map(|c| {
+                std::fs::read(&c.source)
+                    .map(|b| (c.name.clone(), hex(fnv64(&b, FNV_START))))
+                    .map_err(|e| format!("{}: {e}", c.source.display()))
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Fingerprint {
+            design: hex(design),
+            scenario: hex(scenario),
+            fmus,
+        })
+    }
+
+    /// What differs from `other` (the journal's), in words; None if nothing.
+    pub fn difference(&self, journal: &Fingerprint) -> Option<String> {
+        let mut what = Vec::new();
+        if self.design != journal.design {
+            what.push("design (its factors, levels or samples)".to_string());
+        }
+        if self.scenario != journal.scenario {
+            what.push("scenario or sweep settings".to_string());
+        }
+        for (name, h) in &self.fmus {
+            match journal.fmus.iter().find(|(n, _)| n == name) {
+                Some((_, old)) if old == h => {}
+                Some(_) => what.push(format!("FMU for component `{name}`")),
+                None => what.push(format!("set of components (`{name}` is new)")),
+            }
+        }
+        for (name, _) in &journal.fmus {
+            if !self.fmus.iter().any(|(n, _)| n == name) {
+                what.push(format!("set of components (`{name}` is gone)"));
+            }
+        }
+        (!what.is_empty()).then(|| what.join(", "))
+    }
+}
+
+/// A sweep's journal in its output folder: `sweep.journal.csv`, every finished throw's row
+/// appended and flushed as it completes (a crash loses at most the throws in flight), and
+/// `sweep.journal.json`, the fingerprint it was started under. Removed once sweep.csv is
+/// written.
+pub struct Journal {
+    writer: Mutex<csv::Writer<std::fs::File>>,
+}
+
+pub const JOURNAL_CSV: &str = "sweep.journal.csv";
+pub const JOURNAL_JSON: &str = "sweep.journal.json";
+
+impl Journal {
+    /// The rows a journal in `dir` already holds, if it was started under `fingerprint`;
+    /// an error naming what changed if it was not. Empty when there is no journal.
+    pub fn done(dir: &Path, fingerprint: &Fingerprint) -> Result<Vec<Vec<String>>, String> {
+        let (csv_path, json_path) = (dir.join(JOURNAL_CSV), dir.join(JOURNAL_JSON));
+        if !csv_path.is_file() {
+            return Ok(Vec::new());
+        }
+        let old: Fingerprint = std::fs::read_to_string(&json_path)
+            .map_err(|e| e.to_string())
+            .and_then(|t| serde_json::from_str(&t).map_err(|e| e.to_string()))
+            .map_err(|e| format!("{}: {e}", json_path.display()))?;
+        if let Some(what) = fingerprint.difference(&old) {
+            return Err(format!(
+                "{}: the unfinished sweep in this folder was started with a different {what}; \
+                 resume it with what it was started with, or remove {} to start over",
+                dir.display(),
+                csv_path.display()
+            ));
+        }
+        let mut r = csv::ReaderBuilder::new()
+            .flexible(true)
+            .from_path(&csv_path)
+            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        let width = r.headers().map_err(|e| e.to_string())?.len();
+        let mut rows = Vec::new();
+        for rec in r.records() {
+            // a process killed mid-write leaves at most a partial last line: not a throw
+            let Ok(rec) = rec else { break };
+            if rec.len() != width {
+                break;
+            }
+            rows.push(rec.iter().map(str::to_string).collect());
+        }
+        Ok(rows)
+    }
+
+    /// Starts (or continues, keeping `done`) the journal in `dir`.
+    pub fn open(
+        dir: &Path,
+        header: &[String],
+        fingerprint: &Fingerprint,
+        done: &[Vec<String>],
+    ) -> Result<Journal, String> {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let json_path = dir.join(JOURNAL_JSON);
+        std::fs::write(
+            &json_path,
+            serde_json::to_string_pretty(fingerprint).expect("serialisable"),
+        )
+        .map_err(|e| format!("{}: {e}", json_path.display()))?;
+        // rewritten from the rows kept, so a partial last line does not stay in the middle
+        let csv_path = dir.join(JOURNAL_CSV);
+        let mut w = csv::Writer::from_path(&csv_path)
+            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        w.write_record(header).map_err(|e| e.to_string())?;
+        for r in done {
+            w.write_record(r).map_err(|e| e.to_string())?;
+        }
+        w.flush()
+            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        Ok(Journal {
+            writer: Mutex::new(w),
+        })
+    }
+
+    fn append(&self, row: &[String]) -> Result<(), String> {
+        let mut w = self.writer.lock().expect("lock");
+        w.write_record(row).map_err(|e| e.to_string())?;
+        w.flush().map_err(|e| e.to_string())
+    }
+
+    /// Removes the journal once the sweep's results are written.
+    pub fn finish(dir: &Path) {
+        let _ = std::fs::remove_file(dir.join(JOURNAL_CSV));
+        let _ = std::fs::remove_file(dir.join(JOURNAL_JSON));
+    }
+}
+
+/// The table's header for a sweep.
+pub fn header(sweep: &Sweep) -> Vec<String> {
+    let mut header = vec!["index".to_string()];
+    header.extend(sweep.names.iter().cloned());
+    header.extend(RESULT_COLUMNS.iter().map(|s| s.to_string()));
+    header
 }
 
 /// Writes `sweep.csv`.
@@ -934,6 +1175,28 @@ pub fn write(dir: &Path, t: &Table, info: &mut serde_json::Value) -> Result<Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_fingerprint_names_what_changed() {
+        let a = Fingerprint {
+            design: "1".into(),
+            scenario: "2".into(),
+            fmus: vec![("arm".into(), "3".into()), ("water".into(), "4".into())],
+        };
+        assert_eq!(a.difference(&a.clone()), None);
+        let mut b = a.clone();
+        b.fmus[0].1 = "5".into();
+        assert_eq!(a.difference(&b).as_deref(), Some("FMU for component `arm`"));
+        b.design = "6".into();
+        b.fmus.pop();
+        assert_eq!(
+            a.difference(&b).as_deref(),
+            Some(
+                "design (its factors, levels or samples), FMU for component `arm`, set of \
+                 components (`water` is new)"
+            )
+        );
+    }
 
     fn factors(t: &str) -> (Vec<String>, Vec<Factor>) {
         let table: toml::Table = toml::from_str(t).unwrap();
