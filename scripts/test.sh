@@ -33,6 +33,13 @@ case $rc in
     *) echo "pytest: could not run (exit code $rc: interrupted, internal or usage error)" >&2; exit 1 ;;
 esac
 
+step "Slurm: a sweep as a job array on a one-node cluster"
+if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    scripts/slurm/local-cluster.sh
+else
+    echo "skipped: installing Slurm needs root and apt (run scripts/slurm/local-cluster.sh where it can)"
+fi
+
 step "leak check (valgrind)"
 scripts/leak-check.sh
 
