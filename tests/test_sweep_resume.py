@@ -109,3 +109,17 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     assert kept >= 3
     r = subprocess.run(sweep(spec, out)[:-1], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0 and f"{kept} throws done" in r.stderr, r.stderr
+
+
+def test_progress_as_json_lines_for_a_schedulers_log(tmp_path):
+    import json
+
+    spec = write_sweep(tmp_path / "sweep.toml", speeds=2)
+    cmd = [c for c in sweep(spec, tmp_path / "out") if c != "--quiet"] + ["--progress-json"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    lines = [json.loads(l) for l in r.stderr.splitlines() if l.startswith("{")]
+    assert lines, r.stderr
+    last = lines[-1]
+    assert last["done"] == last["total"] == 18 and last["failed"] == 0 and last["eta_s"] == 0
+    assert all(l["throws_per_s"] > 0 for l in lines)

@@ -252,18 +252,34 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
             shard.1
         );
     }
-    let bar = if args.quiet {
+    let bar = if args.quiet || args.progress_json {
         indicatif::ProgressBar::hidden()
     } else {
         let b = indicatif::ProgressBar::new(total as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template(
-                "{spinner} throws [{bar:40}] {pos}/{len} {elapsed} (ETA {eta}) {per_sec}",
+                "{spinner} throws [{bar:40}] {pos}/{len}, {msg} {elapsed} ({per_sec}, {eta} left)",
             )
             .expect("template")
             .progress_chars("=> "),
         );
+        b.set_message("0 failed,");
         b
+    };
+    let started = std::time::Instant::now();
+    let last_line = std::sync::Mutex::new(None::<std::time::Instant>);
+    let json_line = |p: sweep::Progress| {
+        let elapsed = started.elapsed().as_secs_f64();
+        let rate = p.done as f64 / elapsed.max(1e-9);
+        let line = serde_json::json!({
+            "done": p.done,
+            "failed": p.failed,
+            "total": total,
+            "throws_per_s": rate,
+            "eta_s": (total - p.done.min(total)) as f64 / rate.max(1e-9),
+            "elapsed_s": elapsed,
+        });
+        eprintln!("{line}");
     };
     if !done.is_empty() && !args.quiet {
         eprintln!(
@@ -272,8 +288,17 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
             done.len()
         );
     }
-    let out = sweep::execute_with(&sw, shard, jobs, &done, Some(&journal), &STOP, |n| {
-        bar.set_position(n as u64)
+    let out = sweep::execute_with(&sw, shard, jobs, &done, Some(&journal), &STOP, |p| {
+        bar.set_position(p.done as u64);
+        bar.set_message(format!("{} failed,", p.failed));
+        if args.progress_json {
+            let mut last = last_line.lock().expect("lock");
+            let due = last.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || p.done == total;
+            if due {
+                *last = Some(std::time::Instant::now());
+                json_line(p);
+            }
+        }
     })?;
     bar.finish_and_clear();
     if out.interrupted {

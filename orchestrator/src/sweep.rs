@@ -54,6 +54,11 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Progress as JSON lines on stderr (for a scheduler's log): at most one a second and one
+    /// at the end, each with throws done, failed, the total, throws per second and the
+    /// seconds left.
+    #[arg(long)]
+    pub progress_json: bool,
     /// Start over even if the output folder holds an unfinished run of this sweep (by default
     /// it is resumed: the throws in its journal are kept, the others run).
     #[arg(long)]
@@ -722,8 +727,16 @@ pub fn execute(
         &[],
         None,
         &AtomicBool::new(false),
-        progress,
+        |p| progress(p.done),
     )
+}
+
+/// How far a sweep is, after each throw (this run's throws, not the resumed ones).
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    pub done: usize,
+    /// Of those, throws whose status is `failed`.
+    pub failed: usize,
 }
 
 /// [`execute`], skipping the points whose rows are in `done` (a resumed journal's, in the
@@ -736,9 +749,11 @@ pub fn execute_with(
     done_rows: &[Vec<String>],
     journal: Option<&Journal>,
     stop: &AtomicBool,
-    progress: impl Fn(usize) + Sync,
+    progress: impl Fn(Progress) + Sync,
 ) -> Result<Outcome, String> {
     let wall = Instant::now();
+    let failed = AtomicUsize::new(0);
+    let status_column = 1 + sweep.names.len();
     let already: std::collections::HashSet<usize> = done_rows
         .iter()
         .filter_map(|r| r.first().and_then(|k| k.parse().ok()))
@@ -801,8 +816,16 @@ pub fn execute_with(
                             .get_or_insert(format!("the sweep's journal: {e}"));
                         stop.store(true, Ordering::Relaxed);
                     }
+                    let failures = if line.get(status_column).is_some_and(|s| s == "failed") {
+                        failed.fetch_add(1, Ordering::Relaxed) + 1
+                    } else {
+                        failed.load(Ordering::Relaxed)
+                    };
                     rows.lock().expect("lock").push((k, line));
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+                    progress(Progress {
+                        done: done.fetch_add(1, Ordering::Relaxed) + 1,
+                        failed: failures,
+                    });
                 }
             });
         }
