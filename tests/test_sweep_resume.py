@@ -123,3 +123,35 @@ def test_progress_as_json_lines_for_a_schedulers_log(tmp_path):
     last = lines[-1]
     assert last["done"] == last["total"] == 18 and last["failed"] == 0 and last["eta_s"] == 0
     assert all(l["throws_per_s"] > 0 for l in lines)
+
+
+def test_a_resumed_sweep_with_a_changed_fmu_is_refused_naming_it(tmp_path):
+    import shutil
+    import zipfile
+
+    # the default system from its SSD with copies of the FMUs, so one can be changed
+    sysdir = tmp_path / "system"
+    (sysdir / "resources").mkdir(parents=True)
+    shutil.copy(os.path.join(ROOT, "systems", "rockskip", "SystemStructure.ssd"), sysdir)
+    for name in ("arm", "water", "planner"):
+        shutil.copy(os.path.join(ROOT, "target", "fmu", f"{name}.fmu"), sysdir / "resources")
+    scenario = tmp_path / "scenario.toml"
+    text = open(os.path.join(ROOT, "scenarios", "default.toml")).read()
+    scenario.write_text(text.replace('system = "../target/ssp/rockskip.ssp"',
+                                     f'system = "{sysdir / "SystemStructure.ssd"}"'))
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(SWEEP.format(scenario=scenario, speeds=4))
+    out = tmp_path / "out"
+    p = subprocess.Popen(sweep(spec, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    journal = out / "sweep.journal.csv"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (journal.is_file() and len(journal.read_text().splitlines()) > 2):
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    # the water FMU rebuilt (here: the same FMU with one more file in it)
+    with zipfile.ZipFile(sysdir / "resources" / "water.fmu", "a") as z:
+        z.writestr("documentation/note.txt", "rebuilt")
+    r = subprocess.run(sweep(spec, out), capture_output=True, text=True, timeout=600)
+    assert r.returncode != 0
+    assert "FMU for component `water`" in r.stderr, r.stderr
