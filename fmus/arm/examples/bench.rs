@@ -1,5 +1,5 @@
 //! Benchmark (not a test): the cost of one simulated second of the full scene with the arm
-//! holding the rock, at the FMU's default physics step and at 1 ms, and the cost per physics
+//! holding the rock, at the FMU's default physics step (1 ms) and at 0.25 ms, and the cost per physics
 //! step; the rock-only scene for comparison.
 //!
 //! `cargo run --release -p arm --example bench`
@@ -7,6 +7,7 @@
 use std::time::Instant;
 
 use arm::fmu::DEFAULT_PHYSICS_STEP;
+use arm::swing::grasped_world;
 use arm::world::{self, Commands, Servo};
 use models::{Arm, Scene, data_dir};
 use nalgebra::Vector3;
@@ -14,24 +15,14 @@ use nalgebra::Vector3;
 fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
     let q = scene.robot.q0;
     let servo = Servo::default();
-    let mut w = world::build(
-        arm,
-        scene,
-        &q,
-        scene.rock.thickness + 0.002,
-        &world::Physics::with_step(dt),
-    );
-    w.place_rock_in_grasp(arm);
+    // squeezed and settled as the swing experiment does, then held for a simulated second
+    let mut w = grasped_world(arm, scene, &q, &world::Physics::with_step(dt), &servo);
     let cmd = Commands {
         q,
         qd: [0.0; 7],
         tau_ff: [0.0; 7],
         width: 0.0,
     };
-    let settle = (0.2 / dt) as usize;
-    for _ in 0..settle {
-        w.step(arm, &servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
-    }
     let n = (1.0 / dt).round() as usize;
     let start = Instant::now();
     for _ in 0..n {

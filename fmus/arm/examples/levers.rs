@@ -21,29 +21,32 @@ fn main() {
         return;
     }
     let mut rows = vec![("default".to_string(), base)];
-    for step in [1e-3] {
-        for iters in [1, 2] {
-            for pgs in [1, 2] {
-                rows.push((
-                    format!("step {:.2} ms, {iters} it, {pgs} pgs", step * 1e3),
-                    Physics {
-                        step,
-                        solver_iterations: iters,
-                        pgs_iterations: pgs,
-                        ..base
-                    },
-                ));
-            }
+    // at the default step (1 ms)
+    for iters in [1, 2] {
+        for pgs in [1, 2] {
+            rows.push((
+                format!("{iters} it, {pgs} pgs"),
+                Physics {
+                    solver_iterations: iters,
+                    pgs_iterations: pgs,
+                    ..base
+                },
+            ));
         }
     }
     for hz in [100.0, 400.0, 1000.0] {
         rows.push((
-            format!("step 1.00 ms, contacts {hz} Hz"),
+            format!("contacts {hz} Hz"),
             Physics {
-                step: 1e-3,
                 contact_frequency: hz,
                 ..base
             },
+        ));
+    }
+    for step in [5e-4, 2.5e-4] {
+        rows.push((
+            format!("step {:.2} ms", step * 1e3),
+            Physics::with_step(step),
         ));
     }
     for (name, p) in rows {

@@ -76,6 +76,8 @@ pub const Q0_RANGE: [f64; 7] = [
 pub const DEFAULT_ROCK_P0: [f64; 3] = [0.0, -0.55, 0.2575];
 pub const DEFAULT_WIDTH0: f64 = 0.08;
 pub use crate::world::DEFAULT_PHYSICS_STEP;
+/// Declared range of `physics_step` (s), also checked on a restored state.
+const PHYSICS_STEP_RANGE: (f64, f64) = (1e-5, 0.01);
 
 /// The variable table of `arm.fmu`.
 pub fn info() -> ModelInfo {
@@ -189,7 +191,7 @@ pub fn info() -> ModelInfo {
         .doc("1 full, 2 rock_only");
     m.real(PHYSICS_STEP, "physics_step", Parameter, "s")
         .start(DEFAULT_PHYSICS_STEP)
-        .range(1e-5, 0.01)
+        .range(PHYSICS_STEP_RANGE.0, PHYSICS_STEP_RANGE.1)
         .doc("Internal physics step; a communication step is split into equal sub-steps no longer than this");
     m.integer(SOLVER_ITERATIONS, "solver_iterations", Parameter)
         .start(1)
@@ -484,9 +486,10 @@ impl Model for ArmFmu {
 
     fn check_state(&self) -> Result<(), String> {
         let finite = |xs: &[f64]| xs.iter().all(|x| x.is_finite());
-        if !(self.physics_step.is_finite() && (1e-5..=0.01).contains(&self.physics_step)) {
+        let (lo, hi) = PHYSICS_STEP_RANGE;
+        if !(lo..=hi).contains(&self.physics_step) {
             return Err(format!(
-                "physics step {} s outside [1e-5, 0.01] s",
+                "physics step {} s outside [{lo}, {hi}] s",
                 self.physics_step
             ));
         }

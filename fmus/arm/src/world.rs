@@ -338,13 +338,8 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
         handles.push((k, h));
     }
     let joint_handle = |k: usize| handles.iter().find(|(i, _)| *i == k).expect("inserted").1;
-    let joints: [MultibodyJointHandle; 9] = std::array::from_fn(|i| {
-        if i < 7 {
-            joint_handle(arm.arm_joints[i])
-        } else {
-            joint_handle(arm.finger_joints[i - 7])
-        }
-    });
+    let joints: [MultibodyJointHandle; 9] =
+        std::array::from_fn(|i| joint_handle(joint_index(arm, i)));
     // armature and damping per degree of freedom, self-contacts off
     let mb_index = multibody_joints
         .rigid_body_link(link_body[robot.root])
@@ -355,11 +350,7 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
         .expect("multibody")
         .set_self_contacts_enabled(false);
     for (i, h) in joints.iter().enumerate() {
-        let jd = if i < 7 {
-            &robot.joints[arm.arm_joints[i]]
-        } else {
-            &robot.joints[arm.finger_joints[i - 7]]
-        };
+        let jd = &robot.joints[joint_index(arm, i)];
         let (mb, link_id) = multibody_joints.get_mut(*h).expect("inserted");
         let dof = mb.link(link_id).expect("link").assembly_id();
         mb.armature_mut()[dof] = jd.armature;
@@ -446,7 +437,6 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
             anchors: [None; 2],
             anchored: physics.anchored_friction,
             rate: 0.0,
-            slides: 0,
         },
         subtrees: std::array::from_fn(|i| subtree(robot, robot.joints[joint_index(arm, i)].child)),
     };
@@ -661,11 +651,7 @@ impl World {
 
     /// Joint effort as equal and opposite wrenches on child and parent.
     fn apply_joint_effort(&mut self, arm: &Arm, i: usize, effort: f64) {
-        let j = if i < 7 {
-            &arm.robot.joints[arm.arm_joints[i]]
-        } else {
-            &arm.robot.joints[arm.finger_joints[i - 7]]
-        };
+        let j = &arm.robot.joints[joint_index(arm, i)];
         let child = self.link_body[j.child];
         let parent = self.link_body[j.parent];
         let child_pose = *self.bodies[child].position();
@@ -687,45 +673,31 @@ impl World {
     /// Torques (and finger forces) that hold the arm and gripper against gravity at this
     /// posture: tau_j = -sum over links after j of m g . d(com)/dq_j.
     pub fn gravity_torques(&self, arm: &Arm, q: &[f64; 7], fingers: [f64; 2]) -> [f64; 9] {
-        let robot = &arm.robot;
         let poses = arm.link_poses(q, fingers);
-        let mut out = [0.0; 9];
-        for (i, out_i) in out.iter_mut().enumerate() {
-            let j = &robot.joints[joint_index(arm, i)];
-            let frame = poses[j.child];
-            let axis = frame.rotation * j.axis.into_inner();
-            let origin = frame.translation.vector;
-            let mut total = 0.0;
-            for &l in &self.subtrees[i] {
-                let link = &robot.links[l];
-                let com = poses[l] * nalgebra::Point3::from(link.mass.com);
-                let dcom = match j.kind {
-                    JointKind::Revolute => axis.cross(&(com.coords - origin)),
-                    _ => axis,
-                };
-                total += link.mass.mass * self.gravity.dot(&dcom);
-            }
-            *out_i = -total;
-        }
-        out
+        self.gravity_torques_at(arm, |l| poses[l])
     }
 
     /// [`World::gravity_torques`] at the world's posture, from rapier's own link poses (no
-    /// forward kinematics, no allocation: it runs every physics step).
+    /// forward kinematics, no allocation: it runs every physics step; rapier's world centres
+    /// of mass are only refreshed inside its step, so they are not used).
     pub(crate) fn gravity_torques_now(&self, arm: &Arm) -> [f64; 9] {
+        self.gravity_torques_at(arm, |l| self.link_pose(l))
+    }
+
+    /// The gravity torques with the links at `pose(link)`: for joint j,
+    /// `-g . d(sum of m c over the links it moves)/dq_j`.
+    fn gravity_torques_at(&self, arm: &Arm, pose: impl Fn(usize) -> Isometry3<f64>) -> [f64; 9] {
         let robot = &arm.robot;
         let mut out = [0.0; 9];
         for (i, out_i) in out.iter_mut().enumerate() {
             let j = &robot.joints[joint_index(arm, i)];
-            let frame = from_pose(self.bodies[self.link_body[j.child]].position());
+            let frame = pose(j.child);
             let axis = frame.rotation * j.axis.into_inner();
             let (mut mass, mut moment) = (0.0, Vector3::zeros());
             for &l in &self.subtrees[i] {
-                // (rapier's world centre of mass is only refreshed inside its step)
                 let link = &robot.links[l];
-                let pose = self.link_pose(l);
                 mass += link.mass.mass;
-                moment += link.mass.mass * (pose * nalgebra::Point3::from(link.mass.com)).coords;
+                moment += link.mass.mass * (pose(l) * nalgebra::Point3::from(link.mass.com)).coords;
             }
             let dcom = match j.kind {
                 JointKind::Revolute => axis.cross(&(moment - mass * frame.translation.vector)),
@@ -851,8 +823,6 @@ pub struct GraspFriction {
     anchored: bool,
     /// Correction rate (1/s), the contacts' error reduction over the step.
     rate: f64,
-    /// Steps at which a pad slid (was re-anchored), for diagnostics.
-    pub slides: u64,
 }
 
 /// A contact at this fraction of the Coulomb cone or more is sliding.
@@ -875,11 +845,6 @@ impl GraspFriction {
             .iter()
             .position(|f| *f == finger)
             .map(|k| (k, rock_second))
-    }
-
-    /// Whether each pad sticks (anchored).
-    pub fn sticking(&self) -> [bool; 2] {
-        [self.anchors[0].is_some(), self.anchors[1].is_some()]
     }
 
     /// After a step: a pad that touches the rock and did not slide keeps its anchor (or gets
@@ -920,9 +885,6 @@ impl GraspFriction {
                     normal > 0.0 && tangent.norm() >= SLIDING * m.data.friction * normal
                 })
             });
-            if sliding {
-                self.slides += 1;
-            }
             if self.anchors[k].is_none() || sliding {
                 let (Some(fb), Some(rock)) = (colliders[finger].parent(), rock_pose()) else {
                     continue;
