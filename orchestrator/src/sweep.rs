@@ -886,16 +886,6 @@ fn throw(
     Ok(master::run(&w.sys, &settings, |_| {}))
 }
 
-/// FNV-1a, 64 bits (stable across Rust versions, unlike the standard hasher).
-fn fnv64(bytes: &[u8], mut h: u64) -> u64 {
-    for b in bytes {
-        h = (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3);
-    }
-    h
-}
-
-const FNV_START: u64 = 0xcbf2_9ce4_8422_2325;
-
 /// What a sweep's results depend on, hashed: its design (factor names and every point), its
 /// scenario and settings (the sweep file, the scenario, the parameter overrides and bindings)
 /// and each component's FMU file. A journal started under one fingerprint is resumed only
@@ -911,11 +901,12 @@ pub struct Fingerprint {
 impl Fingerprint {
     pub fn of(sweep: &Sweep) -> Result<Fingerprint, String> {
         let hex = |h: u64| format!("{h:016x}");
-        let design = fnv64(
+        let design = fmi2::fnv1a(
+            fmi2::FNV_OFFSET,
             format!("{:?}{:?}", sweep.names, sweep.points).as_bytes(),
-            FNV_START,
         );
-        let scenario = fnv64(
+        let scenario = fmi2::fnv1a(
+            fmi2::FNV_OFFSET,
             format!(
                 "{:?}{:?}{:?}{:?}{:?}",
                 sweep.spec,
@@ -931,7 +922,6 @@ impl Fingerprint {
                 sweep.job.spec.connections,
             )
             .as_bytes(),
-            FNV_START,
         );
         let fmus = sweep
             .job
@@ -940,7 +930,7 @@ impl Fingerprint {
             .iter()
             .map(|c| {
                 std::fs::read(&c.source)
-                    .map(|b| (c.name.clone(), hex(fnv64(&b, FNV_START))))
+                    .map(|b| (c.name.clone(), hex(fmi2::fnv1a(fmi2::FNV_OFFSET, &b))))
                     .map_err(|e| format!("{}: {e}", c.source.display()))
             })
             .collect::<Result<_, _>>()?;

@@ -109,9 +109,7 @@ fn tag<M: Model>() -> u64 {
             self.0
         }
         fn write(&mut self, bytes: &[u8]) {
-            for b in bytes {
-                self.0 = (self.0 ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3);
-            }
+            self.0 = crate::fnv1a(self.0, bytes);
         }
     }
     let mut h = Fnv(MAGIC);
@@ -136,12 +134,12 @@ mod active {
         static CALLS: RefCell<Vec<Call>> = const { RefCell::new(Vec::new()) };
     }
 
-    /// Starts a call on `instance`; `Err` if one is already in progress (re-entry), which
-    /// is recorded for the outer call to report.
-    pub fn enter(instance: usize) -> Result<(), ()> {
+    /// Starts a call of `function` on `instance`; `Err` if one is already in progress
+    /// (re-entry), which is recorded for the outer call to report.
+    pub fn enter(instance: usize, function: &'static str) -> Result<(), ()> {
         CALLS.with_borrow_mut(|calls| {
             if let Some(c) = calls.iter_mut().find(|c| c.instance == instance) {
-                c.reentered.get_or_insert("a function");
+                c.reentered = Some(function);
                 return Err(());
             }
             calls.push(Call {
@@ -150,15 +148,6 @@ mod active {
                 free: false,
             });
             Ok(())
-        })
-    }
-
-    /// Names the re-entering function (after [`enter`] refused it).
-    pub fn note_reentry(instance: usize, function: &'static str) {
-        CALLS.with_borrow_mut(|calls| {
-            if let Some(c) = calls.iter_mut().find(|c| c.instance == instance) {
-                c.reentered = Some(function);
-            }
         })
     }
 
@@ -204,12 +193,10 @@ fn state_tag<M: Model>() -> u64 {
 }
 const STATE_HEADER: &[u8] = b"skipsim-fmi2-state-v2\0";
 
-/// FNV-1a, 64 bits: the serialized state's checksum (against corruption, not forgery; the
-/// restored values are range-checked as well).
+/// The serialized state's checksum (FNV-1a: against corruption, not forgery; the restored
+/// values are range-checked as well).
 fn checksum(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
-    })
+    crate::fnv1a(crate::FNV_OFFSET, bytes)
 }
 
 /// The host's logger and the instance's logging switches.
@@ -502,10 +489,9 @@ unsafe fn with_instance<M: Model>(
         return fmi2Error;
     }
     let p = c as *mut Instance<M>;
-    if active::enter(p as usize).is_err() {
+    if active::enter(p as usize, function).is_err() {
         // a callback of a call on this instance called back into it (the standard forbids
         // it): refused without touching the instance; the outer call logs it
-        active::note_reentry(p as usize, function);
         return fmi2Error;
     }
     // SAFETY: non-null and, by the contract above, a live Instance<M>. The tag is the first

@@ -21,4 +21,16 @@ pub mod model;
 pub mod uri;
 
 pub use description::ModelDescription;
+
+/// The FNV-1a offset basis (64 bits): where [`fnv1a`] starts.
+pub const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// FNV-1a, 64 bits, continuing from `hash` (start from [`FNV_OFFSET`]): stable across Rust
+/// versions and platforms, unlike the standard hasher. It tags instances and checksums saved
+/// states here, and fingerprints sweeps in the master. Against corruption, not forgery.
+pub fn fnv1a(hash: u64, bytes: &[u8]) -> u64 {
+    bytes.iter().fold(hash, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
 pub use model::{Causality, Context, EventLog, Model, ModelError, ModelInfo, Values};
