@@ -220,7 +220,7 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     // the journal: finished throws of an unfinished run into this folder are kept
-    let fingerprint = sweep::Fingerprint::of(&sw)?;
+    let fingerprint = sweep::Fingerprint::of(&sw, shard)?;
     let done = if args.fresh {
         Vec::new()
     } else {

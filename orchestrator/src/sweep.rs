@@ -892,6 +892,8 @@ fn throw(
 /// under the same.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Fingerprint {
+    /// The shard run (`i/n`): a folder's journal belongs to one shard.
+    pub shard: String,
     pub design: String,
     pub scenario: String,
     /// (component, hash of its FMU file)
@@ -899,7 +901,7 @@ pub struct Fingerprint {
 }
 
 impl Fingerprint {
-    pub fn of(sweep: &Sweep) -> Result<Fingerprint, String> {
+    pub fn of(sweep: &Sweep, shard: (usize, usize)) -> Result<Fingerprint, String> {
         let hex = |h: u64| format!("{h:016x}");
         let design = fmi2::fnv1a(
             fmi2::FNV_OFFSET,
@@ -935,6 +937,7 @@ impl Fingerprint {
             })
             .collect::<Result<_, _>>()?;
         Ok(Fingerprint {
+            shard: format!("{}/{}", shard.0, shard.1),
             design: hex(design),
             scenario: hex(scenario),
             fmus,
@@ -944,6 +947,9 @@ impl Fingerprint {
     /// What differs from `other` (the journal's), in words; None if nothing.
     pub fn difference(&self, journal: &Fingerprint) -> Option<String> {
         let mut what = Vec::new();
+        if self.shard != journal.shard {
+            what.push(format!("shard ({}, now {})", journal.shard, self.shard));
+        }
         if self.design != journal.design {
             what.push("design (its factors, levels or samples)".to_string());
         }
@@ -1192,11 +1198,20 @@ mod tests {
     #[test]
     fn a_fingerprint_names_what_changed() {
         let a = Fingerprint {
+            shard: "1/1".into(),
             design: "1".into(),
             scenario: "2".into(),
             fmus: vec![("arm".into(), "3".into()), ("water".into(), "4".into())],
         };
         assert_eq!(a.difference(&a.clone()), None);
+        let other_shard = Fingerprint {
+            shard: "2/3".into(),
+            ..a.clone()
+        };
+        assert_eq!(
+            a.difference(&other_shard).as_deref(),
+            Some("shard (2/3, now 1/1)")
+        );
         let mut b = a.clone();
         b.fmus[0].1 = "5".into();
         assert_eq!(a.difference(&b).as_deref(), Some("FMU for component `arm`"));
