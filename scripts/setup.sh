@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Installs what the tests need beyond the Rust toolchain, idempotently:
 # - Debian packages: valgrind (leak check), gcc (the importer's C logger shim), the DejaVu
-#   fonts (text in the plots);
-# - a Python venv in .venv with tests/requirements.txt (fmpy, libcosimpy, numpy, pytest).
+#   fonts (text in the plots), Chromium (the replay's browser test);
+# - a Python venv in .venv with tests/requirements.txt (fmpy, libcosimpy, numpy, pytest,
+#   playwright, pillow).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

@@ -15,6 +15,7 @@ pub mod master;
 pub mod plan;
 pub mod plots;
 pub mod reference;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod ssp;

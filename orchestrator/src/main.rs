@@ -39,6 +39,12 @@ enum Command {
     Sweep(orchestrator::sweep::SweepArgs),
     /// Join the sweep.csv tables of shards into one table with its plots.
     Merge(orchestrator::sweep::MergeArgs),
+    /// (Re)build a run's 3-D replay, DIR/replay.html, from its DIR/replay.csv and
+    /// DIR/summary.json (`skipsim run` writes all three).
+    Replay {
+        /// A results folder of `skipsim run`.
+        dir: PathBuf,
+    },
     /// Launcher throws: the co-simulation against the monolithic RK4 reference over a grid
     /// of speeds and angles, and the convergence with the communication step (fixed and
     /// adaptive); writes CSV and plots.
@@ -74,6 +80,9 @@ fn main() -> ExitCode {
         Command::Run(args) => return run(&args),
         Command::Sweep(args) => return report(sweep(&args)),
         Command::Merge(args) => return report(merge(&args)),
+        Command::Replay { dir } => {
+            return report(orchestrator::replay::build(&dir).map(|p| println!("{}", p.display())));
+        }
         Command::Accuracy(args) => {
             return report(study(|p| orchestrator::accuracy::accuracy(&args, p)));
         }
@@ -113,6 +122,7 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
         }
     };
     job.timing = args.timing;
+    job.replay = !args.no_replay;
     match args.step_timeout {
         Some(t) if !(t.is_finite() && t > 0.0) => {
             eprintln!("skipsim: --step-timeout {t}: expected a positive number of seconds");
@@ -155,10 +165,13 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    if let Err(e) = run::write(&args.out, &outcome) {
-        eprintln!("skipsim: {e}");
-        return ExitCode::FAILURE;
-    }
+    let replay = match run::write(&args.out, &outcome) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("skipsim: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
     match run::plots(&args.out, &outcome) {
         Ok(files) if !files.is_empty() && show => {
             eprintln!(
@@ -195,6 +208,14 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
             for l in orchestrator::report::lines(&s["rockskip"]) {
                 println!("  {l}");
             }
+        }
+        if !args.quiet
+            && let Some(p) = &replay
+        {
+            println!(
+                "  3-D replay: {} (opens in a browser from disk)",
+                p.display()
+            );
         }
         if args.timing {
             for l in run::timing_lines(&s["timing"]) {

@@ -61,6 +61,35 @@ pub struct Settings {
     pub record: Vec<VarRef>,
     /// Give up on an fmi2DoStep that has not returned after this long.
     pub step_timeout: Option<std::time::Duration>,
+    /// A second, sampled recording (for a replay): `None` records nothing more.
+    pub sample: Option<Sampling>,
+}
+
+/// A recording at a frame rate that also keeps every step around an event: a row at the
+/// start, at the first accepted step at or after each multiple of `interval`, at the end, and
+/// at every step while one of `dense_when` holds (a Boolean or Integer output not 0, a Real
+/// above 0) together with the step before it began and the step it ended.
+#[derive(Debug, Clone)]
+pub struct Sampling {
+    pub vars: Vec<VarRef>,
+    pub interval: f64,
+    pub dense_when: Vec<VarRef>,
+}
+
+/// The rows of a [`Sampling`] (row-major as [`Record`]'s).
+#[derive(Debug, Clone, Default)]
+pub struct Sampled {
+    pub names: Vec<String>,
+    pub times: Vec<f64>,
+    pub values: Vec<f64>,
+}
+
+impl Sampled {
+    /// The row at index `i`.
+    pub fn row(&self, i: usize) -> &[f64] {
+        let w = self.names.len();
+        &self.values[i * w..(i + 1) * w]
+    }
 }
 
 /// Why a run ended.
@@ -89,6 +118,8 @@ pub struct Record {
     /// Of `wall_s`, the master's time exchanging values and recording, when timed (else 0).
     pub exchange_s: f64,
     pub record_s: f64,
+    /// The sampled recording, when [`Settings::sample`] asked for one.
+    pub sampled: Option<Sampled>,
 }
 
 /// A failure during stepping: which component, what, when.
@@ -133,10 +164,37 @@ struct Plan {
     /// Connections of other types (copied one by one).
     other: Vec<usize>,
     n_slots: usize,
-    /// Per component: recorded Real value references and their column; other recorded.
-    rec_vr: Vec<Vec<u32>>,
-    rec_col: Vec<Vec<usize>>,
-    rec_other: Vec<(usize, VarRef)>,
+    /// The recorded variables.
+    rec: Columns,
+}
+
+/// Where a row's values come from: per component the Real value references and their
+/// columns (one fmi2GetReal each), and the other variables one by one.
+struct Columns {
+    vr: Vec<Vec<u32>>,
+    col: Vec<Vec<usize>>,
+    other: Vec<(usize, VarRef)>,
+    width: usize,
+}
+
+impl Columns {
+    fn new(n_components: usize, vars: &[VarRef]) -> Columns {
+        let mut c = Columns {
+            vr: vec![Vec::new(); n_components],
+            col: vec![Vec::new(); n_components],
+            other: Vec::new(),
+            width: vars.len(),
+        };
+        for (col, v) in vars.iter().enumerate() {
+            if v.ty == VarType::Real {
+                c.vr[v.component].push(v.vr);
+                c.col[v.component].push(col);
+            } else {
+                c.other.push((col, v.clone()));
+            }
+        }
+        c
+    }
 }
 
 fn plan(sys: &System, record: &[VarRef]) -> Plan {
@@ -148,9 +206,7 @@ fn plan(sys: &System, record: &[VarRef]) -> Plan {
         in_src: vec![Vec::new(); n],
         other: Vec::new(),
         n_slots: 0,
-        rec_vr: vec![Vec::new(); n],
-        rec_col: vec![Vec::new(); n],
-        rec_other: Vec::new(),
+        rec: Columns::new(n, record),
     };
     let mut slot_of: std::collections::HashMap<(usize, u32), usize> = Default::default();
     for (ci, c) in sys.connections.iter().enumerate() {
@@ -168,15 +224,24 @@ fn plan(sys: &System, record: &[VarRef]) -> Plan {
         p.in_vr[c.to.component].push(c.to.vr);
         p.in_src[c.to.component].push((slot, c.scale, c.offset));
     }
-    for (col, v) in record.iter().enumerate() {
-        if v.ty == VarType::Real {
-            p.rec_vr[v.component].push(v.vr);
-            p.rec_col[v.component].push(col);
-        } else {
-            p.rec_other.push((col, v.clone()));
-        }
-    }
     p
+}
+
+/// The state of a sampled recording between steps.
+struct Sampler {
+    cols: Columns,
+    interval: f64,
+    dense_when: Vec<VarRef>,
+    /// The next frame time.
+    next: f64,
+    /// Whether the previous step was dense (an event held), and its time and row when it
+    /// was not kept (so the step before an event can still be kept when the event begins).
+    was_dense: bool,
+    held: Option<f64>,
+    held_row: Vec<f64>,
+    /// The row being read (swapped with `held_row`: no allocation per step).
+    row: Vec<f64>,
+    out: Sampled,
 }
 
 struct Runner<'a> {
@@ -187,6 +252,7 @@ struct Runner<'a> {
     inbuf: Vec<f64>,
     outbuf: Vec<f64>,
     clock: Clock,
+    sampler: Option<Sampler>,
 }
 
 /// The master's own time split, when the system is timed (`skipsim run --timing`): exchanging
@@ -232,12 +298,69 @@ impl Runner<'_> {
         r
     }
 
-    /// Appends the recorded values at `t` to `rows` (row-major, `width` per row).
+    /// Appends the recorded values at `t` to `rows` (row-major, `width` per row), and books
+    /// the sampled recording's row.
     fn record_row(&mut self, rows: &mut Vec<f64>, width: usize, t: f64) -> Result<(), StepFailure> {
         let start = self.clock.start();
-        let r = self.record_row_untimed(rows, width, t);
+        debug_assert_eq!(width, self.p.rec.width);
+        let r =
+            read_row(self.sys, &self.p.rec, &mut self.outbuf, rows, t).and_then(|_| self.sample(t));
         Clock::add(&self.clock.record, start);
         r
+    }
+
+    /// The sampled recording at an accepted step ending at `t` (or the start).
+    fn sample(&mut self, t: f64) -> Result<(), StepFailure> {
+        let Some(s) = self.sampler.as_mut() else {
+            return Ok(());
+        };
+        let mut dense = false;
+        for v in &s.dense_when {
+            let x = self.sys.get_f64(v).map_err(|e| StepFailure {
+                time: t,
+                component: self.sys.components[v.component].name.clone(),
+                message: e.to_string(),
+            })?;
+            dense |= x > 0.0;
+        }
+        let eps = 1e-9 * s.interval;
+        let frame = t >= s.next - eps;
+        let keep = frame || dense || s.was_dense || s.out.times.is_empty();
+        if dense
+            && !s.was_dense
+            && let Some(th) = s.held.take()
+        {
+            // the step before the event began
+            s.out.times.push(th);
+            s.out.values.extend_from_slice(&s.held_row);
+        }
+        s.row.clear();
+        read_row(self.sys, &s.cols, &mut self.outbuf, &mut s.row, t)?;
+        if keep {
+            s.out.times.push(t);
+            s.out.values.extend_from_slice(&s.row);
+            s.held = None;
+            if frame {
+                while s.next <= t + eps {
+                    s.next += s.interval;
+                }
+            }
+        } else {
+            std::mem::swap(&mut s.row, &mut s.held_row);
+            s.held = Some(t);
+        }
+        s.was_dense = dense;
+        Ok(())
+    }
+
+    /// Closes the sampled recording at the run's end (its last step kept).
+    fn finish_sample(&mut self) -> Option<Sampled> {
+        let mut s = self.sampler.take()?;
+        if let Some(t) = s.held.take() {
+            s.out.times.push(t);
+            s.out.values.extend_from_slice(&s.held_row);
+        }
+        Some(s.out)
     }
 
     fn fail(&self, time: f64, c: usize, message: impl Into<String>) -> StepFailure {
@@ -402,37 +525,42 @@ impl Runner<'_> {
         }
         Ok(())
     }
+}
 
-    fn record_row_untimed(
-        &mut self,
-        rows: &mut Vec<f64>,
-        width: usize,
-        t: f64,
-    ) -> Result<(), StepFailure> {
-        let base = rows.len();
-        rows.resize(base + width, f64::NAN);
-        for c in 0..self.p.rec_vr.len() {
-            let vrs = &self.p.rec_vr[c];
-            if vrs.is_empty() {
-                continue;
-            }
-            self.outbuf.resize(vrs.len(), 0.0);
-            self.sys.components[c]
-                .instance
-                .get_real_into(vrs, &mut self.outbuf)
-                .map_err(|e| self.fail(t, c, e.to_string()))?;
-            for (k, &col) in self.p.rec_col[c].iter().enumerate() {
-                rows[base + col] = self.outbuf[k];
-            }
+/// Appends one row of `cols` (read now) to `rows`.
+fn read_row(
+    sys: &System,
+    cols: &Columns,
+    buf: &mut Vec<f64>,
+    rows: &mut Vec<f64>,
+    t: f64,
+) -> Result<(), StepFailure> {
+    let fail = |c: usize, e: String| StepFailure {
+        time: t,
+        component: sys.components[c].name.clone(),
+        message: e,
+    };
+    let base = rows.len();
+    rows.resize(base + cols.width, f64::NAN);
+    for (c, vrs) in cols.vr.iter().enumerate() {
+        if vrs.is_empty() {
+            continue;
         }
-        for (col, v) in &self.p.rec_other {
-            rows[base + *col] = self
-                .sys
-                .get_f64(v)
-                .map_err(|e| self.fail(t, v.component, e.to_string()))?;
+        buf.resize(vrs.len(), 0.0);
+        sys.components[c]
+            .instance
+            .get_real_into(vrs, buf)
+            .map_err(|e| fail(c, e.to_string()))?;
+        for (k, &col) in cols.col[c].iter().enumerate() {
+            rows[base + col] = buf[k];
         }
-        Ok(())
     }
+    for (col, v) in &cols.other {
+        rows[base + *col] = sys
+            .get_f64(v)
+            .map_err(|e| fail(v.component, e.to_string()))?;
+    }
+    Ok(())
 }
 
 /// Runs an initialised system from `settings.start` to the stop time or the end condition.
@@ -454,6 +582,20 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
             on: sys.components.iter().any(|c| c.timing.enabled()),
             ..Clock::default()
         },
+        sampler: settings.sample.as_ref().map(|s| Sampler {
+            cols: Columns::new(sys.components.len(), &s.vars),
+            interval: s.interval,
+            dense_when: s.dense_when.clone(),
+            next: settings.start,
+            was_dense: false,
+            held: None,
+            held_row: Vec::with_capacity(s.vars.len()),
+            row: Vec::with_capacity(s.vars.len()),
+            out: Sampled {
+                names: s.vars.iter().map(|v| v.name.clone()).collect(),
+                ..Sampled::default()
+            },
+        }),
     };
     r.slots = vec![0.0; r.p.n_slots];
     let mut rec = Record {
@@ -470,6 +612,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         wall_s: 0.0,
         exchange_s: 0.0,
         record_s: 0.0,
+        sampled: None,
     };
     let width = settings.record.len();
     let result = (|| -> Result<End, StepFailure> {
@@ -586,6 +729,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
     rec.wall_s = wall.elapsed().as_secs_f64();
     rec.exchange_s = r.clock.exchange.get().as_secs_f64();
     rec.record_s = r.clock.record.get().as_secs_f64();
+    rec.sampled = r.finish_sample();
     rec
 }
 

@@ -49,6 +49,10 @@ pub struct RunArgs {
     /// output of a single FMU).
     #[arg(long = "output", value_name = "VAR")]
     pub outputs: Vec<String>,
+    /// Do not record the sampled track nor write replay.csv and replay.html (the 3-D replay
+    /// written for every run of a system with the arm FMU's stone).
+    #[arg(long)]
+    pub no_replay: bool,
 }
 
 /// The default scenario: `scenarios/default.toml` under the current folder, else in the
@@ -170,6 +174,8 @@ pub struct Job {
     pub timing: bool,
     /// Give up on an fmi2DoStep after this long (`--step-timeout`).
     pub step_timeout: Option<std::time::Duration>,
+    /// Record the sampled track for the 3-D replay (when the system has the stone).
+    pub replay: bool,
     _keep: Option<crate::ssp::Loaded>,
 }
 
@@ -240,6 +246,7 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
         overrides,
         timing: false,
         step_timeout: None,
+        replay: false,
         _keep: keep,
     })
 }
@@ -263,7 +270,10 @@ pub fn execute(
     if job.timing {
         sys.enable_timing();
     }
-    let (settings, init_order) = settings(job, &sys, stop_override, step_override, outputs)?;
+    let (mut settings, init_order) = settings(job, &sys, stop_override, step_override, outputs)?;
+    if job.replay {
+        settings.sample = crate::replay::sampling(&sys);
+    }
     let iterations = initialise(job, &sys, &settings, &init_order, &[])?;
     let mut rec = master::run(&sys, &settings, progress);
     let summary = outcome_summary(&sys, job, &settings, &mut rec, iterations);
@@ -327,6 +337,9 @@ pub fn outcome_summary(
             summary[key] = r[key].clone();
         }
         summary["rockskip"] = r;
+    }
+    if sys.variable_path("arm.rock.p[1]").is_ok() {
+        summary["scene"] = crate::replay::scene(sys);
     }
     summary
 }
@@ -462,6 +475,7 @@ pub fn settings(
             end_when,
             record,
             step_timeout: job.step_timeout,
+            sample: None,
         },
         init_order,
     ))
@@ -629,7 +643,7 @@ pub fn write_csv(path: &Path, rec: &Record) -> Result<(), String> {
 
 /// The shortest text that reads back as exactly `v` (ryu; `NaN`, `inf`, `-inf` as Rust and
 /// numpy write and read them).
-fn csv_number(buf: &mut ryu::Buffer, v: f64) -> &str {
+pub(crate) fn csv_number(buf: &mut ryu::Buffer, v: f64) -> &str {
     if v.is_finite() {
         buf.format_finite(v)
     } else if v.is_nan() {
@@ -641,13 +655,21 @@ fn csv_number(buf: &mut ryu::Buffer, v: f64) -> &str {
     }
 }
 
-/// Writes the outcome into `dir` (created).
-pub fn write(dir: &Path, out: &Outcome) -> Result<(), String> {
+/// Writes the outcome into `dir` (created): results.csv, summary.json, and with a sampled
+/// track replay.csv and replay.html (returned).
+pub fn write(dir: &Path, out: &Outcome) -> Result<Option<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     write_csv(&dir.join("results.csv"), &out.record)?;
     let json = serde_json::to_string_pretty(&out.summary).map_err(|e| e.to_string())?;
     std::fs::write(dir.join("summary.json"), json + "\n")
-        .map_err(|e| format!("{}: {e}", dir.display()))
+        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    match &out.record.sampled {
+        Some(track) if !track.times.is_empty() => {
+            crate::replay::write_track(dir, track)?;
+            crate::replay::build(dir).map(Some)
+        }
+        _ => Ok(None),
+    }
 }
 
 /// The plots of a rock-skipping run into `dir` (PNG and SVG); nothing for other systems.
@@ -716,6 +738,7 @@ mod tests {
             wall_s: 0.0,
             exchange_s: 0.0,
             record_s: 0.0,
+            sampled: None,
         };
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("results.csv");

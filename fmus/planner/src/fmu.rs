@@ -61,6 +61,7 @@ pub mod vr {
     pub const LIMIT_TUMBLE: u32 = 84;
     pub const MAX_TUMBLE: u32 = 85;
     pub const MIN_DURATION: u32 = 86;
+    pub const PLANNED_P: u32 = 87;
 }
 
 const DEFAULT_ROCK_P: [f64; 3] = [0.0, -0.55, 0.2575];
@@ -128,6 +129,10 @@ pub fn info() -> ModelInfo {
         .depends_on(&none);
     m.real_array(PLANNED_V, "release.planned_v", 3, Output, "m/s", |_, v| {
         v.doc("Planned velocity of the rock at release, world frame")
+            .depends_on(&none);
+    });
+    m.real_array(PLANNED_P, "release.planned_p", 3, Output, "m", |_, v| {
+        v.doc("Planned position of the grasp point (the rock's centre) at release, world frame")
             .depends_on(&none);
     });
     m.real(RELEASE_TIME, "release.time", Output, "s")
@@ -354,6 +359,7 @@ impl Model for PlannerFmu {
         out.set_real(FORCE_LIMIT, c.force_limit);
         out.set_integer(PHASE, m.phase() as i32);
         out.set_reals(PLANNED_V, m.plan.solution.release_v.as_slice());
+        out.set_reals(PLANNED_P, m.plan.solution.release_p.as_slice());
         out.set_real(RELEASE_TIME, m.planned_release_time().unwrap_or(-1.0));
         out.set_boolean(PLAN_OK, m.plan.ok);
         out.set_real(MAX_SPEED, m.plan.max_speed);

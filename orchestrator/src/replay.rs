@@ -1,0 +1,537 @@
+//! The 3-D replay of a run: `replay.html`, one self-contained page (three.js, the robot's
+//! meshes and the run's track inlined) that opens from disk with no server and no network.
+//!
+//! A run records a second, sampled track for it ([`sampling`]: the joint angles, the finger
+//! opening, the stone's pose, the water's contact flags and the planner's phase and release, at
+//! [`FRAME_RATE`] and at every step while the stone touches the water), written as
+//! `replay.csv` beside `results.csv`; the page is built from that track and `summary.json`
+//! ([`build`]), so `skipsim replay DIR` rebuilds it at any time. The link poses are computed
+//! here from the joint angles with the same kinematic tree the arm FMU is built from
+//! (`models::Arm::link_poses`), so the page does no kinematics of its own.
+
+use std::path::{Path, PathBuf};
+
+use base64::Engine;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde_json::{Value as Json, json};
+
+use crate::master::{Sampled, Sampling};
+use crate::system::System;
+
+/// The track's file name in a results folder.
+pub const TRACK: &str = "replay.csv";
+/// The page's file name in a results folder.
+pub const PAGE: &str = "replay.html";
+/// Frames per second of the sampled track away from the water (the page interpolates between
+/// them; 60 Hz is a browser's display rate).
+pub const FRAME_RATE: f64 = 60.0;
+
+const THREE: &str = include_str!("../assets/three/three-replay.min.js");
+const THREE_VERSION: &str = include_str!("../assets/three/VERSION");
+const APP: &str = include_str!("../assets/replay/replay.js");
+const STYLE: &str = include_str!("../assets/replay/replay.css");
+const TEMPLATE: &str = include_str!("../assets/replay/replay.html");
+
+/// The visual meshes (binary glTF, y-up as glTF is), by name; `models/data/CREDITS.md` says
+/// where they come from.
+const MESHES: [(&str, &[u8]); 10] = [
+    (
+        "iiwa7/link_0",
+        include_bytes!("../../models/data/meshes/iiwa7/link_0.glb"),
+    ),
+    (
+        "iiwa7/link_1",
+        include_bytes!("../../models/data/meshes/iiwa7/link_1.glb"),
+    ),
+    (
+        "iiwa7/link_2",
+        include_bytes!("../../models/data/meshes/iiwa7/link_2.glb"),
+    ),
+    (
+        "iiwa7/link_3",
+        include_bytes!("../../models/data/meshes/iiwa7/link_3.glb"),
+    ),
+    (
+        "iiwa7/link_4",
+        include_bytes!("../../models/data/meshes/iiwa7/link_4.glb"),
+    ),
+    (
+        "iiwa7/link_5",
+        include_bytes!("../../models/data/meshes/iiwa7/link_5.glb"),
+    ),
+    (
+        "iiwa7/link_6",
+        include_bytes!("../../models/data/meshes/iiwa7/link_6.glb"),
+    ),
+    (
+        "iiwa7/link_7",
+        include_bytes!("../../models/data/meshes/iiwa7/link_7.glb"),
+    ),
+    (
+        "wsg_50/wsg_body",
+        include_bytes!("../../models/data/meshes/wsg_50/wsg_body.glb"),
+    ),
+    (
+        "wsg_50/finger_with_tip",
+        include_bytes!("../../models/data/meshes/wsg_50/finger_with_tip.glb"),
+    ),
+];
+
+/// The scene's colours (sRGB), shared with the page and read by the browser test's pixel
+/// checks: each is far from the others in chromaticity.
+pub const COLOURS: [(&str, u32); 8] = [
+    ("sky", 0xc9d8e6),
+    ("ground", 0x8c8a7e),
+    ("water", 0x1d4e78),
+    ("table", 0x6d7f95),
+    ("stone", 0xd8b47a),
+    ("arm_orange", 0xff6a00),
+    ("arm_grey", 0x7a7a7a),
+    ("trail", 0xffffff),
+];
+
+/// Every signal the replay uses (those the system has are recorded).
+const SIGNALS: [&str; 30] = [
+    "arm.q[1]",
+    "arm.q[2]",
+    "arm.q[3]",
+    "arm.q[4]",
+    "arm.q[5]",
+    "arm.q[6]",
+    "arm.q[7]",
+    "arm.gripper.width",
+    "arm.rock.p[1]",
+    "arm.rock.p[2]",
+    "arm.rock.p[3]",
+    "arm.rock.quat[1]",
+    "arm.rock.quat[2]",
+    "arm.rock.quat[3]",
+    "arm.rock.quat[4]",
+    "arm.rock.v[1]",
+    "arm.rock.v[2]",
+    "arm.rock.v[3]",
+    "arm.rock.grasped",
+    "water.contact",
+    "water.skips",
+    "water.sunk",
+    "planner.phase",
+    "planner.release.time",
+    "planner.release.planned_p[1]",
+    "planner.release.planned_p[2]",
+    "planner.release.planned_p[3]",
+    "planner.release.planned_v[1]",
+    "planner.release.planned_v[2]",
+    "planner.release.planned_v[3]",
+];
+
+/// The sampled recording a replay needs from `sys`, or `None` for a system without the arm
+/// FMU's stone (nothing to show).
+pub fn sampling(sys: &System) -> Option<Sampling> {
+    sys.variable_path("arm.rock.p[1]").ok()?;
+    let vars = SIGNALS
+        .iter()
+        .filter_map(|s| sys.variable_path(s).ok())
+        .collect();
+    Some(Sampling {
+        vars,
+        interval: 1.0 / FRAME_RATE,
+        dense_when: sys
+            .variable_path("water.contact")
+            .ok()
+            .into_iter()
+            .collect(),
+    })
+}
+
+/// What the page needs to know of the scene beyond the track: the robot, whether the scene
+/// has the arm and table, the stone's and the table's size and the water's height, read from
+/// the system's parameters after initialisation (`summary.json`'s `scene`).
+pub fn scene(sys: &System) -> Json {
+    let param = |name: &str| {
+        sys.variable_path(name)
+            .ok()
+            .and_then(|v| sys.get_f64(&v).ok())
+    };
+    let robot = param("arm.robot").map(|r| models::ArmModel::from_enumeration(r as i32).name());
+    json!({
+        "robot": robot,
+        "full": param("arm.scene").is_none_or(|s| s == 1.0),
+        "rock_radius_m": param("arm.rock.radius"),
+        "rock_thickness_m": param("arm.rock.thickness"),
+        "table_height_m": param("arm.table.height"),
+        "water_surface_m": param("water.surface_z").unwrap_or(0.0),
+    })
+}
+
+/// Writes the sampled track as `dir/replay.csv` (header `time` then the signal names; every
+/// value at full precision).
+pub fn write_track(dir: &Path, track: &Sampled) -> Result<PathBuf, String> {
+    let mut s = String::with_capacity(track.times.len() * (track.names.len() + 1) * 12);
+    s.push_str("time");
+    for n in &track.names {
+        s.push(',');
+        s.push_str(n);
+    }
+    s.push('\n');
+    let mut buf = ryu::Buffer::new();
+    for (i, t) in track.times.iter().enumerate() {
+        s.push_str(crate::run::csv_number(&mut buf, *t));
+        for &v in track.row(i) {
+            s.push(',');
+            s.push_str(crate::run::csv_number(&mut buf, v));
+        }
+        s.push('\n');
+    }
+    let path = dir.join(TRACK);
+    std::fs::write(&path, s).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(path)
+}
+
+/// Reads a track written by [`write_track`].
+pub fn read_track(path: &Path) -> Result<Sampled, String> {
+    let err = |e: String| format!("{}: {e}", path.display());
+    let mut r = csv::Reader::from_path(path).map_err(|e| err(e.to_string()))?;
+    let header = r.headers().map_err(|e| err(e.to_string()))?.clone();
+    if header.get(0) != Some("time") {
+        return Err(err("expected a `time` column first".into()));
+    }
+    let mut track = Sampled {
+        names: header.iter().skip(1).map(str::to_string).collect(),
+        ..Sampled::default()
+    };
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| err(e.to_string()))?;
+        if rec.len() != header.len() {
+            return Err(err(format!(
+                "row {}: {} values for {} columns",
+                line + 2,
+                rec.len(),
+                header.len()
+            )));
+        }
+        let mut values = rec.iter().map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|_| err(format!("row {}: `{x}` is not a number", line + 2)))
+        });
+        let t = values.next().expect("time column")?;
+        if track.times.last().is_some_and(|&last| t < last) || !t.is_finite() {
+            return Err(err(format!("row {}: time {t} goes backwards", line + 2)));
+        }
+        track.times.push(t);
+        for v in values {
+            track.values.push(v?);
+        }
+    }
+    if track.times.is_empty() {
+        return Err(err("no rows".into()));
+    }
+    Ok(track)
+}
+
+/// (Re)builds `dir/replay.html` from `dir/replay.csv` and `dir/summary.json`.
+pub fn build(dir: &Path) -> Result<PathBuf, String> {
+    let track = read_track(&dir.join(TRACK))?;
+    let summary_path = dir.join("summary.json");
+    let summary: Json = serde_json::from_str(
+        &std::fs::read_to_string(&summary_path)
+            .map_err(|e| format!("{}: {e}", summary_path.display()))?,
+    )
+    .map_err(|e| format!("{}: {e}", summary_path.display()))?;
+    let title = dir
+        .file_name()
+        .map_or("run".to_string(), |n| n.to_string_lossy().into_owned());
+    let html = page(&track, &summary, &title)?;
+    let path = dir.join(PAGE);
+    std::fs::write(&path, html).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(path)
+}
+
+/// Rounds to `decimals` places: the shortest text of the result is at most that long, which
+/// keeps the page small (0.01 mm and 1e-5 in a quaternion are far below a pixel).
+fn round(x: f64, decimals: i32) -> Json {
+    if !x.is_finite() {
+        return Json::Null;
+    }
+    let k = 10f64.powi(decimals);
+    json!((x * k).round() / k)
+}
+
+/// A pose as `[x, y, z, qx, qy, qz, qw]` (three.js's quaternion order), rounded.
+fn pose_json(p: &Isometry3<f64>, out: &mut Vec<Json>) {
+    let t = p.translation.vector;
+    let q = p.rotation.into_inner().coords; // (i, j, k, w)
+    out.extend([t.x, t.y, t.z].map(|x| round(x, 5)));
+    out.extend([q.x, q.y, q.z, q.w].map(|x| round(x, 5)));
+}
+
+fn column(track: &Sampled, name: &str) -> Option<Vec<f64>> {
+    let c = track.names.iter().position(|n| n == name)?;
+    let w = track.names.len();
+    Some(
+        (0..track.times.len())
+            .map(|i| track.values[i * w + c])
+            .collect(),
+    )
+}
+
+fn vec_column(track: &Sampled, base: &str, n: usize) -> Option<Vec<Vec<f64>>> {
+    (1..=n)
+        .map(|i| column(track, &format!("{base}[{i}]")))
+        .collect()
+}
+
+/// glTF is y-up, the robot's link frames z-up: a mesh is turned +90 degrees about x (Drake
+/// does the same when it loads a glTF).
+fn y_up() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2)
+}
+
+/// The visuals of each link: the meshes of Drake's model package where this project has them
+/// (the iiwa7 and the WSG 50; poses from Drake's SDFs), else the link's collision shapes.
+fn visuals(arm: &models::Arm) -> Vec<Json> {
+    let mesh = |name: &str, pose: Isometry3<f64>| {
+        let mut p = Vec::new();
+        pose_json(&pose, &mut p);
+        json!({"mesh": name, "pose": p})
+    };
+    let at = |x: f64, y: f64, z: f64, r: UnitQuaternion<f64>| {
+        Isometry3::from_parts(Translation3::new(x, y, z), r)
+    };
+    let flip = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI);
+    arm.robot
+        .links
+        .iter()
+        .map(|link| {
+            let name = link.name.as_str();
+            let meshes: Vec<Json> = match (arm.model, name) {
+                (models::ArmModel::Iiwa7, n) if n.starts_with("iiwa_link_") => {
+                    let k = &n["iiwa_link_".len()..];
+                    // link 6's mesh sits 60.7 mm below its frame (Drake's iiwa7 SDF)
+                    let z = if k == "6" { -0.0607 } else { 0.0 };
+                    vec![mesh(&format!("iiwa7/link_{k}"), at(0.0, 0.0, z, y_up()))]
+                }
+                (_, "wsg_body") => vec![mesh("wsg_50/wsg_body", at(0.0, 0.0, 0.0, y_up()))],
+                // each finger frame has its pad's inner face at x = 0 (wsg_50.urdf); the
+                // mesh's inner face is 9 mm from its origin, and the left finger is the right
+                // one turned half a turn about y (Drake's WSG SDF)
+                (_, "wsg_left_finger") => vec![mesh(
+                    "wsg_50/finger_with_tip",
+                    at(-0.009, 0.0, 0.0, flip * y_up()),
+                )],
+                (_, "wsg_right_finger") => {
+                    vec![mesh("wsg_50/finger_with_tip", at(0.009, 0.0, 0.0, y_up()))]
+                }
+                _ => Vec::new(),
+            };
+            if !meshes.is_empty() {
+                return json!({"name": name, "visuals": meshes});
+            }
+            // the collision shapes, coloured as KUKA paints the arm (even links orange)
+            let colour = if name.ends_with(['2', '4', '6']) && name.starts_with("iiwa") {
+                "arm_orange"
+            } else {
+                "arm_grey"
+            };
+            let shapes: Vec<Json> = link
+                .collisions
+                .iter()
+                .map(|c| {
+                    let mut p = Vec::new();
+                    pose_json(&c.origin, &mut p);
+                    let shape = match c.shape {
+                        models::robot::Shape::Box { half_extents: h } => {
+                            json!({"box": [2.0 * h.x, 2.0 * h.y, 2.0 * h.z]})
+                        }
+                        models::robot::Shape::Capsule {
+                            radius,
+                            half_length,
+                        } => json!({"capsule": [radius, 2.0 * half_length]}),
+                        models::robot::Shape::Cylinder {
+                            radius,
+                            half_length,
+                        } => json!({"cylinder": [radius, 2.0 * half_length]}),
+                        models::robot::Shape::Sphere { radius } => json!({"sphere": radius}),
+                    };
+                    json!({"shape": shape, "pose": p, "colour": colour})
+                })
+                .collect();
+            json!({"name": name, "visuals": shapes})
+        })
+        .collect()
+}
+
+/// The page of `track` with `summary` (the run's summary.json).
+pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, String> {
+    let n = track.times.len();
+    let sc = &summary["scene"];
+    let report = &summary["rockskip"];
+    let p = vec_column(track, "arm.rock.p", 3).ok_or("the track has no arm.rock.p")?;
+    let quat = vec_column(track, "arm.rock.quat", 4).ok_or("the track has no arm.rock.quat")?;
+    let mut rock_p = Vec::with_capacity(3 * n);
+    let mut rock_q = Vec::with_capacity(4 * n);
+    for i in 0..n {
+        rock_p.extend((0..3).map(|k| round(p[k][i], 5)));
+        // (w, x, y, z) -> three.js's (x, y, z, w)
+        rock_q.extend([1, 2, 3, 0].map(|k| round(quat[k][i], 5)));
+    }
+    let ints =
+        |name: &str| column(track, name).map(|c| c.iter().map(|x| *x as i64).collect::<Vec<_>>());
+    let contact = ints("water.contact");
+    let skips = ints("water.skips");
+    let sunk = ints("water.sunk");
+    let phase = ints("planner.phase");
+
+    // the arm: every link's pose at every row
+    let scene_full = sc["full"].as_bool().unwrap_or(true);
+    let q = vec_column(track, "arm.q", 7);
+    let mut arm = Json::Null;
+    let mut meshes = serde_json::Map::new();
+    let mut table = Json::Null;
+    let mut water_shore = 0.0;
+    if scene_full {
+        let mut scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+        if let Some(h) = sc["table_height_m"].as_f64() {
+            scene.table.center[2] = h / 2.0;
+            scene.table.size[2] = h;
+        }
+        water_shore = scene.water.shore_x;
+        table = json!({"center": scene.table.center, "size": scene.table.size});
+        if let Some(q) = &q {
+            let model = match sc["robot"].as_str() {
+                Some("iiwa14") => models::ArmModel::Iiwa14,
+                _ => models::ArmModel::Iiwa7,
+            };
+            let a = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
+            let width = column(track, "arm.gripper.width").unwrap_or_else(|| vec![0.0; n]);
+            let mut poses = Vec::with_capacity(n * a.robot.links.len() * 7);
+            for i in 0..n {
+                let qi: [f64; 7] = std::array::from_fn(|k| q[k][i]);
+                let f = width[i] / 2.0;
+                for pose in a.link_poses(&qi, [f, f]) {
+                    pose_json(&pose, &mut poses);
+                }
+            }
+            let links = visuals(&a);
+            for l in &links {
+                for v in l["visuals"].as_array().into_iter().flatten() {
+                    if let Some(m) = v["mesh"].as_str()
+                        && !meshes.contains_key(m)
+                    {
+                        let bytes = MESHES
+                            .iter()
+                            .find(|(k, _)| *k == m)
+                            .ok_or_else(|| format!("no mesh `{m}`"))?
+                            .1;
+                        meshes.insert(
+                            m.to_string(),
+                            json!(base64::engine::general_purpose::STANDARD.encode(bytes)),
+                        );
+                    }
+                }
+            }
+            arm = json!({"model": model.name(), "links": links, "poses": poses});
+        }
+    }
+
+    // the release: the planned point and velocity (the planner's), else the stone's start
+    let last = n - 1;
+    let planned_p = vec_column(track, "planner.release.planned_p", 3);
+    let planned_v = vec_column(track, "planner.release.planned_v", 3);
+    let v0 = vec_column(track, "arm.rock.v", 3);
+    let release_t = report["release_time_s"].as_f64().or(if phase.is_none() {
+        Some(track.times[0])
+    } else {
+        None
+    });
+    let release = match (&planned_p, &planned_v, &v0) {
+        (Some(pp), Some(pv), _) => json!({
+            "t": release_t,
+            "p": [pp[0][last], pp[1][last], pp[2][last]],
+            "v": [pv[0][last], pv[1][last], pv[2][last]],
+        }),
+        (_, _, Some(v)) => json!({
+            "t": release_t,
+            "p": [p[0][0], p[1][0], p[2][0]],
+            "v": [v[0][0], v[1][0], v[2][0]],
+        }),
+        _ => Json::Null,
+    };
+
+    // events: the release, each entry into the water, the sinking
+    let mut events = Vec::new();
+    if let Some(t) = release_t {
+        events.push(json!({"name": "release", "t": t}));
+    }
+    if let Some(c) = &contact {
+        let mut k = 0;
+        for i in 0..n {
+            if c[i] != 0 && (i == 0 || c[i - 1] == 0) {
+                k += 1;
+                events.push(
+                    json!({"name": format!("contact {k}"), "t": track.times[i], "contact": k}),
+                );
+            }
+        }
+    }
+    if let Some(s) = &sunk
+        && let Some(i) = s.iter().position(|x| *x != 0)
+    {
+        events.push(json!({"name": "sunk", "t": track.times[i]}));
+    }
+
+    let data = json!({
+        "title": title,
+        "system": summary["system"],
+        "three": THREE_VERSION.trim(),
+        "colours": COLOURS.iter().map(|(k, c)| (k.to_string(), json!(format!("#{c:06x}")))).collect::<serde_json::Map<_, _>>(),
+        "t": track.times.iter().map(|t| round(*t, 6)).collect::<Vec<_>>(),
+        "rock": {
+            "radius": sc["rock_radius_m"].as_f64().unwrap_or(0.035),
+            "thickness": sc["rock_thickness_m"].as_f64().unwrap_or(0.015),
+            "p": rock_p,
+            "q": rock_q,
+        },
+        "contact": contact,
+        "skips": skips,
+        "sunk": sunk,
+        "phase": phase,
+        "phase_names": planner::machine::Phase::SEQUENCE.map(|p| p.name()),
+        "total_skips": report["skips"].as_i64().or_else(|| skips.as_ref().and_then(|s| s.last().copied())),
+        "distance_m": report["distance_m"],
+        "release": release,
+        "events": events,
+        "table": table,
+        "water": {"z": sc["water_surface_m"].as_f64().unwrap_or(0.0), "shore_x": if scene_full { json!(water_shore) } else { Json::Null }},
+        "arm": arm,
+        "meshes": meshes,
+    });
+    // inside a <script> element, `</` would end it
+    let data = serde_json::to_string(&data)
+        .map_err(|e| e.to_string())?
+        .replace("</", "<\\/");
+    let title_html = title
+        .replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;");
+    let mut html = String::with_capacity(THREE.len() + data.len() + APP.len() + 4096);
+    let mut rest = TEMPLATE;
+    while let Some(start) = rest.find("{{") {
+        html.push_str(&rest[..start]);
+        let end = rest[start..]
+            .find("}}")
+            .map(|e| start + e)
+            .ok_or("replay.html template: unclosed {{")?;
+        html.push_str(match &rest[start + 2..end] {
+            "TITLE" => &title_html,
+            "STYLE" => STYLE,
+            "THREE" => THREE,
+            "DATA" => &data,
+            "APP" => APP,
+            other => return Err(format!("replay.html template: unknown {{{{{other}}}}}")),
+        });
+        rest = &rest[end + 2..];
+    }
+    html.push_str(rest);
+    Ok(html)
+}
