@@ -296,3 +296,36 @@ def test_no_replay_writes_none(tmp_path):
     run(ROOT / "scenarios" / "launcher.toml", tmp_path, "--no-replay", "--stop-time", "0.2")
     assert (tmp_path / "results.csv").is_file()
     assert not (tmp_path / "replay.csv").exists() and not (tmp_path / "replay.html").exists()
+
+
+def test_a_sweep_writes_the_replay_of_chosen_points(tmp_path):
+    """`skipsim sweep --replay 1`: the point's throw run again with the track, from the start
+    of the pick (the base run's track joined to the throw's), and the same result as its row."""
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(f"""scenario = "{ROOT / 'scenarios' / 'default.toml'}"
+design = "grid"
+throw_time = 4.0
+[branch]
+when = "planner.loaded"
+hold = {{ "planner.hold_at_load_up" = true }}
+go = {{ "planner.hold_at_load_up" = false }}
+[factors]
+"planner.release.speed" = {{ min = 3.5, max = 4.25, levels = 2 }}
+""")
+    out = tmp_path / "out"
+    r = subprocess.run([str(SKIPSIM), "sweep", str(spec), "--out", str(out), "--quiet", "--replay", "1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    with open(out / "sweep.csv") as f:
+        row = [x for x in csv.DictReader(f) if x["index"] == "1"][0]
+    summary = json.loads((out / "replay-1" / "summary.json").read_text())
+    assert summary["sweep_point"]["index"] == 1
+    assert summary["skips"] == int(row["skips"])
+    assert summary["distance_m"] == float(row["distance_m"])
+    tr = track(out / "replay-1")
+    assert tr["time"][0] == 0.0 and tr["planner.phase"][0] == 0, "the replay starts at the pick"
+    assert np.all(np.diff(tr["time"]) > 0)
+    assert (out / "replay-1" / "replay.html").stat().st_size > 1e6
+    r = subprocess.run([str(SKIPSIM), "sweep", str(spec), "--out", str(out), "--quiet", "--replay", "7"],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "points 0 to 1" in r.stderr

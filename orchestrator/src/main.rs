@@ -369,6 +369,10 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
         args.out.display(),
         files.len()
     );
+    for &k in &args.replay {
+        let page = sweep::replay_point(&sw, k, &args.out.join(format!("replay-{k}")))?;
+        println!("  3-D replay of point {k}: {}", page.display());
+    }
     if let Some(b) = summary["best"].as_object() {
         let parts: Vec<String> = b
             .iter()

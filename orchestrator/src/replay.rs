@@ -535,3 +535,99 @@ pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, Stri
     html.push_str(rest);
     Ok(html)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A track of `n` rows of the arm at its initial posture, the stone flying along x.
+    fn track(n: usize) -> Sampled {
+        let names: Vec<String> = SIGNALS
+            .iter()
+            .filter(|s| !s.starts_with("planner."))
+            .map(|s| s.to_string())
+            .collect();
+        let mut values = Vec::new();
+        for i in 0..n {
+            for name in &names {
+                values.push(match name.as_str() {
+                    "arm.rock.p[1]" => i as f64 * 0.1,
+                    "arm.rock.quat[1]" => 1.0,
+                    "water.contact" => f64::from(i == 3 || i == 4),
+                    n if n.starts_with("arm.q[") => {
+                        let k: usize = n[6..7].parse().unwrap();
+                        models::DEFAULT_Q0[k - 1]
+                    }
+                    _ => 0.0,
+                });
+            }
+        }
+        Sampled {
+            names,
+            times: (0..n).map(|i| i as f64 * 0.01).collect(),
+            values,
+        }
+    }
+
+    fn data(html: &str) -> Json {
+        let start = html.find("id=\"replay-data\">").unwrap() + "id=\"replay-data\">".len();
+        let end = start + html[start..].find("</script>").unwrap();
+        serde_json::from_str(&html[start..end]).unwrap()
+    }
+
+    #[test]
+    fn the_iiwa7_gets_its_meshes_and_the_iiwa14_its_collision_shapes() {
+        for (robot, meshes) in [("iiwa7", 10), ("iiwa14", 2)] {
+            let summary = json!({"system": "rockskip", "scene": {"robot": robot, "full": true,
+                "rock_radius_m": 0.035, "rock_thickness_m": 0.006, "table_height_m": 0.25}});
+            let d = data(&page(&track(8), &summary, "t").unwrap());
+            let links = d["arm"]["links"].as_array().unwrap();
+            assert_eq!(
+                links.len(),
+                11,
+                "{robot}: 8 arm links, the WSG body and two fingers"
+            );
+            // one pose of 7 numbers per link per row
+            assert_eq!(d["arm"]["poses"].as_array().unwrap().len(), 8 * 11 * 7);
+            assert_eq!(d["meshes"].as_object().unwrap().len(), meshes, "{robot}");
+            if robot == "iiwa14" {
+                assert!(links[1]["visuals"][0]["shape"]["capsule"].is_array());
+            }
+            // the contact at rows 3-4 is an event, after the release at the start
+            let events: Vec<&str> = d["events"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|e| e["name"].as_str().unwrap())
+                .collect();
+            assert_eq!(events, ["release", "contact 1"]);
+            assert_eq!(d["rock"]["p"].as_array().unwrap().len(), 8 * 3);
+        }
+    }
+
+    #[test]
+    fn a_launcher_scene_has_no_arm_and_no_table() {
+        let summary = json!({"system": "launcher", "scene": {"robot": "iiwa7", "full": false}});
+        let d = data(&page(&track(4), &summary, "t").unwrap());
+        assert!(d["arm"].is_null() && d["table"].is_null() && d["water"]["shore_x"].is_null());
+    }
+
+    #[test]
+    fn a_broken_track_is_refused_naming_the_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(TRACK);
+        for (text, says) in [
+            ("time,a\n0,1\n1,x\n", "row 3: `x` is not a number"),
+            ("time,a\n0,1\n1\n", "line: 3"),
+            ("time,a\n1,1\n0,1\n", "goes backwards"),
+            ("a,time\n0,1\n", "`time` column first"),
+            ("time,a\n", "no rows"),
+        ] {
+            std::fs::write(&p, text).unwrap();
+            let e = read_track(&p).unwrap_err();
+            assert!(e.contains(says), "{text:?}: {e}");
+        }
+        let e = build(dir.path()).unwrap_err();
+        assert!(e.contains("replay.csv"), "{e}");
+    }
+}

@@ -63,6 +63,12 @@ pub struct SweepArgs {
     /// it is resumed: the throws in its journal are kept, the others run).
     #[arg(long)]
     pub fresh: bool,
+    /// Also write the 3-D replay of these points (0-based indices into the design, as
+    /// sweep.csv's `index`): each throw is run again with the replay's track recorded (the
+    /// base run too, when the throws branch) into OUT/replay-INDEX/ (replay.html, replay.csv,
+    /// results.csv, summary.json).
+    #[arg(long, value_name = "INDEX,...", value_delimiter = ',')]
+    pub replay: Vec<usize>,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -884,6 +890,71 @@ fn throw(
         }
     }
     Ok(master::run(&w.sys, &settings, |_| {}))
+}
+
+/// Runs point `k` of the sweep again with the replay's track recorded and writes its replay
+/// into `dir` (results.csv, summary.json, replay.csv, replay.html). With a branch point the
+/// base run is recorded too and the two tracks joined, so the replay shows the whole pick and
+/// throw. Returns the page.
+pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, String> {
+    if k >= sweep.points.len() {
+        return Err(format!(
+            "--replay {k}: the design has points 0 to {}",
+            sweep.points.len().saturating_sub(1)
+        ));
+    }
+    let mut w = Worker::new(sweep)?;
+    let sample = crate::replay::sampling(&w.sys)
+        .ok_or("--replay: the sweep's system has no stone (arm.rock.p) to show")?;
+    w.settings.sample = Some(sample);
+    let mut base_track = None;
+    let rec = if sweep.no_branch.is_none() {
+        let b = sweep.spec.branch.as_ref().expect("branch");
+        w.initialise(&sweep.job, &sweep.hold)?;
+        let mut settings = w.settings.clone();
+        settings.end_when = vec![w.sys.variable_path(&b.when)?];
+        let base = master::run(&w.sys, &settings, |_| {});
+        if !matches!(base.end, End::Condition(_)) {
+            return Err(format!(
+                "--replay {k}: the base run did not reach the branch point ({:?})",
+                base.end
+            ));
+        }
+        base_track = base.sampled;
+        let values = sweep.point_values(k)?;
+        w.sys.apply(&values).map_err(|e| e.to_string())?;
+        w.sys.apply(&sweep.go).map_err(|e| e.to_string())?;
+        let mut settings = w.settings.clone();
+        settings.start = base.end_time;
+        if let Some(t) = sweep.spec.throw_time {
+            settings.stop = settings.stop.min(base.end_time + t);
+        }
+        master::run(&w.sys, &settings, |_| {})
+    } else {
+        throw(sweep, &mut w, None, k)?
+    };
+    let mut rec = rec;
+    if let (Some(base), Some(point)) = (base_track, rec.sampled.take()) {
+        // the point's first row is the base run's last (the branch point)
+        let mut joined = base;
+        let skip = usize::from(joined.times.last() == point.times.first());
+        joined.times.extend_from_slice(&point.times[skip..]);
+        joined
+            .values
+            .extend_from_slice(&point.values[skip * point.names.len()..]);
+        rec.sampled = Some(joined);
+    }
+    let settings = w.settings.clone();
+    let mut summary = run::outcome_summary(&w.sys, &sweep.job, &settings, &mut rec, 0);
+    summary["sweep_point"] = serde_json::json!({
+        "index": k,
+        "values": sweep.names.iter().zip(&sweep.points[k]).map(|(n, v)| (n.clone(), serde_json::json!(value_cell(v)))).collect::<serde_json::Map<_, _>>(),
+    });
+    let out = run::Outcome {
+        record: rec,
+        summary,
+    };
+    run::write(dir, &out)?.ok_or_else(|| format!("--replay {k}: nothing was recorded"))
 }
 
 /// What a sweep's results depend on, hashed: its design (factor names and every point), its
