@@ -6,8 +6,8 @@ projected positions have their colours at those times.
 Independent numbers: the stone's position comes from the run's own track (replay.csv, read
 here), projected with the page's camera matrix by this test; the arm's link poses are the
 page's (a Rust test checks them against the arm FMU's grasp frame). Each colour check is
-paired with one that must fail (the stone's colour a body length beside it, and before the
-page is told to seek) so the checks can tell.
+paired with one that must fail (no stone colour three stone diameters above the stone, none
+of the arm's colours 0.4 m above the arm) so the checks can tell.
 
 Screenshots: target/replay-test/*.png. Chromium: Debian's (scripts/setup.sh installs it),
 or CHROMIUM=PATH."""
@@ -79,9 +79,15 @@ def like(pixel, reference):
     return dh < 10 and abs(s - sr) < 0.2 and v > 0.15
 
 
+def arm_like(pixel, colours):
+    """A pixel of the arm: its orange, or its grey and black (no other surface of the scene is
+    without colour: the ground is green-grey, the sky and the table blue-grey)."""
+    return like(pixel, colours["arm_orange"]) or hsv(pixel)[1] < 0.06
+
+
 def count(image, centre, radius, reference):
-    """How many pixels within `radius` of `centre` look like `reference`, and how many were
-    looked at."""
+    """How many pixels within `radius` of `centre` look like `reference` (a colour, or a
+    function of a pixel), and how many were looked at."""
     im = np.asarray(image.convert("RGB"))
     x0, y0 = centre
     hits = seen = 0
@@ -91,7 +97,7 @@ def count(image, centre, radius, reference):
             if (x - x0) ** 2 + (y - y0) ** 2 > r * r or not (0 <= x < WIDTH and 0 <= y < HEIGHT):
                 continue
             seen += 1
-            hits += like(im[y, x], reference)
+            hits += reference(im[y, x]) if callable(reference) else like(im[y, x], reference)
     return hits, seen
 
 
@@ -158,7 +164,7 @@ def launcher_run(tmp_path_factory):
 
 
 def check_stone(page, tr, t, name, radius):
-    """The stone's colour covers its projected disc at time t (and not a body length away)."""
+    """The stone's colour covers its projected disc at time t, and not three diameters above."""
     image = page.shot(name)
     p = stone_at(tr, t)
     vp = page.vp()
@@ -170,7 +176,7 @@ def check_stone(page, tr, t, name, radius):
     beside, _ = project(vp, p + np.array([0.0, 0.0, 6 * radius]))
     miss, seen_beside = count(image, beside, r_px, page.colours["stone"])
     print(f"{name}: t = {t:.3f} s, stone at pixel {centre.round(1)} (radius {r_px:.1f} px): "
-          f"{hits}/{seen} stone-coloured, {miss}/{seen_beside} a body length above")
+          f"{hits}/{seen} stone-coloured, {miss}/{seen_beside} three diameters above")
     assert hits >= 0.25 * seen, f"{name}: the stone is not drawn where the track puts it"
     assert miss <= 0.05 * seen_beside, f"{name}: stone colour where the stone is not"
     return image
@@ -208,7 +214,6 @@ def test_default_replay_shows_the_arm_throw_and_the_stone_skip(browser, default_
           f"(page ready {page.page.evaluate('window.skipsim.loadMs'):.0f} ms after navigation)")
     assert size < 6e6
 
-    # a negative control: at the start the stone lies on the table, not at the release point
     page.key("f")
     page.click("button[data-event='release']")
     t = page.time()
@@ -220,24 +225,26 @@ def test_default_replay_shows_the_arm_throw_and_the_stone_skip(browser, default_
     # not the stone's colour there
     page.key("v")
     image = page.shot("default-release-overview")
-    # link 4 runs from its frame (the elbow) to link 5's; about its middle, within the link's
-    # radius (70 mm), its orange shell shows beside link 3's and link 5's grey housings
+    # link 4 runs from its frame (the elbow) to link 5's: about its middle, within half the
+    # link's radius (70 mm), the arm's own colours (its orange and grey, which of them depends
+    # on the view)
     poses = page.page.evaluate("window.skipsim.linkPoses()")
     a, b = np.array(poses["iiwa_link_4"][:3]), np.array(poses["iiwa_link_5"][:3])
     vp = page.vp()
     middle = (a + b) / 2
     centre, _ = project(vp, middle)
-    edge, _ = project(vp, middle + np.array([0.0, 0.0, 0.07]))
+    edge, _ = project(vp, middle + np.array([0.0, 0.0, 0.035]))
     r_px = np.linalg.norm(edge - centre)
-    orange, seen = count(image, centre, r_px, page.colours["arm_orange"])
-    stone, _ = count(image, centre, r_px, page.colours["stone"])
+    arm = lambda px: arm_like(px, page.colours)  # noqa: E731
+    hits, seen = count(image, centre, r_px, arm)
+    orange, _ = count(image, centre, r_px, page.colours["arm_orange"])
     print(f"default-release: link 4 at pixel {centre.round(1)} (radius {r_px:.1f} px): "
-          f"{orange}/{seen} orange, {stone} stone-coloured")
-    assert orange >= 0.2 * seen and stone == 0, "the arm's link 4 is not drawn where it is posed"
-    # at the release the arm is stretched out below 0.6 m: nothing orange 0.4 m above it
+          f"{hits}/{seen} the arm's colours ({orange} orange)")
+    assert hits >= 0.9 * seen, "the arm's link 4 is not drawn where it is posed"
+    # at the release the arm is stretched out below 0.6 m: none of it 0.4 m above link 4
     above, _ = project(vp, middle + np.array([0.0, 0.0, 0.4]))
-    miss, seen_above = count(image, above, r_px, page.colours["arm_orange"])
-    print(f"default-release: 0.4 m above link 4: {miss}/{seen_above} orange")
+    miss, seen_above = count(image, above, r_px, arm)
+    print(f"default-release: 0.4 m above link 4: {miss}/{seen_above} the arm's colours")
     assert miss <= 0.05 * seen_above
     page.key("f")
 

@@ -81,7 +81,7 @@ const MESHES: [(&str, &[u8]); 10] = [
 /// checks: each is far from the others in chromaticity.
 pub const COLOURS: [(&str, u32); 8] = [
     ("sky", 0xc9d8e6),
-    ("ground", 0x8c8a7e),
+    ("ground", 0x7d8a5c),
     ("water", 0x1d4e78),
     ("table", 0x6d7f95),
     ("stone", 0xd8b47a),

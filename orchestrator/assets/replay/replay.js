@@ -246,8 +246,9 @@
   // --- the camera ------------------------------------------------------------------------
   function resetView() {
     if (data.arm || data.table) {
-      camera.position.set(1.9, -3.4, 1.7);
-      controls.target.set(0.8, 0.0, 0.35);
+      // from beside the table, the robot behind it and the water to the right
+      camera.position.set(0.75, -2.7, 1.15);
+      controls.target.set(0.75, 0.35, 0.3);
     } else {
       const s = stone.position;
       camera.position.set(s.x - 1.0, s.y - 3.0, s.z + 1.2);
@@ -259,9 +260,10 @@
     follow = on;
     document.getElementById('follow').checked = on;
     if (on) {
-      // close behind and beside the stone, looking at it
+      // close beside the stone on the side away from the robot (the throws go along +x
+      // from the robot's +y side), a little above and behind it, looking at it
       controls.target.copy(stone.position);
-      camera.position.copy(stone.position).add(follower.set(-0.35, -0.55, 0.3));
+      camera.position.copy(stone.position).add(follower.set(-0.2, 0.6, 0.25));
       controls.update();
     }
   }
