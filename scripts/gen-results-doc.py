@@ -89,6 +89,31 @@ def main():
                           ("phases", "phase timeline"), ("joint_velocities",
                                                          "joint velocities against the limits")]:
             out += plot(RES / "default", stem, cap)
+        out += ["The 3-D replay of this run, `results/default/replay.html` (`docs/replay.md`), at "
+                "its first contact with the water:", "",
+                "![replay of the default throw](results/replay-default.png)", ""]
+        # contact-aware stepping against plain fixed steps
+        modes = [("event location (the scenario)", s),
+                 ("fixed 1 ms (`--no-events`)", load_json(RES / "default-fixed" / "summary.json")),
+                 ("fixed 0.05 ms (`--no-events --step 5e-5`)",
+                  load_json(RES / "default-fine" / "summary.json"))]
+        fine = modes[2][1]
+        if all(m for _, m in modes):
+            body = []
+            for name, m in modes:
+                ev = m.get("events") or {}
+                err = (m["distance_m"] - fine["distance_m"]) / fine["distance_m"]
+                body.append([name, m["steps"] + ev.get("trial_steps", 0), m["skips"],
+                             num(m["distance_m"], "{:.4f}"), f"{100 * err:+.2f} %",
+                             num(m["wall_s"], "{:.2f}"),
+                             f"{m['wall_s'] / modes[1][1]['wall_s']:.2f}"])
+            out += ["Contact-aware stepping (`[step] events = [\"water.depth\"]`, docs/master.md) "
+                    "against plain fixed steps, the same scenario; distance against the fixed "
+                    "0.05 ms run (whose arm also steps at 0.05 ms, so its release differs a "
+                    "little); wall times are single runs on a machine whose speed varies by a "
+                    "third (`scripts/bench-scenario.sh` repeats them):", ""]
+            out += table(["stepping", "steps (with trials)", "skips", "distance (m)",
+                          "vs 0.05 ms", "wall (s)", "wall / fixed 1 ms"], body)
     else:
         out += ["(not run)", ""]
 
@@ -196,20 +221,34 @@ def main():
     out += ["## Accuracy: co-simulation against the monolithic RK4 reference", ""]
     grid = rows(RES / "accuracy" / "grid.csv")
     if grid:
-        same = sum(r["ref_skips"] == r["cosim_skips"] for r in grid)
-        worst = max(abs(float(r["distance_error"])) for r in grid)
-        out += [f"Launcher throws (3 water models x 4 speeds x 3 angles, attack 20 deg), the "
-                f"co-simulation at the launcher scenario's 0.1 ms step against RK4 at 10 us with "
-                f"the force evaluated at every stage: skip count equal in {same} of {len(grid)}, "
-                f"largest distance error {100 * worst:.3f} %.", ""]
-        out += table(["model", "speed", "angle", "skips (ref)", "skips (co-sim)", "distance (ref)",
-                      "distance (co-sim)", "error"],
-                     [[r["model"], r["speed_mps"], r["angle_deg"], r["ref_skips"], r["cosim_skips"],
-                       num(r["ref_distance_m"], "{:.4f}"), num(r["cosim_distance_m"], "{:.4f}"),
-                       f"{100 * float(r['distance_error']):+.3f} %"] for r in grid])
+        def summary(mode):
+            same = sum(r["ref_skips"] == r[f"{mode}_skips"] for r in grid)
+            worst = max(abs(float(r[f"{mode}_error"])) for r in grid)
+            steps = sum(int(r[f"{mode}_steps"]) for r in grid)
+            return same, worst, steps
+        sf, wf, nf = summary("fixed")
+        se, we, ne = summary("events")
+        out += [f"Launcher throws (3 water models x 4 speeds x 3 angles, attack 20 deg) against "
+                f"RK4 at 10 us with the force evaluated at every stage. A fixed 0.1 ms step: skip "
+                f"count equal in {sf} of {len(grid)}, largest distance error {100 * wf:.3f} %, "
+                f"{nf} communication steps. The launcher scenario's event location (1 ms steps, "
+                f"each entry into and exit from the water located to 1 us, the step in the water "
+                f"following the force: docs/master.md): equal in {se} of {len(grid)}, largest "
+                f"error {100 * we:.3f} %, {ne} steps with the trial steps of the event location, "
+                f"{100 * ne / nf:.1f} % of the fixed step's.", ""]
+        out += table(["model", "speed", "angle", "skips (ref)", "skips (0.1 ms)", "skips (events)",
+                      "distance (ref)", "error (0.1 ms)", "error (events)", "steps (0.1 ms)",
+                      "steps (events)"],
+                     [[r["model"], r["speed_mps"], r["angle_deg"], r["ref_skips"], r["fixed_skips"],
+                       r["events_skips"], num(r["ref_distance_m"], "{:.4f}"),
+                       f"{100 * float(r['fixed_error']):+.3f} %",
+                       f"{100 * float(r['events_error']):+.3f} %", r["fixed_steps"],
+                       r["events_steps"]] for r in grid])
         conv = rows(RES / "accuracy" / "convergence.csv")
         if conv:
-            out += ["Convergence (seed model, 6 m/s, 10 deg down):", ""]
+            out += ["Convergence (seed model, 6 m/s, 10 deg down; the setting is the step, the "
+                    "adaptive rtol, or event location's active_rtol; steps include event "
+                    "location's trial steps):", ""]
             out += table(["mode", "step / rtol", "steps", "mean step (s)", "skips", "distance (m)",
                           "error"],
                          [[r["mode"], r["setting"], r["steps"], num(r["mean_step_s"], "{:.2e}"),

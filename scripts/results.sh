@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every study of docs/results.md and regenerates that page: the default throw, the
 # paper's experiments (seed), the 1000-throw sweep of the default throw, the launcher sweep,
-# the accuracy study and Clanet's check. About 2 minutes on 2 cores (3 before issue 12, 15-20 before the throw
+# the accuracy study and Clanet's check. About 3 minutes on 2 cores (3 before issue 12, 15-20 before the throw
 # optimiser was rewritten).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -9,6 +9,15 @@ scripts/build-fmus.sh >/dev/null
 cargo build --release -p orchestrator --bin skipsim
 S=target/release/skipsim
 $S run scenarios/default.toml --out results/default
+if [ -x .venv/bin/python ] && [ -x /usr/bin/chromium ]; then
+    # the replay's pictures in docs/replay.md and README.md (scripts/setup.sh installs both)
+    .venv/bin/python scripts/replay-screenshot.py results/default docs/results/replay-default.png \
+        --event "contact 1" --after 0.12
+    .venv/bin/python scripts/replay-screenshot.py results/default docs/results/replay-default-release.png \
+        --event release --after 0.05 --follow
+fi
+$S run scenarios/default.toml --no-events --no-replay --out results/default-fixed
+$S run scenarios/default.toml --no-events --no-replay --step 5e-5 --out results/default-fine
 $S run scenarios/seed.toml --out results/seed-run
 $S sweep sweeps/seed.toml --out results/seed
 $S sweep sweeps/seed-launch.toml --out results/seed-launch

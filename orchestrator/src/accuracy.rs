@@ -102,15 +102,61 @@ pub fn launcher_values(throw: &Throw) -> Vec<(String, Value)> {
 pub struct CoSim {
     pub skips: i32,
     pub distance_m: f64,
+    /// Accepted communication steps.
     pub steps: usize,
+    /// Trial steps spent locating events (every component stepped again after a rollback).
+    pub event_trials: usize,
     pub end_s: f64,
 }
 
-/// Runs `throw` through the launcher system of `job` with `stepping`.
+impl CoSim {
+    /// Every round of fmi2DoStep calls: the accepted steps and the event-location trials.
+    pub fn rounds(&self) -> usize {
+        self.steps + self.event_trials
+    }
+}
+
+/// Runs `throw` through the launcher system of `job` with `stepping` and no event location.
 pub fn cosim(job: &Job, throw: &Throw, stepping: Stepping, stop: f64) -> Result<CoSim, String> {
+    cosim_with(job, throw, stop, |s| {
+        s.stepping = stepping;
+        s.events = None;
+    })
+}
+
+/// Runs `throw` with the scenario's step and event location (`[step] events`), the signal
+/// control's tolerance replaced by `active_rtol` when given.
+pub fn cosim_events(
+    job: &Job,
+    throw: &Throw,
+    stop: f64,
+    active_rtol: Option<f64>,
+) -> Result<CoSim, String> {
+    let mut missing = false;
+    let c = cosim_with(job, throw, stop, |s| match s.events.as_mut() {
+        Some(ev) => {
+            if active_rtol.is_some() {
+                ev.active_rtol = active_rtol;
+            }
+        }
+        None => missing = true,
+    })?;
+    if missing {
+        return Err("the launcher scenario has no [step] events".into());
+    }
+    Ok(c)
+}
+
+/// Runs `throw` with the scenario's settings as `adjust` leaves them.
+pub fn cosim_with(
+    job: &Job,
+    throw: &Throw,
+    stop: f64,
+    adjust: impl FnOnce(&mut master::Settings),
+) -> Result<CoSim, String> {
     let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
     let (mut settings, init_order) = run::settings(job, &sys, Some(stop), None, &[])?;
-    settings.stepping = stepping;
+    adjust(&mut settings);
     run::initialise(job, &sys, &settings, &init_order, &launcher_values(throw))?;
     let rec = master::run(&sys, &settings, |_| {});
     if let End::Failed(f) = &rec.end {
@@ -122,6 +168,7 @@ pub fn cosim(job: &Job, throw: &Throw, stepping: Stepping, stop: f64) -> Result<
         skips: r["skips"].as_i64().unwrap_or(-1) as i32,
         distance_m: r["distance_m"].as_f64().unwrap_or(f64::NAN),
         steps: rec.steps,
+        event_trials: rec.event_trials,
         end_s: rec.end_time,
     })
 }
@@ -176,24 +223,22 @@ pub fn models() -> [(&'static str, WaterModel); 3] {
     ]
 }
 
-fn fixed_step(job: &Job) -> f64 {
-    job.scenario
-        .as_ref()
-        .and_then(|s| s.step.size)
-        .unwrap_or(1e-4)
-}
+/// The fixed step the launcher throws are compared at (the launcher scenario's step before
+/// event location): 0.1 ms.
+pub const FIXED_STEP: f64 = 1e-4;
 
 /// `skipsim accuracy`: the grid and the convergence study into `args.out`.
 pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
     let job = run::job(&args.scenario, &[])?;
-    let h = fixed_step(&job);
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let mut lines = Vec::new();
-    // the grid: speeds x angles x water models, at the scenario's step
+    // the grid: speeds x angles x water models, at the fixed 0.1 ms step and with the
+    // scenario's event location
     let mut csv = String::from(
-        "model,speed_mps,angle_deg,attack_deg,ref_skips,cosim_skips,ref_distance_m,cosim_distance_m,distance_error\n",
+        "model,speed_mps,angle_deg,attack_deg,ref_skips,fixed_skips,events_skips,ref_distance_m,fixed_distance_m,events_distance_m,fixed_error,events_error,fixed_steps,events_steps\n",
     );
-    let (mut worst, mut same, mut n) = (0.0f64, 0, 0);
+    let (mut worst_f, mut worst_e, mut same_f, mut same_e, mut n) = (0.0f64, 0.0f64, 0, 0, 0);
+    let (mut steps_f, mut steps_e) = (0usize, 0usize);
     for (name, model) in models() {
         for speed in [3.0, 4.0, 5.0, 6.0] {
             for angle in [5.0f64, 10.0, 15.0] {
@@ -205,24 +250,40 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
                 };
                 let t = stone(launch, model);
                 let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
-                let c = cosim(&job, &t, Stepping::Fixed { step: h }, 10.0)?;
-                let err = (c.distance_m - r.distance_m) / r.distance_m;
-                worst = worst.max(err.abs());
-                same += usize::from(c.skips == r.skips);
+                let f = cosim(&job, &t, Stepping::Fixed { step: FIXED_STEP }, 10.0)?;
+                let e = cosim_events(&job, &t, 10.0, None)?;
+                let err = |c: &CoSim| (c.distance_m - r.distance_m) / r.distance_m;
+                worst_f = worst_f.max(err(&f).abs());
+                worst_e = worst_e.max(err(&e).abs());
+                same_f += usize::from(f.skips == r.skips);
+                same_e += usize::from(e.skips == r.skips);
+                steps_f += f.rounds();
+                steps_e += e.rounds();
                 n += 1;
                 csv.push_str(&format!(
-                    "{name},{speed},{angle},20,{},{},{},{},{err}\n",
-                    r.skips, c.skips, r.distance_m, c.distance_m
+                    "{name},{speed},{angle},20,{},{},{},{},{},{},{},{},{},{}\n",
+                    r.skips,
+                    f.skips,
+                    e.skips,
+                    r.distance_m,
+                    f.distance_m,
+                    e.distance_m,
+                    err(&f),
+                    err(&e),
+                    f.rounds(),
+                    e.rounds()
                 ));
             }
         }
     }
     std::fs::write(args.out.join("grid.csv"), &csv).map_err(|e| e.to_string())?;
     lines.push(format!(
-        "grid (3 water models x 4 speeds x 3 angles, co-simulation at {} ms vs RK4 at {} ms): skip count equal in {same} of {n}, largest distance error {:.3} %",
-        h * 1e3,
+        "grid (3 water models x 4 speeds x 3 angles against RK4 at {} ms): fixed {} ms: skip count equal in {same_f} of {n}, largest distance error {:.3} %, {steps_f} steps; event location: equal in {same_e} of {n}, largest error {:.3} %, {steps_e} steps ({:.1} % of the fixed step's)",
         REFERENCE_STEP * 1e3,
-        100.0 * worst
+        FIXED_STEP * 1e3,
+        100.0 * worst_f,
+        100.0 * worst_e,
+        100.0 * steps_e as f64 / steps_f as f64
     ));
     // convergence: one throw with several skips
     let launch = Launch {
@@ -232,20 +293,22 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
     let t = stone(launch, models()[0].1);
     let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
     let mut conv = String::from("mode,setting,steps,mean_step_s,skips,distance_m,distance_error\n");
-    let mut fixed_pts = Vec::new();
-    let mut adaptive_pts = Vec::new();
-    for step in [4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5, 2.5e-5] {
-        progress(&format!("convergence: fixed {step} s"));
-        let c = cosim(&job, &t, Stepping::Fixed { step }, 10.0)?;
+    let (mut fixed_pts, mut adaptive_pts, mut event_pts) = (Vec::new(), Vec::new(), Vec::new());
+    let mut row = |mode: &str, setting: f64, c: &CoSim| {
         let err = ((c.distance_m - r.distance_m) / r.distance_m).abs();
         conv.push_str(&format!(
-            "fixed,{step},{},{},{},{},{err}\n",
-            c.steps,
+            "{mode},{setting},{},{},{},{},{err}\n",
+            c.rounds(),
             c.end_s / c.steps as f64,
             c.skips,
             c.distance_m
         ));
-        fixed_pts.push((step, err.max(1e-9)));
+        (c.rounds() as f64, err.max(1e-9))
+    };
+    for step in [4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5, 2.5e-5] {
+        progress(&format!("convergence: fixed {step} s"));
+        let c = cosim(&job, &t, Stepping::Fixed { step }, 10.0)?;
+        fixed_pts.push(row("fixed", step, &c));
     }
     for rtol in [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4] {
         progress(&format!("convergence: adaptive rtol {rtol}"));
@@ -257,20 +320,19 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
             atol: 1e-6,
         };
         let c = cosim(&job, &t, stepping, 10.0)?;
-        let err = ((c.distance_m - r.distance_m) / r.distance_m).abs();
-        let mean = c.end_s / c.steps as f64;
-        conv.push_str(&format!(
-            "adaptive,{rtol},{},{mean},{},{},{err}\n",
-            c.steps, c.skips, c.distance_m
-        ));
-        adaptive_pts.push((mean, err.max(1e-9)));
+        adaptive_pts.push(row("adaptive", rtol, &c));
+    }
+    for rtol in [1e-1, 3e-2, 1e-2, 3e-3, 1e-3] {
+        progress(&format!("convergence: event location, active_rtol {rtol}"));
+        let c = cosim_events(&job, &t, 10.0, Some(rtol))?;
+        event_pts.push(row("events", rtol, &c));
     }
     std::fs::write(args.out.join("convergence.csv"), &conv).map_err(|e| e.to_string())?;
     lines.push(format!(
-        "convergence (seed model, 6 m/s, {} skips, {:.3} m in the reference): fixed steps 4 ms .. 25 us and adaptive rtol 0.1 .. 3e-4 in convergence.csv",
+        "convergence (seed model, 6 m/s, {} skips, {:.3} m in the reference): fixed steps 4 ms .. 25 us, adaptive rtol 0.1 .. 3e-4 and event location active_rtol 0.1 .. 1e-3 in convergence.csv",
         r.skips, r.distance_m
     ));
-    let files = crate::plots::convergence(&args.out, &fixed_pts, &adaptive_pts)?;
+    let files = crate::plots::convergence(&args.out, &fixed_pts, &adaptive_pts, &event_pts)?;
     lines.push(format!("{} plots in {}", files.len(), args.out.display()));
     Ok(lines)
 }

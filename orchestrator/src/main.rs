@@ -123,6 +123,7 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
     };
     job.timing = args.timing;
     job.replay = !args.no_replay;
+    job.no_events = args.no_events;
     match args.step_timeout {
         Some(t) if !(t.is_finite() && t > 0.0) => {
             eprintln!("skipsim: --step-timeout {t}: expected a positive number of seconds");

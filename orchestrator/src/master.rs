@@ -63,7 +63,43 @@ pub struct Settings {
     pub step_timeout: Option<std::time::Duration>,
     /// A second, sampled recording (for a replay): `None` records nothing more.
     pub sample: Option<Sampling>,
+    /// Event indicators whose changes the fixed-step stepping locates (`None`: none).
+    pub events: Option<Events>,
 }
+
+/// Contact-aware stepping (with [`Stepping::Fixed`]): the indicators are watched at every
+/// step; a Real indicator's sign change (through 0: on is above 0) or a Boolean or Integer
+/// indicator's change inside a step is located by rolling every FMU back to the step's start
+/// and stepping again to trial times (the Illinois variant of the secant method for a Real
+/// indicator, bisection for the others) until the change is bracketed within `tolerance`; the
+/// step then ends just after it. While an indicator is on (a Real above 0, a Boolean true,
+/// an Integer not 0) the step is `active_step`, elsewhere the fixed step. An FMU state is
+/// saved before a step only when it may be needed: before every step while an indicator is
+/// on or is Boolean or Integer, and for a Real indicator that is off when its rate over the
+/// last step would bring it to 0 within two steps.
+///
+/// With `active_rtol`, the step while on is not fixed but follows the exchanged signals: after
+/// each step the largest change of a held input from an indicator's component (a connected
+/// Real output of that component that a component stepping before it received at the step's
+/// start: the error of holding it),
+/// relative to `active_rtol` times the largest size that signal has had so far in the run
+/// (plus `ACTIVE_ATOL`), sets the next step (grown at most twice, shrunk at most five
+/// times), between `active_step` and the fixed step: short where the exchanged forces change
+/// fast (the entry into contact), long where they change slowly (a stone coming to rest).
+#[derive(Debug, Clone)]
+pub struct Events {
+    pub indicators: Vec<VarRef>,
+    pub tolerance: f64,
+    pub active_step: f64,
+    pub active_rtol: Option<f64>,
+}
+
+/// The absolute part of the signal-change measure of [`Events::active_rtol`].
+const ACTIVE_ATOL: f64 = 1e-6;
+
+/// Most trial steps spent locating one event (the bracket halves at least every other trial,
+/// so 200 trials locate any event in a step of 1e20 tolerances).
+const MAX_EVENT_TRIALS: usize = 200;
 
 /// A recording at a frame rate that also keeps every step around an event: a row at the
 /// start, at the first accepted step at or after each multiple of `interval`, at the end, and
@@ -120,6 +156,12 @@ pub struct Record {
     pub record_s: f64,
     /// The sampled recording, when [`Settings::sample`] asked for one.
     pub sampled: Option<Sampled>,
+    /// Events located ([`Settings::events`]), the trial steps spent on them (fmi2DoStep
+    /// rounds of every component beyond the accepted steps), and indicator changes found
+    /// where no state had been saved (not located: the step ended after them).
+    pub events: usize,
+    pub event_trials: usize,
+    pub events_unlocated: usize,
 }
 
 /// A failure during stepping: which component, what, when.
@@ -613,6 +655,9 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         exchange_s: 0.0,
         record_s: 0.0,
         sampled: None,
+        events: 0,
+        event_trials: 0,
+        events_unlocated: 0,
     };
     let width = settings.record.len();
     let result = (|| -> Result<End, StepFailure> {
@@ -649,6 +694,16 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
                 (initial, Some((min, max, rtol, atol)))
             }
         };
+        if let Some(ev) = &settings.events {
+            let Stepping::Fixed { step } = settings.stepping else {
+                return Err(StepFailure {
+                    time: t,
+                    component: sys.name.clone(),
+                    message: "event location works with a fixed step (step.mode = \"fixed\"); the adaptive step has its own refinement".into(),
+                });
+            };
+            return run_events(&mut r, &mut rec, settings, &order, ev, step, &mut progress);
+        }
         let mut step_index: u64 = 0;
         // adaptive stepping's buffers, reused from step to step
         let mut states: Vec<FmuState<'_>> = Vec::with_capacity(sys.components.len());
@@ -731,6 +786,246 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
     rec.record_s = r.clock.record.get().as_secs_f64();
     rec.sampled = r.finish_sample();
     rec
+}
+
+/// The indicators' values now, into `out`.
+fn indicators(r: &Runner<'_>, ev: &Events, t: f64, out: &mut Vec<f64>) -> Result<(), StepFailure> {
+    out.clear();
+    for v in &ev.indicators {
+        out.push(r.sys.get_f64(v).map_err(|e| StepFailure {
+            time: t,
+            component: r.sys.components[v.component].name.clone(),
+            message: format!("event indicator `{}`: {e}", v.name),
+        })?);
+    }
+    Ok(())
+}
+
+/// Whether an indicator is on: a Real above 0, a Boolean or Integer not 0.
+fn on(x: f64) -> bool {
+    x > 0.0
+}
+
+/// Whether indicator `k` changed between `a` and `b` (a Real: its sign; others: its value).
+fn changed(ev: &Events, k: usize, a: f64, b: f64) -> bool {
+    if ev.indicators[k].ty == VarType::Real {
+        on(a) != on(b)
+    } else {
+        a != b
+    }
+}
+
+/// Which connection slots a step holds constant while their value moves: those read by a
+/// component that steps before the slot's source in a Gauss-Seidel round (every slot with
+/// Jacobi coupling). Their change over a step is the error of holding them.
+///
+/// Only the outputs of `sources` count (the components whose indicators say where the action
+/// is: their outputs are what changes fast during an event).
+fn held_slots(r: &Runner<'_>, coupling: Coupling, order: &[usize], sources: &[usize]) -> Vec<bool> {
+    let mut held = vec![false; r.slots.len()];
+    let position = |c: usize| order.iter().position(|&o| o == c).unwrap_or(usize::MAX);
+    for (to, inputs) in r.p.in_src.iter().enumerate() {
+        for &(slot, _, _) in inputs {
+            let from = (0..r.p.out_slot.len())
+                .find(|&c| r.p.out_slot[c].contains(&slot))
+                .unwrap_or(to);
+            held[slot] |= sources.contains(&from)
+                && (coupling == Coupling::Jacobi || position(to) <= position(from));
+        }
+    }
+    held
+}
+
+/// Fixed steps with event location ([`Events`]).
+fn run_events(
+    r: &mut Runner<'_>,
+    rec: &mut Record,
+    settings: &Settings,
+    order: &[usize],
+    ev: &Events,
+    step: f64,
+    progress: &mut impl FnMut(f64),
+) -> Result<End, StepFailure> {
+    let sys = r.sys;
+    let t0 = settings.start;
+    for (what, ok) in [
+        (
+            "cannot roll back: the FMU does not support fmi2GetFMUstate/fmi2SetFMUstate (canGetAndSetFMUstate), so its events cannot be located; remove step.events",
+            sys.components.iter().position(|c| !c.can_get_set_state),
+        ),
+        (
+            "the FMU cannot handle a variable communication step (canHandleVariableCommunicationStepSize), which event location needs; remove step.events",
+            sys.components.iter().position(|c| !c.can_vary_step),
+        ),
+    ] {
+        if let Some(c) = ok {
+            return Err(r.fail(t0, c, what));
+        }
+    }
+    let eps = 1e-12 * settings.stop.abs().max(1.0);
+    let n = ev.indicators.len();
+    let discrete = ev.indicators.iter().any(|v| v.ty != VarType::Real);
+    let (mut g, mut g_new, mut g_trial) = (Vec::new(), Vec::new(), Vec::new());
+    indicators(r, ev, t0, &mut g)?;
+    // each Real indicator's rate over the last step (NaN: not known yet)
+    let mut rate = vec![f64::NAN; n];
+    let mut states: Vec<FmuState<'_>> = Vec::with_capacity(sys.components.len());
+    let mut before: Vec<f64> = Vec::with_capacity(r.slots.len());
+    let mut t = t0;
+    // the step while on, as the signal-change control sets it
+    let mut h_on = ev.active_step;
+    let mut slots_before: Vec<f64> = Vec::with_capacity(r.slots.len());
+    // each connected signal's largest size so far: a change is measured against it (a
+    // signal passing through 0 would otherwise look like a large relative change)
+    let mut sizes = vec![0.0f64; r.slots.len()];
+    let sources: Vec<usize> = ev.indicators.iter().map(|v| v.component).collect();
+    let held = held_slots(r, settings.coupling, order, &sources);
+    // away from events the steps are those of the fixed stepping, t = anchor + k step
+    // computed the same way (bit for bit: a run sees no difference until its first event)
+    let (mut anchor, mut k_steps) = (t0, 0u64);
+    while t < settings.stop - eps {
+        let active = g.iter().any(|&x| on(x));
+        let h = if active {
+            h_on.min(settings.stop - t)
+        } else {
+            (anchor + (k_steps + 1) as f64 * step).min(settings.stop) - t
+        };
+        if active && ev.active_rtol.is_some() {
+            slots_before.clone_from(&r.slots);
+        }
+        // save the states when this step may hold an event
+        let near = (0..n).any(|k| {
+            ev.indicators[k].ty == VarType::Real
+                && !on(g[k])
+                && (rate[k].is_nan() || g[k] + 2.0 * h * rate[k] > 0.0)
+        });
+        let saved = active || discrete || near;
+        if saved {
+            states.clear();
+            for (i, c) in sys.components.iter().enumerate() {
+                states.push(
+                    c.instance
+                        .get_state()
+                        .map_err(|e| r.fail(t, i, e.to_string()))?,
+                );
+            }
+            before.clone_from(&r.slots);
+        }
+        r.step(settings.coupling, order, t, h)?;
+        indicators(r, ev, t + h, &mut g_new)?;
+        let mut h_acc = h;
+        let first_change = |gn: &[f64]| (0..n).any(|k| changed(ev, k, g[k], gn[k]));
+        if first_change(&g_new) {
+            if saved {
+                // bracket [lo, hi]: no change at lo, a change at hi; the FMUs are at hi
+                let (mut lo, mut hi) = (0.0, h);
+                // the Real indicator that changed, for the secant's guesses
+                let k = (0..n)
+                    .find(|&k| changed(ev, k, g[k], g_new[k]))
+                    .unwrap_or(0);
+                let real = ev.indicators[k].ty == VarType::Real;
+                let (mut g_lo, mut g_hi) = (g[k], g_new[k]);
+                let mut side = 0i8; // Illinois: which end was kept last
+                let mut at_hi = true;
+                let mut trials = 0;
+                while hi - lo > ev.tolerance && trials < MAX_EVENT_TRIALS {
+                    let mut s = 0.5 * (lo + hi);
+                    if real && g_hi != g_lo {
+                        let secant = lo - g_lo * (hi - lo) / (g_hi - g_lo);
+                        // keep the trial inside the bracket, off its ends
+                        let margin = 0.05 * (hi - lo);
+                        s = secant.clamp(lo + margin, hi - margin);
+                    }
+                    for (i, (c, st)) in sys.components.iter().zip(&states).enumerate() {
+                        c.instance
+                            .set_state(st)
+                            .map_err(|e| r.fail(t, i, format!("event location: rollback: {e}")))?;
+                    }
+                    r.slots.clone_from(&before);
+                    r.step(settings.coupling, order, t, s)?;
+                    trials += 1;
+                    indicators(r, ev, t + s, &mut g_trial)?;
+                    if first_change(&g_trial) {
+                        hi = s;
+                        g_hi = g_trial[k];
+                        at_hi = true;
+                        if side == 1 {
+                            g_lo *= 0.5;
+                        }
+                        side = 1;
+                    } else {
+                        lo = s;
+                        g_lo = g_trial[k];
+                        at_hi = false;
+                        if side == -1 {
+                            g_hi *= 0.5;
+                        }
+                        side = -1;
+                    }
+                }
+                if !at_hi {
+                    for (i, (c, st)) in sys.components.iter().zip(&states).enumerate() {
+                        c.instance
+                            .set_state(st)
+                            .map_err(|e| r.fail(t, i, format!("event location: rollback: {e}")))?;
+                    }
+                    r.slots.clone_from(&before);
+                    r.step(settings.coupling, order, t, hi)?;
+                    trials += 1;
+                }
+                indicators(r, ev, t + hi, &mut g_new)?;
+                rec.events += 1;
+                rec.event_trials += trials;
+                h_acc = hi;
+            } else {
+                rec.events_unlocated += 1;
+            }
+        }
+        for k in 0..n {
+            rate[k] = (g_new[k] - g[k]) / h_acc;
+        }
+        if let Some(rtol) = ev.active_rtol {
+            if active && slots_before.len() == r.slots.len() {
+                let mut change = 0.0f64;
+                for (k, size) in sizes.iter_mut().enumerate() {
+                    if !held[k] {
+                        continue;
+                    }
+                    let (a, b) = (slots_before[k], r.slots[k]);
+                    *size = size.max(a.abs()).max(b.abs());
+                    change = change.max((b - a).abs() / (ACTIVE_ATOL + rtol * *size));
+                }
+                let factor = if change > 0.0 {
+                    (0.9 / change).clamp(0.2, 2.0)
+                } else {
+                    2.0
+                };
+                h_on = (h_acc * factor).clamp(ev.active_step, step);
+            } else {
+                // entering: start from the shortest
+                h_on = ev.active_step;
+            }
+        }
+        std::mem::swap(&mut g, &mut g_new);
+        if active || h_acc != h {
+            t += h_acc;
+            anchor = t;
+            k_steps = 0;
+        } else {
+            k_steps += 1;
+            t = (anchor + k_steps as f64 * step).min(settings.stop);
+        }
+        // land on the stop time rather than a hair before it
+        if settings.stop - t <= eps {
+            t = settings.stop;
+        }
+        accept(r, rec, rec.names.len(), t, h_acc)?;
+        progress(t);
+        if let Some(end) = end_condition(sys, settings, t)? {
+            return Ok(end);
+        }
+    }
+    Ok(End::StopTime)
 }
 
 /// Books an accepted step of `h` ending at `t` and records the row.

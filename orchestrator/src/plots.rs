@@ -648,12 +648,13 @@ pub fn write_heat(dir: &Path, stem: &str, h: &Heat) -> Result<Vec<PathBuf>, Stri
     Ok(vec![png, svg])
 }
 
-/// The convergence plot: relative distance error against the (mean) communication step,
-/// both on log10 axes, for fixed and adaptive stepping.
+/// The convergence plot: relative distance error against the number of communication steps,
+/// both on log10 axes, for fixed and adaptive stepping and event location.
 pub fn convergence(
     dir: &Path,
     fixed: &[(f64, f64)],
     adaptive: &[(f64, f64)],
+    events: &[(f64, f64)],
 ) -> Result<Vec<PathBuf>, String> {
     let log = |p: &[(f64, f64)]| -> Vec<(f64, f64)> {
         p.iter().map(|(x, y)| (x.log10(), y.log10())).collect()
@@ -662,8 +663,8 @@ pub fn convergence(
         dir,
         "convergence",
         &Chart {
-            title: "Co-simulation error against the communication step (launcher, 6 m/s)",
-            x_label: "log10 of the (mean) communication step (s)",
+            title: "Co-simulation error against its cost (launcher, 6 m/s)",
+            x_label: "log10 of the communication steps (event location's trial steps included)",
             y_label: "log10 |distance error| (relative to RK4)",
             series: vec![
                 Series {
@@ -671,8 +672,12 @@ pub fn convergence(
                     points: log(fixed),
                 },
                 Series {
-                    name: "adaptive (mean step)".into(),
+                    name: "adaptive".into(),
                     points: log(adaptive),
+                },
+                Series {
+                    name: "event location, 1 ms step".into(),
+                    points: log(events),
                 },
             ],
             hlines: vec![(-2.0, "1 %".into())],

@@ -53,6 +53,9 @@ pub struct RunArgs {
     /// written for every run of a system with the arm FMU's stone).
     #[arg(long)]
     pub no_replay: bool,
+    /// Ignore the scenario's event indicators (`[step] events`): plain fixed steps.
+    #[arg(long)]
+    pub no_events: bool,
 }
 
 /// The default scenario: `scenarios/default.toml` under the current folder, else in the
@@ -90,6 +93,17 @@ pub struct StepSpec {
     /// Order in which the components leave initialisation mode, each taking its inputs from
     /// those already out (default: declaration order).
     pub init_order: Option<Vec<String>>,
+    /// Event indicators (`component.variable`, connected or not) whose changes inside a step
+    /// are located and landed on (`master::Events`; fixed steps only).
+    pub events: Option<Vec<String>>,
+    /// Time to which events are located (s; default 1e-6).
+    pub event_tolerance: Option<f64>,
+    /// The step while an event indicator is on (s; default: the step); with `active_rtol`
+    /// the shortest such step.
+    pub active_step: Option<f64>,
+    /// While an indicator is on, let the step follow the connected signals' change per step
+    /// relative to their size (`master::Events::active_rtol`).
+    pub active_rtol: Option<f64>,
 }
 
 /// A scenario file.
@@ -176,6 +190,8 @@ pub struct Job {
     pub step_timeout: Option<std::time::Duration>,
     /// Record the sampled track for the 3-D replay (when the system has the stone).
     pub replay: bool,
+    /// Ignore the scenario's event indicators (`--no-events`).
+    pub no_events: bool,
     _keep: Option<crate::ssp::Loaded>,
 }
 
@@ -247,6 +263,7 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
         timing: false,
         step_timeout: None,
         replay: false,
+        no_events: false,
         _keep: keep,
     })
 }
@@ -464,6 +481,41 @@ pub fn settings(
         }
         None => master::connected_outputs(sys),
     };
+    let events = match &st.events {
+        Some(list) if !list.is_empty() && !job.no_events => {
+            let indicators = list
+                .iter()
+                .map(|p| {
+                    sys.variable_path(p)
+                        .map_err(|e| format!("step.events: {e}"))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let tolerance = st.event_tolerance.unwrap_or(1e-6);
+            let active_step = st.active_step.unwrap_or(size);
+            for (name, x) in [
+                ("step.event_tolerance", tolerance),
+                ("step.active_step", active_step),
+            ] {
+                if !(x.is_finite() && x > 0.0) {
+                    return Err(format!("{name} = {x} s: expected a positive time"));
+                }
+            }
+            if let Some(x) = st.active_rtol
+                && !(x.is_finite() && x > 0.0)
+            {
+                return Err(format!(
+                    "step.active_rtol = {x}: expected a positive number"
+                ));
+            }
+            Some(master::Events {
+                indicators,
+                tolerance,
+                active_step,
+                active_rtol: st.active_rtol,
+            })
+        }
+        _ => None,
+    };
     let order_used = order.unwrap_or_else(|| sys.derived_order());
     Ok((
         Settings {
@@ -476,6 +528,7 @@ pub fn settings(
             record,
             step_timeout: job.step_timeout,
             sample: None,
+            events,
         },
         init_order,
     ))
@@ -538,6 +591,11 @@ fn summary(
         "sim_s": sim,
         "steps": rec.steps,
         "rejected_steps": rec.rejected,
+        "events": if s.events.is_some() { serde_json::json!({
+            "located": rec.events,
+            "trial_steps": rec.event_trials,
+            "unlocated": rec.events_unlocated,
+        }) } else { serde_json::Value::Null },
         "smallest_step_s": if rec.steps > 0 { serde_json::json!(rec.smallest_step) } else { serde_json::Value::Null },
         "largest_step_s": if rec.steps > 0 { serde_json::json!(rec.largest_step) } else { serde_json::Value::Null },
         "init_iterations": init_iterations,
@@ -739,6 +797,9 @@ mod tests {
             exchange_s: 0.0,
             record_s: 0.0,
             sampled: None,
+            events: 0,
+            event_trials: 0,
+            events_unlocated: 0,
         };
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("results.csv");

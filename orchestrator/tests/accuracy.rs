@@ -1,8 +1,9 @@
 //! Launcher throws (needs `scripts/build-fmus.sh`): the co-simulation of the rock-only system
-//! (arm FMU + water FMU through the master at the launcher scenario's 0.1 ms step) against the
-//! monolithic RK4 reference of the same rock and water model: the same skip count and the
-//! distance within 1 % over a grid of speeds, angles and water models; the fixed-step error
-//! is first order in the communication step.
+//! (arm FMU + water FMU through the master at a fixed 0.1 ms step, and with the launcher
+//! scenario's event location) against the monolithic RK4 reference of the same rock and water
+//! model: the same skip count and the distance within 1 % (0.75 % with event location) over a
+//! grid of speeds, angles and water models; the fixed-step error is first order in the
+//! communication step.
 
 use std::path::Path;
 
@@ -53,6 +54,43 @@ fn the_cosimulation_matches_the_reference_within_one_percent() {
     }
     // the grid is not trivial: most throws skip
     assert!(skipping >= 10, "{skipping}");
+}
+
+/// The launcher scenario's event location (1 ms steps, contacts located and stepped by the
+/// force's change): the reference's skip counts and distances within 0.75 % for under a
+/// quarter of the fixed 0.1 ms step's communication steps (docs/results.md has the 36-throw
+/// grid: 0.47 % and 18.5 %).
+#[test]
+fn event_location_matches_the_reference_for_a_fraction_of_the_steps() {
+    let job = job();
+    let (mut fixed, mut events) = (0, 0);
+    for (name, model) in accuracy::models() {
+        for speed in [3.0, 5.0, 7.0] {
+            for angle in [5.0, 15.0] {
+                let t = accuracy::stone(launch(speed, angle), model);
+                let r = reference::integrate(&t, REFERENCE_STEP, 10.0).unwrap();
+                let f = accuracy::cosim(&job, &t, Stepping::Fixed { step: 1e-4 }, 10.0).unwrap();
+                let e = accuracy::cosim_events(&job, &t, 10.0, None).unwrap();
+                let err = (e.distance_m - r.distance_m) / r.distance_m;
+                println!(
+                    "{name} {speed} m/s {angle} deg: skips {} / {}, distance {:.4} / {:.4} m ({:+.3} %), {} steps (fixed 0.1 ms: {})",
+                    r.skips,
+                    e.skips,
+                    r.distance_m,
+                    e.distance_m,
+                    100.0 * err,
+                    e.rounds(),
+                    f.rounds()
+                );
+                assert_eq!(e.skips, r.skips, "{name} {speed} {angle}");
+                assert!(err.abs() < 0.0075, "{name} {speed} {angle}: {err}");
+                fixed += f.rounds();
+                events += e.rounds();
+            }
+        }
+    }
+    println!("steps: event location {events}, fixed 0.1 ms {fixed}");
+    assert!(events * 4 < fixed, "{events} vs {fixed}");
 }
 
 #[test]
