@@ -206,3 +206,31 @@ def test_initialisation_mode_outputs_are_the_initial_state(captured):
     assert np.allclose(q, q0) and np.allclose(quat, [1, 0, 0, 0]) and abs(p[0] - 0.05) < 1e-15
     a.fmu.exitInitializationMode()
     assert np.allclose(a.fmu.getReal([a.vr[f"q[{i}]"] for i in range(1, 8)]), q0, atol=1e-9)
+
+
+def test_the_torques_are_true_from_the_end_of_initialisation():
+    """`tau` once fmi2ExitInitializationMode returns is what the first physics step applies
+    (the gravity torque at q0, holding still), not 0: the same as after a first step of 10 us
+    within 0.1 % of the largest, and the same as the holding torque after a second."""
+    from conftest import Captured
+
+    arm = Captured("arm").instantiate()
+    arm.fmu.setupExperiment(startTime=0.0)
+    arm.fmu.enterInitializationMode()
+    arm.fmu.exitInitializationMode()
+    vr = [arm.vr[n] for n in TAU]
+    at_start = np.array(arm.fmu.getReal(vr))
+    arm.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-5)
+    first = np.array(arm.fmu.getReal(vr))
+    t = 1e-5
+    while t < 1.0:
+        arm.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=1e-3)
+        t += 1e-3
+    held = np.array(arm.fmu.getReal(vr))
+    arm.fmu.terminate()
+    arm.fmu.freeInstance()
+    print(f"tau after initialisation {at_start.round(3)}, after 10 us {first.round(3)}, after 1 s {held.round(3)}")
+    scale = np.abs(first).max()
+    assert scale > 10.0, "the shoulder holds the arm against gravity"
+    assert np.abs(at_start - first).max() < 1e-3 * scale
+    assert np.abs(at_start - held).max() < 1e-2 * scale

@@ -38,7 +38,8 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 /// Allocations by the host between simulated times 0.5 s and 2 s of the default scenario
-/// (the approach phase), and the steps taken in between.
+/// (the approach phase), and the steps taken in between: with the scenario's stepping (fixed
+/// steps with event location) or adaptive steps.
 fn allocations_in_the_approach(adaptive: bool) -> (u64, u64) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let ssp = root.join("target/ssp/rockskip.ssp");
@@ -53,6 +54,8 @@ fn allocations_in_the_approach(adaptive: bool) -> (u64, u64) {
         step.mode = Some("adaptive".into());
         step.min = Some(1e-4);
         step.max = Some(1e-3);
+        // event location is for fixed steps (the scenario's own stepping, tested as `false`)
+        step.events = None;
     }
     let (from, to) = (0.5, 2.0);
     let (mut at_from, mut at_to) = (None, None);

@@ -64,7 +64,7 @@ fn the_track_keeps_every_step_around_each_contact_and_a_frame_elsewhere() {
     assert!(entries >= 2, "the launcher throw skips: {entries} contacts");
     assert_eq!(s.times.first(), times.first());
     assert_eq!(s.times.last(), times.last());
-    let h = 1e-4; // the launcher's step
+    let h = o.record.largest_step; // the launcher's step in the air
     let widest = s.times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
     assert!(
         widest <= 1.0 / orchestrator::replay::FRAME_RATE + h + 1e-12,

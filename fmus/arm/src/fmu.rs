@@ -142,7 +142,7 @@ pub fn info() -> ModelInfo {
         v.doc("Joint velocities").depends_on(&none);
     });
     m.real_array(TAU, "tau", 7, Output, "N.m", |_, v| {
-        v.doc("Joint torques the servo applied in the last physics step (clipped to the efforts with limits on)")
+        v.doc("Joint torques the servo applied in the last physics step (clipped to the efforts with limits on); after initialisation those the first step applies")
             .depends_on(&none);
     });
     m.real(WIDTH, "gripper.width", Output, "m")
@@ -271,6 +271,41 @@ pub fn info() -> ModelInfo {
         .start(DEFAULT_WIDTH0)
         .range(0.0, 0.11)
         .doc("Initial distance between the finger pads");
+    // At the end of initialisation the outputs are the initial state the parameters give
+    // (q0, the rock's p0, quat0, v0, w0, the opening width0): no input reaches them, so a
+    // tool sees no algebraic loop through the arm. Only the torques, those the first physics
+    // step applies, read the servo's commands.
+    let posture: Vec<u32> = (Q0..Q0 + 7).chain([ROBOT, SCENE]).collect();
+    for i in 0..7 {
+        m.variable_mut(Q + i).initially_depends_on(&[Q0 + i, SCENE]);
+        m.variable_mut(QD + i).initially_depends_on(&[]);
+        let mut servo = posture.clone();
+        servo.extend([LIMITS, KP + i, KD + i, Q_CMD + i, QD_CMD + i, TAU_FF + i]);
+        m.variable_mut(TAU + i).initially_depends_on(&servo);
+    }
+    m.variable_mut(WIDTH).initially_depends_on(&[WIDTH0, SCENE]);
+    let mut fingers = posture.clone();
+    fingers.extend([WIDTH0, GRIPPER_KP, GRIPPER_KD, WIDTH_CMD, FORCE_LIMIT]);
+    m.variable_mut(FORCE).initially_depends_on(&fingers);
+    for (out, init, n) in [
+        (ROCK_P, ROCK_P0, 3),
+        (ROCK_V, ROCK_V0, 3),
+        (ROCK_W, ROCK_W0, 3),
+    ] {
+        for i in 0..n {
+            m.variable_mut(out + i).initially_depends_on(&[init + i]);
+        }
+    }
+    let quat0: Vec<u32> = (ROCK_QUAT0..ROCK_QUAT0 + 4).collect();
+    for i in 0..4 {
+        m.variable_mut(ROCK_QUAT + i).initially_depends_on(&quat0);
+        m.variable_mut(EE_QUAT + i).initially_depends_on(&posture);
+    }
+    for i in 0..3 {
+        m.variable_mut(EE_P + i).initially_depends_on(&posture);
+        m.variable_mut(EE_V + i).initially_depends_on(&[]);
+    }
+    m.variable_mut(GRASPED).initially_depends_on(&[]);
     m.finish()
 }
 
@@ -400,6 +435,9 @@ impl Model for ArmFmu {
             let mut world = world::build(&arm, &scene, &q0, self.width0, &physics);
             world.set_arm_position_limits(&arm, v.boolean(LIMITS));
             world.set_rock_state(&p0, &q_rock, &v0, &w0);
+            // `tau` is true from the start: what the first step applies with these inputs
+            let tau = world.servo_torques(&arm, &self.servo, &commands(v));
+            world.set_applied(tau);
             Sim::Full {
                 world: Box::new(world),
                 arm: Box::new(arm),

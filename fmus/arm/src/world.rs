@@ -569,16 +569,10 @@ impl World {
         from_vec(self.bodies[self.link_body[link]].velocity_at_point(to_vec(point)))
     }
 
-    /// One physics step with the servo: commands in, external force and torque on the rock
-    /// (world frame, about its centre of mass).
-    pub fn step(
-        &mut self,
-        arm: &Arm,
-        servo: &Servo,
-        cmd: &Commands,
-        rock_force: &Vector3<f64>,
-        rock_torque: &Vector3<f64>,
-    ) {
+    /// The joint torques the servo applies at the current state for `cmd`: the arm's PD plus
+    /// gravity compensation plus feed-forward (clipped to the efforts with limits on), and
+    /// the fingers' force-limited opening and centring drives.
+    pub fn servo_torques(&self, arm: &Arm, servo: &Servo, cmd: &Commands) -> [f64; 9] {
         let (q, qd) = self.coordinates();
         let gravity = if servo.gravity_compensation {
             self.gravity_torques_now(arm)
@@ -615,6 +609,26 @@ impl World {
             + 0.5 * (gravity[7] - gravity[8]);
         tau[7] = opening + centring;
         tau[8] = opening - centring;
+        tau
+    }
+
+    /// Reports `tau` as the torques applied (before the first step: the torques the first
+    /// step will apply, so that the output is true from the start).
+    pub fn set_applied(&mut self, tau: [f64; 9]) {
+        self.applied = tau;
+    }
+
+    /// One physics step with the servo: commands in, external force and torque on the rock
+    /// (world frame, about its centre of mass).
+    pub fn step(
+        &mut self,
+        arm: &Arm,
+        servo: &Servo,
+        cmd: &Commands,
+        rock_force: &Vector3<f64>,
+        rock_torque: &Vector3<f64>,
+    ) {
+        let tau = self.servo_torques(arm, servo, cmd);
         for b in self.link_body.iter() {
             let body = &mut self.bodies[*b];
             body.reset_forces(false);

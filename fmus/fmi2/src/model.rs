@@ -139,6 +139,10 @@ pub struct Variable {
     pub initial: Option<Initial>,
     pub kind: Kind,
     pub dependencies: Dependencies,
+    /// As an initial unknown (ModelStructure/InitialUnknowns): the knowns its value at the
+    /// end of initialisation depends on (inputs and parameters, value references); `None`:
+    /// every known.
+    pub initial_dependencies: Option<Vec<u32>>,
 }
 
 impl Variable {
@@ -219,6 +223,14 @@ impl Variable {
     pub fn depends_on(&mut self, inputs: &[u32]) -> &mut Self {
         assert_eq!(self.causality, Causality::Output, "`{}`", self.name);
         self.dependencies = Dependencies::On(inputs.to_vec());
+        self
+    }
+
+    /// Outputs only: the inputs and parameters (value references) the value at the end of
+    /// initialisation depends on (ModelStructure/InitialUnknowns; without it, every known).
+    pub fn initially_depends_on(&mut self, knowns: &[u32]) -> &mut Self {
+        assert_eq!(self.causality, Causality::Output, "`{}`", self.name);
+        self.initial_dependencies = Some(knowns.to_vec());
         self
     }
 
@@ -402,6 +414,7 @@ impl ModelInfo {
             initial,
             kind,
             dependencies: Dependencies::AllInputs,
+            initial_dependencies: None,
         });
         self.variables.last_mut().expect("just pushed")
     }
@@ -547,6 +560,17 @@ impl ModelInfo {
         }
         self.index = index;
         for v in &self.variables {
+            for d in v.initial_dependencies.iter().flatten() {
+                let dv = self
+                    .by_vr(*d)
+                    .unwrap_or_else(|| panic!("`{}`: initial dep {d}", v.name));
+                assert!(
+                    matches!(dv.causality, Causality::Input | Causality::Parameter),
+                    "`{}` initially depends on `{}`, neither an input nor a parameter",
+                    v.name,
+                    dv.name
+                );
+            }
             if let Dependencies::On(deps) = &v.dependencies {
                 for d in deps {
                     let dv = self
@@ -587,12 +611,36 @@ impl ModelInfo {
     /// The GUID: a name-based UUID (v5) of everything in the table that an importer relies on
     /// (names, value references, types, causality, variability, initial, start values, units,
     /// ranges, enumeration items). Same table, same GUID; any change, a new one.
+    /// Value references of the parameters, in declaration order.
+    pub fn parameters(&self) -> Vec<u32> {
+        self.variables
+            .iter()
+            .filter(|v| v.causality == Causality::Parameter)
+            .map(|v| v.vr)
+            .collect()
+    }
+
+    /// The variable of value reference `vr` (panics if there is none: the table is code).
+    pub fn variable_mut(&mut self, vr: u32) -> &mut Variable {
+        self.variables
+            .iter_mut()
+            .find(|v| v.vr == vr)
+            .unwrap_or_else(|| panic!("no variable with value reference {vr}"))
+    }
+
     pub fn guid(&self) -> String {
         let mut text = format!("{}|{}|", self.model_identifier, self.model_name);
         for v in &self.variables {
             text.push_str(&format!(
-                "{}|{}|{:?}|{:?}|{:?}|{:?}|{:?};",
-                v.name, v.vr, v.causality, v.variability, v.initial, v.kind, v.dependencies
+                "{}|{}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?};",
+                v.name,
+                v.vr,
+                v.causality,
+                v.variability,
+                v.initial,
+                v.kind,
+                v.dependencies,
+                v.initial_dependencies
             ));
         }
         for t in &self.enum_types {
@@ -693,26 +741,33 @@ impl ModelInfo {
                 }
             })
             .collect();
-        let dependencies = |v: &Variable| match &v.dependencies {
-            Dependencies::AllInputs => md::IndexList(inputs.clone()),
-            Dependencies::On(vrs) => {
-                let mut idx: Vec<u32> = vrs.iter().map(|vr| position[vr]).collect();
-                idx.sort_unstable();
-                md::IndexList(idx)
-            }
+        let indices = |vrs: &[u32]| {
+            let mut idx: Vec<u32> = vrs.iter().map(|vr| position[vr]).collect();
+            idx.sort_unstable();
+            idx.dedup();
+            idx
         };
+        let dependencies = |v: &Variable| match &v.dependencies {
+            Dependencies::AllInputs => inputs.clone(),
+            Dependencies::On(vrs) => indices(vrs),
+        };
+        // every dependency is a general one ("dependent": FMI 2.0, 2.2.8)
+        let kinds = |idx: &[u32]| vec!["dependent"; idx.len()].join(" ");
         let outputs: Vec<md::Unknown> = self
             .variables
             .iter()
             .filter(|v| v.causality == Causality::Output)
-            .map(|v| md::Unknown {
-                index: position[&v.vr],
-                dependencies: Some(dependencies(v)),
-                dependencies_kind: None,
+            .map(|v| {
+                let idx = dependencies(v);
+                md::Unknown {
+                    index: position[&v.vr],
+                    dependencies_kind: Some(kinds(&idx)),
+                    dependencies: Some(md::IndexList(idx)),
+                }
             })
             .collect();
-        // Initial unknowns: outputs with initial approx/calculated and calculated parameters.
-        // Their dependencies are left out: "may depend on all knowns" is always true.
+        // Initial unknowns: outputs with initial approx/calculated and calculated parameters,
+        // with the knowns they depend on where declared (absent: on every known).
         let initial_unknowns: Vec<md::Unknown> = self
             .variables
             .iter()
@@ -721,10 +776,13 @@ impl ModelInfo {
                     && matches!(v.initial, Some(Initial::Approx | Initial::Calculated)))
                     || v.causality == Causality::CalculatedParameter
             })
-            .map(|v| md::Unknown {
-                index: position[&v.vr],
-                dependencies: None,
-                dependencies_kind: None,
+            .map(|v| {
+                let idx = v.initial_dependencies.as_deref().map(indices);
+                md::Unknown {
+                    index: position[&v.vr],
+                    dependencies_kind: idx.as_deref().map(kinds),
+                    dependencies: idx.map(md::IndexList),
+                }
             })
             .collect();
         let unit_definitions = md::UnitDefinitions {

@@ -233,6 +233,12 @@ pub fn info() -> ModelInfo {
         .start(0.25)
         .range(0.001, 2.0)
         .doc("Rock mass (as the arm FMU's; the feed-forward and the torque check carry it)");
+    // at the end of initialisation every output follows from the measured posture (the
+    // machine starts from it) and the parameters, none from the other inputs
+    let knowns: Vec<u32> = (Q..Q + 7).chain(m.parameters()).collect();
+    for v in m.variables.iter_mut().filter(|v| v.causality == Output) {
+        v.initially_depends_on(&knowns);
+    }
     m.finish()
 }
 

@@ -84,8 +84,11 @@ pub fn info() -> ModelInfo {
     );
 
     let inputs: Vec<u32> = (ROCK_P..=ROCK_W + 2).collect();
-    let pose: Vec<u32> = (ROCK_P..ROCK_V).collect();
-    let pose_vel: Vec<u32> = (ROCK_P..ROCK_W).collect();
+    // the water surface is flat and unbounded: nothing depends on where the stone is over
+    // it (rock.p[1], rock.p[2]), only on its height, orientation and velocity (tested by
+    // perturbation: tests/test_dependencies.py)
+    let pose: Vec<u32> = (ROCK_P + 2..ROCK_V).collect();
+    let pose_vel: Vec<u32> = (ROCK_P + 2..ROCK_W).collect();
     let start_p = [0.0, 0.0, 1.0];
     m.real_array(ROCK_P, "rock.p", 3, Input, "m", |i, v| {
         v.start(start_p[i])
@@ -129,7 +132,8 @@ pub fn info() -> ModelInfo {
         .depends_on(&(ROCK_V..ROCK_W).collect::<Vec<_>>());
     m.real(ATTACK_ANGLE, "attack_angle", Output, "rad")
         .doc("Pitch of the wetted face along the horizontal direction of travel, leading edge up positive")
-        .depends_on(&(ROCK_QUAT..ROCK_W).collect::<Vec<_>>());
+        // the horizontal direction of travel: not v_z
+        .depends_on(&(ROCK_QUAT..ROCK_V + 2).collect::<Vec<_>>());
     m.real(DEPTH, "depth", Output, "m")
         .doc("Immersion depth of the rock's lowest point (negative: clearance above the water)")
         .depends_on(&pose);
@@ -200,6 +204,16 @@ pub fn info() -> ModelInfo {
         .doc(
             "Continuous contact longer than this counts as sunk (a skip contact lasts tens of ms)",
         );
+    // at the end of initialisation: the same inputs as at every step, and the parameters
+    let params = m.parameters();
+    for v in m.variables.iter_mut().filter(|v| v.causality == Output) {
+        let mut knowns = match &v.dependencies {
+            fmi2::model::Dependencies::On(d) => d.clone(),
+            fmi2::model::Dependencies::AllInputs => inputs.clone(),
+        };
+        knowns.extend_from_slice(&params);
+        v.initially_depends_on(&knowns);
+    }
     m.finish()
 }
 
