@@ -106,3 +106,80 @@ def test_fmpy_ssp_hands_the_fmus_zeros_at_the_first_step(capsys):
         simulate_ssp(str(TARGET / "ssp" / "launcher.ssp"), stop_time=0.01, step_size=1e-3)
     printed = capsys.readouterr().out
     assert "step from t = 0 failed: rock.quat = (0, 0, 0, 0) is not a rotation" in printed, printed
+
+
+# --- the same system in libcosim and in skipsim ---------------------------------------------
+
+def skipsim_phases(tmp_path, ssp, outputs, stop):
+    """skipsim run of `ssp` with libcosim's algorithm (Jacobi: every FMU steps from the
+    outputs of the step before) at 1 ms: the record."""
+    import csv
+    import subprocess
+    scenario = tmp_path / "jacobi.toml"
+    scenario.write_text(f'system = "{ssp}"\nstop_time = {stop}\noutputs = {outputs!r}\n'
+                        '[step]\nmode = "fixed"\nsize = 1e-3\ncoupling = "jacobi"\n'.replace("'", '"'))
+    r = subprocess.run([str(TARGET / "release" / "skipsim"), "run", str(scenario), "--out",
+                        str(tmp_path / "out"), "--quiet", "--no-replay"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "out" / "results.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def test_libcosim_and_skipsim_run_the_pick_and_throw_alike(tmp_path):
+    """rockskip.ssp with its FMUs' defaults (the 0.25 kg puck thrown at 3 m/s) in libcosim to
+    the first contact with the water, against skipsim with the same coupling: every phase
+    change and the first contact within 50 ms (measured: 0-22 ms; the drag on the table is
+    where small differences of the initialisation grow)."""
+    ssp = TARGET / "ssp" / "rockskip.ssp"
+    ex = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=MS)
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer=observer)
+    names = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in range(3)}
+    planner = next(i for i, r in names.items() if "plan.ok" in r)
+    water = next(i for i, r in names.items() if "wetted_area" in r)
+    phases, last, contact = [], None, None
+    for k in range(1, 25_000):
+        assert ex.step()
+        phase = observer.last_integer_values(slave_index=planner,
+                                             variable_references=[names[planner]["phase"]])[0]
+        if phase != last:
+            phases.append((phase, k * 1e-3))
+            last = phase
+        if observer.last_boolean_values(slave_index=water,
+                                        variable_references=[names[water]["contact"]])[0]:
+            contact = k * 1e-3
+            break
+    assert contact is not None, "libcosim: the stone never reached the water"
+    rows = skipsim_phases(tmp_path, ssp, ["planner.phase", "water.contact"], contact + 0.5)
+    ours, last = [], None
+    for r in rows:
+        if r["planner.phase"] != last:
+            ours.append((int(float(r["planner.phase"])), float(r["time"])))
+            last = r["planner.phase"]
+    our_contact = next(float(r["time"]) for r in rows if float(r["water.contact"]) > 0.5)
+    print(f"libcosim phases {phases}, first contact {contact:.3f} s")
+    print(f"skipsim  phases {ours}, first contact {our_contact:.3f} s")
+    assert [p for p, _ in phases] == [p for p, _ in ours[:len(phases)]]
+    for (p, a), (_, b) in zip(phases[1:], ours[1:]):
+        assert abs(a - b) <= 0.05, f"phase {p}: libcosim {a} s, skipsim {b} s"
+    assert abs(contact - our_contact) <= 0.05
+
+
+def test_libcosim_and_skipsim_hold_the_launcher_system_alike(tmp_path):
+    """launcher.ssp with its FMUs' defaults (libcosim cannot set the arm's `scene`, an
+    Enumeration it ignores, so the arm holds its posture with the stone on the table): after
+    0.5 s the same joint angles and stone position in both, to 1e-9."""
+    ssp = TARGET / "ssp" / "launcher.ssp"
+    ex = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=MS)
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer=observer)
+    names = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in range(2)}
+    arm = next(i for i, r in names.items() if "rock.grasped" in r)
+    watched = ["q[2]", "q[4]", "rock.p[1]", "rock.p[3]"]
+    assert ex.simulate_until(target_time=500 * MS)
+    theirs = observer.last_real_values(slave_index=arm,
+                                       variable_references=[names[arm][n] for n in watched])
+    rows = skipsim_phases(tmp_path, ssp, [f"arm.{n}" for n in watched], 0.5)
+    ours = [float(rows[-1][f"arm.{n}"]) for n in watched]
+    print(f"after 0.5 s: libcosim {theirs}, skipsim {ours}")
+    assert ours == pytest.approx(theirs, abs=1e-9)
