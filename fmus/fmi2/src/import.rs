@@ -732,6 +732,18 @@ impl Instance {
             .unwrap_or_default()
     }
 
+    /// Calls the FMU's `function` through `f` unless the instance was abandoned (a step
+    /// that did not return in time), and turns an error status into an [`ImportError`] with
+    /// the FMU's logged messages.
+    fn call(
+        &self,
+        function: &'static str,
+        f: impl FnOnce() -> fmi2Status,
+    ) -> Result<fmi2Status, ImportError> {
+        self.alive(function)?;
+        self.check(function, f())
+    }
+
     fn check(&self, function: &'static str, status: fmi2Status) -> Result<fmi2Status, ImportError> {
         if status == fmi2OK || status == fmi2Warning {
             return Ok(status);
@@ -753,22 +765,21 @@ impl Instance {
     }
 
     pub fn set_debug_logging(&self, on: bool, categories: &[&str]) -> Result<(), ImportError> {
-        self.alive("fmi2SetDebugLogging")?;
         let cats: Vec<CString> = categories
             .iter()
             .map(|c| CString::new(*c).map_err(|_| self.arg("fmi2SetDebugLogging", "NUL".into())))
             .collect::<Result<_, _>>()?;
         let ptrs: Vec<fmi2String> = cats.iter().map(|c| c.as_ptr()).collect();
         // SAFETY: valid instance and array.
-        let s = unsafe {
+        self.call("fmi2SetDebugLogging", || unsafe {
             (self.api.fmi2SetDebugLogging)(
                 self.c,
                 if on { fmi2True } else { fmi2False },
                 ptrs.len(),
                 ptrs.as_ptr(),
             )
-        };
-        self.check("fmi2SetDebugLogging", s).map(drop)
+        })
+        .map(drop)
     }
 
     pub fn setup_experiment(
@@ -777,9 +788,8 @@ impl Instance {
         start: f64,
         stop: Option<f64>,
     ) -> Result<(), ImportError> {
-        self.alive("fmi2SetupExperiment")?;
         // SAFETY: valid instance.
-        let s = unsafe {
+        self.call("fmi2SetupExperiment", || unsafe {
             (self.api.fmi2SetupExperiment)(
                 self.c,
                 tolerance.is_some() as fmi2Boolean,
@@ -788,36 +798,38 @@ impl Instance {
                 stop.is_some() as fmi2Boolean,
                 stop.unwrap_or(0.0),
             )
-        };
-        self.check("fmi2SetupExperiment", s).map(drop)
+        })
+        .map(drop)
     }
 
     pub fn enter_initialization_mode(&self) -> Result<(), ImportError> {
-        self.alive("fmi2EnterInitializationMode")?;
         // SAFETY: valid instance.
-        let s = unsafe { (self.api.fmi2EnterInitializationMode)(self.c) };
-        self.check("fmi2EnterInitializationMode", s).map(drop)
+        self.call("fmi2EnterInitializationMode", || unsafe {
+            (self.api.fmi2EnterInitializationMode)(self.c)
+        })
+        .map(drop)
     }
 
     pub fn exit_initialization_mode(&self) -> Result<(), ImportError> {
-        self.alive("fmi2ExitInitializationMode")?;
         // SAFETY: valid instance.
-        let s = unsafe { (self.api.fmi2ExitInitializationMode)(self.c) };
-        self.check("fmi2ExitInitializationMode", s).map(drop)
+        self.call("fmi2ExitInitializationMode", || unsafe {
+            (self.api.fmi2ExitInitializationMode)(self.c)
+        })
+        .map(drop)
     }
 
     pub fn terminate(&self) -> Result<(), ImportError> {
-        self.alive("fmi2Terminate")?;
         // SAFETY: valid instance.
-        let s = unsafe { (self.api.fmi2Terminate)(self.c) };
-        self.check("fmi2Terminate", s).map(drop)
+        self.call("fmi2Terminate", || unsafe {
+            (self.api.fmi2Terminate)(self.c)
+        })
+        .map(drop)
     }
 
     pub fn reset(&self) -> Result<(), ImportError> {
-        self.alive("fmi2Reset")?;
         // SAFETY: valid instance.
-        let s = unsafe { (self.api.fmi2Reset)(self.c) };
-        self.check("fmi2Reset", s).map(drop)
+        self.call("fmi2Reset", || unsafe { (self.api.fmi2Reset)(self.c) })
+            .map(drop)
     }
 
     pub fn get_real(&self, vrs: &[u32]) -> Result<Vec<f64>, ImportError> {
@@ -827,12 +839,12 @@ impl Instance {
 
     /// fmi2GetReal into `out` (no allocation; for masters that read every step).
     pub fn get_real_into(&self, vrs: &[u32], out: &mut [f64]) -> Result<(), ImportError> {
-        self.alive("fmi2GetReal")?;
         self.same_len("fmi2GetReal", vrs.len(), out.len())?;
         // SAFETY: arrays of len vrs.len().
-        let s =
-            unsafe { (self.api.fmi2GetReal)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
-        self.check("fmi2GetReal", s).map(drop)
+        self.call("fmi2GetReal", || unsafe {
+            (self.api.fmi2GetReal)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+        })
+        .map(drop)
     }
 
     pub fn get_integer(&self, vrs: &[u32]) -> Result<Vec<i32>, ImportError> {
@@ -842,12 +854,12 @@ impl Instance {
 
     /// fmi2GetInteger into `out` (no allocation).
     pub fn get_integer_into(&self, vrs: &[u32], out: &mut [i32]) -> Result<(), ImportError> {
-        self.alive("fmi2GetInteger")?;
         self.same_len("fmi2GetInteger", vrs.len(), out.len())?;
         // SAFETY: arrays of len vrs.len().
-        let s =
-            unsafe { (self.api.fmi2GetInteger)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
-        self.check("fmi2GetInteger", s).map(drop)
+        self.call("fmi2GetInteger", || unsafe {
+            (self.api.fmi2GetInteger)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+        })
+        .map(drop)
     }
 
     pub fn get_boolean(&self, vrs: &[u32]) -> Result<Vec<bool>, ImportError> {
@@ -858,15 +870,13 @@ impl Instance {
     /// fmi2GetBoolean into `out` (no allocation: the C booleans go through a buffer on the
     /// stack, [`BOOLEAN_CHUNK`] at a time).
     pub fn get_boolean_into(&self, vrs: &[u32], out: &mut [bool]) -> Result<(), ImportError> {
-        self.alive("fmi2GetBoolean")?;
         self.same_len("fmi2GetBoolean", vrs.len(), out.len())?;
         let mut buf = [fmi2False; BOOLEAN_CHUNK];
         for (vrs, out) in vrs.chunks(BOOLEAN_CHUNK).zip(out.chunks_mut(BOOLEAN_CHUNK)) {
             // SAFETY: vrs.len() <= BOOLEAN_CHUNK values into buf.
-            let s = unsafe {
+            self.call("fmi2GetBoolean", || unsafe {
                 (self.api.fmi2GetBoolean)(self.c, vrs.as_ptr(), vrs.len(), buf.as_mut_ptr())
-            };
-            self.check("fmi2GetBoolean", s)?;
+            })?;
             for (o, b) in out.iter_mut().zip(&buf) {
                 *o = *b != fmi2False;
             }
@@ -875,12 +885,11 @@ impl Instance {
     }
 
     pub fn get_string(&self, vrs: &[u32]) -> Result<Vec<String>, ImportError> {
-        self.alive("fmi2GetString")?;
         let mut out: Vec<fmi2String> = vec![std::ptr::null(); vrs.len()];
         // SAFETY: arrays of len vrs.len(); strings are copied before the next call.
-        let s =
-            unsafe { (self.api.fmi2GetString)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
-        self.check("fmi2GetString", s)?;
+        self.call("fmi2GetString", || unsafe {
+            (self.api.fmi2GetString)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+        })?;
         Ok(out
             .into_iter()
             .map(|p| {
@@ -904,25 +913,25 @@ impl Instance {
     }
 
     pub fn set_real(&self, vrs: &[u32], values: &[f64]) -> Result<(), ImportError> {
-        self.alive("fmi2SetReal")?;
         self.same_len("fmi2SetReal", vrs.len(), values.len())?;
         // SAFETY: arrays of equal length.
-        let s = unsafe { (self.api.fmi2SetReal)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
-        self.check("fmi2SetReal", s).map(drop)
+        self.call("fmi2SetReal", || unsafe {
+            (self.api.fmi2SetReal)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
+        })
+        .map(drop)
     }
 
     pub fn set_integer(&self, vrs: &[u32], values: &[i32]) -> Result<(), ImportError> {
-        self.alive("fmi2SetInteger")?;
         self.same_len("fmi2SetInteger", vrs.len(), values.len())?;
         // SAFETY: arrays of equal length.
-        let s =
-            unsafe { (self.api.fmi2SetInteger)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
-        self.check("fmi2SetInteger", s).map(drop)
+        self.call("fmi2SetInteger", || unsafe {
+            (self.api.fmi2SetInteger)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
+        })
+        .map(drop)
     }
 
     /// fmi2SetBoolean (no allocation: [`BOOLEAN_CHUNK`] values at a time through the stack).
     pub fn set_boolean(&self, vrs: &[u32], values: &[bool]) -> Result<(), ImportError> {
-        self.alive("fmi2SetBoolean")?;
         self.same_len("fmi2SetBoolean", vrs.len(), values.len())?;
         let mut buf = [fmi2False; BOOLEAN_CHUNK];
         for (vrs, values) in vrs.chunks(BOOLEAN_CHUNK).zip(values.chunks(BOOLEAN_CHUNK)) {
@@ -930,15 +939,14 @@ impl Instance {
                 *b = *v as fmi2Boolean;
             }
             // SAFETY: vrs.len() <= BOOLEAN_CHUNK values from buf.
-            let s =
-                unsafe { (self.api.fmi2SetBoolean)(self.c, vrs.as_ptr(), vrs.len(), buf.as_ptr()) };
-            self.check("fmi2SetBoolean", s)?;
+            self.call("fmi2SetBoolean", || unsafe {
+                (self.api.fmi2SetBoolean)(self.c, vrs.as_ptr(), vrs.len(), buf.as_ptr())
+            })?;
         }
         Ok(())
     }
 
     pub fn set_string(&self, vrs: &[u32], values: &[&str]) -> Result<(), ImportError> {
-        self.alive("fmi2SetString")?;
         self.same_len("fmi2SetString", vrs.len(), values.len())?;
         let owned: Vec<CString> = values
             .iter()
@@ -948,8 +956,10 @@ impl Instance {
             .collect::<Result<_, _>>()?;
         let ptrs: Vec<fmi2String> = owned.iter().map(|s| s.as_ptr()).collect();
         // SAFETY: arrays of equal length; strings live across the call.
-        let s = unsafe { (self.api.fmi2SetString)(self.c, vrs.as_ptr(), vrs.len(), ptrs.as_ptr()) };
-        self.check("fmi2SetString", s).map(drop)
+        self.call("fmi2SetString", || unsafe {
+            (self.api.fmi2SetString)(self.c, vrs.as_ptr(), vrs.len(), ptrs.as_ptr())
+        })
+        .map(drop)
     }
 
     /// fmi2DoStep. `Ok(StepOutcome::Discard)` when the FMU discarded the step.
@@ -1012,61 +1022,61 @@ impl Instance {
     }
 
     pub fn get_state(&self) -> Result<FmuState<'_>, ImportError> {
-        self.alive("fmi2GetFMUstate")?;
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: valid instance; ptr starts null so the FMU allocates.
-        let s = unsafe { (self.api.fmi2GetFMUstate)(self.c, &mut ptr) };
-        self.check("fmi2GetFMUstate", s)?;
+        self.call("fmi2GetFMUstate", || unsafe {
+            (self.api.fmi2GetFMUstate)(self.c, &mut ptr)
+        })?;
         Ok(FmuState { inst: self, ptr })
     }
 
     /// Overwrites an existing saved state with the current one.
     pub fn update_state(&self, state: &mut FmuState<'_>) -> Result<(), ImportError> {
-        self.alive("fmi2GetFMUstate")?;
         // SAFETY: a state of this instance.
-        let s = unsafe { (self.api.fmi2GetFMUstate)(self.c, &mut state.ptr) };
-        self.check("fmi2GetFMUstate", s).map(drop)
+        self.call("fmi2GetFMUstate", || unsafe {
+            (self.api.fmi2GetFMUstate)(self.c, &mut state.ptr)
+        })
+        .map(drop)
     }
 
     pub fn set_state(&self, state: &FmuState<'_>) -> Result<(), ImportError> {
-        self.alive("fmi2SetFMUstate")?;
         // SAFETY: a state of this instance.
-        let s = unsafe { (self.api.fmi2SetFMUstate)(self.c, state.ptr) };
-        self.check("fmi2SetFMUstate", s).map(drop)
+        self.call("fmi2SetFMUstate", || unsafe {
+            (self.api.fmi2SetFMUstate)(self.c, state.ptr)
+        })
+        .map(drop)
     }
 
     pub fn serialize_state(&self, state: &FmuState<'_>) -> Result<Vec<u8>, ImportError> {
-        self.alive("fmi2SerializeFMUstate")?;
         let mut size = 0usize;
         // SAFETY: a state of this instance.
-        let s = unsafe { (self.api.fmi2SerializedFMUstateSize)(self.c, state.ptr, &mut size) };
-        self.check("fmi2SerializedFMUstateSize", s)?;
+        self.call("fmi2SerializedFMUstateSize", || unsafe {
+            (self.api.fmi2SerializedFMUstateSize)(self.c, state.ptr, &mut size)
+        })?;
         let mut buf = vec![0u8; size];
         // SAFETY: buffer of `size` bytes.
-        let s = unsafe {
+        self.call("fmi2SerializeFMUstate", || unsafe {
             (self.api.fmi2SerializeFMUstate)(
                 self.c,
                 state.ptr,
                 buf.as_mut_ptr() as *mut fmi2Byte,
                 size,
             )
-        };
-        self.check("fmi2SerializeFMUstate", s).map(|_| buf)
+        })?;
+        Ok(buf)
     }
 
     pub fn deserialize_state(&self, bytes: &[u8]) -> Result<FmuState<'_>, ImportError> {
-        self.alive("fmi2DeSerializeFMUstate")?;
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: buffer of bytes.len() bytes.
-        let s = unsafe {
+        self.call("fmi2DeSerializeFMUstate", || unsafe {
             (self.api.fmi2DeSerializeFMUstate)(
                 self.c,
                 bytes.as_ptr() as *const fmi2Byte,
                 bytes.len(),
                 &mut ptr,
             )
-        };
-        self.check("fmi2DeSerializeFMUstate", s)?;
+        })?;
         Ok(FmuState { inst: self, ptr })
     }
 }
