@@ -306,6 +306,25 @@ struct Snapshot<M> {
 struct StateBox<M> {
     magic: u64,
     snap: Snapshot<M>,
+    /// The encoded state from fmi2SerializedFMUstateSize, kept for the
+    /// fmi2SerializeFMUstate that follows it (so a state is encoded once, not twice);
+    /// cleared when the state is overwritten.
+    encoded: std::cell::RefCell<Option<Vec<u8>>>,
+}
+
+impl<M: Model> StateBox<M> {
+    fn new(snap: Snapshot<M>) -> StateBox<M> {
+        StateBox {
+            magic: state_tag::<M>(),
+            snap,
+            encoded: std::cell::RefCell::new(None),
+        }
+    }
+
+    fn overwrite(&mut self, snap: Snapshot<M>) {
+        self.snap = snap;
+        self.encoded.get_mut().take();
+    }
 }
 
 impl<M: Model> Instance<M> {
@@ -1139,12 +1158,9 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate
             let snap = inst.snapshot();
             let existing = *state as *mut StateBox<M>;
             if existing.is_null() {
-                *state = Box::into_raw(Box::new(StateBox {
-                    magic: state_tag::<M>(),
-                    snap,
-                })) as fmi2FMUstate;
+                *state = Box::into_raw(Box::new(StateBox::new(snap))) as fmi2FMUstate;
             } else if (*existing).magic == state_tag::<M>() {
-                (*existing).snap = snap;
+                (*existing).overwrite(snap);
             } else {
                 return refuse("*FMUstate is not NULL and not a state of this FMU");
             }
@@ -1220,7 +1236,9 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
             if size.is_null() {
                 return refuse("size pointer is NULL");
             }
-            *size = encode_state(&inst.info.guid(), &s.snap)?.len();
+            let bytes = encode_state(&inst.info.guid(), &s.snap)?;
+            *size = bytes.len();
+            *s.encoded.borrow_mut() = Some(bytes);
             Ok(fmi2OK)
         })
     }
@@ -1237,7 +1255,11 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     unsafe {
         with_instance::<M>(c, "fmi2SerializeFMUstate", allowed::ALIVE, |inst| {
             let s = state_ref::<M>(state)?;
-            let bytes = encode_state(&inst.info.guid(), &s.snap)?;
+            let cached = s.encoded.borrow_mut().take();
+            let bytes = match cached {
+                Some(b) => b,
+                None => encode_state(&inst.info.guid(), &s.snap)?,
+            };
             if bytes.len() > size {
                 return refuse(format!(
                     "buffer of {size} bytes is too small for the {}-byte state",
@@ -1308,12 +1330,9 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
             verify_snapshot(&inst.info, &snap)?;
             let existing = *state as *mut StateBox<M>;
             if !existing.is_null() && (*existing).magic == state_tag::<M>() {
-                (*existing).snap = snap;
+                (*existing).overwrite(snap);
             } else {
-                *state = Box::into_raw(Box::new(StateBox {
-                    magic: state_tag::<M>(),
-                    snap,
-                })) as fmi2FMUstate;
+                *state = Box::into_raw(Box::new(StateBox::new(snap))) as fmi2FMUstate;
             }
             Ok(fmi2OK)
         })
@@ -2018,7 +2037,53 @@ mod tests {
             fmi2Error
         );
         assert!(s3.is_null());
+        // the size call's encoding is what the next serialization writes, unless the state
+        // was overwritten in between (then the new one is written)
+        let encode = |s: fmi2FMUstate| {
+            let mut size = 0;
+            assert_eq!(
+                unsafe { serialized_fmu_state_size::<M>(c, s, &mut size) },
+                fmi2OK
+            );
+            let mut buf = vec![0 as fmi2Byte; size];
+            assert_eq!(
+                unsafe { serialize_fmu_state::<M>(c, s, buf.as_mut_ptr(), size) },
+                fmi2OK
+            );
+            buf
+        };
+        let before = encode(s);
+        let mut size = 0;
+        assert_eq!(
+            unsafe { serialized_fmu_state_size::<M>(c, s, &mut size) },
+            fmi2OK
+        );
+        assert_eq!(step(c, 1.0, 1.0), fmi2OK);
+        assert_eq!(
+            unsafe { get_fmu_state::<M>(c, &mut s) },
+            fmi2OK,
+            "overwritten"
+        );
+        // serialized without asking the size again: the new state, not the cached encoding
+        let mut after = vec![0 as fmi2Byte; size];
+        assert_eq!(
+            unsafe { serialize_fmu_state::<M>(c, s, after.as_mut_ptr(), size) },
+            fmi2OK
+        );
+        assert_ne!(
+            before, after,
+            "the overwritten state is written, not the cached one"
+        );
+        assert_eq!(after, encode(s));
+        let mut s4: fmi2FMUstate = std::ptr::null_mut();
+        assert_eq!(
+            unsafe { deserialize_fmu_state::<M>(c, after.as_ptr(), after.len(), &mut s4) },
+            fmi2OK
+        );
+        assert_eq!(unsafe { set_fmu_state::<M>(c, s4) }, fmi2OK);
+        assert_eq!(get(c, 0).1, 2.0);
         unsafe {
+            assert_eq!(free_fmu_state::<M>(c, &mut s4), fmi2OK);
             assert_eq!(free_fmu_state::<M>(c, &mut s), fmi2OK);
             assert!(s.is_null());
             assert_eq!(free_fmu_state::<M>(c, &mut s2), fmi2OK);
