@@ -358,12 +358,7 @@ impl Runner<'_> {
         };
         let mut dense = false;
         for v in &s.dense_when {
-            let x = self.sys.get_f64(v).map_err(|e| StepFailure {
-                time: t,
-                component: self.sys.components[v.component].name.clone(),
-                message: e.to_string(),
-            })?;
-            dense |= x > 0.0;
+            dense |= read_f64(self.sys, v, t)? > 0.0;
         }
         let eps = 1e-9 * s.interval;
         let frame = t >= s.next - eps;
@@ -569,6 +564,87 @@ impl Runner<'_> {
     }
 }
 
+/// Every component's FMU state and the master's connection values at a step's start, to
+/// roll back to (adaptive stepping, event location).
+struct Checkpoint<'a> {
+    states: Vec<FmuState<'a>>,
+    slots: Vec<f64>,
+}
+
+impl<'a> Checkpoint<'a> {
+    fn new(r: &Runner<'a>) -> Checkpoint<'a> {
+        Checkpoint {
+            states: Vec::with_capacity(r.sys.components.len()),
+            slots: Vec::with_capacity(r.slots.len()),
+        }
+    }
+
+    /// Saves the system as it is at `t` (the previous checkpoint's states are freed).
+    fn save(&mut self, r: &Runner<'a>, t: f64) -> Result<(), StepFailure> {
+        let sys: &'a System = r.sys;
+        self.states.clear();
+        for (i, c) in sys.components.iter().enumerate() {
+            self.states.push(
+                c.instance
+                    .get_state()
+                    .map_err(|e| r.fail(t, i, e.to_string()))?,
+            );
+        }
+        self.slots.clone_from(&r.slots);
+        Ok(())
+    }
+
+    /// Puts every component and the connection values back as saved; `what` names the
+    /// rollback in a failure (`rollback`, `event location: rollback`).
+    fn restore(&self, r: &mut Runner<'a>, t: f64, what: &str) -> Result<(), StepFailure> {
+        for (i, (c, s)) in r.sys.components.iter().zip(&self.states).enumerate() {
+            c.instance
+                .set_state(s)
+                .map_err(|e| r.fail(t, i, format!("{what}: {e}")))?;
+        }
+        r.slots.clone_from(&self.slots);
+        Ok(())
+    }
+}
+
+/// Refuses a system one of whose components cannot roll back or vary its step, which `needs`
+/// (adaptive stepping, event location) does; `instead` says what to do.
+fn require_rollback(sys: &System, t: f64, needs: &str, instead: &str) -> Result<(), StepFailure> {
+    let refuse = |c: &crate::system::Component, message: String| {
+        Err(StepFailure {
+            time: t,
+            component: c.name.clone(),
+            message,
+        })
+    };
+    if let Some(c) = sys.components.iter().find(|c| !c.can_get_set_state) {
+        return refuse(
+            c,
+            format!(
+                "cannot roll back: the FMU does not support fmi2GetFMUstate/fmi2SetFMUstate (canGetAndSetFMUstate), which {needs} needs; {instead}"
+            ),
+        );
+    }
+    if let Some(c) = sys.components.iter().find(|c| !c.can_vary_step) {
+        return refuse(
+            c,
+            format!(
+                "the FMU cannot handle a variable communication step (canHandleVariableCommunicationStepSize), which {needs} needs; {instead}"
+            ),
+        );
+    }
+    Ok(())
+}
+
+/// The value of `v` now, or a failure naming its component.
+fn read_f64(sys: &System, v: &VarRef, t: f64) -> Result<f64, StepFailure> {
+    sys.get_f64(v).map_err(|e| StepFailure {
+        time: t,
+        component: sys.components[v.component].name.clone(),
+        message: e.to_string(),
+    })
+}
+
 /// Appends one row of `cols` (read now) to `rows`.
 fn read_row(
     sys: &System,
@@ -677,20 +753,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
                 rtol,
                 atol,
             } => {
-                if let Some(c) = sys.components.iter().find(|c| !c.can_get_set_state) {
-                    return Err(StepFailure {
-                        time: t,
-                        component: c.name.clone(),
-                        message: "cannot roll back: the FMU does not support fmi2GetFMUstate/fmi2SetFMUstate (canGetAndSetFMUstate), so adaptive stepping is not possible; use a fixed step".into(),
-                    });
-                }
-                if let Some(c) = sys.components.iter().find(|c| !c.can_vary_step) {
-                    return Err(StepFailure {
-                        time: t,
-                        component: c.name.clone(),
-                        message: "the FMU cannot handle a variable communication step (canHandleVariableCommunicationStepSize)".into(),
-                    });
-                }
+                require_rollback(sys, t, "adaptive stepping", "use a fixed step")?;
                 (initial, Some((min, max, rtol, atol)))
             }
         };
@@ -706,8 +769,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         }
         let mut step_index: u64 = 0;
         // adaptive stepping's buffers, reused from step to step
-        let mut states: Vec<FmuState<'_>> = Vec::with_capacity(sys.components.len());
-        let mut before: Vec<f64> = Vec::with_capacity(r.slots.len());
+        let mut before = Checkpoint::new(&r);
         let (mut other_before, mut other_after) = (Vec::new(), Vec::new());
         while t < settings.stop - eps {
             let Some((hmin, hmax, rtol, atol)) = adaptive else {
@@ -725,19 +787,11 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
                 continue;
             };
             let hk = h.min(settings.stop - t);
-            states.clear(); // frees the previous step's FMU states
-            for (i, c) in sys.components.iter().enumerate() {
-                states.push(
-                    c.instance
-                        .get_state()
-                        .map_err(|e| r.fail(t, i, e.to_string()))?,
-                );
-            }
-            before.clone_from(&r.slots);
+            before.save(&r, t)?;
             r.other_values(&mut other_before);
             r.step(settings.coupling, &order, t, hk)?;
             let mut err = 0.0f64;
-            for (a, b) in before.iter().zip(&r.slots) {
+            for (a, b) in before.slots.iter().zip(&r.slots) {
                 err = err.max((b - a).abs() / (atol + rtol * a.abs().max(b.abs())));
             }
             r.other_values(&mut other_after);
@@ -760,12 +814,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
                 }
             } else {
                 rec.rejected += 1;
-                for (i, (c, s)) in sys.components.iter().zip(&states).enumerate() {
-                    c.instance
-                        .set_state(s)
-                        .map_err(|e| r.fail(t, i, format!("rollback: {e}")))?;
-                }
-                r.slots.clone_from(&before);
+                before.restore(&mut r, t, "rollback")?;
                 let shrink = if err.is_finite() {
                     (0.9 / err).clamp(0.1, 0.5)
                 } else {
@@ -792,10 +841,9 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
 fn indicators(r: &Runner<'_>, ev: &Events, t: f64, out: &mut Vec<f64>) -> Result<(), StepFailure> {
     out.clear();
     for v in &ev.indicators {
-        out.push(r.sys.get_f64(v).map_err(|e| StepFailure {
-            time: t,
-            component: r.sys.components[v.component].name.clone(),
-            message: format!("event indicator `{}`: {e}", v.name),
+        out.push(read_f64(r.sys, v, t).map_err(|f| StepFailure {
+            message: format!("event indicator `{}`: {}", v.name, f.message),
+            ..f
         })?);
     }
     Ok(())
@@ -848,20 +896,7 @@ fn run_events(
 ) -> Result<End, StepFailure> {
     let sys = r.sys;
     let t0 = settings.start;
-    for (what, ok) in [
-        (
-            "cannot roll back: the FMU does not support fmi2GetFMUstate/fmi2SetFMUstate (canGetAndSetFMUstate), so its events cannot be located; remove step.events",
-            sys.components.iter().position(|c| !c.can_get_set_state),
-        ),
-        (
-            "the FMU cannot handle a variable communication step (canHandleVariableCommunicationStepSize), which event location needs; remove step.events",
-            sys.components.iter().position(|c| !c.can_vary_step),
-        ),
-    ] {
-        if let Some(c) = ok {
-            return Err(r.fail(t0, c, what));
-        }
-    }
+    require_rollback(sys, t0, "event location", "remove step.events")?;
     let eps = 1e-12 * settings.stop.abs().max(1.0);
     let n = ev.indicators.len();
     let discrete = ev.indicators.iter().any(|v| v.ty != VarType::Real);
@@ -869,12 +904,10 @@ fn run_events(
     indicators(r, ev, t0, &mut g)?;
     // each Real indicator's rate over the last step (NaN: not known yet)
     let mut rate = vec![f64::NAN; n];
-    let mut states: Vec<FmuState<'_>> = Vec::with_capacity(sys.components.len());
-    let mut before: Vec<f64> = Vec::with_capacity(r.slots.len());
+    let mut before = Checkpoint::new(r);
     let mut t = t0;
     // the step while on, as the signal-change control sets it
     let mut h_on = ev.active_step;
-    let mut slots_before: Vec<f64> = Vec::with_capacity(r.slots.len());
     // each connected signal's largest size so far: a change is measured against it (a
     // signal passing through 0 would otherwise look like a large relative change)
     let mut sizes = vec![0.0f64; r.slots.len()];
@@ -890,26 +923,16 @@ fn run_events(
         } else {
             (anchor + (k_steps + 1) as f64 * step).min(settings.stop) - t
         };
-        if active && ev.active_rtol.is_some() {
-            slots_before.clone_from(&r.slots);
-        }
         // save the states when this step may hold an event
         let near = (0..n).any(|k| {
             ev.indicators[k].ty == VarType::Real
                 && !on(g[k])
                 && (rate[k].is_nan() || g[k] + 2.0 * h * rate[k] > 0.0)
         });
+        // (always while on: the signal-change control reads the slots saved with them)
         let saved = active || discrete || near;
         if saved {
-            states.clear();
-            for (i, c) in sys.components.iter().enumerate() {
-                states.push(
-                    c.instance
-                        .get_state()
-                        .map_err(|e| r.fail(t, i, e.to_string()))?,
-                );
-            }
-            before.clone_from(&r.slots);
+            before.save(r, t)?;
         }
         r.step(settings.coupling, order, t, h)?;
         indicators(r, ev, t + h, &mut g_new)?;
@@ -936,12 +959,7 @@ fn run_events(
                         let margin = 0.05 * (hi - lo);
                         s = secant.clamp(lo + margin, hi - margin);
                     }
-                    for (i, (c, st)) in sys.components.iter().zip(&states).enumerate() {
-                        c.instance
-                            .set_state(st)
-                            .map_err(|e| r.fail(t, i, format!("event location: rollback: {e}")))?;
-                    }
-                    r.slots.clone_from(&before);
+                    before.restore(r, t, "event location: rollback")?;
                     r.step(settings.coupling, order, t, s)?;
                     trials += 1;
                     indicators(r, ev, t + s, &mut g_trial)?;
@@ -964,12 +982,7 @@ fn run_events(
                     }
                 }
                 if !at_hi {
-                    for (i, (c, st)) in sys.components.iter().zip(&states).enumerate() {
-                        c.instance
-                            .set_state(st)
-                            .map_err(|e| r.fail(t, i, format!("event location: rollback: {e}")))?;
-                    }
-                    r.slots.clone_from(&before);
+                    before.restore(r, t, "event location: rollback")?;
                     r.step(settings.coupling, order, t, hi)?;
                     trials += 1;
                 }
@@ -985,13 +998,13 @@ fn run_events(
             rate[k] = (g_new[k] - g[k]) / h_acc;
         }
         if let Some(rtol) = ev.active_rtol {
-            if active && slots_before.len() == r.slots.len() {
+            if active {
                 let mut change = 0.0f64;
                 for (k, size) in sizes.iter_mut().enumerate() {
                     if !held[k] {
                         continue;
                     }
-                    let (a, b) = (slots_before[k], r.slots[k]);
+                    let (a, b) = (before.slots[k], r.slots[k]);
                     *size = size.max(a.abs()).max(b.abs());
                     change = change.max((b - a).abs() / (ACTIVE_ATOL + rtol * *size));
                 }
@@ -1045,12 +1058,7 @@ fn accept(
 
 fn end_condition(sys: &System, s: &Settings, t: f64) -> Result<Option<End>, StepFailure> {
     for v in &s.end_when {
-        let x = sys.get_f64(v).map_err(|e| StepFailure {
-            time: t,
-            component: sys.components[v.component].name.clone(),
-            message: e.to_string(),
-        })?;
-        if x > 0.5 {
+        if read_f64(sys, v, t)? > 0.5 {
             return Ok(Some(End::Condition(format!("{} became true", v.name))));
         }
     }
