@@ -84,6 +84,16 @@ impl ArmModel {
         }
     }
 
+    /// The model of its [`name`](ArmModel::name) as a summary or scenario writes it
+    /// (`iiwa14`; anything else the iiwa7, the default).
+    pub fn from_name(name: &str) -> ArmModel {
+        if name == ArmModel::Iiwa14.name() {
+            ArmModel::Iiwa14
+        } else {
+            ArmModel::Iiwa7
+        }
+    }
+
     /// What the FMUs' `robot` enumeration says of this model.
     pub fn description(self) -> &'static str {
         match self {

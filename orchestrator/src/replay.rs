@@ -166,24 +166,8 @@ pub fn scene(sys: &System) -> Json {
 /// Writes the sampled track as `dir/replay.csv` (header `time` then the signal names; every
 /// value at full precision).
 pub fn write_track(dir: &Path, track: &Sampled) -> Result<PathBuf, String> {
-    let mut s = String::with_capacity(track.times.len() * (track.names.len() + 1) * 12);
-    s.push_str("time");
-    for n in &track.names {
-        s.push(',');
-        s.push_str(n);
-    }
-    s.push('\n');
-    let mut buf = ryu::Buffer::new();
-    for (i, t) in track.times.iter().enumerate() {
-        s.push_str(crate::run::csv_number(&mut buf, *t));
-        for &v in track.row(i) {
-            s.push(',');
-            s.push_str(crate::run::csv_number(&mut buf, v));
-        }
-        s.push('\n');
-    }
     let path = dir.join(TRACK);
-    std::fs::write(&path, s).map_err(|e| format!("{}: {e}", path.display()))?;
+    crate::run::write_table(&path, &track.names, &track.times, &track.values)?;
     Ok(path)
 }
 
@@ -398,10 +382,7 @@ pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, Stri
         water_shore = scene.water.shore_x;
         table = json!({"center": scene.table.center, "size": scene.table.size});
         if let Some(q) = &q {
-            let model = match sc["robot"].as_str() {
-                Some("iiwa14") => models::ArmModel::Iiwa14,
-                _ => models::ArmModel::Iiwa7,
-            };
+            let model = models::ArmModel::from_name(sc["robot"].as_str().unwrap_or_default());
             let a = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
             let width = column(track, "arm.gripper.width").unwrap_or_else(|| vec![0.0; n]);
             let mut poses = Vec::with_capacity(n * a.robot.links.len() * 7);

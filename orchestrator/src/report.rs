@@ -65,7 +65,7 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
             .ok()
             .and_then(|v| sys.get_f64(&v).ok())
     };
-    let robot = param("planner.robot").map(|r| if r == 2.0 { "iiwa14" } else { "iiwa7" });
+    let robot = param("planner.robot").map(|r| models::ArmModel::from_enumeration(r as i32).name());
     let limits = param("planner.limits").map(|x| x > 0.5);
     let attack_deg = param("planner.release.attack").map(f64::to_degrees);
     let mut j = serde_json::json!({

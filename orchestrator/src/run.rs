@@ -680,17 +680,28 @@ pub fn timing_lines(t: &serde_json::Value) -> Vec<String> {
 /// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`
 /// and `read_csv` use) with every value at full precision.
 pub fn write_csv(path: &Path, rec: &Record) -> Result<(), String> {
-    let mut s = String::with_capacity(rec.times.len() * (rec.names.len() + 1) * 12);
+    write_table(path, &rec.names, &rec.times, &rec.values)
+}
+
+/// Writes a table of rows at `times` (row-major `values`, `names.len()` per row) as CSV:
+/// header `time` then `names`, every value the shortest text that reads back as itself.
+pub(crate) fn write_table(
+    path: &Path,
+    names: &[String],
+    times: &[f64],
+    values: &[f64],
+) -> Result<(), String> {
+    let mut s = String::with_capacity(times.len() * (names.len() + 1) * 12);
     s.push_str("time");
-    for n in &rec.names {
+    for n in names {
         s.push(',');
         s.push_str(n);
     }
     s.push('\n');
-    let mut buf = ryu::Buffer::new();
-    for (t, row) in rec.times.iter().zip(rec.rows()) {
+    let (mut buf, w) = (ryu::Buffer::new(), names.len());
+    for (i, t) in times.iter().enumerate() {
         s.push_str(csv_number(&mut buf, *t));
-        for &v in row {
+        for &v in &values[i * w..(i + 1) * w] {
             s.push(',');
             s.push_str(csv_number(&mut buf, v));
         }
@@ -701,7 +712,7 @@ pub fn write_csv(path: &Path, rec: &Record) -> Result<(), String> {
 
 /// The shortest text that reads back as exactly `v` (ryu; `NaN`, `inf`, `-inf` as Rust and
 /// numpy write and read them).
-pub(crate) fn csv_number(buf: &mut ryu::Buffer, v: f64) -> &str {
+fn csv_number(buf: &mut ryu::Buffer, v: f64) -> &str {
     if v.is_finite() {
         buf.format_finite(v)
     } else if v.is_nan() {
@@ -724,6 +735,7 @@ pub fn write(dir: &Path, out: &Outcome) -> Result<Option<PathBuf>, String> {
     match &out.record.sampled {
         Some(track) if !track.times.is_empty() => {
             crate::replay::write_track(dir, track)?;
+            // from the files just written, as `skipsim replay` builds it: the same page
             crate::replay::build(dir).map(Some)
         }
         _ => Ok(None),
@@ -736,11 +748,7 @@ pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
     if !r.is_object() {
         return Ok(Vec::new());
     }
-    let model = if r["robot"] == "iiwa14" {
-        models::ArmModel::Iiwa14
-    } else {
-        models::ArmModel::Iiwa7
-    };
+    let model = models::ArmModel::from_name(r["robot"].as_str().unwrap_or_default());
     let scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
     let arm = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
     crate::plots::rockskip(dir, &out.record, r, &arm.arm_limits())
