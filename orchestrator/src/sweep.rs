@@ -661,24 +661,32 @@ pub struct BranchPoint {
     pub wall_s: f64,
 }
 
-fn branch_point(sweep: &Sweep) -> Result<BranchPoint, String> {
+/// The base run: `w` from the start, held at the load-up (`hold`), until the branch
+/// condition holds, with `settings` as to what it records.
+fn run_to_branch(
+    sweep: &Sweep,
+    w: &mut Worker,
+    mut settings: Settings,
+) -> Result<master::Record, String> {
     let b = sweep.spec.branch.as_ref().expect("branch");
-    let mut w = Worker::new(sweep)?;
     w.initialise(&sweep.job, &sweep.hold)?;
-    let mut settings = w.settings.clone();
     settings.end_when = vec![w.sys.variable_path(&b.when)?];
-    settings.record = Vec::new();
     let rec = master::run(&w.sys, &settings, |_| {});
     match &rec.end {
-        End::Condition(_) => {}
-        End::StopTime => {
-            return Err(format!(
-                "the base run reached its stop time {} s without `{}` becoming true",
-                settings.stop, b.when
-            ));
-        }
-        End::Failed(f) => return Err(format!("the base run failed before the branch point: {f}")),
+        End::Condition(_) => Ok(rec),
+        End::StopTime => Err(format!(
+            "the base run reached its stop time {} s without `{}` becoming true",
+            settings.stop, b.when
+        )),
+        End::Failed(f) => Err(format!("the base run failed before the branch point: {f}")),
     }
+}
+
+fn branch_point(sweep: &Sweep) -> Result<BranchPoint, String> {
+    let mut w = Worker::new(sweep)?;
+    let mut settings = w.settings.clone();
+    settings.record = Vec::new();
+    let rec = run_to_branch(sweep, &mut w, settings)?;
     let mut states = Vec::new();
     for c in &w.sys.components {
         let s = c
@@ -870,16 +878,32 @@ fn throw(
     branch: Option<&BranchPoint>,
     k: usize,
 ) -> Result<master::Record, String> {
-    let values = sweep.point_values(k)?;
-    let mut settings = w.settings.clone();
     match branch {
         Some(b) => {
             w.restore(&b.states)?;
+            throw_at(sweep, w, Some(b.time), k)
+        }
+        None => throw_at(sweep, w, None, k),
+    }
+}
+
+/// Throw `k` in `w`: from the branch point at `branched` (the FMUs already there), or the
+/// whole scenario.
+fn throw_at(
+    sweep: &Sweep,
+    w: &mut Worker,
+    branched: Option<f64>,
+    k: usize,
+) -> Result<master::Record, String> {
+    let values = sweep.point_values(k)?;
+    let mut settings = w.settings.clone();
+    match branched {
+        Some(time) => {
             w.sys.apply(&values).map_err(|e| e.to_string())?;
             w.sys.apply(&sweep.go).map_err(|e| e.to_string())?;
-            settings.start = b.time;
+            settings.start = time;
             if let Some(t) = sweep.spec.throw_time {
-                settings.stop = settings.stop.min(b.time + t);
+                settings.stop = settings.stop.min(time + t);
             }
         }
         None => {
@@ -908,32 +932,15 @@ pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Stri
         .ok_or("--replay: the sweep's system has no stone (arm.rock.p) to show")?;
     w.settings.sample = Some(sample);
     let mut base_track = None;
-    let rec = if sweep.no_branch.is_none() {
-        let b = sweep.spec.branch.as_ref().expect("branch");
-        w.initialise(&sweep.job, &sweep.hold)?;
-        let mut settings = w.settings.clone();
-        settings.end_when = vec![w.sys.variable_path(&b.when)?];
-        let base = master::run(&w.sys, &settings, |_| {});
-        if !matches!(base.end, End::Condition(_)) {
-            return Err(format!(
-                "--replay {k}: the base run did not reach the branch point ({:?})",
-                base.end
-            ));
-        }
+    let mut rec = if sweep.no_branch.is_none() {
+        let settings = w.settings.clone();
+        let base =
+            run_to_branch(sweep, &mut w, settings).map_err(|e| format!("--replay {k}: {e}"))?;
         base_track = base.sampled;
-        let values = sweep.point_values(k)?;
-        w.sys.apply(&values).map_err(|e| e.to_string())?;
-        w.sys.apply(&sweep.go).map_err(|e| e.to_string())?;
-        let mut settings = w.settings.clone();
-        settings.start = base.end_time;
-        if let Some(t) = sweep.spec.throw_time {
-            settings.stop = settings.stop.min(base.end_time + t);
-        }
-        master::run(&w.sys, &settings, |_| {})
+        throw_at(sweep, &mut w, Some(base.end_time), k)?
     } else {
-        throw(sweep, &mut w, None, k)?
+        throw_at(sweep, &mut w, None, k)?
     };
-    let mut rec = rec;
     if let (Some(base), Some(point)) = (base_track, rec.sampled.take()) {
         // the point's first row is the base run's last (the branch point)
         let mut joined = base;
