@@ -132,19 +132,36 @@ pub fn cosim_events(
     stop: f64,
     active_rtol: Option<f64>,
 ) -> Result<CoSim, String> {
-    let mut missing = false;
-    let c = cosim_with(job, throw, stop, |s| match s.events.as_mut() {
-        Some(ev) => {
-            if active_rtol.is_some() {
-                ev.active_rtol = active_rtol;
-            }
-        }
-        None => missing = true,
-    })?;
-    if missing {
+    let events = job.scenario.as_ref().and_then(|s| s.step.events.as_ref());
+    if events.is_none_or(|e| e.is_empty()) {
         return Err("the launcher scenario has no [step] events".into());
     }
-    Ok(c)
+    cosim_with(job, throw, stop, |s| {
+        if let (Some(ev), Some(rtol)) = (s.events.as_mut(), active_rtol) {
+            ev.active_rtol = Some(rtol);
+        }
+    })
+}
+
+/// One stepping mode's record over the grid's throws against the reference.
+#[derive(Default)]
+struct Tally {
+    /// Largest relative distance error, skip counts equal, communication steps (trials
+    /// included).
+    worst: f64,
+    same: usize,
+    steps: usize,
+}
+
+impl Tally {
+    /// Books `c` against the reference `r`; returns its relative distance error.
+    fn add(&mut self, c: &CoSim, r: &reference::Outcome) -> f64 {
+        let err = (c.distance_m - r.distance_m) / r.distance_m;
+        self.worst = self.worst.max(err.abs());
+        self.same += usize::from(c.skips == r.skips);
+        self.steps += c.rounds();
+        err
+    }
 }
 
 /// Runs `throw` with the scenario's settings as `adjust` leaves them.
@@ -237,8 +254,7 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
     let mut csv = String::from(
         "model,speed_mps,angle_deg,attack_deg,ref_skips,fixed_skips,events_skips,ref_distance_m,fixed_distance_m,events_distance_m,fixed_error,events_error,fixed_steps,events_steps\n",
     );
-    let (mut worst_f, mut worst_e, mut same_f, mut same_e, mut n) = (0.0f64, 0.0f64, 0, 0, 0);
-    let (mut steps_f, mut steps_e) = (0usize, 0usize);
+    let (mut fixed, mut events, mut n) = (Tally::default(), Tally::default(), 0);
     for (name, model) in models() {
         for speed in [3.0, 4.0, 5.0, 6.0] {
             for angle in [5.0f64, 10.0, 15.0] {
@@ -252,13 +268,7 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
                 let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
                 let f = cosim(&job, &t, Stepping::Fixed { step: FIXED_STEP }, 10.0)?;
                 let e = cosim_events(&job, &t, 10.0, None)?;
-                let err = |c: &CoSim| (c.distance_m - r.distance_m) / r.distance_m;
-                worst_f = worst_f.max(err(&f).abs());
-                worst_e = worst_e.max(err(&e).abs());
-                same_f += usize::from(f.skips == r.skips);
-                same_e += usize::from(e.skips == r.skips);
-                steps_f += f.rounds();
-                steps_e += e.rounds();
+                let (err_f, err_e) = (fixed.add(&f, &r), events.add(&e, &r));
                 n += 1;
                 csv.push_str(&format!(
                     "{name},{speed},{angle},20,{},{},{},{},{},{},{},{},{},{}\n",
@@ -268,8 +278,8 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
                     r.distance_m,
                     f.distance_m,
                     e.distance_m,
-                    err(&f),
-                    err(&e),
+                    err_f,
+                    err_e,
                     f.rounds(),
                     e.rounds()
                 ));
@@ -278,12 +288,16 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
     }
     std::fs::write(args.out.join("grid.csv"), &csv).map_err(|e| e.to_string())?;
     lines.push(format!(
-        "grid (3 water models x 4 speeds x 3 angles against RK4 at {} ms): fixed {} ms: skip count equal in {same_f} of {n}, largest distance error {:.3} %, {steps_f} steps; event location: equal in {same_e} of {n}, largest error {:.3} %, {steps_e} steps ({:.1} % of the fixed step's)",
+        "grid (3 water models x 4 speeds x 3 angles against RK4 at {} ms): fixed {} ms: skip count equal in {} of {n}, largest distance error {:.3} %, {} steps; event location: equal in {} of {n}, largest error {:.3} %, {} steps ({:.1} % of the fixed step's)",
         REFERENCE_STEP * 1e3,
         FIXED_STEP * 1e3,
-        100.0 * worst_f,
-        100.0 * worst_e,
-        100.0 * steps_e as f64 / steps_f as f64
+        fixed.same,
+        100.0 * fixed.worst,
+        fixed.steps,
+        events.same,
+        100.0 * events.worst,
+        events.steps,
+        100.0 * events.steps as f64 / fixed.steps as f64
     ));
     // convergence: one throw with several skips
     let launch = Launch {
