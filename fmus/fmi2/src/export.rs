@@ -2007,16 +2007,22 @@ mod tests {
         assert_eq!(unsafe { set_fmu_state::<M>(c, s) }, fmi2OK);
         assert_eq!(get(c, 0).1, 1.0);
         assert_eq!(step(c, 1.0, 1.0), fmi2OK, "time restored too");
-        let mut size = 0;
-        assert_eq!(
-            unsafe { serialized_fmu_state_size::<M>(c, s, &mut size) },
-            fmi2OK
-        );
-        let mut buf = vec![0 as fmi2Byte; size];
-        assert_eq!(
-            unsafe { serialize_fmu_state::<M>(c, s, buf.as_mut_ptr(), size) },
-            fmi2OK
-        );
+        // fmi2SerializedFMUstateSize, then fmi2SerializeFMUstate into a buffer of that size
+        let encode = |s: fmi2FMUstate| {
+            let mut size = 0;
+            assert_eq!(
+                unsafe { serialized_fmu_state_size::<M>(c, s, &mut size) },
+                fmi2OK
+            );
+            let mut buf = vec![0 as fmi2Byte; size];
+            assert_eq!(
+                unsafe { serialize_fmu_state::<M>(c, s, buf.as_mut_ptr(), size) },
+                fmi2OK
+            );
+            buf
+        };
+        let mut buf = encode(s);
+        let size = buf.len();
         assert_eq!(
             unsafe { serialize_fmu_state::<M>(c, s, buf.as_mut_ptr(), size - 1) },
             fmi2Error
@@ -2039,19 +2045,6 @@ mod tests {
         assert!(s3.is_null());
         // the size call's encoding is what the next serialization writes, unless the state
         // was overwritten in between (then the new one is written)
-        let encode = |s: fmi2FMUstate| {
-            let mut size = 0;
-            assert_eq!(
-                unsafe { serialized_fmu_state_size::<M>(c, s, &mut size) },
-                fmi2OK
-            );
-            let mut buf = vec![0 as fmi2Byte; size];
-            assert_eq!(
-                unsafe { serialize_fmu_state::<M>(c, s, buf.as_mut_ptr(), size) },
-                fmi2OK
-            );
-            buf
-        };
         let before = encode(s);
         let mut size = 0;
         assert_eq!(

@@ -559,28 +559,30 @@ impl ModelInfo {
             }
         }
         self.index = index;
+        // every dependency names a known of its kind: an input for an output at a step, an
+        // input or a parameter for an initial unknown
         for v in &self.variables {
-            for d in v.initial_dependencies.iter().flatten() {
-                let dv = self
-                    .by_vr(*d)
-                    .unwrap_or_else(|| panic!("`{}`: initial dep {d}", v.name));
-                assert!(
-                    matches!(dv.causality, Causality::Input | Causality::Parameter),
-                    "`{}` initially depends on `{}`, neither an input nor a parameter",
-                    v.name,
-                    dv.name
-                );
-            }
-            if let Dependencies::On(deps) = &v.dependencies {
+            let at_step = match &v.dependencies {
+                Dependencies::On(deps) => deps.as_slice(),
+                Dependencies::AllInputs => &[],
+            };
+            for (deps, knowns, what) in [
+                (at_step, &[Causality::Input][..], "an input"),
+                (
+                    v.initial_dependencies.as_deref().unwrap_or_default(),
+                    &[Causality::Input, Causality::Parameter][..],
+                    "an input or a parameter",
+                ),
+            ] {
                 for d in deps {
                     let dv = self
                         .by_vr(*d)
-                        .unwrap_or_else(|| panic!("`{}`: dep {d}", v.name));
-                    assert_eq!(
-                        dv.causality,
-                        Causality::Input,
-                        "`{}` depends on non-input",
-                        v.name
+                        .unwrap_or_else(|| panic!("`{}`: no variable {d} to depend on", v.name));
+                    assert!(
+                        knowns.contains(&dv.causality),
+                        "`{}` depends on `{}`, which is not {what}",
+                        v.name,
+                        dv.name
                     );
                 }
             }
