@@ -3,6 +3,8 @@ three FMUs and 68 connections and steps the system (the planner starts its appro
 rests on the table); the SSDs are valid against the SSP 1.0 schema (systems/schema/) and carry
 the annotation OMSimulator needs; fmpy's experimental `fmpy.ssp.simulate_ssp` is shown to hand
 the FMUs zeros at the first step (docs/other-tools.md)."""
+import csv
+import subprocess
 import zipfile
 
 import pytest
@@ -15,19 +17,28 @@ from conftest import ROOT, TARGET
 MS = 1_000_000
 
 
-def test_libcosim_runs_the_rockskip_ssp():
-    ssp = TARGET / "ssp" / "rockskip.ssp"
+def libcosim(name):
+    """libcosim's execution of target/ssp/NAME.ssp at 1 ms with a last-value observer, and
+    each slave's variable references by name."""
+    ssp = TARGET / "ssp" / f"{name}.ssp"
     assert ssp.is_file(), "run scripts/build-fmus.sh"
     ex = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=MS)
     observer = CosimObserver.create_last_value()
     ex.add_observer(observer=observer)
+    names = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)}
+             for i in range(ex.num_slaves())}
+    return ex, observer, names
+
+
+def slave(names, variable):
+    """The index of the slave that has `variable` (each FMU has one of its own)."""
+    return next(i for i, r in names.items() if variable in r)
+
+
+def test_libcosim_runs_the_rockskip_ssp():
+    ex, observer, names = libcosim("rockskip")
     assert ex.simulate_until(target_time=300 * MS)
-    names = {}
-    for i in range(3):
-        refs = {v.name.decode(): v.reference for v in ex.slave_variables(i)}
-        names[i] = refs
-    arm = next(i for i, r in names.items() if "rock.grasped" in r)
-    planner = next(i for i, r in names.items() if "plan.ok" in r)
+    arm, planner = slave(names, "rock.grasped"), slave(names, "plan.ok")
     z = observer.last_real_values(slave_index=arm, variable_references=[names[arm]["rock.p[3]"]])[0]
     phase = observer.last_integer_values(slave_index=planner,
                                          variable_references=[names[planner]["phase"]])[0]
@@ -110,11 +121,10 @@ def test_fmpy_ssp_hands_the_fmus_zeros_at_the_first_step(capsys):
 
 # --- the same system in libcosim and in skipsim ---------------------------------------------
 
-def skipsim_phases(tmp_path, ssp, outputs, stop):
-    """skipsim run of `ssp` with libcosim's algorithm (Jacobi: every FMU steps from the
-    outputs of the step before) at 1 ms: the record."""
-    import csv
-    import subprocess
+def skipsim_jacobi(tmp_path, name, outputs, stop):
+    """skipsim run of target/ssp/NAME.ssp with libcosim's algorithm (Jacobi: every FMU steps
+    from the outputs of the step before) at 1 ms: the record."""
+    ssp = TARGET / "ssp" / f"{name}.ssp"
     scenario = tmp_path / "jacobi.toml"
     scenario.write_text(f'system = "{ssp}"\nstop_time = {stop}\noutputs = {outputs!r}\n'
                         '[step]\nmode = "fixed"\nsize = 1e-3\ncoupling = "jacobi"\n'.replace("'", '"'))
@@ -130,13 +140,8 @@ def test_libcosim_and_skipsim_run_the_pick_and_throw_alike(tmp_path):
     the first contact with the water, against skipsim with the same coupling: every phase
     change and the first contact within 50 ms (measured: 0-22 ms; the drag on the table is
     where small differences of the initialisation grow)."""
-    ssp = TARGET / "ssp" / "rockskip.ssp"
-    ex = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=MS)
-    observer = CosimObserver.create_last_value()
-    ex.add_observer(observer=observer)
-    names = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in range(3)}
-    planner = next(i for i, r in names.items() if "plan.ok" in r)
-    water = next(i for i, r in names.items() if "wetted_area" in r)
+    ex, observer, names = libcosim("rockskip")
+    planner, water = slave(names, "plan.ok"), slave(names, "wetted_area")
     phases, last, contact = [], None, None
     for k in range(1, 25_000):
         assert ex.step()
@@ -150,7 +155,7 @@ def test_libcosim_and_skipsim_run_the_pick_and_throw_alike(tmp_path):
             contact = k * 1e-3
             break
     assert contact is not None, "libcosim: the stone never reached the water"
-    rows = skipsim_phases(tmp_path, ssp, ["planner.phase", "water.contact"], contact + 0.5)
+    rows = skipsim_jacobi(tmp_path, "rockskip", ["planner.phase", "water.contact"], contact + 0.5)
     ours, last = [], None
     for r in rows:
         if r["planner.phase"] != last:
@@ -169,17 +174,13 @@ def test_libcosim_and_skipsim_hold_the_launcher_system_alike(tmp_path):
     """launcher.ssp with its FMUs' defaults (libcosim cannot set the arm's `scene`, an
     Enumeration it ignores, so the arm holds its posture with the stone on the table): after
     0.5 s the same joint angles and stone position in both, to 1e-9."""
-    ssp = TARGET / "ssp" / "launcher.ssp"
-    ex = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=MS)
-    observer = CosimObserver.create_last_value()
-    ex.add_observer(observer=observer)
-    names = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in range(2)}
-    arm = next(i for i, r in names.items() if "rock.grasped" in r)
+    ex, observer, names = libcosim("launcher")
+    arm = slave(names, "rock.grasped")
     watched = ["q[2]", "q[4]", "rock.p[1]", "rock.p[3]"]
     assert ex.simulate_until(target_time=500 * MS)
     theirs = observer.last_real_values(slave_index=arm,
                                        variable_references=[names[arm][n] for n in watched])
-    rows = skipsim_phases(tmp_path, ssp, [f"arm.{n}" for n in watched], 0.5)
+    rows = skipsim_jacobi(tmp_path, "launcher", [f"arm.{n}" for n in watched], 0.5)
     ours = [float(rows[-1][f"arm.{n}"]) for n in watched]
     print(f"after 0.5 s: libcosim {theirs}, skipsim {ours}")
     assert ours == pytest.approx(theirs, abs=1e-9)

@@ -47,6 +47,18 @@ def sweep(spec, out, *extra):
     return [str(SKIPSIM), "sweep", str(spec), "--out", str(out), "--jobs", "1", "--quiet", *extra]
 
 
+def interrupt(spec, out, lines, sig=signal.SIGKILL, text=False):
+    """Starts the sweep into `out` and sends it `sig` once its journal has more than `lines`
+    lines (the header and a throw each; at most 300 s): the process and the journal."""
+    p = subprocess.Popen(sweep(spec, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=text)
+    journal = out / "sweep.journal.csv"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (journal.is_file() and len(journal.read_text().splitlines()) > lines):
+        time.sleep(0.05)
+    p.send_signal(sig)
+    return p, journal
+
+
 def test_a_killed_sweep_resumes_and_ends_with_the_uninterrupted_table(tmp_path):
     spec = write_sweep(tmp_path / "sweep.toml")
     whole = tmp_path / "whole"
@@ -54,14 +66,7 @@ def test_a_killed_sweep_resumes_and_ends_with_the_uninterrupted_table(tmp_path):
     assert r.returncode == 0, r.stderr
     # the same sweep, killed once some throws are in the journal
     out = tmp_path / "killed"
-    p = subprocess.Popen(sweep(spec, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    journal = out / "sweep.journal.csv"
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline:
-        if journal.is_file() and len(journal.read_text().splitlines()) > 6:
-            break
-        time.sleep(0.05)
-    p.send_signal(signal.SIGKILL)
+    p, journal = interrupt(spec, out, 6)
     p.wait()
     kept = len(journal.read_text().splitlines()) - 1
     assert 5 <= kept < 36, f"{kept} throws in the journal at the kill"
@@ -77,12 +82,7 @@ def test_a_killed_sweep_resumes_and_ends_with_the_uninterrupted_table(tmp_path):
 def test_a_resumed_sweep_with_another_design_is_refused(tmp_path):
     spec = write_sweep(tmp_path / "sweep.toml")
     out = tmp_path / "out"
-    p = subprocess.Popen(sweep(spec, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    journal = out / "sweep.journal.csv"
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and not (journal.is_file() and len(journal.read_text().splitlines()) > 2):
-        time.sleep(0.05)
-    p.send_signal(signal.SIGKILL)
+    p, _ = interrupt(spec, out, 2)
     p.wait()
     write_sweep(spec, speeds=5)
     r = subprocess.run(sweep(spec, out), capture_output=True, text=True, timeout=600)
@@ -96,12 +96,7 @@ def test_a_resumed_sweep_with_another_design_is_refused(tmp_path):
 def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     spec = write_sweep(tmp_path / "sweep.toml")
     out = tmp_path / "out"
-    p = subprocess.Popen(sweep(spec, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    journal = out / "sweep.journal.csv"
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and not (journal.is_file() and len(journal.read_text().splitlines()) > 3):
-        time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
+    p, journal = interrupt(spec, out, 3, signal.SIGINT, text=True)
     _, err = p.communicate(timeout=120)
     assert p.returncode != 0
     assert "interrupted" in err and "run the same command again to resume" in err, err
@@ -142,12 +137,7 @@ def test_a_resumed_sweep_with_a_changed_fmu_is_refused_naming_it(tmp_path):
     spec = tmp_path / "sweep.toml"
     spec.write_text(SWEEP.format(scenario=scenario, speeds=4))
     out = tmp_path / "out"
-    p = subprocess.Popen(sweep(spec, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    journal = out / "sweep.journal.csv"
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and not (journal.is_file() and len(journal.read_text().splitlines()) > 2):
-        time.sleep(0.05)
-    p.send_signal(signal.SIGKILL)
+    p, _ = interrupt(spec, out, 2)
     p.wait()
     # the water FMU rebuilt (here: the same FMU with one more file in it)
     with zipfile.ZipFile(sysdir / "resources" / "water.fmu", "a") as z:

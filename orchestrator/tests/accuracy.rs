@@ -26,44 +26,15 @@ fn job() -> run::Job {
     run::job(&root.join("scenarios/launcher.toml"), &[]).unwrap()
 }
 
+/// Over a grid of 18 throws: at a fixed 0.1 ms step the reference's skip counts and the
+/// distance within 1 %; with the launcher scenario's event location (1 ms steps, contacts
+/// located and stepped by the force's change) the same skip counts and the distance within
+/// 0.75 % for under a quarter of the fixed step's communication steps (docs/results.md has
+/// the 36-throw grid: 0.47 % and 18.5 %).
 #[test]
-fn the_cosimulation_matches_the_reference_within_one_percent() {
+fn the_cosimulation_matches_the_reference_fixed_and_with_event_location() {
     let job = job();
-    let mut skipping = 0;
-    for (name, model) in accuracy::models() {
-        for speed in [3.0, 5.0, 7.0] {
-            for angle in [5.0, 15.0] {
-                let t = accuracy::stone(launch(speed, angle), model);
-                let r = reference::integrate(&t, REFERENCE_STEP, 10.0).unwrap();
-                let c = accuracy::cosim(&job, &t, Stepping::Fixed { step: 1e-4 }, 10.0).unwrap();
-                let err = (c.distance_m - r.distance_m) / r.distance_m;
-                println!(
-                    "{name} {speed} m/s {angle} deg: skips {} / {}, distance {:.4} / {:.4} m ({:+.3} %)",
-                    r.skips,
-                    c.skips,
-                    r.distance_m,
-                    c.distance_m,
-                    100.0 * err
-                );
-                assert!(r.sunk);
-                assert_eq!(c.skips, r.skips, "{name} {speed} {angle}");
-                assert!(err.abs() < 0.01, "{name} {speed} {angle}: {err}");
-                skipping += usize::from(r.skips > 0);
-            }
-        }
-    }
-    // the grid is not trivial: most throws skip
-    assert!(skipping >= 10, "{skipping}");
-}
-
-/// The launcher scenario's event location (1 ms steps, contacts located and stepped by the
-/// force's change): the reference's skip counts and distances within 0.75 % for under a
-/// quarter of the fixed 0.1 ms step's communication steps (docs/results.md has the 36-throw
-/// grid: 0.47 % and 18.5 %).
-#[test]
-fn event_location_matches_the_reference_for_a_fraction_of_the_steps() {
-    let job = job();
-    let (mut fixed, mut events) = (0, 0);
+    let (mut skipping, mut fixed, mut events) = (0, 0, 0);
     for (name, model) in accuracy::models() {
         for speed in [3.0, 5.0, 7.0] {
             for angle in [5.0, 15.0] {
@@ -71,24 +42,37 @@ fn event_location_matches_the_reference_for_a_fraction_of_the_steps() {
                 let r = reference::integrate(&t, REFERENCE_STEP, 10.0).unwrap();
                 let f = accuracy::cosim(&job, &t, Stepping::Fixed { step: 1e-4 }, 10.0).unwrap();
                 let e = accuracy::cosim_events(&job, &t, 10.0, None).unwrap();
-                let err = (e.distance_m - r.distance_m) / r.distance_m;
+                let err = |c: &accuracy::CoSim| (c.distance_m - r.distance_m) / r.distance_m;
                 println!(
-                    "{name} {speed} m/s {angle} deg: skips {} / {}, distance {:.4} / {:.4} m ({:+.3} %), {} steps (fixed 0.1 ms: {})",
+                    "{name} {speed} m/s {angle} deg: skips {} / {} / {}, distance {:.4} / {:.4} m ({:+.3} %) / {:.4} m ({:+.3} %), steps {} / {}",
                     r.skips,
+                    f.skips,
                     e.skips,
                     r.distance_m,
+                    f.distance_m,
+                    100.0 * err(&f),
                     e.distance_m,
-                    100.0 * err,
-                    e.rounds(),
-                    f.rounds()
+                    100.0 * err(&e),
+                    f.rounds(),
+                    e.rounds()
                 );
+                assert!(r.sunk);
+                assert_eq!(f.skips, r.skips, "{name} {speed} {angle}");
+                assert!(err(&f).abs() < 0.01, "{name} {speed} {angle}: {}", err(&f));
                 assert_eq!(e.skips, r.skips, "{name} {speed} {angle}");
-                assert!(err.abs() < 0.0075, "{name} {speed} {angle}: {err}");
+                assert!(
+                    err(&e).abs() < 0.0075,
+                    "{name} {speed} {angle}: {}",
+                    err(&e)
+                );
+                skipping += usize::from(r.skips > 0);
                 fixed += f.rounds();
                 events += e.rounds();
             }
         }
     }
+    // the grid is not trivial: most throws skip
+    assert!(skipping >= 10, "{skipping}");
     println!("steps: event location {events}, fixed 0.1 ms {fixed}");
     assert!(events * 4 < fixed, "{events} vs {fixed}");
 }
