@@ -520,6 +520,25 @@ impl World {
         (q, qd)
     }
 
+    /// rapier's joint-space inertia matrix at the current configuration, armature included,
+    /// in joint order (seven arm joints, two fingers): the matrix the multibody's dynamics
+    /// and its contact constraints are solved with (reassembled by rapier at `dt = 0`, so
+    /// without the implicit damping term, and recovered from its LU factors). For tests
+    /// against an independent inverse dynamics.
+    pub fn joint_space_inertia(&mut self) -> nalgebra::SMatrix<f64, 9, 9> {
+        let dofs: [usize; 9] = std::array::from_fn(|i| self.dof(i).1);
+        let (index, _) = self.dof(0);
+        let mb = self
+            .multibody_joints
+            .get_multibody_mut(index)
+            .expect("multibody");
+        mb.dof_inverse_inertia(&self.bodies);
+        let lu = mb.inv_augmented_mass();
+        let mut m = lu.l() * lu.u();
+        lu.p().inv_permute_rows(&mut m);
+        nalgebra::SMatrix::from_fn(|r, c| m[(dofs[r], dofs[c])])
+    }
+
     /// Turns the arm's joint stops at the published position limits on or off (the fingers
     /// keep their stroke limits). Off means stops at +-100 rad, i.e. none in practice.
     pub fn set_arm_position_limits(&mut self, arm: &Arm, on: bool) {

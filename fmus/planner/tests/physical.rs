@@ -124,6 +124,101 @@ fn iiwa14_picks_the_rock_and_throws_it_at_the_planned_velocity() {
     check(ArmModel::Iiwa14, 2.5);
 }
 
+/// rapier's joint-space inertia matrix (the vendored multibody's, built over the Jacobians'
+/// non-zero columns: vendor/rapier3d-f64/PATCHES.md) against the planner's independent
+/// recursive Newton-Euler: column k of M(q) is the torque that accelerates joint k alone at
+/// unit rate from rest without gravity, the fingers held. Over postures across the joint
+/// ranges and finger openings, for both arms; the finger block is checked against the
+/// fingers' own masses and armature, and M must be symmetric.
+#[test]
+fn simulator_mass_matrix_equals_inverse_dynamics() {
+    use planner::kinematics::Kinematics;
+    let scene = Scene::load(data_dir()).unwrap();
+    for model in [ArmModel::Iiwa7, ArmModel::Iiwa14] {
+        let arm = Arm::load(&scene, Some(model)).unwrap();
+        let kin = Kinematics::new(arm.clone());
+        let mut worst = 0.0f64;
+        for k in 0..6 {
+            // deterministic postures spread over the ranges (a fixed sequence, no RNG)
+            let s = k as f64;
+            let q: [f64; 7] =
+                std::array::from_fn(|j| 1.1 * ((1.7 * s + 0.9 * j as f64 + 0.3).sin()));
+            let width = 0.01 + 0.018 * s;
+            let mut w = world::build(&arm, &scene, &q, width, &world::Physics::default());
+            // one step holding the posture, so that rapier has its bodies' world inertias
+            let hold = ArmCommands {
+                q,
+                qd: [0.0; 7],
+                tau_ff: [0.0; 7],
+                width,
+            };
+            w.step(
+                &arm,
+                &Servo::default(),
+                &hold,
+                &Vector3::zeros(),
+                &Vector3::zeros(),
+            );
+            let m_sim = w.joint_space_inertia();
+            // the posture rapier has now (the step moved it by a hair)
+            let (q9, _) = w.coordinates();
+            let q: [f64; 7] = std::array::from_fn(|j| q9[j]);
+            let fingers = [q9[7], q9[8]];
+            let mut scale = 0.0f64;
+            for r in 0..9 {
+                for c in 0..9 {
+                    scale = scale.max(m_sim[(r, c)].abs());
+                }
+            }
+            for c in 0..7 {
+                let mut e = [0.0; 7];
+                e[c] = 1.0;
+                let col = kin.inverse_dynamics(&q, &[0.0; 7], &e, fingers, None, false);
+                for r in 0..7 {
+                    let err = (m_sim[(r, c)] - col[r]).abs() / scale;
+                    worst = worst.max(err);
+                    assert!(
+                        err < 1e-9,
+                        "{model:?} posture {k}: M[{r}][{c}] = {} (rapier) vs {} (RNEA)",
+                        m_sim[(r, c)],
+                        col[r]
+                    );
+                }
+            }
+            // a finger along its own axis: its mass and armature; the two fingers, siblings
+            // on the gripper, do not couple
+            for (f, &j) in arm.finger_joints.iter().enumerate() {
+                let joint = &arm.robot.joints[j];
+                let own = arm.robot.links[joint.child].mass.mass + joint.armature;
+                let err = (m_sim[(7 + f, 7 + f)] - own).abs() / own;
+                assert!(
+                    err < 1e-12,
+                    "{model:?} finger {f}: {} vs {own}",
+                    m_sim[(7 + f, 7 + f)]
+                );
+            }
+            // (zero up to the rounding of recovering M from its LU factors)
+            let coupling = m_sim[(7, 8)].abs() / scale;
+            assert!(
+                coupling < 1e-14,
+                "{model:?}: the fingers couple ({coupling:e})"
+            );
+            for r in 0..9 {
+                for c in 0..9 {
+                    let err = (m_sim[(r, c)] - m_sim[(c, r)]).abs() / scale;
+                    assert!(
+                        err < 1e-12,
+                        "{model:?} posture {k}: M not symmetric at ({r},{c})"
+                    );
+                }
+            }
+        }
+        println!(
+            "{model:?}: rapier's M(q) vs RNEA over 6 postures: largest difference {worst:.1e} of the largest entry"
+        );
+    }
+}
+
 /// The planner's inverse dynamics against the simulator: the gravity torques equal the arm's
 /// exact gravity compensation, and with the servo's gains at zero the feed-forward alone
 /// (inverse dynamics without gravity, plus the servo's gravity compensation) drives rapier's
