@@ -164,6 +164,10 @@ impl Clone for World {
 
 /// Collision groups: the arm does not collide with itself (one multibody; self-contacts are
 /// off) and nothing collides with the water (there is no water collider).
+/// Robots with up to this many links have their gravity compensation computed from poses
+/// cached on the stack (the iiwa with the WSG 50 has 11).
+const MAX_CACHED_LINKS: usize = 16;
+
 const ARM: Group = Group::GROUP_1;
 const FINGERS: Group = Group::GROUP_2;
 const TABLE: Group = Group::GROUP_3;
@@ -718,22 +722,46 @@ impl World {
     }
 
     /// The gravity torques with the links at `pose(link)`: for joint j,
-    /// `-g . d(sum of m c over the links it moves)/dq_j`.
+    /// `-g . d(sum of m c over the links it moves)/dq_j`. Each link's pose and mass moment
+    /// `m c` is computed once (on the stack for up to [`MAX_CACHED_LINKS`] links; the
+    /// subtrees visit every link several times).
     fn gravity_torques_at(&self, arm: &Arm, pose: impl Fn(usize) -> Isometry3<f64>) -> [f64; 9] {
+        let links = &arm.robot.links;
+        let moment_of = |l: usize, pose: &Isometry3<f64>| {
+            let m = &links[l].mass;
+            m.mass * (pose * nalgebra::Point3::from(m.com)).coords
+        };
+        if links.len() > MAX_CACHED_LINKS {
+            return self.gravity_torques_from(arm, &pose, |l| moment_of(l, &pose(l)));
+        }
+        let mut poses = [Isometry3::identity(); MAX_CACHED_LINKS];
+        let mut moments = [Vector3::zeros(); MAX_CACHED_LINKS];
+        for l in 0..links.len() {
+            poses[l] = pose(l);
+            moments[l] = moment_of(l, &poses[l]);
+        }
+        self.gravity_torques_from(arm, |l| poses[l], |l| moments[l])
+    }
+
+    fn gravity_torques_from(
+        &self,
+        arm: &Arm,
+        pose: impl Fn(usize) -> Isometry3<f64>,
+        moment: impl Fn(usize) -> Vector3<f64>,
+    ) -> [f64; 9] {
         let robot = &arm.robot;
         let mut out = [0.0; 9];
         for (i, out_i) in out.iter_mut().enumerate() {
             let j = &robot.joints[joint_index(arm, i)];
             let frame = pose(j.child);
             let axis = frame.rotation * j.axis.into_inner();
-            let (mut mass, mut moment) = (0.0, Vector3::zeros());
+            let (mut mass, mut moments) = (0.0, Vector3::zeros());
             for &l in &self.subtrees[i] {
-                let link = &robot.links[l];
-                mass += link.mass.mass;
-                moment += link.mass.mass * (pose(l) * nalgebra::Point3::from(link.mass.com)).coords;
+                mass += robot.links[l].mass.mass;
+                moments += moment(l);
             }
             let dcom = match j.kind {
-                JointKind::Revolute => axis.cross(&(moment - mass * frame.translation.vector)),
+                JointKind::Revolute => axis.cross(&(moments - mass * frame.translation.vector)),
                 _ => mass * axis,
             };
             *out_i = -self.gravity.dot(&dcom);
