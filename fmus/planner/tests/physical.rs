@@ -2,11 +2,12 @@
 //! directly, without FMI: the pick (drag by the rim, face grasp at the corner) and the throw
 //! must work with real contacts, and the rock must leave at the planned velocity.
 
+mod common;
+
 use arm::world::{self, Commands as ArmCommands, Servo};
 use models::{Arm, ArmModel, Scene, data_dir};
 use nalgebra::Vector3;
-use planner::machine::{Config, Inputs, Machine, Phase};
-use planner::throw::Request;
+use planner::machine::{Machine, Phase};
 
 struct Outcome {
     phases: Vec<Phase>,
@@ -18,72 +19,29 @@ struct Outcome {
 }
 
 fn pick_and_throw(model: ArmModel, speed: f64) -> Outcome {
-    let scene = Scene::load(data_dir()).unwrap();
-    let arm = Arm::load(&scene, Some(model)).unwrap();
-    let cfg = Config::new(model, Request::new(0.5, speed, 20f64.to_radians()));
-    let q0 = scene.robot.q0;
-    let mut m = Machine::new(&scene, cfg.clone(), q0).unwrap();
-    let physics = arm::fmu::DEFAULT_PHYSICS_STEP;
-    let mut w = world::build(
-        &arm,
-        &scene,
-        &q0,
-        m.commands().width,
-        &world::Physics::with_step(physics),
-    );
-    w.set_arm_position_limits(&arm, true);
-    let n = (cfg.dt / physics).round() as usize;
-    let mut out = Outcome {
-        phases: vec![],
-        machine: m.clone(),
-        free: None,
-        tracking: 0.0,
-    };
-    let mut t = 0.0;
-    while t < 60.0 {
-        let s = w.arm_state();
-        let (p, q, v, _) = w.rock_state();
-        let inp = Inputs {
-            q: s.q,
-            qd: s.qd,
-            width: s.width,
-            force: s.grip_force,
-            rock_p: p,
-            rock_quat: q,
-            rock_v: v,
-        };
-        let cmd = *m.tick(t, &inp);
-        if out.phases.last() != Some(&m.phase()) {
-            out.phases.push(m.phase());
+    let mut phases: Vec<Phase> = vec![];
+    let mut free = None;
+    let mut tracking = 0.0f64;
+    let machine = common::drive::pick_and_throw(model, speed, |tick| {
+        let m = tick.machine;
+        if phases.last() != Some(&m.phase()) {
+            phases.push(m.phase());
         }
         if m.phase() != Phase::Idle {
             for j in 0..7 {
-                out.tracking = out.tracking.max((s.q[j] - cmd.q[j]).abs());
+                tracking = tracking.max((tick.inputs.q[j] - tick.commands.q[j]).abs());
             }
         }
-        let servo = Servo {
-            force_limit: cmd.force_limit,
-            ..Servo::default()
-        };
-        let ac = ArmCommands {
-            q: cmd.q,
-            qd: cmd.qd,
-            tau_ff: cmd.tau_ff,
-            width: cmd.width,
-        };
-        for _ in 0..n {
-            w.step(&arm, &servo, &ac, &Vector3::zeros(), &Vector3::zeros());
+        if m.release_time.is_some() && free.is_none() && !tick.world.rock_grasped() {
+            free = Some((tick.t, tick.world.rock_state().2));
         }
-        t += cfg.dt;
-        if m.release_time.is_some() && out.free.is_none() && !w.rock_grasped() {
-            out.free = Some((t, w.rock_state().2));
-        }
-        if m.phase() == Phase::Idle {
-            break;
-        }
+    });
+    Outcome {
+        phases,
+        machine,
+        free,
+        tracking,
     }
-    out.machine = m;
-    out
 }
 
 fn check(model: ArmModel, speed: f64) {
