@@ -138,12 +138,12 @@ def skipsim_jacobi(tmp_path, name, outputs, stop):
 def test_libcosim_and_skipsim_run_the_pick_and_throw_alike(tmp_path):
     """rockskip.ssp with its FMUs' defaults (the 0.25 kg puck thrown at 3 m/s) in libcosim to
     the first contact with the water, against skipsim with the same coupling: the same phases,
-    every phase change and the first contact within 150 ms. The two runs start apart by the
-    rounding of their initialisations, and two threshold crossings of a sliding contact turn
-    that into whole control steps: the drag's end (the puck pushed to the table's edge) and the
-    grasp's settling. Measured: 0-22 ms with upstream rapier; 40 ms at the drag's end and
-    101 ms from the lift on with the patched multibody (the same physics to rounding), the
-    phases after it shifted by that constant."""
+    every phase change and the first contact within 100 ms. The two runs start apart by the
+    rounding of their initialisations, and threshold crossings of the sliding and squeezed
+    contacts turn that into whole control steps (the drag's end: the puck pushed to the table's
+    edge). Measured: 0-42 ms. Before the planner's finger-stillness test became a band (20 um)
+    instead of a rate, the contacts' chatter could delay the grasp by 0.1-0.4 s in one run and
+    not the other, or time it out and retry it."""
     ex, observer, names = libcosim("rockskip")
     planner, water = slave(names, "plan.ok"), slave(names, "wetted_area")
     phases, last, contact = [], None, None
@@ -170,8 +170,8 @@ def test_libcosim_and_skipsim_run_the_pick_and_throw_alike(tmp_path):
     print(f"skipsim  phases {ours}, first contact {our_contact:.3f} s")
     assert [p for p, _ in phases] == [p for p, _ in ours[:len(phases)]]
     for (p, a), (_, b) in zip(phases[1:], ours[1:]):
-        assert abs(a - b) <= 0.15, f"phase {p}: libcosim {a} s, skipsim {b} s"
-    assert abs(contact - our_contact) <= 0.15
+        assert abs(a - b) <= 0.1, f"phase {p}: libcosim {a} s, skipsim {b} s"
+    assert abs(contact - our_contact) <= 0.1
 
 
 def test_libcosim_and_skipsim_hold_the_launcher_system_alike(tmp_path):

@@ -204,6 +204,14 @@ const REACH_POSITION: f64 = 3e-3;
 const REACH_ANGLE: f64 = 0.03;
 /// Time a move may take beyond its plan before it counts as failed (s).
 const SETTLE_TIMEOUT: f64 = 2.0;
+/// The fingers count as still once their width has stayed within this band (m) for
+/// [`FINGERS_STILL_TIME`]. Not a per-step rate: squeezing the 0.25 kg puck at 40 N, the
+/// contacts chatter by +-5 um at the 1 ms step (3 um per step on average, for seconds),
+/// which a rate test of 2 um per step took for motion until the grasp timed out and was
+/// retried (seen in libcosim's run of rockskip.ssp); a closing finger leaves the band within
+/// a control period.
+const FINGERS_STILL_BAND: f64 = 20e-6;
+const FINGERS_STILL_TIME: f64 = 0.05;
 /// Gain of the drift correction of the Cartesian moves (1/s).
 const POSE_GAIN: f64 = 10.0;
 
@@ -230,7 +238,8 @@ pub struct Machine {
     /// Where the drag goes (horizontal unit vector), fixed at the approach.
     drag_dir: Vector3<f64>,
     width_open: f64,
-    last_width: f64,
+    /// The width the fingers have stayed near since `width_still_since`.
+    width_still_at: f64,
     width_still_since: f64,
     rock_mass: f64,
     /// The rock held in the grasp (for the feed-forward), from the grasp to the release.
@@ -287,7 +296,7 @@ impl Machine {
             release_time: None,
             drag_dir: Vector3::x(),
             width_open,
-            last_width: 0.0,
+            width_still_at: 0.0,
             width_still_since: 0.0,
             rock_mass: scene.rock.mass,
             payload: None,
@@ -475,23 +484,24 @@ impl Machine {
         if !self.started {
             self.started = true;
             self.cmd.q = inp.q;
-            self.last_width = inp.width;
+            self.width_still_at = inp.width;
             self.enter(time, Phase::Approach);
         }
         if let Err(reason) = self.logic(time, inp) {
             self.give_up(time, reason);
         }
         self.follow(time, inp);
-        self.last_width = inp.width;
         &self.cmd
     }
 
-    /// Whether the measured finger width has stopped changing for 50 ms.
+    /// Whether the measured finger width has stayed within [`FINGERS_STILL_BAND`] for
+    /// [`FINGERS_STILL_TIME`].
     fn fingers_still(&mut self, time: f64, inp: &Inputs) -> bool {
-        if (inp.width - self.last_width).abs() > 2e-6 {
+        if (inp.width - self.width_still_at).abs() > FINGERS_STILL_BAND {
+            self.width_still_at = inp.width;
             self.width_still_since = time;
         }
-        time - self.width_still_since >= 0.05
+        time - self.width_still_since >= FINGERS_STILL_TIME
     }
 
     /// The phase logic: starts moves, checks conditions, changes phases.
@@ -544,6 +554,7 @@ impl Machine {
             (Phase::Drag, 0) => {
                 self.cmd.width = diameter - 0.01;
                 self.cmd.force_limit = self.cfg.grip_force;
+                self.width_still_at = inp.width;
                 self.width_still_since = t;
                 self.next_stage(t);
             }
@@ -665,6 +676,7 @@ impl Machine {
                 Arrival::Yes => {
                     self.cmd.width = 0.0;
                     self.cmd.force_limit = self.cfg.grip_force;
+                    self.width_still_at = inp.width;
                     self.width_still_since = t;
                     self.next_stage(t);
                 }
@@ -1123,5 +1135,49 @@ pub fn plan_throw(
         max_torque_ratio: torque_ratio(&solution),
         solution,
         tool: rock.tool,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use models::data_dir;
+
+    /// The finger-stillness test: a squeezed width that chatters by +-5 um every control
+    /// period (what the contacts do at 1 ms, squeezing the 0.25 kg puck) is still after
+    /// [`FINGERS_STILL_TIME`]; a width creeping at 2 mm/s (0.1 mm per 50 ms) never is.
+    #[test]
+    fn fingers_are_still_through_contact_chatter_but_not_while_creeping() {
+        let scene = Scene::load(data_dir()).unwrap();
+        let q0 = scene.robot.q0;
+        let cfg = Config::new(ArmModel::Iiwa7, Request::new(0.5, 3.0, 0.35));
+        let mut inp = Inputs {
+            q: q0,
+            qd: [0.0; 7],
+            width: 0.0146,
+            force: 40.0,
+            rock_p: Vector3::zeros(),
+            rock_quat: UnitQuaternion::identity(),
+            rock_v: Vector3::zeros(),
+        };
+        let first_still = |width: &dyn Fn(usize) -> f64, inp: &mut Inputs| {
+            let mut m = Machine::new(&scene, cfg.clone(), q0).unwrap();
+            m.width_still_at = width(0);
+            m.width_still_since = 0.0;
+            (0..500).find_map(|k| {
+                let t = k as f64 * 1e-3;
+                inp.width = width(k);
+                m.fingers_still(t, inp).then_some(t)
+            })
+        };
+        let chatter = |k: usize| 0.0146 + if k % 2 == 0 { 5e-6 } else { -5e-6 };
+        let t = first_still(&chatter, &mut inp).expect("still despite the chatter");
+        assert!((t - FINGERS_STILL_TIME).abs() < 1e-9, "still at {t} s");
+        let creep = |k: usize| 0.0146 - 2e-3 * (k as f64 * 1e-3);
+        assert_eq!(
+            first_still(&creep, &mut inp),
+            None,
+            "a creeping finger counted as still"
+        );
     }
 }
