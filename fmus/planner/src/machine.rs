@@ -1170,7 +1170,7 @@ mod tests {
                 m.fingers_still(t, inp).then_some(t)
             })
         };
-        let chatter = |k: usize| 0.0146 + if k % 2 == 0 { 5e-6 } else { -5e-6 };
+        let chatter = |k: usize| 0.0146 + if k.is_multiple_of(2) { 5e-6 } else { -5e-6 };
         let t = first_still(&chatter, &mut inp).expect("still despite the chatter");
         assert!((t - FINGERS_STILL_TIME).abs() < 1e-9, "still at {t} s");
         let creep = |k: usize| 0.0146 - 2e-3 * (k as f64 * 1e-3);
