@@ -117,33 +117,8 @@ fn solve_with(
         .pseudo_inverse(1e-9)
         .map_err(|e| DiffIkError::Solver(format!("pseudo-inverse: {e}")))?;
     let p = DMatrix::identity(7, 7) - &pinv * &jdyn;
-    let ptp = p.transpose() * &p;
-    let qd_nom: Vec<f64> = (0..7)
-        .map(|i| params.nominal_gain * (q_nominal[i] - q[i]))
-        .collect();
-    let eps = 1e-6;
-    let mut h = DMatrix::zeros(N, N);
-    let mut c = vec![0.0; N];
-    for r in 0..7 {
-        for k in 0..7 {
-            h[(r, k)] = params.null_weight * ptp[(r, k)];
-        }
-        h[(r, r)] += eps;
-        c[r] = -params.null_weight * (0..7).map(|k| ptp[(r, k)] * qd_nom[k]).sum::<f64>();
-    }
-    h[(7, 7)] = eps;
-    c[7] = -params.alpha_weight;
-
-    // rows: 6 equalities, then 2x7 velocity bounds, then 2 alpha bounds
-    let mut a = DMatrix::zeros(6 + 14 + 2, N);
-    let mut b = vec![0.0; 6 + 14 + 2];
+    let qd_nom: [f64; 7] = std::array::from_fn(|i| params.nominal_gain * (q_nominal[i] - q[i]));
     let mut bounds = [(0.0, 0.0); 7];
-    for r in 0..6 {
-        for k in 0..7 {
-            a[(r, k)] = j[(r, k)];
-        }
-        a[(r, 7)] = -v_cmd[r];
-    }
     for i in 0..7 {
         let l = &limits[i];
         let vmax = params.velocity_scale * l.velocity;
@@ -173,16 +148,7 @@ fn solve_with(
             }
         }
         bounds[i] = (lo, hi);
-        // qd_i <= hi  and  -qd_i <= -lo
-        a[(6 + 2 * i, i)] = 1.0;
-        b[6 + 2 * i] = hi;
-        a[(6 + 2 * i + 1, i)] = -1.0;
-        b[6 + 2 * i + 1] = -lo;
     }
-    a[(20, 7)] = 1.0;
-    b[20] = 1.0;
-    a[(21, 7)] = -1.0;
-    b[21] = 0.0;
     // the interior-point solution meets the bounds to the solver's tolerance; clip it so that
     // the limits hold exactly
     let clip =
@@ -197,6 +163,42 @@ fn solve_with(
             exact: true,
         });
     }
+
+    // The general QP, built only when the exact solution above does not apply (a rank-
+    // deficient Jacobian or an empty polygon): the matrices cost more than that solution.
+    let ptp = p.transpose() * &p;
+    let eps = 1e-6;
+    let mut h = DMatrix::zeros(N, N);
+    let mut c = vec![0.0; N];
+    for r in 0..7 {
+        for k in 0..7 {
+            h[(r, k)] = params.null_weight * ptp[(r, k)];
+        }
+        h[(r, r)] += eps;
+        c[r] = -params.null_weight * (0..7).map(|k| ptp[(r, k)] * qd_nom[k]).sum::<f64>();
+    }
+    h[(7, 7)] = eps;
+    c[7] = -params.alpha_weight;
+    // rows: 6 equalities, then 2x7 velocity bounds, then 2 alpha bounds
+    let mut a = DMatrix::zeros(6 + 14 + 2, N);
+    let mut b = vec![0.0; 6 + 14 + 2];
+    for r in 0..6 {
+        for k in 0..7 {
+            a[(r, k)] = j[(r, k)];
+        }
+        a[(r, 7)] = -v_cmd[r];
+    }
+    for (i, &(lo, hi)) in bounds.iter().enumerate() {
+        // qd_i <= hi  and  -qd_i <= -lo
+        a[(6 + 2 * i, i)] = 1.0;
+        b[6 + 2 * i] = hi;
+        a[(6 + 2 * i + 1, i)] = -1.0;
+        b[6 + 2 * i + 1] = -lo;
+    }
+    a[(20, 7)] = 1.0;
+    b[20] = 1.0;
+    a[(21, 7)] = -1.0;
+    b[21] = 0.0;
     let exact = qp(&h, &c, &a, &b, 6)?;
     if let Some(x) = exact {
         let alpha = x[7].clamp(0.0, 1.0);
@@ -245,7 +247,7 @@ fn reduced(
     projector: &DMatrix<f64>,
     j: &DMatrix<f64>,
     v_cmd: &Matrix6x1<f64>,
-    qd_nom: &[f64],
+    qd_nom: &[f64; 7],
     bounds: &[(f64, f64); 7],
 ) -> Option<([f64; 7], f64)> {
     // the null space: P = I - J^+ J = n n' at full rank; its largest column is along n
@@ -277,13 +279,12 @@ fn reduced(
     let g_z = -params.null_weight * (0..7).map(|i| n[i] * qd_nom[i]).sum::<f64>();
     let f = |a: f64, z: f64| 0.5 * (h_a * a * a + h_z * z * z) + g_a * a + g_z * z;
     // half-planes r_a a + r_z z <= r_b
-    let mut planes: Vec<(f64, f64, f64)> = Vec::with_capacity(16);
+    let mut planes = [(1.0, 0.0, 1.0); 16];
     for i in 0..7 {
-        planes.push((vp[i], n[i], bounds[i].1));
-        planes.push((-vp[i], -n[i], -bounds[i].0));
+        planes[2 * i] = (vp[i], n[i], bounds[i].1);
+        planes[2 * i + 1] = (-vp[i], -n[i], -bounds[i].0);
     }
-    planes.push((1.0, 0.0, 1.0));
-    planes.push((-1.0, 0.0, 0.0));
+    planes[15] = (-1.0, 0.0, 0.0);
     let tol = |b: f64| 1e-12 * (1.0 + b.abs());
     let inside = |a: f64, z: f64| {
         planes
@@ -340,11 +341,10 @@ fn reduced(
         // the one-dimensional quadratic along the line
         let ht = h_a * da * da + h_z * dz * dz;
         let gt = h_a * x0a * da + h_z * x0z * dz + g_a * da + g_z * dz;
-        let mut ts = vec![lo, hi];
+        consider(x0a + lo * da, x0z + lo * dz, &mut best);
+        consider(x0a + hi * da, x0z + hi * dz, &mut best);
         if ht > 0.0 {
-            ts.push((-gt / ht).clamp(lo, hi));
-        }
-        for t in ts {
+            let t = (-gt / ht).clamp(lo, hi);
             consider(x0a + t * da, x0z + t * dz, &mut best);
         }
     }
