@@ -162,12 +162,12 @@ impl Clone for World {
     }
 }
 
-/// Collision groups: the arm does not collide with itself (one multibody; self-contacts are
-/// off) and nothing collides with the water (there is no water collider).
 /// Robots with up to this many links have their gravity compensation computed from poses
 /// cached on the stack (the iiwa with the WSG 50 has 11).
 const MAX_CACHED_LINKS: usize = 16;
 
+/// Collision groups: the arm does not collide with itself (one multibody; self-contacts are
+/// off) and nothing collides with the water (there is no water collider).
 const ARM: Group = Group::GROUP_1;
 const FINGERS: Group = Group::GROUP_2;
 const TABLE: Group = Group::GROUP_3;
