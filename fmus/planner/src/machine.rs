@@ -494,12 +494,18 @@ impl Machine {
         &self.cmd
     }
 
+    /// Starts timing the fingers' stillness from `width` at `time` (the fingers were just
+    /// commanded to close, or left [`FINGERS_STILL_BAND`]).
+    fn watch_fingers(&mut self, time: f64, width: f64) {
+        self.width_still_at = width;
+        self.width_still_since = time;
+    }
+
     /// Whether the measured finger width has stayed within [`FINGERS_STILL_BAND`] for
     /// [`FINGERS_STILL_TIME`].
     fn fingers_still(&mut self, time: f64, inp: &Inputs) -> bool {
         if (inp.width - self.width_still_at).abs() > FINGERS_STILL_BAND {
-            self.width_still_at = inp.width;
-            self.width_still_since = time;
+            self.watch_fingers(time, inp.width);
         }
         time - self.width_still_since >= FINGERS_STILL_TIME
     }
@@ -554,8 +560,7 @@ impl Machine {
             (Phase::Drag, 0) => {
                 self.cmd.width = diameter - 0.01;
                 self.cmd.force_limit = self.cfg.grip_force;
-                self.width_still_at = inp.width;
-                self.width_still_since = t;
+                self.watch_fingers(t, inp.width);
                 self.next_stage(t);
             }
             (Phase::Drag, 1) => {
@@ -676,8 +681,7 @@ impl Machine {
                 Arrival::Yes => {
                     self.cmd.width = 0.0;
                     self.cmd.force_limit = self.cfg.grip_force;
-                    self.width_still_at = inp.width;
-                    self.width_still_since = t;
+                    self.watch_fingers(t, inp.width);
                     self.next_stage(t);
                 }
                 Arrival::TimedOut => return Err("grasp: hand did not reach the grasp pose".into()),
@@ -1162,8 +1166,7 @@ mod tests {
         };
         let first_still = |width: &dyn Fn(usize) -> f64, inp: &mut Inputs| {
             let mut m = Machine::new(&scene, cfg.clone(), q0).unwrap();
-            m.width_still_at = width(0);
-            m.width_still_since = 0.0;
+            m.watch_fingers(0.0, width(0));
             (0..500).find_map(|k| {
                 let t = k as f64 * 1e-3;
                 inp.width = width(k);
