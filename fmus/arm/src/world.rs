@@ -1019,3 +1019,84 @@ fn subtree(robot: &models::Robot, link: usize) -> Vec<usize> {
     }
     out
 }
+
+#[cfg(test)]
+mod kinematics_skip_tests {
+    //! The vendored rapier skips a step's first forward kinematics when nothing has changed
+    //! the multibody since the last step ended with one (vendor/rapier3d-f64/PATCHES.md, 5).
+    //! Both tests compare against a run that cannot skip, bit for bit.
+    use super::*;
+    use models::data_dir;
+
+    fn moving_world() -> (Arm, World, Servo, impl Fn(usize) -> Commands) {
+        let scene = Scene::load(data_dir()).unwrap();
+        let arm = Arm::load(&scene, None).unwrap();
+        let q0 = scene.robot.q0;
+        let w = build(&arm, &scene, &q0, 0.08, &Physics::with_step(1e-3));
+        // every joint moving: a 1 Hz sine of 0.2 rad about q0
+        let cmd = move |k: usize| {
+            let t = k as f64 * 1e-3;
+            let s = (std::f64::consts::TAU * t).sin();
+            Commands {
+                q: std::array::from_fn(|i| q0[i] + 0.2 * s),
+                qd: [0.0; 7],
+                tau_ff: [0.0; 7],
+                width: 0.06,
+            }
+        };
+        (arm, w, Servo::default(), cmd)
+    }
+
+    fn forget(w: &mut World) {
+        let (index, _) = w.dof(0);
+        w.multibody_joints
+            .get_multibody_mut(index)
+            .expect("multibody");
+    }
+
+    #[test]
+    fn skipping_the_first_forward_kinematics_changes_no_bit() {
+        let (arm, mut skips, servo, cmd) = moving_world();
+        let mut always = skips.clone();
+        let zero = Vector3::zeros();
+        for k in 0..300 {
+            forget(&mut always); // upstream: the pass runs every step
+            always.step(&arm, &servo, &cmd(k), &zero, &zero);
+            skips.step(&arm, &servo, &cmd(k), &zero, &zero);
+        }
+        let (a, b) = (always.arm_state(), skips.arm_state());
+        assert!(a.q.iter().any(|q| *q != 0.0));
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn coordinates_changed_between_steps_are_seen_by_the_next() {
+        let (arm, mut w, servo, cmd) = moving_world();
+        let zero = Vector3::zeros();
+        for k in 0..100 {
+            w.step(&arm, &servo, &cmd(k), &zero, &zero);
+        }
+        let (index, _) = w.dof(0);
+        let ndofs = w.multibody().ndofs();
+        let mut disp = vec![0.0; ndofs];
+        disp[w.dof(1).1] = 0.1;
+        // the same displacement, with (reference) and without the multibody's own forward
+        // kinematics after it (the rigid bodies are left where they were in both, so this
+        // crate's servo, which reads their poses, applies the same torques): if the step
+        // skipped its first pass in `w`, its mass matrix and Jacobians would be those of the
+        // posture before the displacement
+        let mut reference = w.clone();
+        let mb = w.multibody_joints.get_multibody_mut(index).unwrap();
+        mb.apply_displacements(&disp);
+        let mb = reference.multibody_joints.get_multibody_mut(index).unwrap();
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&reference.bodies, false);
+        let q_displaced = reference.coordinates().0[1];
+        w.step(&arm, &servo, &cmd(100), &zero, &zero);
+        reference.step(&arm, &servo, &cmd(100), &zero, &zero);
+        assert_eq!(w.arm_state(), reference.arm_state());
+        // and the step started from the displaced posture (one step moves it a millimetre
+        // of a radian at most)
+        assert!((w.arm_state().q[1] - q_displaced).abs() < 5e-3);
+    }
+}
