@@ -110,13 +110,6 @@ fn solve_with(
 ) -> Result<Step, DiffIkError> {
     const N: usize = 8; // qd (7), alpha
     let j = jacobian;
-    // null-space projector P = I - J^+ J
-    let jdyn = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
-    let pinv = jdyn
-        .clone()
-        .pseudo_inverse(1e-9)
-        .map_err(|e| DiffIkError::Solver(format!("pseudo-inverse: {e}")))?;
-    let p = DMatrix::identity(7, 7) - &pinv * &jdyn;
     let qd_nom: [f64; 7] = std::array::from_fn(|i| params.nominal_gain * (q_nominal[i] - q[i]));
     let mut bounds = [(0.0, 0.0); 7];
     for i in 0..7 {
@@ -153,15 +146,37 @@ fn solve_with(
     // the limits hold exactly
     let clip =
         |x: &[f64]| -> [f64; 7] { std::array::from_fn(|i| x[i].clamp(bounds[i].0, bounds[i].1)) };
-    if use_reduced
-        && let Some((qd, alpha)) = reduced(params, &pinv, &p, &jdyn, v_cmd, &qd_nom, &bounds)
+    let exact_step = |(qd, alpha): ([f64; 7], f64)| Step {
+        qd: clip(&qd),
+        alpha,
+        stuck: alpha < 1e-3,
+        exact: true,
+    };
+    // the exact solution's particular solution and null vector: from the normal equations
+    // when the Jacobian is well conditioned (fixed-size, no allocation), else from the SVD
+    let split = if use_reduced {
+        NullSplit::from_gram(j, v_cmd)
+    } else {
+        None
+    };
+    if let Some(split) = &split
+        && let Some(solution) = reduced(params, split, &qd_nom, &bounds)
     {
-        return Ok(Step {
-            qd: clip(&qd),
-            alpha,
-            stuck: alpha < 1e-3,
-            exact: true,
-        });
+        return Ok(exact_step(solution));
+    }
+    // null-space projector P = I - J^+ J
+    let jdyn = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
+    let pinv = jdyn
+        .clone()
+        .pseudo_inverse(1e-9)
+        .map_err(|e| DiffIkError::Solver(format!("pseudo-inverse: {e}")))?;
+    let p = DMatrix::identity(7, 7) - &pinv * &jdyn;
+    if use_reduced
+        && split.is_none()
+        && let Some(split) = NullSplit::from_pseudo_inverse(&pinv, &p, &jdyn, v_cmd)
+        && let Some(solution) = reduced(params, &split, &qd_nom, &bounds)
+    {
+        return Ok(exact_step(solution));
     }
 
     // The general QP, built only when the exact solution above does not apply (a rank-
@@ -243,34 +258,11 @@ fn solve_with(
 /// (the caller falls back to the general QP).
 fn reduced(
     params: &Params,
-    pinv: &DMatrix<f64>,
-    projector: &DMatrix<f64>,
-    j: &DMatrix<f64>,
-    v_cmd: &Matrix6x1<f64>,
+    split: &NullSplit,
     qd_nom: &[f64; 7],
     bounds: &[(f64, f64); 7],
 ) -> Option<([f64; 7], f64)> {
-    // the null space: P = I - J^+ J = n n' at full rank; its largest column is along n
-    let col = (0..7).max_by(|&a, &b| {
-        projector
-            .column(a)
-            .norm()
-            .total_cmp(&projector.column(b).norm())
-    })?;
-    let norm = projector.column(col).norm();
-    let trace: f64 = (0..7).map(|i| projector[(i, i)]).sum();
-    if norm < 1e-6 || (trace - 1.0).abs() > 1e-6 {
-        return None; // not a one-dimensional null space: rank deficient
-    }
-    let n: [f64; 7] = std::array::from_fn(|i| projector[(i, col)] / norm);
-    let vp = pinv * nalgebra::DVector::from_column_slice(v_cmd.as_slice());
-    // J^+ V must solve J qd = V (V in the range of J)
-    if (j * &vp - nalgebra::DVector::from_column_slice(v_cmd.as_slice())).norm()
-        > 1e-9 * (1.0 + v_cmd.norm())
-    {
-        return None;
-    }
-    let vp: [f64; 7] = std::array::from_fn(|i| vp[i]);
+    let (vp, n) = (split.particular, split.null);
     let eps = 1e-6;
     // separable objective 1/2 (h_a a^2 + h_z z^2) + g_a a + g_z z
     let h_a = eps * vp.iter().map(|x| x * x).sum::<f64>();
@@ -350,6 +342,87 @@ fn reduced(
     }
     let (_, a, z) = best?;
     Some((std::array::from_fn(|i| a * vp[i] + z * n[i]), a))
+}
+
+/// `J qd = V` split as `qd = J^+ V + z n` for a full-rank 6 x 7 Jacobian: the minimum-norm
+/// solution and the unit vector spanning the null space (its sign is arbitrary).
+struct NullSplit {
+    particular: [f64; 7],
+    null: [f64; 7],
+}
+
+impl NullSplit {
+    /// From the null-space projector `P = I - J^+ J` (`= n n'` at full rank: its largest
+    /// column is along `n`) and `J^+ V`; `None` unless the null space is one-dimensional and
+    /// `J^+ V` solves `J qd = V` to 1e-9 (V in the range of J).
+    fn from_projector(
+        projector: &nalgebra::SMatrix<f64, 7, 7>,
+        particular: [f64; 7],
+        residual: f64,
+        v_cmd: &Matrix6x1<f64>,
+    ) -> Option<NullSplit> {
+        let col = (0..7).max_by(|&a, &b| {
+            projector
+                .column(a)
+                .norm()
+                .total_cmp(&projector.column(b).norm())
+        })?;
+        let norm = projector.column(col).norm();
+        let trace = projector.trace();
+        if norm < 1e-6 || (trace - 1.0).abs() > 1e-6 || residual > 1e-9 * (1.0 + v_cmd.norm()) {
+            return None; // not a one-dimensional null space (rank deficient), or inexact
+        }
+        Some(NullSplit {
+            particular,
+            null: std::array::from_fn(|i| projector[(i, col)] / norm),
+        })
+    }
+
+    /// Through the normal equations: `J^+ = J' (J J')^-1` with a Cholesky factorisation of
+    /// the 6 x 6 Gram matrix, in fixed-size arithmetic (an SVD of the dynamic 6 x 7 matrix
+    /// was most of a control period's cost). The Gram matrix squares the condition number,
+    /// so this is used only while it is below 1e6 (the SVD's threshold of 1e-9 on the
+    /// singular values admits far worse), and only when the split checks out:
+    /// `|J n|` and `|J J^+ V - V|` within 1e-9.
+    fn from_gram(j: &Jacobian, v_cmd: &Matrix6x1<f64>) -> Option<NullSplit> {
+        let gram = j * j.transpose();
+        let chol = gram.cholesky()?;
+        let l = chol.l_dirty();
+        let (lo, hi) = (0..6).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
+            (lo.min(l[(i, i)].abs()), hi.max(l[(i, i)].abs()))
+        });
+        // the pivots of L are within the singular values' range: their ratio squared bounds
+        // the Gram matrix's conditioning from below
+        if !(lo > 0.0) || hi / lo > 1e3 {
+            return None;
+        }
+        let m = chol.solve(j); // (J J')^-1 J
+        let projector = nalgebra::SMatrix::<f64, 7, 7>::identity() - j.transpose() * m;
+        let particular = j.transpose() * chol.solve(v_cmd);
+        let residual = (j * particular - v_cmd).norm();
+        let split = Self::from_projector(
+            &projector,
+            std::array::from_fn(|i| particular[i]),
+            residual,
+            v_cmd,
+        )?;
+        let jn = j * nalgebra::SVector::<f64, 7>::from(split.null);
+        (jn.norm() <= 1e-9).then_some(split)
+    }
+
+    /// From the SVD's pseudo-inverse and projector (dynamic matrices).
+    fn from_pseudo_inverse(
+        pinv: &DMatrix<f64>,
+        projector: &DMatrix<f64>,
+        j: &DMatrix<f64>,
+        v_cmd: &Matrix6x1<f64>,
+    ) -> Option<NullSplit> {
+        let v = nalgebra::DVector::from_column_slice(v_cmd.as_slice());
+        let vp = pinv * &v;
+        let residual = (j * &vp - v).norm();
+        let projector = nalgebra::SMatrix::<f64, 7, 7>::from_fn(|r, c| projector[(r, c)]);
+        Self::from_projector(&projector, std::array::from_fn(|i| vp[i]), residual, v_cmd)
+    }
 }
 
 /// The largest speed from which braking at `a` one control step at a time (speeds v,
@@ -567,6 +640,69 @@ mod tests {
         let jd = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
         let pinv = jd.clone().pseudo_inverse(1e-9).unwrap();
         DMatrix::identity(7, 7) - &pinv * &jd
+    }
+
+    /// The normal-equations split against the SVD's at random postures: the same minimum-norm
+    /// solution and null vector (up to its sign) to 1e-12, and near the elbow's singularity
+    /// (the arm stretched, q4 -> 0) the normal equations decline before the split degrades.
+    #[test]
+    fn the_gram_split_equals_the_svds_and_declines_near_a_singularity() {
+        let (k, q0) = kin();
+        let mut seed = 777u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let svd_split = |j: &Jacobian, v: &Matrix6x1<f64>| {
+            let jd = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
+            let pinv = jd.clone().pseudo_inverse(1e-9).unwrap();
+            let p = DMatrix::identity(7, 7) - &pinv * &jd;
+            NullSplit::from_pseudo_inverse(&pinv, &p, &jd, v)
+        };
+        let mut compared = 0;
+        for _ in 0..200 {
+            let q: [f64; 7] = std::array::from_fn(|i| q0[i] + 0.8 * rnd());
+            let v = Matrix6x1::from_fn(|_, _| rnd());
+            let (_, j) = k.jacobian(&q);
+            let (Some(a), Some(b)) = (NullSplit::from_gram(&j, &v), svd_split(&j, &v)) else {
+                continue;
+            };
+            compared += 1;
+            let sign = a
+                .null
+                .iter()
+                .zip(&b.null)
+                .map(|(x, y)| x * y)
+                .sum::<f64>()
+                .signum();
+            for i in 0..7 {
+                assert!((a.particular[i] - b.particular[i]).abs() < 1e-12 * (1.0 + v.norm()));
+                assert!((a.null[i] - sign * b.null[i]).abs() < 1e-12);
+            }
+        }
+        assert!(compared > 190, "{compared} of 200 compared");
+        // towards the stretched elbow the Gram path stops first; the SVD still splits
+        let mut declined_while_svd_splits = false;
+        for e in [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6] {
+            let mut q = q0;
+            q[3] = e;
+            let (_, j) = k.jacobian(&q);
+            let v = Matrix6x1::from_fn(|r, _| [0.0, 0.0, 0.0, 0.1, 0.0, 0.0][r]);
+            match (NullSplit::from_gram(&j, &v), svd_split(&j, &v)) {
+                (Some(a), Some(b)) => {
+                    for i in 0..7 {
+                        let tol = 1e-9 * (1.0 + b.particular[i].abs());
+                        assert!((a.particular[i] - b.particular[i]).abs() < tol, "q4 = {e}");
+                    }
+                }
+                (None, Some(_)) => declined_while_svd_splits = true,
+                (Some(_), None) => panic!("q4 = {e}: the Gram path split what the SVD could not"),
+                (None, None) => {}
+            }
+        }
+        assert!(declined_while_svd_splits);
     }
 
     /// The exact two-dimensional solution against the general QP (clarabel) at random
