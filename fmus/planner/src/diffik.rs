@@ -393,7 +393,7 @@ impl NullSplit {
         });
         // the pivots of L are within the singular values' range: their ratio squared bounds
         // the Gram matrix's conditioning from below
-        if !(lo > 0.0) || hi / lo > 1e3 {
+        if lo.is_nan() || lo <= 0.0 || hi / lo > 1e3 {
             return None;
         }
         let m = chol.solve(j); // (J J')^-1 J
