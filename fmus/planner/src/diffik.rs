@@ -381,9 +381,11 @@ impl NullSplit {
     /// Through the normal equations: `J^+ = J' (J J')^-1` with a Cholesky factorisation of
     /// the 6 x 6 Gram matrix, in fixed-size arithmetic (an SVD of the dynamic 6 x 7 matrix
     /// was most of a control period's cost). The Gram matrix squares the condition number,
-    /// so this is used only while it is below 1e6 (the SVD's threshold of 1e-9 on the
-    /// singular values admits far worse), and only when the split checks out:
-    /// `|J n|` and `|J J^+ V - V|` within 1e-9.
+    /// so this declines while the Cholesky pivots span more than three decades (their ratio
+    /// is a lower bound on J's condition number) and whenever the split does not check out:
+    /// `|J n|` and `|J J^+ V - V|` within 1e-9 (the latter's error grows as the condition
+    /// number squared). The caller then takes the SVD, whose threshold of 1e-9 on the
+    /// singular values admits far worse conditioning.
     fn from_gram(j: &Jacobian, v_cmd: &Matrix6x1<f64>) -> Option<NullSplit> {
         let gram = j * j.transpose();
         let chol = gram.cholesky()?;
@@ -391,8 +393,7 @@ impl NullSplit {
         let (lo, hi) = (0..6).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
             (lo.min(l[(i, i)].abs()), hi.max(l[(i, i)].abs()))
         });
-        // the pivots of L are within the singular values' range: their ratio squared bounds
-        // the Gram matrix's conditioning from below
+        // L's pivots lie within J's singular values' range
         if lo.is_nan() || lo <= 0.0 || hi / lo > 1e3 {
             return None;
         }
