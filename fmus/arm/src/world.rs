@@ -846,8 +846,19 @@ impl World {
     /// distance, which would report a released rock as held for several milliseconds.
     pub fn rock_grasped(&self) -> bool {
         let rock = &self.colliders[self.rock_collider];
+        // bounding spheres first: a pad farther than their radii from the rock cannot touch
+        // it (the distance query was a twentieth of the arm's step)
+        let sphere = |c: &Collider| {
+            let s = c.shape().compute_local_bounding_sphere();
+            (c.position().transform_point(s.center()), s.radius())
+        };
+        let (rock_centre, rock_radius) = sphere(rock);
         self.finger_colliders.iter().all(|f| {
             let finger = &self.colliders[*f];
+            let (centre, radius) = sphere(finger);
+            if (centre - rock_centre).length() > radius + rock_radius + TOUCHING {
+                return false;
+            }
             rapier3d_f64::parry::query::distance(
                 finger.position(),
                 finger.shape(),
