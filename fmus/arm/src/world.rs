@@ -543,6 +543,20 @@ impl World {
         nalgebra::SMatrix::from_fn(|r, c| m[(dofs[r], dofs[c])])
     }
 
+    /// The inverse of [`Self::joint_space_inertia`] as rapier multiplies constraint rows by
+    /// it (its explicit inverse, formed once per step), in the same joint order. For tests.
+    pub fn joint_space_inverse_inertia(&mut self) -> nalgebra::SMatrix<f64, 9, 9> {
+        let dofs: [usize; 9] = std::array::from_fn(|i| self.dof(i).1);
+        let (index, _) = self.dof(0);
+        let mb = self
+            .multibody_joints
+            .get_multibody_mut(index)
+            .expect("multibody");
+        mb.dof_inverse_inertia(&self.bodies);
+        let inv = mb.inv_augmented_mass_dense();
+        nalgebra::SMatrix::from_fn(|r, c| inv[(dofs[r], dofs[c])])
+    }
+
     /// Turns the arm's joint stops at the published position limits on or off (the fingers
     /// keep their stroke limits). Off means stops at +-100 rad, i.e. none in practice.
     pub fn set_arm_position_limits(&mut self, arm: &Arm, on: bool) {

@@ -96,6 +96,7 @@ fn simulator_mass_matrix_equals_inverse_dynamics() {
         let arm = Arm::load(&scene, Some(model)).unwrap();
         let kin = Kinematics::new(arm.clone());
         let mut worst = 0.0f64;
+        let mut worst_inverse = 0.0f64;
         for k in 0..6 {
             // deterministic postures spread over the ranges (a fixed sequence, no RNG)
             let s = k as f64;
@@ -118,6 +119,15 @@ fn simulator_mass_matrix_equals_inverse_dynamics() {
                 &Vector3::zeros(),
             );
             let m_sim = w.joint_space_inertia();
+            // the explicit inverse the constraint rows use (a Cholesky inverse, the LU's
+            // as fallback) is M's inverse: M M^-1 = I to 1e-12
+            let identity = m_sim * w.joint_space_inverse_inertia();
+            let off = (identity - nalgebra::SMatrix::<f64, 9, 9>::identity()).amax();
+            assert!(
+                off < 1e-12,
+                "{model:?} posture {k}: |M M^-1 - I| = {off:.1e}"
+            );
+            worst_inverse = worst_inverse.max(off);
             // the posture rapier has now (the step moved it by a hair)
             let (q9, _) = w.coordinates();
             let q: [f64; 7] = std::array::from_fn(|j| q9[j]);
@@ -172,7 +182,7 @@ fn simulator_mass_matrix_equals_inverse_dynamics() {
             }
         }
         println!(
-            "{model:?}: rapier's M(q) vs RNEA over 6 postures: largest difference {worst:.1e} of the largest entry"
+            "{model:?}: rapier's M(q) vs RNEA over 6 postures: largest difference {worst:.1e} of the largest entry; |M M^-1 - I| up to {worst_inverse:.1e}"
         );
     }
 }
