@@ -12,7 +12,6 @@
 //! - [`Arm`]: the arm with the gripper mounted and the grasp frame, ready for kinematics.
 //!
 //! Every error names the file and, where it applies, the element.
-#![deny(unsafe_code)]
 
 pub mod robot;
 

@@ -4,38 +4,12 @@
 //! own allocations do not pass through it (each cdylib has its own allocator), only the
 //! master's and the importer's. Needs `scripts/build-fmus.sh`.
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use orchestrator::run;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: forwards to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: the caller's contract is System's.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: as above.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: as above.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: fmi2::CountingAllocator = fmi2::CountingAllocator::new();
 
 /// Allocations by the host between simulated times 0.5 s and 2 s of the default scenario
 /// (the approach phase), and the steps taken in between: with the scenario's stepping (fixed
@@ -62,13 +36,13 @@ fn allocations_in_the_approach(adaptive: bool) -> (u64, u64) {
     let mut steps = 0u64;
     run::execute(&job, Some(2.5), None, &[], |t| {
         if t >= from && at_from.is_none() {
-            at_from = Some(ALLOCATIONS.load(Ordering::Relaxed));
+            at_from = Some(GLOBAL.allocations());
         }
         if at_from.is_some() && at_to.is_none() {
             steps += 1;
         }
         if t >= to && at_to.is_none() {
-            at_to = Some(ALLOCATIONS.load(Ordering::Relaxed));
+            at_to = Some(GLOBAL.allocations());
         }
     })
     .unwrap();

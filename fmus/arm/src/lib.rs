@@ -3,7 +3,6 @@
 //! ([`world`]), the free rock of the `rock_only` scene ([`rock`]) and the FMI adapter
 //! ([`fmu`]). The URDFs and `scene.toml` come from the FMU's `resources/` folder (a copy of
 //! `models/data`).
-#![deny(unsafe_code)]
 
 pub mod fmu;
 pub mod rock;

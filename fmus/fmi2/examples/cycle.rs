@@ -4,6 +4,11 @@
 //!
 //! `cargo run --release --features import --example cycle -- target/fmu/water.fmu 1000`
 
+// loading the FMU's library a second time is `unsafe` (this crate's examples may; nothing
+// else may)
+#![allow(unsafe_code)]
+#![deny(clippy::undocumented_unsafe_blocks)]
+
 use std::sync::OnceLock;
 
 use fmi2::import::Fmu;

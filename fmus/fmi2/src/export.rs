@@ -689,7 +689,9 @@ pub unsafe fn instantiate<M: Model>(
     let result = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: strings from the host, NUL-terminated or null.
         let name = unsafe { c_str(instance_name) };
+        // SAFETY: as above, the host's GUID: NUL-terminated or null (`c_str` takes null).
         let guid = unsafe { c_str(guid) };
+        // SAFETY: as above, the host's resource location: NUL-terminated or null.
         let uri = unsafe { c_str(resource_location) };
         let logger = Logger {
             callback: cb.logger,
@@ -804,6 +806,8 @@ pub unsafe fn set_debug_logging<M: Model>(
     n: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `categories` holds `n` strings, each NUL-terminated or null
+    // (`c_slice` and `c_str` take null).
     unsafe {
         with_instance::<M>(c, "fmi2SetDebugLogging", allowed::ALIVE, |inst| {
             let cats = c_slice(categories, n, "categories")?;
@@ -841,6 +845,7 @@ pub unsafe fn setup_experiment<M: Model>(
     stop_defined: fmi2Boolean,
     stop: fmi2Real,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s).
     unsafe {
         with_instance::<M>(c, "fmi2SetupExperiment", allowed::SETUP, |inst| {
             if !start.is_finite() {
@@ -864,6 +869,7 @@ pub unsafe fn setup_experiment<M: Model>(
 /// # Safety
 /// See [`with_instance`].
 pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s).
     unsafe {
         with_instance::<M>(
             c,
@@ -881,6 +887,7 @@ pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Statu
 /// # Safety
 /// See [`with_instance`].
 pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s).
     unsafe {
         with_instance::<M>(
             c,
@@ -906,6 +913,7 @@ pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status
 /// # Safety
 /// See [`with_instance`].
 pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s).
     unsafe {
         with_instance::<M>(c, "fmi2Terminate", allowed::TERMINATE, |inst| {
             inst.mode = Terminated;
@@ -917,6 +925,7 @@ pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
 /// # Safety
 /// See [`with_instance`].
 pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s).
     unsafe {
         with_instance::<M>(c, "fmi2Reset", allowed::ALIVE, |inst| {
             let model = M::instantiate(&inst.ctx)
@@ -942,6 +951,8 @@ macro_rules! getter {
             n: usize,
             out: *mut $c_ty,
         ) -> fmi2Status {
+            // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `vr` and `out` hold `n` elements (the contract; `c_slice`
+            // and `c_slice_mut` refuse null unless `n` is 0).
             unsafe {
                 with_instance::<M>(c, $c_name, allowed::GET, |inst| {
                     let vrs = c_slice(vr, n, "vr")?;
@@ -972,6 +983,8 @@ macro_rules! setter {
             n: usize,
             value: *const $c_ty,
         ) -> fmi2Status {
+            // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `vr` and `value` hold `n` elements (the contract; `c_slice`
+            // refuses null unless `n` is 0).
             unsafe {
                 with_instance::<M>(c, $c_name, allowed::SET, |inst| {
                     let vrs = c_slice(vr, n, "vr")?;
@@ -1065,6 +1078,7 @@ pub unsafe fn get_string<M: Model>(
     n: usize,
     out: *mut fmi2String,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `vr` and `value` hold `n` elements (`c_slice` refuses null).
     unsafe {
         with_instance::<M>(c, "fmi2GetString", allowed::GET, |inst| {
             let vrs = c_slice(vr, n, "vr")?;
@@ -1093,6 +1107,7 @@ pub unsafe fn do_step<M: Model>(
     h: fmi2Real,
     _no_set_prior: fmi2Boolean,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s).
     unsafe {
         with_instance::<M>(c, "fmi2DoStep", allowed::DO_STEP, |inst| {
             if !(h.is_finite() && h > 0.0) {
@@ -1150,6 +1165,8 @@ pub unsafe fn do_step<M: Model>(
 /// # Safety
 /// See [`with_instance`]; `state` valid.
 pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `state` is checked for null, and a non-null `*state` is a state
+    // this FMU handed out (the contract; its tag refuses others on a best-effort basis).
     unsafe {
         with_instance::<M>(c, "fmi2GetFMUstate", allowed::GET_STATE, |inst| {
             if state.is_null() {
@@ -1177,12 +1194,15 @@ unsafe fn state_ref<'a, M: Model>(state: fmi2FMUstate) -> Result<&'a StateBox<M>
     if p.is_null() || unsafe { (*p).magic } != state_tag::<M>() {
         return refuse("FMUstate is NULL or not a state of this FMU");
     }
+    // SAFETY: non-null and tagged as a `StateBox<M>` (checked above); the host keeps it alive
+    // until fmi2FreeFMUstate (the contract).
     Ok(unsafe { &*p })
 }
 
 /// # Safety
 /// See [`with_instance`] and [`state_ref`].
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `state` is null or one of its states ([`state_ref`] checks).
     unsafe {
         with_instance::<M>(c, "fmi2SetFMUstate", allowed::GET_STATE, |inst| {
             let s = state_ref::<M>(state)?;
@@ -1195,6 +1215,8 @@ pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> 
 /// # Safety
 /// See [`with_instance`] and [`state_ref`].
 pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `state` is checked for null, `*state` is null or one of its
+    // states ([`state_ref`] checks).
     unsafe {
         with_instance::<M>(c, "fmi2FreeFMUstate", allowed::ALIVE, |_inst| {
             if state.is_null() || (*state).is_null() {
@@ -1230,6 +1252,8 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
     state: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `state` per [`state_ref`]; `size` is checked for null and
+    // writable (the contract).
     unsafe {
         with_instance::<M>(c, "fmi2SerializedFMUstateSize", allowed::ALIVE, |inst| {
             let s = state_ref::<M>(state)?;
@@ -1252,6 +1276,8 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     buf: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `state` per [`state_ref`]; `buf` holds `size` bytes and only
+    // the state's length, checked to fit, is written.
     unsafe {
         with_instance::<M>(c, "fmi2SerializeFMUstate", allowed::ALIVE, |inst| {
             let s = state_ref::<M>(state)?;
@@ -1281,6 +1307,8 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
     size: usize,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `bytes` holds `size` bytes; `state` is checked for null and
+    // writable (the contract).
     unsafe {
         with_instance::<M>(c, "fmi2DeSerializeFMUstate", allowed::ALIVE, |inst| {
             let data = c_slice(bytes as *const u8, size, "serializedState")?;
@@ -1348,6 +1376,7 @@ pub unsafe fn unsupported<M: Model>(
     function: &'static str,
     why: &str,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s).
     unsafe { with_instance::<M>(c, function, allowed::ALIVE, |_| refuse(why.to_string())) }
 }
 
@@ -1358,6 +1387,7 @@ pub unsafe fn get_status<M: Model>(
     kind: fmi2StatusKind,
     value: *mut fmi2Status,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `value` is checked for null and writable (the contract).
     unsafe {
         with_instance::<M>(c, "fmi2GetStatus", allowed::STATUS, |_| {
             let _ = value;
@@ -1378,6 +1408,7 @@ pub unsafe fn get_real_status<M: Model>(
     kind: fmi2StatusKind,
     value: *mut fmi2Real,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `value` is checked for null and writable (the contract).
     unsafe {
         with_instance::<M>(c, "fmi2GetRealStatus", allowed::STATUS, |inst| {
             if value.is_null() {
@@ -1401,6 +1432,7 @@ pub unsafe fn get_boolean_status<M: Model>(
     kind: fmi2StatusKind,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
+    // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s); `value` is checked for null and writable (the contract).
     unsafe {
         with_instance::<M>(c, "fmi2GetBooleanStatus", allowed::STATUS, |_| {
             if value.is_null() {
@@ -1767,6 +1799,10 @@ macro_rules! export_fmu {
 }
 
 #[cfg(test)]
+// The tests call the glue's `unsafe fn`s with instances they created and freed themselves and
+// with stack values of the stated lengths, which is each call's whole contract; a comment on
+// each of the forty-odd calls would only repeat that.
+#[allow(clippy::undocumented_unsafe_blocks)]
 mod tests {
     //! The call-sequence state machine, driven through the generic entry points with a tiny
     //! counter model (no dlopen needed; the importer tests cover the C boundary).

@@ -7,11 +7,17 @@
 //!   functions of a Co-Simulation FMU, enforcing the FMI 2.0 call sequence.
 //! - [`description`]: `modelDescription.xml` as serde types, written and read.
 //! - [`uri`]: `fmuResourceLocation` parsing.
+//! - [`counting`]: a counting global allocator for allocation tests.
 //! - `import` (feature `import`): open an `.fmu`, load its library, and drive it through a
 //!   safe [`import::Instance`].
 //!
-//! All `unsafe` code and all C types of the project live in this crate.
+//! All `unsafe` code and all C types of the project live in this crate: the workspace denies
+//! `unsafe_code` everywhere else, and here every `unsafe` block states why it is sound (a
+//! `SAFETY:` comment, which clippy's `undocumented_unsafe_blocks` checks).
+#![allow(unsafe_code)]
+#![deny(clippy::undocumented_unsafe_blocks)]
 
+pub mod counting;
 pub mod description;
 pub mod export;
 pub mod ffi;
@@ -20,6 +26,7 @@ pub mod import;
 pub mod model;
 pub mod uri;
 
+pub use counting::CountingAllocator;
 pub use description::ModelDescription;
 
 /// The FNV-1a offset basis (64 bits): where [`fnv1a`] starts.

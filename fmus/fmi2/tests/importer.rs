@@ -1,6 +1,9 @@
 //! The importer against FMUs built by `scripts/build-fmus.sh` (the test script builds them
 //! first): loading, the C boundary, independence of instances, state round trips, refusals.
 #![cfg(feature = "import")]
+// the raw C API is called directly in places (this crate's tests may; nothing else may)
+#![allow(unsafe_code)]
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use std::path::PathBuf;
 

@@ -11,7 +11,6 @@
 //! - [`machine`]: the state machine that drives the arm through the pick and the throw;
 //! - [`fmu`]: `planner.fmu` (the signal contract of docs/design.md);
 //! - [`double`]: a perfect kinematic arm to test the machine without physics.
-#![deny(unsafe_code)]
 
 pub mod bspline;
 pub mod diffik;

@@ -12,7 +12,6 @@
 //! Outputs are a pure function of the committed state and the current inputs, so they can be
 //! read any number of times; `step(t, h)` commits the skip/sink bookkeeping for the inputs at
 //! `t`.
-#![deny(unsafe_code)]
 
 pub mod fmu;
 pub mod geometry;

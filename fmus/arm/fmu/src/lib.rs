@@ -2,6 +2,5 @@
 //! [`arm::fmu::ArmFmu`]. A separate crate so that the model crate stays a plain Rust library:
 //! two FMU crates linked into one program (a test, the orchestrator) would otherwise both
 //! export the same `fmi2*` symbols.
-#![deny(unsafe_code)]
 
 fmi2::export_fmu!(arm::fmu::ArmFmu);

@@ -4,7 +4,6 @@
 //! importers and master algorithms are checked. `fail_at` makes it return fmi2Error from a
 //! given time on, to test how a master reports an FMU that fails mid-run. Exported through the same glue as the product
 //! FMUs; it keeps no global state (tests run several instances in one process).
-#![deny(unsafe_code)]
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};

@@ -13,7 +13,6 @@
 //! order B after A and iterate the initial values. Each step is exact for inputs held over
 //! the step (the matrix exponential of the augmented linear system), so a co-simulation's
 //! error is the coupling error alone, against the monolithic closed form.
-#![deny(unsafe_code)]
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};

@@ -2,7 +2,6 @@
 //! `t`), output `y(t)` by linear interpolation, held constant outside the table, plus an
 //! `offset` parameter. It exists to exercise resource loading: it refuses to instantiate, with
 //! a logged reason, when the resource folder or the table is missing or malformed.
-#![deny(unsafe_code)]
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};
