@@ -9,6 +9,12 @@ FixedStepMaster, the weakly coupled co-simulation system, at the systems' 1 ms s
 it OMSimulator refuses the system); annotations are free-form in SSP 1.0, so the files stay
 valid against the standard's schema (systems/schema/, tests/test_ssp_tools.py)."""
 import pathlib
+import sys
+
+# --check: write nothing; fail (exit 1, naming the files) when a checked-in SSD differs from
+# what this script writes (tests/test_ssp_tools.py runs it)
+CHECK = "--check" in sys.argv[1:]
+STALE = []
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -91,8 +97,13 @@ def write_system(name, components, links, doc):
     lines.append('  </ssd:DefaultExperiment>')
     lines.append('</ssd:SystemStructureDescription>')
     out = ROOT / "systems" / name / "SystemStructure.ssd"
+    text = "\n".join(lines) + "\n"
+    if CHECK:
+        if not out.is_file() or out.read_text() != text:
+            STALE.append(str(out))
+        return
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
+    out.write_text(text)
     print(f"{out}: {len(components)} components, {len(links)} connections")
 
 
@@ -106,3 +117,6 @@ write_system("rockskip", ["arm", "water", "planner"], links,
 launch = [l for l in links if {l[0], l[2]} == {"arm", "water"}]
 write_system("launcher", ["arm", "water"], launch,
              "launcher-style throws: the arm FMU's rock_only scene and the water.")
+
+if STALE:
+    sys.exit("out of date (run scripts/gen-rockskip-ssd.py): " + ", ".join(STALE))

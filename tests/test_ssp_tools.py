@@ -82,6 +82,30 @@ def test_the_ssds_are_valid_ssp_1_0():
         assert not schema.validate(bad)
 
 
+def test_the_checked_in_ssds_are_what_the_generator_writes(tmp_path):
+    """systems/*/SystemStructure.ssd against scripts/gen-rockskip-ssd.py's output (the
+    connections themselves are checked against the FMUs' variable tables in
+    orchestrator/tests/contract.rs); and the check does fail on a changed copy."""
+    gen = ROOT / "scripts" / "gen-rockskip-ssd.py"
+    r = subprocess.run(["python3", str(gen), "--check"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    # a copy of the tree with one connector renamed in the rock-skipping SSD
+    (tmp_path / "scripts").mkdir()
+    (tmp_path / "scripts" / gen.name).write_text(gen.read_text())
+    for name in ["rockskip", "launcher"]:
+        (tmp_path / "systems" / name).mkdir(parents=True)
+        text = (ROOT / "systems" / name / "SystemStructure.ssd").read_text()
+        if name == "rockskip":
+            assert 'name="rock.f_ext[1]"' in text
+            text = text.replace('name="rock.f_ext[1]"', 'name="rock.force[1]"', 1)
+        (tmp_path / "systems" / name / "SystemStructure.ssd").write_text(text)
+    r = subprocess.run(["python3", str(tmp_path / "scripts" / gen.name), "--check"],
+                       capture_output=True, text=True)
+    assert r.returncode == 1
+    assert "systems/rockskip/SystemStructure.ssd" in r.stderr
+    assert "launcher" not in r.stderr, r.stderr
+
+
 def test_the_ssds_carry_omsimulators_annotation_with_the_systems_step():
     for label, doc in ssds():
         master = doc.find("ssd:System/ssd:Annotations/ssc:Annotation[@type='org.openmodelica']"

@@ -250,96 +250,13 @@ impl System {
             connections: Vec::new(),
             by_name,
         };
-        let mut connected_inputs: HashMap<(usize, u32), String> = HashMap::new();
-        for c in &spec.connections {
-            let what = format!(
-                "connection {}.{} -> {}.{}",
-                c.from.0, c.from.1, c.to.0, c.to.1
-            );
-            let from = sys
-                .variable(&c.from.0, &c.from.1)
-                .map_err(|e| SystemError::Spec(format!("{what}: {e}")))?;
-            let to = sys
-                .variable(&c.to.0, &c.to.1)
-                .map_err(|e| SystemError::Spec(format!("{what}: {e}")))?;
-            let causality = |r: &VarRef| {
-                let md = sys.components[r.component].description();
-                md.model_variables
-                    .variables
-                    .iter()
-                    .find(|v| v.value_reference == r.vr && VarType::of(v) == r.ty)
-                    .map(|v| v.causality().to_string())
-                    .unwrap_or_default()
-            };
-            let (cf, ct) = (causality(&from), causality(&to));
-            if cf != "output" {
-                return Err(SystemError::Spec(format!(
-                    "{what}: `{}` is {} `{cf}`, not an output (connections go from an output to an input)",
-                    from.name,
-                    if cf.starts_with(['a', 'e', 'i', 'o', 'u']) {
-                        "an"
-                    } else {
-                        "a"
-                    }
-                )));
-            }
-            if ct != "input" {
-                return Err(SystemError::Spec(format!(
-                    "{what}: `{}` is {} `{ct}`, not an input (connections go from an output to an input)",
-                    to.name,
-                    if ct.starts_with(['a', 'e', 'i', 'o', 'u']) {
-                        "an"
-                    } else {
-                        "a"
-                    }
-                )));
-            }
-            if from.ty != to.ty {
-                return Err(SystemError::Spec(format!(
-                    "{what}: type mismatch, `{}` is {} and `{}` is {}",
-                    from.name,
-                    from.ty.name(),
-                    to.name,
-                    to.ty.name()
-                )));
-            }
-            let (mut scale, mut offset) = (1.0, 0.0);
-            if let (Some(uf), Some(ut)) = (&from.unit, &to.unit)
-                && uf != ut
-            {
-                let mf = sys.components[from.component].description();
-                let mt = sys.components[to.component].description();
-                match (si(mf, uf), si(mt, ut)) {
-                    (Some((ef, ff, of)), Some((et, ft, ot))) if ef == et => {
-                        // si = ff * x + of = ft * y + ot
-                        scale = ff / ft;
-                        offset = (of - ot) / ft;
-                    }
-                    (Some(_), Some(_)) => {
-                        return Err(SystemError::Spec(format!(
-                            "{what}: incompatible units `{uf}` and `{ut}`"
-                        )));
-                    }
-                    _ => {
-                        return Err(SystemError::Spec(format!(
-                            "{what}: units `{uf}` and `{ut}` differ and one is not defined in its model description"
-                        )));
-                    }
-                }
-            }
-            if let Some(prev) = connected_inputs.insert((to.component, to.vr), what.clone()) {
-                return Err(SystemError::Spec(format!(
-                    "{what}: `{}` is already driven by the {prev}",
-                    to.name
-                )));
-            }
-            sys.connections.push(Connection {
-                from,
-                to,
-                scale,
-                offset,
-            });
-        }
+        let descriptions: Vec<(&str, &ModelDescription)> = sys
+            .components
+            .iter()
+            .map(|c| (c.name.as_str(), c.description()))
+            .collect();
+        let connections = check_connections(spec, &descriptions)?;
+        sys.connections = connections;
         Ok(sys)
     }
 
@@ -358,20 +275,7 @@ impl System {
     /// A variable by component and variable name.
     pub fn variable(&self, component: &str, variable: &str) -> Result<VarRef, String> {
         let ci = self.component(component)?;
-        let md = self.components[ci].description();
-        let v = md.variable(variable).ok_or_else(|| {
-            format!(
-                "component `{component}` ({}) has no variable `{variable}`",
-                md.model_name
-            )
-        })?;
-        Ok(VarRef {
-            component: ci,
-            vr: v.value_reference,
-            ty: VarType::of(v),
-            name: format!("{component}.{variable}"),
-            unit: v.unit(md).map(str::to_string),
-        })
+        var_ref(ci, component, self.components[ci].description(), variable)
     }
 
     /// A variable from `component.variable` (the component name is the part before the
@@ -607,6 +511,148 @@ impl System {
                 .into(),
         ))
     }
+}
+
+/// The system's connections checked against its components' model descriptions: the signal
+/// contract between FMUs. Every connection must join an existing output to an existing input
+/// of the same type, in compatible units (their scale and offset are returned), and no input
+/// may be driven twice. `components` are (name, description) in the order the returned
+/// [`VarRef`]s index. [`System::load`] runs this on the loaded FMUs; it needs no binary, so a
+/// system description can also be checked against the FMUs' variable tables alone
+/// (`orchestrator/tests/contract.rs` does, for the project's SSDs).
+pub fn check_connections(
+    spec: &SystemSpec,
+    components: &[(&str, &ModelDescription)],
+) -> Result<Vec<Connection>, SystemError> {
+    let mut connections = Vec::new();
+    let mut connected_inputs: HashMap<(usize, u32), String> = HashMap::new();
+    for c in &spec.connections {
+        let what = format!(
+            "connection {}.{} -> {}.{}",
+            c.from.0, c.from.1, c.to.0, c.to.1
+        );
+        let from = variable_of(components, &c.from.0, &c.from.1)
+            .map_err(|e| SystemError::Spec(format!("{what}: {e}")))?;
+        let to = variable_of(components, &c.to.0, &c.to.1)
+            .map_err(|e| SystemError::Spec(format!("{what}: {e}")))?;
+        let causality = |r: &VarRef| {
+            let md = components[r.component].1;
+            md.model_variables
+                .variables
+                .iter()
+                .find(|v| v.value_reference == r.vr && VarType::of(v) == r.ty)
+                .map(|v| v.causality().to_string())
+                .unwrap_or_default()
+        };
+        let (cf, ct) = (causality(&from), causality(&to));
+        if cf != "output" {
+            return Err(SystemError::Spec(format!(
+                "{what}: `{}` is {} `{cf}`, not an output (connections go from an output to an input)",
+                from.name,
+                if cf.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                    "an"
+                } else {
+                    "a"
+                }
+            )));
+        }
+        if ct != "input" {
+            return Err(SystemError::Spec(format!(
+                "{what}: `{}` is {} `{ct}`, not an input (connections go from an output to an input)",
+                to.name,
+                if ct.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                    "an"
+                } else {
+                    "a"
+                }
+            )));
+        }
+        if from.ty != to.ty {
+            return Err(SystemError::Spec(format!(
+                "{what}: type mismatch, `{}` is {} and `{}` is {}",
+                from.name,
+                from.ty.name(),
+                to.name,
+                to.ty.name()
+            )));
+        }
+        let (mut scale, mut offset) = (1.0, 0.0);
+        if let (Some(uf), Some(ut)) = (&from.unit, &to.unit)
+            && uf != ut
+        {
+            let mf = components[from.component].1;
+            let mt = components[to.component].1;
+            match (si(mf, uf), si(mt, ut)) {
+                (Some((ef, ff, of)), Some((et, ft, ot))) if ef == et => {
+                    // si = ff * x + of = ft * y + ot
+                    scale = ff / ft;
+                    offset = (of - ot) / ft;
+                }
+                (Some(_), Some(_)) => {
+                    return Err(SystemError::Spec(format!(
+                        "{what}: incompatible units `{uf}` and `{ut}`"
+                    )));
+                }
+                _ => {
+                    return Err(SystemError::Spec(format!(
+                        "{what}: units `{uf}` and `{ut}` differ and one is not defined in its model description"
+                    )));
+                }
+            }
+        }
+        if let Some(prev) = connected_inputs.insert((to.component, to.vr), what.clone()) {
+            return Err(SystemError::Spec(format!(
+                "{what}: `{}` is already driven by the {prev}",
+                to.name
+            )));
+        }
+        connections.push(Connection {
+            from,
+            to,
+            scale,
+            offset,
+        });
+    }
+    Ok(connections)
+}
+
+/// A variable of one of `components` by component and variable name.
+fn variable_of(
+    components: &[(&str, &ModelDescription)],
+    component: &str,
+    variable: &str,
+) -> Result<VarRef, String> {
+    let Some(ci) = components.iter().position(|(n, _)| *n == component) else {
+        let mut names: Vec<&str> = components.iter().map(|(n, _)| *n).collect();
+        names.sort_unstable();
+        return Err(format!(
+            "no component `{component}` (the system has {})",
+            names.join(", ")
+        ));
+    };
+    var_ref(ci, component, components[ci].1, variable)
+}
+
+/// `variable` of component `ci` (named `component`, described by `md`).
+fn var_ref(
+    ci: usize,
+    component: &str,
+    md: &ModelDescription,
+    variable: &str,
+) -> Result<VarRef, String> {
+    let v = md.variable(variable).ok_or_else(|| {
+        format!(
+            "component `{component}` ({}) has no variable `{variable}`",
+            md.model_name
+        )
+    })?;
+    Ok(VarRef {
+        component: ci,
+        vr: v.value_reference,
+        ty: VarType::of(v),
+        name: format!("{component}.{variable}"),
+        unit: v.unit(md).map(str::to_string),
+    })
 }
 
 /// The integer of an enumeration item by name, for an Integer-typed enumeration variable.
