@@ -52,25 +52,29 @@ pub fn water_values(p: &Params) -> Vec<(String, Value)> {
         ),
         (
             "water.force_point".into(),
-            Value::Integer(if p.point == ForcePoint::Centroid {
-                2
-            } else {
-                1
-            }),
+            // enumerations by item name (the water FMU's `ForcePoint` and `WaterModel`)
+            Value::String(
+                if p.point == ForcePoint::Centroid {
+                    "centroid"
+                } else {
+                    "com"
+                }
+                .into(),
+            ),
         ),
     ];
     match p.model {
         WaterModel::Seed { c_d, damping } => {
-            v.push(("water.model".into(), Value::Integer(1)));
+            v.push(("water.model".into(), Value::String("seed".into())));
             v.push(("water.C_D".into(), Value::Real(c_d)));
             v.push(("water.D".into(), Value::Real(damping)));
         }
         WaterModel::Nagahiro { c_d } => {
-            v.push(("water.model".into(), Value::Integer(2)));
+            v.push(("water.model".into(), Value::String("nagahiro".into())));
             v.push(("water.nagahiro.C_D".into(), Value::Real(c_d)));
         }
         WaterModel::Rosellini { c_l, c_f } => {
-            v.push(("water.model".into(), Value::Integer(3)));
+            v.push(("water.model".into(), Value::String("rosellini".into())));
             v.push(("water.rosellini.C_L".into(), Value::Real(c_l)));
             v.push(("water.rosellini.C_f".into(), Value::Real(c_f)));
         }
@@ -81,7 +85,7 @@ pub fn water_values(p: &Params) -> Vec<(String, Value)> {
 /// Every value the launcher system needs for `throw` (rock, launch, water).
 pub fn launcher_values(throw: &Throw) -> Vec<(String, Value)> {
     let mut v = vec![
-        ("arm.scene".to_string(), Value::Integer(2)),
+        ("arm.scene".to_string(), Value::String("rock_only".into())),
         ("arm.rock.mass".into(), Value::Real(throw.mass)),
         (
             "arm.rock.radius".into(),

@@ -152,10 +152,14 @@ pub fn scene(sys: &System) -> Json {
             .ok()
             .and_then(|v| sys.get_f64(&v).ok())
     };
-    let robot = param("arm.robot").map(|r| models::ArmModel::from_enumeration(r as i32).name());
+    let item = |name: &str| {
+        sys.variable_path(name)
+            .ok()
+            .and_then(|v| sys.get_enumeration(&v).ok())
+    };
     json!({
-        "robot": robot,
-        "full": param("arm.scene").is_none_or(|s| s == 1.0),
+        "robot": item("arm.robot"),
+        "full": item("arm.scene").is_none_or(|s| s == "full"),
         "rock_radius_m": param("arm.rock.radius"),
         "rock_thickness_m": param("arm.rock.thickness"),
         "table_height_m": param("arm.table.height"),

@@ -65,7 +65,10 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
             .ok()
             .and_then(|v| sys.get_f64(&v).ok())
     };
-    let robot = param("planner.robot").map(|r| models::ArmModel::from_enumeration(r as i32).name());
+    let robot = sys
+        .variable_path("planner.robot")
+        .ok()
+        .and_then(|v| sys.get_enumeration(&v).ok());
     let limits = param("planner.limits").map(|x| x > 0.5);
     let attack_deg = param("planner.release.attack").map(f64::to_degrees);
     let mut j = serde_json::json!({

@@ -287,6 +287,22 @@ impl System {
         self.variable(c, v)
     }
 
+    /// The item name of an enumeration variable's current value.
+    pub fn get_enumeration(&self, var: &VarRef) -> Result<String, String> {
+        let md = self.components[var.component].description();
+        let items = enumeration_items(md, var.vr)
+            .ok_or_else(|| format!("`{}` is not an enumeration", var.name))?;
+        let x = self.components[var.component]
+            .instance
+            .get_integer(&[var.vr])
+            .map_err(|e| format!("`{}`: {e}", var.name))?[0];
+        items
+            .iter()
+            .find(|i| i.value == x)
+            .map(|i| i.name.clone())
+            .ok_or_else(|| format!("`{}` = {x} is not an item of its enumeration", var.name))
+    }
+
     /// Sets one value (a parameter or a start value), converting integers to reals and
     /// checking the type.
     pub fn set_value(&self, var: &VarRef, value: &Value) -> Result<(), String> {
@@ -657,6 +673,17 @@ fn var_ref(
 
 /// The integer of an enumeration item by name, for an Integer-typed enumeration variable.
 fn enumeration_item(md: &ModelDescription, vr: u32, item: &str) -> Option<i32> {
+    enumeration_items(md, vr)?
+        .iter()
+        .find(|i| i.name == item)
+        .map(|i| i.value)
+}
+
+/// The items of the enumeration type of variable `vr` (`None`: not an enumeration).
+fn enumeration_items(
+    md: &ModelDescription,
+    vr: u32,
+) -> Option<&[fmi2::description::EnumerationItem]> {
     let v = md
         .model_variables
         .variables
@@ -674,6 +701,5 @@ fn enumeration_item(md: &ModelDescription, vr: u32, item: &str) -> Option<i32> {
     let fmi2::description::SimpleTypeKind::Enumeration(en) = &ty.kind else {
         return None;
     };
-    let items = &en.items;
-    items.iter().find(|i| i.name == item).map(|i| i.value)
+    Some(&en.items)
 }

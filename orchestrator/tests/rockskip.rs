@@ -24,6 +24,10 @@ fn the_default_throw_skips_with_the_limits_enforced() {
     }
     assert_eq!(s["status"], "ok");
     assert_eq!(s["limits_enforced"], true);
+    // enumerations read back by item name (`System::get_enumeration`)
+    assert_eq!(s["robot"], "iiwa7");
+    assert_eq!(s["scene"]["robot"], "iiwa7");
+    assert_eq!(s["scene"]["full"], true);
     let phases: Vec<&str> = s["rockskip"]["phase_timeline"]
         .as_array()
         .unwrap()
@@ -72,4 +76,34 @@ fn the_default_throw_skips_with_the_limits_enforced() {
             assert!(std::fs::metadata(dir.path().join(&n)).unwrap().len() > 1000);
         }
     }
+}
+
+/// Enumerations set and read by item name: the launcher system's arm in its rock-only scene,
+/// the water's model; a Real is not an enumeration.
+#[test]
+fn enumerations_are_set_and_read_by_item_name() {
+    use orchestrator::ssp::{self, Value};
+    use orchestrator::system::System;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let loaded = ssp::load(&root.join("target/ssp/launcher.ssp")).unwrap();
+    let sys = System::load(&loaded.spec).unwrap();
+    sys.enter_initialization(&loaded.spec, &[], 0.0, Some(1.0))
+        .unwrap();
+    let scene = sys.variable_path("arm.scene").unwrap();
+    let model = sys.variable_path("water.model").unwrap();
+    assert_eq!(sys.get_enumeration(&scene).unwrap(), "full");
+    assert_eq!(sys.get_enumeration(&model).unwrap(), "seed");
+    sys.set_value(&scene, &Value::String("rock_only".into()))
+        .unwrap();
+    sys.set_value(&model, &Value::String("rosellini".into()))
+        .unwrap();
+    assert_eq!(sys.get_enumeration(&scene).unwrap(), "rock_only");
+    assert_eq!(sys.get_enumeration(&model).unwrap(), "rosellini");
+    let err = sys
+        .set_value(&model, &Value::String("bogus".into()))
+        .unwrap_err();
+    assert!(err.contains("water.model"), "{err}");
+    let real = sys.variable_path("water.rho").unwrap();
+    let err = sys.get_enumeration(&real).unwrap_err();
+    assert!(err.contains("not an enumeration"), "{err}");
 }
