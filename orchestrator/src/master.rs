@@ -213,31 +213,55 @@ struct Plan {
 /// Where a row's values come from: per component the Real value references and their
 /// columns (one fmi2GetReal each), and the other variables one by one.
 struct Columns {
+    /// Per component, the recorded Reals' value references and columns (one fmi2GetReal per
+    /// component and row), and the same for Integers and Booleans (one call each).
     vr: Vec<Vec<u32>>,
     col: Vec<Vec<usize>>,
+    int_vr: Vec<Vec<u32>>,
+    int_col: Vec<Vec<usize>>,
+    bool_vr: Vec<Vec<u32>>,
+    bool_col: Vec<Vec<usize>>,
+    /// Strings (recorded as NaN).
     other: Vec<(usize, VarRef)>,
     width: usize,
 }
 
 impl Columns {
     fn new(n_components: usize, vars: &[VarRef]) -> Columns {
+        fn per<T: Clone>(n: usize) -> Vec<Vec<T>> {
+            vec![Vec::new(); n]
+        }
+        let n = n_components;
         let mut c = Columns {
-            vr: vec![Vec::new(); n_components],
-            col: vec![Vec::new(); n_components],
+            vr: per(n),
+            col: per(n),
+            int_vr: per(n),
+            int_col: per(n),
+            bool_vr: per(n),
+            bool_col: per(n),
             other: Vec::new(),
             width: vars.len(),
         };
         for (col, v) in vars.iter().enumerate() {
-            if v.ty == VarType::Real {
-                c.vr[v.component].push(v.vr);
-                c.col[v.component].push(col);
-            } else {
-                c.other.push((col, v.clone()));
-            }
+            let (vrs, cols) = match v.ty {
+                VarType::Real => (&mut c.vr, &mut c.col),
+                VarType::Integer => (&mut c.int_vr, &mut c.int_col),
+                VarType::Boolean => (&mut c.bool_vr, &mut c.bool_col),
+                VarType::String => {
+                    c.other.push((col, v.clone()));
+                    continue;
+                }
+            };
+            vrs[v.component].push(v.vr);
+            cols[v.component].push(col);
         }
         c
     }
 }
+
+/// Values fetched through a stack buffer of this many at a time (Integers and Booleans of one
+/// component in a recorded row: no allocation).
+const CHUNK: usize = 32;
 
 fn plan(sys: &System, record: &[VarRef]) -> Plan {
     let n = sys.components.len();
@@ -671,6 +695,30 @@ fn read_row(
             .map_err(|e| fail(c, e.to_string()))?;
         for (k, &col) in cols.col[c].iter().enumerate() {
             rows[base + col] = buf[k];
+        }
+    }
+    for (c, vrs) in cols.int_vr.iter().enumerate() {
+        for (vrs, at) in vrs.chunks(CHUNK).zip(cols.int_col[c].chunks(CHUNK)) {
+            let mut x = [0i32; CHUNK];
+            sys.components[c]
+                .instance
+                .get_integer_into(vrs, &mut x[..vrs.len()])
+                .map_err(|e| fail(c, e.to_string()))?;
+            for (k, &col) in at.iter().enumerate() {
+                rows[base + col] = f64::from(x[k]);
+            }
+        }
+    }
+    for (c, vrs) in cols.bool_vr.iter().enumerate() {
+        for (vrs, at) in vrs.chunks(CHUNK).zip(cols.bool_col[c].chunks(CHUNK)) {
+            let mut x = [false; CHUNK];
+            sys.components[c]
+                .instance
+                .get_boolean_into(vrs, &mut x[..vrs.len()])
+                .map_err(|e| fail(c, e.to_string()))?;
+            for (k, &col) in at.iter().enumerate() {
+                rows[base + col] = if x[k] { 1.0 } else { 0.0 };
+            }
         }
     }
     for (col, v) in &cols.other {

@@ -95,6 +95,35 @@ pub mod allowed {
 
 const MAGIC: u64 = 0x534b_4950_464d_5532; // "SKIPFMU2"
 
+/// An FMI variable type as the get/set functions name it (an Enumeration is an Integer).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ty {
+    Real,
+    Integer,
+    Boolean,
+    String,
+}
+
+impl Ty {
+    fn of(kind: &Kind) -> Ty {
+        match kind {
+            Kind::Real { .. } => Ty::Real,
+            Kind::Integer { .. } | Kind::Enumeration { .. } => Ty::Integer,
+            Kind::Boolean { .. } => Ty::Boolean,
+            Kind::String { .. } => Ty::String,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Ty::Real => "Real",
+            Ty::Integer => "Integer",
+            Ty::Boolean => "Boolean",
+            Ty::String => "String",
+        }
+    }
+}
+
 /// The tag every live instance of model `M` carries in its first word: derived from the
 /// model's type (its `TypeId`, which differs between models and between builds of different
 /// crate versions) and the instance's size, so that one FMU's instance handed to another
@@ -102,7 +131,9 @@ const MAGIC: u64 = 0x534b_4950_464d_5532; // "SKIPFMU2"
 /// instance's tag).
 fn tag<M: Model>() -> u64 {
     use std::hash::{Hash, Hasher};
-    /// FNV-1a over what TypeId feeds it (no allocation, a few nanoseconds).
+    /// FNV-1a over what TypeId feeds it, a word at a time (no allocation; every FMI call
+    /// checks its instance's tag, and the byte-wise loop over TypeId's 16 bytes was 9 % of
+    /// a run of water.fmu).
     struct Fnv(u64);
     impl Hasher for Fnv {
         fn finish(&self) -> u64 {
@@ -110,6 +141,17 @@ fn tag<M: Model>() -> u64 {
         }
         fn write(&mut self, bytes: &[u8]) {
             self.0 = crate::fnv1a(self.0, bytes);
+        }
+        fn write_u64(&mut self, x: u64) {
+            const PRIME: u64 = 0x0000_0100_0000_01b3;
+            self.0 = (self.0 ^ x).wrapping_mul(PRIME);
+        }
+        fn write_u128(&mut self, x: u128) {
+            self.write_u64(x as u64);
+            self.write_u64((x >> 64) as u64);
+        }
+        fn write_usize(&mut self, x: usize) {
+            self.write_u64(x as u64);
         }
     }
     let mut h = Fnv(MAGIC);
@@ -290,6 +332,9 @@ pub struct Instance<M: Model> {
     outputs_stale: bool,
     /// Backing store of the pointers the last fmi2GetString returned.
     strings: Vec<CString>,
+    /// Each value reference's type (`None`: no variable), compact, for the getters' check of
+    /// every value (the variables themselves are large and spread over memory).
+    types: Vec<Option<Ty>>,
 }
 
 #[derive(Clone, Serialize, Deserialize)]
@@ -360,32 +405,38 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
-    fn variable(&self, vr: u32, ty: &str) -> Result<&crate::model::Variable, Refusal> {
+    /// That `vr` is a variable of type `ty` (what a getter needs; [`Self::variable`] says why
+    /// not).
+    fn check_type(&self, vr: u32, ty: Ty) -> Result<(), Refusal> {
+        match self.types.get(vr as usize) {
+            Some(Some(t)) if *t == ty => Ok(()),
+            _ => self.variable(vr, ty).map(drop),
+        }
+    }
+
+    fn variable(&self, vr: u32, ty: Ty) -> Result<&crate::model::Variable, Refusal> {
         let Some(v) = self.info.by_vr(vr) else {
             return refuse(format!("unknown value reference {vr}"));
         };
-        let actual = match v.kind {
-            Kind::Enumeration { .. } => "Integer",
-            ref k => k.type_name(),
-        };
-        if actual != ty {
+        if Ty::of(&v.kind) != ty {
             return refuse(format!(
-                "value reference {vr} (`{}`) is a {}, not a {ty}",
+                "value reference {vr} (`{}`) is a {}, not a {}",
                 v.name,
-                v.kind.type_name()
+                v.kind.type_name(),
+                ty.name()
             ));
         }
         Ok(v)
     }
 
     /// Checks a value for a variable before it is stored.
-    fn check_value(&self, vr: u32, ty: &str, value: &Value) -> Result<(), Refusal> {
+    fn check_value(&self, vr: u32, ty: Ty, value: &Value) -> Result<(), Refusal> {
         let v = self.variable(vr, ty)?;
         v.settable_in(self.mode).or_else(refuse)?;
         check_range(&self.info, v, value)
     }
 
-    fn get_values(&mut self, ty: &str, vrs: &[u32]) -> Result<Vec<Value>, Refusal> {
+    fn get_values(&mut self, ty: Ty, vrs: &[u32]) -> Result<Vec<Value>, Refusal> {
         self.refresh_outputs()?;
         vrs.iter()
             .map(|vr| {
@@ -743,6 +794,16 @@ pub unsafe fn instantiate<M: Model>(
             Err(e) => return fail(e),
         };
         let values = info.start_values();
+        let n_vr = info
+            .variables
+            .iter()
+            .map(|v| v.vr as usize + 1)
+            .max()
+            .unwrap_or(0);
+        let mut types = vec![None; n_vr];
+        for v in &info.variables {
+            types[v.vr as usize] = Some(Ty::of(&v.kind));
+        }
         let inst = Box::new(Instance {
             magic: tag::<M>(),
             logger,
@@ -755,6 +816,7 @@ pub unsafe fn instantiate<M: Model>(
             values,
             outputs_stale: true,
             strings: Vec::new(),
+            types,
         });
         Box::into_raw(inst) as fmi2Component
     }));
@@ -942,7 +1004,7 @@ pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
 }
 
 macro_rules! getter {
-    ($fn_name:ident, $c_name:literal, $ty:literal, $c_ty:ty, $variant:ident, $conv:expr) => {
+    ($fn_name:ident, $c_name:literal, $ty:expr, $c_ty:ty, $variant:ident, $conv:expr) => {
         /// # Safety
         /// See [`with_instance`]; arrays valid for `n` elements.
         pub unsafe fn $fn_name<M: Model>(
@@ -960,7 +1022,7 @@ macro_rules! getter {
                     // straight from the store into the host's array: no allocation per call
                     inst.refresh_outputs()?;
                     for (o, vr) in out.iter_mut().zip(vrs) {
-                        inst.variable(*vr, $ty)?;
+                        inst.check_type(*vr, $ty)?;
                         let Value::$variant(x) = inst.values.get(*vr) else {
                             return refuse("internal: stored value has the wrong type");
                         };
@@ -974,7 +1036,7 @@ macro_rules! getter {
 }
 
 macro_rules! setter {
-    ($fn_name:ident, $c_name:literal, $ty:literal, $c_ty:ty, $conv:expr) => {
+    ($fn_name:ident, $c_name:literal, $ty:expr, $c_ty:ty, $conv:expr) => {
         /// # Safety
         /// See [`with_instance`]; arrays valid for `n` elements.
         pub unsafe fn $fn_name<M: Model>(
@@ -1005,11 +1067,18 @@ macro_rules! setter {
     };
 }
 
-getter!(get_real, "fmi2GetReal", "Real", fmi2Real, Real, |x: f64| x);
+getter!(
+    get_real,
+    "fmi2GetReal",
+    Ty::Real,
+    fmi2Real,
+    Real,
+    |x: f64| x
+);
 getter!(
     get_integer,
     "fmi2GetInteger",
-    "Integer",
+    Ty::Integer,
     fmi2Integer,
     Integer,
     |x: i32| x
@@ -1017,12 +1086,12 @@ getter!(
 getter!(
     get_boolean,
     "fmi2GetBoolean",
-    "Boolean",
+    Ty::Boolean,
     fmi2Boolean,
     Boolean,
     |x: bool| { if x { fmi2True } else { fmi2False } }
 );
-setter!(set_real, "fmi2SetReal", "Real", fmi2Real, |x: f64| Ok::<
+setter!(set_real, "fmi2SetReal", Ty::Real, fmi2Real, |x: f64| Ok::<
     _,
     Refusal,
 >(
@@ -1031,14 +1100,14 @@ setter!(set_real, "fmi2SetReal", "Real", fmi2Real, |x: f64| Ok::<
 setter!(
     set_integer,
     "fmi2SetInteger",
-    "Integer",
+    Ty::Integer,
     fmi2Integer,
     |x: i32| { Ok::<_, Refusal>(Value::Integer(x)) }
 );
 setter!(
     set_boolean,
     "fmi2SetBoolean",
-    "Boolean",
+    Ty::Boolean,
     fmi2Boolean,
     |x: i32| {
         match x {
@@ -1053,7 +1122,7 @@ setter!(
 setter!(
     set_string,
     "fmi2SetString",
-    "String",
+    Ty::String,
     fmi2String,
     |s: fmi2String| {
         if s.is_null() {
@@ -1083,7 +1152,7 @@ pub unsafe fn get_string<M: Model>(
         with_instance::<M>(c, "fmi2GetString", allowed::GET, |inst| {
             let vrs = c_slice(vr, n, "vr")?;
             let out = c_slice_mut(out, n, "value")?;
-            let values = inst.get_values("String", vrs)?;
+            let values = inst.get_values(Ty::String, vrs)?;
             inst.strings = values
                 .into_iter()
                 .map(|v| match v {
