@@ -107,3 +107,70 @@ fn enumerations_are_set_and_read_by_item_name() {
     let err = sys.get_enumeration(&real).unwrap_err();
     assert!(err.contains("not an enumeration"), "{err}");
 }
+
+/// A quantity of the whole system, named without a component, is set in every FMU that has
+/// it; a component's own disagreeing setting and a name no FMU has are refused.
+#[test]
+fn shared_quantities_fan_out_to_every_fmu_that_has_them() {
+    use orchestrator::run::fan_out;
+    use orchestrator::ssp::{self, Value};
+    use orchestrator::system::System;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let loaded = ssp::load(&root.join("target/ssp/launcher.ssp")).unwrap();
+    let sys = System::load(&loaded.spec).unwrap();
+    let v = |pairs: &[(&str, f64)]| -> Vec<(String, Value)> {
+        pairs
+            .iter()
+            .map(|(n, x)| (n.to_string(), Value::Real(*x)))
+            .collect()
+    };
+    let mut got = fan_out(
+        &sys,
+        &v(&[
+            ("rock.radius", 0.03),
+            ("arm.rock.p0[3]", 0.2),
+            ("rock.mass", 0.05),
+            ("rock.radius", 0.035), // the last shared setting wins
+            ("water.rock.radius", 0.035),
+        ]),
+    )
+    .unwrap();
+    got.sort_by(|a, b| a.0.cmp(&b.0));
+    let names: Vec<&str> = got.iter().map(|(n, _)| n.as_str()).collect();
+    // the mass only in the arm (the water has none), the radius in both
+    assert_eq!(
+        names,
+        [
+            "arm.rock.mass",
+            "arm.rock.p0[3]",
+            "arm.rock.radius",
+            "water.rock.radius",
+            "water.rock.radius"
+        ]
+    );
+    assert!(
+        got.iter()
+            .filter(|(n, _)| n.ends_with("rock.radius"))
+            .all(|(_, x)| *x == Value::Real(0.035))
+    );
+    let err = fan_out(
+        &sys,
+        &v(&[("rock.radius", 0.035), ("water.rock.radius", 0.04)]),
+    )
+    .unwrap_err();
+    assert!(
+        err.contains("`water.rock.radius` = 0.04 disagrees with the shared `rock.radius` = 0.035"),
+        "{err}"
+    );
+    let err = fan_out(&sys, &v(&[("rock.colour", 1.0)])).unwrap_err();
+    assert!(err.contains("`rock.colour`: no component has"), "{err}");
+    // an integer and a real of the same number agree
+    let ok = fan_out(
+        &sys,
+        &[
+            ("rock.radius".into(), Value::Real(2.0)),
+            ("arm.rock.radius".into(), Value::Integer(2)),
+        ],
+    );
+    assert!(ok.is_ok(), "{ok:?}");
+}
