@@ -145,14 +145,14 @@ def main():
                     "horizontally, no spin), skips:", ""]
             speeds = sorted({float(r["launch.speed"]) for r in sl})
             body = []
-            for a in sorted({float(r["launch.attack"]) for r in sl}):
+            for a in sorted({float(r["launch.attack_deg"]) for r in sl}):
                 for h in sorted({float(r["launch.height"]) for r in sl}):
                     cells = []
                     for v in speeds:
                         m = [r for r in sl if float(r["launch.speed"]) == v and
-                             float(r["launch.height"]) == h and float(r["launch.attack"]) == a]
+                             float(r["launch.height"]) == h and float(r["launch.attack_deg"]) == a]
                         cells.append(m[0]["skips"] if m else "-")
-                    body.append([f"{math.degrees(a):.0f}", f"{h:.1f}"] + cells)
+                    body.append([f"{a:.0f}", f"{h:.1f}"] + cells)
             out += table(["attack (deg)", "height (m)"] + [f"{v:g} m/s" for v in speeds], body)
         for stem, cap in [("skips_vs_speed", "skips against speed"),
                           ("skips_vs_height", "skips against height")]:
@@ -200,7 +200,7 @@ def main():
         best = info.get("best", {})
         out += [f"{info.get('throws')} throws in {num(info.get('wall_s'), '{:.0f}')} s wall. "
                 f"Most skips: {best.get('skips')} at {best.get('launch.speed')} m/s, attack "
-                f"{deg(best.get('launch.attack'))} deg, model {best.get('water.model')}.", ""]
+                f"{num(best.get('launch.attack_deg'), '{:.1f}')} deg, model {best.get('water.model')}.", ""]
         lw = rows(RES / "sweep-launcher" / "sweep.csv")
         per_model = {}
         for r in lw:
@@ -209,7 +209,7 @@ def main():
             if m not in per_model or key > per_model[m][0]:
                 per_model[m] = (key, r)
         out += table(["water model", "most skips", "speed (m/s)", "attack (deg)", "distance (m)"],
-                     [[m, k[0], r["launch.speed"], deg(r["launch.attack"]), num(r["distance_m"])]
+                     [[m, k[0], r["launch.speed"], num(r["launch.attack_deg"], "{:.1f}"), num(r["distance_m"])]
                       for m, (k, r) in sorted(per_model.items())])
         for stem, cap in [("skips_vs_speed", "launcher: skips against speed"),
                           ("skips_heatmap", "launcher: speed x attack")]:

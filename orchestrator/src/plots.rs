@@ -456,7 +456,11 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
     let status = t.header.iter().position(|h| h == "status");
     let ok = |r: usize| status.is_none_or(|s| t.rows[r][s] == "ok");
     let speed = first_column(t, &["planner.release.speed", "launch.speed"]);
-    let attack = first_column(t, &["planner.release.attack", "launch.attack"]);
+    // the planner's attack in radians (an FMU parameter), the launcher's in degrees
+    let attack = first_column(t, &["planner.release.attack"]).or_else(|| {
+        first_column(t, &["launch.attack_deg"])
+            .map(|(n, a)| (n, a.into_iter().map(|x| x.map(f64::to_radians)).collect()))
+    });
     let height = first_column(t, &["planner.release.height", "launch.height"]);
     let mut files = Vec::new();
     let degrees = |a: f64| format!("attack {:.1} deg", a.to_degrees());

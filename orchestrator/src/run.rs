@@ -125,6 +125,9 @@ pub struct Scenario {
     /// Parameter and start values, `"component.variable" = value`.
     #[serde(default)]
     pub parameters: toml::Table,
+    /// A launcher throw in physical terms (speed, angles in degrees, spin, height), turned into
+    /// the arm FMU's rock initial state (`arm.rock.p0`, `quat0`, `v0`, `w0`) by the loader.
+    pub launch: Option<crate::sweep::LaunchSpec>,
 }
 
 /// One name or a list of names.
@@ -212,6 +215,24 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
                 k.clone(),
                 toml_value(k, v).map_err(|e| format!("{}: {e}", file.display()))?,
             ));
+        }
+        if let Some(l) = &sc.launch {
+            if let Some(k) = sc.parameters.keys().find(|k| {
+                [
+                    "arm.rock.p0[",
+                    "arm.rock.quat0[",
+                    "arm.rock.v0[",
+                    "arm.rock.w0[",
+                ]
+                .iter()
+                .any(|p| k.starts_with(p))
+            }) {
+                return Err(format!(
+                    "{}: `{k}` and [launch] both set the rock's initial state: keep one",
+                    file.display()
+                ));
+            }
+            overrides.extend(l.launch().parameters());
         }
         let p = file.parent().unwrap_or(Path::new(".")).join(&sc.system);
         scenario = Some(sc);
@@ -860,6 +881,7 @@ mod tests {
             values: values.clone(),
             steps: rows,
             rejected: 0,
+            discarded: 0,
             smallest_step: 1e-3,
             largest_step: 1e-3,
             end: End::StopTime,

@@ -98,8 +98,8 @@ pub struct SweepSpec {
     pub throw_time: Option<f64>,
     /// More end conditions, on top of the scenario's.
     pub end_when: Option<OneOrMany>,
-    /// Base values of the launcher pseudo-factors (`launch.*`).
-    pub launch: Option<Launch>,
+    /// Base values of the launcher pseudo-factors (`launch.*`), over the scenario's launch.
+    pub launch: Option<LaunchSpec>,
     /// Factor name -> a list of levels, or `{ min, max, levels }`.
     pub factors: toml::Table,
     /// More fixed values on top of the scenario's.
@@ -128,12 +128,63 @@ pub struct Branch {
     pub go: toml::Table,
 }
 
+/// A launch as a person writes it (a `[launch]` table of a scenario or a sweep): speed (m/s),
+/// `angle_deg` below the horizontal, `attack_deg` (the face pitched back, leading edge up),
+/// `spin` about the face normal (rad/s), `height` of the centre above the water (m) and
+/// `heading_deg` from +x towards +y. Unset fields keep [`Launch::default`]'s.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchSpec {
+    pub speed: Option<f64>,
+    pub angle_deg: Option<f64>,
+    pub attack_deg: Option<f64>,
+    pub spin: Option<f64>,
+    pub height: Option<f64>,
+    pub heading_deg: Option<f64>,
+}
+
+impl LaunchSpec {
+    /// `self` with `over`'s fields where it sets them.
+    pub fn merged(&self, over: &LaunchSpec) -> LaunchSpec {
+        LaunchSpec {
+            speed: over.speed.or(self.speed),
+            angle_deg: over.angle_deg.or(self.angle_deg),
+            attack_deg: over.attack_deg.or(self.attack_deg),
+            spin: over.spin.or(self.spin),
+            height: over.height.or(self.height),
+            heading_deg: over.heading_deg.or(self.heading_deg),
+        }
+    }
+
+    /// The launch, in SI units.
+    pub fn launch(&self) -> Launch {
+        let d = Launch::default();
+        Launch {
+            speed: self.speed.unwrap_or(d.speed),
+            angle: self.angle_deg.map_or(d.angle, f64::to_radians),
+            attack: self.attack_deg.map_or(d.attack, f64::to_radians),
+            spin: self.spin.unwrap_or(d.spin),
+            height: self.height.unwrap_or(d.height),
+            heading: self.heading_deg.map_or(d.heading, f64::to_radians),
+        }
+    }
+}
+
+/// The launcher's factors, as sweep files name them (angles in degrees).
+pub const LAUNCH_FACTORS: [&str; 6] = [
+    "launch.speed",
+    "launch.angle_deg",
+    "launch.attack_deg",
+    "launch.spin",
+    "launch.height",
+    "launch.heading_deg",
+];
+
 /// A launcher throw (the arm FMU's `rock_only` scene): the rock's centre at `height` above
 /// the water, moving at `speed` along `heading` and `angle` below the horizontal, its face
 /// pitched `attack` (leading edge up) and spinning at `spin` about its axis. SI units (m,
-/// m/s, rad, rad/s).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// m/s, rad, rad/s); files write it as a [`LaunchSpec`].
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Launch {
     pub speed: f64,
     pub angle: f64,
@@ -157,18 +208,24 @@ impl Default for Launch {
 }
 
 impl Launch {
-    /// Sets the field of a `launch.*` name.
+    /// Sets the field of a `launch.*` factor (angles in degrees, as the files write them).
     fn set(&mut self, name: &str, x: f64) -> Result<(), String> {
         match name {
             "launch.speed" => self.speed = x,
-            "launch.angle" => self.angle = x,
-            "launch.attack" => self.attack = x,
+            "launch.angle_deg" => self.angle = x.to_radians(),
+            "launch.attack_deg" => self.attack = x.to_radians(),
             "launch.spin" => self.spin = x,
             "launch.height" => self.height = x,
-            "launch.heading" => self.heading = x,
+            "launch.heading_deg" => self.heading = x.to_radians(),
+            "launch.angle" | "launch.attack" | "launch.heading" => {
+                return Err(format!(
+                    "`{name}`: angles are written in degrees, as `{name}_deg`"
+                ));
+            }
             _ => {
                 return Err(format!(
-                    "`{name}`: the launcher's factors are launch.speed, launch.angle, launch.attack, launch.spin, launch.height, launch.heading"
+                    "`{name}`: the launcher's factors are {}",
+                    LAUNCH_FACTORS.join(", ")
                 ));
             }
         }
@@ -560,7 +617,13 @@ impl Sweep {
 
     /// The values of point `k`: the launcher's initial state or the factor values.
     fn point_values(&self, k: usize) -> Result<Vec<(String, Value)>, String> {
-        let mut launch = self.spec.launch.unwrap_or_default();
+        // the sweep's [launch] over the scenario's, over the defaults
+        let base = self.job.scenario.as_ref().and_then(|s| s.launch);
+        let mut spec = base.unwrap_or_default();
+        if let Some(l) = &self.spec.launch {
+            spec = spec.merged(l);
+        }
+        let mut launch = spec.launch();
         let mut uses_launch = self.spec.launch.is_some();
         let mut out = Vec::new();
         for (n, v) in self.names.iter().zip(&self.points[k]) {

@@ -94,18 +94,62 @@ fn the_fixed_step_error_is_first_order() {
     }
 }
 
-/// The launcher scenario's stored launch is the one its comment names.
+/// The launcher scenario's `[launch]` table (speed 4 m/s, 10 deg down, attack 20 deg, spin
+/// 60 rad/s, 0.1 m up) becomes the rock's initial state written out here in closed form: the
+/// face pitched by a rotation of 20 deg about -y, the velocity 10 deg below +x, the spin about
+/// the tilted face normal; and it is the launch the accuracy study uses.
 #[test]
 fn the_launcher_scenario_holds_its_launch() {
     let job = job();
-    let want = accuracy::launcher_launch();
-    for (name, value) in want.parameters() {
-        let got = job.overrides.iter().find(|(n, _)| *n == name).expect(&name);
-        let (orchestrator::ssp::Value::Real(a), orchestrator::ssp::Value::Real(b)) =
-            (&got.1, &value)
-        else {
-            panic!("{name}")
-        };
-        assert!((a - b).abs() < 1e-12, "{name}: {a} vs {b}");
+    let (a, d) = (20f64.to_radians(), 10f64.to_radians());
+    let want = [
+        ("arm.rock.p0[1]", 0.0),
+        ("arm.rock.p0[2]", 0.0),
+        ("arm.rock.p0[3]", 0.1),
+        ("arm.rock.quat0[1]", (a / 2.0).cos()),
+        ("arm.rock.quat0[2]", 0.0),
+        ("arm.rock.quat0[3]", -(a / 2.0).sin()),
+        ("arm.rock.quat0[4]", 0.0),
+        ("arm.rock.v0[1]", 4.0 * d.cos()),
+        ("arm.rock.v0[2]", 0.0),
+        ("arm.rock.v0[3]", -4.0 * d.sin()),
+        ("arm.rock.w0[1]", -60.0 * a.sin()),
+        ("arm.rock.w0[2]", 0.0),
+        ("arm.rock.w0[3]", 60.0 * a.cos()),
+    ];
+    let real = |set: &[(String, orchestrator::ssp::Value)], name: &str| {
+        match set.iter().rev().find(|(n, _)| n == name).map(|p| &p.1) {
+            Some(orchestrator::ssp::Value::Real(x)) => *x,
+            other => panic!("{name}: {other:?}"),
+        }
+    };
+    for (name, value) in want {
+        let got = real(&job.overrides, name);
+        assert!((got - value).abs() < 1e-12, "{name}: {got} vs {value}");
     }
+    let study = accuracy::launcher_launch().parameters();
+    for (name, _) in want {
+        assert!((real(&study, name) - real(&job.overrides, name)).abs() < 1e-12, "{name}");
+    }
+}
+
+/// A scenario that sets the rock's initial state both ways, or writes a launch angle in
+/// radians, is refused by name.
+#[test]
+fn a_launch_set_twice_or_in_radians_is_refused() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let text = std::fs::read_to_string(root.join("scenarios/launcher.toml"))
+        .unwrap()
+        .replace("../target/ssp", &root.join("target/ssp").display().to_string());
+    let dir = tempfile::tempdir().unwrap();
+    let refused = |text: String| {
+        let p = dir.path().join("s.toml");
+        std::fs::write(&p, text).unwrap();
+        run::job(&p, &[]).err().unwrap()
+    };
+    let twice = text.replace("[launch]", "\"arm.rock.v0[1]\" = 3.0\n[launch]");
+    let e = refused(twice);
+    assert!(e.contains("`arm.rock.v0[1]` and [launch]"), "{e}");
+    let e = refused(text.replace("angle_deg = 10.0", "angle = 0.17"));
+    assert!(e.contains("angle"), "{e}");
 }

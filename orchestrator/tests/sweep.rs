@@ -25,12 +25,12 @@ fn launcher_sweep() -> String {
 scenario = "{}"
 design = "grid"
 [launch]
-angle = 0.17453292519943295
+angle_deg = 10.0
 spin = 60.0
 height = 0.1
 [factors]
 "launch.speed" = [3.0, 5.0]
-"launch.attack" = [0.17453292519943295, 0.3490658503988659]
+"launch.attack_deg" = [10.0, 20.0]
 "water.model" = ["seed", "rosellini"]
 "#,
         root().join("scenarios/launcher.toml").display()
@@ -64,11 +64,11 @@ fn launcher_shards_merge_into_the_whole_sweep() {
     assert!(missing.is_empty());
     assert_eq!(without_wall(&merged), without_wall(&whole.table));
     let col = |name: &str| sweep::column(&whole.table, name).unwrap();
-    let (attack, skips) = (col("launch.attack"), col("skips"));
+    let (attack, skips) = (col("launch.attack_deg"), col("skips"));
     let (first_attack, speed) = (col("first_attack_angle_deg"), col("launch.speed"));
     for i in 0..8 {
         // no torque (force at the centre of mass): the face keeps its launch attitude
-        let a = attack[i].unwrap().to_degrees();
+        let a = attack[i].unwrap();
         assert!((first_attack[i].unwrap() - a).abs() < 0.5, "row {i}");
         assert!(skips[i].is_some());
     }
@@ -77,7 +77,7 @@ fn launcher_shards_merge_into_the_whole_sweep() {
         for j in 0..8 {
             let same_rest = (0..whole.table.header.len())
                 .filter(|&c| {
-                    ["launch.attack", "water.model"].contains(&whole.table.header[c].as_str())
+                    ["launch.attack_deg", "water.model"].contains(&whole.table.header[c].as_str())
                 })
                 .all(|c| whole.table.rows[i][c] == whole.table.rows[j][c]);
             if same_rest && speed[i] < speed[j] {
@@ -104,10 +104,19 @@ fn bad_sweeps_are_refused_by_name() {
     let (_d, file) = sweep_file("bad.toml", &text);
     let e = Sweep::load(&file, None).err().unwrap();
     assert!(e.contains("no_such"), "{e}");
-    let text = launcher_sweep().replace("\"launch.attack\"", "\"launch.pitch\"");
+    let text = launcher_sweep().replace("\"launch.attack_deg\"", "\"launch.pitch\"");
     let (_d, file) = sweep_file("bad.toml", &text);
     let e = Sweep::load(&file, None).err().unwrap();
     assert!(e.contains("launch.pitch"), "{e}");
+    // the radian names of earlier sweep files are refused with the degree name to use
+    let text = launcher_sweep().replace("\"launch.attack_deg\"", "\"launch.attack\"");
+    let (_d, file) = sweep_file("bad.toml", &text);
+    let e = Sweep::load(&file, None).err().unwrap();
+    assert!(e.contains("as `launch.attack_deg`"), "{e}");
+    let text = launcher_sweep().replace("angle_deg = 10.0", "angle = 0.17");
+    let (_d, file) = sweep_file("bad.toml", &text);
+    let e = Sweep::load(&file, None).err().unwrap();
+    assert!(e.contains("angle"), "{e}");
     let text = launcher_sweep().replace("design = \"grid\"", "design = \"random\"");
     let (_d, file) = sweep_file("bad.toml", &text);
     let e = Sweep::load(&file, None).err().unwrap();
@@ -200,7 +209,7 @@ fn the_papers_trend_holds_for_its_puck_and_water_model() {
     let (speed, height, attack, skips) = (
         sweep::column(t, "launch.speed").unwrap(),
         sweep::column(t, "launch.height").unwrap(),
-        sweep::column(t, "launch.attack").unwrap(),
+        sweep::column(t, "launch.attack_deg").unwrap(),
         sweep::column(t, "skips").unwrap(),
     );
     let at = |v: f64, h: f64, a: f64| {
@@ -209,7 +218,7 @@ fn the_papers_trend_holds_for_its_puck_and_water_model() {
             .and_then(|i| skips[i])
             .unwrap()
     };
-    let tilted = 0.3490658503988659;
+    let tilted = 20.0;
     let speeds = [9.9, 12.6, 14.4, 20.0, 25.0];
     let heights = [0.3, 0.5, 0.8];
     for h in heights {
