@@ -146,6 +146,8 @@ pub struct Record {
     pub values: Vec<f64>,
     pub steps: usize,
     pub rejected: usize,
+    /// Of the rejected steps, those an FMU discarded (fmi2Discard; adaptive stepping).
+    pub discarded: usize,
     pub smallest_step: f64,
     pub largest_step: f64,
     pub end: End,
@@ -525,7 +527,7 @@ impl Runner<'_> {
         }));
     }
 
-    fn step_component(&mut self, c: usize, t: f64, h: f64) -> Result<(), StepFailure> {
+    fn step_component(&mut self, c: usize, t: f64, h: f64) -> Result<Stepped, StepFailure> {
         let comp = &self.sys.components[c];
         let timeout = self.step_timeout;
         let step = || match timeout {
@@ -533,41 +535,43 @@ impl Runner<'_> {
             None => comp.instance.do_step(t, h),
         };
         match comp.timing.step(step) {
-            Ok(StepOutcome::Ok) => Ok(()),
+            Ok(StepOutcome::Ok) => Ok(Stepped::Done),
             Ok(StepOutcome::Discard) => {
-                let log: Vec<String> = self.sys.components[c]
+                let log: Vec<String> = comp
                     .instance
                     .take_log()
                     .iter()
                     .map(|r| r.to_string())
                     .collect();
-                Err(self.fail(
-                    t,
-                    c,
-                    format!(
+                Ok(Stepped::Discarded {
+                    component: c,
+                    message: format!(
                         "fmi2DoStep({t}, {h}) discarded the step: {}",
                         log.join("; ")
                     ),
-                ))
+                })
             }
             Err(e) => Err(self.fail(t, c, e.to_string())),
         }
     }
 
-    /// One communication step of every component.
+    /// One communication step of every component; stops at the first component that
+    /// discards the step (the others may have stepped: the caller rolls back or fails).
     fn step(
         &mut self,
         coupling: Coupling,
         order: &[usize],
         t: f64,
         h: f64,
-    ) -> Result<(), StepFailure> {
+    ) -> Result<Stepped, StepFailure> {
         match coupling {
             Coupling::GaussSeidel => {
                 for &c in order {
                     self.write_inputs(c, t)?;
                     self.copy_other(t, Some(c))?;
-                    self.step_component(c, t, h)?;
+                    if let d @ Stepped::Discarded { .. } = self.step_component(c, t, h)? {
+                        return Ok(d);
+                    }
                     self.read_outputs(c, t + h)?;
                 }
             }
@@ -577,15 +581,42 @@ impl Runner<'_> {
                 }
                 self.copy_other(t, None)?;
                 for &c in order {
-                    self.step_component(c, t, h)?;
+                    if let d @ Stepped::Discarded { .. } = self.step_component(c, t, h)? {
+                        return Ok(d);
+                    }
                 }
                 for &c in order {
                     self.read_outputs(c, t + h)?;
                 }
             }
         }
-        Ok(())
+        Ok(Stepped::Done)
     }
+
+    /// One communication step that must be taken: a discard is a failure (a fixed step
+    /// has no smaller step to retry with).
+    fn step_or_fail(
+        &mut self,
+        coupling: Coupling,
+        order: &[usize],
+        t: f64,
+        h: f64,
+    ) -> Result<(), StepFailure> {
+        match self.step(coupling, order, t, h)? {
+            Stepped::Done => Ok(()),
+            Stepped::Discarded { component, message } => Err(self.fail(t, component, message)),
+        }
+    }
+}
+
+/// How a communication step went when no call failed.
+enum Stepped {
+    Done,
+    /// A component returned fmi2Discard: the step was not taken.
+    Discarded {
+        component: usize,
+        message: String,
+    },
 }
 
 /// Every component's FMU state and the master's connection values at a step's start, to
@@ -771,6 +802,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         values: Vec::new(),
         steps: 0,
         rejected: 0,
+        discarded: 0,
         smallest_step: f64::INFINITY,
         largest_step: 0.0,
         end: End::StopTime,
@@ -790,88 +822,22 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         }
         rec.times.push(settings.start);
         r.record_row(&mut rec.values, width, settings.start)?;
-        let mut t = settings.start;
-        let eps = 1e-12 * settings.stop.abs().max(1.0);
-        let (mut h, adaptive) = match settings.stepping {
-            Stepping::Fixed { step } => (step, None),
-            Stepping::Adaptive {
-                initial,
-                min,
-                max,
-                rtol,
-                atol,
-            } => {
-                require_rollback(sys, t, "adaptive stepping", "use a fixed step")?;
-                (initial, Some((min, max, rtol, atol)))
+        match (settings.stepping, &settings.events) {
+            (Stepping::Fixed { step }, None) => {
+                run_fixed(&mut r, &mut rec, settings, &order, step, &mut progress)
             }
-        };
-        if let Some(ev) = &settings.events {
-            let Stepping::Fixed { step } = settings.stepping else {
-                return Err(StepFailure {
-                    time: t,
-                    component: sys.name.clone(),
-                    message: "event location works with a fixed step (step.mode = \"fixed\"); the adaptive step has its own refinement".into(),
-                });
-            };
-            return run_events(&mut r, &mut rec, settings, &order, ev, step, &mut progress);
+            (Stepping::Fixed { step }, Some(ev)) => {
+                run_events(&mut r, &mut rec, settings, &order, ev, step, &mut progress)
+            }
+            (adaptive @ Stepping::Adaptive { .. }, None) => {
+                run_adaptive(&mut r, &mut rec, settings, &order, adaptive, &mut progress)
+            }
+            (Stepping::Adaptive { .. }, Some(_)) => Err(StepFailure {
+                time: settings.start,
+                component: sys.name.clone(),
+                message: "event location works with a fixed step (step.mode = \"fixed\"); the adaptive step has its own refinement".into(),
+            }),
         }
-        let mut step_index: u64 = 0;
-        // adaptive stepping's buffers, reused from step to step
-        let mut before = Checkpoint::new(&r);
-        let (mut other_before, mut other_after) = (Vec::new(), Vec::new());
-        while t < settings.stop - eps {
-            let Some((hmin, hmax, rtol, atol)) = adaptive else {
-                // fixed: t_k = start + k h, without accumulating rounding
-                let t_next = (settings.start + (step_index + 1) as f64 * h).min(settings.stop);
-                let hk = t_next - t;
-                r.step(settings.coupling, &order, t, hk)?;
-                step_index += 1;
-                t = t_next;
-                accept(&mut r, &mut rec, width, t, hk)?;
-                progress(t);
-                if let Some(end) = end_condition(sys, settings, t)? {
-                    return Ok(end);
-                }
-                continue;
-            };
-            let hk = h.min(settings.stop - t);
-            before.save(&r, t)?;
-            r.other_values(&mut other_before);
-            r.step(settings.coupling, &order, t, hk)?;
-            let mut err = 0.0f64;
-            for (a, b) in before.slots.iter().zip(&r.slots) {
-                err = err.max((b - a).abs() / (atol + rtol * a.abs().max(b.abs())));
-            }
-            r.other_values(&mut other_after);
-            let event = other_before != other_after;
-            if event && hk > hmin * (1.0 + 1e-9) {
-                err = f64::INFINITY;
-            }
-            if err <= 1.0 || hk <= hmin * (1.0 + 1e-9) {
-                t += hk;
-                accept(&mut r, &mut rec, width, t, hk)?;
-                progress(t);
-                let grow = if err > 0.0 {
-                    (0.9 / err).clamp(0.25, 2.0)
-                } else {
-                    2.0
-                };
-                h = (hk * grow).clamp(hmin, hmax);
-                if let Some(end) = end_condition(sys, settings, t)? {
-                    return Ok(end);
-                }
-            } else {
-                rec.rejected += 1;
-                before.restore(&mut r, t, "rollback")?;
-                let shrink = if err.is_finite() {
-                    (0.9 / err).clamp(0.1, 0.5)
-                } else {
-                    0.25
-                };
-                h = (hk * shrink).max(hmin);
-            }
-        }
-        Ok(End::StopTime)
     })();
     rec.end = match result {
         Ok(e) => e,
@@ -883,6 +849,122 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
     rec.record_s = r.clock.record.get().as_secs_f64();
     rec.sampled = r.finish_sample();
     rec
+}
+
+/// Fixed stepping: `t_k = start + k h` (no accumulated rounding), the last step cut to the
+/// stop time; a discard fails the run (there is no smaller step to retry with).
+fn run_fixed(
+    r: &mut Runner<'_>,
+    rec: &mut Record,
+    settings: &Settings,
+    order: &[usize],
+    h: f64,
+    progress: &mut impl FnMut(f64),
+) -> Result<End, StepFailure> {
+    let eps = 1e-12 * settings.stop.abs().max(1.0);
+    let mut t = settings.start;
+    let mut k: u64 = 0;
+    while t < settings.stop - eps {
+        let t_next = (settings.start + (k + 1) as f64 * h).min(settings.stop);
+        let hk = t_next - t;
+        r.step_or_fail(settings.coupling, order, t, hk)?;
+        k += 1;
+        t = t_next;
+        if let Some(end) = accept(r, rec, settings, t, hk, progress)? {
+            return Ok(end);
+        }
+    }
+    Ok(End::StopTime)
+}
+
+/// Adaptive stepping: each step is tried from a checkpoint and the connected signals' change
+/// over it is the error estimate (`|b - a| / (atol + rtol max(|a|, |b|))`); a step whose
+/// error is above 1, whose discrete signals changed (an event: retried down to `min`), or
+/// that an FMU discarded (fmi2Discard) is rolled back and retried smaller. The step grows by
+/// at most 2 and shrinks by at most 10 per step; after a discard it stays below 0.9 times the
+/// discarded step for the rest of the run (an FMU's longest step, such as the product FMUs'
+/// `MAX_INTERNAL_STEPS`, is found in a few tries instead of every other step); a discard at
+/// `min` fails the run.
+fn run_adaptive(
+    r: &mut Runner<'_>,
+    rec: &mut Record,
+    settings: &Settings,
+    order: &[usize],
+    stepping: Stepping,
+    progress: &mut impl FnMut(f64),
+) -> Result<End, StepFailure> {
+    let Stepping::Adaptive {
+        initial,
+        min: hmin,
+        max: hmax,
+        rtol,
+        atol,
+    } = stepping
+    else {
+        unreachable!("run_adaptive is called with adaptive stepping");
+    };
+    let eps = 1e-12 * settings.stop.abs().max(1.0);
+    let mut t = settings.start;
+    require_rollback(r.sys, t, "adaptive stepping", "use a fixed step")?;
+    let at_min = |hk: f64| hk <= hmin * (1.0 + 1e-9);
+    let mut h = initial;
+    // the largest step to try: `max`, lowered by each discard
+    let mut h_cap = hmax;
+    // buffers reused from step to step
+    let mut before = Checkpoint::new(r);
+    let (mut other_before, mut other_after) = (Vec::new(), Vec::new());
+    while t < settings.stop - eps {
+        let hk = h.min(settings.stop - t);
+        before.save(r, t)?;
+        r.other_values(&mut other_before);
+        let err = match r.step(settings.coupling, order, t, hk)? {
+            Stepped::Discarded { component, message } => {
+                if at_min(hk) {
+                    return Err(r.fail(
+                        t,
+                        component,
+                        format!("{message} (at the smallest step, {hmin} s)"),
+                    ));
+                }
+                rec.discarded += 1;
+                h_cap = (0.9 * hk).max(hmin);
+                f64::INFINITY
+            }
+            Stepped::Done => {
+                let mut err = 0.0f64;
+                for (a, b) in before.slots.iter().zip(&r.slots) {
+                    err = err.max((b - a).abs() / (atol + rtol * a.abs().max(b.abs())));
+                }
+                r.other_values(&mut other_after);
+                if other_before != other_after && !at_min(hk) {
+                    err = f64::INFINITY;
+                }
+                err
+            }
+        };
+        if err <= 1.0 || at_min(hk) {
+            t += hk;
+            let grow = if err > 0.0 {
+                (0.9 / err).clamp(0.25, 2.0)
+            } else {
+                2.0
+            };
+            h = (hk * grow).clamp(hmin, h_cap);
+            if let Some(end) = accept(r, rec, settings, t, hk, progress)? {
+                return Ok(end);
+            }
+        } else {
+            rec.rejected += 1;
+            before.restore(r, t, "rollback")?;
+            let shrink = if err.is_finite() {
+                (0.9 / err).clamp(0.1, 0.5)
+            } else {
+                0.25
+            };
+            h = (hk * shrink).max(hmin);
+        }
+    }
+    Ok(End::StopTime)
 }
 
 /// The indicators' values now, into `out`.
@@ -982,7 +1064,7 @@ fn run_events(
         if saved {
             before.save(r, t)?;
         }
-        r.step(settings.coupling, order, t, h)?;
+        r.step_or_fail(settings.coupling, order, t, h)?;
         indicators(r, ev, t + h, &mut g_new)?;
         let mut h_acc = h;
         let first_change = |gn: &[f64]| (0..n).any(|k| changed(ev, k, g[k], gn[k]));
@@ -1008,7 +1090,7 @@ fn run_events(
                         s = secant.clamp(lo + margin, hi - margin);
                     }
                     before.restore(r, t, "event location: rollback")?;
-                    r.step(settings.coupling, order, t, s)?;
+                    r.step_or_fail(settings.coupling, order, t, s)?;
                     trials += 1;
                     indicators(r, ev, t + s, &mut g_trial)?;
                     if first_change(&g_trial) {
@@ -1031,7 +1113,7 @@ fn run_events(
                 }
                 if !at_hi {
                     before.restore(r, t, "event location: rollback")?;
-                    r.step(settings.coupling, order, t, hi)?;
+                    r.step_or_fail(settings.coupling, order, t, hi)?;
                     trials += 1;
                 }
                 indicators(r, ev, t + hi, &mut g_new)?;
@@ -1080,28 +1162,30 @@ fn run_events(
         if settings.stop - t <= eps {
             t = settings.stop;
         }
-        accept(r, rec, rec.names.len(), t, h_acc)?;
-        progress(t);
-        if let Some(end) = end_condition(sys, settings, t)? {
+        if let Some(end) = accept(r, rec, settings, t, h_acc, progress)? {
             return Ok(end);
         }
     }
     Ok(End::StopTime)
 }
 
-/// Books an accepted step of `h` ending at `t` and records the row.
+/// The one accept step of every stepping: books an accepted step of `h` ending at `t`,
+/// records the row, reports progress, and says whether an end condition holds now.
 fn accept(
     r: &mut Runner<'_>,
     rec: &mut Record,
-    width: usize,
+    settings: &Settings,
     t: f64,
     h: f64,
-) -> Result<(), StepFailure> {
+    progress: &mut impl FnMut(f64),
+) -> Result<Option<End>, StepFailure> {
     rec.steps += 1;
     rec.smallest_step = rec.smallest_step.min(h);
     rec.largest_step = rec.largest_step.max(h);
     rec.times.push(t);
-    r.record_row(&mut rec.values, width, t)
+    r.record_row(&mut rec.values, rec.names.len(), t)?;
+    progress(t);
+    end_condition(r.sys, settings, t)
 }
 
 fn end_condition(sys: &System, s: &Settings, t: f64) -> Result<Option<End>, StepFailure> {

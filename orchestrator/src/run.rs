@@ -675,6 +675,7 @@ fn summary(
         "sim_s": sim,
         "steps": rec.steps,
         "rejected_steps": rec.rejected,
+        "discarded_steps": rec.discarded,
         "events": if s.events.is_some() { serde_json::json!({
             "located": rec.events,
             "trial_steps": rec.event_trials,

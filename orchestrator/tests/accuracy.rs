@@ -117,11 +117,14 @@ fn the_launcher_scenario_holds_its_launch() {
         ("arm.rock.w0[2]", 0.0),
         ("arm.rock.w0[3]", 60.0 * a.cos()),
     ];
-    let real = |set: &[(String, orchestrator::ssp::Value)], name: &str| {
-        match set.iter().rev().find(|(n, _)| n == name).map(|p| &p.1) {
-            Some(orchestrator::ssp::Value::Real(x)) => *x,
-            other => panic!("{name}: {other:?}"),
-        }
+    let real = |set: &[(String, orchestrator::ssp::Value)], name: &str| match set
+        .iter()
+        .rev()
+        .find(|(n, _)| n == name)
+        .map(|p| &p.1)
+    {
+        Some(orchestrator::ssp::Value::Real(x)) => *x,
+        other => panic!("{name}: {other:?}"),
     };
     for (name, value) in want {
         let got = real(&job.overrides, name);
@@ -129,7 +132,10 @@ fn the_launcher_scenario_holds_its_launch() {
     }
     let study = accuracy::launcher_launch().parameters();
     for (name, _) in want {
-        assert!((real(&study, name) - real(&job.overrides, name)).abs() < 1e-12, "{name}");
+        assert!(
+            (real(&study, name) - real(&job.overrides, name)).abs() < 1e-12,
+            "{name}"
+        );
     }
 }
 
@@ -140,7 +146,10 @@ fn a_launch_set_twice_or_in_radians_is_refused() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let text = std::fs::read_to_string(root.join("scenarios/launcher.toml"))
         .unwrap()
-        .replace("../target/ssp", &root.join("target/ssp").display().to_string());
+        .replace(
+            "../target/ssp",
+            &root.join("target/ssp").display().to_string(),
+        );
     let dir = tempfile::tempdir().unwrap();
     let refused = |text: String| {
         let p = dir.path().join("s.toml");

@@ -468,6 +468,84 @@ fn an_fmu_failing_mid_run_keeps_the_record_and_says_who_when_and_what() {
     assert_eq!(summary["status"], "failed");
 }
 
+/// fmi2Discard in an adaptive run rolls the system back and retries with a smaller step: the
+/// Dahlquist FMU discards every step longer than 10 ms from t = 0.49 s on (`failure = 5`), and
+/// the run still reaches the stop time with x(t) = x0 e^(-k t) (its steps are exact for any
+/// step, u = 0), every step from then on at most 10 ms, and the step kept under the one
+/// discarded (a handful of discards, not one every other step). With the smallest step above 10 ms, or
+/// with a fixed step, the discard fails the run naming the FMU and the step.
+#[test]
+fn a_discarded_step_is_rolled_back_and_retried_smaller_in_an_adaptive_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = test_fmu("dahlquist");
+    let sc = |min: f64| {
+        let p = dir.path().join("discard.toml");
+        std::fs::write(
+            &p,
+            format!(
+                "system = {:?}\nstop_time = 1.0\noutputs = [\"dahlquist.x\"]\n\
+                 [parameters]\n\"dahlquist.fail_at\" = 0.49\n\"dahlquist.failure\" = 5\n\
+                 \"dahlquist.k\" = 2.0\n\
+                 [step]\nmode = \"adaptive\"\nsize = 0.05\nmin = {min}\nmax = 0.05\n\
+                 rtol = 1.0\natol = 1.0\n",
+                fmu.display().to_string()
+            ),
+        )
+        .unwrap();
+        p
+    };
+    let o = run_file(&sc(1e-4), &[], None, None).unwrap();
+    assert_eq!(o.record.end, End::StopTime);
+    let (t, x) = (&o.record.times, column(&o, "x"));
+    assert!((t[t.len() - 1] - 1.0).abs() < 1e-12);
+    for (t, x) in t.iter().zip(&x) {
+        assert!((x - (-2.0 * t).exp()).abs() < 1e-12, "x({t}) = {x}");
+    }
+    let late = t.windows(2).filter(|w| w[0] >= 0.49);
+    assert!(late.clone().all(|w| w[1] - w[0] <= 0.01 + 1e-12));
+    let discarded = o.record.discarded;
+    println!(
+        "{} steps, {} rejected ({discarded} discarded), largest after 0.5 s {:.4} s",
+        o.record.steps,
+        o.record.rejected,
+        late.map(|w| w[1] - w[0]).fold(0.0, f64::max)
+    );
+    // each discard caps the step at 0.9 times the discarded one: from 50 ms down to 10 ms in
+    // at most ln(0.2) / ln(0.9) + 1 = 17 discards (fewer as growth rarely lands on the cap)
+    assert!((1..=17).contains(&discarded), "{discarded}");
+    assert!(o.record.rejected >= discarded);
+    // the smallest step cannot go below 10 ms: the run fails at 0.5 s naming the FMU
+    let o = run_file(&sc(0.02), &[], None, None).unwrap();
+    let End::Failed(f) = &o.record.end else {
+        panic!("{:?}", o.record.end);
+    };
+    assert!(
+        f.contains("`dahlquist`") && f.contains("discarded the step"),
+        "{f}"
+    );
+    assert!(f.contains("at the smallest step"), "{f}");
+    assert!(
+        (o.record.end_time - 0.5).abs() < 1e-9,
+        "{}",
+        o.record.end_time
+    );
+    // a fixed step has no smaller step to retry with
+    let o = run_file(
+        &fmu,
+        &["dahlquist.fail_at=0.49", "dahlquist.failure=5"],
+        Some(1.0),
+        Some(0.05),
+    )
+    .unwrap();
+    let End::Failed(f) = &o.record.end else {
+        panic!("{:?}", o.record.end);
+    };
+    assert!(
+        f.contains("discarded the step") && f.contains("t = 0.5"),
+        "{f}"
+    );
+}
+
 /// The Dahlquist FMU misbehaving from t = 0.5 s as `failure` says, stepped at 0.1 ms to 1 s
 /// with a step timeout of 1 s: the run's end message and the number of recorded rows.
 fn misbehaving(failure: i32, system: &Path) -> (String, usize, f64) {

@@ -17,6 +17,9 @@ pub const VR_STEPS: u32 = 4;
 pub const VR_FAIL_AT: u32 = 5;
 pub const VR_FAILURE: u32 = 6;
 pub const VR_DXDT: u32 = 7;
+/// With `failure = 5`: the longest step fmi2DoStep takes from `fail_at` on (longer ones are
+/// discarded), for testing a master's rollback.
+pub const DISCARD_ABOVE: f64 = 0.01;
 
 fmi2::export_fmu!(crate::Dahlquist);
 
@@ -63,8 +66,8 @@ impl Model for Dahlquist {
             .doc("For testing masters: from this time on fmi2DoStep misbehaves as `failure` says (negative: never)");
         m.integer(VR_FAILURE, "failure", Parameter)
             .start(1)
-            .int_range(1, 4)
-            .doc("How fmi2DoStep misbehaves from fail_at on: 1 returns fmi2Error, 2 never returns (a hang), 3 panics (fmi2Fatal), 4 makes x NaN");
+            .int_range(1, 5)
+            .doc("How fmi2DoStep misbehaves from fail_at on: 1 returns fmi2Error, 2 never returns (a hang), 3 panics (fmi2Fatal), 4 makes x NaN, 5 discards (fmi2Discard) every step longer than DISCARD_ABOVE = 10 ms");
         m.real(VR_DXDT, "dxdt", Output, "1/s")
             .doc("The rate -k x + u (connectable to another Dahlquist FMU's input)");
         m.integer(VR_STEPS, "steps", Output)
@@ -115,6 +118,12 @@ impl Model for Dahlquist {
                     self.steps += 1;
                     return Ok(());
                 }
+                5 if h > DISCARD_ABOVE => {
+                    return Err(ModelError::Discard(format!(
+                        "a step of {h} s is longer than {DISCARD_ABOVE} s (failure = 5, from fail_at = {fail_at} s)"
+                    )));
+                }
+                5 => {}
                 _ => {
                     return Err(ModelError::Error(format!(
                         "failing at t = {t} s as asked (fail_at = {fail_at} s)"
