@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 target="${CARGO_TARGET_DIR:-target}"
 scripts/debian-packages.sh
 scripts/build-fmus.sh
-cargo build --release --quiet -p orchestrator
+cargo build --release --quiet -p skipsim
 for fmu in "$target"/fmu/*.fmu; do
     "$target/release/skipsim" check "$fmu"
 done

@@ -15,8 +15,8 @@ use base64::Engine;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde_json::{Value as Json, json};
 
-use crate::master::{Sampled, Sampling};
-use crate::system::System;
+use cosim::master::{Sampled, Sampling};
+use cosim::system::System;
 
 /// The track's file name in a results folder.
 pub const TRACK: &str = "replay.csv";
@@ -171,7 +171,7 @@ pub fn scene(sys: &System) -> Json {
 /// value at full precision).
 pub fn write_track(dir: &Path, track: &Sampled) -> Result<PathBuf, String> {
     let path = dir.join(TRACK);
-    crate::run::write_table(&path, &track.names, &track.times, &track.values)?;
+    cosim::record::write_table(&path, &track.names, &track.times, &track.values)?;
     Ok(path)
 }
 

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use orchestrator::run;
+use skipsim::run;
 
 #[test]
 fn the_default_throw_skips_with_the_limits_enforced() {
@@ -19,7 +19,7 @@ fn the_default_throw_skips_with_the_limits_enforced() {
     let job = run::job(&scenario, &[]).unwrap();
     let (_, out) = run::execute(&job, None, None, &[], |_| {}).unwrap();
     let s = &out.summary;
-    for l in orchestrator::report::lines(&s["rockskip"]) {
+    for l in skipsim::report::lines(&s["rockskip"]) {
         println!("{l}");
     }
     assert_eq!(s["status"], "ok");
@@ -82,8 +82,8 @@ fn the_default_throw_skips_with_the_limits_enforced() {
 /// the water's model; a Real is not an enumeration.
 #[test]
 fn enumerations_are_set_and_read_by_item_name() {
-    use orchestrator::ssp::{self, Value};
-    use orchestrator::system::System;
+    use cosim::ssp::{self, Value};
+    use cosim::system::System;
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let loaded = ssp::load(&root.join("target/ssp/launcher.ssp")).unwrap();
     let sys = System::load(&loaded.spec).unwrap();
@@ -112,9 +112,9 @@ fn enumerations_are_set_and_read_by_item_name() {
 /// it; a component's own disagreeing setting and a name no FMU has are refused.
 #[test]
 fn shared_quantities_fan_out_to_every_fmu_that_has_them() {
-    use orchestrator::run::fan_out;
-    use orchestrator::ssp::{self, Value};
-    use orchestrator::system::System;
+    use cosim::ssp::{self, Value};
+    use cosim::system::System;
+    use cosim::system::fan_out;
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let loaded = ssp::load(&root.join("target/ssp/launcher.ssp")).unwrap();
     let sys = System::load(&loaded.spec).unwrap();

@@ -7,9 +7,9 @@
 
 use std::path::{Path, PathBuf};
 
+use cosim::ssp;
+use cosim::system::check_connections;
 use fmi2::model::{Causality, ModelInfo};
-use orchestrator::ssp;
-use orchestrator::system::check_connections;
 
 fn ssd(system: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use orchestrator::run;
+use skipsim::run;
 
 #[global_allocator]
 static GLOBAL: fmi2::CountingAllocator = fmi2::CountingAllocator::new();

@@ -2,8 +2,8 @@
 //! record (the columns the default scenario records) and the planner's parameters: the phase
 //! timeline, planned and achieved release, skips, distance.
 
-use crate::master::Record;
-use crate::system::System;
+use cosim::master::Record;
+use cosim::system::System;
 
 fn col(rec: &Record, name: &str) -> Option<usize> {
     rec.names.iter().position(|n| n == name)

@@ -7,11 +7,11 @@
 
 use std::path::Path;
 
-use orchestrator::accuracy::{self, REFERENCE_STEP};
-use orchestrator::master::Stepping;
-use orchestrator::reference;
-use orchestrator::run;
-use orchestrator::sweep::Launch;
+use cosim::master::Stepping;
+use skipsim::accuracy::{self, REFERENCE_STEP};
+use skipsim::reference;
+use skipsim::run;
+use skipsim::sweep::Launch;
 
 fn launch(speed: f64, angle_deg: f64) -> Launch {
     Launch {
@@ -117,13 +117,13 @@ fn the_launcher_scenario_holds_its_launch() {
         ("arm.rock.w0[2]", 0.0),
         ("arm.rock.w0[3]", 60.0 * a.cos()),
     ];
-    let real = |set: &[(String, orchestrator::ssp::Value)], name: &str| match set
+    let real = |set: &[(String, cosim::ssp::Value)], name: &str| match set
         .iter()
         .rev()
         .find(|(n, _)| n == name)
         .map(|p| &p.1)
     {
-        Some(orchestrator::ssp::Value::Real(x)) => *x,
+        Some(cosim::ssp::Value::Real(x)) => *x,
         other => panic!("{name}: {other:?}"),
     };
     for (name, value) in want {

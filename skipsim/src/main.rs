@@ -30,15 +30,15 @@ enum Command {
         fmu: PathBuf,
     },
     /// Plan a throw without simulating; prints one JSON object.
-    Plan(orchestrator::plan::PlanArgs),
+    Plan(skipsim::plan::PlanArgs),
     /// Run an FMU, an SSP system or a scenario; writes DIR/results.csv and DIR/summary.json.
-    Run(orchestrator::run::RunArgs),
+    Run(skipsim::run::RunArgs),
     /// Run many throws of a scenario over a design (grid or random) in parallel, branching
     /// from a saved state at the load-up where the factors allow; writes sweep.csv, sweep.json
     /// and plots.
-    Sweep(orchestrator::sweep::SweepArgs),
+    Sweep(skipsim::sweep::SweepArgs),
     /// Join the sweep.csv tables of shards into one table with its plots.
-    Merge(orchestrator::sweep::MergeArgs),
+    Merge(skipsim::sweep::MergeArgs),
     /// (Re)build a run's 3-D replay, DIR/replay.html, from its DIR/replay.csv and
     /// DIR/summary.json (`skipsim run` writes all three).
     Replay {
@@ -48,23 +48,24 @@ enum Command {
     /// Launcher throws: the co-simulation against the monolithic RK4 reference over a grid
     /// of speeds and angles, and the convergence with the communication step (fixed and
     /// adaptive); writes CSV and plots.
-    Accuracy(orchestrator::accuracy::AccuracyArgs),
+    Accuracy(skipsim::accuracy::AccuracyArgs),
     /// Clanet et al.'s disc: the least speed that skips against the attack angle, per water
     /// model; writes CSV and a plot.
-    Clanet(orchestrator::accuracy::ClanetArgs),
+    Clanet(skipsim::accuracy::ClanetArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Info { fmu } => fmi2::import::Fmu::open(&fmu)
-            .map(|f| print!("{}", orchestrator::describe(&f.description))),
+        Command::Info { fmu } => {
+            fmi2::import::Fmu::open(&fmu).map(|f| print!("{}", cosim::describe(&f.description)))
+        }
         Command::Check { fmu } => {
             let system = fmu
                 .extension()
                 .is_some_and(|e| e.eq_ignore_ascii_case("ssp") || e.eq_ignore_ascii_case("ssd"));
             if system {
-                return match orchestrator::check_system(&fmu, 1e-3) {
+                return match skipsim::check_system(&fmu, 1e-3) {
                     Ok(r) => {
                         println!("{r}");
                         ExitCode::SUCCESS
@@ -75,22 +76,22 @@ fn main() -> ExitCode {
                     }
                 };
             }
-            orchestrator::check(&fmu).map(|r| println!("{r}"))
+            cosim::check(&fmu).map(|r| println!("{r}"))
         }
         Command::Run(args) => return run(&args),
         Command::Sweep(args) => return report(sweep(&args)),
         Command::Merge(args) => return report(merge(&args)),
         Command::Replay { dir } => {
-            return report(orchestrator::replay::build(&dir).map(|p| println!("{}", p.display())));
+            return report(skipsim::replay::build(&dir).map(|p| println!("{}", p.display())));
         }
         Command::Accuracy(args) => {
-            return report(study(|p| orchestrator::accuracy::accuracy(&args, p)));
+            return report(study(|p| skipsim::accuracy::accuracy(&args, p)));
         }
         Command::Clanet(args) => {
-            return report(study(|p| orchestrator::accuracy::clanet(&args, p)));
+            return report(study(|p| skipsim::accuracy::clanet(&args, p)));
         }
         Command::Plan(args) => {
-            return match orchestrator::plan::run(&args) {
+            return match skipsim::plan::run(&args) {
                 Ok(json) => {
                     println!("{json}");
                     ExitCode::SUCCESS
@@ -111,8 +112,8 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
-    use orchestrator::run;
+fn run(args: &skipsim::run::RunArgs) -> ExitCode {
+    use skipsim::run;
     let file = args.file.clone().unwrap_or_else(run::default_scenario);
     let mut job = match run::job(&file, &args.set) {
         Ok(j) => j,
@@ -206,7 +207,7 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
             println!("{line}")
         }
         if !args.quiet && s["rockskip"].is_object() {
-            for l in orchestrator::report::lines(&s["rockskip"]) {
+            for l in skipsim::report::lines(&s["rockskip"]) {
                 println!("  {l}");
             }
         }
@@ -218,8 +219,10 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
                 p.display()
             );
         }
-        if args.timing {
-            for l in run::timing_lines(&s["timing"]) {
+        if args.timing
+            && let Ok(t) = serde_json::from_value::<cosim::record::Timing>(s["timing"].clone())
+        {
+            for l in t.lines() {
                 println!("  {l}");
             }
         }
@@ -231,8 +234,8 @@ fn run(args: &orchestrator::run::RunArgs) -> ExitCode {
     }
 }
 
-fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
-    use orchestrator::sweep;
+fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
+    use skipsim::sweep;
     let shard = match &args.shard {
         Some(s) => sweep::parse_shard(s)?,
         None => (1, 1),
@@ -388,8 +391,8 @@ fn sweep(args: &orchestrator::sweep::SweepArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn merge(args: &orchestrator::sweep::MergeArgs) -> Result<(), String> {
-    use orchestrator::sweep;
+fn merge(args: &skipsim::sweep::MergeArgs) -> Result<(), String> {
+    use skipsim::sweep;
     let tables = args
         .tables
         .iter()

@@ -126,7 +126,7 @@ fn system_structure_descriptions_never_panic() {
     let file = dir.path().join("SystemStructure.ssd");
     fuzz("SystemStructure.ssd", &text, 2, |m| {
         std::fs::write(&file, m).unwrap();
-        orchestrator::ssp::read_ssd(&file)
+        cosim::ssp::read_ssd(&file)
             .map(drop)
             .map_err(|e| e.to_string())
     });
@@ -146,10 +146,10 @@ fn scenarios_never_panic() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("scenario.toml");
     std::fs::write(&file, &text).unwrap();
-    orchestrator::run::job(&file, &[]).expect("the original is a scenario");
+    skipsim::run::job(&file, &[]).expect("the original is a scenario");
     fuzz("scenario", &text, 3, |m| {
         std::fs::write(&file, m).unwrap();
-        orchestrator::run::job(&file, &[]).map(drop)
+        skipsim::run::job(&file, &[]).map(drop)
     });
 }
 
@@ -183,9 +183,9 @@ fn sweeps_never_panic() {
         );
     let file = dir.path().join("sweep.toml");
     std::fs::write(&file, &text).unwrap();
-    orchestrator::sweep::Sweep::load(&file, None).expect("the original is a sweep");
+    skipsim::sweep::Sweep::load(&file, None).expect("the original is a sweep");
     fuzz("sweep", &text, 4, |m| {
         std::fs::write(&file, m).unwrap();
-        orchestrator::sweep::Sweep::load(&file, None).map(drop)
+        skipsim::sweep::Sweep::load(&file, None).map(drop)
     });
 }

@@ -30,10 +30,10 @@ use clap::Args;
 use rand::{Rng, SeedableRng};
 use serde::Deserialize;
 
-use crate::master::{self, End, Settings};
 use crate::run::{self, Job, OneOrMany};
-use crate::ssp::Value;
-use crate::system::System;
+use cosim::master::{self, End, Settings};
+use cosim::ssp::Value;
+use cosim::system::System;
 
 #[derive(Debug, Clone, Args)]
 pub struct SweepArgs {

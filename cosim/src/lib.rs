@@ -1,25 +1,20 @@
-//! The skipsim master algorithm and the `skipsim` program's commands:
+//! A co-simulation master for FMI 2.0 Co-Simulation FMUs, knowing FMI, SSP, systems, stepping
+//! and recording and nothing of any one application (skipsim's rock skipping is built on it):
 //!
-//! - [`ssp`]: SSP 1.0 system structures (`.ssp` archives, `.ssd` files);
-//! - [`system`]: a system of FMI 2.0 Co-Simulation FMUs, its connections validated,
-//!   instantiated, parameterised and initialised;
-//! - [`master`]: fixed-step (Gauss-Seidel, Jacobi) and adaptive stepping with rollback;
-//! - [`run`]: `skipsim run` (an FMU, an SSP or a scenario), results.csv and summary.json;
-//! - [`report`]: what a rock-skipping run achieved (phases, release, skips, distance);
-//! - [`plots`]: PNG/SVG plots of a rock-skipping run;
-//! - [`plan`]: `skipsim plan`;
-//! - [`describe`], [`check`]: `skipsim info` and `skipsim check`.
+//! - [`ssp`]: SSP 1.0 system structures (`.ssp` archives, `.ssd` files), or one FMU as a
+//!   system of one component;
+//! - [`system`]: a system of FMUs, its connections validated against the model descriptions,
+//!   instantiated, parameterised (shared quantities fanned out) and initialised;
+//! - [`master`]: fixed-step (Gauss-Seidel, Jacobi), adaptive stepping with rollback (and
+//!   retries of discarded steps), event location, sampled recording;
+//! - [`record`]: results.csv (round-trip exact) and the per-component timing;
+//! - [`describe`], [`check`]: one FMU's description and a smoke run.
+//!
+//! All FMI calls go through `fmi2::import` (the only crate with `unsafe`).
 
-pub mod accuracy;
 pub mod master;
-pub mod plan;
-pub mod plots;
-pub mod reference;
-pub mod replay;
-pub mod report;
-pub mod run;
+pub mod record;
 pub mod ssp;
-pub mod sweep;
 pub mod system;
 
 use std::fmt::Write as _;
@@ -135,28 +130,5 @@ pub fn check(path: &Path) -> Result<String, ImportError> {
             .display(),
         values.len(),
         values.iter().all(|v| v.is_finite())
-    ))
-}
-
-/// Checks an SSP system (`.ssp` or `.ssd`): loads every FMU, validates every connection,
-/// instantiates, initialises and takes one communication step of `step` seconds.
-pub fn check_system(path: &Path, step: f64) -> Result<String, String> {
-    let job = run::job(path, &[])?;
-    let start = job.spec.start_time.unwrap_or(0.0);
-    let (sys, out) = run::execute(&job, Some(start + step), Some(step), &[], |_| {})?;
-    if let master::End::Failed(f) = &out.record.end {
-        return Err(f.clone());
-    }
-    Ok(format!(
-        "{}: system `{}`: {} components ({}), {} connections validated, instantiated, initialised, stepped {step} s",
-        path.display(),
-        sys.name,
-        sys.components.len(),
-        sys.components
-            .iter()
-            .map(|c| c.name.as_str())
-            .collect::<Vec<_>>()
-            .join(", "),
-        sys.connections.len()
     ))
 }

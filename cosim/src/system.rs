@@ -535,7 +535,7 @@ impl System {
 /// may be driven twice. `components` are (name, description) in the order the returned
 /// [`VarRef`]s index. [`System::load`] runs this on the loaded FMUs; it needs no binary, so a
 /// system description can also be checked against the FMUs' variable tables alone
-/// (`orchestrator/tests/contract.rs` does, for the project's SSDs).
+/// (`skipsim/tests/contract.rs` does, for the project's SSDs).
 pub fn check_connections(
     spec: &SystemSpec,
     components: &[(&str, &ModelDescription)],
@@ -702,4 +702,66 @@ fn enumeration_items(
         return None;
     };
     Some(&en.items)
+}
+
+/// The values for `sys` with the shared ones fanned out. A value whose name does not start
+/// with a component's name (`rock.mass`, not `arm.rock.mass`) is one quantity of the whole
+/// system: it is set in every component that has a variable of that name (the stone's mass
+/// in the arm and the planner, its radius in all three FMUs), the last such setting winning
+/// (a scenario's, then `--set`'s, then a sweep point's); none having it is an error. A
+/// component's own setting of a shared quantity must agree with it: `arm.rock.mass = 0.06`
+/// beside `rock.mass = 0.055` is refused, naming both, instead of simulating a stone of two
+/// masses.
+pub fn fan_out(sys: &System, values: &[(String, Value)]) -> Result<Vec<(String, Value)>, String> {
+    let mut shared: Vec<(&str, &Value)> = Vec::new();
+    let mut own: Vec<(&str, &str, &Value)> = Vec::new();
+    for (name, value) in values {
+        match name.split_once('.') {
+            Some((c, var)) if sys.component(c).is_ok() => own.push((c, var, value)),
+            _ => match shared.iter_mut().find(|(n, _)| *n == name.as_str()) {
+                Some(s) => s.1 = value,
+                None => shared.push((name, value)),
+            },
+        }
+    }
+    let mut out = Vec::with_capacity(values.len() + 2 * shared.len());
+    for (name, value) in &shared {
+        let mut found = false;
+        for c in &sys.components {
+            if c.description().variable(name).is_some() {
+                out.push((format!("{}.{name}", c.name), (*value).clone()));
+                found = true;
+            }
+        }
+        if !found {
+            let names: Vec<&str> = sys.components.iter().map(|c| c.name.as_str()).collect();
+            return Err(format!(
+                "`{name}`: no component has a variable of that name (a value for one \
+                 component is named `component.variable`; the components are {})",
+                names.join(", ")
+            ));
+        }
+    }
+    for (c, var, value) in own {
+        if let Some((_, v)) = shared.iter().find(|(n, _)| *n == var)
+            && !same_value(v, value)
+        {
+            return Err(format!(
+                "`{c}.{var}` = {value} disagrees with the shared `{var}` = {v}: a quantity \
+                 of the whole system is set once, as `{var}`"
+            ));
+        }
+        out.push((format!("{c}.{var}"), value.clone()));
+    }
+    Ok(out)
+}
+
+/// Equal as values (an integer and a real of the same number are).
+fn same_value(a: &Value, b: &Value) -> bool {
+    match (a, b) {
+        (Value::Real(x), Value::Integer(i)) | (Value::Integer(i), Value::Real(x)) => {
+            *x == *i as f64
+        }
+        _ => a == b,
+    }
 }

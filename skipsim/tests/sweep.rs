@@ -5,8 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
-use orchestrator::run;
-use orchestrator::sweep::{self, Sweep};
+use skipsim::run;
+use skipsim::sweep::{self, Sweep};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")

@@ -5,9 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
+use cosim::master::End;
 use nalgebra::{Matrix4, Vector4};
-use orchestrator::master::End;
-use orchestrator::run::{self, Outcome};
+use skipsim::run::{self, Outcome};
 
 fn target() -> PathBuf {
     std::env::var_os("CARGO_TARGET_DIR")

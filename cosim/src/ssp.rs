@@ -56,6 +56,27 @@ pub struct SystemSpec {
     pub stop_time: Option<f64>,
 }
 
+impl SystemSpec {
+    /// One FMU as a system of one component named after its model identifier, with the
+    /// FMU's default experiment's start and stop times.
+    pub fn of_fmu(path: &Path) -> Result<SystemSpec, fmi2::import::ImportError> {
+        let fmu = fmi2::import::Fmu::open(path)?;
+        let name = fmu.model_identifier().to_string();
+        let de = fmu.description.default_experiment.as_ref();
+        Ok(SystemSpec {
+            name: name.clone(),
+            components: vec![ComponentSpec {
+                name,
+                source: path.to_path_buf(),
+                parameters: Vec::new(),
+            }],
+            connections: Vec::new(),
+            start_time: de.and_then(|d| d.start_time),
+            stop_time: de.and_then(|d| d.stop_time),
+        })
+    }
+}
+
 /// Why a system description cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum SspError {

@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use orchestrator::run;
+use skipsim::run;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -67,7 +67,7 @@ fn the_track_keeps_every_step_around_each_contact_and_a_frame_elsewhere() {
     let h = o.record.largest_step; // the launcher's step in the air
     let widest = s.times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
     assert!(
-        widest <= 1.0 / orchestrator::replay::FRAME_RATE + h + 1e-12,
+        widest <= 1.0 / skipsim::replay::FRAME_RATE + h + 1e-12,
         "{widest}"
     );
     // the same values as the full record at the same times
@@ -87,9 +87,8 @@ fn the_track_keeps_every_step_around_each_contact_and_a_frame_elsewhere() {
     );
     // beyond the contact steps and the two around each, at most one row per frame
     let wet_steps = contact.iter().filter(|c| **c > 0.5).count();
-    let frames = ((times[times.len() - 1] - times[0]) * orchestrator::replay::FRAME_RATE).ceil()
-        as usize
-        + 1;
+    let frames =
+        ((times[times.len() - 1] - times[0]) * skipsim::replay::FRAME_RATE).ceil() as usize + 1;
     assert!(
         s.times.len() <= wet_steps + 2 * entries + frames + 1,
         "{} rows for {wet_steps} contact steps and {frames} frames",

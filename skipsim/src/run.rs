@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde::Deserialize;
 
-use crate::master::{self, Coupling, End, Record, Settings, Stepping};
-use crate::ssp::{ComponentSpec, SystemSpec, Value};
-use crate::system::System;
+use cosim::master::{self, Coupling, End, Record, Settings, Stepping};
+use cosim::record::{Timing, write_csv};
+use cosim::ssp::{SystemSpec, Value};
+use cosim::system::{System, fan_out};
 
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
@@ -195,7 +196,7 @@ pub struct Job {
     pub replay: bool,
     /// Ignore the scenario's event indicators (`--no-events`).
     pub no_events: bool,
-    _keep: Option<crate::ssp::Loaded>,
+    _keep: Option<cosim::ssp::Loaded>,
 }
 
 fn is_ext(p: &Path, ext: &str) -> bool {
@@ -244,32 +245,12 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
         overrides.push(parse_set(s)?);
     }
     let (spec, keep) = if is_ext(&system_path, "fmu") {
-        let fmu = fmi2::import::Fmu::open(&system_path).map_err(|e| e.to_string())?;
-        let name = fmu.model_identifier().to_string();
         (
-            SystemSpec {
-                name: name.clone(),
-                components: vec![ComponentSpec {
-                    name,
-                    source: system_path.clone(),
-                    parameters: Vec::new(),
-                }],
-                connections: Vec::new(),
-                start_time: fmu
-                    .description
-                    .default_experiment
-                    .as_ref()
-                    .and_then(|d| d.start_time),
-                stop_time: fmu
-                    .description
-                    .default_experiment
-                    .as_ref()
-                    .and_then(|d| d.stop_time),
-            },
+            SystemSpec::of_fmu(&system_path).map_err(|e| e.to_string())?,
             None,
         )
     } else if is_ext(&system_path, "ssp") || is_ext(&system_path, "ssd") {
-        let loaded = crate::ssp::load(&system_path).map_err(|e| e.to_string())?;
+        let loaded = cosim::ssp::load(&system_path).map_err(|e| e.to_string())?;
         (loaded.spec.clone(), Some(loaded))
     } else {
         return Err(format!(
@@ -341,68 +322,6 @@ pub fn initialise(
         .map_err(|e| e.to_string())?;
     sys.exit_initialization(init_order)
         .map_err(|e| e.to_string())
-}
-
-/// The values for `sys` with the shared ones fanned out. A value whose name does not start
-/// with a component's name (`rock.mass`, not `arm.rock.mass`) is one quantity of the whole
-/// system: it is set in every component that has a variable of that name (the stone's mass
-/// in the arm and the planner, its radius in all three FMUs), the last such setting winning
-/// (a scenario's, then `--set`'s, then a sweep point's); none having it is an error. A
-/// component's own setting of a shared quantity must agree with it: `arm.rock.mass = 0.06`
-/// beside `rock.mass = 0.055` is refused, naming both, instead of simulating a stone of two
-/// masses.
-pub fn fan_out(sys: &System, values: &[(String, Value)]) -> Result<Vec<(String, Value)>, String> {
-    let mut shared: Vec<(&str, &Value)> = Vec::new();
-    let mut own: Vec<(&str, &str, &Value)> = Vec::new();
-    for (name, value) in values {
-        match name.split_once('.') {
-            Some((c, var)) if sys.component(c).is_ok() => own.push((c, var, value)),
-            _ => match shared.iter_mut().find(|(n, _)| *n == name.as_str()) {
-                Some(s) => s.1 = value,
-                None => shared.push((name, value)),
-            },
-        }
-    }
-    let mut out = Vec::with_capacity(values.len() + 2 * shared.len());
-    for (name, value) in &shared {
-        let mut found = false;
-        for c in &sys.components {
-            if c.description().variable(name).is_some() {
-                out.push((format!("{}.{name}", c.name), (*value).clone()));
-                found = true;
-            }
-        }
-        if !found {
-            let names: Vec<&str> = sys.components.iter().map(|c| c.name.as_str()).collect();
-            return Err(format!(
-                "`{name}`: no component has a variable of that name (a value for one \
-                 component is named `component.variable`; the components are {})",
-                names.join(", ")
-            ));
-        }
-    }
-    for (c, var, value) in own {
-        if let Some((_, v)) = shared.iter().find(|(n, _)| *n == var)
-            && !same_value(v, value)
-        {
-            return Err(format!(
-                "`{c}.{var}` = {value} disagrees with the shared `{var}` = {v}: a quantity \
-                 of the whole system is set once, as `{var}`"
-            ));
-        }
-        out.push((format!("{c}.{var}"), value.clone()));
-    }
-    Ok(out)
-}
-
-/// Equal as values (an integer and a real of the same number are).
-fn same_value(a: &Value, b: &Value) -> bool {
-    match (a, b) {
-        (Value::Real(x), Value::Integer(i)) | (Value::Integer(i), Value::Real(x)) => {
-            *x == *i as f64
-        }
-        _ => a == b,
-    }
 }
 
 /// The summary of a finished run, with the rock-skipping report's keys at the top level
@@ -684,129 +603,11 @@ fn summary(
         "smallest_step_s": if rec.steps > 0 { serde_json::json!(rec.smallest_step) } else { serde_json::Value::Null },
         "largest_step_s": if rec.steps > 0 { serde_json::json!(rec.largest_step) } else { serde_json::Value::Null },
         "init_iterations": init_iterations,
-        "timing": if job.timing { timing(sys, rec) } else { serde_json::Value::Null },
+        "timing": if job.timing { serde_json::to_value(Timing::of(sys, rec)).unwrap_or_default() } else { serde_json::Value::Null },
         "wall_s": rec.wall_s,
         "real_time_factor": if rec.wall_s > 0.0 { sim / rec.wall_s } else { f64::INFINITY },
         "final": last,
     })
-}
-
-/// Where the wall time went: per component, the time inside its FMI calls during the
-/// initialisation and in fmi2DoStep, and its share of the initialisation plus the run; the
-/// master's own share is the rest of the run: exchanging values between the FMUs
-/// (fmi2Get/fmi2Set, the FMUs' side of those calls included), recording, and the rest (the
-/// loop, end conditions, progress).
-pub fn timing(sys: &System, rec: &Record) -> serde_json::Value {
-    let per: Vec<(String, f64, f64)> = sys
-        .components
-        .iter()
-        .map(|c| {
-            let (init, step) = c.timing.seconds();
-            (c.name.clone(), init, step)
-        })
-        .collect();
-    let init: f64 = per.iter().map(|p| p.1).sum();
-    let total = init + rec.wall_s;
-    let stepping: f64 = per.iter().map(|p| p.2).sum();
-    let share = |x: f64| if total > 0.0 { x / total } else { 0.0 };
-    serde_json::json!({
-        "total_s": total,
-        "components": per.iter().map(|(name, i, st)| serde_json::json!({
-            "name": name,
-            "init_s": i,
-            "step_s": st,
-            "share": share(i + st),
-        })).collect::<Vec<_>>(),
-        "master_s": (rec.wall_s - stepping).max(0.0),
-        "master_share": share((rec.wall_s - stepping).max(0.0)),
-        "exchange_s": rec.exchange_s,
-        "record_s": rec.record_s,
-    })
-}
-
-/// The `--timing` table of a run summary's `timing`.
-pub fn timing_lines(t: &serde_json::Value) -> Vec<String> {
-    let mut lines = vec![format!(
-        "{:<12} {:>10} {:>10} {:>7}",
-        "component", "init (s)", "steps (s)", "share"
-    )];
-    for c in t["components"].as_array().into_iter().flatten() {
-        lines.push(format!(
-            "{:<12} {:>10.3} {:>10.3} {:>6.1}%",
-            c["name"].as_str().unwrap_or(""),
-            c["init_s"].as_f64().unwrap_or(0.0),
-            c["step_s"].as_f64().unwrap_or(0.0),
-            100.0 * c["share"].as_f64().unwrap_or(0.0)
-        ));
-    }
-    lines.push(format!(
-        "{:<12} {:>10} {:>10.3} {:>6.1}%",
-        "master",
-        "",
-        t["master_s"].as_f64().unwrap_or(0.0),
-        100.0 * t["master_share"].as_f64().unwrap_or(0.0)
-    ));
-    let master = t["master_s"].as_f64().unwrap_or(0.0);
-    let exchange = t["exchange_s"].as_f64().unwrap_or(0.0);
-    let record = t["record_s"].as_f64().unwrap_or(0.0);
-    lines.push(format!(
-        "{:<12} of which exchanging values {exchange:.3} s, recording {record:.3} s, the rest {:.3} s",
-        "",
-        (master - exchange - record).max(0.0)
-    ));
-    lines.push(format!(
-        "{:<12} {:>21.3} s",
-        "total",
-        t["total_s"].as_f64().unwrap_or(0.0)
-    ));
-    lines
-}
-
-/// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`
-/// and `read_csv` use) with every value at full precision.
-pub fn write_csv(path: &Path, rec: &Record) -> Result<(), String> {
-    write_table(path, &rec.names, &rec.times, &rec.values)
-}
-
-/// Writes a table of rows at `times` (row-major `values`, `names.len()` per row) as CSV:
-/// header `time` then `names`, every value the shortest text that reads back as itself.
-pub(crate) fn write_table(
-    path: &Path,
-    names: &[String],
-    times: &[f64],
-    values: &[f64],
-) -> Result<(), String> {
-    let mut s = String::with_capacity(times.len() * (names.len() + 1) * 12);
-    s.push_str("time");
-    for n in names {
-        s.push(',');
-        s.push_str(n);
-    }
-    s.push('\n');
-    let (mut buf, w) = (ryu::Buffer::new(), names.len());
-    for (i, t) in times.iter().enumerate() {
-        s.push_str(csv_number(&mut buf, *t));
-        for &v in &values[i * w..(i + 1) * w] {
-            s.push(',');
-            s.push_str(csv_number(&mut buf, v));
-        }
-        s.push('\n');
-    }
-    std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
-}
-
-/// The shortest text that reads back as exactly `v` (ryu; `NaN`, `inf`, `-inf` as Rust and
-/// numpy write and read them).
-fn csv_number(buf: &mut ryu::Buffer, v: f64) -> &str {
-    if v.is_finite() {
-        buf.format_finite(v)
-    } else if v.is_nan() {
-        "NaN"
-    } else if v > 0.0 {
-        "inf"
-    } else {
-        "-inf"
-    }
 }
 
 /// Writes the outcome into `dir` (created): results.csv, summary.json, and with a sampled
@@ -837,83 +638,4 @@ pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
     let scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
     let arm = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
     crate::plots::rockskip(dir, &out.record, r, &arm.arm_limits())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::master::End;
-
-    /// Every value written to results.csv reads back as exactly itself: the shortest
-    /// round-trip text (ryu) of ordinary, tiny, huge, subnormal, negative-zero and
-    /// non-finite values and of a million pseudo-random bit patterns.
-    #[test]
-    fn the_csv_reads_back_bit_for_bit() {
-        let mut values = vec![
-            0.0,
-            -0.0,
-            1.0,
-            0.1,
-            1.0 / 3.0,
-            -2.5e-7,
-            1e300,
-            f64::MAX,
-            f64::MIN_POSITIVE,
-            5e-324,
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            0.30000000000000004,
-        ];
-        let mut x = 0x9e3779b97f4a7c15u64;
-        while values.len() < 1_000_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            values.push(f64::from_bits(x));
-        }
-        let width = 4;
-        let rows = values.len() / width;
-        let values = values[..rows * width].to_vec();
-        let rec = Record {
-            names: (0..width).map(|i| format!("v{i}")).collect(),
-            units: vec![None; width],
-            times: (0..rows).map(|i| i as f64 * 1e-3).collect(),
-            values: values.clone(),
-            steps: rows,
-            rejected: 0,
-            discarded: 0,
-            smallest_step: 1e-3,
-            largest_step: 1e-3,
-            end: End::StopTime,
-            end_time: 0.0,
-            wall_s: 0.0,
-            exchange_s: 0.0,
-            record_s: 0.0,
-            sampled: None,
-            events: 0,
-            event_trials: 0,
-            events_unlocated: 0,
-        };
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("results.csv");
-        write_csv(&path, &rec).unwrap();
-        let text = std::fs::read_to_string(&path).unwrap();
-        let mut lines = text.lines();
-        assert_eq!(lines.next(), Some("time,v0,v1,v2,v3"));
-        let mut back = Vec::with_capacity(values.len());
-        for (i, line) in lines.enumerate() {
-            let mut fields = line.split(',');
-            let t: f64 = fields.next().unwrap().parse().unwrap();
-            assert_eq!(t.to_bits(), rec.times[i].to_bits());
-            back.extend(fields.map(|f| f.parse::<f64>().unwrap()));
-        }
-        assert_eq!(back.len(), values.len());
-        for (a, b) in values.iter().zip(&back) {
-            assert!(
-                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
-                "{a:e} -> {b:e}"
-            );
-        }
-    }
 }

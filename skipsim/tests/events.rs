@@ -8,7 +8,7 @@
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
-use orchestrator::run;
+use skipsim::run;
 
 fn target() -> PathBuf {
     std::env::var_os("CARGO_TARGET_DIR")
@@ -50,7 +50,7 @@ outputs = ["mass.x"]
 fn execute(file: &Path) -> Result<run::Outcome, String> {
     let job = run::job(file, &[])?;
     let (_, o) = run::execute(&job, None, None, &[], |_| {})?;
-    if let orchestrator::master::End::Failed(f) = &o.record.end {
+    if let cosim::master::End::Failed(f) = &o.record.end {
         return Err(f.clone());
     }
     Ok(o)

@@ -13,12 +13,12 @@ use std::path::PathBuf;
 use clap::Args;
 use water::{Disk, ForcePoint, Params, WaterModel};
 
-use crate::master::{self, End, Stepping};
 use crate::reference::{self, Throw};
 use crate::run::{self, Job};
-use crate::ssp::Value;
 use crate::sweep::Launch;
-use crate::system::System;
+use cosim::master::{self, End, Stepping};
+use cosim::ssp::Value;
+use cosim::system::System;
 
 /// Step of the converged reference (s): halving it changes distances by < 1e-5 (test).
 pub const REFERENCE_STEP: f64 = 1e-5;

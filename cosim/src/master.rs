@@ -67,6 +67,25 @@ pub struct Settings {
     pub events: Option<Events>,
 }
 
+impl Settings {
+    /// From `start` to `stop` with `stepping`, Gauss-Seidel in the derived order, recording
+    /// nothing, no end condition, time-out, sampling or event location: set those fields.
+    pub fn new(start: f64, stop: f64, stepping: Stepping) -> Settings {
+        Settings {
+            start,
+            stop,
+            coupling: Coupling::GaussSeidel,
+            stepping,
+            order: None,
+            end_when: Vec::new(),
+            record: Vec::new(),
+            step_timeout: None,
+            sample: None,
+            events: None,
+        }
+    }
+}
+
 /// Contact-aware stepping (with [`Stepping::Fixed`]): the indicators are watched at every
 /// step; a Real indicator's sign change (through 0: on is above 0) or a Boolean or Integer
 /// indicator's change inside a step is located by rolling every FMU back to the step's start

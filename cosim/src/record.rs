@@ -1,0 +1,231 @@
+//! What a run leaves behind: `results.csv` with every value the shortest text that reads back
+//! as itself, and where the wall time went (`--timing`), as a typed [`Timing`] that
+//! summaries serialise.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::master::Record;
+use crate::system::System;
+
+/// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`
+/// and `read_csv` use) with every value at full precision.
+pub fn write_csv(path: &Path, rec: &Record) -> Result<(), String> {
+    write_table(path, &rec.names, &rec.times, &rec.values)
+}
+
+/// Writes a table of rows at `times` (row-major `values`, `names.len()` per row) as CSV:
+/// header `time` then `names`, every value the shortest text that reads back as itself.
+pub fn write_table(
+    path: &Path,
+    names: &[String],
+    times: &[f64],
+    values: &[f64],
+) -> Result<(), String> {
+    let mut s = String::with_capacity(times.len() * (names.len() + 1) * 12);
+    s.push_str("time");
+    for n in names {
+        s.push(',');
+        s.push_str(n);
+    }
+    s.push('\n');
+    let (mut buf, w) = (ryu::Buffer::new(), names.len());
+    for (i, t) in times.iter().enumerate() {
+        s.push_str(csv_number(&mut buf, *t));
+        for &v in &values[i * w..(i + 1) * w] {
+            s.push(',');
+            s.push_str(csv_number(&mut buf, v));
+        }
+        s.push('\n');
+    }
+    std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The shortest text that reads back as exactly `v` (ryu; `NaN`, `inf`, `-inf` as Rust and
+/// numpy write and read them).
+fn csv_number(buf: &mut ryu::Buffer, v: f64) -> &str {
+    if v.is_finite() {
+        buf.format_finite(v)
+    } else if v.is_nan() {
+        "NaN"
+    } else if v > 0.0 {
+        "inf"
+    } else {
+        "-inf"
+    }
+}
+
+/// One component's wall time inside its FMI calls.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ComponentTime {
+    pub name: String,
+    /// During instantiation and initialisation.
+    pub init_s: f64,
+    /// In fmi2DoStep.
+    pub step_s: f64,
+    /// Of the initialisation plus the run.
+    pub share: f64,
+}
+
+/// Where the wall time went: per component, the time inside its FMI calls during the
+/// initialisation and in fmi2DoStep, and its share of the initialisation plus the run; the
+/// master's own share is the rest of the run: exchanging values between the FMUs
+/// (fmi2Get/fmi2Set, the FMUs' side of those calls included), recording, and the rest (the
+/// loop, end conditions, progress).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    pub total_s: f64,
+    pub components: Vec<ComponentTime>,
+    pub master_s: f64,
+    pub master_share: f64,
+    pub exchange_s: f64,
+    pub record_s: f64,
+}
+
+impl Timing {
+    /// The timing of a finished run of a timed system ([`System::enable_timing`]).
+    pub fn of(sys: &System, rec: &Record) -> Timing {
+        let per: Vec<(String, f64, f64)> = sys
+            .components
+            .iter()
+            .map(|c| {
+                let (init, step) = c.timing.seconds();
+                (c.name.clone(), init, step)
+            })
+            .collect();
+        let init: f64 = per.iter().map(|p| p.1).sum();
+        let total = init + rec.wall_s;
+        let stepping: f64 = per.iter().map(|p| p.2).sum();
+        let share = |x: f64| if total > 0.0 { x / total } else { 0.0 };
+        let master = (rec.wall_s - stepping).max(0.0);
+        Timing {
+            total_s: total,
+            components: per
+                .into_iter()
+                .map(|(name, init_s, step_s)| ComponentTime {
+                    share: share(init_s + step_s),
+                    name,
+                    init_s,
+                    step_s,
+                })
+                .collect(),
+            master_s: master,
+            master_share: share(master),
+            exchange_s: rec.exchange_s,
+            record_s: rec.record_s,
+        }
+    }
+
+    /// The `--timing` table.
+    pub fn lines(&self) -> Vec<String> {
+        let mut lines = vec![format!(
+            "{:<12} {:>10} {:>10} {:>7}",
+            "component", "init (s)", "steps (s)", "share"
+        )];
+        for c in &self.components {
+            lines.push(format!(
+                "{:<12} {:>10.3} {:>10.3} {:>6.1}%",
+                c.name,
+                c.init_s,
+                c.step_s,
+                100.0 * c.share
+            ));
+        }
+        lines.push(format!(
+            "{:<12} {:>10} {:>10.3} {:>6.1}%",
+            "master",
+            "",
+            self.master_s,
+            100.0 * self.master_share
+        ));
+        lines.push(format!(
+            "{:<12} of which exchanging values {:.3} s, recording {:.3} s, the rest {:.3} s",
+            "",
+            self.exchange_s,
+            self.record_s,
+            (self.master_s - self.exchange_s - self.record_s).max(0.0)
+        ));
+        lines.push(format!("{:<12} {:>21.3} s", "total", self.total_s));
+        lines
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::master::End;
+
+    /// Every value written to results.csv reads back as exactly itself: the shortest
+    /// round-trip text (ryu) of ordinary, tiny, huge, subnormal, negative-zero and
+    /// non-finite values and of a million pseudo-random bit patterns.
+    #[test]
+    fn the_csv_reads_back_bit_for_bit() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            1.0,
+            0.1,
+            1.0 / 3.0,
+            -2.5e-7,
+            1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.30000000000000004,
+        ];
+        let mut x = 0x9e3779b97f4a7c15u64;
+        while values.len() < 1_000_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            values.push(f64::from_bits(x));
+        }
+        let width = 4;
+        let rows = values.len() / width;
+        let values = values[..rows * width].to_vec();
+        let rec = Record {
+            names: (0..width).map(|i| format!("v{i}")).collect(),
+            units: vec![None; width],
+            times: (0..rows).map(|i| i as f64 * 1e-3).collect(),
+            values: values.clone(),
+            steps: rows,
+            rejected: 0,
+            discarded: 0,
+            smallest_step: 1e-3,
+            largest_step: 1e-3,
+            end: End::StopTime,
+            end_time: 0.0,
+            wall_s: 0.0,
+            exchange_s: 0.0,
+            record_s: 0.0,
+            sampled: None,
+            events: 0,
+            event_trials: 0,
+            events_unlocated: 0,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("results.csv");
+        write_csv(&path, &rec).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("time,v0,v1,v2,v3"));
+        let mut back = Vec::with_capacity(values.len());
+        for (i, line) in lines.enumerate() {
+            let mut fields = line.split(',');
+            let t: f64 = fields.next().unwrap().parse().unwrap();
+            assert_eq!(t.to_bits(), rec.times[i].to_bits());
+            back.extend(fields.map(|f| f.parse::<f64>().unwrap()));
+        }
+        assert_eq!(back.len(), values.len());
+        for (a, b) in values.iter().zip(&back) {
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "{a:e} -> {b:e}"
+            );
+        }
+    }
+}

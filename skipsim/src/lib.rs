@@ -1,0 +1,48 @@
+//! skipsim, the rock-skipping application on the [`cosim`] co-simulation library: what a
+//! scenario is, what a throw achieved, and the `skipsim` program's commands.
+//!
+//! - [`run`]: `skipsim run` (an FMU, an SSP or a scenario): scenarios, settings, results.csv
+//!   and summary.json;
+//! - [`sweep`]: `skipsim sweep` and `merge` (designs, branching, shards, the journal);
+//! - [`accuracy`], [`reference`]: the launcher studies against the monolithic RK4 reference;
+//! - [`report`]: what a rock-skipping run achieved (phases, release, skips, distance);
+//! - [`plots`]: PNG/SVG plots of runs and sweeps;
+//! - [`replay`]: the 3-D replay page;
+//! - [`plan`]: `skipsim plan`;
+//! - [`check_system`]: `skipsim check` on a system.
+//!
+//! FMI, SSP, systems, stepping and recording are [`cosim`]'s; nothing here calls FMI itself.
+
+pub mod accuracy;
+pub mod plan;
+pub mod plots;
+pub mod reference;
+pub mod replay;
+pub mod report;
+pub mod run;
+pub mod sweep;
+
+use std::path::Path;
+
+/// Checks an SSP system (`.ssp` or `.ssd`): loads every FMU, validates every connection,
+/// instantiates, initialises and takes one communication step of `step` seconds.
+pub fn check_system(path: &Path, step: f64) -> Result<String, String> {
+    let job = run::job(path, &[])?;
+    let start = job.spec.start_time.unwrap_or(0.0);
+    let (sys, out) = run::execute(&job, Some(start + step), Some(step), &[], |_| {})?;
+    if let cosim::master::End::Failed(f) = &out.record.end {
+        return Err(f.clone());
+    }
+    Ok(format!(
+        "{}: system `{}`: {} components ({}), {} connections validated, instantiated, initialised, stepped {step} s",
+        path.display(),
+        sys.name,
+        sys.components.len(),
+        sys.components
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        sys.connections.len()
+    ))
+}
