@@ -199,19 +199,117 @@ fn quintic(tau: f64) -> (f64, f64, f64) {
 const QUINTIC_PEAK_VELOCITY: f64 = 1.875;
 const QUINTIC_PEAK_ACCELERATION: f64 = 5.773_502_691_896_258;
 
-/// Hand position and orientation tolerance of a reached target.
-const REACH_POSITION: f64 = 3e-3;
-const REACH_ANGLE: f64 = 0.03;
-/// Time a move may take beyond its plan before it counts as failed (s).
-const SETTLE_TIMEOUT: f64 = 2.0;
-/// The fingers count as still once their width has stayed within this band (m) for
-/// [`FINGERS_STILL_TIME`]. Not a per-step rate: squeezing the 0.25 kg puck at 40 N, the
-/// contacts chatter by +-5 um at the 1 ms step (3 um per step on average, for seconds),
-/// which a rate test of 2 um per step took for motion until the grasp timed out and was
-/// retried (seen in libcosim's run of rockskip.ssp); a closing finger leaves the band within
-/// a control period.
-const FINGERS_STILL_BAND: f64 = 20e-6;
-const FINGERS_STILL_TIME: f64 = 0.05;
+/// The thresholds the phase transitions test, with their units. Finger widths are measured
+/// against the rock: its diameter in the rim grip of the drag, its thickness in the face grasp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerances {
+    /// A Cartesian target is reached within this hand position (m) and orientation (rad).
+    pub reach_position: f64,
+    pub reach_angle: f64,
+    /// A joint target is reached within this joint position (rad), at rest below this joint
+    /// speed (rad/s).
+    pub reach_joint: f64,
+    pub rest_joint_speed: f64,
+    /// Time a move may take beyond its plan before it counts as failed (s).
+    pub settle_timeout: f64,
+    /// Time a grip (the drag's rim, the grasp's faces) may take to hold (s).
+    pub grip_timeout: f64,
+    /// Time the fingers may take to open off the rim at the corner (s).
+    pub open_timeout: f64,
+    /// The rock is at the corner within this horizontal distance (m) and height (m) of its
+    /// target.
+    pub corner: f64,
+    pub corner_height: f64,
+    /// Finger opening over the rim for the approach, above the diameter (m).
+    pub rim_clearance: f64,
+    /// The drag's squeeze: the fingers commanded this far inside the diameter (m).
+    pub rim_squeeze: f64,
+    /// Finger opening over the faces for the pre-grasp, above the thickness (m).
+    pub face_clearance: f64,
+    /// A grip closed on nothing: the width this far below the diameter (drag) or the
+    /// thickness (grasp) (m).
+    pub rim_missed: f64,
+    pub face_missed: f64,
+    /// A grip holds: the fingers still, the width at most this above the diameter or the
+    /// thickness (m), and the force at least `grip_force_share` of the commanded limit (1).
+    pub rim_held: f64,
+    pub face_held: f64,
+    pub grip_force_share: f64,
+    /// The fingers are off the rim at the corner: the width this far above the diameter (m).
+    pub rim_opened: f64,
+    /// After the lift the rock is lifted when this share of the clearance above the table
+    /// (1), held when within `in_hand` of the grasp frame (m), and left on the table when still
+    /// within `left_on_table` of its corner target (m).
+    pub lifted_share: f64,
+    pub in_hand: f64,
+    pub left_on_table: f64,
+    /// The fingers count as still once their width has stayed within this band (m) for
+    /// `fingers_still_time` (s). Not a per-step rate: squeezing the 0.25 kg puck at 40 N, the
+    /// contacts chatter by +-5 um at the 1 ms step (3 um per step on average, for seconds),
+    /// which a rate test of 2 um per step took for motion until the grasp timed out and was
+    /// retried (seen in libcosim's run of rockskip.ssp); a closing finger leaves the band
+    /// within a control period.
+    pub fingers_still_band: f64,
+    pub fingers_still_time: f64,
+}
+
+/// The planner's tolerances.
+pub const TOLERANCES: Tolerances = Tolerances {
+    reach_position: 3e-3,
+    reach_angle: 0.03,
+    reach_joint: 0.01,
+    rest_joint_speed: 0.05,
+    settle_timeout: 2.0,
+    grip_timeout: 2.0,
+    open_timeout: 1.0,
+    corner: 5e-3,
+    corner_height: 3e-3,
+    rim_clearance: 0.02,
+    rim_squeeze: 0.01,
+    face_clearance: 0.035,
+    rim_missed: 0.005,
+    face_missed: 0.004,
+    rim_held: 0.004,
+    face_held: 0.003,
+    grip_force_share: 0.5,
+    rim_opened: 0.015,
+    lifted_share: 0.5,
+    in_hand: 0.05,
+    left_on_table: 0.03,
+    fingers_still_band: 20e-6,
+    fingers_still_time: 0.05,
+};
+
+/// Where a phase is: the move it is making or the condition it waits for. Every phase
+/// begins at `Start`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+enum Step {
+    /// The phase was entered: start its first move or command.
+    Start,
+    /// Approach: moving above the rock's rim.
+    AboveRim,
+    /// Approach: moving down around the rim.
+    DownToRim,
+    /// Drag: squeezing the rim, waiting for the grip.
+    Gripping,
+    /// Drag: sliding the rock to the corner.
+    Sliding,
+    /// Drag: opening the fingers off the rim.
+    Opening,
+    /// Drag: lifting the hand off the rock.
+    Clearing,
+    /// Pre-grasp: the joint move above the pre-grasp pose.
+    High,
+    /// Pre-grasp: down to the pre-grasp pose.
+    Down,
+    /// Grasp: in along the bisector.
+    In,
+    /// Grasp: closing on the faces, waiting for the grip.
+    Closing,
+    /// Lift, load-up: the phase's one move.
+    Moving,
+}
+
 /// Gain of the drift correction of the Cartesian moves (1/s).
 const POSE_GAIN: f64 = 10.0;
 
@@ -224,10 +322,11 @@ pub struct Machine {
     pub geometry: Geometry,
     pub plan: ThrowPlan,
     phase: Phase,
-    stage: u8,
+    step: Step,
     motion: Motion,
     cmd: Commands,
-    stage_t0: f64,
+    /// When the current step began (s).
+    step_t0: f64,
     started: bool,
     /// Failed grasp attempts (a grasp is retried once).
     pub attempts: u32,
@@ -286,9 +385,9 @@ impl Machine {
             geometry,
             plan,
             phase: Phase::Approach,
-            stage: 0,
+            step: Step::Start,
             motion: Motion::Hold,
-            stage_t0: 0.0,
+            step_t0: 0.0,
             started: false,
             attempts: 0,
             events: Vec::new(),
@@ -352,14 +451,15 @@ impl Machine {
 
     fn enter(&mut self, time: f64, phase: Phase) {
         self.phase = phase;
-        self.stage = 0;
-        self.stage_t0 = time;
+        self.step = Step::Start;
+        self.step_t0 = time;
         self.log(time, format!("enter {}", phase.name()));
     }
 
-    fn next_stage(&mut self, time: f64) {
-        self.stage += 1;
-        self.stage_t0 = time;
+    /// Goes on to `step` of the current phase.
+    fn go(&mut self, time: f64, step: Step) {
+        self.step = step;
+        self.step_t0 = time;
     }
 
     /// A failed grasp or drag: retry once from `retry`, then report and go idle.
@@ -464,15 +564,18 @@ impl Machine {
         }
         let ok = if let Some(pose) = target_pose {
             let e = pose_error(&self.kin.grasp_pose(&inp.q), &pose);
-            e.fixed_rows::<3>(3).norm() < REACH_POSITION
-                && e.fixed_rows::<3>(0).norm() < REACH_ANGLE
+            e.fixed_rows::<3>(3).norm() < TOLERANCES.reach_position
+                && e.fixed_rows::<3>(0).norm() < TOLERANCES.reach_angle
         } else {
             let q = target_q.expect("joint target");
-            (0..7).all(|j| (inp.q[j] - q[j]).abs() < 0.01 && inp.qd[j].abs() < 0.05)
+            (0..7).all(|j| {
+                (inp.q[j] - q[j]).abs() < TOLERANCES.reach_joint
+                    && inp.qd[j].abs() < TOLERANCES.rest_joint_speed
+            })
         };
         if ok {
             Arrival::Yes
-        } else if time > end + SETTLE_TIMEOUT {
+        } else if time > end + TOLERANCES.settle_timeout {
             Arrival::TimedOut
         } else {
             Arrival::NotYet
@@ -495,77 +598,116 @@ impl Machine {
     }
 
     /// Starts timing the fingers' stillness from `width` at `time` (the fingers were just
-    /// commanded to close, or left [`FINGERS_STILL_BAND`]).
+    /// commanded to close, or left the band of [`Tolerances::fingers_still_band`]).
     fn watch_fingers(&mut self, time: f64, width: f64) {
         self.width_still_at = width;
         self.width_still_since = time;
     }
 
-    /// Whether the measured finger width has stayed within [`FINGERS_STILL_BAND`] for
-    /// [`FINGERS_STILL_TIME`].
+    /// Whether the measured finger width has stayed within the band for the time of
+    /// [`Tolerances::fingers_still_band`].
     fn fingers_still(&mut self, time: f64, inp: &Inputs) -> bool {
-        if (inp.width - self.width_still_at).abs() > FINGERS_STILL_BAND {
+        if (inp.width - self.width_still_at).abs() > TOLERANCES.fingers_still_band {
             self.watch_fingers(time, inp.width);
         }
-        time - self.width_still_since >= FINGERS_STILL_TIME
+        time - self.width_still_since >= TOLERANCES.fingers_still_time
     }
 
-    /// The phase logic: starts moves, checks conditions, changes phases.
+    /// The phase logic: starts moves, checks conditions, changes phases; one handler per
+    /// phase, each a match on its [`Step`].
     fn logic(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
-        let g = self.geometry.clone();
+        match self.phase {
+            Phase::Approach => self.approach(t, inp),
+            Phase::Drag => self.drag(t, inp),
+            Phase::PreGrasp => self.pre_grasp(t, inp),
+            Phase::Grasp => self.grasp(t, inp),
+            Phase::Lift => self.lift(t, inp),
+            Phase::LoadUp => self.load_up(t, inp),
+            Phase::Throw => {
+                self.throw(t, inp);
+                Ok(())
+            }
+            Phase::Released => {
+                self.released(t);
+                Ok(())
+            }
+            Phase::Idle => Ok(()),
+        }
+    }
+
+    /// A move straight up by the clearance from the commanded hand pose.
+    fn move_up(&mut self, t: f64) -> Result<(), String> {
+        let hand = self.kin.grasp_pose(&self.cmd.q);
         let up = Vector3::z() * self.cfg.clearance;
-        let diameter = 2.0 * g.rock_radius;
-        match (self.phase, self.stage) {
-            // ---- approach: above the rock, then down around its rim
-            (Phase::Approach, 0) => {
+        self.move_to(
+            t,
+            Isometry3::from_parts((hand.translation.vector + up).into(), hand.rotation),
+        )
+    }
+
+    /// Approach: above the rock, then down around its rim.
+    fn approach(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
+        let tol = &TOLERANCES;
+        match self.step {
+            Step::Start => {
                 if self.arrived(t, inp) == Arrival::NotYet {
                     return Ok(()); // a retry waits for the hand to back off
                 }
+                let g = &self.geometry;
                 let rock = inp.rock_p;
                 let d = (g.rock_target - rock).xy();
-                if d.norm() < 5e-3 {
+                if d.norm() < tol.corner {
                     // already at the corner
                     self.enter(t, Phase::PreGrasp);
                     return Ok(());
                 }
                 let d = d.normalize();
                 self.drag_dir = Vector3::new(d.x, d.y, 0.0);
-                self.cmd.width = diameter + 0.02;
+                self.cmd.width = 2.0 * g.rock_radius + tol.rim_clearance;
                 let rim = g.rim_grasp(&rock, &self.drag_dir);
+                let up = Vector3::z() * self.cfg.clearance;
                 self.move_to(
                     t,
                     Isometry3::from_parts((rim.translation.vector + up).into(), rim.rotation),
                 )?;
-                self.next_stage(t);
+                self.go(t, Step::AboveRim);
             }
-            (Phase::Approach, 1) => match self.arrived(t, inp) {
+            Step::AboveRim => match self.arrived(t, inp) {
                 Arrival::Yes => {
-                    let rim = g.rim_grasp(&inp.rock_p, &self.drag_dir);
+                    let rim = self.geometry.rim_grasp(&inp.rock_p, &self.drag_dir);
                     self.move_to(t, rim)?;
-                    self.next_stage(t);
+                    self.go(t, Step::DownToRim);
                 }
                 Arrival::TimedOut => {
                     return Err("approach: hand did not reach above the rock".into());
                 }
                 Arrival::NotYet => {}
             },
-            (Phase::Approach, _) => match self.arrived(t, inp) {
+            _ => match self.arrived(t, inp) {
                 Arrival::Yes => self.enter(t, Phase::Drag),
                 Arrival::TimedOut => {
                     return Err("approach: hand did not reach the rock's rim".into());
                 }
                 Arrival::NotYet => {}
             },
-            // ---- drag: squeeze the rim, slide to the corner, let go, lift the hand
-            (Phase::Drag, 0) => {
-                self.cmd.width = diameter - 0.01;
+        }
+        Ok(())
+    }
+
+    /// Drag: squeeze the rim, slide to the corner, let go, lift the hand.
+    fn drag(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
+        let tol = &TOLERANCES;
+        let diameter = 2.0 * self.geometry.rock_radius;
+        match self.step {
+            Step::Start => {
+                self.cmd.width = diameter - tol.rim_squeeze;
                 self.cmd.force_limit = self.cfg.grip_force;
                 self.watch_fingers(t, inp.width);
-                self.next_stage(t);
+                self.go(t, Step::Gripping);
             }
-            (Phase::Drag, 1) => {
+            Step::Gripping => {
                 let still = self.fingers_still(t, inp);
-                if inp.width < diameter - 0.005 {
+                if inp.width < diameter - tol.rim_missed {
                     self.fail(
                         t,
                         format!(
@@ -575,13 +717,14 @@ impl Machine {
                         Some(Phase::Approach),
                     );
                 } else if still
-                    && inp.width < diameter + 0.004
-                    && inp.force > 0.5 * self.cmd.force_limit
+                    && inp.width < diameter + tol.rim_held
+                    && inp.force > tol.grip_force_share * self.cmd.force_limit
                 {
+                    let g = &self.geometry;
                     let target = g.rim_grasp(&g.rock_target, &self.drag_dir);
                     self.move_to(t, target)?;
-                    self.next_stage(t);
-                } else if t - self.stage_t0 > 2.0 {
+                    self.go(t, Step::Sliding);
+                } else if t - self.step_t0 > tol.grip_timeout {
                     self.fail(
                         t,
                         format!(
@@ -593,32 +736,29 @@ impl Machine {
                     );
                 }
             }
-            (Phase::Drag, 2) => match self.arrived(t, inp) {
+            Step::Sliding => match self.arrived(t, inp) {
                 Arrival::Yes => {
-                    self.cmd.width = diameter + 0.02;
-                    self.next_stage(t);
+                    self.cmd.width = diameter + tol.rim_clearance;
+                    self.go(t, Step::Opening);
                 }
                 Arrival::TimedOut => return Err("drag: hand did not reach the corner".into()),
                 Arrival::NotYet => {}
             },
-            (Phase::Drag, 3) => {
-                if inp.width >= diameter + 0.015 || t - self.stage_t0 > 1.0 {
-                    let hand = self.kin.grasp_pose(&self.cmd.q);
-                    self.move_to(
-                        t,
-                        Isometry3::from_parts((hand.translation.vector + up).into(), hand.rotation),
-                    )?;
-                    self.next_stage(t);
+            Step::Opening => {
+                if inp.width >= diameter + tol.rim_opened || t - self.step_t0 > tol.open_timeout {
+                    self.move_up(t)?;
+                    self.go(t, Step::Clearing);
                 }
             }
-            (Phase::Drag, _) => match self.arrived(t, inp) {
+            _ => match self.arrived(t, inp) {
                 Arrival::Yes => {
-                    let off = (inp.rock_p - g.rock_target).xy().norm();
-                    let dz = (inp.rock_p.z - g.rock_target.z).abs();
-                    if off < 5e-3 && dz < 3e-3 {
+                    let target = self.geometry.rock_target;
+                    let off = (inp.rock_p - target).xy().norm();
+                    let dz = (inp.rock_p.z - target.z).abs();
+                    if off < tol.corner && dz < tol.corner_height {
                         self.log(t, format!("rock at the corner ({:.1} mm off)", off * 1e3));
                         self.enter(t, Phase::PreGrasp);
-                    } else if dz < 3e-3 {
+                    } else if dz < tol.corner_height {
                         self.fail(
                             t,
                             format!("drag: rock {:.1} mm from the corner", off * 1e3),
@@ -634,12 +774,20 @@ impl Machine {
                 Arrival::TimedOut => return Err("drag: hand did not lift".into()),
                 Arrival::NotYet => {}
             },
-            // ---- pre-grasp: outside the corner, above, then down to the rock's height
-            (Phase::PreGrasp, 0) => {
+        }
+        Ok(())
+    }
+
+    /// Pre-grasp: outside the corner, above, then down to the rock's height.
+    fn pre_grasp(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
+        let tol = &TOLERANCES;
+        let g = self.geometry.clone();
+        match self.step {
+            Step::Start => {
                 if self.arrived(t, inp) == Arrival::NotYet {
                     return Ok(()); // a retry waits for the hand to back off
                 }
-                if (inp.rock_p - g.rock_target).xy().norm() > 5e-3 {
+                if (inp.rock_p - g.rock_target).xy().norm() > tol.corner {
                     // the rock is not (or no longer) at the corner: drag it there first
                     self.log(t, "rock not at the corner".into());
                     self.enter(t, Phase::Approach);
@@ -647,50 +795,58 @@ impl Machine {
                 }
                 let grasp = g.face_grasp(&inp.rock_p);
                 let pre = grasp.translation.vector + self.cfg.clearance * g.outward;
-                self.cmd.width = g.rock_thickness + 0.035;
+                self.cmd.width = g.rock_thickness + tol.face_clearance;
+                let up = Vector3::z() * self.cfg.clearance;
                 let high = self.ik(Isometry3::from_parts((pre + up).into(), grasp.rotation))?;
                 self.joint_to(t, high);
-                self.next_stage(t);
+                self.go(t, Step::High);
             }
-            (Phase::PreGrasp, 1) => match self.arrived(t, inp) {
+            Step::High => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     let grasp = g.face_grasp(&inp.rock_p);
                     let pre = grasp.translation.vector + self.cfg.clearance * g.outward;
                     self.move_to(t, Isometry3::from_parts(pre.into(), grasp.rotation))?;
-                    self.next_stage(t);
+                    self.go(t, Step::Down);
                 }
                 Arrival::TimedOut => {
                     return Err("pre-grasp: arm did not reach the pre-grasp posture".into());
                 }
                 Arrival::NotYet => {}
             },
-            (Phase::PreGrasp, _) => match self.arrived(t, inp) {
+            _ => match self.arrived(t, inp) {
                 Arrival::Yes => self.enter(t, Phase::Grasp),
                 Arrival::TimedOut => {
                     return Err("pre-grasp: hand did not reach the pre-grasp pose".into());
                 }
                 Arrival::NotYet => {}
             },
-            // ---- grasp: in along the bisector, close on the flat faces
-            (Phase::Grasp, 0) => {
-                let grasp = g.face_grasp(&inp.rock_p);
+        }
+        Ok(())
+    }
+
+    /// Grasp: in along the bisector, close on the flat faces.
+    fn grasp(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
+        let tol = &TOLERANCES;
+        match self.step {
+            Step::Start => {
+                let grasp = self.geometry.face_grasp(&inp.rock_p);
                 self.move_to(t, grasp)?;
-                self.next_stage(t);
+                self.go(t, Step::In);
             }
-            (Phase::Grasp, 1) => match self.arrived(t, inp) {
+            Step::In => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     self.cmd.width = 0.0;
                     self.cmd.force_limit = self.cfg.grip_force;
                     self.watch_fingers(t, inp.width);
-                    self.next_stage(t);
+                    self.go(t, Step::Closing);
                 }
                 Arrival::TimedOut => return Err("grasp: hand did not reach the grasp pose".into()),
                 Arrival::NotYet => {}
             },
-            (Phase::Grasp, _) => {
+            _ => {
                 let still = self.fingers_still(t, inp);
-                let th = g.rock_thickness;
-                if inp.width < th - 0.004 {
+                let th = self.geometry.rock_thickness;
+                if inp.width < th - tol.face_missed {
                     self.back_off_and_retry(
                         t,
                         format!(
@@ -698,7 +854,9 @@ impl Machine {
                             inp.width * 1e3
                         ),
                     )?;
-                } else if still && inp.width < th + 0.003 && inp.force > 0.5 * self.cmd.force_limit
+                } else if still
+                    && inp.width < th + tol.face_held
+                    && inp.force > tol.grip_force_share * self.cmd.force_limit
                 {
                     self.log(
                         t,
@@ -710,6 +868,7 @@ impl Machine {
                     );
                     let hand = self.kin.grasp_pose(&inp.q);
                     let com = hand.inverse_transform_point(&inp.rock_p.into()).coords;
+                    let g = &self.geometry;
                     self.payload = Some(Payload::disc(
                         self.rock_mass,
                         g.rock_radius,
@@ -717,25 +876,36 @@ impl Machine {
                         com,
                     ));
                     self.enter(t, Phase::Lift);
-                } else if t - self.stage_t0 > 2.0 {
-                    self.back_off_and_retry(t, format!("grasp: fingers did not close on the rock (width {:.1} mm, force {:.1} N)", inp.width * 1e3, inp.force))?;
+                } else if t - self.step_t0 > tol.grip_timeout {
+                    self.back_off_and_retry(
+                        t,
+                        format!(
+                            "grasp: fingers did not close on the rock (width {:.1} mm, force {:.1} N)",
+                            inp.width * 1e3,
+                            inp.force
+                        ),
+                    )?;
                 }
             }
-            // ---- lift: straight up; the rock must come along
-            (Phase::Lift, 0) => {
-                let hand = self.kin.grasp_pose(&self.cmd.q);
-                self.move_to(
-                    t,
-                    Isometry3::from_parts((hand.translation.vector + up).into(), hand.rotation),
-                )?;
-                self.next_stage(t);
+        }
+        Ok(())
+    }
+
+    /// Lift: straight up; the rock must come along.
+    fn lift(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
+        let tol = &TOLERANCES;
+        match self.step {
+            Step::Start => {
+                self.move_up(t)?;
+                self.go(t, Step::Moving);
             }
-            (Phase::Lift, _) => match self.arrived(t, inp) {
+            _ => match self.arrived(t, inp) {
                 Arrival::Yes => {
+                    let g = &self.geometry;
                     let hand = self.kin.grasp_pose(&inp.q);
                     let offset = hand.inverse_transform_point(&inp.rock_p.into()).coords;
-                    let lifted = inp.rock_p.z > g.table_top + 0.5 * self.cfg.clearance;
-                    if lifted && offset.norm() < 0.05 {
+                    let lifted = inp.rock_p.z > g.table_top + tol.lifted_share * self.cfg.clearance;
+                    if lifted && offset.norm() < tol.in_hand {
                         self.log(
                             t,
                             format!(
@@ -746,7 +916,7 @@ impl Machine {
                         // re-plan for the measured rock offset (warm start from the first plan)
                         self.replan(t, offset);
                         self.enter(t, Phase::LoadUp);
-                    } else if (inp.rock_p - g.rock_target).norm() < 0.03 {
+                    } else if (inp.rock_p - g.rock_target).norm() < tol.left_on_table {
                         self.back_off_and_retry(t, "lift: the rock stayed on the table".into())?;
                     } else {
                         return Err(format!("lift: rock lost (at {:?})", inp.rock_p.as_slice()));
@@ -755,12 +925,19 @@ impl Machine {
                 Arrival::TimedOut => return Err("lift: hand did not reach the lift pose".into()),
                 Arrival::NotYet => {}
             },
-            // ---- load-up: to the throw's start posture, at rest
-            (Phase::LoadUp, 0) => {
+        }
+        Ok(())
+    }
+
+    /// Load-up: to the throw's start posture, at rest; then the throw (or a hold, or idle
+    /// when no throw is feasible).
+    fn load_up(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
+        match self.step {
+            Step::Start => {
                 self.joint_to(t, self.cfg.throw.q_load);
-                self.next_stage(t);
+                self.go(t, Step::Moving);
             }
-            (Phase::LoadUp, _) => match self.arrived(t, inp) {
+            _ => match self.arrived(t, inp) {
                 Arrival::Yes if self.cfg.hold_at_load_up => {
                     if !self.loaded {
                         self.loaded = true;
@@ -789,33 +966,35 @@ impl Machine {
                 }
                 Arrival::NotYet => {}
             },
-            // ---- throw: open at the release parameter
-            (Phase::Throw, _) => {
-                let t0 = match self.motion {
-                    Motion::Throw { t0 } => t0,
-                    _ => t,
-                };
-                let t_r = t0 + self.cfg.throw.release_s * self.plan.solution.duration;
-                // the set-point is for the end of this period: open when it passes the release
-                if t + self.cfg.dt >= t_r - 1e-12 {
-                    self.cmd.width = self.width_open;
-                    self.payload = None;
-                    self.release_time = Some(t + self.cfg.dt);
-                    self.log(t, format!("release: rock at {:.3} m/s", inp.rock_v.norm()));
-                    self.enter(t, Phase::Released);
-                }
-            }
-            (Phase::Released, _) => {
-                if let Motion::Throw { t0 } = self.motion
-                    && t + self.cfg.dt >= t0 + self.plan.solution.duration
-                {
-                    self.motion = Motion::Hold;
-                    self.enter(t, Phase::Idle);
-                }
-            }
-            (Phase::Idle, _) => {}
         }
         Ok(())
+    }
+
+    /// Throw: open at the release parameter.
+    fn throw(&mut self, t: f64, inp: &Inputs) {
+        let t0 = match self.motion {
+            Motion::Throw { t0 } => t0,
+            _ => t,
+        };
+        let t_r = t0 + self.cfg.throw.release_s * self.plan.solution.duration;
+        // the set-point is for the end of this period: open when it passes the release
+        if t + self.cfg.dt >= t_r - 1e-12 {
+            self.cmd.width = self.width_open;
+            self.payload = None;
+            self.release_time = Some(t + self.cfg.dt);
+            self.log(t, format!("release: rock at {:.3} m/s", inp.rock_v.norm()));
+            self.enter(t, Phase::Released);
+        }
+    }
+
+    /// Released: follow the throw's trajectory to its end, then idle.
+    fn released(&mut self, t: f64) {
+        if let Motion::Throw { t0 } = self.motion
+            && t + self.cfg.dt >= t0 + self.plan.solution.duration
+        {
+            self.motion = Motion::Hold;
+            self.enter(t, Phase::Idle);
+        }
     }
 
     /// A failed face grasp: open, back out along the bisector, and retry from the pre-grasp.
@@ -1149,7 +1328,7 @@ mod tests {
 
     /// The finger-stillness test: a squeezed width that chatters by +-5 um every control
     /// period (what the contacts do at 1 ms, squeezing the 0.25 kg puck) is still after
-    /// [`FINGERS_STILL_TIME`]; a width creeping at 2 mm/s (0.1 mm per 50 ms) never is.
+    /// `fingers_still_time`; a width creeping at 2 mm/s (0.1 mm per 50 ms) never is.
     #[test]
     fn fingers_are_still_through_contact_chatter_but_not_while_creeping() {
         let scene = Scene::load(data_dir()).unwrap();
@@ -1175,7 +1354,10 @@ mod tests {
         };
         let chatter = |k: usize| 0.0146 + if k.is_multiple_of(2) { 5e-6 } else { -5e-6 };
         let t = first_still(&chatter, &mut inp).expect("still despite the chatter");
-        assert!((t - FINGERS_STILL_TIME).abs() < 1e-9, "still at {t} s");
+        assert!(
+            (t - TOLERANCES.fingers_still_time).abs() < 1e-9,
+            "still at {t} s"
+        );
         let creep = |k: usize| 0.0146 - 2e-3 * (k as f64 * 1e-3);
         assert_eq!(
             first_still(&creep, &mut inp),
