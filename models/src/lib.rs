@@ -50,9 +50,14 @@ pub fn data_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data")
 }
 
+/// The arm's joint count: the iiwa7 and the iiwa14 both have seven revolute joints (the
+/// gripper's finger joints come after them). Arrays of joint values are `[f64; N_JOINTS]`;
+/// `Arm::load` refuses a robot with another count.
+pub const N_JOINTS: usize = 7;
+
 /// The initial posture of the shipped `scene.toml` (`robot.q0`), for the FMUs' start values (a
 /// test keeps them equal).
-pub const DEFAULT_Q0: [f64; 7] = [
+pub const DEFAULT_Q0: [f64; N_JOINTS] = [
     -std::f64::consts::FRAC_PI_2,
     0.14,
     0.0,
@@ -121,7 +126,7 @@ pub struct RobotSpec {
     pub model: ArmModel,
     pub base_xyz: [f64; 3],
     pub base_rpy: [f64; 3],
-    pub q0: [f64; 7],
+    pub q0: [f64; N_JOINTS],
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -245,8 +250,8 @@ pub struct Arm {
     pub model: ArmModel,
     pub robot: Robot,
     pub base: Isometry3<f64>,
-    /// Movable joints of the arm (indices into `robot.joints`), base to tip: `q[0..7]`.
-    pub arm_joints: [usize; 7],
+    /// Movable joints of the arm (indices into `robot.joints`), base to tip: `q[0..N_JOINTS]`.
+    pub arm_joints: [usize; N_JOINTS],
     /// The finger joints (left, right).
     pub finger_joints: [usize; 2],
     /// The link the grasp frame is attached to (the gripper body) and its offset.
@@ -273,10 +278,13 @@ impl Arm {
         };
         let arm: Vec<usize> = names("iiwa_joint_");
         let fingers: Vec<usize> = names("wsg_");
-        let arm_joints: [usize; 7] = arm.try_into().map_err(|v: Vec<usize>| {
+        let arm_joints: [usize; N_JOINTS] = arm.try_into().map_err(|v: Vec<usize>| {
             ModelError::file(
                 &arm_path,
-                format!("expected 7 arm joints `iiwa_joint_*`, found {}", v.len()),
+                format!(
+                    "expected {N_JOINTS} arm joints `iiwa_joint_*`, found {}",
+                    v.len()
+                ),
             )
         })?;
         let finger_joints: [usize; 2] = fingers.try_into().map_err(|v: Vec<usize>| {
@@ -298,12 +306,12 @@ impl Arm {
     }
 
     /// Limits of the seven arm joints.
-    pub fn arm_limits(&self) -> [Limits; 7] {
+    pub fn arm_limits(&self) -> [Limits; N_JOINTS] {
         self.arm_joints.map(|j| self.robot.joints[j].limits)
     }
 
     /// World pose of every link for arm joints `q` and finger openings `fingers`.
-    pub fn link_poses(&self, q: &[f64; 7], fingers: [f64; 2]) -> Vec<Isometry3<f64>> {
+    pub fn link_poses(&self, q: &[f64; N_JOINTS], fingers: [f64; 2]) -> Vec<Isometry3<f64>> {
         let movable = self.robot.movable();
         let mut all = vec![0.0; movable.len()];
         for (k, j) in movable.iter().enumerate() {
@@ -317,12 +325,12 @@ impl Arm {
     }
 
     /// World pose of the grasp frame for arm joints `q`.
-    pub fn grasp_pose(&self, q: &[f64; 7]) -> Isometry3<f64> {
+    pub fn grasp_pose(&self, q: &[f64; N_JOINTS]) -> Isometry3<f64> {
         self.link_poses(q, [0.0, 0.0])[self.grasp_link] * self.grasp_offset
     }
 
     /// The direction the gripper approaches along (body +y) at `q`, world frame.
-    pub fn approach(&self, q: &[f64; 7]) -> Vector3<f64> {
+    pub fn approach(&self, q: &[f64; N_JOINTS]) -> Vector3<f64> {
         self.grasp_pose(q).rotation * Vector3::y()
     }
 }

@@ -24,7 +24,7 @@ fn iiwa7_forward_kinematics_reproduces_the_sdf_link_poses() {
         ("iiwa_link_6", [0.0, 0.0, 1.1395], [FRAC_PI_2, 0.0, -PI]),
         ("iiwa_link_7", [0.0, 0.0, 1.22], [0.0, 0.0, 0.0]),
     ];
-    let poses = r.forward_kinematics(&Isometry3::identity(), &[0.0; 7]);
+    let poses = r.forward_kinematics(&Isometry3::identity(), &[0.0; N_JOINTS]);
     for (name, xyz, rpy) in sdf {
         let got = poses[r.link(name).unwrap()];
         assert!(close(&got, &iso(xyz, rpy), 1e-9), "{name}: {got:?}");
@@ -52,7 +52,7 @@ fn iiwa7_forward_kinematics_reproduces_the_sdf_link_poses() {
 #[test]
 fn bending_the_shoulder_swings_the_flange_on_a_circle() {
     let r = Robot::load(data_dir().join("iiwa7.urdf")).unwrap();
-    let mut q = [0.0; 7];
+    let mut q = [0.0; N_JOINTS];
     q[1] = FRAC_PI_2; // joint 2 about model +y: +z turns towards +x
     let p = r.forward_kinematics(&Isometry3::identity(), &q)[r.link("iiwa_link_7").unwrap()];
     assert!((p.translation.vector - Vector3::new(1.22 - 0.3405, 0.0, 0.3405)).norm() < 1e-12);
@@ -82,7 +82,7 @@ fn published_limits_and_armature() {
     for (file, vel, eff, armature_1) in cases {
         let r = Robot::load(data_dir().join(file)).unwrap();
         let joints: Vec<&Joint> = r.movable().into_iter().map(|i| &r.joints[i]).collect();
-        assert_eq!(joints.len(), 7, "{file}");
+        assert_eq!(joints.len(), crate::N_JOINTS, "{file}");
         for (i, j) in joints.iter().enumerate() {
             assert_eq!(j.kind, JointKind::Revolute);
             assert!(
@@ -115,7 +115,7 @@ fn gripper_is_mounted_and_the_grasp_frame_sits_between_the_fingers() {
     let arm = Arm::load(&s, None).unwrap();
     assert_eq!(arm.model, ArmModel::Iiwa7);
     assert_eq!(arm.robot.movable().len(), 9);
-    let q = [0.0; 7];
+    let q = [0.0; N_JOINTS];
     let poses = arm.link_poses(&q, [0.02, 0.02]);
     let flange = poses[arm.robot.link("iiwa_link_7").unwrap()];
     let grasp = arm.grasp_pose(&q);

@@ -9,6 +9,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use models::N_JOINTS;
 use plotters::prelude::*;
 
 use cosim::master::Record;
@@ -187,7 +188,7 @@ pub fn rockskip(
     dir: &Path,
     rec: &Record,
     report: &serde_json::Value,
-    limits: &[models::Limits; 7],
+    limits: &[models::Limits; N_JOINTS],
 ) -> Result<Vec<PathBuf>, String> {
     let n = rec.times.len();
     let mut written = Vec::new();
@@ -302,7 +303,7 @@ pub fn rockskip(
     // joints against their limits
     if let (Some(q), Some(qd)) = (col(rec, "arm.q[1]"), col(rec, "arm.qd[1]")) {
         let norm_series = |base: usize, scale: &dyn Fn(usize) -> f64, what: &str| -> Vec<Series> {
-            (0..7)
+            (0..N_JOINTS)
                 .map(|j| Series {
                     name: format!("{what} {}", j + 1),
                     points: (0..n)

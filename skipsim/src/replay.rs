@@ -12,6 +12,7 @@
 use std::path::{Path, PathBuf};
 
 use base64::Engine;
+use models::N_JOINTS;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde_json::{Value as Json, json};
 
@@ -372,7 +373,7 @@ pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, Stri
 
     // the arm: every link's pose at every row
     let scene_full = sc["full"].as_bool().unwrap_or(true);
-    let q = vec_column(track, "arm.q", 7);
+    let q = vec_column(track, "arm.q", N_JOINTS);
     let mut arm = Json::Null;
     let mut meshes = serde_json::Map::new();
     let mut table = Json::Null;
@@ -391,7 +392,7 @@ pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, Stri
             let width = column(track, "arm.gripper.width").unwrap_or_else(|| vec![0.0; n]);
             let mut poses = Vec::with_capacity(n * a.robot.links.len() * 7);
             for i in 0..n {
-                let qi: [f64; 7] = std::array::from_fn(|k| q[k][i]);
+                let qi: [f64; N_JOINTS] = std::array::from_fn(|k| q[k][i]);
                 let f = width[i] / 2.0;
                 for pose in a.link_poses(&qi, [f, f]) {
                     pose_json(&pose, &mut poses);

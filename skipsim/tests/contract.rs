@@ -61,7 +61,7 @@ fn the_systems_connect_what_the_fmus_tables_declare() {
     // force and torque back
     assert_eq!(
         check("rockskip", |_, _| {}).unwrap(),
-        7 * 5 + 4 + 10 + 13 + 6
+        models::N_JOINTS * 5 + 4 + 10 + 13 + 6
     );
 }
 

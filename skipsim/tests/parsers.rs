@@ -10,6 +10,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use models::N_JOINTS;
 use rand::{Rng, SeedableRng};
 
 fn root() -> PathBuf {
@@ -33,7 +34,7 @@ fn mutate(rng: &mut impl Rng, text: &str) -> String {
             b.push(b'<');
         }
         let i = rng.random_range(0..b.len());
-        match rng.random_range(0..7) {
+        match rng.random_range(0..N_JOINTS) {
             0 => b[i] = rng.random(),
             1 => {
                 let n = rng.random_range(1..=16).min(b.len() - i);

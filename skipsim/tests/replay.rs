@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use models::N_JOINTS;
 use skipsim::run;
 
 fn root() -> PathBuf {
@@ -112,7 +113,7 @@ fn the_poses_the_page_draws_put_the_grasp_frame_where_the_arm_reports_it() {
         .collect();
     let mut worst = 0.0f64;
     for i in (0..o.record.times.len()).step_by(50) {
-        let qi: [f64; 7] = std::array::from_fn(|k| q[k][i]);
+        let qi: [f64; N_JOINTS] = std::array::from_fn(|k| q[k][i]);
         let poses = arm.link_poses(&qi, [0.0, 0.0]);
         let g = (poses[arm.grasp_link] * arm.grasp_offset)
             .translation

@@ -9,7 +9,7 @@ use std::time::Instant;
 use arm::fmu::DEFAULT_PHYSICS_STEP;
 use arm::swing::grasped_world;
 use arm::world::{self, Commands, Servo};
-use models::{Arm, Scene, data_dir};
+use models::{Arm, N_JOINTS, Scene, data_dir};
 use nalgebra::Vector3;
 
 fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
@@ -19,8 +19,8 @@ fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
     let mut w = grasped_world(arm, scene, &q, &world::Physics::with_step(dt), &servo);
     let cmd = Commands {
         q,
-        qd: [0.0; 7],
-        tau_ff: [0.0; 7],
+        qd: [0.0; N_JOINTS],
+        tau_ff: [0.0; N_JOINTS],
         width: 0.0,
     };
     let n = (1.0 / dt).round() as usize;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};
-use models::{Arm, ArmModel, DEFAULT_Q0, Scene};
+use models::{Arm, ArmModel, DEFAULT_Q0, N_JOINTS, Scene};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -63,7 +63,7 @@ pub mod vr {
 /// (they differ in the sixth digit; a test checks this against both URDFs), so that a host
 /// sampling inside the declared range is not refused at initialisation. With `limits` off
 /// the joints have no stops, but q0 stays in the published range.
-pub const Q0_RANGE: [f64; 7] = [
+pub const Q0_RANGE: [f64; N_JOINTS] = [
     2.96705972839,
     2.09439510239,
     2.96705972839,
@@ -105,14 +105,14 @@ pub fn info() -> ModelInfo {
         ],
     );
     let servo = Servo::default();
-    m.real_array(Q_CMD, "q_cmd", 7, Input, "rad", |i, v| {
+    m.real_array(Q_CMD, "q_cmd", N_JOINTS, Input, "rad", |i, v| {
         v.start(DEFAULT_Q0[i])
             .doc("Joint position set-point (start: q0, so the arm holds its posture)");
     });
-    m.real_array(QD_CMD, "qd_cmd", 7, Input, "rad/s", |_, v| {
+    m.real_array(QD_CMD, "qd_cmd", N_JOINTS, Input, "rad/s", |_, v| {
         v.start(0.0).doc("Joint velocity set-point");
     });
-    m.real_array(TAU_FF, "tau_ff", 7, Input, "N.m", |_, v| {
+    m.real_array(TAU_FF, "tau_ff", N_JOINTS, Input, "N.m", |_, v| {
         v.start(0.0)
             .doc("Feed-forward joint torque added to the servo's");
     });
@@ -135,13 +135,13 @@ pub fn info() -> ModelInfo {
 
     // Outputs are states of the physics: none depends directly on an input.
     let none: [u32; 0] = [];
-    m.real_array(Q, "q", 7, Output, "rad", |_, v| {
+    m.real_array(Q, "q", N_JOINTS, Output, "rad", |_, v| {
         v.doc("Joint positions").depends_on(&none);
     });
-    m.real_array(QD, "qd", 7, Output, "rad/s", |_, v| {
+    m.real_array(QD, "qd", N_JOINTS, Output, "rad/s", |_, v| {
         v.doc("Joint velocities").depends_on(&none);
     });
-    m.real_array(TAU, "tau", 7, Output, "N.m", |_, v| {
+    m.real_array(TAU, "tau", N_JOINTS, Output, "N.m", |_, v| {
         v.doc("Joint torques the servo applied in the last physics step (clipped to the efforts with limits on); after initialisation those the first step applies")
             .depends_on(&none);
     });
@@ -224,7 +224,7 @@ pub fn info() -> ModelInfo {
         .start(0.25)
         .range(0.05, 1.5)
         .doc("Table height (the paper: 0.25 m)");
-    m.real_array(Q0, "q0", 7, Parameter, "rad", |i, v| {
+    m.real_array(Q0, "q0", N_JOINTS, Parameter, "rad", |i, v| {
         v.start(DEFAULT_Q0[i])
             .range(-Q0_RANGE[i], Q0_RANGE[i])
             .doc("Initial joint positions (set q_cmd to the same values to hold them)");
@@ -249,12 +249,12 @@ pub fn info() -> ModelInfo {
             .range(-2000.0, 2000.0)
             .doc("Initial rock angular velocity (world frame)");
     });
-    m.real_array(KP, "servo.kp", 7, Parameter, "N.m/rad", |i, v| {
+    m.real_array(KP, "servo.kp", N_JOINTS, Parameter, "N.m/rad", |i, v| {
         v.start(servo.kp[i])
             .range(0.0, 1e6)
             .doc("Joint servo stiffness");
     });
-    m.real_array(KD, "servo.kd", 7, Parameter, "N.m.s/rad", |i, v| {
+    m.real_array(KD, "servo.kd", N_JOINTS, Parameter, "N.m.s/rad", |i, v| {
         v.start(servo.kd[i])
             .range(0.0, 1e5)
             .doc("Joint servo damping");
@@ -275,8 +275,8 @@ pub fn info() -> ModelInfo {
     // (q0, the rock's p0, quat0, v0, w0, the opening width0): no input reaches them, so a
     // tool sees no algebraic loop through the arm. Only the torques, those the first physics
     // step applies, read the servo's commands.
-    let posture: Vec<u32> = (Q0..Q0 + 7).chain([ROBOT, SCENE]).collect();
-    for i in 0..7 {
+    let posture: Vec<u32> = (Q0..Q0 + N_JOINTS as u32).chain([ROBOT, SCENE]).collect();
+    for i in 0..N_JOINTS as u32 {
         m.variable_mut(Q + i).initially_depends_on(&[Q0 + i, SCENE]);
         m.variable_mut(QD + i).initially_depends_on(&[]);
         let mut servo = posture.clone();
@@ -330,16 +330,16 @@ pub struct ArmFmu {
     sim: Sim,
     servo: Servo,
     physics_step: f64,
-    q0: [f64; 7],
+    q0: [f64; N_JOINTS],
     width0: f64,
 }
 
 fn commands(v: &Values) -> Commands {
     use vr::*;
     Commands {
-        q: v.reals::<7>(Q_CMD),
-        qd: v.reals::<7>(QD_CMD),
-        tau_ff: v.reals::<7>(TAU_FF),
+        q: v.reals::<N_JOINTS>(Q_CMD),
+        qd: v.reals::<N_JOINTS>(QD_CMD),
+        tau_ff: v.reals::<N_JOINTS>(TAU_FF),
         width: v.real(WIDTH_CMD),
     }
 }
@@ -382,7 +382,7 @@ impl Model for ArmFmu {
         scene.table.size[2] = h;
         scene.rock.position = v.reals::<3>(ROCK_P0);
         let arm = Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
-        let q0 = v.reals::<7>(Q0);
+        let q0 = v.reals::<N_JOINTS>(Q0);
         for (i, l) in arm.arm_limits().iter().enumerate() {
             if v.boolean(LIMITS) && !(l.lower..=l.upper).contains(&q0[i]) {
                 return Err(format!(
@@ -401,8 +401,8 @@ impl Model for ArmFmu {
             return Err("rock.quat0 is not a rotation (zero norm)".into());
         }
         self.servo = Servo {
-            kp: v.reals::<7>(KP),
-            kd: v.reals::<7>(KD),
+            kp: v.reals::<N_JOINTS>(KP),
+            kd: v.reals::<N_JOINTS>(KD),
             finger_kp: v.real(GRIPPER_KP),
             finger_kd: v.real(GRIPPER_KD),
             force_limit: v.real(FORCE_LIMIT),
@@ -456,7 +456,7 @@ impl Model for ArmFmu {
                 let scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
                 let model = ArmModel::from_enumeration(out.integer(ROBOT));
                 let arm = Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
-                let q0 = out.reals::<7>(Q0);
+                let q0 = out.reals::<N_JOINTS>(Q0);
                 let [w, x, y, z] = out.reals::<4>(ROCK_QUAT0);
                 let quat = nalgebra::Quaternion::new(w, x, y, z);
                 let q_rock = if quat.norm() > 1e-9 {
@@ -631,7 +631,7 @@ mod tests {
         assert_eq!(DEFAULT_ROCK_P0, scene.rock.position);
         let start = m.start_values();
         assert_eq!(
-            start.reals::<7>(vr::Q_CMD),
+            start.reals::<N_JOINTS>(vr::Q_CMD),
             scene.robot.q0,
             "q_cmd starts at q0"
         );

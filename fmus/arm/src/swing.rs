@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use models::{Arm, Scene};
+use models::{Arm, N_JOINTS, Scene};
 use nalgebra::Vector3;
 
 use crate::world::{Commands, Physics, Servo, World, build};
@@ -42,7 +42,7 @@ pub struct Swing {
 pub fn grasped_world(
     arm: &Arm,
     scene: &Scene,
-    q: &[f64; 7],
+    q: &[f64; N_JOINTS],
     physics: &Physics,
     servo: &Servo,
 ) -> World {
@@ -51,8 +51,8 @@ pub fn grasped_world(
     w.place_rock_in_grasp(arm);
     let hold = Commands {
         q: *q,
-        qd: [0.0; 7],
-        tau_ff: [0.0; 7],
+        qd: [0.0; N_JOINTS],
+        tau_ff: [0.0; N_JOINTS],
         width: 0.0,
     };
     for _ in 0..(SETTLE_TIME / physics.step).round() as usize {
@@ -74,9 +74,9 @@ pub fn rock_in_grasp(w: &World, arm: &Arm) -> Vector3<f64> {
 /// velocity limit on shoulder, elbow and wrist pitch (about 4.1 m/s at the iiwa7's grasp
 /// point). Returns (q, qd, whether the fingers are told to open). The MuJoCo benchmark
 /// (scripts/bench-arm-vs-mujoco.py) follows the same profile.
-pub fn swing_command(arm: &Arm, cycles: usize, t: f64) -> ([f64; 7], [f64; 7], bool) {
+pub fn swing_command(arm: &Arm, cycles: usize, t: f64) -> ([f64; N_JOINTS], [f64; N_JOINTS], bool) {
     let limits = arm.arm_limits();
-    let peak: [f64; 7] =
+    let peak: [f64; N_JOINTS] =
         std::array::from_fn(|i| SWING_PEAK_FRACTION * limits[i].velocity * SWING_DIRECTION[i]);
     let d = SWING_TIME;
     // (integral of the normalised bump over one swing, bump) for bump = sin^2(pi t / d)
@@ -102,8 +102,8 @@ pub fn swing_command(arm: &Arm, cycles: usize, t: f64) -> ([f64; 7], [f64; 7], b
 }
 
 /// Posture the swing starts from and the joints' directions (shoulder, elbow, wrist pitch).
-pub const SWING_START: [f64; 7] = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
-pub const SWING_DIRECTION: [f64; 7] = [0.0, 1.0, 0.0, -1.0, 0.0, 1.0, 0.0];
+pub const SWING_START: [f64; N_JOINTS] = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
+pub const SWING_DIRECTION: [f64; N_JOINTS] = [0.0, 1.0, 0.0, -1.0, 0.0, 1.0, 0.0];
 /// Duration of one swing (s).
 pub const SWING_TIME: f64 = 0.8;
 /// Peak joint speed of a swing as a fraction of each joint's velocity limit.
@@ -148,7 +148,7 @@ pub fn swing(arm: &Arm, scene: &Scene, physics: &Physics, cycles: usize) -> Swin
         let cmd = Commands {
             q,
             qd,
-            tau_ff: [0.0; 7],
+            tau_ff: [0.0; N_JOINTS],
             width: if open { 0.11 } else { 0.0 },
         };
         let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;

@@ -1,7 +1,7 @@
 #![allow(clippy::needless_range_loop)] // joint i of parallel arrays
 use crate::swing::{rock_in_grasp, swing};
 use crate::world::*;
-use models::{Arm, Scene, data_dir};
+use models::{Arm, N_JOINTS, Scene, data_dir};
 use nalgebra::Vector3;
 
 fn setup() -> (Arm, Scene) {
@@ -16,7 +16,7 @@ fn rapier_links_match_the_models_kinematics() {
     let q0 = scene.robot.q0;
     let w = build(&arm, &scene, &q0, 0.04, &Physics::with_step(1e-3));
     let (q, _) = w.coordinates();
-    for i in 0..7 {
+    for i in 0..N_JOINTS {
         assert!(
             (q[i] - q0[i]).abs() < 1e-12,
             "joint {i}: {} vs {}",
@@ -46,15 +46,15 @@ fn holds_q0_for_five_seconds_within_a_milliradian() {
     let servo = Servo::default();
     let cmd = Commands {
         q: q0,
-        qd: [0.0; 7],
-        tau_ff: [0.0; 7],
+        qd: [0.0; N_JOINTS],
+        tau_ff: [0.0; N_JOINTS],
         width: 0.08,
     };
     let mut worst = 0.0f64;
     for _ in 0..5000 {
         w.step(&arm, &servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
         let s = w.arm_state();
-        for i in 0..7 {
+        for i in 0..N_JOINTS {
             worst = worst.max((s.q[i] - q0[i]).abs());
         }
     }
@@ -93,8 +93,8 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
     let q0 = scene.robot.q0;
     let cmd = Commands {
         q: q0,
-        qd: [0.0; 7],
-        tau_ff: [0.0; 7],
+        qd: [0.0; N_JOINTS],
+        tau_ff: [0.0; N_JOINTS],
         width: 0.08,
     };
     // largest joint motion away from q0 after 0.3 s with this servo
@@ -104,11 +104,13 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
             w.step(&arm, servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
         }
         let s = w.arm_state();
-        (0..7).map(|i| (s.q[i] - q0[i]).abs()).fold(0.0, f64::max)
+        (0..N_JOINTS)
+            .map(|i| (s.q[i] - q0[i]).abs())
+            .fold(0.0, f64::max)
     };
     let limp = Servo {
-        kp: [0.0; 7],
-        kd: [0.0; 7],
+        kp: [0.0; N_JOINTS],
+        kd: [0.0; N_JOINTS],
         gravity_compensation: false,
         ..Servo::default()
     };
@@ -120,8 +122,8 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
     );
     // gravity compensation alone (no PD) holds it still
     let comp = Servo {
-        kp: [0.0; 7],
-        kd: [0.0; 7],
+        kp: [0.0; N_JOINTS],
+        kd: [0.0; N_JOINTS],
         ..Servo::default()
     };
     let drift = motion(&comp);
@@ -133,17 +135,17 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
 /// to stay inside the position limits), PD + gravity compensation only, no feed-forward. The
 /// RMS error is taken over the last two periods (the first seconds include the start, where the
 /// commanded velocity jumps from rest to its peak).
-fn track_sines(arm: &Arm, scene: &Scene, servo: &Servo) -> ([f64; 7], [f64; 7], f64) {
+fn track_sines(arm: &Arm, scene: &Scene, servo: &Servo) -> ([f64; N_JOINTS], [f64; N_JOINTS], f64) {
     let q0 = scene.robot.q0;
     let dt = 1e-3;
     let mut w = build(arm, scene, &q0, 0.08, &Physics::with_step(dt));
     let limits = arm.arm_limits();
     let omega = std::f64::consts::PI; // 0.5 Hz
-    let amp: [f64; 7] = std::array::from_fn(|i| {
+    let amp: [f64; N_JOINTS] = std::array::from_fn(|i| {
         let room = (limits[i].upper - q0[i]).min(q0[i] - limits[i].lower) - 0.05;
         (0.8 * limits[i].velocity / omega).min(room)
     });
-    let mut sq = [0.0; 7];
+    let mut sq = [0.0; N_JOINTS];
     let mut worst_tau_ratio = 0.0f64;
     let n = 8000;
     let mut samples = 0;
@@ -152,18 +154,18 @@ fn track_sines(arm: &Arm, scene: &Scene, servo: &Servo) -> ([f64; 7], [f64; 7], 
         let cmd = Commands {
             q: std::array::from_fn(|i| q0[i] + amp[i] * (omega * t).sin()),
             qd: std::array::from_fn(|i| amp[i] * omega * (omega * t).cos()),
-            tau_ff: [0.0; 7],
+            tau_ff: [0.0; N_JOINTS],
             width: 0.08,
         };
         w.step(arm, servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
         let s = w.arm_state();
         let t1 = t + dt;
-        for i in 0..7 {
+        for i in 0..N_JOINTS {
             worst_tau_ratio = worst_tau_ratio.max(s.tau[i].abs() / limits[i].effort);
         }
         if k >= n / 2 {
             samples += 1;
-            for i in 0..7 {
+            for i in 0..N_JOINTS {
                 let e = s.q[i] - (q0[i] + amp[i] * (omega * t1).sin());
                 sq[i] += e * e;
             }
@@ -184,7 +186,7 @@ fn tracks_half_hertz_sines_within_five_milliradians_rms() {
         "0.5 Hz sine tracking, amplitudes {amp:.3?} rad: RMS error per joint {:?} rad; largest |tau|/effort {tau_ratio:.3}",
         rms.map(|e| format!("{e:.2e}"))
     );
-    for i in 0..7 {
+    for i in 0..N_JOINTS {
         assert!(rms[i] < 5e-3, "joint {}: RMS {}", i + 1, rms[i]);
     }
     assert!(
@@ -199,8 +201,8 @@ fn with_limits_enforced_torques_never_exceed_the_efforts() {
     // saturate at the published efforts, never beyond.
     let (arm, scene) = setup();
     let stiff = Servo {
-        kp: [1e6; 7],
-        kd: [1e4; 7],
+        kp: [1e6; N_JOINTS],
+        kd: [1e4; N_JOINTS],
         ..Servo::default()
     };
     let (_, _, ratio) = track_sines(&arm, &scene, &stiff);
@@ -215,8 +217,8 @@ fn the_rock_rests_on_the_table() {
     let mut w = build(&arm, &scene, &q0, 0.08, &Physics::with_step(1e-3));
     let cmd = Commands {
         q: q0,
-        qd: [0.0; 7],
-        tau_ff: [0.0; 7],
+        qd: [0.0; N_JOINTS],
+        tau_ff: [0.0; N_JOINTS],
         width: 0.08,
     };
     let start = w.bodies[w.rock].translation();
@@ -316,8 +318,8 @@ fn slide_under_gravity(physics: &Physics, force: f64, duration: f64) -> Vec<(f64
     let mut w = crate::swing::grasped_world(&arm, &scene, &q, physics, &servo);
     let hold = Commands {
         q,
-        qd: [0.0; 7],
-        tau_ff: [0.0; 7],
+        qd: [0.0; N_JOINTS],
+        tau_ff: [0.0; N_JOINTS],
         width: 0.0,
     };
     let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
@@ -399,8 +401,8 @@ fn joint_stops_hold_the_published_position_limits_unless_turned_off() {
         q[3] = upper + 1.0;
         let cmd = Commands {
             q,
-            qd: [0.0; 7],
-            tau_ff: [0.0; 7],
+            qd: [0.0; N_JOINTS],
+            tau_ff: [0.0; N_JOINTS],
             width: 0.08,
         };
         let mut max_q = f64::MIN;

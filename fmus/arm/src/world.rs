@@ -11,11 +11,16 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use models::{Arm, JointKind, Scene};
+use models::{Arm, JointKind, N_JOINTS, Scene};
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 use rapier3d_f64::math::{Pose, Rotation, Vector};
 use rapier3d_f64::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// The multibody's coordinates: the arm's joints, then the two fingers (`F1`, `F2`).
+pub const N_COORDS: usize = N_JOINTS + 2;
+const F1: usize = N_JOINTS;
+const F2: usize = N_JOINTS + 1;
 
 pub fn to_vec(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x, v.y, v.z)
@@ -52,8 +57,8 @@ fn to_mat(m: &Matrix3<f64>) -> rapier3d_f64::math::Matrix {
 /// Servo gains and limits of the nine joints (seven arm joints, two fingers).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Servo {
-    pub kp: [f64; 7],
-    pub kd: [f64; 7],
+    pub kp: [f64; N_JOINTS],
+    pub kd: [f64; N_JOINTS],
     /// Finger PD (per finger, on its opening) and the grip force limit (N).
     pub finger_kp: f64,
     pub finger_kd: f64,
@@ -83,9 +88,9 @@ impl Default for Servo {
 /// Set-points and feed-forward the servo follows.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Commands {
-    pub q: [f64; 7],
-    pub qd: [f64; 7],
-    pub tau_ff: [f64; 7],
+    pub q: [f64; N_JOINTS],
+    pub qd: [f64; N_JOINTS],
+    pub tau_ff: [f64; N_JOINTS],
     /// Commanded distance between the finger pads (m).
     pub width: f64,
 }
@@ -93,10 +98,10 @@ pub struct Commands {
 /// Measured state of the arm after a step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ArmState {
-    pub q: [f64; 7],
-    pub qd: [f64; 7],
+    pub q: [f64; N_JOINTS],
+    pub qd: [f64; N_JOINTS],
     /// Joint torques the servo applied in the last sub-step (N m).
-    pub tau: [f64; 7],
+    pub tau: [f64; N_JOINTS],
     pub width: f64,
     /// Grip force of the last sub-step (N, positive closing).
     pub grip_force: f64,
@@ -122,17 +127,17 @@ pub struct World {
     link_body: Vec<RigidBodyHandle>,
     frame_in_body: Vec<Isometry3<f64>>,
     /// Multibody joint of the seven arm joints and two fingers.
-    joints: [MultibodyJointHandle; 9],
+    joints: [MultibodyJointHandle; N_COORDS],
     pub rock: RigidBodyHandle,
     pub rock_collider: ColliderHandle,
     pub finger_colliders: [ColliderHandle; 2],
     pub gravity: Vector3<f64>,
     /// Last applied torques and forces.
-    applied: [f64; 9],
+    applied: [f64; N_COORDS],
     /// Static friction between each finger pad and the rock (see [`GraspFriction`]).
     pub grasp_friction: GraspFriction,
     /// Links moved by each of the nine joints (for gravity compensation).
-    subtrees: [Vec<usize>; 9],
+    subtrees: [Vec<usize>; N_COORDS],
 }
 
 impl Clone for World {
@@ -218,12 +223,18 @@ impl Default for Physics {
 }
 
 /// Builds the scene. `q0` and `width0` are the initial posture and finger-pad distance.
-pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Physics) -> World {
+pub fn build(
+    arm: &Arm,
+    scene: &Scene,
+    q0: &[f64; N_JOINTS],
+    width0: f64,
+    physics: &Physics,
+) -> World {
     let mut bodies = RigidBodySet::new();
     let mut colliders = ColliderSet::new();
     let mut multibody_joints = MultibodyJointSet::new();
     let robot = &arm.robot;
-    let poses = arm.link_poses(&[0.0; 7], [0.0, 0.0]);
+    let poses = arm.link_poses(&[0.0; N_JOINTS], [0.0, 0.0]);
     let fingers: Vec<usize> = arm
         .finger_joints
         .iter()
@@ -342,7 +353,7 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
         handles.push((k, h));
     }
     let joint_handle = |k: usize| handles.iter().find(|(i, _)| *i == k).expect("inserted").1;
-    let joints: [MultibodyJointHandle; 9] =
+    let joints: [MultibodyJointHandle; N_COORDS] =
         std::array::from_fn(|i| joint_handle(joint_index(arm, i)));
     // armature and damping per degree of freedom, self-contacts off
     let mb_index = multibody_joints
@@ -434,7 +445,7 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
         rock_collider,
         finger_colliders,
         gravity: Vector3::new(0.0, 0.0, -9.81),
-        applied: [0.0; 9],
+        applied: [0.0; N_COORDS],
         grasp_friction: GraspFriction {
             rock: rock_collider,
             fingers: finger_colliders,
@@ -444,10 +455,10 @@ pub fn build(arm: &Arm, scene: &Scene, q0: &[f64; 7], width0: f64, physics: &Phy
         },
         subtrees: std::array::from_fn(|i| subtree(robot, robot.joints[joint_index(arm, i)].child)),
     };
-    let mut all = [0.0; 9];
-    all[..7].copy_from_slice(q0);
-    all[7] = width0 / 2.0;
-    all[8] = width0 / 2.0;
+    let mut all = [0.0; N_COORDS];
+    all[..N_JOINTS].copy_from_slice(q0);
+    all[F1] = width0 / 2.0;
+    all[F2] = width0 / 2.0;
     world.set_coordinates(&all);
     world
 }
@@ -510,15 +521,15 @@ impl World {
     }
 
     /// The nine joint coordinates (seven arm angles, two finger openings) and velocities.
-    pub fn coordinates(&self) -> ([f64; 9], [f64; 9]) {
+    pub fn coordinates(&self) -> ([f64; N_COORDS], [f64; N_COORDS]) {
         let mb = self.multibody();
-        let mut q = [0.0; 9];
-        let mut qd = [0.0; 9];
-        for i in 0..9 {
+        let mut q = [0.0; N_COORDS];
+        let mut qd = [0.0; N_COORDS];
+        for i in 0..N_COORDS {
             let (_, id) = self.multibody_joints.get(self.joints[i]).expect("joint");
             let link = mb.link(id).expect("link");
             let coords = link.joint().coords();
-            q[i] = if i < 7 { coords[3] } else { coords[0] };
+            q[i] = if i < N_JOINTS { coords[3] } else { coords[0] };
             qd[i] = mb.joint_velocity(link)[0];
         }
         (q, qd)
@@ -529,8 +540,8 @@ impl World {
     /// and its contact constraints are solved with (reassembled by rapier at `dt = 0`, so
     /// without the implicit damping term, and recovered from its LU factors). For tests
     /// against an independent inverse dynamics.
-    pub fn joint_space_inertia(&mut self) -> nalgebra::SMatrix<f64, 9, 9> {
-        let dofs: [usize; 9] = std::array::from_fn(|i| self.dof(i).1);
+    pub fn joint_space_inertia(&mut self) -> nalgebra::SMatrix<f64, N_COORDS, N_COORDS> {
+        let dofs: [usize; N_COORDS] = std::array::from_fn(|i| self.dof(i).1);
         let (index, _) = self.dof(0);
         let mb = self
             .multibody_joints
@@ -545,8 +556,8 @@ impl World {
 
     /// The inverse of [`Self::joint_space_inertia`] as rapier multiplies constraint rows by
     /// it (its explicit inverse, formed once per step), in the same joint order. For tests.
-    pub fn joint_space_inverse_inertia(&mut self) -> nalgebra::SMatrix<f64, 9, 9> {
-        let dofs: [usize; 9] = std::array::from_fn(|i| self.dof(i).1);
+    pub fn joint_space_inverse_inertia(&mut self) -> nalgebra::SMatrix<f64, N_COORDS, N_COORDS> {
+        let dofs: [usize; N_COORDS] = std::array::from_fn(|i| self.dof(i).1);
         let (index, _) = self.dof(0);
         let mb = self
             .multibody_joints
@@ -560,7 +571,7 @@ impl World {
     /// Turns the arm's joint stops at the published position limits on or off (the fingers
     /// keep their stroke limits). Off means stops at +-100 rad, i.e. none in practice.
     pub fn set_arm_position_limits(&mut self, arm: &Arm, on: bool) {
-        for i in 0..7 {
+        for i in 0..N_JOINTS {
             let l = arm.robot.joints[arm.arm_joints[i]].limits;
             let range = if on {
                 [l.lower, l.upper]
@@ -580,12 +591,12 @@ impl World {
     }
 
     /// Moves the joints to `q` at rest (initialisation).
-    pub fn set_coordinates(&mut self, target: &[f64; 9]) {
+    pub fn set_coordinates(&mut self, target: &[f64; N_COORDS]) {
         let (q, _) = self.coordinates();
         let (index, _) = self.dof(0);
         let ndofs = self.multibody().ndofs();
         let mut disp = vec![0.0; ndofs];
-        for i in 0..9 {
+        for i in 0..N_COORDS {
             let (_, dof) = self.dof(i);
             disp[dof] = target[i] - q[i];
         }
@@ -609,16 +620,16 @@ impl World {
     /// The joint torques the servo applies at the current state for `cmd`: the arm's PD plus
     /// gravity compensation plus feed-forward (clipped to the efforts with limits on), and
     /// the fingers' force-limited opening and centring drives.
-    pub fn servo_torques(&self, arm: &Arm, servo: &Servo, cmd: &Commands) -> [f64; 9] {
+    pub fn servo_torques(&self, arm: &Arm, servo: &Servo, cmd: &Commands) -> [f64; N_COORDS] {
         let (q, qd) = self.coordinates();
         let gravity = if servo.gravity_compensation {
             self.gravity_torques_now(arm)
         } else {
-            [0.0; 9]
+            [0.0; N_COORDS]
         };
         let limits = arm.arm_limits();
-        let mut tau = [0.0; 9];
-        for i in 0..7 {
+        let mut tau = [0.0; N_COORDS];
+        for i in 0..N_JOINTS {
             let t = servo.kp[i] * (cmd.q[i] - q[i])
                 + servo.kd[i] * (cmd.qd[i] - qd[i])
                 + cmd.tau_ff[i]
@@ -635,23 +646,23 @@ impl World {
         // does. Without it the squeezed rock and both saturated fingers float together
         // between the pads under the swing's loads (5 mm for the 0.25 kg puck, docs/arm.md).
         let half = 0.5 * cmd.width.clamp(0.0, 0.11);
-        let mean = 0.5 * (q[7] + q[8]);
-        let mean_rate = 0.5 * (qd[7] + qd[8]);
+        let mean = 0.5 * (q[F1] + q[F2]);
+        let mean_rate = 0.5 * (qd[F1] + qd[F2]);
         let opening = (servo.finger_kp * (half - mean) - servo.finger_kd * mean_rate
-            + 0.5 * (gravity[7] + gravity[8]))
+            + 0.5 * (gravity[F1] + gravity[F2]))
             .clamp(-servo.force_limit, servo.force_limit);
-        let asymmetry = 0.5 * (q[7] - q[8]);
-        let asymmetry_rate = 0.5 * (qd[7] - qd[8]);
+        let asymmetry = 0.5 * (q[F1] - q[F2]);
+        let asymmetry_rate = 0.5 * (qd[F1] - qd[F2]);
         let centring = -servo.finger_kp * asymmetry - servo.finger_kd * asymmetry_rate
-            + 0.5 * (gravity[7] - gravity[8]);
-        tau[7] = opening + centring;
-        tau[8] = opening - centring;
+            + 0.5 * (gravity[F1] - gravity[F2]);
+        tau[F1] = opening + centring;
+        tau[F2] = opening - centring;
         tau
     }
 
     /// Reports `tau` as the torques applied (before the first step: the torques the first
     /// step will apply, so that the output is true from the start).
-    pub fn set_applied(&mut self, tau: [f64; 9]) {
+    pub fn set_applied(&mut self, tau: [f64; N_COORDS]) {
         self.applied = tau;
     }
 
@@ -723,7 +734,12 @@ impl World {
 
     /// Torques (and finger forces) that hold the arm and gripper against gravity at this
     /// posture: tau_j = -sum over links after j of m g . d(com)/dq_j.
-    pub fn gravity_torques(&self, arm: &Arm, q: &[f64; 7], fingers: [f64; 2]) -> [f64; 9] {
+    pub fn gravity_torques(
+        &self,
+        arm: &Arm,
+        q: &[f64; N_JOINTS],
+        fingers: [f64; 2],
+    ) -> [f64; N_COORDS] {
         let poses = arm.link_poses(q, fingers);
         self.gravity_torques_at(arm, |l| poses[l])
     }
@@ -731,7 +747,7 @@ impl World {
     /// [`World::gravity_torques`] at the world's posture, from rapier's own link poses (no
     /// forward kinematics, no allocation: it runs every physics step; rapier's world centres
     /// of mass are only refreshed inside its step, so they are not used).
-    pub(crate) fn gravity_torques_now(&self, arm: &Arm) -> [f64; 9] {
+    pub(crate) fn gravity_torques_now(&self, arm: &Arm) -> [f64; N_COORDS] {
         self.gravity_torques_at(arm, |l| self.link_pose(l))
     }
 
@@ -739,7 +755,11 @@ impl World {
     /// `-g . d(sum of m c over the links it moves)/dq_j`. Each link's pose and mass moment
     /// `m c` is computed once (on the stack for up to [`MAX_CACHED_LINKS`] links; the
     /// subtrees visit every link several times).
-    fn gravity_torques_at(&self, arm: &Arm, pose: impl Fn(usize) -> Isometry3<f64>) -> [f64; 9] {
+    fn gravity_torques_at(
+        &self,
+        arm: &Arm,
+        pose: impl Fn(usize) -> Isometry3<f64>,
+    ) -> [f64; N_COORDS] {
         let links = &arm.robot.links;
         let moment_of = |l: usize, pose: &Isometry3<f64>| {
             let m = &links[l].mass;
@@ -762,9 +782,9 @@ impl World {
         arm: &Arm,
         pose: impl Fn(usize) -> Isometry3<f64>,
         moment: impl Fn(usize) -> Vector3<f64>,
-    ) -> [f64; 9] {
+    ) -> [f64; N_COORDS] {
         let robot = &arm.robot;
-        let mut out = [0.0; 9];
+        let mut out = [0.0; N_COORDS];
         for (i, out_i) in out.iter_mut().enumerate() {
             let j = &robot.joints[joint_index(arm, i)];
             let frame = pose(j.child);
@@ -787,11 +807,11 @@ impl World {
     pub fn arm_state(&self) -> ArmState {
         let (q, qd) = self.coordinates();
         let mut s = ArmState::default();
-        s.q.copy_from_slice(&q[..7]);
-        s.qd.copy_from_slice(&qd[..7]);
-        s.tau.copy_from_slice(&self.applied[..7]);
-        s.width = q[7] + q[8];
-        s.grip_force = -0.5 * (self.applied[7] + self.applied[8]);
+        s.q.copy_from_slice(&q[..N_JOINTS]);
+        s.qd.copy_from_slice(&qd[..N_JOINTS]);
+        s.tau.copy_from_slice(&self.applied[..N_JOINTS]);
+        s.width = q[F1] + q[F2];
+        s.grip_force = -0.5 * (self.applied[F1] + self.applied[F2]);
         s
     }
 
@@ -1022,10 +1042,10 @@ impl PhysicsHooks for GraspFriction {
 
 /// The `models` joint of the world's joint `i` (seven arm joints, then the two fingers).
 fn joint_index(arm: &Arm, i: usize) -> usize {
-    if i < 7 {
+    if i < N_JOINTS {
         arm.arm_joints[i]
     } else {
-        arm.finger_joints[i - 7]
+        arm.finger_joints[i - N_JOINTS]
     }
 }
 
@@ -1064,8 +1084,8 @@ mod kinematics_skip_tests {
             let s = (std::f64::consts::TAU * t).sin();
             Commands {
                 q: std::array::from_fn(|i| q0[i] + 0.2 * s),
-                qd: [0.0; 7],
-                tau_ff: [0.0; 7],
+                qd: [0.0; N_JOINTS],
+                tau_ff: [0.0; N_JOINTS],
                 width: 0.06,
             }
         };

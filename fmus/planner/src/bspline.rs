@@ -13,6 +13,8 @@
 //! Written by hand: the few B-spline crates on crates.io do not expose the basis weights, which
 //! is what a QP needs.
 
+use models::N_JOINTS;
+
 /// Degree of the spline.
 pub const DEGREE: usize = 3;
 
@@ -126,7 +128,7 @@ impl Spline {
     }
 
     /// Evaluates a spline with control points `cp` (each a 7-vector): `(q, q', q'')` at `s`.
-    pub fn eval(&self, cp: &[[f64; 7]], s: f64) -> [[f64; 7]; 3] {
+    pub fn eval(&self, cp: &[[f64; N_JOINTS]], s: f64) -> [[f64; N_JOINTS]; 3] {
         let b = self.basis(s);
         std::array::from_fn(|d| {
             std::array::from_fn(|j| (0..self.n).map(|k| b[d][k] * cp[k][j]).sum())
@@ -166,7 +168,7 @@ impl Spline {
 mod tests {
     use super::*;
 
-    fn sample_cp(n: usize) -> Vec<[f64; 7]> {
+    fn sample_cp(n: usize) -> Vec<[f64; N_JOINTS]> {
         (0..n)
             .map(|k| std::array::from_fn(|j| ((k * 7 + j) as f64 * 0.37).sin()))
             .collect()
@@ -190,13 +192,13 @@ mod tests {
             let cp = sample_cp(n);
             assert_eq!(sp.eval(&cp, 0.0)[0], cp[0]);
             let end = sp.eval(&cp, 1.0)[0];
-            for j in 0..7 {
+            for j in 0..N_JOINTS {
                 assert!((end[j] - cp[n - 1][j]).abs() < 1e-12);
             }
             // clamped: q'(0) is along P1 - P0
             let d0 = sp.eval(&cp, 0.0)[1];
             let c0 = sp.velocity_rows()[0].1;
-            for j in 0..7 {
+            for j in 0..N_JOINTS {
                 assert!((d0[j] - c0 * (cp[1][j] - cp[0][j])).abs() < 1e-9);
             }
         }
@@ -212,7 +214,7 @@ mod tests {
             let [q, d1, d2] = sp.eval(&cp, s);
             let qp = sp.eval(&cp, s + h);
             let qm = sp.eval(&cp, s - h);
-            for j in 0..7 {
+            for j in 0..N_JOINTS {
                 let fd1 = (qp[0][j] - qm[0][j]) / (2.0 * h);
                 let fd2 = (qp[0][j] - 2.0 * q[j] + qm[0][j]) / (h * h);
                 assert!(
@@ -235,7 +237,7 @@ mod tests {
     fn derivative_control_points_bound_the_derivatives() {
         let sp = Spline::new(8);
         let cp = sample_cp(8);
-        for j in 0..7 {
+        for j in 0..N_JOINTS {
             let vmax = sp
                 .velocity_rows()
                 .iter()

@@ -21,7 +21,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
     ZeroConeT,
 };
-use models::Limits;
+use models::{Limits, N_JOINTS};
 #[cfg(test)]
 use nalgebra::SMatrix;
 use nalgebra::{DMatrix, Matrix6x1};
@@ -62,7 +62,7 @@ impl Default for Params {
 /// The answer of one differential IK step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
-    pub qd: [f64; 7],
+    pub qd: [f64; N_JOINTS],
     /// How much of the commanded velocity is achieved (1: all of it).
     pub alpha: f64,
     /// `alpha` below 1e-3, or no joint velocity inside the limits moves the hand along the
@@ -86,10 +86,10 @@ pub enum DiffIkError {
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
     params: &Params,
-    limits: &[Limits; 7],
-    q: &[f64; 7],
-    qd_prev: &[f64; 7],
-    q_nominal: &[f64; 7],
+    limits: &[Limits; N_JOINTS],
+    q: &[f64; N_JOINTS],
+    qd_prev: &[f64; N_JOINTS],
+    q_nominal: &[f64; N_JOINTS],
     jacobian: &Jacobian,
     v_cmd: &Matrix6x1<f64>,
 ) -> Result<Step, DiffIkError> {
@@ -100,19 +100,24 @@ pub fn solve(
 #[allow(clippy::too_many_arguments)]
 fn solve_with(
     params: &Params,
-    limits: &[Limits; 7],
-    q: &[f64; 7],
-    qd_prev: &[f64; 7],
-    q_nominal: &[f64; 7],
+    limits: &[Limits; N_JOINTS],
+    q: &[f64; N_JOINTS],
+    qd_prev: &[f64; N_JOINTS],
+    q_nominal: &[f64; N_JOINTS],
     jacobian: &Jacobian,
     v_cmd: &Matrix6x1<f64>,
     use_reduced: bool,
 ) -> Result<Step, DiffIkError> {
-    const N: usize = 8; // qd (7), alpha
+    // the variables: the joint velocities, then alpha (the share of the command achieved)
+    const ALPHA: usize = N_JOINTS;
+    const N: usize = N_JOINTS + 1;
+    // the inequality rows: two velocity bounds per joint, then alpha in [0, 1]
+    const BOUNDS: usize = 2 * N_JOINTS + 2;
     let j = jacobian;
-    let qd_nom: [f64; 7] = std::array::from_fn(|i| params.nominal_gain * (q_nominal[i] - q[i]));
-    let mut bounds = [(0.0, 0.0); 7];
-    for i in 0..7 {
+    let qd_nom: [f64; N_JOINTS] =
+        std::array::from_fn(|i| params.nominal_gain * (q_nominal[i] - q[i]));
+    let mut bounds = [(0.0, 0.0); N_JOINTS];
+    for i in 0..N_JOINTS {
         let l = &limits[i];
         let vmax = params.velocity_scale * l.velocity;
         let amax = params.acceleration_scale * l.acceleration.unwrap_or(f64::INFINITY);
@@ -144,9 +149,10 @@ fn solve_with(
     }
     // the interior-point solution meets the bounds to the solver's tolerance; clip it so that
     // the limits hold exactly
-    let clip =
-        |x: &[f64]| -> [f64; 7] { std::array::from_fn(|i| x[i].clamp(bounds[i].0, bounds[i].1)) };
-    let exact_step = |(qd, alpha): ([f64; 7], f64)| Step {
+    let clip = |x: &[f64]| -> [f64; N_JOINTS] {
+        std::array::from_fn(|i| x[i].clamp(bounds[i].0, bounds[i].1))
+    };
+    let exact_step = |(qd, alpha): ([f64; N_JOINTS], f64)| Step {
         qd: clip(&qd),
         alpha,
         stuck: alpha < 1e-3,
@@ -165,12 +171,12 @@ fn solve_with(
         return Ok(exact_step(solution));
     }
     // null-space projector P = I - J^+ J
-    let jdyn = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
+    let jdyn = DMatrix::from_fn(6, N_JOINTS, |r, c| j[(r, c)]);
     let pinv = jdyn
         .clone()
         .pseudo_inverse(1e-9)
         .map_err(|e| DiffIkError::Solver(format!("pseudo-inverse: {e}")))?;
-    let p = DMatrix::identity(7, 7) - &pinv * &jdyn;
+    let p = DMatrix::identity(N_JOINTS, N_JOINTS) - &pinv * &jdyn;
     if use_reduced
         && split.is_none()
         && let Some(split) = NullSplit::from_pseudo_inverse(&pinv, &p, &jdyn, v_cmd)
@@ -185,23 +191,23 @@ fn solve_with(
     let eps = 1e-6;
     let mut h = DMatrix::zeros(N, N);
     let mut c = vec![0.0; N];
-    for r in 0..7 {
-        for k in 0..7 {
+    for r in 0..N_JOINTS {
+        for k in 0..N_JOINTS {
             h[(r, k)] = params.null_weight * ptp[(r, k)];
         }
         h[(r, r)] += eps;
-        c[r] = -params.null_weight * (0..7).map(|k| ptp[(r, k)] * qd_nom[k]).sum::<f64>();
+        c[r] = -params.null_weight * (0..N_JOINTS).map(|k| ptp[(r, k)] * qd_nom[k]).sum::<f64>();
     }
-    h[(7, 7)] = eps;
-    c[7] = -params.alpha_weight;
-    // rows: 6 equalities, then 2x7 velocity bounds, then 2 alpha bounds
-    let mut a = DMatrix::zeros(6 + 14 + 2, N);
-    let mut b = vec![0.0; 6 + 14 + 2];
+    h[(ALPHA, ALPHA)] = eps;
+    c[ALPHA] = -params.alpha_weight;
+    // rows: 6 equalities, then the velocity bounds, then the 2 alpha bounds
+    let mut a = DMatrix::zeros(6 + BOUNDS, N);
+    let mut b = vec![0.0; 6 + BOUNDS];
     for r in 0..6 {
-        for k in 0..7 {
+        for k in 0..N_JOINTS {
             a[(r, k)] = j[(r, k)];
         }
-        a[(r, 7)] = -v_cmd[r];
+        a[(r, ALPHA)] = -v_cmd[r];
     }
     for (i, &(lo, hi)) in bounds.iter().enumerate() {
         // qd_i <= hi  and  -qd_i <= -lo
@@ -210,13 +216,14 @@ fn solve_with(
         a[(6 + 2 * i + 1, i)] = -1.0;
         b[6 + 2 * i + 1] = -lo;
     }
-    a[(20, 7)] = 1.0;
-    b[20] = 1.0;
-    a[(21, 7)] = -1.0;
-    b[21] = 0.0;
+    let row = 6 + 2 * N_JOINTS;
+    a[(row, ALPHA)] = 1.0;
+    b[row] = 1.0;
+    a[(row + 1, ALPHA)] = -1.0;
+    b[row + 1] = 0.0;
     let exact = qp(&h, &c, &a, &b, 6)?;
     if let Some(x) = exact {
-        let alpha = x[7].clamp(0.0, 1.0);
+        let alpha = x[ALPHA].clamp(0.0, 1.0);
         return Ok(Step {
             qd: clip(&x),
             alpha,
@@ -229,12 +236,12 @@ fn solve_with(
     const SOFT: f64 = 1e4;
     let aeq = a.rows(0, 6).into_owned();
     let h_soft = &h + aeq.transpose() * &aeq * SOFT;
-    let a_ineq = a.rows(6, 16).into_owned();
+    let a_ineq = a.rows(6, BOUNDS).into_owned();
     let x = qp(&h_soft, &c, &a_ineq, &b[6..], 0)?
         .ok_or_else(|| DiffIkError::Solver("the joint limits are inconsistent".into()))?;
     Ok(Step {
         qd: clip(&x),
-        alpha: x[7].clamp(0.0, 1.0),
+        alpha: x[ALPHA].clamp(0.0, 1.0),
         stuck: true,
         exact: false,
     })
@@ -259,20 +266,20 @@ fn solve_with(
 fn reduced(
     params: &Params,
     split: &NullSplit,
-    qd_nom: &[f64; 7],
-    bounds: &[(f64, f64); 7],
-) -> Option<([f64; 7], f64)> {
+    qd_nom: &[f64; N_JOINTS],
+    bounds: &[(f64, f64); N_JOINTS],
+) -> Option<([f64; N_JOINTS], f64)> {
     let (vp, n) = (split.particular, split.null);
     let eps = 1e-6;
     // separable objective 1/2 (h_a a^2 + h_z z^2) + g_a a + g_z z
     let h_a = eps * vp.iter().map(|x| x * x).sum::<f64>();
     let h_z = params.null_weight + eps;
     let g_a = -params.alpha_weight;
-    let g_z = -params.null_weight * (0..7).map(|i| n[i] * qd_nom[i]).sum::<f64>();
+    let g_z = -params.null_weight * (0..N_JOINTS).map(|i| n[i] * qd_nom[i]).sum::<f64>();
     let f = |a: f64, z: f64| 0.5 * (h_a * a * a + h_z * z * z) + g_a * a + g_z * z;
     // half-planes r_a a + r_z z <= r_b
     let mut planes = [(1.0, 0.0, 1.0); 16];
-    for i in 0..7 {
+    for i in 0..N_JOINTS {
         planes[2 * i] = (vp[i], n[i], bounds[i].1);
         planes[2 * i + 1] = (-vp[i], -n[i], -bounds[i].0);
     }
@@ -347,8 +354,8 @@ fn reduced(
 /// `J qd = V` split as `qd = J^+ V + z n` for a full-rank 6 x 7 Jacobian: the minimum-norm
 /// solution and the unit vector spanning the null space (its sign is arbitrary).
 struct NullSplit {
-    particular: [f64; 7],
-    null: [f64; 7],
+    particular: [f64; N_JOINTS],
+    null: [f64; N_JOINTS],
 }
 
 impl NullSplit {
@@ -356,12 +363,12 @@ impl NullSplit {
     /// column is along `n`) and `J^+ V`; `None` unless the null space is one-dimensional and
     /// `J^+ V` solves `J qd = V` to 1e-9 (V in the range of J).
     fn from_projector(
-        projector: &nalgebra::SMatrix<f64, 7, 7>,
-        particular: [f64; 7],
+        projector: &nalgebra::SMatrix<f64, N_JOINTS, N_JOINTS>,
+        particular: [f64; N_JOINTS],
         residual: f64,
         v_cmd: &Matrix6x1<f64>,
     ) -> Option<NullSplit> {
-        let col = (0..7).max_by(|&a, &b| {
+        let col = (0..N_JOINTS).max_by(|&a, &b| {
             projector
                 .column(a)
                 .norm()
@@ -398,7 +405,8 @@ impl NullSplit {
             return None;
         }
         let m = chol.solve(j); // (J J')^-1 J
-        let projector = nalgebra::SMatrix::<f64, 7, 7>::identity() - j.transpose() * m;
+        let projector =
+            nalgebra::SMatrix::<f64, N_JOINTS, N_JOINTS>::identity() - j.transpose() * m;
         let particular = j.transpose() * chol.solve(v_cmd);
         let residual = (j * particular - v_cmd).norm();
         let split = Self::from_projector(
@@ -407,7 +415,7 @@ impl NullSplit {
             residual,
             v_cmd,
         )?;
-        let jn = j * nalgebra::SVector::<f64, 7>::from(split.null);
+        let jn = j * nalgebra::SVector::<f64, N_JOINTS>::from(split.null);
         (jn.norm() <= 1e-9).then_some(split)
     }
 
@@ -421,7 +429,8 @@ impl NullSplit {
         let v = nalgebra::DVector::from_column_slice(v_cmd.as_slice());
         let vp = pinv * &v;
         let residual = (j * &vp - v).norm();
-        let projector = nalgebra::SMatrix::<f64, 7, 7>::from_fn(|r, c| projector[(r, c)]);
+        let projector =
+            nalgebra::SMatrix::<f64, N_JOINTS, N_JOINTS>::from_fn(|r, c| projector[(r, c)]);
         Self::from_projector(&projector, std::array::from_fn(|i| vp[i]), residual, v_cmd)
     }
 }
@@ -483,7 +492,7 @@ mod tests {
     use models::{Arm, Scene, data_dir};
     use nalgebra::Vector3;
 
-    fn kin() -> (Kinematics, [f64; 7]) {
+    fn kin() -> (Kinematics, [f64; N_JOINTS]) {
         let scene = Scene::load(data_dir()).unwrap();
         (
             Kinematics::new(Arm::load(&scene, None).unwrap()),
@@ -496,16 +505,16 @@ mod tests {
     /// and the final error.
     fn follow(
         k: &Kinematics,
-        q0: [f64; 7],
+        q0: [f64; N_JOINTS],
         path: impl Fn(f64) -> Vector3<f64>,
         velocity: impl Fn(f64) -> Vector3<f64>,
         duration: f64,
-    ) -> (f64, f64, [f64; 7], Vec<Step>) {
+    ) -> (f64, f64, [f64; N_JOINTS], Vec<Step>) {
         let params = Params::default();
         let limits = k.arm.arm_limits();
         let start = k.grasp_pose(&q0);
         let mut q = q0;
-        let mut qd = [0.0; 7];
+        let mut qd = [0.0; N_JOINTS];
         let mut worst = 0.0f64;
         let mut steps = Vec::new();
         let n = (duration / params.dt) as usize;
@@ -582,7 +591,7 @@ mod tests {
         let params = Params::default();
         let limits = k.arm.arm_limits();
         let mut q = q0;
-        let mut qd = [0.0; 7];
+        let mut qd = [0.0; N_JOINTS];
         let dir = Vector3::new(0.0, -1.0, 0.0);
         let mut stuck_at = None;
         let mut inexact = 0;
@@ -602,7 +611,7 @@ mod tests {
                 );
             }
             // the hand moves along the command or not at all
-            let moved = j * SMatrix::<f64, 7, 1>::from_column_slice(&step.qd);
+            let moved = j * SMatrix::<f64, N_JOINTS, 1>::from_column_slice(&step.qd);
             let lin = Vector3::new(moved[3], moved[4], moved[5]);
             if step.exact {
                 assert!(
@@ -638,9 +647,9 @@ mod tests {
     }
 
     fn projector(j: &Jacobian) -> DMatrix<f64> {
-        let jd = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
+        let jd = DMatrix::from_fn(6, N_JOINTS, |r, c| j[(r, c)]);
         let pinv = jd.clone().pseudo_inverse(1e-9).unwrap();
-        DMatrix::identity(7, 7) - &pinv * &jd
+        DMatrix::identity(N_JOINTS, N_JOINTS) - &pinv * &jd
     }
 
     /// The normal-equations split against the SVD's at random postures: the same minimum-norm
@@ -657,14 +666,14 @@ mod tests {
             ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
         let svd_split = |j: &Jacobian, v: &Matrix6x1<f64>| {
-            let jd = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
+            let jd = DMatrix::from_fn(6, N_JOINTS, |r, c| j[(r, c)]);
             let pinv = jd.clone().pseudo_inverse(1e-9).unwrap();
-            let p = DMatrix::identity(7, 7) - &pinv * &jd;
+            let p = DMatrix::identity(N_JOINTS, N_JOINTS) - &pinv * &jd;
             NullSplit::from_pseudo_inverse(&pinv, &p, &jd, v)
         };
         let mut compared = 0;
         for _ in 0..200 {
-            let q: [f64; 7] = std::array::from_fn(|i| q0[i] + 0.8 * rnd());
+            let q: [f64; N_JOINTS] = std::array::from_fn(|i| q0[i] + 0.8 * rnd());
             let v = Matrix6x1::from_fn(|_, _| rnd());
             let (_, j) = k.jacobian(&q);
             let (Some(a), Some(b)) = (NullSplit::from_gram(&j, &v), svd_split(&j, &v)) else {
@@ -678,7 +687,7 @@ mod tests {
                 .map(|(x, y)| x * y)
                 .sum::<f64>()
                 .signum();
-            for i in 0..7 {
+            for i in 0..N_JOINTS {
                 assert!((a.particular[i] - b.particular[i]).abs() < 1e-12 * (1.0 + v.norm()));
                 assert!((a.null[i] - sign * b.null[i]).abs() < 1e-12);
             }
@@ -693,7 +702,7 @@ mod tests {
             let v = Matrix6x1::from_fn(|r, _| [0.0, 0.0, 0.0, 0.1, 0.0, 0.0][r]);
             match (NullSplit::from_gram(&j, &v), svd_split(&j, &v)) {
                 (Some(a), Some(b)) => {
-                    for i in 0..7 {
+                    for i in 0..N_JOINTS {
                         let tol = 1e-9 * (1.0 + b.particular[i].abs());
                         assert!((a.particular[i] - b.particular[i]).abs() < tol, "q4 = {e}");
                     }
@@ -724,14 +733,14 @@ mod tests {
         };
         let (mut active, mut exact, mut full) = (0, 0, 0);
         for trial in 0..300 {
-            let q: [f64; 7] = std::array::from_fn(|i| q0[i] + 0.5 * rnd());
+            let q: [f64; N_JOINTS] = std::array::from_fn(|i| q0[i] + 0.5 * rnd());
             // at rest, or moving as the previous step commanded (then consistent with J)
-            let qd_prev: [f64; 7] = if trial % 2 == 0 {
-                [0.0; 7]
+            let qd_prev: [f64; N_JOINTS] = if trial % 2 == 0 {
+                [0.0; N_JOINTS]
             } else {
                 std::array::from_fn(|_| 0.02 * rnd())
             };
-            let nominal: [f64; 7] = std::array::from_fn(|i| q0[i] + 0.3 * rnd());
+            let nominal: [f64; N_JOINTS] = std::array::from_fn(|i| q0[i] + 0.3 * rnd());
             let scale = [5.0, 0.2, 0.002][trial % 3];
             let v = Matrix6x1::from_fn(|_, _| scale * rnd());
             let (_, j) = k.jacobian(&q);
@@ -748,7 +757,7 @@ mod tests {
             // no worse than the interior-point solution, to its accuracy (its bounds and
             // equalities hold to about 1e-8, its alpha is worth 100 per unit)
             let objective = |st: &Step| {
-                let d = nalgebra::DVector::from_fn(7, |i, _| {
+                let d = nalgebra::DVector::from_fn(N_JOINTS, |i, _| {
                     st.qd[i] - params.nominal_gain * (nominal[i] - q[i])
                 });
                 let qd = nalgebra::DVector::from_column_slice(&st.qd);
@@ -768,7 +777,7 @@ mod tests {
                 a.alpha,
                 b.alpha
             );
-            for i in 0..7 {
+            for i in 0..N_JOINTS {
                 assert!(
                     (a.qd[i] - b.qd[i]).abs() < 1e-3,
                     "trial {trial} joint {i}: {} vs {}",
@@ -777,7 +786,7 @@ mod tests {
                 );
             }
             // the hand moves exactly along the command
-            let qd = nalgebra::SVector::<f64, 7>::from_column_slice(&a.qd);
+            let qd = nalgebra::SVector::<f64, N_JOINTS>::from_column_slice(&a.qd);
             assert!(
                 (j * qd - v * a.alpha).norm() < 1e-9 * (1.0 + v.norm()),
                 "trial {trial}"

@@ -3,7 +3,7 @@
 //! a squeezed rock moves rigidly with the hand, a free rock rests on the table or flies
 //! ballistically.
 
-use models::Scene;
+use models::{N_JOINTS, Scene};
 use nalgebra::{Isometry3, Vector3};
 
 use crate::kinematics::Kinematics;
@@ -20,8 +20,8 @@ const PAD_HALF_WIDTH: f64 = 0.01;
 #[derive(Debug, Clone)]
 pub struct KinematicArm {
     pub kin: Kinematics,
-    pub q: [f64; 7],
-    pub qd: [f64; 7],
+    pub q: [f64; N_JOINTS],
+    pub qd: [f64; N_JOINTS],
     pub width: f64,
     pub force: f64,
     /// Rock pose and velocity.
@@ -37,13 +37,13 @@ pub struct KinematicArm {
 }
 
 impl KinematicArm {
-    pub fn new(kin: Kinematics, scene: &Scene, q0: [f64; 7], width: f64) -> KinematicArm {
+    pub fn new(kin: Kinematics, scene: &Scene, q0: [f64; N_JOINTS], width: f64) -> KinematicArm {
         let c = Vector3::from(scene.table.center);
         let h = Vector3::from(scene.table.size) / 2.0;
         KinematicArm {
             kin,
             q: q0,
-            qd: [0.0; 7],
+            qd: [0.0; N_JOINTS],
             width,
             force: 0.0,
             rock: Isometry3::translation(

@@ -8,7 +8,7 @@
 //! Written here rather than taken from a crate: no maintained Rust dynamics library reads
 //! this tree (rapier's multibody is the simulator the feed-forward must be independent of).
 
-use models::JointKind;
+use models::{JointKind, N_JOINTS};
 use nalgebra::{Matrix3, Vector3};
 
 use crate::kinematics::Kinematics;
@@ -45,13 +45,13 @@ impl Kinematics {
     /// the arm against gravity.
     pub fn inverse_dynamics(
         &self,
-        q: &[f64; 7],
-        qd: &[f64; 7],
-        qdd: &[f64; 7],
+        q: &[f64; N_JOINTS],
+        qd: &[f64; N_JOINTS],
+        qdd: &[f64; N_JOINTS],
         fingers: [f64; 2],
         payload: Option<&Payload>,
         gravity: bool,
-    ) -> [f64; 7] {
+    ) -> [f64; N_JOINTS] {
         let robot = &self.arm.robot;
         let poses = self.arm.link_poses(q, fingers);
         let n = robot.links.len();
@@ -138,7 +138,7 @@ impl Kinematics {
             f[p] += fc;
             m[p] += mc + r.cross(&fc);
         }
-        let mut tau = [0.0; 7];
+        let mut tau = [0.0; N_JOINTS];
         for (i, &j) in self.arm.arm_joints.iter().enumerate() {
             let joint = &robot.joints[j];
             tau[i] = tau_j[j] + joint.armature * qdd[i] + joint.damping * qd[i];
@@ -165,13 +165,13 @@ mod tests {
             let k = kin(model);
             let q = [0.3, -0.7, 0.5, 1.1, -0.4, 0.9, 0.2];
             let qd = [0.5, -0.3, 0.8, 0.1, -0.6, 0.4, 1.0];
-            let bias = k.inverse_dynamics(&q, &qd, &[0.0; 7], [0.01, 0.01], None, false);
-            let mut mm = nalgebra::SMatrix::<f64, 7, 7>::zeros();
-            for c in 0..7 {
-                let mut e = [0.0; 7];
+            let bias = k.inverse_dynamics(&q, &qd, &[0.0; N_JOINTS], [0.01, 0.01], None, false);
+            let mut mm = nalgebra::SMatrix::<f64, N_JOINTS, N_JOINTS>::zeros();
+            for c in 0..N_JOINTS {
+                let mut e = [0.0; N_JOINTS];
                 e[c] = 1.0;
                 let t = k.inverse_dynamics(&q, &qd, &e, [0.01, 0.01], None, false);
-                for r in 0..7 {
+                for r in 0..N_JOINTS {
                     mm[(r, c)] = t[r] - bias[r];
                 }
             }
@@ -190,11 +190,11 @@ mod tests {
         for j in undamped.arm.arm_joints {
             undamped.arm.robot.joints[j].damping = 0.0;
         }
-        let traj = |t: f64| -> ([f64; 7], [f64; 7], [f64; 7]) {
-            let mut q = [0.0; 7];
-            let mut qd = [0.0; 7];
-            let mut qdd = [0.0; 7];
-            for j in 0..7 {
+        let traj = |t: f64| -> ([f64; N_JOINTS], [f64; N_JOINTS], [f64; N_JOINTS]) {
+            let mut q = [0.0; N_JOINTS];
+            let mut qd = [0.0; N_JOINTS];
+            let mut qdd = [0.0; N_JOINTS];
+            for j in 0..N_JOINTS {
                 let (a, w) = (0.5 + 0.1 * j as f64, 1.0 + 0.3 * j as f64);
                 q[j] = a * (w * t).sin();
                 qd[j] = a * w * (w * t).cos();
@@ -204,16 +204,25 @@ mod tests {
         };
         let energy = |t: f64| -> f64 {
             let (q, qd, _) = traj(t);
-            let bias = undamped.inverse_dynamics(&q, &[0.0; 7], &[0.0; 7], [0.0; 2], None, false);
-            let mqd = undamped.inverse_dynamics(&q, &[0.0; 7], &qd, [0.0; 2], None, false);
-            0.5 * (0..7).map(|j| qd[j] * (mqd[j] - bias[j])).sum::<f64>()
+            let bias = undamped.inverse_dynamics(
+                &q,
+                &[0.0; N_JOINTS],
+                &[0.0; N_JOINTS],
+                [0.0; 2],
+                None,
+                false,
+            );
+            let mqd = undamped.inverse_dynamics(&q, &[0.0; N_JOINTS], &qd, [0.0; 2], None, false);
+            0.5 * (0..N_JOINTS)
+                .map(|j| qd[j] * (mqd[j] - bias[j]))
+                .sum::<f64>()
         };
         let (t_end, steps) = (1.0, 4000);
         let h = t_end / steps as f64;
         let power = |t: f64| -> f64 {
             let (q, qd, qdd) = traj(t);
             let tau = undamped.inverse_dynamics(&q, &qd, &qdd, [0.0; 2], None, false);
-            (0..7).map(|j| qd[j] * tau[j]).sum()
+            (0..N_JOINTS).map(|j| qd[j] * tau[j]).sum()
         };
         // Simpson's rule
         let mut work = power(0.0) + power(t_end);

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};
-use models::{ArmModel, DEFAULT_Q0, Scene};
+use models::{ArmModel, DEFAULT_Q0, N_JOINTS, Scene};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -80,10 +80,10 @@ pub fn info() -> ModelInfo {
         .map(|a| (a.name(), a.description()))
         .collect();
     m.enum_type("Robot", "Arm model", &robots);
-    m.real_array(Q, "q", 7, Input, "rad", |i, v| {
+    m.real_array(Q, "q", N_JOINTS, Input, "rad", |i, v| {
         v.start(DEFAULT_Q0[i]).doc("Measured joint positions");
     });
-    m.real_array(QD, "qd", 7, Input, "rad/s", |_, v| {
+    m.real_array(QD, "qd", N_JOINTS, Input, "rad/s", |_, v| {
         v.start(0.0).doc("Measured joint velocities");
     });
     m.real(WIDTH, "gripper.width", Input, "m")
@@ -106,15 +106,15 @@ pub fn info() -> ModelInfo {
 
     // outputs come from the last control tick: none depends directly on an input
     let none: [u32; 0] = [];
-    m.real_array(Q_CMD, "q_cmd", 7, Output, "rad", |i, v| {
+    m.real_array(Q_CMD, "q_cmd", N_JOINTS, Output, "rad", |i, v| {
         v.start(DEFAULT_Q0[i])
             .doc("Joint position set-point")
             .depends_on(&none);
     });
-    m.real_array(QD_CMD, "qd_cmd", 7, Output, "rad/s", |_, v| {
+    m.real_array(QD_CMD, "qd_cmd", N_JOINTS, Output, "rad/s", |_, v| {
         v.doc("Joint velocity set-point").depends_on(&none);
     });
-    m.real_array(TAU_FF, "tau_ff", 7, Output, "N.m", |_, v| {
+    m.real_array(TAU_FF, "tau_ff", N_JOINTS, Output, "N.m", |_, v| {
         v.doc("Feed-forward joint torque (gravity excluded: the arm's servo compensates it)")
             .depends_on(&none);
     });
@@ -235,7 +235,7 @@ pub fn info() -> ModelInfo {
         .doc("Rock mass (as the arm FMU's; the feed-forward and the torque check carry it)");
     // at the end of initialisation every output follows from the measured posture (the
     // machine starts from it) and the parameters, none from the other inputs
-    let knowns: Vec<u32> = (Q..Q + 7).chain(m.parameters()).collect();
+    let knowns: Vec<u32> = (Q..Q + N_JOINTS as u32).chain(m.parameters()).collect();
     for v in m.variables.iter_mut().filter(|v| v.causality == Output) {
         v.initially_depends_on(&knowns);
     }
@@ -284,8 +284,8 @@ fn inputs(v: &Values) -> Result<Inputs, String> {
         return Err("rock.quat is not a rotation (zero norm)".into());
     }
     Ok(Inputs {
-        q: v.reals::<7>(Q),
-        qd: v.reals::<7>(QD),
+        q: v.reals::<N_JOINTS>(Q),
+        qd: v.reals::<N_JOINTS>(QD),
         width: v.real(WIDTH),
         force: v.real(FORCE),
         rock_p: Vector3::from(v.reals::<3>(ROCK_P)),
@@ -333,7 +333,7 @@ impl Model for PlannerFmu {
         cfg.move_speed = v.real(MOVE_SPEED);
         cfg.grip_force = v.real(GRIP_FORCE);
         // the set-points start at the measured posture the master passed in
-        let q0 = v.reals::<7>(Q);
+        let q0 = v.reals::<N_JOINTS>(Q);
         let machine = Machine::new(&scene, cfg, q0)?;
         for e in &machine.events {
             log.event(&e.message);
@@ -349,9 +349,9 @@ impl Model for PlannerFmu {
         use vr::*;
         let Some(m) = &self.machine else {
             // initialisation mode: hold the measured posture, fingers open
-            out.set_reals(Q_CMD, &out.reals::<7>(Q));
-            out.set_reals(QD_CMD, &[0.0; 7]);
-            out.set_reals(TAU_FF, &[0.0; 7]);
+            out.set_reals(Q_CMD, &out.reals::<N_JOINTS>(Q));
+            out.set_reals(QD_CMD, &[0.0; N_JOINTS]);
+            out.set_reals(TAU_FF, &[0.0; N_JOINTS]);
             out.set_real(WIDTH_CMD, 0.11);
             out.set_real(FORCE_LIMIT, out.real(GRIP_FORCE));
             out.set_real(RELEASE_TIME, -1.0);

@@ -7,6 +7,7 @@
 //! a projected Levenberg-Marquardt iteration converges in tens of iterations, which is all
 //! this needs (no general nonlinear solver among the project's dependencies does it better).
 
+use models::N_JOINTS;
 use nalgebra::{Isometry3, SMatrix, SVector};
 
 use crate::kinematics::{Kinematics, pose_error};
@@ -24,7 +25,7 @@ pub struct Target {
 /// An IK answer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Solution {
-    pub q: [f64; 7],
+    pub q: [f64; N_JOINTS],
     /// Position error (m) and orientation error (rad) left.
     pub position_error: f64,
     pub rotation_error: f64,
@@ -41,16 +42,16 @@ pub const LIMIT_MARGIN: f64 = 0.02;
 
 /// Projected Levenberg-Marquardt from `seed`. Keeps every joint `LIMIT_MARGIN` inside its
 /// limits. With `free_roll` the orientation error about the target's approach axis is ignored.
-pub fn solve(kin: &Kinematics, target: &Target, seed: &[f64; 7]) -> Solution {
+pub fn solve(kin: &Kinematics, target: &Target, seed: &[f64; N_JOINTS]) -> Solution {
     let limits = kin.arm.arm_limits();
-    let clamp = |q: &mut [f64; 7]| {
+    let clamp = |q: &mut [f64; N_JOINTS]| {
         for (qj, l) in q.iter_mut().zip(&limits) {
             *qj = qj.clamp(l.lower + LIMIT_MARGIN, l.upper - LIMIT_MARGIN);
         }
     };
     let mut q = *seed;
     clamp(&mut q);
-    let residual = |q: &[f64; 7]| -> (SVector<f64, 6>, SMatrix<f64, 6, 7>) {
+    let residual = |q: &[f64; N_JOINTS]| -> (SVector<f64, 6>, SMatrix<f64, 6, N_JOINTS>) {
         let (pose, j) = kin.jacobian(q);
         let mut e = pose_error(&pose, &target.pose);
         let mut j = j;
@@ -66,7 +67,7 @@ pub fn solve(kin: &Kinematics, target: &Target, seed: &[f64; 7]) -> Solution {
         let w = target.rotation_weight;
         for r in 0..3 {
             e[r] *= w;
-            for c in 0..7 {
+            for c in 0..N_JOINTS {
                 j[(r, c)] *= w;
             }
         }
@@ -80,7 +81,7 @@ pub fn solve(kin: &Kinematics, target: &Target, seed: &[f64; 7]) -> Solution {
             break;
         }
         let jt = j.transpose();
-        let h = jt * j + SMatrix::<f64, 7, 7>::identity() * lambda;
+        let h = jt * j + SMatrix::<f64, N_JOINTS, N_JOINTS>::identity() * lambda;
         let Some(step) = h.cholesky().map(|c| c.solve(&(jt * e))) else {
             lambda *= 10.0;
             continue;
@@ -113,7 +114,7 @@ pub fn solve(kin: &Kinematics, target: &Target, seed: &[f64; 7]) -> Solution {
 
 /// The best of [`solve`] from `seed` and from a few fixed postures: the first converged
 /// answer closest to `seed` (joint-space distance), else the one with the least error.
-pub fn solve_seeded(kin: &Kinematics, target: &Target, seed: &[f64; 7]) -> Solution {
+pub fn solve_seeded(kin: &Kinematics, target: &Target, seed: &[f64; N_JOINTS]) -> Solution {
     let mut seeds = vec![*seed];
     for s1 in [-1.0, 1.0] {
         for s4 in [-1.0, 1.0] {
@@ -123,7 +124,8 @@ pub fn solve_seeded(kin: &Kinematics, target: &Target, seed: &[f64; 7]) -> Solut
             seeds.push(s);
         }
     }
-    let dist = |q: &[f64; 7]| -> f64 { q.iter().zip(seed).map(|(a, b)| (a - b).powi(2)).sum() };
+    let dist =
+        |q: &[f64; N_JOINTS]| -> f64 { q.iter().zip(seed).map(|(a, b)| (a - b).powi(2)).sum() };
     let answers: Vec<Solution> = seeds.iter().map(|s| solve(kin, target, s)).collect();
     let best_converged = answers
         .iter()

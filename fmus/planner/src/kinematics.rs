@@ -4,11 +4,11 @@
 //! Spatial velocities are `[omega; v]` (angular first, as Drake), world frame, `v` the velocity
 //! of the grasp frame's origin.
 
-use models::{Arm, JointKind};
+use models::{Arm, JointKind, N_JOINTS};
 use nalgebra::{Isometry3, Matrix6x1, SMatrix, Vector3};
 
 /// 6x7 Jacobian: rows `[omega; v]`, columns the seven arm joints.
-pub type Jacobian = SMatrix<f64, 6, 7>;
+pub type Jacobian = SMatrix<f64, 6, N_JOINTS>;
 
 /// Kinematics of one arm (iiwa7 or iiwa14 with the gripper and grasp frame).
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -22,17 +22,17 @@ impl Kinematics {
     }
 
     /// World poses of every link at arm joints `q` (fingers closed).
-    pub fn link_poses(&self, q: &[f64; 7]) -> Vec<Isometry3<f64>> {
+    pub fn link_poses(&self, q: &[f64; N_JOINTS]) -> Vec<Isometry3<f64>> {
         self.arm.link_poses(q, [0.0, 0.0])
     }
 
     /// World pose of the grasp frame.
-    pub fn grasp_pose(&self, q: &[f64; 7]) -> Isometry3<f64> {
+    pub fn grasp_pose(&self, q: &[f64; N_JOINTS]) -> Isometry3<f64> {
         self.arm.grasp_pose(q)
     }
 
     /// Grasp-frame pose and its geometric Jacobian at `q`.
-    pub fn jacobian(&self, q: &[f64; 7]) -> (Isometry3<f64>, Jacobian) {
+    pub fn jacobian(&self, q: &[f64; N_JOINTS]) -> (Isometry3<f64>, Jacobian) {
         let poses = self.link_poses(q);
         let grasp = poses[self.arm.grasp_link] * self.arm.grasp_offset;
         let p = grasp.translation.vector;
@@ -65,8 +65,8 @@ impl Kinematics {
     /// grasp point moved by `J_v,k`). Tested against central differences of `J(q) qd`.
     pub fn velocity_derivative(
         &self,
-        q: &[f64; 7],
-        qd: &[f64; 7],
+        q: &[f64; N_JOINTS],
+        qd: &[f64; N_JOINTS],
     ) -> (Isometry3<f64>, Jacobian, Jacobian) {
         let (pose, j) = self.jacobian(q);
         let z = |k: usize| Vector3::new(j[(0, k)], j[(1, k)], j[(2, k)]);
@@ -74,13 +74,13 @@ impl Kinematics {
         // suffix sums of z_i qd_i and J_v,i qd_i beyond joint k, prefix sums up to it
         let mut w_beyond = [Vector3::zeros(); 8];
         let mut v_beyond = [Vector3::zeros(); 8];
-        for k in (0..7).rev() {
+        for k in (0..N_JOINTS).rev() {
             w_beyond[k] = w_beyond[k + 1] + z(k) * qd[k];
             v_beyond[k] = v_beyond[k + 1] + jv(k) * qd[k];
         }
         let mut dv = Jacobian::zeros();
         let mut w_upto = Vector3::zeros();
-        for k in 0..7 {
+        for k in 0..N_JOINTS {
             w_upto += z(k) * qd[k];
             let dw = z(k).cross(&w_beyond[k + 1]);
             let dl = z(k).cross(&v_beyond[k + 1]) + w_upto.cross(&jv(k));
@@ -122,10 +122,10 @@ mod tests {
         for model in [models::ArmModel::Iiwa7, models::ArmModel::Iiwa14] {
             let k = kin(model);
             let q0 = Scene::load(data_dir()).unwrap().robot.q0;
-            for q in [[0.0; 7], [0.3, -0.5, 0.8, -1.2, 0.4, 1.1, -0.7], q0] {
+            for q in [[0.0; N_JOINTS], [0.3, -0.5, 0.8, -1.2, 0.4, 1.1, -0.7], q0] {
                 let (x0, j) = k.jacobian(&q);
                 let h = 1e-6;
-                for c in 0..7 {
+                for c in 0..N_JOINTS {
                     let mut qp = q;
                     let mut qm = q;
                     qp[c] += h;
@@ -145,16 +145,16 @@ mod tests {
         for model in [models::ArmModel::Iiwa7, models::ArmModel::Iiwa14] {
             let k = kin(model).with_tool(&Vector3::new(0.01, -0.02, 0.03));
             for (q, qd) in [
-                ([0.0; 7], [1.0, -0.5, 0.3, 0.7, -1.2, 0.4, 2.0]),
+                ([0.0; N_JOINTS], [1.0, -0.5, 0.3, 0.7, -1.2, 0.4, 2.0]),
                 (
                     [0.3, -0.5, 0.8, -1.2, 0.4, 1.1, -0.7],
                     [-0.4, 1.1, 0.2, -0.9, 0.6, -1.5, 0.8],
                 ),
             ] {
                 let (_, _, dv) = k.velocity_derivative(&q, &qd);
-                let qdv = nalgebra::SVector::<f64, 7>::from_column_slice(&qd);
+                let qdv = nalgebra::SVector::<f64, N_JOINTS>::from_column_slice(&qd);
                 let h = 1e-6;
-                for c in 0..7 {
+                for c in 0..N_JOINTS {
                     let (mut qp, mut qm) = (q, q);
                     qp[c] += h;
                     qm[c] -= h;
@@ -170,10 +170,10 @@ mod tests {
     fn forward_kinematics_of_known_poses() {
         let k = kin(models::ArmModel::Iiwa7);
         // straight up: the grasp point is 1.22 (link 7) + 0.114 (mount) + 0.11 (grasp) high
-        let g = k.grasp_pose(&[0.0; 7]);
+        let g = k.grasp_pose(&[0.0; N_JOINTS]);
         assert!((g.translation.vector - Vector3::new(0.0, 0.0, 1.444)).norm() < 1e-12);
         // elbow bent 90 deg forward (joint 4 about -y): the forearm and hand point along +x
-        let mut q = [0.0; 7];
+        let mut q = [0.0; N_JOINTS];
         q[3] = -std::f64::consts::FRAC_PI_2;
         let g = k.grasp_pose(&q);
         let expect = Vector3::new(1.22 - 0.74 + 0.224, 0.0, 0.74);

@@ -25,7 +25,7 @@
 
 #![allow(clippy::needless_range_loop)] // joint j indexes parallel arrays
 
-use models::{Arm, ArmModel, Limits, Scene};
+use models::{Arm, ArmModel, Limits, N_JOINTS, Scene};
 use nalgebra::{Isometry3, Matrix6x1, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -122,8 +122,8 @@ impl Config {
 /// Measured state the planner reads.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inputs {
-    pub q: [f64; 7],
-    pub qd: [f64; 7],
+    pub q: [f64; N_JOINTS],
+    pub qd: [f64; N_JOINTS],
     pub width: f64,
     pub force: f64,
     pub rock_p: Vector3<f64>,
@@ -134,9 +134,9 @@ pub struct Inputs {
 /// Set-points the planner writes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Commands {
-    pub q: [f64; 7],
-    pub qd: [f64; 7],
-    pub tau_ff: [f64; 7],
+    pub q: [f64; N_JOINTS],
+    pub qd: [f64; N_JOINTS],
+    pub tau_ff: [f64; N_JOINTS],
     pub width: f64,
     pub force_limit: f64,
 }
@@ -172,11 +172,11 @@ enum Motion {
         to: Isometry3<f64>,
         t0: f64,
         duration: f64,
-        nominal: [f64; 7],
+        nominal: [f64; N_JOINTS],
     },
     Joint {
-        from: [f64; 7],
-        to: [f64; 7],
+        from: [f64; N_JOINTS],
+        to: [f64; N_JOINTS],
         t0: f64,
         duration: f64,
     },
@@ -318,7 +318,7 @@ const POSE_GAIN: f64 = 10.0;
 pub struct Machine {
     pub cfg: Config,
     kin: Kinematics,
-    limits: [Limits; 7],
+    limits: [Limits; N_JOINTS],
     pub geometry: Geometry,
     pub plan: ThrowPlan,
     phase: Phase,
@@ -352,7 +352,7 @@ pub struct Machine {
 impl Machine {
     /// Loads the arm, checks the task's poses, plans the throw (and, when it is infeasible,
     /// finds the largest feasible speed for the release point).
-    pub fn new(scene: &Scene, cfg: Config, q0: [f64; 7]) -> Result<Machine, String> {
+    pub fn new(scene: &Scene, cfg: Config, q0: [f64; N_JOINTS]) -> Result<Machine, String> {
         if !(cfg.dt > 0.0 && cfg.dt <= 0.01) {
             return Err(format!("control period {} s outside (0, 0.01] s", cfg.dt));
         }
@@ -374,8 +374,8 @@ impl Machine {
         let mut m = Machine {
             cmd: Commands {
                 q: q0,
-                qd: [0.0; 7],
-                tau_ff: [0.0; 7],
+                qd: [0.0; N_JOINTS],
+                tau_ff: [0.0; N_JOINTS],
                 width: width_open,
                 force_limit: cfg.grip_force,
             },
@@ -480,7 +480,7 @@ impl Machine {
         self.log(time, format!("failed: {reason}"));
         self.failure = Some(reason);
         self.motion = Motion::Hold;
-        self.cmd.qd = [0.0; 7];
+        self.cmd.qd = [0.0; N_JOINTS];
         self.enter(time, Phase::Idle);
     }
 
@@ -505,10 +505,10 @@ impl Machine {
     }
 
     /// Starts a joint-space move to `to` at no more than half the limits.
-    fn joint_to(&mut self, time: f64, to: [f64; 7]) {
+    fn joint_to(&mut self, time: f64, to: [f64; N_JOINTS]) {
         let from = self.cmd.q;
         let mut duration: f64 = 0.3;
-        for j in 0..7 {
+        for j in 0..N_JOINTS {
             let d = (to[j] - from[j]).abs();
             let l = &self.limits[j];
             duration = duration.max(QUINTIC_PEAK_VELOCITY * d / (0.5 * l.velocity));
@@ -525,7 +525,7 @@ impl Machine {
     }
 
     /// IK of a pose near the commanded posture.
-    fn ik(&self, pose: Isometry3<f64>) -> Result<[f64; 7], String> {
+    fn ik(&self, pose: Isometry3<f64>) -> Result<[f64; N_JOINTS], String> {
         let sol = ik::solve_seeded(
             &self.kin,
             &Target {
@@ -568,7 +568,7 @@ impl Machine {
                 && e.fixed_rows::<3>(0).norm() < TOLERANCES.reach_angle
         } else {
             let q = target_q.expect("joint target");
-            (0..7).all(|j| {
+            (0..N_JOINTS).all(|j| {
                 (inp.q[j] - q[j]).abs() < TOLERANCES.reach_joint
                     && inp.qd[j].abs() < TOLERANCES.rest_joint_speed
             })
@@ -1083,10 +1083,10 @@ impl Machine {
         let dt = self.cfg.dt;
         let t1 = time + dt;
         let qd_before = self.cmd.qd;
-        let mut qdd = [0.0; 7];
+        let mut qdd = [0.0; N_JOINTS];
         match self.motion.clone() {
             Motion::Hold => {
-                self.cmd.qd = [0.0; 7];
+                self.cmd.qd = [0.0; N_JOINTS];
             }
             Motion::Joint {
                 from,
@@ -1095,7 +1095,7 @@ impl Machine {
                 duration,
             } => {
                 let (s, ds, dds) = quintic((t1 - t0) / duration);
-                for j in 0..7 {
+                for j in 0..N_JOINTS {
                     self.cmd.q[j] = from[j] + s * (to[j] - from[j]);
                     self.cmd.qd[j] = ds / duration * (to[j] - from[j]);
                     qdd[j] = dds / (duration * duration) * (to[j] - from[j]);
@@ -1141,14 +1141,14 @@ impl Machine {
                     &v,
                 ) {
                     Ok(step) => {
-                        for j in 0..7 {
+                        for j in 0..N_JOINTS {
                             self.cmd.q[j] += step.qd[j] * dt;
                             qdd[j] = (step.qd[j] - qd_before[j]) / dt;
                         }
                         self.cmd.qd = step.qd;
                     }
                     Err(e) => {
-                        self.cmd.qd = [0.0; 7];
+                        self.cmd.qd = [0.0; N_JOINTS];
                         self.give_up(time, format!("differential IK: {e}"));
                     }
                 }
@@ -1159,7 +1159,7 @@ impl Machine {
                 let s = ((t1 - t0) / sol.duration).clamp(0.0, 1.0);
                 let [q, dq, ddq] = spline.eval(&sol.control_points, s);
                 self.cmd.q = q;
-                for j in 0..7 {
+                for j in 0..N_JOINTS {
                     if s < 1.0 {
                         self.cmd.qd[j] = dq[j] / sol.duration;
                         qdd[j] = ddq[j] / (sol.duration * sol.duration);
@@ -1180,7 +1180,7 @@ impl Machine {
                 false,
             )
         } else {
-            [0.0; 7]
+            [0.0; N_JOINTS]
         };
     }
 }
@@ -1336,7 +1336,7 @@ mod tests {
         let cfg = Config::new(ArmModel::Iiwa7, Request::new(0.5, 3.0, 0.35));
         let mut inp = Inputs {
             q: q0,
-            qd: [0.0; 7],
+            qd: [0.0; N_JOINTS],
             width: 0.0146,
             force: 40.0,
             rock_p: Vector3::zeros(),

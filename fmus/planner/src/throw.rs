@@ -38,6 +38,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
     ZeroConeT,
 };
+use models::N_JOINTS;
 use nalgebra::{DMatrix, SVector, Vector3};
 
 use crate::bspline::Spline;
@@ -48,7 +49,7 @@ use crate::sparse::{Pattern, Triplets};
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Request {
     /// Load-up posture (the throw starts here at rest).
-    pub q_load: [f64; 7],
+    pub q_load: [f64; N_JOINTS],
     /// Release height of the grasp point (m).
     pub height: f64,
     /// Release speed (m/s).
@@ -96,7 +97,7 @@ pub const KEEP_OUT_TOL: f64 = 1e-3;
 
 /// The load-up posture the planner throws from for now: leaning back, elbow and wrist cocked
 /// (not yet "as far back as the arm allows").
-pub const LOAD_UP: [f64; 7] = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
+pub const LOAD_UP: [f64; N_JOINTS] = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
 
 impl Request {
     /// A throw from [`LOAD_UP`] along +x, released horizontally at `height` (m) and `speed`
@@ -152,7 +153,7 @@ pub const ANGLE_TOL: f64 = 0.02;
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Solution {
     pub duration: f64,
-    pub control_points: Vec<[f64; 7]>,
+    pub control_points: Vec<[f64; N_JOINTS]>,
     /// Grasp point, its velocity and the rock axis at release.
     pub release_p: Vector3<f64>,
     pub release_v: Vector3<f64>,
@@ -270,7 +271,7 @@ enum Goal {
 /// A point of the SCP.
 #[derive(Debug, Clone, PartialEq)]
 struct Iterate {
-    cp: Vec<[f64; 7]>,
+    cp: Vec<[f64; N_JOINTS]>,
     /// Duration (s).
     t: f64,
     /// Release speed (m/s).
@@ -288,10 +289,10 @@ struct Release {
     w: Vector3<f64>,
 }
 
-fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], s_r: f64, t: f64) -> Release {
+fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; N_JOINTS]], s_r: f64, t: f64) -> Release {
     let [q, dq, _] = spline.eval(cp, s_r);
     let (pose, j) = kin.jacobian(&q);
-    let v6 = j * SVector::<f64, 7>::from_column_slice(&dq) / t;
+    let v6 = j * SVector::<f64, N_JOINTS>::from_column_slice(&dq) / t;
     Release {
         p: pose.translation.vector,
         v: Vector3::new(v6[3], v6[4], v6[5]),
@@ -300,9 +301,13 @@ fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], s_r: f64, t: f64)
     }
 }
 
-fn path_length(cp: &[[f64; 7]]) -> f64 {
+fn path_length(cp: &[[f64; N_JOINTS]]) -> f64 {
     cp.windows(2)
-        .map(|w| (0..7).map(|j| (w[1][j] - w[0][j]).powi(2)).sum::<f64>())
+        .map(|w| {
+            (0..N_JOINTS)
+                .map(|j| (w[1][j] - w[0][j]).powi(2))
+                .sum::<f64>()
+        })
         .sum()
 }
 
@@ -465,14 +470,14 @@ impl<'a> Scp<'a> {
             k
         };
         let lo = self.first_free();
-        (k >= lo).then(|| 7 * (k - lo) + j)
+        (k >= lo).then(|| N_JOINTS * (k - lo) + j)
     }
     /// The control point and joint a control point column stands for.
     fn point_of(&self, col: usize) -> (usize, usize) {
-        (col / 7 + self.first_free(), col % 7)
+        (col / N_JOINTS + self.first_free(), col % N_JOINTS)
     }
     fn col_t(&self) -> usize {
-        7 * self.free_points()
+        N_JOINTS * self.free_points()
     }
     fn col_s(&self) -> usize {
         self.col_t() + 1
@@ -522,7 +527,7 @@ impl<'a> Scp<'a> {
         ]
     }
 
-    fn keep(&self, cp: &[[f64; 7]]) -> Vec<f64> {
+    fn keep(&self, cp: &[[f64; N_JOINTS]]) -> Vec<f64> {
         let Some(ko) = self.req.keep_out else {
             return Vec::new();
         };
@@ -577,9 +582,9 @@ impl<'a> Scp<'a> {
         let t = it.t;
         let u = self.req.direction();
         // gradients of each residual with respect to q(s_r) and q'(s_r)
-        let mut g_q = [[0.0; 7]; NR];
-        let mut g_dq = [[0.0; 7]; NR];
-        for c in 0..7 {
+        let mut g_q = [[0.0; N_JOINTS]; NR];
+        let mut g_dq = [[0.0; N_JOINTS]; NR];
+        for c in 0..N_JOINTS {
             g_q[0][c] = j[(5, c)];
             let z = Vector3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
             let dn = z.cross(&axis);
@@ -595,9 +600,9 @@ impl<'a> Scp<'a> {
         }
         (0..NR)
             .map(|i| {
-                let mut grad = Vec::with_capacity(7 * self.release_span.len() + 2);
+                let mut grad = Vec::with_capacity(N_JOINTS * self.release_span.len() + 2);
                 for &(k, b0, b1) in &self.release_span {
-                    for c in 0..7 {
+                    for c in 0..N_JOINTS {
                         if let Some(col) = self.col_p(k, c) {
                             grad.push((col, g_q[i][c] * b0 + g_dq[i][c] * b1));
                         }
@@ -629,14 +634,14 @@ impl<'a> Scp<'a> {
                 .map(|((s, weights), &g)| {
                     let q = self.spline.eval(&it.cp, *s)[0];
                     let (_, jk) = self.kin.jacobian(&q);
-                    let dg: [f64; 7] = std::array::from_fn(|c| {
+                    let dg: [f64; N_JOINTS] = std::array::from_fn(|c| {
                         ko.normal.x * jk[(3, c)]
                             + ko.normal.y * jk[(4, c)]
                             + ko.normal.z * jk[(5, c)]
                     });
-                    let mut grad = Vec::with_capacity(7 * weights.len());
+                    let mut grad = Vec::with_capacity(N_JOINTS * weights.len());
                     for &(k, w) in weights {
-                        for c in 0..7 {
+                        for c in 0..N_JOINTS {
                             let Some(col) = self.col_p(k, c) else {
                                 continue;
                             };
@@ -660,7 +665,7 @@ impl<'a> Scp<'a> {
         let mut cols: Vec<usize> = self
             .release_span
             .iter()
-            .flat_map(|&(k, _, _)| (0..7).filter_map(move |c| self.col_p(k, c)))
+            .flat_map(|&(k, _, _)| (0..N_JOINTS).filter_map(move |c| self.col_p(k, c)))
             .collect();
         cols.dedup();
         cols.push(self.col_t());
@@ -707,7 +712,7 @@ impl<'a> Scp<'a> {
         let mut h = Triplets::default();
         let w = 2.0 * self.w_path;
         for k in 0..self.n - 1 {
-            for c in 0..7 {
+            for c in 0..N_JOINTS {
                 // (x_b - x_a)^2, either end possibly a constant; nothing between copies
                 match (self.col_p(k, c), self.col_p(k + 1, c)) {
                     (Some(a), Some(b)) if a != b => {
@@ -730,7 +735,7 @@ impl<'a> Scp<'a> {
         let mut q = vec![0.0; self.columns()];
         // the path term's steps from the load-up's constants: (x_b - c)^2 = x_b^2 - 2 c x_b + ..
         for k in 0..self.n - 1 {
-            for c in 0..7 {
+            for c in 0..N_JOINTS {
                 if let (None, Some(b)) = (self.col_p(k, c), self.col_p(k + 1, c)) {
                     q[b] -= 2.0 * self.w_path * self.req.q_load[c];
                 }
@@ -848,7 +853,7 @@ impl<'a> Scp<'a> {
         if self.req.limits {
             // |c_k (P_{k+1} - P_k)| <= v_max T (none between a point and its copy)
             for (k, ck) in self.spline.velocity_rows() {
-                for c in 0..7 {
+                for c in 0..N_JOINTS {
                     if self.col_p(k, c) == self.col_p(k + 1, c) {
                         continue;
                     }
@@ -862,7 +867,7 @@ impl<'a> Scp<'a> {
             }
             // |w P| <= a_max (2 T0 T - T0^2), the tangent of a_max T^2 at T0 from below
             for w in self.spline.acceleration_rows() {
-                for c in 0..7 {
+                for c in 0..N_JOINTS {
                     let Some(acc) = limits[c].acceleration.filter(|a| a.is_finite()) else {
                         continue;
                     };
@@ -882,7 +887,7 @@ impl<'a> Scp<'a> {
     /// The iterate of the QP's solution `x`, its equalities made exact (the interior-point
     /// solution meets them to its tolerance) and the duration and speed kept in range.
     fn candidate(&self, x: &[f64]) -> Iterate {
-        let cp: Vec<[f64; 7]> = (0..self.n)
+        let cp: Vec<[f64; N_JOINTS]> = (0..self.n)
             .map(|k| {
                 std::array::from_fn(|c| match self.col_p(k, c) {
                     Some(col) => x[col],
@@ -1201,7 +1206,7 @@ impl Iterate {
             x.s += h;
         } else {
             for k in 0..scp.n {
-                for c in 0..7 {
+                for c in 0..N_JOINTS {
                     if scp.col_p(k, c) == Some(col) {
                         x.cp[k][c] += h;
                     }
@@ -1215,7 +1220,7 @@ impl Iterate {
 /// Where an SCP starts: control points and a duration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Start {
-    pub control_points: Vec<[f64; 7]>,
+    pub control_points: Vec<[f64; N_JOINTS]>,
     pub duration: f64,
 }
 
@@ -1266,7 +1271,7 @@ pub fn solve_fixed(
     kin: &Kinematics,
     req: &Request,
     t: f64,
-    init: Option<Vec<[f64; 7]>>,
+    init: Option<Vec<[f64; N_JOINTS]>>,
 ) -> Solution {
     let start = Start {
         control_points: init.unwrap_or_default(),
@@ -1470,11 +1475,11 @@ pub fn max_feasible_speed(kin: &Kinematics, req: &Request, duration: f64, upper:
 /// point at the load-up posture. With a keep-out half-space the sweep whose release point lies
 /// deeper inside it comes first and the posture at rest last; without one the posture at rest
 /// comes first.
-pub fn seeds(kin: &Kinematics, req: &Request) -> Vec<Vec<[f64; 7]>> {
+pub fn seeds(kin: &Kinematics, req: &Request) -> Vec<Vec<[f64; N_JOINTS]>> {
     let n = req.control_points;
     let limits = kin.arm.arm_limits();
     let rest = vec![req.q_load; n];
-    let sweep = |sgn: f64| -> Vec<[f64; 7]> {
+    let sweep = |sgn: f64| -> Vec<[f64; N_JOINTS]> {
         (0..n)
             .map(|k| {
                 let mut q = req.q_load;
@@ -1489,7 +1494,7 @@ pub fn seeds(kin: &Kinematics, req: &Request) -> Vec<Vec<[f64; 7]>> {
     match req.keep_out {
         Some(ko) => {
             let spline = Spline::new(n);
-            let score = |cp: &Vec<[f64; 7]>| {
+            let score = |cp: &Vec<[f64; N_JOINTS]>| {
                 let q = spline.eval(cp, req.release_s)[0];
                 ko.normal.dot(&kin.grasp_pose(&q).translation.vector) - ko.offset
             };
@@ -1505,18 +1510,23 @@ pub fn seeds(kin: &Kinematics, req: &Request) -> Vec<Vec<[f64; 7]>> {
 
 /// Samples the spline every millisecond and checks position, velocity and acceleration
 /// against the published limits (independent of the convex-hull constraints used to plan).
-pub fn within_limits(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], t: f64) -> bool {
+pub fn within_limits(kin: &Kinematics, spline: &Spline, cp: &[[f64; N_JOINTS]], t: f64) -> bool {
     max_limit_ratio(kin, spline, cp, t) <= 1.0 + 1e-6
 }
 
 /// Largest |qd| / v_max along the spline sampled at 1 ms (the joint-speed ratio of a plan).
-pub fn max_limit_ratio_velocity(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], t: f64) -> f64 {
+pub fn max_limit_ratio_velocity(
+    kin: &Kinematics,
+    spline: &Spline,
+    cp: &[[f64; N_JOINTS]],
+    t: f64,
+) -> f64 {
     let limits = kin.arm.arm_limits();
     let samples = (t / 1e-3).ceil().max(1.0) as usize;
     (0..=samples)
         .map(|i| {
             let d1 = spline.eval(cp, i as f64 / samples as f64)[1];
-            (0..7)
+            (0..N_JOINTS)
                 .map(|j| (d1[j] / t).abs() / limits[j].velocity)
                 .fold(0.0, f64::max)
         })
@@ -1530,7 +1540,7 @@ pub fn max_limit_ratio_velocity(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7
 pub fn max_torque_ratio(
     kin: &Kinematics,
     spline: &Spline,
-    cp: &[[f64; 7]],
+    cp: &[[f64; N_JOINTS]],
     t: f64,
     release_s: f64,
     fingers: [f64; 2],
@@ -1546,7 +1556,7 @@ pub fn max_torque_ratio(
         let qdd = d2.map(|x| x / (t * t));
         let held = if s <= release_s { payload } else { None };
         let tau = kin.inverse_dynamics(&q, &qd, &qdd, fingers, held, true);
-        for j in 0..7 {
+        for j in 0..N_JOINTS {
             worst = worst.max(tau[j].abs() / limits[j].effort);
         }
     }
@@ -1555,13 +1565,13 @@ pub fn max_torque_ratio(
 
 /// Largest of |q - mid| / half-range, |qd| / v_max and |qdd| / a_max along the spline sampled
 /// at 1 ms.
-pub fn max_limit_ratio(kin: &Kinematics, spline: &Spline, cp: &[[f64; 7]], t: f64) -> f64 {
+pub fn max_limit_ratio(kin: &Kinematics, spline: &Spline, cp: &[[f64; N_JOINTS]], t: f64) -> f64 {
     let limits = kin.arm.arm_limits();
     let samples = (t / 1e-3).ceil().max(1.0) as usize;
     let mut worst = 0.0f64;
     for i in 0..=samples {
         let [q, d1, d2] = spline.eval(cp, i as f64 / samples as f64);
-        for j in 0..7 {
+        for j in 0..N_JOINTS {
             let l = &limits[j];
             let mid = 0.5 * (l.upper + l.lower);
             let half = 0.5 * (l.upper - l.lower);
@@ -1680,7 +1690,7 @@ mod derivative_tests {
         };
         let n = req.control_points;
         // a curved throw: every joint moving, not at rest at the release
-        let cp: Vec<[f64; 7]> = (0..n)
+        let cp: Vec<[f64; N_JOINTS]> = (0..n)
             .map(|k| {
                 let f = k as f64 / (n - 1) as f64;
                 std::array::from_fn(|j| LOAD_UP[j] + 0.8 * (f * (1.0 + j as f64 * 0.3)).sin())

@@ -5,7 +5,7 @@
 mod common;
 
 use arm::world::{self, Commands as ArmCommands, Servo};
-use models::{Arm, ArmModel, Scene, data_dir};
+use models::{Arm, ArmModel, N_JOINTS, Scene, data_dir};
 use nalgebra::Vector3;
 use planner::machine::{Machine, Phase};
 
@@ -28,7 +28,7 @@ fn pick_and_throw(model: ArmModel, speed: f64) -> Outcome {
             phases.push(m.phase());
         }
         if m.phase() != Phase::Idle {
-            for j in 0..7 {
+            for j in 0..N_JOINTS {
                 tracking = tracking.max((tick.inputs.q[j] - tick.commands.q[j]).abs());
             }
         }
@@ -100,15 +100,15 @@ fn simulator_mass_matrix_equals_inverse_dynamics() {
         for k in 0..6 {
             // deterministic postures spread over the ranges (a fixed sequence, no RNG)
             let s = k as f64;
-            let q: [f64; 7] =
+            let q: [f64; N_JOINTS] =
                 std::array::from_fn(|j| 1.1 * ((1.7 * s + 0.9 * j as f64 + 0.3).sin()));
             let width = 0.01 + 0.018 * s;
             let mut w = world::build(&arm, &scene, &q, width, &world::Physics::default());
             // one step holding the posture, so that rapier has its bodies' world inertias
             let hold = ArmCommands {
                 q,
-                qd: [0.0; 7],
-                tau_ff: [0.0; 7],
+                qd: [0.0; N_JOINTS],
+                tau_ff: [0.0; N_JOINTS],
                 width,
             };
             w.step(
@@ -130,7 +130,7 @@ fn simulator_mass_matrix_equals_inverse_dynamics() {
             worst_inverse = worst_inverse.max(off);
             // the posture rapier has now (the step moved it by a hair)
             let (q9, _) = w.coordinates();
-            let q: [f64; 7] = std::array::from_fn(|j| q9[j]);
+            let q: [f64; N_JOINTS] = std::array::from_fn(|j| q9[j]);
             let fingers = [q9[7], q9[8]];
             let mut scale = 0.0f64;
             for r in 0..9 {
@@ -138,11 +138,11 @@ fn simulator_mass_matrix_equals_inverse_dynamics() {
                     scale = scale.max(m_sim[(r, c)].abs());
                 }
             }
-            for c in 0..7 {
-                let mut e = [0.0; 7];
+            for c in 0..N_JOINTS {
+                let mut e = [0.0; N_JOINTS];
                 e[c] = 1.0;
-                let col = kin.inverse_dynamics(&q, &[0.0; 7], &e, fingers, None, false);
-                for r in 0..7 {
+                let col = kin.inverse_dynamics(&q, &[0.0; N_JOINTS], &e, fingers, None, false);
+                for r in 0..N_JOINTS {
                     let err = (m_sim[(r, c)] - col[r]).abs() / scale;
                     worst = worst.max(err);
                     assert!(
@@ -203,8 +203,15 @@ fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
         let width = 0.06;
         let mut w = world::build(&arm, &scene, &q0, width, &world::Physics::with_step(2.5e-4));
         let g_sim = w.gravity_torques(&arm, &q0, [width / 2.0; 2]);
-        let g_id = kin.inverse_dynamics(&q0, &[0.0; 7], &[0.0; 7], [width / 2.0; 2], None, true);
-        for j in 0..7 {
+        let g_id = kin.inverse_dynamics(
+            &q0,
+            &[0.0; N_JOINTS],
+            &[0.0; N_JOINTS],
+            [width / 2.0; 2],
+            None,
+            true,
+        );
+        for j in 0..N_JOINTS {
             assert!(
                 (g_sim[j] - g_id[j]).abs() < 1e-9 * g_sim[j].abs().max(1.0),
                 "{model:?} joint {j}: {} vs {}",
@@ -216,10 +223,10 @@ fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
         let amp = [0.3, 0.25, -0.3, 0.35, 0.4, -0.4, 0.5];
         let om = 6.0;
         let traj = |t: f64| {
-            let mut q = [0.0; 7];
-            let mut qd = [0.0; 7];
-            let mut qdd = [0.0; 7];
-            for j in 0..7 {
+            let mut q = [0.0; N_JOINTS];
+            let mut qd = [0.0; N_JOINTS];
+            let mut qdd = [0.0; N_JOINTS];
+            for j in 0..N_JOINTS {
                 q[j] = q0[j] + amp[j] * (1.0 - (om * t).cos());
                 qd[j] = amp[j] * om * (om * t).sin();
                 qdd[j] = amp[j] * om * om * (om * t).cos();
@@ -227,8 +234,8 @@ fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
             (q, qd, qdd)
         };
         let servo = Servo {
-            kp: [0.0; 7],
-            kd: [0.0; 7],
+            kp: [0.0; N_JOINTS],
+            kd: [0.0; N_JOINTS],
             limits: false,
             ..Servo::default()
         };
@@ -249,7 +256,7 @@ fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
             w.step(&arm, &servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
             let (q_sim, _) = w.coordinates();
             let (q_ref, ..) = traj(t + dt);
-            for j in 0..7 {
+            for j in 0..N_JOINTS {
                 worst = worst.max((q_sim[j] - q_ref[j]).abs());
             }
         }
