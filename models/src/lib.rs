@@ -67,6 +67,17 @@ pub const DEFAULT_Q0: [f64; N_JOINTS] = [
     0.0,
 ];
 
+/// The rock of the shipped `scene.toml` (the paper's puck: 0.035 m radius, 0.015 m thick,
+/// 0.25 kg, lying flat at the table's centre), the one source of the arm and planner FMUs'
+/// start values for it (a test keeps `scene.toml` equal).
+pub const DEFAULT_ROCK: RockSpec = RockSpec {
+    radius: 0.035,
+    thickness: 0.015,
+    mass: 0.25,
+    position: [0.0, -0.55, 0.2575],
+    friction: 1.0,
+};
+
 /// The two arms the project models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -149,6 +149,9 @@ fn gripper_is_mounted_and_the_grasp_frame_sits_between_the_fingers() {
 #[test]
 fn scene_matches_the_paper() {
     let s = scene();
+    // the FMUs' start values for the rock and the posture come from these constants
+    assert_eq!(s.rock, crate::DEFAULT_ROCK);
+    assert_eq!(s.robot.q0, crate::DEFAULT_Q0);
     assert_eq!(
         (s.rock.radius, s.rock.thickness, s.rock.mass),
         (0.035, 0.015, 0.25)

@@ -96,3 +96,50 @@ fn an_input_turned_output_is_named_by_the_check() {
     );
     println!("re-directed: {err}");
 }
+
+/// A quantity several FMUs of a system share by name (a parameter of each: the stone's size
+/// and mass, the limits switch, the robot) starts at the same value in every one of them, so
+/// a system that does not set it still simulates one stone (the scenarios set it once, as
+/// `rock.mass`, and the loader fans it out).
+#[test]
+fn shared_parameters_start_equal_in_every_fmu() {
+    use fmi2::description::VariableKind;
+    let start = |k: &VariableKind| match k {
+        VariableKind::Real(r) => format!("{:?}", r.start),
+        VariableKind::Integer(i) => format!("{:?}", i.start),
+        VariableKind::Boolean(b) => format!("{:?}", b.start),
+        VariableKind::String(s) => format!("{:?}", s.start),
+        VariableKind::Enumeration(e) => format!("{:?}", e.start),
+    };
+    for system in ["rockskip", "launcher"] {
+        let spec = ssp::read_ssd(&ssd(system)).unwrap();
+        let mds: Vec<_> = spec
+            .components
+            .iter()
+            .map(|c| (c.name.clone(), table(&c.name).description()))
+            .collect();
+        let mut shared = Vec::new();
+        for (i, (a, ma)) in mds.iter().enumerate() {
+            for (b, mb) in &mds[i + 1..] {
+                for va in &ma.model_variables.variables {
+                    if va.causality() != "parameter" {
+                        continue;
+                    }
+                    let Some(vb) = mb.variable(&va.name) else {
+                        continue;
+                    };
+                    assert_eq!(
+                        start(&va.kind),
+                        start(&vb.kind),
+                        "{system}: `{}` starts differently in `{a}` and `{b}`",
+                        va.name
+                    );
+                    shared.push(format!("{a}/{b}: {}", va.name));
+                }
+            }
+        }
+        println!("{system}: {shared:?}");
+        assert!(shared.iter().any(|s| s.ends_with("rock.mass")) || system == "launcher");
+        assert!(shared.iter().any(|s| s.ends_with("rock.radius")));
+    }
+}

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};
-use models::{Arm, ArmModel, DEFAULT_Q0, N_JOINTS, Scene};
+use models::{Arm, ArmModel, DEFAULT_Q0, DEFAULT_ROCK, N_JOINTS, Scene};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -73,7 +73,6 @@ pub const Q0_RANGE: [f64; N_JOINTS] = [
     3.05432619099,
 ];
 
-pub const DEFAULT_ROCK_P0: [f64; 3] = [0.0, -0.55, 0.2575];
 pub const DEFAULT_WIDTH0: f64 = 0.08;
 pub use crate::world::DEFAULT_PHYSICS_STEP;
 /// Declared range of `physics_step` (s), also checked on a restored state.
@@ -201,15 +200,15 @@ pub fn info() -> ModelInfo {
         .start(true)
         .doc("Enforce the arm's published joint limits (torques clipped to the efforts)");
     m.real(ROCK_RADIUS, "rock.radius", Parameter, "m")
-        .start(0.035)
+        .start(DEFAULT_ROCK.radius)
         .range(0.005, 0.2)
         .doc("Rock radius (the paper: 0.035 m)");
     m.real(ROCK_THICKNESS, "rock.thickness", Parameter, "m")
-        .start(0.015)
+        .start(DEFAULT_ROCK.thickness)
         .range(0.001, 0.1)
         .doc("Rock thickness (the paper: 0.015 m)");
     m.real(ROCK_MASS, "rock.mass", Parameter, "kg")
-        .start(0.25)
+        .start(DEFAULT_ROCK.mass)
         .range(0.001, 10.0)
         .doc("Rock mass (the paper: 0.25 kg)");
     m.real(ROCK_FRICTION, "friction.rock", Parameter, "1")
@@ -230,7 +229,7 @@ pub fn info() -> ModelInfo {
             .doc("Initial joint positions (set q_cmd to the same values to hold them)");
     });
     m.real_array(ROCK_P0, "rock.p0", 3, Parameter, "m", |i, v| {
-        v.start(DEFAULT_ROCK_P0[i])
+        v.start(DEFAULT_ROCK.position[i])
             .range(-100.0, 100.0)
             .doc("Initial rock position (default: on the table centre)");
     });
@@ -628,7 +627,6 @@ mod tests {
         let m = info();
         let scene = Scene::load(models::data_dir()).unwrap();
         assert_eq!(DEFAULT_Q0, scene.robot.q0);
-        assert_eq!(DEFAULT_ROCK_P0, scene.rock.position);
         let start = m.start_values();
         assert_eq!(
             start.reals::<N_JOINTS>(vr::Q_CMD),

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};
-use models::{ArmModel, DEFAULT_Q0, N_JOINTS, Scene};
+use models::{ArmModel, DEFAULT_Q0, DEFAULT_ROCK, N_JOINTS, Scene};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -64,8 +64,6 @@ pub mod vr {
     pub const PLANNED_P: u32 = 87;
 }
 
-const DEFAULT_ROCK_P: [f64; 3] = [0.0, -0.55, 0.2575];
-
 /// The variable table of `planner.fmu`.
 pub fn info() -> ModelInfo {
     use vr::*;
@@ -93,7 +91,7 @@ pub fn info() -> ModelInfo {
         .start(0.0)
         .doc("Measured grip force (positive closing)");
     m.real_array(ROCK_P, "rock.p", 3, Input, "m", |i, v| {
-        v.start(DEFAULT_ROCK_P[i])
+        v.start(DEFAULT_ROCK.position[i])
             .doc("Rock position, world frame (perfect perception)");
     });
     m.real_array(ROCK_QUAT, "rock.quat", 4, Input, "1", |i, v| {
@@ -222,15 +220,15 @@ pub fn info() -> ModelInfo {
         .range(1.0, 80.0)
         .doc("Grip force limit of the grasps (Drake's WSG default 40 N)");
     m.real(ROCK_RADIUS, "rock.radius", Parameter, "m")
-        .start(0.035)
+        .start(DEFAULT_ROCK.radius)
         .range(0.01, 0.05)
         .doc("Rock radius (as the arm FMU's: the grasp and the drag are laid out for it)");
     m.real(ROCK_THICKNESS, "rock.thickness", Parameter, "m")
-        .start(0.015)
+        .start(DEFAULT_ROCK.thickness)
         .range(0.002, 0.05)
         .doc("Rock thickness (as the arm FMU's; the face grasp closes on it)");
     m.real(ROCK_MASS, "rock.mass", Parameter, "kg")
-        .start(0.25)
+        .start(DEFAULT_ROCK.mass)
         .range(0.001, 2.0)
         .doc("Rock mass (as the arm FMU's; the feed-forward and the torque check carry it)");
     // at the end of initialisation every output follows from the measured posture (the
@@ -449,7 +447,6 @@ mod tests {
     fn defaults_match_the_shipped_scene() {
         let scene = Scene::load(models::data_dir()).unwrap();
         assert_eq!(DEFAULT_Q0, scene.robot.q0);
-        assert_eq!(DEFAULT_ROCK_P, scene.rock.position);
         let m = info();
         assert!(m.variables.iter().any(|v| v.name == "release.planned_v[3]"));
     }
