@@ -186,8 +186,8 @@ pub fn cosim_with(
     let r =
         crate::report::rockskip(&sys, &rec).ok_or("the record has no rock and water columns")?;
     Ok(CoSim {
-        skips: r["skips"].as_i64().unwrap_or(-1) as i32,
-        distance_m: r["distance_m"].as_f64().unwrap_or(f64::NAN),
+        skips: r.skips.map_or(-1, |s| s as i32),
+        distance_m: r.distance_m.unwrap_or(f64::NAN),
         steps: rec.steps,
         event_trials: rec.event_trials,
         end_s: rec.end_time,

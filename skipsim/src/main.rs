@@ -186,19 +186,19 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
         Err(e) => eprintln!("skipsim: plots skipped: {e}"),
     }
     let s = &outcome.summary;
-    let failed = s["status"] != "ok";
+    let failed = s.status != skipsim::run::Status::Ok;
     if args.json {
         println!("{}", serde_json::to_string_pretty(s).unwrap_or_default());
     } else if !args.quiet || failed {
         let line = format!(
-            "skipsim: {}: {} at t = {} s after {} steps ({} rejected), wall {:.3} s (real-time factor {:.1}); results in {}",
-            s["system"].as_str().unwrap_or(""),
-            s["end"].as_str().unwrap_or(""),
-            s["end_s"],
-            s["steps"],
-            s["rejected_steps"],
-            s["wall_s"].as_f64().unwrap_or(0.0),
-            s["real_time_factor"].as_f64().unwrap_or(0.0),
+            "skipsim: {}: {} at t = {:?} s after {} steps ({} rejected), wall {:.3} s (real-time factor {:.1}); results in {}",
+            s.system,
+            s.end,
+            s.end_s,
+            s.steps,
+            s.rejected_steps,
+            s.wall_s,
+            s.real_time_factor.unwrap_or(0.0),
             args.out.display()
         );
         if failed {
@@ -206,8 +206,10 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
         } else {
             println!("{line}")
         }
-        if !args.quiet && s["rockskip"].is_object() {
-            for l in skipsim::report::lines(&s["rockskip"]) {
+        if !args.quiet
+            && let Some(r) = &s.rockskip
+        {
+            for l in r.lines() {
                 println!("  {l}");
             }
         }
@@ -220,7 +222,7 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
             );
         }
         if args.timing
-            && let Ok(t) = serde_json::from_value::<cosim::record::Timing>(s["timing"].clone())
+            && let Some(t) = &s.timing
         {
             for l in t.lines() {
                 println!("  {l}");

@@ -187,13 +187,13 @@ fn series(rec: &Record, x: Option<usize>, y: usize, from: usize, to: usize) -> V
 pub fn rockskip(
     dir: &Path,
     rec: &Record,
-    report: &serde_json::Value,
+    report: &crate::report::Rockskip,
     limits: &[models::Limits; N_JOINTS],
 ) -> Result<Vec<PathBuf>, String> {
     let n = rec.times.len();
     let mut written = Vec::new();
-    let release_i = report["release_time_s"]
-        .as_f64()
+    let release_i = report
+        .release_time_s
         .and_then(|t| rec.times.iter().position(|&x| x >= t));
     // the rock's path after the release, x-z, water surface and contacts
     if let (Some(px), Some(pz), Some(r)) = (
@@ -205,12 +205,13 @@ pub fn rockskip(
         let path = series(rec, Some(px), pz, from, n);
         let x_end = path.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
         let x_start = path.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
-        let contacts: Vec<(f64, f64)> = report["contacts"]
-            .as_array()
+        let contacts: Vec<(f64, f64)> = report
+            .contacts
+            .as_ref()
             .map(|a| {
                 a.iter()
                     .map(|c| {
-                        let t = c["t_s"].as_f64().unwrap_or(f64::NAN);
+                        let t = c.t_s;
                         let i = rec.times.iter().position(|&x| x >= t).unwrap_or(n - 1);
                         (rec.row(i)[px], rec.row(i)[pz])
                     })
@@ -223,8 +224,8 @@ pub fn rockskip(
             &Chart {
                 title: &format!(
                     "rock path after the release: {} skips, {:.2} m",
-                    report["skips"].as_i64().unwrap_or(0),
-                    report["distance_m"].as_f64().unwrap_or(f64::NAN)
+                    report.skips.unwrap_or(0),
+                    report.distance_m.unwrap_or(f64::NAN)
                 ),
                 x_label: "x (m)",
                 y_label: "z (m)",
@@ -254,14 +255,14 @@ pub fn rockskip(
                 (rec.times[i], v)
             })
             .collect();
-        let planned = report["release_planned_mps"].as_f64().unwrap_or(f64::NAN);
+        let planned = report.release_planned_mps.unwrap_or(f64::NAN);
         written.extend(write(
             dir,
             "release",
             &Chart {
                 title: &format!(
                     "rock speed through the throw: planned {planned:.3} m/s, achieved {:.3} m/s",
-                    report["release_achieved_mps"].as_f64().unwrap_or(f64::NAN)
+                    report.release_achieved_mps.unwrap_or(f64::NAN)
                 ),
                 x_label: "t (s)",
                 y_label: "|v| (m/s)",
@@ -273,8 +274,8 @@ pub fn rockskip(
                 marks: vec![(
                     "release".into(),
                     vec![(
-                        report["release_time_s"].as_f64().unwrap_or(f64::NAN),
-                        report["release_achieved_mps"].as_f64().unwrap_or(f64::NAN),
+                        report.release_time_s.unwrap_or(f64::NAN),
+                        report.release_achieved_mps.unwrap_or(f64::NAN),
                     )],
                 )],
                 equal_aspect: false,

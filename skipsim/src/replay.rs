@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use base64::Engine;
 use models::N_JOINTS;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 use serde_json::{Value as Json, json};
 
 use cosim::master::{Sampled, Sampling};
@@ -147,7 +148,7 @@ pub fn sampling(sys: &System) -> Option<Sampling> {
 /// What the page needs to know of the scene beyond the track: the robot, whether the scene
 /// has the arm and table, the stone's and the table's size and the water's height, read from
 /// the system's parameters after initialisation (`summary.json`'s `scene`).
-pub fn scene(sys: &System) -> Json {
+pub fn scene(sys: &System) -> Scene {
     let param = |name: &str| {
         sys.variable_path(name)
             .ok()
@@ -158,14 +159,52 @@ pub fn scene(sys: &System) -> Json {
             .ok()
             .and_then(|v| sys.get_enumeration(&v).ok())
     };
-    json!({
-        "robot": item("arm.robot"),
-        "full": item("arm.scene").is_none_or(|s| s == "full"),
-        "rock_radius_m": param("arm.rock.radius"),
-        "rock_thickness_m": param("arm.rock.thickness"),
-        "table_height_m": param("arm.table.height"),
-        "water_surface_m": param("water.surface_z").unwrap_or(0.0),
-    })
+    Scene {
+        robot: item("arm.robot"),
+        full: item("arm.scene").is_none_or(|s| s == "full"),
+        rock_radius_m: param("arm.rock.radius"),
+        rock_thickness_m: param("arm.rock.thickness"),
+        table_height_m: param("arm.table.height"),
+        water_surface_m: param("water.surface_z").unwrap_or(0.0),
+    }
+}
+
+/// The scene as the replay draws it (summary.json's `scene`): the robot, the full scene or
+/// the launcher's (no arm, no table), the stone's size, the table's height, the water level.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Scene {
+    pub robot: Option<String>,
+    pub full: bool,
+    pub rock_radius_m: Option<f64>,
+    pub rock_thickness_m: Option<f64>,
+    pub table_height_m: Option<f64>,
+    pub water_surface_m: f64,
+}
+
+impl Default for Scene {
+    /// The full scene with the shipped robot, stone and table, the water at z = 0.
+    fn default() -> Scene {
+        Scene {
+            robot: None,
+            full: true,
+            rock_radius_m: None,
+            rock_thickness_m: None,
+            table_height_m: None,
+            water_surface_m: 0.0,
+        }
+    }
+}
+
+/// What the page reads of a run's summary.json (the rest is ignored).
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+pub struct PageSummary {
+    #[serde(default)]
+    pub system: String,
+    #[serde(default)]
+    pub scene: Option<Scene>,
+    #[serde(default)]
+    pub rockskip: Option<crate::report::Rockskip>,
 }
 
 /// Writes the sampled track as `dir/replay.csv` (header `time` then the signal names; every
@@ -222,7 +261,7 @@ pub fn read_track(path: &Path) -> Result<Sampled, String> {
 pub fn build(dir: &Path) -> Result<PathBuf, String> {
     let track = read_track(&dir.join(TRACK))?;
     let summary_path = dir.join("summary.json");
-    let summary: Json = serde_json::from_str(
+    let summary: PageSummary = serde_json::from_str(
         &std::fs::read_to_string(&summary_path)
             .map_err(|e| format!("{}: {e}", summary_path.display()))?,
     )
@@ -351,10 +390,10 @@ fn visuals(arm: &models::Arm) -> Vec<Json> {
 }
 
 /// The page of `track` with `summary` (the run's summary.json).
-pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, String> {
+pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<String, String> {
     let n = track.times.len();
-    let sc = &summary["scene"];
-    let report = &summary["rockskip"];
+    let sc = summary.scene.as_ref();
+    let report = summary.rockskip.as_ref();
     let p = vec_column(track, "arm.rock.p", 3).ok_or("the track has no arm.rock.p")?;
     let quat = vec_column(track, "arm.rock.quat", 4).ok_or("the track has no arm.rock.quat")?;
     let mut rock_p = Vec::with_capacity(3 * n);
@@ -372,7 +411,7 @@ pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, Stri
     let phase = ints("planner.phase");
 
     // the arm: every link's pose at every row
-    let scene_full = sc["full"].as_bool().unwrap_or(true);
+    let scene_full = sc.is_none_or(|s| s.full);
     let q = vec_column(track, "arm.q", N_JOINTS);
     let mut arm = Json::Null;
     let mut meshes = serde_json::Map::new();
@@ -380,14 +419,16 @@ pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, Stri
     let mut water_shore = 0.0;
     if scene_full {
         let mut scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
-        if let Some(h) = sc["table_height_m"].as_f64() {
+        if let Some(h) = sc.and_then(|s| s.table_height_m) {
             scene.table.center[2] = h / 2.0;
             scene.table.size[2] = h;
         }
         water_shore = scene.water.shore_x;
         table = json!({"center": scene.table.center, "size": scene.table.size});
         if let Some(q) = &q {
-            let model = models::ArmModel::from_name(sc["robot"].as_str().unwrap_or_default());
+            let model = models::ArmModel::from_name(
+                sc.and_then(|s| s.robot.as_deref()).unwrap_or_default(),
+            );
             let a = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
             let width = column(track, "arm.gripper.width").unwrap_or_else(|| vec![0.0; n]);
             let mut poses = Vec::with_capacity(n * a.robot.links.len() * 7);
@@ -425,11 +466,13 @@ pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, Stri
     let planned_p = vec_column(track, "planner.release.planned_p", 3);
     let planned_v = vec_column(track, "planner.release.planned_v", 3);
     let v0 = vec_column(track, "arm.rock.v", 3);
-    let release_t = report["release_time_s"].as_f64().or(if phase.is_none() {
-        Some(track.times[0])
-    } else {
-        None
-    });
+    let release_t = report
+        .and_then(|r| r.release_time_s)
+        .or(if phase.is_none() {
+            Some(track.times[0])
+        } else {
+            None
+        });
     let release = match (&planned_p, &planned_v, &v0) {
         (Some(pp), Some(pv), _) => json!({
             "t": release_t,
@@ -468,13 +511,13 @@ pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, Stri
 
     let data = json!({
         "title": title,
-        "system": summary["system"],
+        "system": summary.system,
         "three": THREE_VERSION.trim(),
         "colours": COLOURS.iter().map(|(k, c)| (k.to_string(), json!(format!("#{c:06x}")))).collect::<serde_json::Map<_, _>>(),
         "t": track.times.iter().map(|t| round(*t, 6)).collect::<Vec<_>>(),
         "rock": {
-            "radius": sc["rock_radius_m"].as_f64().unwrap_or(0.035),
-            "thickness": sc["rock_thickness_m"].as_f64().unwrap_or(0.015),
+            "radius": sc.and_then(|s| s.rock_radius_m).unwrap_or(models::DEFAULT_ROCK.radius),
+            "thickness": sc.and_then(|s| s.rock_thickness_m).unwrap_or(models::DEFAULT_ROCK.thickness),
             "p": rock_p,
             "q": rock_q,
         },
@@ -483,12 +526,12 @@ pub fn page(track: &Sampled, summary: &Json, title: &str) -> Result<String, Stri
         "sunk": sunk,
         "phase": phase,
         "phase_names": planner::machine::Phase::SEQUENCE.map(|p| p.name()),
-        "total_skips": report["skips"].as_i64().or_else(|| skips.as_ref().and_then(|s| s.last().copied())),
-        "distance_m": report["distance_m"],
+        "total_skips": report.and_then(|r| r.skips).or_else(|| skips.as_ref().and_then(|s| s.last().copied())),
+        "distance_m": report.and_then(|r| r.distance_m),
         "release": release,
         "events": events,
         "table": table,
-        "water": {"z": sc["water_surface_m"].as_f64().unwrap_or(0.0), "shore_x": if scene_full { json!(water_shore) } else { Json::Null }},
+        "water": {"z": sc.map_or(0.0, |s| s.water_surface_m), "shore_x": if scene_full { json!(water_shore) } else { Json::Null }},
         "arm": arm,
         "meshes": meshes,
     });
@@ -566,7 +609,7 @@ mod tests {
         for (robot, meshes) in [("iiwa7", 10), ("iiwa14", 2)] {
             let summary = json!({"system": "rockskip", "scene": {"robot": robot, "full": true,
                 "rock_radius_m": 0.035, "rock_thickness_m": 0.006, "table_height_m": 0.25}});
-            let d = data(&page(&track(8), &summary, "t").unwrap());
+            let d = data(&page(&track(8), &serde_json::from_value(summary).unwrap(), "t").unwrap());
             let links = d["arm"]["links"].as_array().unwrap();
             assert_eq!(
                 links.len(),
@@ -594,7 +637,7 @@ mod tests {
     #[test]
     fn a_launcher_scene_has_no_arm_and_no_table() {
         let summary = json!({"system": "launcher", "scene": {"robot": "iiwa7", "full": false}});
-        let d = data(&page(&track(4), &summary, "t").unwrap());
+        let d = data(&page(&track(4), &serde_json::from_value(summary).unwrap(), "t").unwrap());
         assert!(d["arm"].is_null() && d["table"].is_null() && d["water"]["shore_x"].is_null());
     }
 

@@ -4,6 +4,7 @@
 
 use cosim::master::Record;
 use cosim::system::System;
+use serde::{Deserialize, Deserializer, Serialize};
 
 fn col(rec: &Record, name: &str) -> Option<usize> {
     rec.names.iter().position(|n| n == name)
@@ -21,10 +22,132 @@ fn norm(v: [f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
+/// A number that may be NaN: written as `null` in JSON (which has no NaN) and read back as NaN.
+fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// When a phase began.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhaseStart {
+    pub phase: String,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub start_s: f64,
+}
+
+/// One entry of the stone into the water.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Contact {
+    #[serde(deserialize_with = "nan_if_null")]
+    pub t_s: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub x_m: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub y_m: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub impact_angle_deg: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub attack_angle_deg: f64,
+}
+
+/// What a run of the rock-skipping system achieved (summary.json's `rockskip`). The release
+/// fields exist once the stone left the fingers; `skips` and `contacts` when the record has
+/// the water's columns.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Rockskip {
+    pub phase_timeline: Vec<PhaseStart>,
+    pub robot: Option<String>,
+    pub limits_enforced: Option<bool>,
+    /// The requested attack angle (the planner's `release.attack`).
+    pub attack_angle_deg: Option<f64>,
+    pub release_planned_mps: Option<f64>,
+    pub release_planned_v: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_time_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_achieved_mps: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_achieved_v: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_height_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_p: Option<[f64; 3]>,
+    /// (achieved - planned) / planned speed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_speed_error: Option<f64>,
+    /// Horizontal distance from the release to the end of the record (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skips: Option<i64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contacts: Option<Vec<Contact>>,
+}
+
+/// The report's headline, repeated at the top of summary.json (`skips`, `distance_m`, ...)
+/// for scripts that read a few numbers.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Headline {
+    pub skips: Option<i64>,
+    pub distance_m: Option<f64>,
+    pub release_planned_mps: Option<f64>,
+    pub release_achieved_mps: Option<f64>,
+    pub release_height_m: Option<f64>,
+    pub attack_angle_deg: Option<f64>,
+    pub limits_enforced: Option<bool>,
+    pub robot: Option<String>,
+}
+
+impl Rockskip {
+    /// The headline numbers.
+    pub fn headline(&self) -> Headline {
+        Headline {
+            skips: self.skips,
+            distance_m: self.distance_m,
+            release_planned_mps: self.release_planned_mps,
+            release_achieved_mps: self.release_achieved_mps,
+            release_height_m: self.release_height_m,
+            attack_angle_deg: self.attack_angle_deg,
+            limits_enforced: self.limits_enforced,
+            robot: self.robot.clone(),
+        }
+    }
+
+    /// The report as lines for the terminal.
+    pub fn lines(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let parts: Vec<String> = self
+            .phase_timeline
+            .iter()
+            .map(|p| format!("{} {:.2} s", p.phase, p.start_s))
+            .collect();
+        if !parts.is_empty() {
+            out.push(format!("phases: {}", parts.join(", ")));
+        }
+        out.push(format!(
+            "robot {}, limits {}; release planned {:.3} m/s, achieved {} m/s ({}) at {} m height; attack angle {:.1} deg",
+            self.robot.as_deref().unwrap_or("?"),
+            if self.limits_enforced == Some(true) { "enforced" } else { "off" },
+            self.release_planned_mps.unwrap_or(f64::NAN),
+            self.release_achieved_mps.map_or("-".into(), |v| format!("{v:.3}")),
+            self.release_speed_error.map_or("-".into(), |e| format!("{:+.2} %", 100.0 * e)),
+            self.release_height_m.map_or("-".into(), |v| format!("{v:.3}")),
+            self.attack_angle_deg.unwrap_or(f64::NAN),
+        ));
+        out.push(format!(
+            "skips {}, water contacts {}, distance {} m",
+            self.skips.map_or("-".into(), |s| s.to_string()),
+            self.contacts.as_ref().map_or(0, Vec::len),
+            self.distance_m.map_or("-".into(), |d| format!("{d:.3}"))
+        ));
+        out
+    }
+}
+
 /// The report, or `None` when the record is not of a rock-skipping system (no
 /// `arm.rock.p[..]`, `arm.rock.v[..]` and `water.skips` columns). Without a planner (the
 /// launcher system) the release is the start of the record.
-pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
+pub fn rockskip(sys: &System, rec: &Record) -> Option<Rockskip> {
     col(rec, "water.skips")?;
     let phase = col(rec, "planner.phase");
     vec3(rec, 0, "arm.rock.p")?;
@@ -42,7 +165,10 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
             let name = planner::machine::Phase::SEQUENCE
                 .get(p as usize)
                 .map_or("?", |ph| ph.name());
-            timeline.push(serde_json::json!({"phase": name, "start_s": rec.times[i]}));
+            timeline.push(PhaseStart {
+                phase: name.to_string(),
+                start_s: rec.times[i],
+            });
             last = p;
         }
     }
@@ -71,31 +197,30 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
         .and_then(|v| sys.get_enumeration(&v).ok());
     let limits = param("planner.limits").map(|x| x > 0.5);
     let attack_deg = param("planner.release.attack").map(f64::to_degrees);
-    let mut j = serde_json::json!({
-        "phase_timeline": timeline,
-        "robot": robot,
-        "limits_enforced": limits,
-        "attack_angle_deg": attack_deg,
-        "release_planned_mps": planned.map(norm),
-        "release_planned_v": planned,
-    });
+    let mut j = Rockskip {
+        phase_timeline: timeline,
+        robot,
+        limits_enforced: limits,
+        attack_angle_deg: attack_deg,
+        release_planned_mps: planned.map(norm),
+        release_planned_v: planned,
+        ..Rockskip::default()
+    };
     if let Some(i) = free {
         let v = vec3(rec, i, "arm.rock.v")?;
         let p = vec3(rec, i, "arm.rock.p")?;
         let end = vec3(rec, n - 1, "arm.rock.p")?;
-        j["release_time_s"] = serde_json::json!(rec.times[i]);
-        j["release_achieved_mps"] = serde_json::json!(norm(v));
-        j["release_achieved_v"] = serde_json::json!(v);
-        j["release_height_m"] = serde_json::json!(p[2]);
-        j["release_p"] = serde_json::json!(p);
-        if let Some(pv) = planned {
-            j["release_speed_error"] = serde_json::json!((norm(v) - norm(pv)) / norm(pv));
-        }
+        j.release_time_s = Some(rec.times[i]);
+        j.release_achieved_mps = Some(norm(v));
+        j.release_achieved_v = Some(v);
+        j.release_height_m = Some(p[2]);
+        j.release_p = Some(p);
+        j.release_speed_error = planned.map(|pv| (norm(v) - norm(pv)) / norm(pv));
         let (dx, dy) = (end[0] - p[0], end[1] - p[1]);
-        j["distance_m"] = serde_json::json!((dx * dx + dy * dy).sqrt());
+        j.distance_m = Some((dx * dx + dy * dy).sqrt());
     }
     if let Some(s) = col(rec, "water.skips") {
-        j["skips"] = serde_json::json!(rec.row(n - 1)[s] as i64);
+        j.skips = Some(rec.row(n - 1)[s] as i64);
     }
     if let (Some(c), Some(a), Some(ia)) = (
         col(rec, "water.contact"),
@@ -109,53 +234,17 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<serde_json::Value> {
             let now = rec.row(i)[c] > 0.5;
             if now && !wet {
                 let p = vec3(rec, i, "arm.rock.p").unwrap_or([f64::NAN; 3]);
-                contacts.push(serde_json::json!({
-                    "t_s": rec.times[i],
-                    "x_m": p[0],
-                    "y_m": p[1],
-                    "impact_angle_deg": rec.row(i)[ia].to_degrees(),
-                    "attack_angle_deg": rec.row(i)[a].to_degrees(),
-                }));
+                contacts.push(Contact {
+                    t_s: rec.times[i],
+                    x_m: p[0],
+                    y_m: p[1],
+                    impact_angle_deg: rec.row(i)[ia].to_degrees(),
+                    attack_angle_deg: rec.row(i)[a].to_degrees(),
+                });
             }
             wet = now;
         }
-        j["contacts"] = serde_json::json!(contacts);
+        j.contacts = Some(contacts);
     }
     Some(j)
-}
-
-/// The report as lines for the terminal.
-pub fn lines(r: &serde_json::Value) -> Vec<String> {
-    let f = |k: &str| r[k].as_f64();
-    let mut out = Vec::new();
-    if let Some(t) = r["phase_timeline"].as_array() {
-        let parts: Vec<String> = t
-            .iter()
-            .map(|p| {
-                format!(
-                    "{} {:.2} s",
-                    p["phase"].as_str().unwrap_or("?"),
-                    p["start_s"].as_f64().unwrap_or(f64::NAN)
-                )
-            })
-            .collect();
-        out.push(format!("phases: {}", parts.join(", ")));
-    }
-    out.push(format!(
-        "robot {}, limits {}; release planned {:.3} m/s, achieved {} m/s ({}) at {} m height; attack angle {:.1} deg",
-        r["robot"].as_str().unwrap_or("?"),
-        if r["limits_enforced"].as_bool() == Some(true) { "enforced" } else { "off" },
-        f("release_planned_mps").unwrap_or(f64::NAN),
-        f("release_achieved_mps").map_or("-".into(), |v| format!("{v:.3}")),
-        f("release_speed_error").map_or("-".into(), |e| format!("{:+.2} %", 100.0 * e)),
-        f("release_height_m").map_or("-".into(), |v| format!("{v:.3}")),
-        f("attack_angle_deg").unwrap_or(f64::NAN),
-    ));
-    let contacts = r["contacts"].as_array().map_or(0, Vec::len);
-    out.push(format!(
-        "skips {}, water contacts {contacts}, distance {} m",
-        r["skips"].as_i64().map_or("-".into(), |s| s.to_string()),
-        f("distance_m").map_or("-".into(), |d| format!("{d:.3}"))
-    ));
-    out
 }

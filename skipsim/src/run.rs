@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use cosim::master::{self, Coupling, End, Record, Settings, Stepping};
 use cosim::record::{Timing, write_csv};
@@ -273,7 +273,98 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
 /// The outcome of a run, with what is written.
 pub struct Outcome {
     pub record: Record,
-    pub summary: serde_json::Value,
+    pub summary: Summary,
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    /// The stop time or an end condition was reached.
+    Ok,
+    /// A component failed (the record is kept up to the failure).
+    Failed,
+}
+
+/// One component of the system.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ComponentSummary {
+    pub name: String,
+    pub fmu: String,
+    pub model: String,
+    pub guid: String,
+}
+
+/// The stepping the run used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "lowercase")]
+pub enum SteppingSummary {
+    Fixed {
+        step_s: f64,
+    },
+    Adaptive {
+        initial_s: f64,
+        min_s: f64,
+        max_s: f64,
+        rtol: f64,
+        atol: f64,
+    },
+}
+
+/// Event location's counts (`[step] events`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EventCounts {
+    pub located: usize,
+    pub trial_steps: usize,
+    pub unlocated: usize,
+}
+
+/// The sweep point a run is (`skipsim sweep` writes its runs' summaries with it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepPoint {
+    pub index: usize,
+    pub values: std::collections::BTreeMap<String, serde_json::Value>,
+}
+
+/// `summary.json`: what ran, how it stepped, how it ended, and for the rock-skipping system
+/// what the throw achieved (its headline at the top, the whole report in `rockskip`) and the
+/// scene the replay draws. Numbers that are not finite are written as `null`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub system: String,
+    pub status: Status,
+    /// Why the run ended (the stop time, the end condition that became true, the failure).
+    pub end: String,
+    pub components: Vec<ComponentSummary>,
+    /// `gauss-seidel` or `jacobi`.
+    pub coupling: String,
+    pub order: Option<Vec<String>>,
+    pub stepping: SteppingSummary,
+    pub start_s: f64,
+    pub stop_s: f64,
+    pub end_s: f64,
+    pub sim_s: f64,
+    pub steps: usize,
+    pub rejected_steps: usize,
+    pub discarded_steps: usize,
+    pub events: Option<EventCounts>,
+    pub smallest_step_s: Option<f64>,
+    pub largest_step_s: Option<f64>,
+    pub init_iterations: usize,
+    pub timing: Option<Timing>,
+    pub wall_s: f64,
+    pub real_time_factor: Option<f64>,
+    /// Every recorded variable's last value (`null`: NaN).
+    #[serde(rename = "final")]
+    pub last: std::collections::BTreeMap<String, Option<f64>>,
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub headline: Option<crate::report::Headline>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rockskip: Option<crate::report::Rockskip>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene: Option<crate::replay::Scene>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep_point: Option<SweepPoint>,
 }
 
 /// Builds, initialises and runs a job. Build and initialisation failures are errors; a
@@ -332,7 +423,7 @@ pub fn outcome_summary(
     settings: &Settings,
     rec: &mut Record,
     iterations: usize,
-) -> serde_json::Value {
+) -> Summary {
     if job.spec.components.len() == 1 {
         // one FMU: its variable names, as fmpy records them
         let prefix = format!("{}.", sys.components[0].name);
@@ -344,22 +435,11 @@ pub fn outcome_summary(
     }
     let mut summary = summary(sys, job, settings, rec, iterations);
     if let Some(r) = crate::report::rockskip(sys, rec) {
-        for key in [
-            "skips",
-            "distance_m",
-            "release_planned_mps",
-            "release_achieved_mps",
-            "release_height_m",
-            "attack_angle_deg",
-            "limits_enforced",
-            "robot",
-        ] {
-            summary[key] = r[key].clone();
-        }
-        summary["rockskip"] = r;
+        summary.headline = Some(r.headline());
+        summary.rockskip = Some(r);
     }
     if sys.variable_path("arm.rock.p[1]").is_ok() {
-        summary["scene"] = crate::replay::scene(sys);
+        summary.scene = Some(crate::replay::scene(sys));
     }
     summary
 }
@@ -537,77 +617,91 @@ pub fn settings(
     ))
 }
 
-fn summary(
-    sys: &System,
-    job: &Job,
-    s: &Settings,
-    rec: &Record,
-    init_iterations: usize,
-) -> serde_json::Value {
-    let (status, reason) = match &rec.end {
-        End::StopTime => ("ok", "stop time reached".to_string()),
-        End::Condition(c) => ("ok", c.clone()),
-        End::Failed(f) => ("failed", f.clone()),
+fn summary(sys: &System, job: &Job, s: &Settings, rec: &Record, init_iterations: usize) -> Summary {
+    let (status, end) = match &rec.end {
+        End::StopTime => (Status::Ok, "stop time reached".to_string()),
+        End::Condition(c) => (Status::Ok, c.clone()),
+        End::Failed(f) => (Status::Failed, f.clone()),
     };
-    let last: serde_json::Map<String, serde_json::Value> = rec
+    let finite = |x: f64| x.is_finite().then_some(x);
+    let last = rec
         .names
         .iter()
         .enumerate()
         .map(|(i, n)| {
-            let v = if rec.times.is_empty() {
-                f64::NAN
-            } else {
-                rec.row(rec.times.len() - 1)[i]
-            };
-            (n.clone(), serde_json::json!(v))
+            let v = rec.times.len().checked_sub(1).map(|r| rec.row(r)[i]);
+            (n.clone(), v.and_then(finite))
         })
         .collect();
     let stepping = match s.stepping {
-        Stepping::Fixed { step } => serde_json::json!({"mode": "fixed", "step_s": step}),
+        Stepping::Fixed { step } => SteppingSummary::Fixed { step_s: step },
         Stepping::Adaptive {
             initial,
             min,
             max,
             rtol,
             atol,
-        } => {
-            serde_json::json!({"mode": "adaptive", "initial_s": initial, "min_s": min, "max_s": max, "rtol": rtol, "atol": atol})
-        }
+        } => SteppingSummary::Adaptive {
+            initial_s: initial,
+            min_s: min,
+            max_s: max,
+            rtol,
+            atol,
+        },
     };
     let sim = rec.end_time - s.start;
-    serde_json::json!({
-        "system": sys.name,
-        "status": status,
-        "end": reason,
-        "components": sys.components.iter().zip(&job.spec.components).map(|(c, spec)| serde_json::json!({
-            "name": c.name,
-            "fmu": spec.source.display().to_string(),
-            "model": c.description().model_name,
-            "guid": c.description().guid,
-        })).collect::<Vec<_>>(),
-        "coupling": match s.coupling { Coupling::GaussSeidel => "gauss-seidel", Coupling::Jacobi => "jacobi" },
-        "order": s.order.as_ref().map(|o| o.iter().map(|&i| sys.components[i].name.clone()).collect::<Vec<_>>()),
-        "stepping": stepping,
-        "start_s": s.start,
-        "stop_s": s.stop,
-        "end_s": rec.end_time,
-        "sim_s": sim,
-        "steps": rec.steps,
-        "rejected_steps": rec.rejected,
-        "discarded_steps": rec.discarded,
-        "events": if s.events.is_some() { serde_json::json!({
-            "located": rec.events,
-            "trial_steps": rec.event_trials,
-            "unlocated": rec.events_unlocated,
-        }) } else { serde_json::Value::Null },
-        "smallest_step_s": if rec.steps > 0 { serde_json::json!(rec.smallest_step) } else { serde_json::Value::Null },
-        "largest_step_s": if rec.steps > 0 { serde_json::json!(rec.largest_step) } else { serde_json::Value::Null },
-        "init_iterations": init_iterations,
-        "timing": if job.timing { serde_json::to_value(Timing::of(sys, rec)).unwrap_or_default() } else { serde_json::Value::Null },
-        "wall_s": rec.wall_s,
-        "real_time_factor": if rec.wall_s > 0.0 { sim / rec.wall_s } else { f64::INFINITY },
-        "final": last,
-    })
+    let stepped = rec.steps > 0;
+    Summary {
+        system: sys.name.clone(),
+        status,
+        end,
+        components: sys
+            .components
+            .iter()
+            .zip(&job.spec.components)
+            .map(|(c, spec)| ComponentSummary {
+                name: c.name.clone(),
+                fmu: spec.source.display().to_string(),
+                model: c.description().model_name.clone(),
+                guid: c.description().guid.clone(),
+            })
+            .collect(),
+        coupling: match s.coupling {
+            Coupling::GaussSeidel => "gauss-seidel",
+            Coupling::Jacobi => "jacobi",
+        }
+        .to_string(),
+        order: s
+            .order
+            .as_ref()
+            .map(|o| o.iter().map(|&i| sys.components[i].name.clone()).collect()),
+        stepping,
+        start_s: s.start,
+        stop_s: s.stop,
+        end_s: rec.end_time,
+        sim_s: sim,
+        steps: rec.steps,
+        rejected_steps: rec.rejected,
+        discarded_steps: rec.discarded,
+        events: s.events.as_ref().map(|_| EventCounts {
+            located: rec.events,
+            trial_steps: rec.event_trials,
+            unlocated: rec.events_unlocated,
+        }),
+        smallest_step_s: stepped.then_some(rec.smallest_step),
+        largest_step_s: stepped.then_some(rec.largest_step),
+        init_iterations,
+        timing: job.timing.then(|| Timing::of(sys, rec)),
+        wall_s: rec.wall_s,
+        real_time_factor: (rec.wall_s > 0.0)
+            .then(|| sim / rec.wall_s)
+            .and_then(finite),
+        last,
+        headline: None,
+        rockskip: None,
+        scene: None,
+        sweep_point: None,
+    }
 }
 
 /// Writes the outcome into `dir` (created): results.csv, summary.json, and with a sampled
@@ -630,11 +724,10 @@ pub fn write(dir: &Path, out: &Outcome) -> Result<Option<PathBuf>, String> {
 
 /// The plots of a rock-skipping run into `dir` (PNG and SVG); nothing for other systems.
 pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
-    let r = &out.summary["rockskip"];
-    if !r.is_object() {
+    let Some(r) = &out.summary.rockskip else {
         return Ok(Vec::new());
-    }
-    let model = models::ArmModel::from_name(r["robot"].as_str().unwrap_or_default());
+    };
+    let model = models::ArmModel::from_name(r.robot.as_deref().unwrap_or_default());
     let scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
     let arm = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
     crate::plots::rockskip(dir, &out.record, r, &arm.arm_limits())

@@ -445,7 +445,7 @@ pub const RESULT_COLUMNS: [&str; 13] = [
 /// One throw's result row (values as written).
 fn result_row(
     summary_end: &End,
-    report: Option<&serde_json::Value>,
+    report: Option<&crate::report::Rockskip>,
     plan_ok: Option<bool>,
     sim_s: f64,
     wall_s: f64,
@@ -460,33 +460,28 @@ fn result_row(
     } else {
         status
     };
-    let f = |k: &str| {
-        report
-            .and_then(|r| r[k].as_f64())
+    // numbers as JSON wrote them (a NaN, which JSON has not, as an empty cell)
+    let cell = |x: Option<f64>| {
+        x.filter(|x| x.is_finite())
             .map_or(String::new(), |x| format!("{x}"))
     };
-    let first = report.and_then(|r| r["contacts"].as_array().and_then(|c| c.first().cloned()));
-    let fc = |k: &str| {
-        first
-            .as_ref()
-            .and_then(|c| c[k].as_f64())
-            .map_or(String::new(), |x| format!("{x}"))
-    };
-    let contacts = report
-        .and_then(|r| r["contacts"].as_array().map(Vec::len))
-        .map_or(String::new(), |n| n.to_string());
+    let f = |k: fn(&crate::report::Rockskip) -> Option<f64>| cell(report.and_then(k));
+    let contacts = report.and_then(|r| r.contacts.as_deref());
+    let first = contacts.and_then(<[_]>::first);
+    let fc = |k: fn(&crate::report::Contact) -> f64| cell(first.map(k));
+    let contacts = contacts.map_or(String::new(), |c| c.len().to_string());
     vec![
         status.to_string(),
         end.replace([',', '\n'], ";"),
         report
-            .and_then(|r| r["skips"].as_i64())
+            .and_then(|r| r.skips)
             .map_or(String::new(), |s| s.to_string()),
-        f("distance_m"),
-        f("release_planned_mps"),
-        f("release_achieved_mps"),
-        f("release_height_m"),
-        fc("impact_angle_deg"),
-        fc("attack_angle_deg"),
+        f(|r| r.distance_m),
+        f(|r| r.release_planned_mps),
+        f(|r| r.release_achieved_mps),
+        f(|r| r.release_height_m),
+        fc(|c| c.impact_angle_deg),
+        fc(|c| c.attack_angle_deg),
         contacts,
         plan_ok.map_or(String::new(), |b| b.to_string()),
         format!("{sim_s}"),
@@ -1016,9 +1011,14 @@ pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Stri
     }
     let settings = w.settings.clone();
     let mut summary = run::outcome_summary(&w.sys, &sweep.job, &settings, &mut rec, 0);
-    summary["sweep_point"] = serde_json::json!({
-        "index": k,
-        "values": sweep.names.iter().zip(&sweep.points[k]).map(|(n, v)| (n.clone(), serde_json::json!(value_cell(v)))).collect::<serde_json::Map<_, _>>(),
+    summary.sweep_point = Some(run::SweepPoint {
+        index: k,
+        values: sweep
+            .names
+            .iter()
+            .zip(&sweep.points[k])
+            .map(|(n, v)| (n.clone(), serde_json::json!(value_cell(v))))
+            .collect(),
     });
     let out = run::Outcome {
         record: rec,

@@ -19,21 +19,20 @@ fn the_default_throw_skips_with_the_limits_enforced() {
     let job = run::job(&scenario, &[]).unwrap();
     let (_, out) = run::execute(&job, None, None, &[], |_| {}).unwrap();
     let s = &out.summary;
-    for l in skipsim::report::lines(&s["rockskip"]) {
+    let r = s.rockskip.as_ref().expect("the rock-skipping report");
+    for l in r.lines() {
         println!("{l}");
     }
-    assert_eq!(s["status"], "ok");
-    assert_eq!(s["limits_enforced"], true);
+    assert_eq!(s.status, run::Status::Ok);
+    assert_eq!(r.limits_enforced, Some(true));
     // enumerations read back by item name (`System::get_enumeration`)
-    assert_eq!(s["robot"], "iiwa7");
-    assert_eq!(s["scene"]["robot"], "iiwa7");
-    assert_eq!(s["scene"]["full"], true);
-    let phases: Vec<&str> = s["rockskip"]["phase_timeline"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["phase"].as_str().unwrap())
-        .collect();
+    assert_eq!(r.robot.as_deref(), Some("iiwa7"));
+    let scene = s.scene.as_ref().unwrap();
+    assert_eq!(scene.robot.as_deref(), Some("iiwa7"));
+    assert!(scene.full);
+    // the headline at the top of summary.json is the report's
+    assert_eq!(s.headline, Some(r.headline()));
+    let phases: Vec<&str> = r.phase_timeline.iter().map(|p| p.phase.as_str()).collect();
     assert_eq!(
         phases,
         [
@@ -48,14 +47,22 @@ fn the_default_throw_skips_with_the_limits_enforced() {
             "idle"
         ]
     );
-    let planned = s["release_planned_mps"].as_f64().unwrap();
-    let achieved = s["release_achieved_mps"].as_f64().unwrap();
+    let planned = r.release_planned_mps.unwrap();
+    let achieved = r.release_achieved_mps.unwrap();
     assert!(
         ((achieved - planned) / planned).abs() < 0.05,
         "{achieved} vs {planned}"
     );
-    assert!(s["skips"].as_i64().unwrap() >= 1, "{}", s["skips"]);
-    assert!(s["distance_m"].as_f64().unwrap() > 0.5);
+    assert!(r.skips.unwrap() >= 1, "{:?}", r.skips);
+    assert!(r.distance_m.unwrap() > 0.5);
+    // summary.json reads back as the same summary
+    let dir = tempfile::tempdir().unwrap();
+    run::write(dir.path(), &out).unwrap();
+    let text = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
+    let back: run::Summary = serde_json::from_str(&text).unwrap();
+    assert_eq!(back.rockskip, s.rockskip);
+    assert_eq!(back.headline, s.headline);
+    assert_eq!((back.steps, &back.components), (s.steps, &s.components));
     // the plots
     let dir = tempfile::tempdir().unwrap();
     let files = run::plots(dir.path(), &out).unwrap();

@@ -179,21 +179,21 @@ go = {{ "planner.hold_at_load_up" = false }}
     )
     .unwrap();
     let (_, whole) = run::execute(&job, None, None, &[], |_| {}).unwrap();
-    let s = &whole.summary;
+    let s = whole.summary.rockskip.as_ref().unwrap();
     println!(
-        "branched: {:?} skips, {:?} m/s, {:?} m; whole: {} skips, {} m/s, {} m",
+        "branched: {:?} skips, {:?} m/s, {:?} m; whole: {:?} skips, {:?} m/s, {:?} m",
         col("skips"),
         col("release_achieved_mps"),
         col("distance_m"),
-        s["skips"],
-        s["release_achieved_mps"],
-        s["distance_m"]
+        s.skips,
+        s.release_achieved_mps,
+        s.distance_m
     );
-    assert_eq!(col("skips"), s["skips"].as_f64());
-    let v = s["release_achieved_mps"].as_f64().unwrap();
+    assert_eq!(col("skips"), s.skips.map(|k| k as f64));
+    let v = s.release_achieved_mps.unwrap();
     assert!((col("release_achieved_mps").unwrap() - v).abs() < 0.005 * v);
     assert!((col("release_planned_mps").unwrap() - 3.5).abs() < 0.05);
-    let d = s["distance_m"].as_f64().unwrap();
+    let d = s.distance_m.unwrap();
     assert!((col("distance_m").unwrap() - d).abs() < 0.05 * d);
 }
 
