@@ -322,6 +322,13 @@ impl System {
                 inst.set_integer(&[var.vr], &[x])
             }
             (VarType::Boolean, Value::Boolean(b)) => inst.set_boolean(&[var.vr], &[*b]),
+            (VarType::Real, Value::String(s)) => {
+                // a quantity with its unit, `"15 deg"`
+                let md = self.components[var.component].description();
+                let x = quantity(md, var.unit.as_deref(), s)
+                    .map_err(|e| format!("`{}` = \"{s}\": {e}", var.name))?;
+                inst.set_real(&[var.vr], &[x])
+            }
             (VarType::String, Value::String(s)) => inst.set_string(&[var.vr], &[s.as_str()]),
             (VarType::Integer, Value::String(s)) => {
                 // an enumeration item by name
@@ -671,6 +678,55 @@ fn var_ref(
     })
 }
 
+/// A number given in `display` (the variable's own unit `unit` or one of its display units
+/// in the model description's UnitDefinitions, e.g. `deg` of `rad`) in the variable's unit:
+/// FMI's `value(display) = factor * value(unit) + offset`, inverted.
+pub fn from_display(
+    md: &ModelDescription,
+    unit: Option<&str>,
+    x: f64,
+    display: &str,
+) -> Result<f64, String> {
+    let Some(unit) = unit else {
+        return Err(format!(
+            "a value in `{display}` for a variable without a unit"
+        ));
+    };
+    if display == unit {
+        return Ok(x);
+    }
+    let displays: Vec<&fmi2::description::DisplayUnit> = md
+        .unit_definitions
+        .iter()
+        .flat_map(|d| &d.units)
+        .filter(|u| u.name == unit)
+        .flat_map(|u| &u.display_units)
+        .collect();
+    match displays.iter().find(|d| d.name == display) {
+        Some(d) => Ok((x - d.offset.unwrap_or(0.0)) / d.factor.unwrap_or(1.0)),
+        None => {
+            let mut known = vec![unit];
+            known.extend(displays.iter().map(|d| d.name.as_str()));
+            Err(format!(
+                "unknown unit `{display}` (the variable is in {unit}; write it in {})",
+                known.join(" or ")
+            ))
+        }
+    }
+}
+
+/// `"<number> <unit>"` (`"15 deg"`, `"0.26 rad"`) in the variable's unit ([`from_display`]).
+pub fn quantity(md: &ModelDescription, unit: Option<&str>, text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    let (number, display) = t
+        .split_once(char::is_whitespace)
+        .ok_or_else(|| "expected a number and its unit, as \"15 deg\"".to_string())?;
+    let x: f64 = number
+        .parse()
+        .map_err(|_| format!("`{number}` is not a number"))?;
+    from_display(md, unit, x, display.trim())
+}
+
 /// The integer of an enumeration item by name, for an Integer-typed enumeration variable.
 fn enumeration_item(md: &ModelDescription, vr: u32, item: &str) -> Option<i32> {
     enumeration_items(md, vr)?
@@ -763,5 +819,58 @@ fn same_value(a: &Value, b: &Value) -> bool {
             *x == *i as f64
         }
         _ => a == b,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const UNITS: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="units" guid="{11111111-2222-3333-4444-555555555555}">
+  <CoSimulation modelIdentifier="units"/>
+  <UnitDefinitions>
+    <Unit name="rad"><BaseUnit rad="1"/><DisplayUnit name="deg" factor="57.29577951308232"/></Unit>
+    <Unit name="K"><BaseUnit K="1"/><DisplayUnit name="degF" factor="1.8" offset="-459.67"/></Unit>
+  </UnitDefinitions>
+  <ModelVariables>
+    <ScalarVariable name="a" valueReference="0" causality="parameter" variability="tunable"><Real unit="rad" start="0"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure/>
+</fmiModelDescription>"#;
+
+    /// Quantities with a unit: a display unit's factor and offset inverted (degrees to
+    /// radians as `to_radians` gives them, Fahrenheit to kelvin), the variable's own unit
+    /// as it is, and a wrong unit or form refused saying what to write.
+    #[test]
+    fn quantities_are_converted_through_the_unit_definitions() {
+        let md = ModelDescription::from_xml(UNITS).unwrap();
+        for d in [0.0, 5.0, 15.0, 20.0, 45.0, -30.0] {
+            let x = quantity(&md, Some("rad"), &format!("{d} deg")).unwrap();
+            assert_eq!(x, f64::to_radians(d), "{d} deg");
+        }
+        assert_eq!(quantity(&md, Some("rad"), " 0.25 rad ").unwrap(), 0.25);
+        let k = from_display(&md, Some("K"), 32.0, "degF").unwrap();
+        assert!((k - 273.15).abs() < 1e-12, "{k}");
+        let e = quantity(&md, Some("rad"), "15 degs").unwrap_err();
+        assert!(
+            e.contains("unknown unit `degs`") && e.contains("rad or deg"),
+            "{e}"
+        );
+        assert!(
+            quantity(&md, Some("rad"), "15")
+                .unwrap_err()
+                .contains("\"15 deg\"")
+        );
+        assert!(
+            quantity(&md, Some("rad"), "x deg")
+                .unwrap_err()
+                .contains("`x`")
+        );
+        assert!(
+            quantity(&md, None, "1 deg")
+                .unwrap_err()
+                .contains("without a unit")
+        );
     }
 }

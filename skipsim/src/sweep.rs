@@ -282,6 +282,57 @@ fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
     ]
 }
 
+/// A factor with its levels in the variable's own unit: a range's `unit`, and levels written
+/// as quantities (`"15 deg"`) of a Real variable, converted through the FMU's unit
+/// definitions (so the table, its plots and the sweep's hash see SI numbers). The launcher's
+/// factors carry their unit in their names (`launch.attack_deg`).
+fn in_own_unit(sys: &System, name: &str, f: Factor) -> Result<Factor, String> {
+    if name.starts_with("launch.") {
+        if let Factor::Range { unit: Some(u), .. } = &f {
+            return Err(format!(
+                "factor `{name}`: the launcher's factors are in the units their names say, not `{u}`"
+            ));
+        }
+        return Ok(f);
+    }
+    // the variable: `component.variable`, or a shared quantity's first holder
+    let var = sys.variable_path(name).ok().or_else(|| {
+        sys.components
+            .iter()
+            .find_map(|c| sys.variable(&c.name, name).ok())
+    });
+    let Some(var) = var else {
+        return Ok(f); // named in the check below
+    };
+    let md = sys.components[var.component].description();
+    let unit = var.unit.as_deref();
+    let at = |e: String| format!("factor `{name}`: {e}");
+    Ok(match f {
+        Factor::Range {
+            min,
+            max,
+            levels,
+            unit: Some(u),
+        } => Factor::Range {
+            min: cosim::system::from_display(md, unit, min, &u).map_err(at)?,
+            max: cosim::system::from_display(md, unit, max, &u).map_err(at)?,
+            levels,
+            unit: None,
+        },
+        Factor::Levels(l) if var.ty == cosim::system::VarType::Real => Factor::Levels(
+            l.into_iter()
+                .map(|v| match v {
+                    Value::String(s) => cosim::system::quantity(md, unit, &s)
+                        .map(Value::Real)
+                        .map_err(|e| at(format!("\"{s}\": {e}"))),
+                    other => Ok(other),
+                })
+                .collect::<Result<_, _>>()?,
+        ),
+        other => other,
+    })
+}
+
 /// One factor's levels or range.
 #[derive(Debug, Clone)]
 pub enum Factor {
@@ -290,6 +341,9 @@ pub enum Factor {
         min: f64,
         max: f64,
         levels: Option<usize>,
+        /// The unit `min` and `max` are written in (`unit = "deg"`), converted to the
+        /// variable's own when the sweep is loaded.
+        unit: Option<String>,
     },
 }
 
@@ -310,9 +364,9 @@ fn factor(name: &str, v: &toml::Value) -> Result<Factor, String> {
         )),
         toml::Value::Table(t) => {
             for k in t.keys() {
-                if !["min", "max", "levels"].contains(&k.as_str()) {
+                if !["min", "max", "levels", "unit"].contains(&k.as_str()) {
                     return Err(format!(
-                        "factor `{name}`: unknown key `{k}` (expected min, max, levels)"
+                        "factor `{name}`: unknown key `{k}` (expected min, max, levels, unit)"
                     ));
                 }
             }
@@ -334,7 +388,21 @@ fn factor(name: &str, v: &toml::Value) -> Result<Factor, String> {
                 }
                 None => None,
             };
-            Ok(Factor::Range { min, max, levels })
+            let unit = match t.get("unit") {
+                Some(toml::Value::String(u)) => Some(u.clone()),
+                Some(other) => {
+                    return Err(format!(
+                        "factor `{name}`: unit must be a string (\"deg\"), not {other}"
+                    ));
+                }
+                None => None,
+            };
+            Ok(Factor::Range {
+                min,
+                max,
+                levels,
+                unit,
+            })
         }
         other => Err(format!(
             "factor `{name}`: expected a non-empty list of levels or {{ min, max, levels }}, got {other}"
@@ -345,7 +413,9 @@ fn factor(name: &str, v: &toml::Value) -> Result<Factor, String> {
 fn grid_levels(name: &str, f: &Factor) -> Result<Vec<Value>, String> {
     match f {
         Factor::Levels(l) => Ok(l.clone()),
-        Factor::Range { min, max, levels } => {
+        Factor::Range {
+            min, max, levels, ..
+        } => {
             let n = levels.ok_or_else(|| {
                 format!("factor `{name}`: a grid needs `levels` for a range (or a list)")
             })?;
@@ -529,6 +599,14 @@ impl Sweep {
             .map(|(k, v)| factor(k, v))
             .collect::<Result<_, _>>()
             .map_err(at)?;
+        // the system, to check every name once and to put the factors in SI units
+        let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
+        let factors: Vec<Factor> = names
+            .iter()
+            .zip(factors)
+            .map(|(n, f)| in_own_unit(&sys, n, f))
+            .collect::<Result<_, _>>()
+            .map_err(at)?;
         let samples = samples.or(spec.samples);
         if spec.design == Design::Random && samples.is_none() {
             return Err(at("a random design needs `samples`".into()));
@@ -572,7 +650,6 @@ impl Sweep {
             go,
         };
         // check every name against the system once, and whether branching is valid
-        let sys = System::load(&sweep.job.spec).map_err(|e| e.to_string())?;
         for n in &sweep.names {
             if n.starts_with("launch.") {
                 Launch::default().set(n, 0.0).map_err(at)?;

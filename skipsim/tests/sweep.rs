@@ -294,3 +294,52 @@ fn the_command_line_runs_shards_and_merges_them() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
 }
+
+/// Factors of FMU variables written in a display unit: the default sweep's attack angle
+/// `{ min = 0, max = 45, levels = 10, unit = "deg" }` and the seed sweep's `["0 deg",
+/// "20 deg"]` are radians in the design (k 5 deg, as `to_radians` gives them); an unknown
+/// unit is refused naming the factor and the units the variable takes.
+#[test]
+fn factors_in_degrees_are_radians_in_the_design() {
+    use cosim::ssp::Value;
+    let column = |s: &Sweep, name: &str| -> Vec<f64> {
+        let i = s.names.iter().position(|n| n == name).unwrap();
+        let mut v: Vec<f64> = s
+            .points
+            .iter()
+            .map(|p| match p[i] {
+                Value::Real(x) => x,
+                ref other => panic!("{other:?}"),
+            })
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v
+    };
+    let s = Sweep::load(&root().join("sweeps/default.toml"), None).unwrap();
+    let want: Vec<f64> = (0..10).map(|k| f64::to_radians(5.0 * k as f64)).collect();
+    let got = column(&s, "planner.release.attack");
+    for (g, w) in got.iter().zip(&want) {
+        assert!((g - w).abs() <= 1e-16, "{g} vs {w}");
+    }
+    assert_eq!(got.len(), 10);
+    let s = Sweep::load(&root().join("sweeps/seed.toml"), None).unwrap();
+    assert_eq!(
+        column(&s, "planner.release.attack"),
+        [0.0, 20f64.to_radians()]
+    );
+    let text = std::fs::read_to_string(root().join("sweeps/default.toml"))
+        .unwrap()
+        .replace("unit = \"deg\"", "unit = \"grad\"")
+        .replace(
+            "../scenarios",
+            &root().join("scenarios").display().to_string(),
+        );
+    let (_d, file) = sweep_file("bad.toml", &text);
+    let e = Sweep::load(&file, None).err().unwrap();
+    assert!(
+        e.contains("planner.release.attack") && e.contains("unknown unit `grad`"),
+        "{e}"
+    );
+    assert!(e.contains("rad or deg"), "{e}");
+}
