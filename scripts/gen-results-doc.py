@@ -280,6 +280,42 @@ def main():
     else:
         out += ["(not run)", ""]
 
+    # --- spin
+    out += ["## What spin buys the default throw (`skipsim spin`)", ""]
+    sp = rows(RES / "spin" / "spin.csv")
+    if sp:
+        out += ["The default scenario's stone (55 g, 35 mm radius, 6 mm thick) released as the "
+                "default throw releases it (4.25 m/s horizontally from 0.55 m, attack 15 deg) and "
+                "tumbling at the planner's limit with the arm's limits on (`release.max_tumble` = "
+                "0.3 rad/s, leading edge up), spun about its axis; the RK4 reference at 10 us with "
+                "the seed water model, the force at the centre of mass (the default) and at the "
+                "wetted centroid (a pitching torque). Without spin the tumble turns the face "
+                "through the flight; spin turns the tumble into a nutation of the axis about the "
+                "angular momentum, whose cone narrows as the spin grows (the reference keeps the "
+                "closed-form cone angle to 1e-15 rad, tested). No hand of the arm spins the stone "
+                "yet: this is what a spinner would buy (issue 17).", ""]
+        spins = sorted({float(r["spin_rev_s"]) for r in sp})
+        body = []
+        for v in spins:
+            cells = [f"{v:g}"]
+            for point in ["com", "centroid"]:
+                m = [r for r in sp if float(r["spin_rev_s"]) == v and r["force_point"] == point]
+                if m:
+                    cells += [f"{float(m[0]['attack_error_deg']):+.2f}",
+                              f"{float(m[0]['first_swing_deg']):.1f}", m[0]["skips"],
+                              num(m[0]["distance_m"])]
+                else:
+                    cells += ["-"] * 4
+            body.append(cells)
+        out += table(["spin (rev/s)", "com: attack error at 1st contact (deg)",
+                      "com: swing in it (deg)", "com: skips", "com: distance (m)",
+                      "centroid: attack error (deg)", "centroid: swing (deg)",
+                      "centroid: skips", "centroid: distance (m)"], body)
+        out += plot(RES / "spin", "spin_attack", "attack angle error at the first contact against spin")
+        out += plot(RES / "spin", "spin_skips", "skips against spin")
+    else:
+        out += ["(not run)", ""]
+
     extra = ROOT / "docs" / "results-notes.md"
     if extra.is_file():
         out += [extra.read_text().rstrip(), ""]

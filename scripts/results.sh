@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every study of docs/results.md and regenerates that page: the default throw, the
 # paper's experiments (seed), the 1000-throw sweep of the default throw, the launcher sweep,
-# the accuracy study and Clanet's check. About 3 minutes on 2 cores (3 before issue 12, 15-20 before the throw
+# the accuracy study, Clanet's check and what spin buys the default throw. About 3 minutes on 2 cores (3 before issue 12, 15-20 before the throw
 # optimiser was rewritten).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,4 +25,5 @@ $S sweep sweeps/default.toml --out results/sweep-default
 $S sweep sweeps/launcher.toml --out results/sweep-launcher
 $S accuracy --out results/accuracy
 $S clanet --out results/clanet
+$S spin --out results/spin
 python3 scripts/gen-results-doc.py

@@ -6,7 +6,11 @@
 //!   convergence study (distance error against the communication step, fixed and adaptive);
 //! - `skipsim clanet`: for Clanet, Hersen & Bocquet's disc (Nature 427, 29, 2004: radius
 //!   2.5 cm, 2.75 mm aluminium, spin 65 rev/s, impact angle 20 deg), the least speed that
-//!   skips at each attack angle, per water model (bisection on the reference integration).
+//!   skips at each attack angle, per water model (bisection on the reference integration);
+//! - `skipsim spin`: what spin buys the default throw: the default stone released as the
+//!   default scenario releases it, tumbling at the planner's limit, spun 0-20 rev/s about
+//!   its axis (the reference integration, force at the centre of mass and at the wetted
+//!   centroid): the attack angle at the first contact and the skips.
 
 use std::path::PathBuf;
 
@@ -29,6 +33,12 @@ pub struct AccuracyArgs {
     #[arg(long, default_value = "scenarios/launcher.toml")]
     pub scenario: PathBuf,
     #[arg(long, default_value = "results/accuracy")]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct SpinArgs {
+    #[arg(long, default_value = "results/spin")]
     pub out: PathBuf,
 }
 
@@ -202,6 +212,7 @@ pub fn launcher_launch() -> Launch {
         angle: 10f64.to_radians(),
         attack: 20f64.to_radians(),
         spin: 60.0,
+        tumble: 0.0,
         height: 0.1,
         heading: 0.0,
     }
@@ -376,6 +387,7 @@ pub fn clanet_skips(model: WaterModel, attack: f64, speed: f64) -> Result<bool, 
             angle: 20f64.to_radians(),
             attack,
             spin: 65.0 * std::f64::consts::TAU,
+            tumble: 0.0,
             height,
             heading: 0.0,
         },
@@ -441,6 +453,123 @@ pub fn clanet(args: &ClanetArgs, progress: impl Fn(&str)) -> Result<Vec<String>,
     }
     std::fs::write(args.out.join("clanet.csv"), &csv).map_err(|e| e.to_string())?;
     let files = crate::plots::clanet(&args.out, &series)?;
+    lines.push(format!("{} plots in {}", files.len(), args.out.display()));
+    Ok(lines)
+}
+
+/// The spin levels of `skipsim spin` (rev/s).
+pub const SPIN_LEVELS: [f64; 9] = [0.0, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0];
+
+/// The default throw as a launch (`scenarios/default.toml` with the arm's limits on): its
+/// 55 g stone, 35 mm radius, 6 mm thick, released at 4.25 m/s horizontally from 0.55 m with
+/// a 15 deg attack angle, tumbling (leading edge up) at the planner's limit
+/// `release.max_tumble` = 0.3 rad/s, spinning at `spin_rev` rev/s; the seed water model
+/// with the force at `point`.
+pub fn default_throw(spin_rev: f64, point: ForcePoint) -> Throw {
+    let mut t = Throw {
+        launch: Launch {
+            speed: 4.25,
+            angle: 0.0,
+            attack: 15f64.to_radians(),
+            spin: spin_rev * std::f64::consts::TAU,
+            tumble: 0.3,
+            height: 0.55,
+            heading: 0.0,
+        },
+        mass: 0.055,
+        water: Params {
+            model: models()[0].1,
+            disk: Disk {
+                radius: 0.035,
+                thickness: 0.006,
+            },
+            ..Params::default()
+        },
+    };
+    t.water.point = point;
+    t
+}
+
+/// One row of `skipsim spin`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpinRow {
+    pub spin_rev: f64,
+    pub point: &'static str,
+    /// The attack angle at the first entry into the water (deg) and its error against the
+    /// release's 15 deg.
+    pub first_attack_deg: f64,
+    pub attack_error_deg: f64,
+    /// The largest change of the attack angle in the first contact (deg).
+    pub first_swing_deg: f64,
+    pub skips: i32,
+    pub distance_m: f64,
+}
+
+/// The rows of `skipsim spin`, every spin level for both force points.
+pub fn spin_rows(progress: impl Fn(&str)) -> Result<Vec<SpinRow>, String> {
+    let mut rows = Vec::new();
+    for (point, name) in [(ForcePoint::Com, "com"), (ForcePoint::Centroid, "centroid")] {
+        for spin in SPIN_LEVELS {
+            progress(&format!("force at {name}: {spin} rev/s"));
+            let t = default_throw(spin, point);
+            let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
+            let first = r
+                .attack_in
+                .first()
+                .copied()
+                .unwrap_or(f64::NAN)
+                .to_degrees();
+            rows.push(SpinRow {
+                spin_rev: spin,
+                point: name,
+                first_attack_deg: first,
+                attack_error_deg: first - t.launch.attack.to_degrees(),
+                first_swing_deg: r
+                    .attack_swing
+                    .first()
+                    .copied()
+                    .unwrap_or(f64::NAN)
+                    .to_degrees(),
+                skips: r.skips,
+                distance_m: r.distance_m,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// `skipsim spin`: writes spin.csv and the plots of the attack angle error at the first
+/// contact and of the skips against the spin.
+pub fn spin(args: &SpinArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let rows = spin_rows(progress)?;
+    let mut csv = String::from(
+        "spin_rev_s,force_point,first_attack_deg,attack_error_deg,first_swing_deg,skips,distance_m\n",
+    );
+    for r in &rows {
+        csv.push_str(&format!(
+            "{},{},{:.4},{:.4},{:.4},{},{:.4}\n",
+            r.spin_rev,
+            r.point,
+            r.first_attack_deg,
+            r.attack_error_deg,
+            r.first_swing_deg,
+            r.skips,
+            r.distance_m
+        ));
+    }
+    std::fs::write(args.out.join("spin.csv"), &csv).map_err(|e| e.to_string())?;
+    let files = crate::plots::spin(&args.out, &rows)?;
+    let mut lines = Vec::new();
+    for point in ["com", "centroid"] {
+        let of = |spin: f64| rows.iter().find(|r| r.point == point && r.spin_rev == spin);
+        if let (Some(a), Some(b)) = (of(0.0), of(20.0)) {
+            lines.push(format!(
+                "force at {point}: attack error at the first contact {:+.2} deg without spin, {:+.2} deg at 20 rev/s; skips {} -> {}",
+                a.attack_error_deg, b.attack_error_deg, a.skips, b.skips
+            ));
+        }
+    }
     lines.push(format!("{} plots in {}", files.len(), args.out.display()));
     Ok(lines)
 }

@@ -52,6 +52,10 @@ enum Command {
     /// Clanet et al.'s disc: the least speed that skips against the attack angle, per water
     /// model; writes CSV and a plot.
     Clanet(skipsim::accuracy::ClanetArgs),
+    /// What spin buys the default throw: its stone released as the default scenario
+    /// releases it, tumbling at the planner's limit, spun 0-20 rev/s (the reference
+    /// integration); writes CSV and plots.
+    Spin(skipsim::accuracy::SpinArgs),
 }
 
 fn main() -> ExitCode {
@@ -89,6 +93,9 @@ fn main() -> ExitCode {
         }
         Command::Clanet(args) => {
             return report(study(|p| skipsim::accuracy::clanet(&args, p)));
+        }
+        Command::Spin(args) => {
+            return report(study(|p| skipsim::accuracy::spin(&args, p)));
         }
         Command::Plan(args) => {
             return match skipsim::plan::run(&args) {

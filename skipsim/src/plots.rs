@@ -715,3 +715,49 @@ pub fn clanet(dir: &Path, models: &[(String, Vec<(f64, f64)>)]) -> Result<Vec<Pa
         },
     )
 }
+
+/// `skipsim spin`: the attack angle error at the first contact and the skips against the
+/// spin, one line per force point.
+pub fn spin(dir: &Path, rows: &[crate::accuracy::SpinRow]) -> Result<Vec<PathBuf>, String> {
+    let line = |point: &str, y: fn(&crate::accuracy::SpinRow) -> f64| Series {
+        name: format!("force at the {point}"),
+        points: rows
+            .iter()
+            .filter(|r| r.point == point)
+            .map(|r| (r.spin_rev, y(r)))
+            .collect(),
+    };
+    let mut files = write(
+        dir,
+        "spin_attack",
+        &Chart {
+            title: "Default throw (tumbling 0.3 rad/s): attack angle error at the first contact",
+            x_label: "spin (rev/s)",
+            y_label: "attack angle at first contact - release's 15 deg (deg)",
+            series: vec![
+                line("com", |r| r.attack_error_deg),
+                line("centroid", |r| r.attack_error_deg),
+            ],
+            hlines: vec![(0.0, "no error".into())],
+            marks: Vec::new(),
+            equal_aspect: false,
+        },
+    )?;
+    files.extend(write(
+        dir,
+        "spin_skips",
+        &Chart {
+            title: "Default throw (tumbling 0.3 rad/s): skips against spin",
+            x_label: "spin (rev/s)",
+            y_label: "skips",
+            series: vec![
+                line("com", |r| f64::from(r.skips)),
+                line("centroid", |r| f64::from(r.skips)),
+            ],
+            hlines: Vec::new(),
+            marks: Vec::new(),
+            equal_aspect: false,
+        },
+    )?);
+    Ok(files)
+}

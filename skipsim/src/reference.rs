@@ -36,6 +36,16 @@ pub struct Outcome {
     pub distance_m: f64,
     /// Times and x positions of the entries into the water.
     pub contacts: Vec<(f64, f64)>,
+    /// The attack angle (rad, the water model's: the face's pitch along the direction of
+    /// travel, leading edge up) at each entry and at each exit from the water.
+    pub attack_in: Vec<f64>,
+    pub attack_out: Vec<f64>,
+    /// The largest change of the attack angle from its entry value while in the water, per
+    /// contact (rad; the last one up to the end when the rock sinks in it).
+    pub attack_swing: Vec<f64>,
+    /// The rock's orientation (w, x, y, z) and angular velocity (world frame) at the end.
+    pub end_quat: [f64; 4],
+    pub end_w: [f64; 3],
     pub steps: usize,
 }
 
@@ -114,6 +124,7 @@ pub fn integrate(throw: &Throw, h: f64, stop: f64) -> Result<Outcome, String> {
     let mut t = 0.0;
     let mut k = 0usize;
     let mut contacts = Vec::new();
+    let (mut attack_in, mut attack_out, mut attack_swing) = (Vec::new(), Vec::new(), Vec::new());
     let mut wet = false;
     loop {
         // the bookkeeping of the state at t, as the water FMU does at each step
@@ -121,6 +132,15 @@ pub fn integrate(throw: &Throw, h: f64, stop: f64) -> Result<Outcome, String> {
         let out = water.outputs()?;
         if out.contact && !wet {
             contacts.push((t, x.p.x));
+            attack_in.push(out.attack_angle);
+            attack_swing.push(0.0);
+        } else if wet && !out.contact {
+            attack_out.push(out.attack_angle);
+        }
+        if out.contact
+            && let (Some(a0), Some(swing)) = (attack_in.last(), attack_swing.last_mut())
+        {
+            *swing = f64::max(*swing, (out.attack_angle - a0).abs());
         }
         wet = out.contact;
         if out.sunk || t >= stop - 1e-12 {
@@ -153,6 +173,14 @@ pub fn integrate(throw: &Throw, h: f64, stop: f64) -> Result<Outcome, String> {
         end_s: t,
         distance_m: (d.x * d.x + d.y * d.y).sqrt(),
         contacts,
+        attack_in,
+        attack_out,
+        attack_swing,
+        end_quat: {
+            let q = UnitQuaternion::from_quaternion(x.q);
+            [q.w, q.i, q.j, q.k]
+        },
+        end_w: (UnitQuaternion::from_quaternion(x.q) * x.w).into(),
         steps: k,
     })
 }
@@ -183,6 +211,68 @@ mod tests {
             "{} vs {expect}",
             r.distance_m
         );
+    }
+
+    /// Torque-free, a spinning and tumbling disc keeps its angular momentum and energy, and
+    /// its axis cones about the angular momentum at the closed-form angle
+    /// `atan(I_t tumble / (I_a spin))` (a symmetric top) instead of tumbling over.
+    #[test]
+    fn a_spinning_tumbling_disc_keeps_its_angular_momentum_in_free_flight() {
+        let mut t = throw();
+        t.launch.height = 10.0;
+        t.launch.spin = 2.0 * std::f64::consts::TAU;
+        t.launch.tumble = 3.0;
+        let inertia = disc_inertia(t.mass, t.water.disk.radius, t.water.disk.thickness);
+        let state = |q: [f64; 4], w: [f64; 3]| {
+            let rot = UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]));
+            let wb = rot.inverse() * Vector3::from(w);
+            let l = rot * inertia.component_mul(&wb);
+            (
+                l,
+                0.5 * wb.dot(&inertia.component_mul(&wb)),
+                rot * Vector3::z(),
+            )
+        };
+        let (_, q0, _, w0) = t.launch.state();
+        let (l0, e0, _) = state(q0, w0);
+        let cone = (inertia.x * 3.0).atan2(inertia.z * t.launch.spin);
+        let mut worst = 0.0f64;
+        for stop in [0.05, 0.1, 0.2, 0.5] {
+            let r = integrate(&t, 1e-4, stop).unwrap();
+            assert!(r.contacts.is_empty());
+            let (l, e, axis) = state(r.end_quat, r.end_w);
+            assert!((l - l0).norm() < 1e-9 * l0.norm(), "L {l} vs {l0}");
+            assert!((e - e0).abs() < 1e-9 * e0, "E {e} vs {e0}");
+            let angle = axis.angle(&l);
+            worst = worst.max((angle - cone).abs());
+        }
+        println!(
+            "cone {:.4} deg, largest deviation {worst:.2e} rad",
+            cone.to_degrees()
+        );
+        assert!(worst < 1e-9, "{worst}");
+    }
+
+    /// Spin keeps the face's attitude through a contact whose force acts at the wetted
+    /// centroid (a pitching torque): the attack angle swings less in the first contact for
+    /// the disc spun at 20 rev/s than for the same disc not spinning (which the torque flips
+    /// so that it sinks).
+    #[test]
+    fn spin_keeps_the_attitude_through_a_contact() {
+        let change = |spin_rev: f64| {
+            let mut t = throw();
+            t.water.point = water::ForcePoint::Centroid;
+            t.launch.spin = spin_rev * std::f64::consts::TAU;
+            let r = integrate(&t, 1e-5, 2.0).unwrap();
+            (r.attack_swing[0], r.skips)
+        };
+        let ((still, still_skips), (spun, spun_skips)) = (change(0.0), change(20.0));
+        println!(
+            "attack swing in the first contact: {:.2} deg still ({still_skips} skips), {:.2} deg at 20 rev/s ({spun_skips} skips)",
+            still.to_degrees(),
+            spun.to_degrees()
+        );
+        assert!(spun < 0.5 * still, "{spun} vs {still}");
     }
 
     /// The reference converges: halving a small step changes the distance by much less

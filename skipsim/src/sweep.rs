@@ -130,8 +130,9 @@ pub struct Branch {
 
 /// A launch as a person writes it (a `[launch]` table of a scenario or a sweep): speed (m/s),
 /// `angle_deg` below the horizontal, `attack_deg` (the face pitched back, leading edge up),
-/// `spin` about the face normal (rad/s), `height` of the centre above the water (m) and
-/// `heading_deg` from +x towards +y. Unset fields keep [`Launch::default`]'s.
+/// `spin` about the face normal (rad/s), `tumble` (rad/s, the face pitching leading edge up
+/// about the horizontal axis across the heading), `height` of the centre above the water (m)
+/// and `heading_deg` from +x towards +y. Unset fields keep [`Launch::default`]'s.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaunchSpec {
@@ -139,6 +140,7 @@ pub struct LaunchSpec {
     pub angle_deg: Option<f64>,
     pub attack_deg: Option<f64>,
     pub spin: Option<f64>,
+    pub tumble: Option<f64>,
     pub height: Option<f64>,
     pub heading_deg: Option<f64>,
 }
@@ -151,6 +153,7 @@ impl LaunchSpec {
             angle_deg: over.angle_deg.or(self.angle_deg),
             attack_deg: over.attack_deg.or(self.attack_deg),
             spin: over.spin.or(self.spin),
+            tumble: over.tumble.or(self.tumble),
             height: over.height.or(self.height),
             heading_deg: over.heading_deg.or(self.heading_deg),
         }
@@ -164,6 +167,7 @@ impl LaunchSpec {
             angle: self.angle_deg.map_or(d.angle, f64::to_radians),
             attack: self.attack_deg.map_or(d.attack, f64::to_radians),
             spin: self.spin.unwrap_or(d.spin),
+            tumble: self.tumble.unwrap_or(d.tumble),
             height: self.height.unwrap_or(d.height),
             heading: self.heading_deg.map_or(d.heading, f64::to_radians),
         }
@@ -171,25 +175,28 @@ impl LaunchSpec {
 }
 
 /// The launcher's factors, as sweep files name them (angles in degrees).
-pub const LAUNCH_FACTORS: [&str; 6] = [
+pub const LAUNCH_FACTORS: [&str; 7] = [
     "launch.speed",
     "launch.angle_deg",
     "launch.attack_deg",
     "launch.spin",
+    "launch.tumble",
     "launch.height",
     "launch.heading_deg",
 ];
 
 /// A launcher throw (the arm FMU's `rock_only` scene): the rock's centre at `height` above
 /// the water, moving at `speed` along `heading` and `angle` below the horizontal, its face
-/// pitched `attack` (leading edge up) and spinning at `spin` about its axis. SI units (m,
-/// m/s, rad, rad/s); files write it as a [`LaunchSpec`].
+/// pitched `attack` (leading edge up), spinning at `spin` about its axis and tumbling at
+/// `tumble` (pitching leading edge up, about the horizontal axis across the heading). SI
+/// units (m, m/s, rad, rad/s); files write it as a [`LaunchSpec`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Launch {
     pub speed: f64,
     pub angle: f64,
     pub attack: f64,
     pub spin: f64,
+    pub tumble: f64,
     pub height: f64,
     pub heading: f64,
 }
@@ -201,6 +208,7 @@ impl Default for Launch {
             angle: 20f64.to_radians(),
             attack: 20f64.to_radians(),
             spin: 0.0,
+            tumble: 0.0,
             height: 0.1,
             heading: 0.0,
         }
@@ -215,6 +223,7 @@ impl Launch {
             "launch.angle_deg" => self.angle = x.to_radians(),
             "launch.attack_deg" => self.attack = x.to_radians(),
             "launch.spin" => self.spin = x,
+            "launch.tumble" => self.tumble = x,
             "launch.height" => self.height = x,
             "launch.heading_deg" => self.heading = x.to_radians(),
             "launch.angle" | "launch.attack" | "launch.heading" => {
@@ -251,7 +260,9 @@ impl Launch {
             -self.attack.sin() * sh,
             self.attack.cos(),
         ];
-        let w = n.map(|c| self.spin * c);
+        // leading edge up about the horizontal axis across the heading: -(-sin h, cos h, 0)
+        let across = [sh, -ch, 0.0];
+        let w = std::array::from_fn(|k| self.spin * n[k] + self.tumble * across[k]);
         ([0.0, 0.0, self.height], q, v, w)
     }
 
@@ -1541,6 +1552,7 @@ mod tests {
             angle: 0.2,
             attack: 0.3,
             spin: 10.0,
+            tumble: 0.0,
             height: 0.5,
             heading: 0.4,
         };
@@ -1559,5 +1571,19 @@ mod tests {
         assert!((n.dot(&heading) + 0.3f64.sin()).abs() < 1e-12);
         assert!((n.z - 0.3f64.cos()).abs() < 1e-12);
         assert!((nalgebra::Vector3::from(w) - 10.0 * n).norm() < 1e-12);
+        // a tumble pitches the leading edge up: the attack angle grows at the tumble rate
+        let tumbling = Launch {
+            spin: 0.0,
+            tumble: 2.0,
+            ..l
+        };
+        let (_, _, _, w) = tumbling.state();
+        let w = nalgebra::Vector3::from(w);
+        assert!(w.dot(&n).abs() < 1e-12 && w.z.abs() < 1e-12);
+        let dt = 1e-7;
+        let later = nalgebra::UnitQuaternion::from_scaled_axis(w * dt) * n;
+        let attack = |n: &nalgebra::Vector3<f64>| (-n.dot(&heading)).atan2(n.z);
+        let rate = (attack(&later) - attack(&n)) / dt;
+        assert!((rate - 2.0).abs() < 1e-6, "{rate}");
     }
 }

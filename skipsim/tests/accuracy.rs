@@ -162,3 +162,41 @@ fn a_launch_set_twice_or_in_radians_is_refused() {
     let e = refused(text.replace("angle_deg = 10.0", "angle = 0.17"));
     assert!(e.contains("angle"), "{e}");
 }
+
+/// What spin buys the default throw (`skipsim spin`): without spin the 0.3 rad/s tumble turns
+/// the face through the fall, by the tumble rate times the time of fall to the first contact
+/// (closed form: the lowest point of the face at `r sin a + t/2 cos a` above the water);
+/// spun, the tumble becomes a nutation within the cone of a symmetric top, `atan(I_t tumble /
+/// (I_a spin))`, so the attack error stays within twice that cone.
+#[test]
+fn spin_holds_the_attack_angle_of_a_tumbling_throw() {
+    let rows = accuracy::spin_rows(|_| {}).unwrap();
+    let at = |point: &str, spin: f64| {
+        rows.iter()
+            .find(|r| r.point == point && r.spin_rev == spin)
+            .unwrap()
+    };
+    let still = at("com", 0.0);
+    let (r, th) = (0.035f64, 0.006f64);
+    let a = still.first_attack_deg.to_radians();
+    let fall = 0.55 - (r * a.sin() + 0.5 * th * a.cos());
+    let expect = (0.3 * (2.0 * fall / 9.81).sqrt()).to_degrees();
+    println!(
+        "no spin: error {:.3} deg, closed form {expect:.3} deg",
+        still.attack_error_deg
+    );
+    assert!((still.attack_error_deg - expect).abs() < 0.05, "{expect}");
+    let ratio = (3.0 * r * r + th * th) / 12.0 / (0.5 * r * r);
+    for spin in [5.0, 10.0, 15.0, 20.0] {
+        let cone = (ratio * 0.3 / (spin * std::f64::consts::TAU))
+            .atan()
+            .to_degrees();
+        for point in ["com", "centroid"] {
+            let e = at(point, spin).attack_error_deg;
+            assert!(
+                e.abs() <= 2.0 * cone + 1e-3,
+                "{point} {spin} rev/s: {e} deg, cone {cone}"
+            );
+        }
+    }
+}
