@@ -32,6 +32,14 @@ def rows(p):
         return []
 
 
+def mm(x):
+    """A length in metres as millimetres, or "-"."""
+    try:
+        return f"{1e3 * float(x):.2f}"
+    except (TypeError, ValueError):
+        return "-"
+
+
 def num(x, fmt="{:.3f}"):
     try:
         v = float(x)
@@ -131,13 +139,14 @@ def main():
             body.append([v, num(r["planner.release.height"], "{:.2f}"),
                          deg(r.get("planner.release.attack")),
                          num(r["release_planned_mps"], "{:.2f}"),
-                         num(r["release_achieved_mps"], "{:.2f}"), r["skips"] or "-",
+                         num(r["release_achieved_mps"], "{:.2f}"),
+                         mm(r.get("throw_slip_m")), r["skips"] or "-",
                          num(r["distance_m"], "{:.2f}"), num(r["first_attack_angle_deg"], "{:.1f}"),
                          r["status"], p[0] or "-", p[1] or "-"])
         out += ["Table II layout (the paper's numbers in the last two columns, at 0.5 m; the "
                 "paper released flat):", ""]
         out += table(["desired (m/s)", "height (m)", "attack (deg)", "planned (m/s)",
-                      "achieved (m/s)", "skips", "distance (m)", "attack at 1st contact (deg)",
+                      "achieved (m/s)", "slip in the WSG 50 (mm)", "skips", "distance (m)", "attack at 1st contact (deg)",
                       "status", "paper: achieved", "paper: skips"], body)
         sl = rows(RES / "seed-launch" / "sweep.csv")
         if sl:

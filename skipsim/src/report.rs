@@ -4,6 +4,7 @@
 
 use cosim::master::Record;
 use cosim::system::System;
+use models::N_JOINTS;
 use serde::{Deserialize, Deserializer, Serialize};
 
 fn col(rec: &Record, name: &str) -> Option<usize> {
@@ -75,6 +76,10 @@ pub struct Rockskip {
     /// (achieved - planned) / planned speed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub release_speed_error: Option<f64>,
+    /// How far the stone moved in the hand's grasp frame during the throw (m): from the
+    /// throw's first recorded row to its last before the gripper opens (needs `arm.q`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub throw_slip_m: Option<f64>,
     /// Horizontal distance from the release to the end of the record (m).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distance_m: Option<f64>,
@@ -134,6 +139,12 @@ impl Rockskip {
             self.release_height_m.map_or("-".into(), |v| format!("{v:.3}")),
             self.attack_angle_deg.unwrap_or(f64::NAN),
         ));
+        if let Some(s) = self.throw_slip_m {
+            out.push(format!(
+                "stone moved {:.2} mm in the hand during the throw",
+                1e3 * s
+            ));
+        }
         out.push(format!(
             "skips {}, water contacts {}, distance {} m",
             self.skips.map_or("-".into(), |s| s.to_string()),
@@ -142,6 +153,32 @@ impl Rockskip {
         ));
         out
     }
+}
+
+/// The stone's displacement in the grasp frame over the throw phase (the planner's `throw`,
+/// before the gripper opens), from the recorded joint angles through the arm's kinematics.
+fn throw_slip(rec: &Record, phase: usize, robot: &str) -> Option<f64> {
+    let throw = planner::machine::Phase::Throw as i32 as f64;
+    let rows: Vec<usize> = (0..rec.times.len())
+        .filter(|&i| rec.row(i)[phase] == throw)
+        .collect();
+    let (&first, &last) = (rows.first()?, rows.last()?);
+    let qcols: Vec<usize> = (1..=N_JOINTS)
+        .map(|k| col(rec, &format!("arm.q[{k}]")))
+        .collect::<Option<_>>()?;
+    let scene = models::Scene::load(models::data_dir()).ok()?;
+    let arm = models::Arm::load(&scene, Some(models::ArmModel::from_name(robot))).ok()?;
+    let kin = planner::kinematics::Kinematics::new(arm);
+    let in_hand = |i: usize| {
+        let q: [f64; N_JOINTS] = std::array::from_fn(|k| rec.row(i)[qcols[k]]);
+        let p = vec3(rec, i, "arm.rock.p")?;
+        Some(
+            kin.grasp_pose(&q)
+                .inverse_transform_point(&nalgebra::Point3::from(p))
+                .coords,
+        )
+    };
+    Some((in_hand(last)? - in_hand(first)?).norm())
 }
 
 /// The report, or `None` when the record is not of a rock-skipping system (no
@@ -218,6 +255,9 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<Rockskip> {
         j.release_speed_error = planned.map(|pv| (norm(v) - norm(pv)) / norm(pv));
         let (dx, dy) = (end[0] - p[0], end[1] - p[1]);
         j.distance_m = Some((dx * dx + dy * dy).sqrt());
+    }
+    if let (Some(ph), Some(robot)) = (phase, &j.robot) {
+        j.throw_slip_m = throw_slip(rec, ph, robot);
     }
     if let Some(s) = col(rec, "water.skips") {
         j.skips = Some(rec.row(n - 1)[s] as i64);

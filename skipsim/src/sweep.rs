@@ -507,7 +507,7 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
 }
 
 /// The columns every sweep table has after the index and the factors.
-pub const RESULT_COLUMNS: [&str; 13] = [
+pub const RESULT_COLUMNS: [&str; 14] = [
     "status",
     "end",
     "skips",
@@ -515,6 +515,7 @@ pub const RESULT_COLUMNS: [&str; 13] = [
     "release_planned_mps",
     "release_achieved_mps",
     "release_height_m",
+    "throw_slip_m",
     "first_impact_angle_deg",
     "first_attack_angle_deg",
     "contacts",
@@ -561,6 +562,7 @@ fn result_row(
         f(|r| r.release_planned_mps),
         f(|r| r.release_achieved_mps),
         f(|r| r.release_height_m),
+        f(|r| r.throw_slip_m),
         fc(|c| c.impact_angle_deg),
         fc(|c| c.attack_angle_deg),
         contacts,

@@ -55,6 +55,9 @@ fn the_default_throw_skips_with_the_limits_enforced() {
     );
     assert!(r.skips.unwrap() >= 1, "{:?}", r.skips);
     assert!(r.distance_m.unwrap() > 0.5);
+    // the grasp holds by friction through the 4.2 m/s throw: under the arm's 1 mm criterion
+    let slip = r.throw_slip_m.unwrap();
+    assert!(slip > 0.0 && slip < 1e-3, "{slip} m");
     // summary.json reads back as the same summary
     let dir = tempfile::tempdir().unwrap();
     run::write(dir.path(), &out).unwrap();
