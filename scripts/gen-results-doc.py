@@ -320,7 +320,7 @@ def main():
                       "com: swing in it (deg)", "com: skips", "com: distance (m)",
                       "centroid: attack error (deg)", "centroid: swing (deg)",
                       "centroid: skips", "centroid: distance (m)"], body)
-        out += plot(RES / "spin", "spin_attack", "attack angle error at the first contact against spin")
+        out += plot(RES / "spin", "spin_attack", "attack angle error at the first contact and its change in that contact against spin")
         out += plot(RES / "spin", "spin_skips", "skips against spin")
     else:
         out += ["(not run)", ""]

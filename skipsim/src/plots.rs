@@ -731,12 +731,23 @@ pub fn spin(dir: &Path, rows: &[crate::accuracy::SpinRow]) -> Result<Vec<PathBuf
         dir,
         "spin_attack",
         &Chart {
-            title: "Default throw (tumbling 0.3 rad/s): attack angle error at the first contact",
+            title: "Default throw (tumbling 0.3 rad/s): attack angle at and in the first contact",
             x_label: "spin (rev/s)",
-            y_label: "attack angle at first contact - release's 15 deg (deg)",
+            y_label: "attack angle (deg)",
             series: vec![
-                line("com", |r| r.attack_error_deg),
-                line("centroid", |r| r.attack_error_deg),
+                // the flight to the first contact is the same for both force points
+                Series {
+                    name: "error at the first contact (attack - the release's 15 deg)".into(),
+                    ..line("com", |r| r.attack_error_deg)
+                },
+                Series {
+                    name: "largest change in the first contact, force at the com".into(),
+                    ..line("com", |r| r.first_swing_deg)
+                },
+                Series {
+                    name: "largest change in the first contact, force at the centroid".into(),
+                    ..line("centroid", |r| r.first_swing_deg)
+                },
             ],
             hlines: vec![(0.0, "no error".into())],
             marks: Vec::new(),

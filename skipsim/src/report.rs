@@ -2,6 +2,8 @@
 //! record (the columns the default scenario records) and the planner's parameters: the phase
 //! timeline, planned and achieved release, skips, distance.
 
+use std::sync::OnceLock;
+
 use cosim::master::Record;
 use cosim::system::System;
 use models::N_JOINTS;
@@ -155,6 +157,22 @@ impl Rockskip {
     }
 }
 
+/// The kinematics of each arm, loaded once per process (a sweep reports every throw).
+fn kinematics(model: models::ArmModel) -> Option<&'static planner::kinematics::Kinematics> {
+    static IIWA7: OnceLock<Option<planner::kinematics::Kinematics>> = OnceLock::new();
+    static IIWA14: OnceLock<Option<planner::kinematics::Kinematics>> = OnceLock::new();
+    let cell = match model {
+        models::ArmModel::Iiwa7 => &IIWA7,
+        models::ArmModel::Iiwa14 => &IIWA14,
+    };
+    cell.get_or_init(|| {
+        let scene = models::Scene::load(models::data_dir()).ok()?;
+        let arm = models::Arm::load(&scene, Some(model)).ok()?;
+        Some(planner::kinematics::Kinematics::new(arm))
+    })
+    .as_ref()
+}
+
 /// The stone's displacement in the grasp frame over the throw phase (the planner's `throw`,
 /// before the gripper opens), from the recorded joint angles through the arm's kinematics.
 fn throw_slip(rec: &Record, phase: usize, robot: &str) -> Option<f64> {
@@ -166,9 +184,7 @@ fn throw_slip(rec: &Record, phase: usize, robot: &str) -> Option<f64> {
     let qcols: Vec<usize> = (1..=N_JOINTS)
         .map(|k| col(rec, &format!("arm.q[{k}]")))
         .collect::<Option<_>>()?;
-    let scene = models::Scene::load(models::data_dir()).ok()?;
-    let arm = models::Arm::load(&scene, Some(models::ArmModel::from_name(robot))).ok()?;
-    let kin = planner::kinematics::Kinematics::new(arm);
+    let kin = kinematics(models::ArmModel::from_name(robot))?;
     let in_hand = |i: usize| {
         let q: [f64; N_JOINTS] = std::array::from_fn(|k| rec.row(i)[qcols[k]]);
         let p = vec3(rec, i, "arm.rock.p")?;
