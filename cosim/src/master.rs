@@ -194,6 +194,31 @@ pub struct StepFailure {
 }
 
 impl Record {
+    /// A record of the variables `names` (with their `units`) that has no row yet and
+    /// ends at `start` (a run fills it).
+    pub fn empty(names: Vec<String>, units: Vec<Option<String>>, start: f64) -> Record {
+        Record {
+            names,
+            units,
+            times: Vec::new(),
+            values: Vec::new(),
+            steps: 0,
+            rejected: 0,
+            discarded: 0,
+            smallest_step: f64::INFINITY,
+            largest_step: 0.0,
+            end: End::StopTime,
+            end_time: start,
+            wall_s: 0.0,
+            exchange_s: 0.0,
+            record_s: 0.0,
+            sampled: None,
+            events: 0,
+            event_trials: 0,
+            events_unlocated: 0,
+        }
+    }
+
     /// The recorded row at index `i`.
     pub fn row(&self, i: usize) -> &[f64] {
         let w = self.names.len();
@@ -814,26 +839,11 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         }),
     };
     r.slots = vec![0.0; r.p.n_slots];
-    let mut rec = Record {
-        names: settings.record.iter().map(|v| v.name.clone()).collect(),
-        units: settings.record.iter().map(|v| v.unit.clone()).collect(),
-        times: Vec::new(),
-        values: Vec::new(),
-        steps: 0,
-        rejected: 0,
-        discarded: 0,
-        smallest_step: f64::INFINITY,
-        largest_step: 0.0,
-        end: End::StopTime,
-        end_time: settings.start,
-        wall_s: 0.0,
-        exchange_s: 0.0,
-        record_s: 0.0,
-        sampled: None,
-        events: 0,
-        event_trials: 0,
-        events_unlocated: 0,
-    };
+    let mut rec = Record::empty(
+        settings.record.iter().map(|v| v.name.clone()).collect(),
+        settings.record.iter().map(|v| v.unit.clone()).collect(),
+        settings.start,
+    );
     let width = settings.record.len();
     let result = (|| -> Result<End, StepFailure> {
         for c in 0..sys.components.len() {

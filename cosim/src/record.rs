@@ -154,7 +154,6 @@ impl Timing {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::master::End;
 
     /// Every value written to results.csv reads back as exactly itself: the shortest
     /// round-trip text (ryu) of ordinary, tiny, huge, subnormal, negative-zero and
@@ -188,24 +187,13 @@ mod tests {
         let rows = values.len() / width;
         let values = values[..rows * width].to_vec();
         let rec = Record {
-            names: (0..width).map(|i| format!("v{i}")).collect(),
-            units: vec![None; width],
             times: (0..rows).map(|i| i as f64 * 1e-3).collect(),
             values: values.clone(),
-            steps: rows,
-            rejected: 0,
-            discarded: 0,
-            smallest_step: 1e-3,
-            largest_step: 1e-3,
-            end: End::StopTime,
-            end_time: 0.0,
-            wall_s: 0.0,
-            exchange_s: 0.0,
-            record_s: 0.0,
-            sampled: None,
-            events: 0,
-            event_trials: 0,
-            events_unlocated: 0,
+            ..Record::empty(
+                (0..width).map(|i| format!("v{i}")).collect(),
+                vec![None; width],
+                0.0,
+            )
         };
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("results.csv");
