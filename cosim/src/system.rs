@@ -278,6 +278,31 @@ impl System {
         var_ref(ci, component, self.components[ci].description(), variable)
     }
 
+    /// The variables a name sets: `component.variable` names one; a name without a component
+    /// (`rock.mass`) is a quantity of the whole system, held by every component that has a
+    /// variable of that name ([`fan_out`]). Refused when no component has it.
+    pub fn holders(&self, name: &str) -> Result<Vec<VarRef>, String> {
+        if let Some((c, v)) = name.split_once('.')
+            && self.by_name.contains_key(c)
+        {
+            return Ok(vec![self.variable(c, v)?]);
+        }
+        let held: Vec<VarRef> = self
+            .components
+            .iter()
+            .filter_map(|c| self.variable(&c.name, name).ok())
+            .collect();
+        if held.is_empty() {
+            let names: Vec<&str> = self.components.iter().map(|c| c.name.as_str()).collect();
+            return Err(format!(
+                "`{name}`: no component has a variable of that name (a value for one \
+                 component is named `component.variable`; the components are {})",
+                names.join(", ")
+            ));
+        }
+        Ok(held)
+    }
+
     /// A variable from `component.variable` (the component name is the part before the
     /// first dot that names a component).
     pub fn variable_path(&self, path: &str) -> Result<VarRef, String> {
@@ -773,7 +798,7 @@ pub fn fan_out(sys: &System, values: &[(String, Value)]) -> Result<Vec<(String, 
     let mut own: Vec<(&str, &str, &Value)> = Vec::new();
     for (name, value) in values {
         match name.split_once('.') {
-            Some((c, var)) if sys.component(c).is_ok() => own.push((c, var, value)),
+            Some((c, var)) if sys.by_name.contains_key(c) => own.push((c, var, value)),
             _ => match shared.iter_mut().find(|(n, _)| *n == name.as_str()) {
                 Some(s) => s.1 = value,
                 None => shared.push((name, value)),
@@ -782,20 +807,8 @@ pub fn fan_out(sys: &System, values: &[(String, Value)]) -> Result<Vec<(String, 
     }
     let mut out = Vec::with_capacity(values.len() + 2 * shared.len());
     for (name, value) in &shared {
-        let mut found = false;
-        for c in &sys.components {
-            if c.description().variable(name).is_some() {
-                out.push((format!("{}.{name}", c.name), (*value).clone()));
-                found = true;
-            }
-        }
-        if !found {
-            let names: Vec<&str> = sys.components.iter().map(|c| c.name.as_str()).collect();
-            return Err(format!(
-                "`{name}`: no component has a variable of that name (a value for one \
-                 component is named `component.variable`; the components are {})",
-                names.join(", ")
-            ));
+        for v in sys.holders(name)? {
+            out.push((v.name, (*value).clone()));
         }
     }
     for (c, var, value) in own {

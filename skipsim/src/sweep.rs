@@ -33,7 +33,7 @@ use serde::Deserialize;
 use crate::run::{self, Job, OneOrMany};
 use cosim::master::{self, End, Settings};
 use cosim::ssp::Value;
-use cosim::system::System;
+use cosim::system::{System, fan_out};
 
 #[derive(Debug, Clone, Args)]
 pub struct SweepArgs {
@@ -307,12 +307,7 @@ fn in_own_unit(sys: &System, name: &str, f: Factor) -> Result<Factor, String> {
         return Ok(f);
     }
     // the variable: `component.variable`, or a shared quantity's first holder
-    let var = sys.variable_path(name).ok().or_else(|| {
-        sys.components
-            .iter()
-            .find_map(|c| sys.variable(&c.name, name).ok())
-    });
-    let Some(var) = var else {
+    let Some(var) = sys.holders(name).ok().and_then(|h| h.into_iter().next()) else {
         return Ok(f); // named in the check below
     };
     let md = sys.components[var.component].description();
@@ -668,18 +663,17 @@ impl Sweep {
                 Launch::default().set(n, 0.0).map_err(at)?;
                 continue;
             }
-            let var = sys
-                .variable_path(n)
-                .map_err(|e| at(format!("factor: {e}")))?;
-            if sweep.no_branch.is_none() {
+            // `component.variable`, or a shared quantity in every component that has it
+            let held = sys.holders(n).map_err(|e| at(format!("factor: {e}")))?;
+            for var in &held {
+                if sweep.no_branch.is_some() {
+                    break;
+                }
                 let c = &sys.components[var.component];
-                let local = n.split_once('.').map_or("", |x| x.1);
+                let local = &var.name[c.name.len() + 1..];
                 let variability = c
                     .description()
-                    .model_variables
-                    .variables
-                    .iter()
-                    .find(|v| v.name == local)
+                    .variable(local)
                     .map(|v| v.variability().to_string())
                     .unwrap_or_default();
                 if variability != "tunable" {
@@ -1047,7 +1041,10 @@ fn throw_at(
     let mut settings = w.settings.clone();
     match branched {
         Some(time) => {
-            w.sys.apply(&values).map_err(|e| e.to_string())?;
+            // a shared quantity in every FMU that has it, as at initialisation
+            w.sys
+                .apply(&fan_out(&w.sys, &values)?)
+                .map_err(|e| e.to_string())?;
             w.sys.apply(&sweep.go).map_err(|e| e.to_string())?;
             settings.start = time;
             if let Some(t) = sweep.spec.throw_time {

@@ -343,3 +343,38 @@ fn factors_in_degrees_are_radians_in_the_design() {
     );
     assert!(e.contains("rad or deg"), "{e}");
 }
+
+/// A factor named without a component (`rock.thickness`) is the quantity of the whole system
+/// it is in a scenario: every FMU that has it gets each level. The sweep's throws equal runs
+/// of a copy of the scenario that sets `arm.rock.thickness` and `water.rock.thickness`
+/// explicitly, distance for distance.
+#[test]
+fn a_shared_factor_is_set_in_every_fmu_that_has_it() {
+    let text = format!(
+        "scenario = \"{}\"\ndesign = \"grid\"\n[factors]\n\"rock.thickness\" = [0.004, 0.008]\n",
+        root().join("scenarios/launcher.toml").display()
+    );
+    let (_d, file) = sweep_file("shared.toml", &text);
+    let sw = Sweep::load(&file, None).unwrap();
+    let out = sweep::execute(&sw, (1, 1), 2, |_| {}).unwrap();
+    let distance = sweep::column(&out.table, "distance_m").unwrap();
+    let scenario = std::fs::read_to_string(root().join("scenarios/launcher.toml"))
+        .unwrap()
+        .replace(
+            "../target/ssp",
+            &root().join("target/ssp").display().to_string(),
+        )
+        .replace("\"rock.thickness\" = 0.006\n", "");
+    let (_d2, own) = sweep_file("own.toml", &scenario);
+    for (i, t) in [0.004, 0.008].iter().enumerate() {
+        let sets = [
+            format!("arm.rock.thickness={t}"),
+            format!("water.rock.thickness={t}"),
+        ];
+        let job = run::job(&own, &sets).unwrap();
+        let (_, o) = run::execute(&job, None, None, &[], |_| {}).unwrap();
+        let d = o.summary.rockskip.unwrap().distance_m.unwrap();
+        assert_eq!(distance[i], Some(d), "thickness {t}");
+    }
+    assert_ne!(distance[0], distance[1]);
+}
