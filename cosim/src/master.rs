@@ -410,13 +410,13 @@ impl Runner<'_> {
         r
     }
 
-    /// Appends the recorded values at `t` to `rows` (row-major, `width` per row), and books
-    /// the sampled recording's row.
-    fn record_row(&mut self, rows: &mut Vec<f64>, width: usize, t: f64) -> Result<(), StepFailure> {
+    /// Appends the row at `t` to `rec` (its time and the recorded values), and books the
+    /// sampled recording's row.
+    fn record_row(&mut self, rec: &mut Record, t: f64) -> Result<(), StepFailure> {
         let start = self.clock.start();
-        debug_assert_eq!(width, self.p.rec.width);
-        let r =
-            read_row(self.sys, &self.p.rec, &mut self.outbuf, rows, t).and_then(|_| self.sample(t));
+        rec.times.push(t);
+        let r = read_row(self.sys, &self.p.rec, &mut self.outbuf, &mut rec.values, t)
+            .and_then(|_| self.sample(t));
         Clock::add(&self.clock.record, start);
         r
     }
@@ -844,13 +844,11 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
         settings.record.iter().map(|v| v.unit.clone()).collect(),
         settings.start,
     );
-    let width = settings.record.len();
     let result = (|| -> Result<End, StepFailure> {
         for c in 0..sys.components.len() {
             r.read_outputs(c, settings.start)?;
         }
-        rec.times.push(settings.start);
-        r.record_row(&mut rec.values, width, settings.start)?;
+        r.record_row(&mut rec, settings.start)?;
         match (settings.stepping, &settings.events) {
             (Stepping::Fixed { step }, None) => {
                 run_fixed(&mut r, &mut rec, settings, &order, step, &mut progress)
@@ -1211,8 +1209,7 @@ fn accept(
     rec.steps += 1;
     rec.smallest_step = rec.smallest_step.min(h);
     rec.largest_step = rec.largest_step.max(h);
-    rec.times.push(t);
-    r.record_row(&mut rec.values, rec.names.len(), t)?;
+    r.record_row(rec, t)?;
     progress(t);
     end_condition(r.sys, settings, t)
 }

@@ -262,14 +262,10 @@ impl System {
 
     /// Index of the component with this name.
     pub fn component(&self, name: &str) -> Result<usize, String> {
-        self.by_name.get(name).copied().ok_or_else(|| {
-            let mut names: Vec<&str> = self.by_name.keys().map(String::as_str).collect();
-            names.sort_unstable();
-            format!(
-                "no component `{name}` (the system has {})",
-                names.join(", ")
-            )
-        })
+        self.by_name
+            .get(name)
+            .copied()
+            .ok_or_else(|| no_component(name, self.by_name.keys().map(String::as_str).collect()))
     }
 
     /// A variable by component and variable name.
@@ -597,22 +593,14 @@ pub fn check_connections(
             return Err(SystemError::Spec(format!(
                 "{what}: `{}` is {} `{cf}`, not an output (connections go from an output to an input)",
                 from.name,
-                if cf.starts_with(['a', 'e', 'i', 'o', 'u']) {
-                    "an"
-                } else {
-                    "a"
-                }
+                article(&cf)
             )));
         }
         if ct != "input" {
             return Err(SystemError::Spec(format!(
                 "{what}: `{}` is {} `{ct}`, not an input (connections go from an output to an input)",
                 to.name,
-                if ct.starts_with(['a', 'e', 'i', 'o', 'u']) {
-                    "an"
-                } else {
-                    "a"
-                }
+                article(&ct)
             )));
         }
         if from.ty != to.ty {
@@ -664,6 +652,15 @@ pub fn check_connections(
     Ok(connections)
 }
 
+/// "an" before a word that starts with a vowel, else "a".
+fn article(word: &str) -> &'static str {
+    if word.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        "an"
+    } else {
+        "a"
+    }
+}
+
 /// A variable of one of `components` by component and variable name.
 fn variable_of(
     components: &[(&str, &ModelDescription)],
@@ -671,14 +668,21 @@ fn variable_of(
     variable: &str,
 ) -> Result<VarRef, String> {
     let Some(ci) = components.iter().position(|(n, _)| *n == component) else {
-        let mut names: Vec<&str> = components.iter().map(|(n, _)| *n).collect();
-        names.sort_unstable();
-        return Err(format!(
-            "no component `{component}` (the system has {})",
-            names.join(", ")
+        return Err(no_component(
+            component,
+            components.iter().map(|(n, _)| *n).collect(),
         ));
     };
     var_ref(ci, component, components[ci].1, variable)
+}
+
+/// The refusal of a component name the system does not have, naming those it has.
+fn no_component(name: &str, mut names: Vec<&str>) -> String {
+    names.sort_unstable();
+    format!(
+        "no component `{name}` (the system has {})",
+        names.join(", ")
+    )
 }
 
 /// `variable` of component `ci` (named `component`, described by `md`).

@@ -218,22 +218,18 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
             ));
         }
         if let Some(l) = &sc.launch {
-            if let Some(k) = sc.parameters.keys().find(|k| {
-                [
-                    "arm.rock.p0[",
-                    "arm.rock.quat0[",
-                    "arm.rock.v0[",
-                    "arm.rock.w0[",
-                ]
-                .iter()
-                .any(|p| k.starts_with(p))
-            }) {
+            let state = l.launch().parameters();
+            if let Some(k) = sc
+                .parameters
+                .keys()
+                .find(|k| state.iter().any(|(n, _)| n == *k))
+            {
                 return Err(format!(
                     "{}: `{k}` and [launch] both set the rock's initial state: keep one",
                     file.display()
                 ));
             }
-            overrides.extend(l.launch().parameters());
+            overrides.extend(state);
         }
         let p = file.parent().unwrap_or(Path::new(".")).join(&sc.system);
         scenario = Some(sc);

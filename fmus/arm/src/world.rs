@@ -541,13 +541,7 @@ impl World {
     /// without the implicit damping term, and recovered from its LU factors). For tests
     /// against an independent inverse dynamics.
     pub fn joint_space_inertia(&mut self) -> nalgebra::SMatrix<f64, N_COORDS, N_COORDS> {
-        let dofs: [usize; N_COORDS] = std::array::from_fn(|i| self.dof(i).1);
-        let (index, _) = self.dof(0);
-        let mb = self
-            .multibody_joints
-            .get_multibody_mut(index)
-            .expect("multibody");
-        mb.dof_inverse_inertia(&self.bodies);
+        let (dofs, mb) = self.factored_multibody();
         let lu = mb.inv_augmented_mass();
         let mut m = lu.l() * lu.u();
         lu.p().inv_permute_rows(&mut m);
@@ -557,6 +551,14 @@ impl World {
     /// The inverse of [`Self::joint_space_inertia`] as rapier multiplies constraint rows by
     /// it (its explicit inverse, formed once per step), in the same joint order. For tests.
     pub fn joint_space_inverse_inertia(&mut self) -> nalgebra::SMatrix<f64, N_COORDS, N_COORDS> {
+        let (dofs, mb) = self.factored_multibody();
+        let inv = mb.inv_augmented_mass_dense();
+        nalgebra::SMatrix::from_fn(|r, c| inv[(dofs[r], dofs[c])])
+    }
+
+    /// The multibody with its mass matrix assembled and factored at the current
+    /// configuration, and each coordinate's degree of freedom in it (joint order).
+    fn factored_multibody(&mut self) -> ([usize; N_COORDS], &mut Multibody) {
         let dofs: [usize; N_COORDS] = std::array::from_fn(|i| self.dof(i).1);
         let (index, _) = self.dof(0);
         let mb = self
@@ -564,8 +566,7 @@ impl World {
             .get_multibody_mut(index)
             .expect("multibody");
         mb.dof_inverse_inertia(&self.bodies);
-        let inv = mb.inv_augmented_mass_dense();
-        nalgebra::SMatrix::from_fn(|r, c| inv[(dofs[r], dofs[c])])
+        (dofs, mb)
     }
 
     /// Turns the arm's joint stops at the published position limits on or off (the fingers

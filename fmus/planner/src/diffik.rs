@@ -492,6 +492,16 @@ mod tests {
     use models::{Arm, Scene, data_dir};
     use nalgebra::Vector3;
 
+    /// Reproducible numbers uniform in [-1, 1) (a 64-bit LCG, the top 53 bits).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        }
+    }
+
     fn kin() -> (Kinematics, [f64; N_JOINTS]) {
         let scene = Scene::load(data_dir()).unwrap();
         (
@@ -658,13 +668,7 @@ mod tests {
     #[test]
     fn the_gram_split_equals_the_svds_and_declines_near_a_singularity() {
         let (k, q0) = kin();
-        let mut seed = 777u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rnd = uniform(777);
         let svd_split = |j: &Jacobian, v: &Matrix6x1<f64>| {
             let jd = DMatrix::from_fn(6, N_JOINTS, |r, c| j[(r, c)]);
             let pinv = jd.clone().pseudo_inverse(1e-9).unwrap();
@@ -724,13 +728,7 @@ mod tests {
     fn the_reduced_solution_is_the_qp_solution() {
         let (k, q0) = kin();
         let limits = k.arm.arm_limits();
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rnd = uniform(12345);
         let (mut active, mut exact, mut full) = (0, 0, 0);
         for trial in 0..300 {
             let q: [f64; N_JOINTS] = std::array::from_fn(|i| q0[i] + 0.5 * rnd());
