@@ -34,16 +34,19 @@ pub enum Coupling {
 /// Step-size control.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Stepping {
-    Fixed {
-        step: f64,
-    },
-    Adaptive {
-        initial: f64,
-        min: f64,
-        max: f64,
-        rtol: f64,
-        atol: f64,
-    },
+    Fixed { step: f64 },
+    Adaptive(AdaptiveStep),
+}
+
+/// The adaptive step's control: the first step, its bounds (s) and the tolerances of the
+/// coupling signals' change over a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdaptiveStep {
+    pub initial: f64,
+    pub min: f64,
+    pub max: f64,
+    pub rtol: f64,
+    pub atol: f64,
 }
 
 /// What to run.
@@ -856,10 +859,10 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
             (Stepping::Fixed { step }, Some(ev)) => {
                 run_events(&mut r, &mut rec, settings, &order, ev, step, &mut progress)
             }
-            (adaptive @ Stepping::Adaptive { .. }, None) => {
-                run_adaptive(&mut r, &mut rec, settings, &order, adaptive, &mut progress)
+            (Stepping::Adaptive(control), None) => {
+                run_adaptive(&mut r, &mut rec, settings, &order, control, &mut progress)
             }
-            (Stepping::Adaptive { .. }, Some(_)) => Err(StepFailure {
+            (Stepping::Adaptive(_), Some(_)) => Err(StepFailure {
                 time: settings.start,
                 component: sys.name.clone(),
                 message: "event location works with a fixed step (step.mode = \"fixed\"); the adaptive step has its own refinement".into(),
@@ -917,19 +920,16 @@ fn run_adaptive(
     rec: &mut Record,
     settings: &Settings,
     order: &[usize],
-    stepping: Stepping,
+    control: AdaptiveStep,
     progress: &mut impl FnMut(f64),
 ) -> Result<End, StepFailure> {
-    let Stepping::Adaptive {
+    let AdaptiveStep {
         initial,
         min: hmin,
         max: hmax,
         rtol,
         atol,
-    } = stepping
-    else {
-        unreachable!("run_adaptive is called with adaptive stepping");
-    };
+    } = control;
     let eps = 1e-12 * settings.stop.abs().max(1.0);
     let mut t = settings.start;
     require_rollback(r.sys, t, "adaptive stepping", "use a fixed step")?;

@@ -20,7 +20,7 @@ use water::{Disk, ForcePoint, Params, WaterModel};
 use crate::reference::{self, Throw};
 use crate::run::{self, Job};
 use crate::sweep::Launch;
-use cosim::master::{self, End, Stepping};
+use cosim::master::{self, AdaptiveStep, End, Stepping};
 use cosim::ssp::Value;
 use cosim::system::System;
 
@@ -341,13 +341,13 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
     }
     for rtol in [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4] {
         progress(&format!("convergence: adaptive rtol {rtol}"));
-        let stepping = Stepping::Adaptive {
+        let stepping = Stepping::Adaptive(AdaptiveStep {
             initial: 1e-3,
             min: 1e-6,
             max: 1e-2,
             rtol,
             atol: 1e-6,
-        };
+        });
         let c = cosim(&job, &t, stepping, 10.0)?;
         adaptive_pts.push(row("adaptive", rtol, &c));
     }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde::{Deserialize, Serialize};
 
-use cosim::master::{self, Coupling, End, Record, Settings, Stepping};
+use cosim::master::{self, AdaptiveStep, Coupling, End, Record, Settings, Stepping};
 use cosim::record::{Timing, write_csv};
 use cosim::ssp::{SystemSpec, Value};
 use cosim::system::{System, fan_out};
@@ -479,13 +479,13 @@ pub fn settings(
     let stepping = match st.mode.as_deref().unwrap_or("fixed") {
         "fixed" => Stepping::Fixed { step: size },
         "adaptive" if step_override.is_some() => Stepping::Fixed { step: size },
-        "adaptive" => Stepping::Adaptive {
+        "adaptive" => Stepping::Adaptive(AdaptiveStep {
             initial: size,
             min: st.min.unwrap_or(size * 1e-3),
             max: st.max.unwrap_or(size * 100.0),
             rtol: st.rtol.unwrap_or(1e-3),
             atol: st.atol.unwrap_or(1e-6),
-        },
+        }),
         other => return Err(format!("step.mode `{other}`: expected fixed or adaptive")),
     };
     let coupling = match st.coupling.as_deref().unwrap_or("gauss-seidel") {
@@ -631,13 +631,13 @@ fn summary(sys: &System, job: &Job, s: &Settings, rec: &Record, init_iterations:
         .collect();
     let stepping = match s.stepping {
         Stepping::Fixed { step } => SteppingSummary::Fixed { step_s: step },
-        Stepping::Adaptive {
+        Stepping::Adaptive(AdaptiveStep {
             initial,
             min,
             max,
             rtol,
             atol,
-        } => SteppingSummary::Adaptive {
+        }) => SteppingSummary::Adaptive {
             initial_s: initial,
             min_s: min,
             max_s: max,
