@@ -2,7 +2,7 @@
 //! planner share.
 //!
 //! The data files live in `models/data/` (credits in `data/CREDITS.md`): `iiwa7.urdf`,
-//! `iiwa14.urdf`, `wsg_50.urdf` and `scene.toml`. FMUs ship them in their `resources/`
+//! `iiwa14.urdf`, the two hands `wsg_50.urdf` and `thrower.urdf` ([`Hand`]) and `scene.toml`. FMUs ship them in their `resources/`
 //! folder and read them from there; [`data_dir`] is the copy in this repository.
 //!
 //! - [`Robot`]: a URDF as links (mass properties, collision shapes) and joints (frames, axes,
@@ -140,10 +140,136 @@ pub struct RobotSpec {
     pub q0: [f64; N_JOINTS],
 }
 
+/// The two end effectors: the Schunk WSG 50 of Drake's manipulation station (the paper's) and
+/// this project's throwing hand (`thrower.urdf`, docs/arm.md): the WSG 50 with a [`BackStop`]
+/// on its palm that the stone's near rim bears against when the throw's load pushes it back
+/// into the hand.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Hand {
+    Wsg50,
+    Thrower,
+}
+
+/// The thrower's back stop: a V of two rubber faces on a stem between the fingers, touching
+/// the near rim of a stone seated in the face grasp at +-`half_angle` from the approach axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BackStop {
+    /// Angle of each face's contact point on the rim from the approach axis (rad).
+    pub half_angle: f64,
+    /// Friction coefficient of the faces (rubber on stone).
+    pub friction: f64,
+    /// The stone it is made for: radius (m) and its centre's distance ahead of the grasp
+    /// point along the approach in the face grasp (m; the planner's corner pick puts the
+    /// centre `ROCK_INSET + TIP_CLEARANCE + GRASP_TO_TIP` = 27 mm ahead).
+    pub radius: f64,
+    pub seat: f64,
+    /// Gap between each face and the rim of that stone when grasped (m).
+    pub clearance: f64,
+    /// Largest stone thickness the drag's rim grasp clears (m): the V's front end is this
+    /// far above the table top there.
+    pub max_thickness: f64,
+}
+
+impl BackStop {
+    /// The directions of a load (pushing the stone into the hand, in the stone's plane) the
+    /// V holds without the pads: within this angle of the approach axis (rad), each face's
+    /// normal plus its friction cone.
+    pub fn max_roll(&self) -> f64 {
+        self.half_angle + self.friction.atan()
+    }
+}
+
+impl Hand {
+    /// Both, in the order of the FMUs' `hand` enumeration (1 wsg50, 2 thrower).
+    pub const ALL: [Hand; 2] = [Hand::Wsg50, Hand::Thrower];
+
+    /// The hand of the FMUs' `hand` enumeration value (1 wsg50, 2 thrower).
+    pub fn from_enumeration(value: i32) -> Hand {
+        if value == 2 {
+            Hand::Thrower
+        } else {
+            Hand::Wsg50
+        }
+    }
+
+    /// The hand of its [`name`](Hand::name) (anything else: the WSG 50, the default).
+    pub fn from_name(name: &str) -> Hand {
+        if name == Hand::Thrower.name() {
+            Hand::Thrower
+        } else {
+            Hand::Wsg50
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Hand::Wsg50 => "wsg50",
+            Hand::Thrower => "thrower",
+        }
+    }
+
+    /// What the FMUs' `hand` enumeration says of this hand.
+    pub fn description(self) -> &'static str {
+        match self {
+            Hand::Wsg50 => "Schunk WSG 50 two-finger gripper (Drake's manipulation station)",
+            Hand::Thrower => "throwing hand: the WSG 50 with a V back stop behind the stone",
+        }
+    }
+
+    pub fn urdf(self) -> &'static str {
+        match self {
+            Hand::Wsg50 => "wsg_50.urdf",
+            Hand::Thrower => "thrower.urdf",
+        }
+    }
+
+    /// The hand's back stop (`thrower.urdf`'s V; a test checks the file against it).
+    pub fn back_stop(self) -> Option<BackStop> {
+        match self {
+            Hand::Wsg50 => None,
+            Hand::Thrower => Some(BackStop {
+                half_angle: 25f64.to_radians(),
+                friction: 1.0,
+                radius: 0.035,
+                seat: 0.027,
+                clearance: 5e-4,
+                max_thickness: 0.016,
+            }),
+        }
+    }
+
+    /// Whether a stone of this radius and thickness (m) can be picked and held by the hand:
+    /// the thrower's V would cut into a stone more than its clearance larger than the one it
+    /// is made for, and into a thicker one in the drag.
+    pub fn fits(self, radius: f64, thickness: f64) -> Result<(), String> {
+        let Some(v) = self.back_stop() else {
+            return Ok(());
+        };
+        if radius > v.radius + 0.8 * v.clearance {
+            return Err(format!(
+                "the thrower's back stop is made for stones of radius {:.1} mm or less (their near rim {:.1} mm clear of it in the grasp); rock.radius is {:.1} mm: use hand = wsg50",
+                (v.radius + 0.8 * v.clearance) * 1e3,
+                v.clearance * 1e3,
+                radius * 1e3
+            ));
+        }
+        if thickness > v.max_thickness {
+            return Err(format!(
+                "the thrower's back stop clears stones up to {:.1} mm thick in the drag; rock.thickness is {:.1} mm: use hand = wsg50",
+                v.max_thickness * 1e3,
+                thickness * 1e3
+            ));
+        }
+        Ok(())
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GripperSpec {
-    pub urdf: String,
+    /// The hand mounted (its URDF is [`Hand::urdf`]); FMUs override it with their `hand`.
+    pub hand: Hand,
     pub parent: String,
     pub xyz: [f64; 3],
     pub rpy: [f64; 3],
@@ -259,6 +385,7 @@ impl Scene {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Arm {
     pub model: ArmModel,
+    pub hand: Hand,
     pub robot: Robot,
     pub base: Isometry3<f64>,
     /// Movable joints of the arm (indices into `robot.joints`), base to tip: `q[0..N_JOINTS]`.
@@ -271,12 +398,13 @@ pub struct Arm {
 }
 
 impl Arm {
-    /// The arm of `scene` (its model unless `model` overrides it) with the gripper mounted.
+    /// The arm of `scene` (its model unless `model` overrides it) with the scene's hand
+    /// (`scene.gripper.hand`) mounted.
     pub fn load(scene: &Scene, model: Option<ArmModel>) -> Result<Arm, ModelError> {
         let model = model.unwrap_or(scene.robot.model);
         let arm_path = scene.dir.join(model.urdf());
         let mut robot = Robot::load(&arm_path)?;
-        let gripper_path = scene.dir.join(&scene.gripper.urdf);
+        let gripper_path = scene.dir.join(scene.gripper.hand.urdf());
         let gripper = Robot::load(&gripper_path)?;
         let g = &scene.gripper;
         robot.attach(&gripper, &g.parent, iso(g.xyz, g.rpy))?;
@@ -288,7 +416,12 @@ impl Arm {
                 .collect()
         };
         let arm: Vec<usize> = names("iiwa_joint_");
-        let fingers: Vec<usize> = names("wsg_");
+        // the hand's own movable joints, in its file's order (left finger, right finger)
+        let fingers: Vec<usize> = gripper
+            .movable()
+            .into_iter()
+            .filter_map(|j| robot.joint(&gripper.joints[j].name))
+            .collect();
         let arm_joints: [usize; N_JOINTS] = arm.try_into().map_err(|v: Vec<usize>| {
             ModelError::file(
                 &arm_path,
@@ -301,12 +434,13 @@ impl Arm {
         let finger_joints: [usize; 2] = fingers.try_into().map_err(|v: Vec<usize>| {
             ModelError::file(
                 &gripper_path,
-                format!("expected 2 finger joints `wsg_*`, found {}", v.len()),
+                format!("expected 2 finger joints, found {}", v.len()),
             )
         })?;
         let grasp_link = offset_root(&robot, &gripper);
         Ok(Arm {
             model,
+            hand: scene.gripper.hand,
             robot,
             base: scene.base(),
             arm_joints,

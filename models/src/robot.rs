@@ -1,7 +1,8 @@
 //! A robot as a typed kinematic tree: links with inertias and collision shapes, joints with
 //! frames, axes, limits, damping and armature. Read from URDF with urdf-rs; the Drake
 //! extensions this project uses (`drake:acceleration` limits, `<transmission>` gear ratio and
-//! rotor inertia) are read in a second pass, since urdf-rs ignores them.
+//! rotor inertia, a collision's `drake:proximity_properties` `drake:mu_dynamic` friction) are
+//! read in a second pass, since urdf-rs ignores them.
 
 use std::path::{Path, PathBuf};
 
@@ -99,6 +100,10 @@ pub struct Collision {
     /// Link frame to shape frame.
     pub origin: Isometry3<f64>,
     pub shape: Shape,
+    /// The surface's friction coefficient when the URDF gives one (Drake's
+    /// `<drake:proximity_properties><drake:mu_dynamic value=".."/>`); `None`: the simulator's
+    /// default for the link.
+    pub friction: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -127,14 +132,35 @@ fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
-/// The Drake extensions of a URDF joint, read from the raw XML. quick-xml's deserializer
-/// matches local names, so `drake:acceleration` is the field `@acceleration`.
+/// The Drake extensions of a URDF's joints and collisions, read from the raw XML. quick-xml's
+/// deserializer matches local names, so `drake:acceleration` is the field `@acceleration`;
+/// its `overlapped-lists` feature collects links and joints that a file interleaves.
 #[derive(Debug, Default, Deserialize)]
 struct RawRobot {
+    #[serde(rename = "link", default)]
+    links: Vec<RawLink>,
     #[serde(rename = "joint", default)]
     joints: Vec<RawJoint>,
     #[serde(rename = "transmission", default)]
     transmissions: Vec<RawTransmission>,
+}
+
+#[derive(Debug, Deserialize)]
+struct RawLink {
+    #[serde(rename = "@name")]
+    name: String,
+    #[serde(rename = "collision", default)]
+    collisions: Vec<RawCollision>,
+}
+
+#[derive(Debug, Deserialize)]
+struct RawCollision {
+    proximity_properties: Option<RawProximity>,
+}
+
+#[derive(Debug, Deserialize)]
+struct RawProximity {
+    mu_dynamic: Option<RawValue>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -222,7 +248,22 @@ impl Robot {
                 ));
             }
             let mut collisions = Vec::new();
-            for c in &l.collision {
+            let raw_l = raw.links.iter().find(|r| r.name == l.name);
+            for (k, c) in l.collision.iter().enumerate() {
+                let friction = raw_l
+                    .and_then(|r| r.collisions.get(k))
+                    .and_then(|c| c.proximity_properties.as_ref())
+                    .and_then(|p| p.mu_dynamic.as_ref())
+                    .map(|v| v.value);
+                if friction.is_some_and(|mu| !(mu >= 0.0 && mu.is_finite())) {
+                    return Err(el(
+                        format!("link `{}`", l.name),
+                        format!(
+                            "collision {}: drake:mu_dynamic {friction:?} is not a friction coefficient",
+                            k + 1
+                        ),
+                    ));
+                }
                 let shape = match &c.geometry {
                     urdf_rs::Geometry::Box { size } => Shape::Box {
                         half_extents: Vector3::from(size.0) / 2.0,
@@ -248,6 +289,7 @@ impl Robot {
                 collisions.push(Collision {
                     origin: pose(&c.origin),
                     shape,
+                    friction,
                 });
             }
             links.push(Link {

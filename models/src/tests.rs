@@ -259,3 +259,107 @@ fn bad_scene_files_are_refused_with_the_reason() {
     assert!(e.contains("ur5"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_thrower_is_the_wsg_50_with_its_back_stop() {
+    let mut s = scene();
+    let wsg = Arm::load(&s, None).unwrap();
+    s.gripper.hand = Hand::Thrower;
+    let thrower = Arm::load(&s, None).unwrap();
+    assert_eq!(thrower.hand, Hand::Thrower);
+    // the same fingers: stroke, drive, and where they are at every opening
+    for (a, b) in wsg.finger_joints.iter().zip(&thrower.finger_joints) {
+        let (a, b) = (&wsg.robot.joints[*a], &thrower.robot.joints[*b]);
+        assert_eq!(a.limits, b.limits);
+        assert_eq!(a.origin, b.origin);
+        assert_eq!(a.axis, b.axis);
+    }
+    let q = s.robot.q0;
+    for f in [0.0, 0.0075, 0.03] {
+        let (pw, pt) = (wsg.link_poses(&q, [f, f]), thrower.link_poses(&q, [f, f]));
+        for (jw, jt) in wsg.finger_joints.iter().zip(&thrower.finger_joints) {
+            let (cw, ct) = (wsg.robot.joints[*jw].child, thrower.robot.joints[*jt].child);
+            assert!(close(&pw[cw], &pt[ct], 1e-12));
+        }
+    }
+    assert!(close(&wsg.grasp_pose(&q), &thrower.grasp_pose(&q), 1e-12));
+    // 12 g more: the stem and the V
+    let extra = thrower.robot.total_mass() - wsg.robot.total_mass();
+    assert!((0.010..0.014).contains(&extra), "{extra}");
+}
+
+#[test]
+fn the_back_stop_faces_touch_the_seated_stone_where_the_design_says() {
+    // the thrower's V faces from the URDF against models::BackStop, computed here: in the
+    // gripper body frame the grasp point is `grasp_xyz` and the stone's centre `seat` ahead
+    // of it along the approach (+y); each rubber face's plane must be `radius + clearance`
+    // from that centre, with the foot of the perpendicular on the face at +-half_angle from
+    // the approach axis, and every other collision shape of the hand must be clear of the
+    // stone's disc
+    let s = scene();
+    let hand = Robot::load(data_dir().join(Hand::Thrower.urdf())).unwrap();
+    let v = Hand::Thrower.back_stop().unwrap();
+    let centre = Vector3::new(0.0, s.gripper.grasp_xyz[1] + v.seat, 0.0);
+    let body = &hand.links[hand.root];
+    let faces: Vec<_> = body
+        .collisions
+        .iter()
+        .filter(|c| c.friction.is_some())
+        .collect();
+    assert_eq!(faces.len(), 2);
+    let mut angles = Vec::new();
+    for c in faces {
+        assert_eq!(c.friction, Some(v.friction));
+        let Shape::Box { half_extents: h } = c.shape else {
+            panic!("a box")
+        };
+        // the face towards the stone: local +y
+        let normal = c.origin.rotation * Vector3::y();
+        let on_face = c.origin * nalgebra::Point3::new(0.0, h.y, 0.0);
+        let d = normal.dot(&(centre - on_face.coords));
+        assert!((d - (v.radius + v.clearance)).abs() < 1e-8, "{d}");
+        let foot = centre - d * normal;
+        // the foot lies on the face (within its rectangle, in the face's own frame)
+        let local = c
+            .origin
+            .inverse_transform_point(&nalgebra::Point3::from(foot));
+        assert!(local.x.abs() <= h.x && local.z.abs() <= h.z, "{local}");
+        let r = foot - centre;
+        angles.push(r.z.atan2(-r.y));
+    }
+    angles.sort_by(f64::total_cmp);
+    for (a, want) in angles.iter().zip([-v.half_angle, v.half_angle]) {
+        assert!((a - want).abs() < 1e-8, "{a} vs {want}");
+    }
+    // the palm and the stem (axis-aligned boxes) end behind the stone's near rim
+    for c in body.collisions.iter().filter(|c| c.friction.is_none()) {
+        let Shape::Box { half_extents: h } = c.shape else {
+            panic!("a box")
+        };
+        assert_eq!(c.origin.rotation, nalgebra::UnitQuaternion::identity());
+        let front = c.origin.translation.y + h.y;
+        assert!(front < centre.y - v.radius - v.clearance, "{front}");
+    }
+    assert!((v.max_roll() - 70f64.to_radians()).abs() < 1e-12);
+    // fits: the stone it is made for, not a larger or thicker one
+    assert!(Hand::Thrower.fits(0.035, 0.015).is_ok());
+    assert!(Hand::Thrower.fits(0.036, 0.015).is_err());
+    assert!(Hand::Thrower.fits(0.035, 0.02).is_err());
+    assert!(Hand::Wsg50.fits(0.05, 0.05).is_ok());
+}
+
+#[test]
+fn a_collision_friction_is_read_and_a_bad_one_refused() {
+    let urdf = |mu: &str| {
+        format!(
+            r#"<robot name="r" xmlns:drake="http://drake.mit.edu"><link name="a"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
+            <collision><geometry><box size="1 1 1"/></geometry></collision>
+            <collision><geometry><box size="1 1 1"/></geometry><drake:proximity_properties><drake:mu_dynamic value="{mu}"/></drake:proximity_properties></collision></link></robot>"#
+        )
+    };
+    let r = from(&urdf("0.3")).unwrap();
+    let f: Vec<_> = r.links[0].collisions.iter().map(|c| c.friction).collect();
+    assert_eq!(f, [None, Some(0.3)]);
+    let e = from(&urdf("-1")).unwrap_err().to_string();
+    assert!(e.contains("link `a`") && e.contains("mu_dynamic"), "{e}");
+}

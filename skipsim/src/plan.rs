@@ -17,6 +17,12 @@ pub enum Robot {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum HandArg {
+    Wsg50,
+    Thrower,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OnOff {
     On,
     Off,
@@ -42,6 +48,11 @@ pub struct PlanArgs {
     /// Launch elevation above the horizontal (deg).
     #[arg(long, default_value_t = 0.0)]
     pub elevation: f64,
+    /// The hand: a thrower's throw is planned with the load at release pushing the stone into
+    /// its back stop (within the V's half-angle), and with the roll free when there is no such
+    /// throw, as the planner FMU plans it.
+    #[arg(long, value_enum, default_value = "wsg50")]
+    pub hand: HandArg,
     /// Enforce the published joint limits.
     #[arg(long, value_enum, default_value = "on")]
     pub limits: OnOff,
@@ -70,7 +81,11 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
     let attack = finite("attack", args.attack, -80.0, 80.0)?.to_radians();
     let heading = finite("heading", args.heading, -180.0, 180.0)?.to_radians();
     let elevation = finite("elevation", args.elevation, -60.0, 60.0)?.to_radians();
-    let scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+    let mut scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+    scene.gripper.hand = match args.hand {
+        HandArg::Wsg50 => models::Hand::Wsg50,
+        HandArg::Thrower => models::Hand::Thrower,
+    };
     let model = match args.robot {
         Robot::Iiwa7 => ArmModel::Iiwa7,
         Robot::Iiwa14 => ArmModel::Iiwa14,
@@ -118,6 +133,8 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
     let mut json = serde_json::json!({
         "ok": plan.ok,
         "robot": model.name(),
+        "hand": scene.gripper.hand.name(),
+        "back_stop": plan.back_stop,
         "limits_enforced": req.limits,
         "duration_s": sol.duration,
         "release": {
@@ -125,6 +142,7 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
             "v": sol.release_v.as_slice(),
             "speed_mps": sol.release_v.norm(),
             "pitch_deg": pitch.to_degrees(),
+            "load_angle_deg": sol.release_roll.to_degrees(),
         },
         "max_joint_speed_ratio": ratio,
         "max_torque_ratio": plan.max_torque_ratio,

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use fmi2::model::{Causality::*, ModelInfo};
 use fmi2::{Context, EventLog, Model, ModelError, Values};
-use models::{Arm, ArmModel, DEFAULT_Q0, DEFAULT_ROCK, N_JOINTS, Scene};
+use models::{Arm, ArmModel, DEFAULT_Q0, DEFAULT_ROCK, Hand, N_JOINTS, Scene};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -57,6 +57,7 @@ pub mod vr {
     pub const GRIPPER_KP: u32 = 127;
     pub const GRIPPER_KD: u32 = 128;
     pub const WIDTH0: u32 = 129;
+    pub const HAND: u32 = 130;
 }
 
 /// Declared range of `q0[i]` (rad): the narrower of the iiwa7's and the iiwa14's joint ranges
@@ -83,7 +84,7 @@ pub fn info() -> ModelInfo {
     use vr::*;
     let mut m = ModelInfo::new(
         "arm",
-        "KUKA iiwa with a Schunk WSG 50 gripper, a table and a rock on rapier3d-f64 (skipsim)",
+        "KUKA iiwa with a Schunk WSG 50 gripper or skipsim's throwing hand, a table and a rock on rapier3d-f64 (skipsim)",
     );
     m.default_step = 1e-3;
     m.default_stop = 5.0;
@@ -92,6 +93,11 @@ pub fn info() -> ModelInfo {
         .map(|a| (a.name(), a.description()))
         .collect();
     m.enum_type("Robot", "Arm model", &robots);
+    let hands: Vec<(&str, &str)> = Hand::ALL
+        .iter()
+        .map(|h| (h.name(), h.description()))
+        .collect();
+    m.enum_type("Hand", "End effector", &hands);
     m.enum_type(
         "SceneKind",
         "What is simulated",
@@ -185,6 +191,9 @@ pub fn info() -> ModelInfo {
     m.enumeration(ROBOT, "robot", Parameter, "Robot")
         .start(1)
         .doc("Arm model: 1 iiwa7, 2 iiwa14");
+    m.enumeration(HAND, "hand", Parameter, "Hand")
+        .start(1)
+        .doc("End effector: 1 wsg50 (the WSG 50), 2 thrower (the WSG 50 with a V back stop behind the stone, docs/arm.md)");
     m.enumeration(SCENE, "scene", Parameter, "SceneKind")
         .start(1)
         .doc("1 full, 2 rock_only");
@@ -274,7 +283,9 @@ pub fn info() -> ModelInfo {
     // (q0, the rock's p0, quat0, v0, w0, the opening width0): no input reaches them, so a
     // tool sees no algebraic loop through the arm. Only the torques, those the first physics
     // step applies, read the servo's commands.
-    let posture: Vec<u32> = (Q0..Q0 + N_JOINTS as u32).chain([ROBOT, SCENE]).collect();
+    let posture: Vec<u32> = (Q0..Q0 + N_JOINTS as u32)
+        .chain([ROBOT, HAND, SCENE])
+        .collect();
     for i in 0..N_JOINTS as u32 {
         m.variable_mut(Q + i).initially_depends_on(&[Q0 + i, SCENE]);
         m.variable_mut(QD + i).initially_depends_on(&[]);
@@ -371,6 +382,13 @@ impl Model for ArmFmu {
         use vr::*;
         let mut scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
         let model = ArmModel::from_enumeration(v.integer(ROBOT));
+        scene.gripper.hand = Hand::from_enumeration(v.integer(HAND));
+        if v.integer(SCENE) != 2 {
+            scene
+                .gripper
+                .hand
+                .fits(v.real(ROCK_RADIUS), v.real(ROCK_THICKNESS))?;
+        }
         scene.rock.radius = v.real(ROCK_RADIUS);
         scene.rock.thickness = v.real(ROCK_THICKNESS);
         scene.rock.mass = v.real(ROCK_MASS);
@@ -452,7 +470,8 @@ impl Model for ArmFmu {
                 // initialisation mode: the initial state the parameters describe, so that a
                 // master reading outputs before fmi2ExitInitializationMode sees the arm at q0
                 // and the rock at rock.p0 (not zeros)
-                let scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
+                let mut scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
+                scene.gripper.hand = Hand::from_enumeration(out.integer(HAND));
                 let model = ArmModel::from_enumeration(out.integer(ROBOT));
                 let arm = Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
                 let q0 = out.reals::<N_JOINTS>(Q0);

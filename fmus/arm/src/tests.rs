@@ -428,3 +428,96 @@ fn joint_stops_hold_the_published_position_limits_unless_turned_off() {
     assert!(limited < upper + 0.02, "{limited}");
     assert!(free > upper + 0.5, "{free}");
 }
+
+/// The arm at the swing's start posture holding the default rock seated as the corner pick
+/// holds it (its centre `BackStop::seat` ahead of the grasp point), squeezed with `grip` N,
+/// then pushed for 0.3 s by `load` N in the rock's plane at `angle` from the approach axis
+/// back into the hand (towards grasp -y, turned towards grasp -z). Returns the rock centre's
+/// largest displacement in the grasp frame (m).
+fn pushed_back(hand: models::Hand, grip: f64, load: f64, angle: f64) -> f64 {
+    let mut scene = Scene::load(data_dir()).unwrap();
+    scene.gripper.hand = hand;
+    let arm = Arm::load(&scene, None).unwrap();
+    let seat = models::Hand::Thrower.back_stop().unwrap().seat;
+    let q = crate::swing::SWING_START;
+    let physics = Physics::default();
+    let servo = Servo {
+        force_limit: grip,
+        ..Servo::default()
+    };
+    let mut w = build(&arm, &scene, &q, scene.rock.thickness + 0.002, &physics);
+    w.place_rock_ahead(&arm, seat);
+    let mut cmd = Commands {
+        q,
+        qd: [0.0; N_JOINTS],
+        tau_ff: [0.0; N_JOINTS],
+        width: 0.0,
+    };
+    let zero = Vector3::zeros();
+    for _ in 0..300 {
+        w.step(&arm, &servo, &cmd, &zero, &zero);
+    }
+    assert!(w.rock_grasped());
+    let start = rock_in_grasp(&w, &arm);
+    let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
+    let push = grasp.rotation * Vector3::new(0.0, -angle.cos(), -angle.sin()) * load;
+    // the arm holds its posture against the load through the rock
+    cmd.q = w.arm_state().q;
+    let mut worst = 0.0f64;
+    for _ in 0..300 {
+        w.step(&arm, &servo, &cmd, &push, &zero);
+        worst = worst.max((rock_in_grasp(&w, &arm) - start).norm());
+    }
+    worst
+}
+
+#[test]
+fn the_throwers_back_stop_holds_loads_inside_its_cone_that_the_pads_cannot() {
+    // 60 N pushing the stone back into a hand that squeezes it with 5 N: the pads' friction
+    // holds 2 x 1.0 x 5 = 10 N. The WSG 50 lets it go whatever the direction; the thrower's
+    // V (faces at +-25 deg, rubber friction 1: a cone of 25 + 45 = 70 deg, closed form)
+    // holds it inside the cone, within its 0.5 mm clearance and the contacts' softness,
+    // and not outside it.
+    let deg = |d: f64| d.to_radians();
+    let slid = |hand, angle| pushed_back(hand, 5.0, 60.0, deg(angle));
+    for angle in [0.0, 40.0] {
+        let (wsg, thrower) = (
+            slid(models::Hand::Wsg50, angle),
+            slid(models::Hand::Thrower, angle),
+        );
+        println!(
+            "pushed back at {angle} deg: WSG 50 {:.1} mm, thrower {:.2} mm",
+            wsg * 1e3,
+            thrower * 1e3
+        );
+        assert!(wsg > 0.02, "the pads alone let it slide: {wsg}");
+        assert!(thrower < 2e-3, "the V holds it: {thrower}");
+    }
+    let inside = slid(models::Hand::Thrower, 60.0);
+    let outside = slid(models::Hand::Thrower, 85.0);
+    println!(
+        "thrower at 60 deg {:.2} mm, at 85 deg {:.1} mm",
+        inside * 1e3,
+        outside * 1e3
+    );
+    assert!(inside < 2e-3, "inside the cone: {inside}");
+    assert!(outside > 0.02, "outside the cone: {outside}");
+}
+
+#[test]
+#[ignore]
+fn back_stop_map() {
+    for grip in [5.0, 40.0, 80.0] {
+        for load in [60.0, 200.0, 400.0] {
+            let row: Vec<String> = [0.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 85.0]
+                .iter()
+                .map(|a: &f64| {
+                    let t = pushed_back(models::Hand::Thrower, grip, load, a.to_radians());
+                    let w = pushed_back(models::Hand::Wsg50, grip, load, a.to_radians());
+                    format!("{a}:{:.1}/{:.1}", t * 1e3, w * 1e3)
+                })
+                .collect();
+            println!("grip {grip} load {load}: {}", row.join("  "));
+        }
+    }
+}

@@ -304,7 +304,9 @@ pub fn build(
                 shape
                     .position(to_pose(&(frame_in_owner[i] * c.origin)))
                     .density(0.0)
-                    .friction(if is_finger { 1.0 } else { 0.5 })
+                    // the URDF's own (the thrower's rubber back stop), else the pads' 1.0
+                    // and the arm's 0.5
+                    .friction(c.friction.unwrap_or(if is_finger { 1.0 } else { 0.5 }))
                     .collision_groups(InteractionGroups::new(
                         member,
                         filter,
@@ -852,10 +854,16 @@ impl World {
     /// Puts the rock, at rest, between the finger pads: centre at the grasp point, flat faces
     /// towards the pads (the rock's axis along the finger motion, grasp x).
     pub fn place_rock_in_grasp(&mut self, arm: &Arm) {
+        self.place_rock_ahead(arm, 0.0);
+    }
+
+    /// [`World::place_rock_in_grasp`] with the rock's centre `ahead` (m) beyond the grasp
+    /// point along the approach, as the corner pick holds it (27 mm: the thrower's seat).
+    pub fn place_rock_ahead(&mut self, arm: &Arm, ahead: f64) {
         let grasp = self.link_pose(arm.grasp_link) * arm.grasp_offset;
         let rot = grasp.rotation * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), FRAC_PI_2);
         self.set_rock_state(
-            &grasp.translation.vector,
+            &(grasp * nalgebra::Point3::new(0.0, ahead, 0.0)).coords,
             &rot,
             &Vector3::zeros(),
             &Vector3::zeros(),

@@ -62,6 +62,9 @@ pub mod vr {
     pub const MAX_TUMBLE: u32 = 85;
     pub const MIN_DURATION: u32 = 86;
     pub const PLANNED_P: u32 = 87;
+    pub const HAND: u32 = 90;
+    pub const ROLL: u32 = 65;
+    pub const BACK_STOP: u32 = 66;
 }
 
 /// The variable table of `planner.fmu`.
@@ -78,6 +81,11 @@ pub fn info() -> ModelInfo {
         .map(|a| (a.name(), a.description()))
         .collect();
     m.enum_type("Robot", "Arm model", &robots);
+    let hands: Vec<(&str, &str)> = models::Hand::ALL
+        .iter()
+        .map(|h| (h.name(), h.description()))
+        .collect();
+    m.enum_type("Hand", "End effector", &hands);
     m.real_array(Q, "q", N_JOINTS, Input, "rad", |i, v| {
         v.start(DEFAULT_Q0[i]).doc("Measured joint positions");
     });
@@ -136,6 +144,12 @@ pub fn info() -> ModelInfo {
     m.real(RELEASE_TIME, "release.time", Output, "s")
         .doc("Time of the release: planned once the throw started, -1 before")
         .depends_on(&none);
+    m.real(ROLL, "release.roll", Output, "rad")
+        .doc("Planned roll of the hand about the rock's axis at release, away from pointing along the throw")
+        .depends_on(&none);
+    m.boolean(BACK_STOP, "plan.back_stop", Output)
+        .doc("The throw keeps the roll within the thrower's back stop (its load pushes the stone into the V); false for the WSG 50 and for a thrower's throw that could not")
+        .depends_on(&none);
     m.boolean(PLAN_OK, "plan.ok", Output)
         .doc("The requested throw is feasible (with the limits when enforced)")
         .depends_on(&none);
@@ -161,6 +175,9 @@ pub fn info() -> ModelInfo {
     m.enumeration(ROBOT, "robot", Parameter, "Robot")
         .start(1)
         .doc("Arm model: 1 iiwa7, 2 iiwa14 (must match the arm FMU's)");
+    m.enumeration(HAND, "hand", Parameter, "Hand")
+        .start(1)
+        .doc("End effector: 1 wsg50, 2 thrower (must match the arm FMU's); a thrower's throw is planned with the hand pointing along the throw");
     m.real(SPEED, "release.speed", Parameter, "m/s")
         .start(3.0)
         .range(0.1, 50.0)
@@ -317,6 +334,11 @@ impl Model for PlannerFmu {
     ) -> Result<(), String> {
         use vr::*;
         let mut scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
+        scene.gripper.hand = models::Hand::from_enumeration(v.integer(HAND));
+        scene
+            .gripper
+            .hand
+            .fits(v.real(ROCK_RADIUS), v.real(ROCK_THICKNESS))?;
         scene.rock.radius = v.real(ROCK_RADIUS);
         scene.rock.thickness = v.real(ROCK_THICKNESS);
         scene.rock.mass = v.real(ROCK_MASS);
@@ -366,6 +388,8 @@ impl Model for PlannerFmu {
         out.set_reals(PLANNED_P, m.plan.solution.release_p.as_slice());
         out.set_real(RELEASE_TIME, m.planned_release_time().unwrap_or(-1.0));
         out.set_boolean(PLAN_OK, m.plan.ok);
+        out.set_real(ROLL, m.plan.solution.release_roll);
+        out.set_boolean(BACK_STOP, m.plan.back_stop);
         out.set_real(MAX_SPEED, m.plan.max_speed);
         out.set_real(DURATION, m.plan.solution.duration);
         out.set_boolean(FAILED, m.failure.is_some());

@@ -81,6 +81,13 @@ pub struct Request {
     /// nothing else bounds the accelerations: the shortest throw to 25 m/s lasts about 0.2 s
     /// and flings the rock out of the fingers.
     pub min_duration: f64,
+    /// Largest angle at release between the load on the rock in the rock's plane (gravity
+    /// minus its acceleration: mostly the swing's centrifugal pull at speed) and the grasp
+    /// frame's -y, the direction into the hand (rad): within the thrower's back stop's
+    /// half-angle the load presses the stone into the V instead of pulling it out along the
+    /// pads (docs/arm.md). The hand's roll about the rock's axis sets it. `None`: free.
+    #[serde(default)]
+    pub max_roll: Option<f64>,
 }
 
 /// The half-space `normal . p >= offset` (world frame, m).
@@ -118,6 +125,7 @@ impl Request {
             keep_out: None,
             max_tumble: None,
             min_duration: 0.2,
+            max_roll: None,
         }
     }
 
@@ -141,8 +149,9 @@ impl Request {
 /// (rad/s); the planner FMU's default `release.max_tumble`.
 pub const DEFAULT_MAX_TUMBLE: f64 = 0.3;
 
-/// Number of release residuals: height, velocity (3), axis (3), tumble (2).
-const NR: usize = 9;
+/// Number of release residuals: height, velocity (3), axis (3), tumble (2), the hand's roll
+/// about the rock's axis (1).
+const NR: usize = 10;
 
 /// Release tolerances of the plan.
 pub const HEIGHT_TOL: f64 = 5e-3;
@@ -158,6 +167,10 @@ pub struct Solution {
     pub release_p: Vector3<f64>,
     pub release_v: Vector3<f64>,
     pub release_axis: Vector3<f64>,
+    /// The hand's roll about the rock's axis at release away from pointing along the throw
+    /// (rad; see [`Request::max_roll`]).
+    #[serde(default)]
+    pub release_roll: f64,
     /// Within all tolerances.
     pub ok: bool,
     pub iterations: usize,
@@ -285,20 +298,45 @@ struct Release {
     v: Vector3<f64>,
     /// The rock's axis (grasp x).
     axis: Vector3<f64>,
+    /// The approach (grasp y) and grasp z.
+    y: Vector3<f64>,
+    z: Vector3<f64>,
     /// Angular velocity of the hand.
     w: Vector3<f64>,
+    /// The load on the held rock per unit mass, gravity minus its acceleration (m/s^2): the
+    /// force per kilogram the hand must apply, reversed.
+    load: Vector3<f64>,
 }
 
 fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; N_JOINTS]], s_r: f64, t: f64) -> Release {
-    let [q, dq, _] = spline.eval(cp, s_r);
-    let (pose, j) = kin.jacobian(&q);
-    let v6 = j * SVector::<f64, N_JOINTS>::from_column_slice(&dq) / t;
+    let [q, dq, ddq] = spline.eval(cp, s_r);
+    let (pose, j, dv) = kin.velocity_derivative(&q, &dq);
+    let dq_v = SVector::<f64, N_JOINTS>::from_column_slice(&dq);
+    let v6 = j * dq_v / t;
+    // the point's acceleration J q'' + (dJ/dq q') q', with q' = dq / T and q'' = ddq / T^2
+    let a6 = (j * SVector::<f64, N_JOINTS>::from_column_slice(&ddq) + dv * dq_v) / (t * t);
     Release {
         p: pose.translation.vector,
         v: Vector3::new(v6[3], v6[4], v6[5]),
         axis: pose.rotation * Vector3::x(),
+        y: pose.rotation * Vector3::y(),
+        z: pose.rotation * Vector3::z(),
         w: Vector3::new(v6[0], v6[1], v6[2]),
+        load: GRAVITY - Vector3::new(a6[3], a6[4], a6[5]),
     }
+}
+
+/// Step of the roll's central differences (rad in the control points, s in the duration).
+const ROLL_STEP: f64 = 1e-6;
+
+/// Gravity (m/s^2), for the load on the held rock.
+const GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
+
+/// Where the throw's load at release pushes the rock in the hand: the angle of the load's part
+/// in the rock's plane (grasp y-z) from the grasp frame's -y, towards +z (rad; zero when it
+/// pushes the rock straight back into the hand, towards the palm and the thrower's back stop).
+fn roll_off(y: &Vector3<f64>, z: &Vector3<f64>, load: &Vector3<f64>) -> f64 {
+    z.dot(load).atan2(-y.dot(load))
 }
 
 fn path_length(cp: &[[f64; N_JOINTS]]) -> f64 {
@@ -486,7 +524,16 @@ impl<'a> Scp<'a> {
         self.col_t() + 2 + i
     }
     fn columns(&self) -> usize {
-        self.col_slack(NR + self.samples.len())
+        self.col_slack(self.nr() + self.samples.len())
+    }
+    /// Release residuals in the QP: the roll's only when it is limited (a free roll adds no
+    /// row, so that throws without it solve exactly as before it existed).
+    fn nr(&self) -> usize {
+        if self.req.max_roll.is_some() {
+            NR
+        } else {
+            NR - 1
+        }
     }
 
     /// Inner bands of the release residuals: a quarter (height) or an eighth (per component)
@@ -496,6 +543,12 @@ impl<'a> Scp<'a> {
     fn bands(&self, speed: f64) -> [f64; NR] {
         let v = SPEED_TOL * speed.max(1e-3) / 8.0;
         let tumble = self.req.max_tumble.map_or(1e3, |m| m / 4.0);
+        // an angle in (-pi, pi]: a band of 4 rad leaves it free; a limit gets an inner band
+        // (a small one: an eighth of the face's tolerance)
+        let roll = self
+            .req
+            .max_roll
+            .map_or(4.0, |m| (m - ANGLE_TOL / 2.0).max(ANGLE_TOL / 8.0));
         [
             HEIGHT_TOL / 4.0,
             v,
@@ -506,12 +559,20 @@ impl<'a> Scp<'a> {
             ANGLE_TOL / 8.0,
             tumble,
             tumble,
+            roll,
         ]
     }
 
     fn residuals(&self, it: &Iterate) -> [f64; NR] {
-        let Release { p, v, axis, w } =
-            release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
+        let Release {
+            p,
+            v,
+            axis,
+            y,
+            z,
+            w,
+            load,
+        } = release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
         let vd = it.s * self.req.direction();
         let nd = self.sign * self.req.normal();
         [
@@ -524,6 +585,7 @@ impl<'a> Scp<'a> {
             axis.z - nd.z,
             w.dot(&self.e1),
             w.dot(&self.e2),
+            roll_off(&y, &z, &load),
         ]
     }
 
@@ -576,6 +638,21 @@ impl<'a> Scp<'a> {
     /// The release residuals `res` at `it` with their gradients: in the control points of the
     /// release span, then the duration, then the speed.
     fn release_rows(&self, it: &Iterate, res: &[f64; NR]) -> Vec<Row> {
+        self.release_rows_with(it, res, true)
+    }
+
+    /// Where the load at release pushes the rock in the hand ([`roll_off`]) at `it`.
+    fn roll_at(&self, it: &Iterate) -> f64 {
+        let r = release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
+        roll_off(&r.y, &r.z, &r.load)
+    }
+
+    /// [`Scp::release_rows`]; `roll_gradient` false leaves the roll's row without a gradient
+    /// (the curvature's differences of gradients skip it). The roll's gradient is by central
+    /// differences: it goes through the acceleration, whose derivative in the joint angles
+    /// would need the kinematics' second derivatives, and costs two release evaluations
+    /// per column of the release span (about 30), only when the roll is limited.
+    fn release_rows_with(&self, it: &Iterate, res: &[f64; NR], roll_gradient: bool) -> Vec<Row> {
         let [q, dq, _] = self.spline.eval(&it.cp, self.req.release_s);
         let (pose, j, dv) = self.kin.velocity_derivative(&q, &dq);
         let axis = pose.rotation * Vector3::x();
@@ -598,7 +675,7 @@ impl<'a> Scp<'a> {
                 g_dq[i][c] = (0..3).map(|r| e[r] * j[(r, c)]).sum::<f64>() / t;
             }
         }
-        (0..NR)
+        (0..self.nr())
             .map(|i| {
                 let mut grad = Vec::with_capacity(N_JOINTS * self.release_span.len() + 2);
                 for &(k, b0, b1) in &self.release_span {
@@ -616,6 +693,19 @@ impl<'a> Scp<'a> {
                 };
                 grad.push((self.col_t(), d_t));
                 grad.push((self.col_s(), d_s));
+                if i == 9 {
+                    let active = roll_gradient && self.req.max_roll.is_some();
+                    for (col, g) in grad.iter_mut() {
+                        *g = if active && *col != self.col_s() {
+                            let h = ROLL_STEP;
+                            (self.roll_at(&it.moved(self, *col, h))
+                                - self.roll_at(&it.moved(self, *col, -h)))
+                                / (2.0 * h)
+                        } else {
+                            0.0
+                        };
+                    }
+                }
                 Row {
                     value: res[i],
                     grad,
@@ -684,7 +774,7 @@ impl<'a> Scp<'a> {
         let mut h = DMatrix::zeros(m, m);
         let step = 1e-6;
         let grads = |x: &Iterate| -> Vec<Vec<f64>> {
-            self.release_rows(x, &self.residuals(x))
+            self.release_rows_with(x, &self.residuals(x), false)
                 .into_iter()
                 .map(|r| r.grad[..m].iter().map(|g| g.1).collect())
                 .collect()
@@ -692,7 +782,7 @@ impl<'a> Scp<'a> {
         for (c, &col) in cols.iter().enumerate() {
             let (plus, minus) = (it.moved(self, col, step), it.moved(self, col, -step));
             let (gp, gm) = (grads(&plus), grads(&minus));
-            for i in 0..NR {
+            for i in 0..self.nr() {
                 if lambda[i] == 0.0 {
                     continue;
                 }
@@ -803,7 +893,7 @@ impl<'a> Scp<'a> {
         }
         // keep-out: g + G (x - x0) + slack >= 0
         for (k, r) in keep.iter().enumerate() {
-            let sl = self.col_slack(NR + k);
+            let sl = self.col_slack(self.nr() + k);
             let lin = r.grad.iter().map(|&(c, g)| g * x0(c)).sum::<f64>();
             let entries: Vec<(usize, f64)> = r
                 .grad
@@ -1008,8 +1098,15 @@ impl<'a> Scp<'a> {
     /// The iterate as a [`Solution`], checked against the full tolerances, the limits sampled
     /// at 1 ms and the keep-out.
     fn solution(&self, it: &Iterate, iterations: usize) -> Solution {
-        let Release { p, v, axis, w } =
-            release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
+        let Release {
+            p,
+            v,
+            axis,
+            y,
+            z,
+            w,
+            load,
+        } = release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
         let nd = self.sign * self.req.normal();
         let vd = it.s * self.req.direction();
         let ok = (p.z - self.req.height).abs() <= HEIGHT_TOL
@@ -1019,6 +1116,10 @@ impl<'a> Scp<'a> {
                 .req
                 .max_tumble
                 .is_none_or(|m| w.dot(&self.e1).abs() <= m && w.dot(&self.e2).abs() <= m)
+            && self
+                .req
+                .max_roll
+                .is_none_or(|m| roll_off(&y, &z, &load).abs() <= m.max(ANGLE_TOL))
             && (!self.req.limits || within_limits(self.kin, &self.spline, &it.cp, it.t))
             && self.keep(&it.cp).iter().all(|g| *g >= -KEEP_OUT_TOL);
         Solution {
@@ -1027,6 +1128,7 @@ impl<'a> Scp<'a> {
             release_p: p,
             release_v: v,
             release_axis: axis,
+            release_roll: roll_off(&y, &z, &load),
             ok,
             iterations,
         }
@@ -1165,7 +1267,14 @@ impl Qp {
         let x = &solver.solution.x;
         let z = &solver.solution.z;
         // residual i's rows: +r <= band + slack, -r <= band + slack, slack >= 0
-        let lambda = std::array::from_fn(|i| z[n_eq + 3 * i] - z[n_eq + 3 * i + 1]);
+        let nr = scp.nr();
+        let lambda = std::array::from_fn(|i| {
+            if i < nr {
+                z[n_eq + 3 * i] - z[n_eq + 3 * i + 1]
+            } else {
+                0.0
+            }
+        });
         let candidate = scp.candidate(x);
         let slack: f64 = x[scp.col_slack(0)..].iter().map(|s| s.max(0.0)).sum();
         let d: Vec<f64> = self
