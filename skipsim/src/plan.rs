@@ -17,12 +17,6 @@ pub enum Robot {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum HandArg {
-    Wsg50,
-    Thrower,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OnOff {
     On,
     Off,
@@ -48,11 +42,11 @@ pub struct PlanArgs {
     /// Launch elevation above the horizontal (deg).
     #[arg(long, default_value_t = 0.0)]
     pub elevation: f64,
-    /// The hand: a thrower's throw is planned with the load at release pushing the stone into
-    /// its back stop (within the V's half-angle), and with the roll free when there is no such
-    /// throw, as the planner FMU plans it.
-    #[arg(long, value_enum, default_value = "wsg50")]
-    pub hand: HandArg,
+    /// Plan with the load at release pushing the stone into the hand, within this angle of
+    /// the grasp frame's -y (deg; the planner FMU's release.limit_roll and release.max_roll:
+    /// the thrower's back stop holds such a load, 25 deg); default: the roll is free.
+    #[arg(long)]
+    pub max_roll: Option<f64>,
     /// Enforce the published joint limits.
     #[arg(long, value_enum, default_value = "on")]
     pub limits: OnOff,
@@ -81,11 +75,11 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
     let attack = finite("attack", args.attack, -80.0, 80.0)?.to_radians();
     let heading = finite("heading", args.heading, -180.0, 180.0)?.to_radians();
     let elevation = finite("elevation", args.elevation, -60.0, 60.0)?.to_radians();
-    let mut scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
-    scene.gripper.hand = match args.hand {
-        HandArg::Wsg50 => models::Hand::Wsg50,
-        HandArg::Thrower => models::Hand::Thrower,
+    let max_roll = match args.max_roll {
+        Some(r) => Some(finite("max-roll", r, 0.0, 180.0)?.to_radians()),
+        None => None,
     };
+    let scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
     let model = match args.robot {
         Robot::Iiwa7 => ArmModel::Iiwa7,
         Robot::Iiwa14 => ArmModel::Iiwa14,
@@ -96,6 +90,7 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         elevation,
         limits: args.limits == OnOff::On,
         free_load: args.free_load_up,
+        max_roll,
         // away from the table, as the planner FMU throws
         keep_out: Some(Geometry::new(&scene).keep_out(&scene)),
         ..Request::new(height, speed, attack)
@@ -133,8 +128,6 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
     let mut json = serde_json::json!({
         "ok": plan.ok,
         "robot": model.name(),
-        "hand": scene.gripper.hand.name(),
-        "back_stop": plan.back_stop,
         "limits_enforced": req.limits,
         "duration_s": sol.duration,
         "release": {

@@ -472,15 +472,17 @@ fn pushed_back(hand: models::Hand, grip: f64, load: f64, angle: f64) -> f64 {
 }
 
 #[test]
-fn the_throwers_back_stop_holds_loads_inside_its_cone_that_the_pads_cannot() {
+fn the_throwers_back_stop_holds_loads_inside_its_half_angle_that_the_pads_cannot() {
     // 60 N pushing the stone back into a hand that squeezes it with 5 N: the pads' friction
     // holds 2 x 1.0 x 5 = 10 N. The WSG 50 lets it go whatever the direction; the thrower's
-    // V (faces at +-25 deg, rubber friction 1: a cone of 25 + 45 = 70 deg, closed form)
-    // holds it inside the cone, within its 0.5 mm clearance and the contacts' softness,
-    // and not outside it.
+    // V holds a load through the stone's centre by geometry when it lies between the two
+    // faces' normals, within +-25 deg of the approach (closed form: no friction needed), to
+    // within its 0.5 mm clearance and the contacts' softness. Beyond that the stone rolls
+    // along one face (the faces' friction cannot stop a disc rolling; only the pads' grip
+    // torque resists it, little at 5 N).
     let deg = |d: f64| d.to_radians();
     let slid = |hand, angle| pushed_back(hand, 5.0, 60.0, deg(angle));
-    for angle in [0.0, 40.0] {
+    for angle in [0.0, 20.0] {
         let (wsg, thrower) = (
             slid(models::Hand::Wsg50, angle),
             slid(models::Hand::Thrower, angle),
@@ -491,33 +493,12 @@ fn the_throwers_back_stop_holds_loads_inside_its_cone_that_the_pads_cannot() {
             thrower * 1e3
         );
         assert!(wsg > 0.02, "the pads alone let it slide: {wsg}");
-        assert!(thrower < 2e-3, "the V holds it: {thrower}");
+        assert!(thrower < 1.5e-3, "the V holds it: {thrower}");
     }
-    let inside = slid(models::Hand::Thrower, 60.0);
-    let outside = slid(models::Hand::Thrower, 85.0);
-    println!(
-        "thrower at 60 deg {:.2} mm, at 85 deg {:.1} mm",
-        inside * 1e3,
-        outside * 1e3
+    let outside = slid(models::Hand::Thrower, 40.0);
+    println!("thrower at 40 deg {:.1} mm", outside * 1e3);
+    assert!(
+        outside > 0.02,
+        "outside the V's half-angle it rolls out: {outside}"
     );
-    assert!(inside < 2e-3, "inside the cone: {inside}");
-    assert!(outside > 0.02, "outside the cone: {outside}");
-}
-
-#[test]
-#[ignore]
-fn back_stop_map() {
-    for grip in [5.0, 40.0, 80.0] {
-        for load in [60.0, 200.0, 400.0] {
-            let row: Vec<String> = [0.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 85.0]
-                .iter()
-                .map(|a: &f64| {
-                    let t = pushed_back(models::Hand::Thrower, grip, load, a.to_radians());
-                    let w = pushed_back(models::Hand::Wsg50, grip, load, a.to_radians());
-                    format!("{a}:{:.1}/{:.1}", t * 1e3, w * 1e3)
-                })
-                .collect();
-            println!("grip {grip} load {load}: {}", row.join("  "));
-        }
-    }
 }

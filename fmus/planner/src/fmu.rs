@@ -64,7 +64,8 @@ pub mod vr {
     pub const PLANNED_P: u32 = 87;
     pub const HAND: u32 = 90;
     pub const ROLL: u32 = 65;
-    pub const BACK_STOP: u32 = 66;
+    pub const LIMIT_ROLL: u32 = 91;
+    pub const MAX_ROLL: u32 = 92;
 }
 
 /// The variable table of `planner.fmu`.
@@ -145,10 +146,7 @@ pub fn info() -> ModelInfo {
         .doc("Time of the release: planned once the throw started, -1 before")
         .depends_on(&none);
     m.real(ROLL, "release.roll", Output, "rad")
-        .doc("Planned roll of the hand about the rock's axis at release, away from pointing along the throw")
-        .depends_on(&none);
-    m.boolean(BACK_STOP, "plan.back_stop", Output)
-        .doc("The throw keeps the roll within the thrower's back stop (its load pushes the stone into the V); false for the WSG 50 and for a thrower's throw that could not")
+        .doc("Where the planned throw's load at release (gravity minus the rock's acceleration) pushes the rock in the hand: its angle in the rock's plane from the grasp frame's -y, into the hand (0: into the palm and the thrower's back stop; +-pi: out past the finger tips)")
         .depends_on(&none);
     m.boolean(PLAN_OK, "plan.ok", Output)
         .doc("The requested throw is feasible (with the limits when enforced)")
@@ -177,7 +175,7 @@ pub fn info() -> ModelInfo {
         .doc("Arm model: 1 iiwa7, 2 iiwa14 (must match the arm FMU's)");
     m.enumeration(HAND, "hand", Parameter, "Hand")
         .start(1)
-        .doc("End effector: 1 wsg50, 2 thrower (must match the arm FMU's); a thrower's throw is planned with the hand pointing along the throw");
+        .doc("End effector: 1 wsg50, 2 thrower (must match the arm FMU's)");
     m.real(SPEED, "release.speed", Parameter, "m/s")
         .start(3.0)
         .range(0.1, 50.0)
@@ -212,6 +210,15 @@ pub fn info() -> ModelInfo {
         .range(0.01, 100.0)
         .tunable()
         .doc("Largest tumble rate at release with release.limit_tumble: each component of the hand's angular velocity perpendicular to the rock's axis");
+    m.boolean(LIMIT_ROLL, "release.limit_roll", Parameter)
+        .start(false)
+        .tunable()
+        .doc("Plan the throw with the load at release pushing the rock into the hand, within release.max_roll of the grasp frame's -y (the thrower's back stop; docs/arm.md measures what it does)");
+    m.real(MAX_ROLL, "release.max_roll", Parameter, "rad")
+        .start(25f64.to_radians())
+        .range(0.0, std::f64::consts::PI)
+        .tunable()
+        .doc("Largest angle of the load at release from into the hand when release.limit_roll is set (default: the thrower's V half-angle, 25 deg)");
     m.real(MIN_DURATION, "throw.min_duration", Parameter, "s")
         .start(0.2)
         .range(0.2, 2.0)
@@ -276,6 +283,7 @@ fn request(v: &Values) -> Request {
     req.heading = v.real(HEADING);
     req.elevation = v.real(ELEVATION);
     req.max_tumble = v.boolean(LIMIT_TUMBLE).then(|| v.real(MAX_TUMBLE));
+    req.max_roll = v.boolean(LIMIT_ROLL).then(|| v.real(MAX_ROLL));
     req.min_duration = v.real(MIN_DURATION);
     req
 }
@@ -288,6 +296,7 @@ fn same_release(a: &Request, b: &Request) -> bool {
         && a.heading == b.heading
         && a.elevation == b.elevation
         && a.max_tumble == b.max_tumble
+        && a.max_roll == b.max_roll
         && a.min_duration == b.min_duration
 }
 
@@ -389,7 +398,6 @@ impl Model for PlannerFmu {
         out.set_real(RELEASE_TIME, m.planned_release_time().unwrap_or(-1.0));
         out.set_boolean(PLAN_OK, m.plan.ok);
         out.set_real(ROLL, m.plan.solution.release_roll);
-        out.set_boolean(BACK_STOP, m.plan.back_stop);
         out.set_real(MAX_SPEED, m.plan.max_speed);
         out.set_real(DURATION, m.plan.solution.duration);
         out.set_boolean(FAILED, m.failure.is_some());
@@ -434,6 +442,10 @@ impl Model for PlannerFmu {
             v.set_real(MIN_DURATION, r.min_duration);
             if let Some(m) = r.max_tumble {
                 v.set_real(MAX_TUMBLE, m);
+            }
+            v.set_boolean(LIMIT_ROLL, r.max_roll.is_some());
+            if let Some(m) = r.max_roll {
+                v.set_real(MAX_ROLL, m);
             }
             log.event(&format!("t = {time:.3} s: release parameters ignored: {e}"));
         }

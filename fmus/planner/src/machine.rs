@@ -162,21 +162,6 @@ pub struct ThrowPlan {
     pub tool: Vector3<f64>,
     /// Largest |tau| / effort along the throw (inverse dynamics with gravity and the rock).
     pub max_torque_ratio: f64,
-    /// The hand has a back stop and the throw keeps the roll within its half-angle
-    /// ([`thrower_max_roll`]); false for the WSG 50, and for a thrower's throw that could not
-    /// (its stone then rides on the pads' friction alone).
-    #[serde(default)]
-    pub back_stop: bool,
-}
-
-/// The roll limit a thrower's throw is planned with first ([`Request::max_roll`]): the back
-/// stop's half-angle, 25 deg. A load through the stone's centre that pushes it back into the
-/// hand within this angle of the approach is held by the V's two faces by geometry; beyond it
-/// the stone rolls along one face unless the pads' grip holds it (measured in the arm crate's
-/// tests, docs/arm.md). With the hand pointing along the throw, the throw's backward
-/// (tangential) load is that one.
-pub fn thrower_max_roll() -> Option<f64> {
-    models::Hand::Thrower.back_stop().map(|v| v.half_angle)
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1027,7 +1012,7 @@ impl Machine {
         self.loaded
     }
 
-    /// Changes the requested release (height, speed, attack, heading, elevation, tumble) and
+    /// Changes the requested release (height, speed, attack, heading, elevation, tumble, roll) and
     /// re-plans the throw for the rock as held. Only before the throw starts: afterwards the
     /// request is kept and an error returned. The largest feasible speed of an infeasible
     /// request is not searched (NaN): a sweep asks for many.
@@ -1045,6 +1030,7 @@ impl Machine {
         r.heading = new.heading;
         r.elevation = new.elevation;
         r.max_tumble = new.max_tumble;
+        r.max_roll = new.max_roll;
         r.min_duration = new.min_duration;
         let warm = self.plan.ok.then(|| self.plan.solution.clone());
         self.plan = plan_throw(&self.kin, &self.cfg.throw, &self.held, warm, false);
@@ -1234,35 +1220,7 @@ impl HeldRock {
 /// speed free, from the failed attempt). With the limits enforced, a throw whose
 /// inverse-dynamics torques exceed the efforts is infeasible too: a shortest throw that needs
 /// too much torque is stretched (the same path, longer) before it is refused.
-///
-/// For a hand with a back stop (the thrower) and a request without a roll limit of its own,
-/// the throw is first planned with the hand pointing along the throw
-/// ([`thrower_max_roll`]); when there is no such throw, with the roll free, as for the WSG 50
-/// (the plan's `back_stop` says which).
 pub fn plan_throw(
-    kin: &Kinematics,
-    req: &Request,
-    rock: &HeldRock,
-    warm: Option<Solution>,
-    search_max: bool,
-) -> ThrowPlan {
-    if kin.arm.hand.back_stop().is_some() && req.max_roll.is_none() {
-        let pointed = Request {
-            max_roll: thrower_max_roll(),
-            ..req.clone()
-        };
-        let plan = plan_with(kin, &pointed, rock, warm.clone(), false);
-        if plan.ok {
-            return ThrowPlan {
-                back_stop: true,
-                ..plan
-            };
-        }
-    }
-    plan_with(kin, req, rock, warm, search_max)
-}
-
-fn plan_with(
     kin: &Kinematics,
     req: &Request,
     rock: &HeldRock,
@@ -1295,7 +1253,6 @@ fn plan_with(
             solution: s,
             reason: None,
             tool: rock.tool,
-            back_stop: false,
         })
     };
     let warm = warm
@@ -1362,7 +1319,6 @@ fn plan_with(
         max_torque_ratio: torque_ratio(&solution),
         solution,
         tool: rock.tool,
-        back_stop: false,
     }
 }
 

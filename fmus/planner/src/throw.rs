@@ -1794,6 +1794,7 @@ mod derivative_tests {
                 offset: -0.25,
             }),
             max_tumble: Some(0.3),
+            max_roll: Some(0.4),
             heading: 0.3,
             ..Request::new(0.4, 3.0, 20f64.to_radians())
         };
@@ -2017,5 +2018,63 @@ mod tumble_tests {
         assert!(tb <= 0.3 * std::f64::consts::SQRT_2 + 1e-3, "{tb}");
         assert!(ta > 0.3 * std::f64::consts::SQRT_2, "{ta}");
         assert!((b.release_v - limited.velocity()).norm() <= SPEED_TOL * 3.0);
+    }
+
+    /// The roll limit of a thrower's throw (issue 17): at the paper's 25 m/s without limits the
+    /// load on the stone at release (gravity minus its acceleration, here from second
+    /// differences of the stone's position along the planned spline, independent of the
+    /// Jacobians the SCP used) pushes it into the hand within the back stop's 25 deg of the
+    /// approach's reverse; the same throw with the roll free (the WSG 50's) pulls it out
+    /// along the pads, towards the finger tips.
+    #[test]
+    fn a_roll_limit_turns_the_load_at_release_into_the_hand() {
+        let scene = Scene::load(data_dir()).unwrap();
+        let kin = Kinematics::new(Arm::load(&scene, None).unwrap())
+            .with_tool(&Vector3::new(0.0, 0.027, 0.0));
+        let free = Request {
+            limits: false,
+            min_duration: 0.6,
+            max_tumble: Some(0.3),
+            ..Request::new(0.5, 25.0, 20f64.to_radians())
+        };
+        let limit = 25f64.to_radians();
+        let limited = Request {
+            max_roll: Some(limit),
+            ..free.clone()
+        };
+        let load_angle = |req: &Request, sol: &Solution| {
+            let spline = Spline::new(req.control_points);
+            let ds = 1e-4;
+            let p = |s: f64| {
+                kin.grasp_pose(&spline.eval(&sol.control_points, s)[0])
+                    .translation
+                    .vector
+            };
+            let s = req.release_s;
+            let dt = ds * sol.duration;
+            let a = (p(s + ds) - 2.0 * p(s) + p(s - ds)) / (dt * dt);
+            let load = Vector3::new(0.0, 0.0, -9.81) - a;
+            let r = kin
+                .grasp_pose(&spline.eval(&sol.control_points, s)[0])
+                .rotation;
+            let (y, z) = (r * Vector3::y(), r * Vector3::z());
+            (z.dot(&load).atan2(-y.dot(&load)), load.norm())
+        };
+        let a = plan(&kin, &free).expect("feasible with the roll free");
+        let b = plan(&kin, &limited).expect("feasible with the roll limited");
+        let ((fa, la), (fb, lb)) = (load_angle(&free, &a), load_angle(&limited, &b));
+        println!(
+            "25 m/s, limits off: load at release {la:.0} m/s^2 at {:.1} deg from into the hand with the roll free, {lb:.0} m/s^2 at {:.1} deg limited to 25",
+            fa.to_degrees(),
+            fb.to_degrees()
+        );
+        assert!(fb.abs() <= limit + 2e-3, "{fb}");
+        assert!(
+            (fb - b.release_roll).abs() < 2e-3,
+            "{fb} vs {}",
+            b.release_roll
+        );
+        assert!(fa.abs() > std::f64::consts::FRAC_PI_2, "{fa}");
+        assert!((b.release_v - limited.velocity()).norm() <= SPEED_TOL * 25.0);
     }
 }
