@@ -8,18 +8,19 @@
      finger tips, and the drag before it holds the stone by its rim with the tips 4 mm above
      the table. Anything beyond the finger tips (a lip behind the stone's far rim, a pad on its
      axis) would be driven into the table in that drag; what is left is the stone's near rim,
-     8 mm behind the grasp point. The back stop is a V of two rubber faces touching the near
-     rim at +-25 deg from the approach axis, 0.5 mm clear of it when the stone is grasped,
-     carried on a stem between the fingers (8 x 8 mm, aluminium). Its front end is 1.3 mm above
-     the stone's top face in the drag's rim grasp. A load that pushes the stone back into the
-     hand within 25 + 45 = 70 deg of the approach (friction 1: rubber on stone) is held by
-     the V whatever the pads' friction; the planner rolls the hand about the stone's axis so
-     that the throw's load points there (planner::throw::Request::max_roll).
+     8 mm behind the grasp point. The back stop is a V of two idler rollers (modelled as faces
+     of friction 0.05, their rolling resistance) touching the near rim at +-25 deg from the
+     approach axis, 0.5 mm clear of it when the stone is grasped, carried on a stem between the
+     fingers (8 x 8 mm, aluminium). Its front end is 1.3 mm above the stone's top face in the
+     drag's rim grasp. A load through the stone's centre that pushes it back into the hand
+     within 25 deg of the approach is held by the V by geometry, whatever the pads' friction
+     (beyond it the disc rolls out along one face, rubber or roller alike: measured in the arm
+     crate's tests), so the faces may as well roll.
 
      Sized for the paper's puck at the planner's corner inset (radius 35 mm, centre 27 mm
      ahead of the grasp point): models::Hand::fits refuses a stone the V would cut into.
 
-     Numbers: body mass 0.988882 kg (the WSG 50's) + stem 10.5 g + V faces 2 x 0.6 g;
+     Numbers: body mass 0.988882 kg (the WSG 50's) + stem 10.5 g + V rollers 2 x 0.6 g;
      inertia of the assembly about its centre of mass (solid boxes); V face boxes 10 x 3 x
      17.3 mm, posed from the angle, the 0.5 mm clearance and the stone's seat (models::BackStop;
      a test checks every face against them).
@@ -40,17 +41,17 @@
       <origin xyz="0 0.066540042 0" rpy="0 0 0"/>
       <geometry><box size="0.008 0.060580084 0.008"/></geometry>
     </collision>
-    <!-- the V's two rubber faces: each box's local y is the face normal (towards the
+    <!-- the V's two roller faces: each box's local y is the face normal (towards the
          stone's centre at y = 137 mm), rolled +-25 deg about x -->
     <collision>
       <origin xyz="0 0.100229194 -0.008694210" rpy="0.436332313 0 0"/>
       <geometry><box size="0.010 0.003 0.017320768"/></geometry>
-      <drake:proximity_properties><drake:mu_dynamic value="1.0"/></drake:proximity_properties>
+      <drake:proximity_properties><drake:mu_dynamic value="0.05"/></drake:proximity_properties>
     </collision>
     <collision>
       <origin xyz="0 0.100229194 0.008694210" rpy="-0.436332313 0 0"/>
       <geometry><box size="0.010 0.003 0.017320768"/></geometry>
-      <drake:proximity_properties><drake:mu_dynamic value="1.0"/></drake:proximity_properties>
+      <drake:proximity_properties><drake:mu_dynamic value="0.05"/></drake:proximity_properties>
     </collision>
   </link>
   <link name="thrower_left_finger">

@@ -151,13 +151,18 @@ pub enum Hand {
     Thrower,
 }
 
-/// The thrower's back stop: a V of two rubber faces on a stem between the fingers, touching
+/// The thrower's back stop: a V of two idler rollers on a stem between the fingers, touching
 /// the near rim of a stone seated in the face grasp at +-`half_angle` from the approach axis.
+/// A load through the stone's centre that pushes it into the hand between the two faces'
+/// normals (within `half_angle` of the approach's reverse) is held by geometry alone; beyond
+/// it the disc rolls out along one face, whatever the faces' friction (only the pads' grip
+/// torque resists the rolling), so the faces may as well roll.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BackStop {
     /// Angle of each face's contact point on the rim from the approach axis (rad).
     pub half_angle: f64,
-    /// Friction coefficient of the faces (rubber on stone).
+    /// Friction coefficient of the roller faces (their rolling resistance, as a low-friction
+    /// surface).
     pub friction: f64,
     /// The stone it is made for: radius (m) and its centre's distance ahead of the grasp
     /// point along the approach in the face grasp (m; the planner's corner pick puts the
@@ -169,15 +174,6 @@ pub struct BackStop {
     /// Largest stone thickness the drag's rim grasp clears (m): the V's front end is this
     /// far above the table top there.
     pub max_thickness: f64,
-}
-
-impl BackStop {
-    /// The directions of a load (pushing the stone into the hand, in the stone's plane) the
-    /// V holds without the pads: within this angle of the approach axis (rad), each face's
-    /// normal plus its friction cone.
-    pub fn max_roll(&self) -> f64 {
-        self.half_angle + self.friction.atan()
-    }
 }
 
 impl Hand {
@@ -213,7 +209,7 @@ impl Hand {
     pub fn description(self) -> &'static str {
         match self {
             Hand::Wsg50 => "Schunk WSG 50 two-finger gripper (Drake's manipulation station)",
-            Hand::Thrower => "throwing hand: the WSG 50 with a V back stop behind the stone",
+            Hand::Thrower => "throwing hand: the WSG 50 with a V of rollers behind the stone",
         }
     }
 
@@ -230,7 +226,7 @@ impl Hand {
             Hand::Wsg50 => None,
             Hand::Thrower => Some(BackStop {
                 half_angle: 25f64.to_radians(),
-                friction: 1.0,
+                friction: 0.05,
                 radius: 0.035,
                 seat: 0.027,
                 clearance: 5e-4,

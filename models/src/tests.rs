@@ -292,7 +292,7 @@ fn the_thrower_is_the_wsg_50_with_its_back_stop() {
 fn the_back_stop_faces_touch_the_seated_stone_where_the_design_says() {
     // the thrower's V faces from the URDF against models::BackStop, computed here: in the
     // gripper body frame the grasp point is `grasp_xyz` and the stone's centre `seat` ahead
-    // of it along the approach (+y); each rubber face's plane must be `radius + clearance`
+    // of it along the approach (+y); each roller face's plane must be `radius + clearance`
     // from that centre, with the foot of the perpendicular on the face at +-half_angle from
     // the approach axis, and every other collision shape of the hand must be clear of the
     // stone's disc
@@ -340,7 +340,6 @@ fn the_back_stop_faces_touch_the_seated_stone_where_the_design_says() {
         let front = c.origin.translation.y + h.y;
         assert!(front < centre.y - v.radius - v.clearance, "{front}");
     }
-    assert!((v.max_roll() - 70f64.to_radians()).abs() < 1e-12);
     // fits: the stone it is made for, not a larger or thicker one
     assert!(Hand::Thrower.fits(0.035, 0.015).is_ok());
     assert!(Hand::Thrower.fits(0.036, 0.015).is_err());

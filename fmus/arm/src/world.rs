@@ -304,9 +304,15 @@ pub fn build(
                 shape
                     .position(to_pose(&(frame_in_owner[i] * c.origin)))
                     .density(0.0)
-                    // the URDF's own (the thrower's rubber back stop), else the pads' 1.0
-                    // and the arm's 0.5
+                    // the URDF's own (the thrower's roller faces), the pair's coefficient
+                    // unless the other surface's is lower; else the pads' 1.0 and the arm's
+                    // 0.5, averaged with the other's (rapier's default)
                     .friction(c.friction.unwrap_or(if is_finger { 1.0 } else { 0.5 }))
+                    .friction_combine_rule(if c.friction.is_some() {
+                        CoefficientCombineRule::Min
+                    } else {
+                        CoefficientCombineRule::Average
+                    })
                     .collision_groups(InteractionGroups::new(
                         member,
                         filter,
