@@ -47,6 +47,11 @@ pub struct PlanArgs {
     /// the thrower's back stop holds such a load, 25 deg); default: the roll is free.
     #[arg(long)]
     pub max_roll: Option<f64>,
+    /// Spin at release (rev/s, counter-clockwise seen from above; the planner FMU's
+    /// release.limit_spin and release.spin): the hand's angular velocity about the rock's face
+    /// normal, which the rock keeps; default: the spin is what the throw gives.
+    #[arg(long)]
+    pub spin: Option<f64>,
     /// Enforce the published joint limits.
     #[arg(long, value_enum, default_value = "on")]
     pub limits: OnOff,
@@ -79,6 +84,10 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         Some(r) => Some(finite("max-roll", r, 0.0, 180.0)?.to_radians()),
         None => None,
     };
+    let spin = match args.spin {
+        Some(w) => Some(finite("spin", w, -30.0, 30.0)? * std::f64::consts::TAU),
+        None => None,
+    };
     let scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
     let model = match args.robot {
         Robot::Iiwa7 => ArmModel::Iiwa7,
@@ -91,6 +100,7 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         limits: args.limits == OnOff::On,
         free_load: args.free_load_up,
         max_roll,
+        spin,
         // away from the table, as the planner FMU throws
         keep_out: Some(Geometry::new(&scene).keep_out(&scene)),
         ..Request::new(height, speed, attack)
@@ -136,6 +146,7 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
             "speed_mps": sol.release_v.norm(),
             "pitch_deg": pitch.to_degrees(),
             "load_angle_deg": sol.release_roll.to_degrees(),
+            "spin_rev_s": sol.release_spin / std::f64::consts::TAU,
         },
         "max_joint_speed_ratio": ratio,
         "max_torque_ratio": plan.max_torque_ratio,

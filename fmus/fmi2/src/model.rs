@@ -806,14 +806,19 @@ impl ModelInfo {
                             factor: None,
                             offset: None,
                         }),
-                        display_units: if u == "rad" {
-                            vec![md::DisplayUnit {
+                        // what a person types or reads: degrees, and spin in revolutions
+                        display_units: match u.as_str() {
+                            "rad" => vec![md::DisplayUnit {
                                 name: "deg".to_string(),
                                 factor: Some(180.0 / std::f64::consts::PI),
                                 offset: None,
-                            }]
-                        } else {
-                            Vec::new()
+                            }],
+                            "rad/s" => vec![md::DisplayUnit {
+                                name: "rev/s".to_string(),
+                                factor: Some(1.0 / std::f64::consts::TAU),
+                                offset: None,
+                            }],
+                            _ => Vec::new(),
                         },
                     }
                 })

@@ -66,6 +66,9 @@ pub mod vr {
     pub const ROLL: u32 = 65;
     pub const LIMIT_ROLL: u32 = 91;
     pub const MAX_ROLL: u32 = 92;
+    pub const LIMIT_SPIN: u32 = 93;
+    pub const SPIN: u32 = 94;
+    pub const PLANNED_SPIN: u32 = 66;
 }
 
 /// The variable table of `planner.fmu`.
@@ -148,6 +151,9 @@ pub fn info() -> ModelInfo {
     m.real(ROLL, "release.roll", Output, "rad")
         .doc("Where the planned throw's load at release (gravity minus the rock's acceleration) pushes the rock in the hand: its angle in the rock's plane from the grasp frame's -y, into the hand (0: into the palm and the thrower's back stop; +-pi: out past the finger tips)")
         .depends_on(&none);
+    m.real(PLANNED_SPIN, "release.planned_spin", Output, "rad/s")
+        .doc("The planned throw's spin at release: the hand's angular velocity about the rock's upward face normal, which the rock leaves with")
+        .depends_on(&none);
     m.boolean(PLAN_OK, "plan.ok", Output)
         .doc("The requested throw is feasible (with the limits when enforced)")
         .depends_on(&none);
@@ -210,6 +216,15 @@ pub fn info() -> ModelInfo {
         .range(0.01, 100.0)
         .tunable()
         .doc("Largest tumble rate at release with release.limit_tumble: each component of the hand's angular velocity perpendicular to the rock's axis");
+    m.boolean(LIMIT_SPIN, "release.limit_spin", Parameter)
+        .start(false)
+        .tunable()
+        .doc("Plan the throw with the spin release.spin at release (the hand's angular velocity about the rock's face normal, which the rock keeps); off: the spin is what the throw gives");
+    m.real(SPIN, "release.spin", Parameter, "rad/s")
+        .start(0.0)
+        .range(-200.0, 200.0)
+        .tunable()
+        .doc("Spin at release with release.limit_spin, counter-clockwise seen from above (display unit rev/s), met within 2 % or 0.3 rad/s");
     m.boolean(LIMIT_ROLL, "release.limit_roll", Parameter)
         .start(false)
         .tunable()
@@ -284,6 +299,7 @@ fn request(v: &Values) -> Request {
     req.elevation = v.real(ELEVATION);
     req.max_tumble = v.boolean(LIMIT_TUMBLE).then(|| v.real(MAX_TUMBLE));
     req.max_roll = v.boolean(LIMIT_ROLL).then(|| v.real(MAX_ROLL));
+    req.spin = v.boolean(LIMIT_SPIN).then(|| v.real(SPIN));
     req.min_duration = v.real(MIN_DURATION);
     req
 }
@@ -297,6 +313,7 @@ fn same_release(a: &Request, b: &Request) -> bool {
         && a.elevation == b.elevation
         && a.max_tumble == b.max_tumble
         && a.max_roll == b.max_roll
+        && a.spin == b.spin
         && a.min_duration == b.min_duration
 }
 
@@ -398,6 +415,7 @@ impl Model for PlannerFmu {
         out.set_real(RELEASE_TIME, m.planned_release_time().unwrap_or(-1.0));
         out.set_boolean(PLAN_OK, m.plan.ok);
         out.set_real(ROLL, m.plan.solution.release_roll);
+        out.set_real(PLANNED_SPIN, m.plan.solution.release_spin);
         out.set_real(MAX_SPEED, m.plan.max_speed);
         out.set_real(DURATION, m.plan.solution.duration);
         out.set_boolean(FAILED, m.failure.is_some());
@@ -442,6 +460,10 @@ impl Model for PlannerFmu {
             v.set_real(MIN_DURATION, r.min_duration);
             if let Some(m) = r.max_tumble {
                 v.set_real(MAX_TUMBLE, m);
+            }
+            v.set_boolean(LIMIT_SPIN, r.spin.is_some());
+            if let Some(w) = r.spin {
+                v.set_real(SPIN, w);
             }
             v.set_boolean(LIMIT_ROLL, r.max_roll.is_some());
             if let Some(m) = r.max_roll {

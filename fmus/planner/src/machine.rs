@@ -1012,7 +1012,8 @@ impl Machine {
         self.loaded
     }
 
-    /// Changes the requested release (height, speed, attack, heading, elevation, tumble, roll) and
+    /// Changes the requested release (height, speed, attack, heading, elevation, tumble, roll,
+    /// spin) and
     /// re-plans the throw for the rock as held. Only before the throw starts: afterwards the
     /// request is kept and an error returned. The largest feasible speed of an infeasible
     /// request is not searched (NaN): a sweep asks for many.
@@ -1031,6 +1032,7 @@ impl Machine {
         r.elevation = new.elevation;
         r.max_tumble = new.max_tumble;
         r.max_roll = new.max_roll;
+        r.spin = new.spin;
         r.min_duration = new.min_duration;
         let warm = self.plan.ok.then(|| self.plan.solution.clone());
         self.plan = plan_throw(&self.kin, &self.cfg.throw, &self.held, warm, false);
@@ -1241,10 +1243,10 @@ pub fn plan_throw(
             Some(&rock.payload),
         )
     };
-    let accept = |s: Solution| -> Result<ThrowPlan, Solution> {
+    let accept = |s: Solution| -> Result<ThrowPlan, Box<Solution>> {
         let ratio = torque_ratio(&s);
         if req.limits && ratio > 1.0 {
-            return Err(s);
+            return Err(Box::new(s));
         }
         Ok(ThrowPlan {
             ok: true,
@@ -1280,7 +1282,7 @@ pub fn plan_throw(
                         return plan;
                     }
                 }
-                (s, true, None)
+                (*s, true, None)
             }
         },
         // the refusal carries the largest speed the search found

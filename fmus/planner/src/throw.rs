@@ -88,6 +88,17 @@ pub struct Request {
     /// pads (docs/arm.md). The hand's roll about the rock's axis sets it. `None`: free.
     #[serde(default)]
     pub max_roll: Option<f64>,
+    /// The hand's angular velocity about the rock's upward face normal at release (rad/s,
+    /// counter-clockwise seen from above): the rock leaves the fingers with the hand's angular
+    /// velocity, so this is the spin it leaves with (within [`spin_tolerance`]); `None`: free.
+    #[serde(default)]
+    pub spin: Option<f64>,
+}
+
+/// How close a requested spin must be met (rad/s): 2 % of it or 0.3 rad/s (the default
+/// tumble limit), whichever is larger.
+pub fn spin_tolerance(spin: f64) -> f64 {
+    (0.02 * spin.abs()).max(DEFAULT_MAX_TUMBLE)
 }
 
 /// The half-space `normal . p >= offset` (world frame, m).
@@ -126,6 +137,7 @@ impl Request {
             max_tumble: None,
             min_duration: 0.2,
             max_roll: None,
+            spin: None,
         }
     }
 
@@ -149,9 +161,13 @@ impl Request {
 /// (rad/s); the planner FMU's default `release.max_tumble`.
 pub const DEFAULT_MAX_TUMBLE: f64 = 0.3;
 
-/// Number of release residuals: height, velocity (3), axis (3), tumble (2), the hand's roll
-/// about the rock's axis (1).
-const NR: usize = 10;
+/// Number of release residuals: height, velocity (3), axis (3), tumble (2), where the load
+/// pushes the rock in the hand (the roll, 1), the spin (1). The last two enter the QP only
+/// when requested ([`Scp::active`]).
+const NR: usize = 11;
+/// Index of the roll and spin residuals.
+const ROLL: usize = 9;
+const SPIN: usize = 10;
 
 /// Release tolerances of the plan.
 pub const HEIGHT_TOL: f64 = 5e-3;
@@ -171,6 +187,10 @@ pub struct Solution {
     /// (rad; see [`Request::max_roll`]).
     #[serde(default)]
     pub release_roll: f64,
+    /// The hand's angular velocity about the rock's upward face normal at release: the spin
+    /// the rock leaves with (rad/s; see [`Request::spin`]).
+    #[serde(default)]
+    pub release_spin: f64,
     /// Within all tolerances.
     pub ok: bool,
     pub iterations: usize,
@@ -386,6 +406,10 @@ struct Row {
 struct Scp<'a> {
     kin: &'a Kinematics,
     req: &'a Request,
+    /// The release residuals in the QP, in row order: all but the roll and the spin, which
+    /// only a request that limits them adds (so that a throw without them solves exactly as
+    /// before they existed).
+    active: Vec<usize>,
     settings: ScpSettings,
     spline: Spline,
     n: usize,
@@ -457,9 +481,17 @@ impl<'a> Scp<'a> {
                 settings.speed_path_weight,
             ),
         };
+        let active = (0..NR)
+            .filter(|&i| match i {
+                ROLL => req.max_roll.is_some(),
+                SPIN => req.spin.is_some(),
+                _ => true,
+            })
+            .collect();
         Scp {
             kin,
             req,
+            active,
             settings,
             spline,
             n,
@@ -524,16 +556,7 @@ impl<'a> Scp<'a> {
         self.col_t() + 2 + i
     }
     fn columns(&self) -> usize {
-        self.col_slack(self.nr() + self.samples.len())
-    }
-    /// Release residuals in the QP: the roll's only when it is limited (a free roll adds no
-    /// row, so that throws without it solve exactly as before it existed).
-    fn nr(&self) -> usize {
-        if self.req.max_roll.is_some() {
-            NR
-        } else {
-            NR - 1
-        }
+        self.col_slack(self.active.len() + self.samples.len())
     }
 
     /// Inner bands of the release residuals: a quarter (height) or an eighth (per component)
@@ -560,6 +583,7 @@ impl<'a> Scp<'a> {
             tumble,
             tumble,
             roll,
+            self.req.spin.map_or(1e3, |w| spin_tolerance(w) / 4.0),
         ]
     }
 
@@ -586,6 +610,7 @@ impl<'a> Scp<'a> {
             w.dot(&self.e1),
             w.dot(&self.e2),
             roll_off(&y, &z, &load),
+            w.dot(&self.req.normal()) - self.req.spin.unwrap_or(0.0),
         ]
     }
 
@@ -670,13 +695,14 @@ impl<'a> Scp<'a> {
                 g_dq[1 + r][c] = j[(3 + r, c)] / t;
                 g_q[4 + r][c] = dn[r];
             }
-            for (i, e) in [(7, self.e1), (8, self.e2)] {
+            for (i, e) in [(7, self.e1), (8, self.e2), (SPIN, self.req.normal())] {
                 g_q[i][c] = (0..3).map(|r| e[r] * dv[(r, c)]).sum::<f64>() / t;
                 g_dq[i][c] = (0..3).map(|r| e[r] * j[(r, c)]).sum::<f64>() / t;
             }
         }
-        (0..self.nr())
-            .map(|i| {
+        self.active
+            .iter()
+            .map(|&i| {
                 let mut grad = Vec::with_capacity(N_JOINTS * self.release_span.len() + 2);
                 for &(k, b0, b1) in &self.release_span {
                     for c in 0..N_JOINTS {
@@ -689,12 +715,13 @@ impl<'a> Scp<'a> {
                 let (d_t, d_s) = match i {
                     1..=3 => (-(res[i] + it.s * u[i - 1]) / t, -u[i - 1]),
                     7 | 8 => (-res[i] / t, 0.0),
+                    SPIN => (-(res[i] + self.req.spin.unwrap_or(0.0)) / t, 0.0),
                     _ => (0.0, 0.0),
                 };
                 grad.push((self.col_t(), d_t));
                 grad.push((self.col_s(), d_s));
-                if i == 9 {
-                    let active = roll_gradient && self.req.max_roll.is_some();
+                if i == ROLL {
+                    let active = roll_gradient;
                     for (col, g) in grad.iter_mut() {
                         *g = if active && *col != self.col_s() {
                             let h = ROLL_STEP;
@@ -782,12 +809,12 @@ impl<'a> Scp<'a> {
         for (c, &col) in cols.iter().enumerate() {
             let (plus, minus) = (it.moved(self, col, step), it.moved(self, col, -step));
             let (gp, gm) = (grads(&plus), grads(&minus));
-            for i in 0..self.nr() {
+            for (row, &i) in self.active.iter().enumerate() {
                 if lambda[i] == 0.0 {
                     continue;
                 }
                 for r in 0..m {
-                    h[(r, c)] += lambda[i] * (gp[i][r] - gm[i][r]) / (2.0 * step);
+                    h[(r, c)] += lambda[i] * (gp[row][r] - gm[row][r]) / (2.0 * step);
                 }
             }
         }
@@ -881,19 +908,20 @@ impl<'a> Scp<'a> {
             // G x - slack <= band - offset; -G x - slack <= band + offset; -slack <= 0
             let mut plus: Vec<(usize, f64)> = r.grad.clone();
             plus.push((sl, -1.0));
-            push_row(&mut a, &mut b, &plus, bands[i] - offset);
+            let band = bands[self.active[i]];
+            push_row(&mut a, &mut b, &plus, band - offset);
             let minus: Vec<(usize, f64)> = r
                 .grad
                 .iter()
                 .map(|&(c, g)| (c, -g))
                 .chain([(sl, -1.0)])
                 .collect();
-            push_row(&mut a, &mut b, &minus, bands[i] + offset);
+            push_row(&mut a, &mut b, &minus, band + offset);
             push_row(&mut a, &mut b, &[(sl, -1.0)], 0.0);
         }
         // keep-out: g + G (x - x0) + slack >= 0
         for (k, r) in keep.iter().enumerate() {
-            let sl = self.col_slack(self.nr() + k);
+            let sl = self.col_slack(self.active.len() + k);
             let lin = r.grad.iter().map(|&(c, g)| g * x0(c)).sum::<f64>();
             let entries: Vec<(usize, f64)> = r
                 .grad
@@ -1120,6 +1148,10 @@ impl<'a> Scp<'a> {
                 .req
                 .max_roll
                 .is_none_or(|m| roll_off(&y, &z, &load).abs() <= m.max(ANGLE_TOL))
+            && self
+                .req
+                .spin
+                .is_none_or(|s| (w.dot(&self.req.normal()) - s).abs() <= spin_tolerance(s))
             && (!self.req.limits || within_limits(self.kin, &self.spline, &it.cp, it.t))
             && self.keep(&it.cp).iter().all(|g| *g >= -KEEP_OUT_TOL);
         Solution {
@@ -1129,6 +1161,7 @@ impl<'a> Scp<'a> {
             release_v: v,
             release_axis: axis,
             release_roll: roll_off(&y, &z, &load),
+            release_spin: w.dot(&self.req.normal()),
             ok,
             iterations,
         }
@@ -1267,14 +1300,10 @@ impl Qp {
         let x = &solver.solution.x;
         let z = &solver.solution.z;
         // residual i's rows: +r <= band + slack, -r <= band + slack, slack >= 0
-        let nr = scp.nr();
-        let lambda = std::array::from_fn(|i| {
-            if i < nr {
-                z[n_eq + 3 * i] - z[n_eq + 3 * i + 1]
-            } else {
-                0.0
-            }
-        });
+        let mut lambda = [0.0; NR];
+        for (row, &i) in scp.active.iter().enumerate() {
+            lambda[i] = z[n_eq + 3 * row] - z[n_eq + 3 * row + 1];
+        }
         let candidate = scp.candidate(x);
         let slack: f64 = x[scp.col_slack(0)..].iter().map(|s| s.max(0.0)).sum();
         let d: Vec<f64> = self
@@ -1795,6 +1824,7 @@ mod derivative_tests {
             }),
             max_tumble: Some(0.3),
             max_roll: Some(0.4),
+            spin: Some(2.0),
             heading: 0.3,
             ..Request::new(0.4, 3.0, 20f64.to_radians())
         };
@@ -2076,5 +2106,54 @@ mod tumble_tests {
         );
         assert!(fa.abs() > std::f64::consts::FRAC_PI_2, "{fa}");
         assert!((b.release_v - limited.velocity()).norm() <= SPEED_TOL * 25.0);
+    }
+
+    /// A requested spin (issue 17) is the hand's angular velocity about the rock's face normal
+    /// at release, measured here from the change of the grasp frame's orientation along the
+    /// spline (independent of the Jacobian the SCP used): 5 rev/s at the paper's 25 m/s with
+    /// the limits off is met within its tolerance, and the throw without the request spins
+    /// otherwise.
+    #[test]
+    fn a_requested_spin_is_the_hands_rate_about_the_face_normal_at_release() {
+        let scene = Scene::load(data_dir()).unwrap();
+        let kin = Kinematics::new(Arm::load(&scene, None).unwrap())
+            .with_tool(&Vector3::new(0.0, 0.027, 0.0));
+        let free = Request {
+            limits: false,
+            min_duration: 0.6,
+            max_tumble: Some(0.3),
+            ..Request::new(0.5, 25.0, 20f64.to_radians())
+        };
+        let target = 5.0 * std::f64::consts::TAU;
+        let spun = Request {
+            spin: Some(target),
+            ..free.clone()
+        };
+        let spin = |req: &Request, sol: &Solution| {
+            let spline = Spline::new(req.control_points);
+            let ds = 1e-6;
+            let r = |s: f64| {
+                kin.grasp_pose(&spline.eval(&sol.control_points, s)[0])
+                    .rotation
+            };
+            let w = (r(req.release_s + ds) * r(req.release_s).inverse()).scaled_axis()
+                / (ds * sol.duration);
+            w.dot(&req.normal())
+        };
+        let a = plan(&kin, &free).expect("feasible without a spin request");
+        let b = plan(&kin, &spun).expect("feasible with 5 rev/s");
+        let (wa, wb) = (spin(&free, &a), spin(&spun, &b));
+        println!(
+            "25 m/s, limits off: spin at release {:.2} rev/s free, {:.2} rev/s for 5 requested",
+            wa / std::f64::consts::TAU,
+            wb / std::f64::consts::TAU
+        );
+        assert!((wb - target).abs() <= spin_tolerance(target) + 1e-3, "{wb}");
+        assert!(
+            (wb - b.release_spin).abs() < 1e-3,
+            "{wb} vs {}",
+            b.release_spin
+        );
+        assert!((wa - target).abs() > 2.0 * spin_tolerance(target), "{wa}");
     }
 }
