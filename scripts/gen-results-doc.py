@@ -302,7 +302,8 @@ def main():
                 "through the flight; spin turns the tumble into a nutation of the axis about the "
                 "angular momentum, whose cone narrows as the spin grows (the reference keeps the "
                 "closed-form cone angle to 1e-15 rad, tested). No hand of the arm spins the stone "
-                "yet: this is what a spinner would buy (issue 17).", ""]
+                "yet, and the arm's wrist gives at most about 1.4 rev/s with its limits on: this is "
+                "what a spinner would buy (issue 17, docs/arm.md).", ""]
         spins = sorted({float(r["spin_rev_s"]) for r in sp})
         body = []
         for v in spins:
@@ -322,6 +323,33 @@ def main():
                       "centroid: skips", "centroid: distance (m)"], body)
         out += plot(RES / "spin", "spin_attack", "attack angle error at the first contact and its change in that contact against spin")
         out += plot(RES / "spin", "spin_skips", "skips against spin")
+    else:
+        out += ["(not run)", ""]
+
+    # --- hands
+    out += ["## Two hands on the paper's throws (`sweeps/hands.toml`)", ""]
+    hd = rows(RES / "hands" / "sweep.csv")
+    if hd:
+        out += ["The seed throw (limits off, 0.5 m, 20 deg) with the WSG 50 and the thrower "
+                "(`models/data/thrower.urdf`: the WSG 50 with a V of rollers behind the stone's "
+                "near rim), each with the hand's roll free and with the load at release turned "
+                "into the hand within the V's 25 deg (`planner.release.limit_roll`). With the roll "
+                "free the V hardly bears (the load at release points out past the finger tips) and "
+                "the two hands throw alike; turned into the V the load holds the stone but the V "
+                "carries it on after the pads open and slings it off its heading, and at 20 m/s the "
+                "roll-limited throws lost the stone in the hand with either hand. docs/arm.md "
+                "(\"The throwing hand\") has the measurements behind this.", ""]
+        body = []
+        for r in hd:
+            planned, got = r["release_planned_mps"], r["release_achieved_mps"]
+            err = (f"{(float(got) / float(planned) - 1) * 100:+.1f}" if planned and got else "-")
+            body.append([r["hand"], "limited" if r["planner.release.limit_roll"] == "true" else "free",
+                         f"{float(r['planner.release.speed']):g}", num(got), err,
+                         mm(r["throw_slip_m"]), num(r["first_attack_angle_deg"], "{:.1f}"),
+                         r["skips"], num(r["distance_m"])])
+        out += table(["hand", "roll", "requested (m/s)", "achieved (m/s)", "error (%)",
+                      "slip in the hand (mm)", "attack at 1st contact (deg)", "skips",
+                      "distance (m)"], body)
     else:
         out += ["(not run)", ""]
 

@@ -161,6 +161,7 @@ pub fn scene(sys: &System) -> Scene {
     };
     Scene {
         robot: item("arm.robot"),
+        hand: item("arm.hand"),
         full: item("arm.scene").is_none_or(|s| s == "full"),
         rock_radius_m: param("arm.rock.radius"),
         rock_thickness_m: param("arm.rock.thickness"),
@@ -175,6 +176,8 @@ pub fn scene(sys: &System) -> Scene {
 #[serde(default)]
 pub struct Scene {
     pub robot: Option<String>,
+    /// The hand (`wsg50`, `thrower`; none: the scene's default, the WSG 50).
+    pub hand: Option<String>,
     pub full: bool,
     pub rock_radius_m: Option<f64>,
     pub rock_thickness_m: Option<f64>,
@@ -187,6 +190,7 @@ impl Default for Scene {
     fn default() -> Scene {
         Scene {
             robot: None,
+            hand: None,
             full: true,
             rock_radius_m: None,
             rock_thickness_m: None,
@@ -316,7 +320,9 @@ fn y_up() -> UnitQuaternion<f64> {
 }
 
 /// The visuals of each link: the meshes of Drake's model package where this project has them
-/// (the iiwa7 and the WSG 50; poses from Drake's SDFs), else the link's collision shapes.
+/// (the iiwa7 and the WSG 50, whose body and fingers the thrower shares; poses from Drake's
+/// SDFs), else the link's collision shapes; the thrower's stem and V, which the WSG 50's mesh
+/// does not have, as their collision shapes beside its body mesh.
 fn visuals(arm: &models::Arm) -> Vec<Json> {
     let mesh = |name: &str, pose: Isometry3<f64>| {
         let mut p = Vec::new();
@@ -340,14 +346,25 @@ fn visuals(arm: &models::Arm) -> Vec<Json> {
                     vec![mesh(&format!("iiwa7/link_{k}"), at(0.0, 0.0, z, y_up()))]
                 }
                 (_, "wsg_body") => vec![mesh("wsg_50/wsg_body", at(0.0, 0.0, 0.0, y_up()))],
+                (_, "thrower_body") => {
+                    let mut v = vec![mesh("wsg_50/wsg_body", at(0.0, 0.0, 0.0, y_up()))];
+                    // the collisions after the body's box: the stem and the V's rollers
+                    v.extend(
+                        link.collisions
+                            .iter()
+                            .skip(1)
+                            .map(|c| shape_json(c, "arm_grey")),
+                    );
+                    v
+                }
                 // each finger frame has its pad's inner face at x = 0 (wsg_50.urdf); the
                 // mesh's inner face is 9 mm from its origin, and the left finger is the right
                 // one turned half a turn about y (Drake's WSG SDF)
-                (_, "wsg_left_finger") => vec![mesh(
+                (_, "wsg_left_finger" | "thrower_left_finger") => vec![mesh(
                     "wsg_50/finger_with_tip",
                     at(-0.009, 0.0, 0.0, flip * y_up()),
                 )],
-                (_, "wsg_right_finger") => {
+                (_, "wsg_right_finger" | "thrower_right_finger") => {
                     vec![mesh("wsg_50/finger_with_tip", at(0.009, 0.0, 0.0, y_up()))]
                 }
                 _ => Vec::new(),
@@ -364,29 +381,32 @@ fn visuals(arm: &models::Arm) -> Vec<Json> {
             let shapes: Vec<Json> = link
                 .collisions
                 .iter()
-                .map(|c| {
-                    let mut p = Vec::new();
-                    pose_json(&c.origin, &mut p);
-                    let shape = match c.shape {
-                        models::robot::Shape::Box { half_extents: h } => {
-                            json!({"box": [2.0 * h.x, 2.0 * h.y, 2.0 * h.z]})
-                        }
-                        models::robot::Shape::Capsule {
-                            radius,
-                            half_length,
-                        } => json!({"capsule": [radius, 2.0 * half_length]}),
-                        models::robot::Shape::Cylinder {
-                            radius,
-                            half_length,
-                        } => json!({"cylinder": [radius, 2.0 * half_length]}),
-                        models::robot::Shape::Sphere { radius } => json!({"sphere": radius}),
-                    };
-                    json!({"shape": shape, "pose": p, "colour": colour})
-                })
+                .map(|c| shape_json(c, colour))
                 .collect();
             json!({"name": name, "visuals": shapes})
         })
         .collect()
+}
+
+/// A collision shape as the page draws it, in `colour`.
+fn shape_json(c: &models::Collision, colour: &str) -> Json {
+    let mut p = Vec::new();
+    pose_json(&c.origin, &mut p);
+    let shape = match c.shape {
+        models::robot::Shape::Box { half_extents: h } => {
+            json!({"box": [2.0 * h.x, 2.0 * h.y, 2.0 * h.z]})
+        }
+        models::robot::Shape::Capsule {
+            radius,
+            half_length,
+        } => json!({"capsule": [radius, 2.0 * half_length]}),
+        models::robot::Shape::Cylinder {
+            radius,
+            half_length,
+        } => json!({"cylinder": [radius, 2.0 * half_length]}),
+        models::robot::Shape::Sphere { radius } => json!({"sphere": radius}),
+    };
+    json!({"shape": shape, "pose": p, "colour": colour})
 }
 
 /// The page of `track` with `summary` (the run's summary.json).
@@ -419,6 +439,9 @@ pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<Strin
     let mut water_shore = 0.0;
     if scene_full {
         let mut scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+        if let Some(hand) = sc.and_then(|s| s.hand.as_deref()) {
+            scene.gripper.hand = models::Hand::from_name(hand);
+        }
         if let Some(h) = sc.and_then(|s| s.table_height_m) {
             scene.table.center[2] = h / 2.0;
             scene.table.size[2] = h;
@@ -631,6 +654,27 @@ mod tests {
                 .collect();
             assert_eq!(events, ["release", "contact 1"]);
             assert_eq!(d["rock"]["p"].as_array().unwrap().len(), 8 * 3);
+        }
+    }
+
+    #[test]
+    fn the_thrower_is_drawn_as_the_wsg_50_with_its_stem_and_v() {
+        let summary = json!({"system": "rockskip", "scene": {"robot": "iiwa7", "hand": "thrower",
+            "full": true, "rock_radius_m": 0.035, "rock_thickness_m": 0.006}});
+        let d = data(&page(&track(4), &serde_json::from_value(summary).unwrap(), "t").unwrap());
+        let links = d["arm"]["links"].as_array().unwrap();
+        let body = links
+            .iter()
+            .find(|l| l["name"] == "thrower_body")
+            .expect("the thrower's body");
+        let visuals = body["visuals"].as_array().unwrap();
+        assert_eq!(visuals[0]["mesh"], "wsg_50/wsg_body");
+        // the stem and the two rollers of the V
+        assert_eq!(visuals.len(), 4);
+        assert!(visuals[1..].iter().all(|v| v["shape"]["box"].is_array()));
+        for finger in ["thrower_left_finger", "thrower_right_finger"] {
+            let l = links.iter().find(|l| l["name"] == finger).unwrap();
+            assert_eq!(l["visuals"][0]["mesh"], "wsg_50/finger_with_tip");
         }
     }
 

@@ -184,3 +184,43 @@ fn shared_quantities_fan_out_to_every_fmu_that_has_them() {
     );
     assert!(ok.is_ok(), "{ok:?}");
 }
+
+/// The thrower (issue 17) in the default scenario: it picks and throws the stone as the WSG 50
+/// does (its V behind the stone's near rim is clear of the pick; with the hand's roll free the
+/// default throw's load never presses the stone into it), the replay and the summary name it;
+/// and a stone its V would cut into is refused at initialisation, naming why.
+#[test]
+fn the_thrower_throws_the_default_stone_and_refuses_one_it_cannot_hold() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let scenario = root.join("scenarios/default.toml");
+    let job = run::job(&scenario, &["hand=thrower".to_string()]).unwrap();
+    let (_, out) = run::execute(&job, None, None, &[], |_| {}).unwrap();
+    let s = &out.summary;
+    let r = s.rockskip.as_ref().expect("the rock-skipping report");
+    assert_eq!(s.status, run::Status::Ok);
+    assert_eq!(s.scene.as_ref().unwrap().hand.as_deref(), Some("thrower"));
+    let (planned, achieved) = (
+        r.release_planned_mps.unwrap(),
+        r.release_achieved_mps.unwrap(),
+    );
+    assert!(
+        ((achieved - planned) / planned).abs() < 0.02,
+        "{achieved} vs {planned}"
+    );
+    assert!(r.throw_slip_m.unwrap() < 1e-3, "{:?}", r.throw_slip_m);
+    assert!(r.skips.unwrap() >= 1, "{:?}", r.skips);
+
+    let job = run::job(
+        &scenario,
+        &["hand=thrower".to_string(), "rock.radius=0.04".to_string()],
+    )
+    .unwrap();
+    let err = match run::execute(&job, None, None, &[], |_| {}) {
+        Err(e) => e,
+        Ok((_, out)) => format!("{:?}", out.summary.status),
+    };
+    assert!(
+        err.contains("back stop") && err.contains("rock.radius is 40.0 mm"),
+        "{err}"
+    );
+}
