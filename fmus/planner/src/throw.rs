@@ -2050,6 +2050,22 @@ mod tumble_tests {
         assert!((b.release_v - limited.velocity()).norm() <= SPEED_TOL * 3.0);
     }
 
+    /// The paper's throw as the seed scenario asks for it (25 m/s from 0.5 m at 20 deg, limits
+    /// off, at least 0.6 s, tumble limited), for the stone held as the corner pick holds it
+    /// (27 mm ahead of the grasp point).
+    fn seed_throw() -> (Kinematics, Request) {
+        let scene = Scene::load(data_dir()).unwrap();
+        let kin = Kinematics::new(Arm::load(&scene, None).unwrap())
+            .with_tool(&Vector3::new(0.0, 0.027, 0.0));
+        let req = Request {
+            limits: false,
+            min_duration: 0.6,
+            max_tumble: Some(0.3),
+            ..Request::new(0.5, 25.0, 20f64.to_radians())
+        };
+        (kin, req)
+    }
+
     /// The roll limit of a thrower's throw (issue 17): at the paper's 25 m/s without limits the
     /// load on the stone at release (gravity minus its acceleration, here from second
     /// differences of the stone's position along the planned spline, independent of the
@@ -2058,15 +2074,7 @@ mod tumble_tests {
     /// along the pads, towards the finger tips.
     #[test]
     fn a_roll_limit_turns_the_load_at_release_into_the_hand() {
-        let scene = Scene::load(data_dir()).unwrap();
-        let kin = Kinematics::new(Arm::load(&scene, None).unwrap())
-            .with_tool(&Vector3::new(0.0, 0.027, 0.0));
-        let free = Request {
-            limits: false,
-            min_duration: 0.6,
-            max_tumble: Some(0.3),
-            ..Request::new(0.5, 25.0, 20f64.to_radians())
-        };
+        let (kin, free) = seed_throw();
         let limit = 25f64.to_radians();
         let limited = Request {
             max_roll: Some(limit),
@@ -2115,15 +2123,7 @@ mod tumble_tests {
     /// otherwise.
     #[test]
     fn a_requested_spin_is_the_hands_rate_about_the_face_normal_at_release() {
-        let scene = Scene::load(data_dir()).unwrap();
-        let kin = Kinematics::new(Arm::load(&scene, None).unwrap())
-            .with_tool(&Vector3::new(0.0, 0.027, 0.0));
-        let free = Request {
-            limits: false,
-            min_duration: 0.6,
-            max_tumble: Some(0.3),
-            ..Request::new(0.5, 25.0, 20f64.to_radians())
-        };
+        let (kin, free) = seed_throw();
         let target = 5.0 * std::f64::consts::TAU;
         let spun = Request {
             spin: Some(target),
