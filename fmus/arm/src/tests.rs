@@ -502,3 +502,66 @@ fn the_throwers_back_stop_holds_loads_inside_its_half_angle_that_the_pads_cannot
         "outside the V's half-angle it rolls out: {outside}"
     );
 }
+
+/// The full scene's stone in free flight for 0.3 s at physics step `dt`, released 2 m from
+/// the arm and 3 m up, spinning at 20 rev/s about its axis and tumbling at 3 rad/s: the largest
+/// relative change of its angular momentum R I R^T w (world frame) and of its spin about its
+/// axis, both constant in closed form (only gravity acts, no torque about the centre of mass;
+/// a symmetric top keeps its axial spin).
+fn free_flight_drift(dt: f64) -> (f64, f64) {
+    let (arm, scene) = setup();
+    let mut w = build(&arm, &scene, &scene.robot.q0, 0.08, &Physics::with_step(dt));
+    let r = &scene.rock;
+    let axial = 0.5 * r.mass * r.radius * r.radius;
+    let transverse = r.mass * (3.0 * r.radius * r.radius + r.thickness * r.thickness) / 12.0;
+    let inertia = nalgebra::Matrix3::from_diagonal(&Vector3::new(transverse, transverse, axial));
+    let tilt = nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 0.1);
+    let omega = tilt * Vector3::new(3.0, 0.0, 20.0 * std::f64::consts::TAU);
+    w.set_rock_state(
+        &Vector3::new(2.0, 0.0, 3.0),
+        &tilt,
+        &Vector3::zeros(),
+        &omega,
+    );
+    let momentum = |w: &World| {
+        let (_, q, _, omega) = w.rock_state();
+        let rot = q.to_rotation_matrix();
+        let l = rot.matrix() * inertia * rot.matrix().transpose() * omega;
+        (l, omega.dot(&(q * Vector3::z())))
+    };
+    let (l0, spin0) = momentum(&w);
+    let servo = Servo::default();
+    let hold = Commands {
+        q: scene.robot.q0,
+        qd: [0.0; N_JOINTS],
+        tau_ff: [0.0; N_JOINTS],
+        width: 0.08,
+    };
+    let zero = Vector3::zeros();
+    let mut worst = (0.0f64, 0.0f64);
+    for _ in 0..(0.3 / dt).round() as usize {
+        w.step(&arm, &servo, &hold, &zero, &zero);
+        let (l, spin) = momentum(&w);
+        worst.0 = worst.0.max((l - l0).norm() / l0.norm());
+        worst.1 = worst.1.max((spin - spin0).abs() / spin0);
+    }
+    assert!(w.contacts().is_empty(), "it touched nothing");
+    worst
+}
+
+#[test]
+fn a_spinning_tumbling_stone_keeps_its_angular_momentum_in_free_flight() {
+    // rapier's gyroscopic forces (on, as by default): the drift is second order in the step
+    // (measured: 0.67 % of L over 0.3 s at 1 ms, a quarter of it at 0.5 ms); what reaches the
+    // water is the rock state the arm FMU hands over at its first contact, at most about
+    // 0.6 s of flight at the arm's physics step
+    let coarse = free_flight_drift(1e-3);
+    let fine = free_flight_drift(5e-4);
+    println!(
+        "free flight, 0.3 s: |dL|/|L| up to {:.2e} at 1 ms, {:.2e} at 0.5 ms; axial spin {:.2e}, {:.2e}",
+        coarse.0, fine.0, coarse.1, fine.1
+    );
+    assert!(coarse.0 < 0.01 && coarse.1 < 0.01, "{coarse:?}");
+    let ratio = coarse.0 / fine.0;
+    assert!((ratio - 4.0).abs() < 0.6, "second order: {ratio}");
+}
