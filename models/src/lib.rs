@@ -151,12 +151,13 @@ pub enum Hand {
     Thrower,
 }
 
-/// The thrower's back stop: a V of two idler rollers on a stem between the fingers, touching
-/// the near rim of a stone seated in the face grasp at +-`half_angle` from the approach axis.
-/// A load through the stone's centre that pushes it into the hand between the two faces'
-/// normals (within `half_angle` of the approach's reverse) is held by geometry alone; beyond
-/// it the disc rolls out along one face, whatever the faces' friction (only the pads' grip
-/// torque resists the rolling), so the faces may as well roll.
+/// The thrower's back stop: a V of two idler rollers on the palm, touching the near rim of
+/// the stone seated on it at +-`half_angle` from the approach axis (the planner seats the
+/// stone by gravity after the lift: docs/planner.md). A load through the stone's centre that
+/// pushes it into the hand between the two faces' normals (within `half_angle` of the
+/// approach's reverse) is held by geometry alone; beyond it the disc rolls out along one face,
+/// whatever the faces' friction (only the pads' grip torque resists the rolling), so the faces
+/// may as well roll.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BackStop {
     /// Angle of each face's contact point on the rim from the approach axis (rad).
@@ -164,16 +165,16 @@ pub struct BackStop {
     /// Friction coefficient of the roller faces (their rolling resistance, as a low-friction
     /// surface).
     pub friction: f64,
-    /// The stone it is made for: radius (m) and its centre's distance ahead of the grasp
-    /// point along the approach in the face grasp (m; the planner's corner pick puts the
-    /// centre `ROCK_INSET + TIP_CLEARANCE + GRASP_TO_TIP` = 27 mm ahead).
+    /// The stone the V is posed for: radius (m) and where its centre sits when seated, along
+    /// the approach from the grasp point (m; negative: behind it, between the pads).
     pub radius: f64,
     pub seat: f64,
-    /// Gap between each face and the rim of that stone when grasped (m).
+    /// Gap between each face and the rim of that stone, centred on the approach axis at the
+    /// seat (m): the stone comes to rest this much closer to the palm.
     pub clearance: f64,
-    /// Largest stone thickness the drag's rim grasp clears (m): the V's front end is this
-    /// far above the table top there.
-    pub max_thickness: f64,
+    /// Largest stone radius whose rim still meets the faces (m): a larger one rests on the
+    /// faces' ends.
+    pub max_radius: f64,
 }
 
 impl Hand {
@@ -228,36 +229,24 @@ impl Hand {
                 half_angle: 25f64.to_radians(),
                 friction: 0.05,
                 radius: 0.035,
-                seat: 0.027,
+                seat: -0.030,
                 clearance: 5e-4,
-                max_thickness: 0.016,
+                max_radius: 0.037,
             }),
         }
     }
 
-    /// Whether a stone of this radius and thickness (m) can be picked and held by the hand:
-    /// the thrower's V would cut into a stone more than its clearance larger than the one it
-    /// is made for, and into a thicker one in the drag.
-    pub fn fits(self, radius: f64, thickness: f64) -> Result<(), String> {
-        let Some(v) = self.back_stop() else {
-            return Ok(());
-        };
-        if radius > v.radius + 0.8 * v.clearance {
-            return Err(format!(
-                "the thrower's back stop is made for stones of radius {:.1} mm or less (their near rim {:.1} mm clear of it in the grasp); rock.radius is {:.1} mm: use hand = wsg50",
-                (v.radius + 0.8 * v.clearance) * 1e3,
-                v.clearance * 1e3,
+    /// Whether a stone of this radius (m) seats in the hand: the thrower's V meets the rims of
+    /// stones up to its `max_radius` (a larger one would rest on the faces' ends).
+    pub fn fits(self, radius: f64) -> Result<(), String> {
+        match self.back_stop() {
+            Some(v) if radius > v.max_radius => Err(format!(
+                "the thrower's back stop seats stones of radius {:.1} mm or less (a larger one rests on the ends of its V); rock.radius is {:.1} mm: use hand = wsg50",
+                v.max_radius * 1e3,
                 radius * 1e3
-            ));
+            )),
+            _ => Ok(()),
         }
-        if thickness > v.max_thickness {
-            return Err(format!(
-                "the thrower's back stop clears stones up to {:.1} mm thick in the drag; rock.thickness is {:.1} mm: use hand = wsg50",
-                v.max_thickness * 1e3,
-                thickness * 1e3
-            ));
-        }
-        Ok(())
     }
 }
 

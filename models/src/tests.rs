@@ -283,16 +283,16 @@ fn the_thrower_is_the_wsg_50_with_its_back_stop() {
         }
     }
     assert!(close(&wsg.grasp_pose(&q), &thrower.grasp_pose(&q), 1e-12));
-    // 12 g more: the stem and the V
+    // 1.9 g more: the stem and the V's rollers
     let extra = thrower.robot.total_mass() - wsg.robot.total_mass();
-    assert!((0.010..0.014).contains(&extra), "{extra}");
+    assert!((0.0015..0.0025).contains(&extra), "{extra}");
 }
 
 #[test]
 fn the_back_stop_faces_touch_the_seated_stone_where_the_design_says() {
     // the thrower's V faces from the URDF against models::BackStop, computed here: in the
-    // gripper body frame the grasp point is `grasp_xyz` and the stone's centre `seat` ahead
-    // of it along the approach (+y); each roller face's plane must be `radius + clearance`
+    // gripper body frame the grasp point is `grasp_xyz` and the seated stone's centre `seat`
+    // from it along the approach (+y); each roller face's plane must be `radius + clearance`
     // from that centre, with the foot of the perpendicular on the face at +-half_angle from
     // the approach axis, and every other collision shape of the hand must be clear of the
     // stone's disc
@@ -340,11 +340,17 @@ fn the_back_stop_faces_touch_the_seated_stone_where_the_design_says() {
         let front = c.origin.translation.y + h.y;
         assert!(front < centre.y - v.radius - v.clearance, "{front}");
     }
-    // fits: the stone it is made for, not a larger or thicker one
-    assert!(Hand::Thrower.fits(0.035, 0.015).is_ok());
-    assert!(Hand::Thrower.fits(0.036, 0.015).is_err());
-    assert!(Hand::Thrower.fits(0.035, 0.02).is_err());
-    assert!(Hand::Wsg50.fits(0.05, 0.05).is_ok());
+    // the largest stone whose rim meets the faces: the tangent point of a disc in a V of
+    // half-opening 90 - 25 deg is R / tan(65 deg) from the apex, and the faces reach 1 mm
+    // beyond the design stone's
+    let reach = v.radius / (FRAC_PI_2 - v.half_angle).tan() + 1e-3;
+    assert!(
+        (v.max_radius - reach * (FRAC_PI_2 - v.half_angle).tan()).abs() < 2e-4,
+        "{reach}"
+    );
+    assert!(Hand::Thrower.fits(0.035).is_ok());
+    assert!(Hand::Thrower.fits(0.038).is_err());
+    assert!(Hand::Wsg50.fits(0.05).is_ok());
 }
 
 #[test]

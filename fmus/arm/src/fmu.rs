@@ -384,10 +384,7 @@ impl Model for ArmFmu {
         let model = ArmModel::from_enumeration(v.integer(ROBOT));
         scene.gripper.hand = Hand::from_enumeration(v.integer(HAND));
         if v.integer(SCENE) != 2 {
-            scene
-                .gripper
-                .hand
-                .fits(v.real(ROCK_RADIUS), v.real(ROCK_THICKNESS))?;
+            scene.gripper.hand.fits(v.real(ROCK_RADIUS))?;
         }
         scene.rock.radius = v.real(ROCK_RADIUS);
         scene.rock.thickness = v.real(ROCK_THICKNESS);

@@ -429,8 +429,8 @@ fn joint_stops_hold_the_published_position_limits_unless_turned_off() {
     assert!(free > upper + 0.5, "{free}");
 }
 
-/// The arm at the swing's start posture holding the default rock seated as the corner pick
-/// holds it (its centre `BackStop::seat` ahead of the grasp point), squeezed with `grip` N,
+/// The arm at the swing's start posture holding the default rock seated on the thrower's V
+/// (its centre `BackStop::seat` from the grasp point), squeezed with `grip` N,
 /// then pushed for 0.3 s by `load` N in the rock's plane at `angle` from the approach axis
 /// back into the hand (towards grasp -y, turned towards grasp -z). Returns the rock centre's
 /// largest displacement in the grasp frame (m).
@@ -473,34 +473,120 @@ fn pushed_back(hand: models::Hand, grip: f64, load: f64, angle: f64) -> f64 {
 
 #[test]
 fn the_throwers_back_stop_holds_loads_inside_its_half_angle_that_the_pads_cannot() {
-    // 60 N pushing the stone back into a hand that squeezes it with 5 N: the pads' friction
-    // holds 2 x 1.0 x 5 = 10 N. The WSG 50 lets it go whatever the direction; the thrower's
-    // V holds a load through the stone's centre by geometry when it lies between the two
-    // faces' normals, within +-25 deg of the approach (closed form: no friction needed), to
-    // within its 0.5 mm clearance and the contacts' softness. Beyond that the stone rolls
-    // along one face (the faces' friction cannot stop a disc rolling; only the pads' grip
-    // torque resists it, little at 5 N).
+    // The stone seated where the thrower's V holds it (its centre 30 mm behind the grasp
+    // point), pushed back into the hand by 60 N against a 5 N grip (the pads hold 2 x 1.0 x
+    // 5 = 10 N). Straight back, the WSG 50 lets it slide onto its flat palm, the gap in closed
+    // form (the stone's near rim at 110 - 30 - 35 = 45 mm from the body's origin, the palm at
+    // 36.25 mm): 8.75 mm; the thrower's V holds it within its 0.5 mm clearance and the
+    // contacts' softness. At 20 deg the stone rolls off the WSG's flat palm; the V holds it,
+    // as it holds any load through the centre between its faces' normals (+-25 deg, closed
+    // form: no friction needed). At 40 deg it rolls out along one face of the V too (the
+    // faces' friction cannot stop a disc rolling; only the pads' grip torque resists it,
+    // little at 5 N).
     let deg = |d: f64| d.to_radians();
     let slid = |hand, angle| pushed_back(hand, 5.0, 60.0, deg(angle));
-    for angle in [0.0, 20.0] {
-        let (wsg, thrower) = (
-            slid(models::Hand::Wsg50, angle),
-            slid(models::Hand::Thrower, angle),
-        );
-        println!(
-            "pushed back at {angle} deg: WSG 50 {:.1} mm, thrower {:.2} mm",
-            wsg * 1e3,
-            thrower * 1e3
-        );
-        assert!(wsg > 0.02, "the pads alone let it slide: {wsg}");
-        assert!(thrower < 1.5e-3, "the V holds it: {thrower}");
-    }
+    let (wsg, thrower) = (
+        slid(models::Hand::Wsg50, 0.0),
+        slid(models::Hand::Thrower, 0.0),
+    );
+    println!(
+        "pushed straight back: WSG 50 {:.2} mm (onto its palm), thrower {:.2} mm",
+        wsg * 1e3,
+        thrower * 1e3
+    );
+    assert!((wsg - 8.75e-3).abs() < 0.5e-3, "{wsg}");
+    assert!(thrower < 1.5e-3, "{thrower}");
+    let (wsg, thrower) = (
+        slid(models::Hand::Wsg50, 20.0),
+        slid(models::Hand::Thrower, 20.0),
+    );
+    println!(
+        "at 20 deg: WSG 50 {:.1} mm, thrower {:.2} mm",
+        wsg * 1e3,
+        thrower * 1e3
+    );
+    assert!(wsg > 0.02, "it rolls off the flat palm: {wsg}");
+    assert!(thrower < 1.5e-3, "the V holds it: {thrower}");
     let outside = slid(models::Hand::Thrower, 40.0);
     println!("thrower at 40 deg {:.1} mm", outside * 1e3);
     assert!(
         outside > 0.02,
         "outside the V's half-angle it rolls out: {outside}"
     );
+}
+
+/// The arm straight up (q = 0: the approach points up) holding the default rock as the corner
+/// pick holds it, its centre 27 mm ahead of the grasp point, squeezed with 40 N; then the
+/// grip relaxed to `grip` N for 0.6 s and squeezed again: the rock's centre in the grasp frame
+/// before and after (m).
+fn seated_by_gravity(grip: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let mut scene = Scene::load(data_dir()).unwrap();
+    scene.gripper.hand = models::Hand::Thrower;
+    let arm = Arm::load(&scene, None).unwrap();
+    let q = [0.0; N_JOINTS];
+    assert!(
+        (arm.approach(&q) - Vector3::z()).norm() < 1e-9,
+        "pointing up"
+    );
+    let physics = Physics::default();
+    let mut servo = Servo {
+        force_limit: 40.0,
+        ..Servo::default()
+    };
+    let mut w = build(&arm, &scene, &q, scene.rock.thickness + 0.002, &physics);
+    w.place_rock_ahead(&arm, 0.027);
+    let cmd = Commands {
+        q,
+        qd: [0.0; N_JOINTS],
+        tau_ff: [0.0; N_JOINTS],
+        width: 0.0,
+    };
+    let zero = Vector3::zeros();
+    let mut run = |w: &mut World, servo: &Servo, steps: usize| {
+        for _ in 0..steps {
+            w.step(&arm, servo, &cmd, &zero, &zero);
+        }
+    };
+    run(&mut w, &servo, 300);
+    let before = rock_in_grasp(&w, &arm);
+    servo.force_limit = grip;
+    run(&mut w, &servo, 600);
+    servo.force_limit = 40.0;
+    run(&mut w, &servo, 200);
+    assert!(w.rock_grasped());
+    (before, rock_in_grasp(&w, &arm))
+}
+
+#[test]
+fn the_thrower_seats_the_stone_by_gravity_when_the_grip_drops_below_its_weight() {
+    // Pointing up, the stone slides down the pads when their friction 2 mu F falls below its
+    // weight m g (closed form: F < 0.25 x 9.81 / 2 = 1.23 N with friction 1), 57 mm onto the
+    // V, where it rests 0.5 mm (the V's clearance) nearer the palm than the seat the V is posed
+    // for; above that grip it stays where the pick put it.
+    let scene = Scene::load(data_dir()).unwrap();
+    let v = models::Hand::Thrower.back_stop().unwrap();
+    let threshold = scene.rock.mass * 9.81 / 2.0;
+    let (before, seated) = seated_by_gravity(0.8 * threshold);
+    println!(
+        "grip {:.2} N: from {:.1} to {:.1} mm along the approach",
+        0.8 * threshold,
+        before.y * 1e3,
+        seated.y * 1e3
+    );
+    assert!((before.y - 0.027).abs() < 0.5e-3, "{before}");
+    let want = v.seat - v.clearance;
+    assert!((seated.y - want).abs() < 0.5e-3, "{seated} vs {want}");
+    assert!(
+        seated.x.abs() < 0.5e-3 && seated.z.abs() < 0.5e-3,
+        "{seated}"
+    );
+    let (_, kept) = seated_by_gravity(1.25 * threshold);
+    println!(
+        "grip {:.2} N: stays at {:.1} mm",
+        1.25 * threshold,
+        kept.y * 1e3
+    );
+    assert!((kept.y - 0.027).abs() < 1e-3, "{kept}");
 }
 
 /// The full scene's stone in free flight for 0.3 s at physics step `dt`, released 2 m from

@@ -361,10 +361,7 @@ impl Model for PlannerFmu {
         use vr::*;
         let mut scene = Scene::load(&self.resources).map_err(|e| e.to_string())?;
         scene.gripper.hand = models::Hand::from_enumeration(v.integer(HAND));
-        scene
-            .gripper
-            .hand
-            .fits(v.real(ROCK_RADIUS), v.real(ROCK_THICKNESS))?;
+        scene.gripper.hand.fits(v.real(ROCK_RADIUS))?;
         scene.rock.radius = v.real(ROCK_RADIUS);
         scene.rock.thickness = v.real(ROCK_THICKNESS);
         scene.rock.mass = v.real(ROCK_MASS);
