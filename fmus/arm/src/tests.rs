@@ -542,7 +542,7 @@ fn seated_by_gravity(grip: f64) -> (Vector3<f64>, Vector3<f64>) {
         width: 0.0,
     };
     let zero = Vector3::zeros();
-    let mut run = |w: &mut World, servo: &Servo, steps: usize| {
+    let run = |w: &mut World, servo: &Servo, steps: usize| {
         for _ in 0..steps {
             w.step(&arm, servo, &cmd, &zero, &zero);
         }

@@ -251,6 +251,16 @@ pub struct Tolerances {
     /// within a control period.
     pub fingers_still_band: f64,
     pub fingers_still_time: f64,
+    /// Seating (a hand with a back stop): the fingers opened to a cage this much wider than
+    /// the stone (m), in which it slides onto the back stop without squeeze and without room
+    /// to tumble (a grip merely relaxed below the stone's weight lets a light stone knock the
+    /// fingers open: the default 55 g stone at 0.13 N fell out); the stone counts as seated once
+    /// within `seated` of the seat (m) for `seated_time` (s), and must be within `seat_timeout`
+    /// (s) of opening.
+    pub seat_gap: f64,
+    pub seated: f64,
+    pub seated_time: f64,
+    pub seat_timeout: f64,
 }
 
 /// The planner's tolerances.
@@ -278,6 +288,10 @@ pub const TOLERANCES: Tolerances = Tolerances {
     left_on_table: 0.03,
     fingers_still_band: 20e-6,
     fingers_still_time: 0.05,
+    seat_gap: 1e-3,
+    seated: 2e-3,
+    seated_time: 0.05,
+    seat_timeout: 1.5,
 };
 
 /// Where a phase is: the move it is making or the condition it waits for. Every phase
@@ -308,6 +322,12 @@ enum Step {
     Closing,
     /// Lift, load-up: the phase's one move.
     Moving,
+    /// Load-up with a back stop: to the seating posture (the approach pointing up).
+    ToSeat,
+    /// Load-up with a back stop: the grip relaxed, the stone sliding onto the back stop.
+    Seating,
+    /// Load-up with a back stop: squeezing the seated stone again.
+    Squeezing,
 }
 
 /// Gain of the drift correction of the Cartesian moves (1/s).
@@ -347,6 +367,48 @@ pub struct Machine {
     held: HeldRock,
     /// At rest at the load-up posture, waiting (`hold_at_load_up`).
     loaded: bool,
+    /// The posture the stone is seated in, for a hand with a back stop (`None`: no seating).
+    seat_posture: Option<[f64; N_JOINTS]>,
+    /// Since when the stone has been within `seated` of the seat (s).
+    seated_since: Option<f64>,
+}
+
+/// Where a hand with a back stop seats the stone: the load-up posture with the wrist's
+/// pitch (joint 6, which at the load-up turns the approach in the vertical plane of the
+/// throw) turned, within its limits, to point the approach as nearly straight up as it goes
+/// (sampled every 0.01 rad, then the best refined by a golden-section search); `None` when the
+/// approach cannot come within 18 deg of vertical there.
+pub fn seat_posture(
+    kin: &Kinematics,
+    q_load: &[f64; N_JOINTS],
+    limits: &Limits,
+) -> Option<[f64; N_JOINTS]> {
+    let up = |q6: f64| {
+        let mut q = *q_load;
+        q[5] = q6;
+        kin.grasp_pose(&q).rotation * Vector3::y()
+    };
+    let (lo, hi) = (limits.lower + 0.05, limits.upper - 0.05);
+    let n = ((hi - lo) / 0.01).ceil() as usize;
+    let best = (0..=n)
+        .map(|k| lo + (hi - lo) * k as f64 / n as f64)
+        .max_by(|a, b| up(*a).z.total_cmp(&up(*b).z))?;
+    let (mut a, mut b) = ((best - 0.01).max(lo), (best + 0.01).min(hi));
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..40 {
+        let (c, d) = (b - g * (b - a), a + g * (b - a));
+        if up(c).z > up(d).z {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    let q6 = 0.5 * (a + b);
+    (up(q6).z >= 0.95).then(|| {
+        let mut q = *q_load;
+        q[5] = q6;
+        q
+    })
 }
 
 impl Machine {
@@ -365,7 +427,14 @@ impl Machine {
         let kin = Kinematics::new(arm);
         let limits = kin.arm.arm_limits();
         let geometry = Geometry::new(scene);
-        let tool = geometry.nominal_tool();
+        // a hand with a back stop throws the stone seated on it, if it can point up to seat it
+        let seat = kin.arm.hand.back_stop().and_then(|v| {
+            seat_posture(&kin, &cfg.throw.q_load, &limits[5]).map(|q| (q, v.seat - v.clearance))
+        });
+        let tool = match seat {
+            Some((_, y)) => Vector3::new(0.0, y, 0.0),
+            None => geometry.nominal_tool(),
+        };
         let held = HeldRock::new(scene, tool);
         let plan = plan_throw(&kin, &cfg.throw, &held, None, true);
         let held_now = held;
@@ -398,6 +467,8 @@ impl Machine {
             width_still_at: 0.0,
             width_still_since: 0.0,
             rock_mass: scene.rock.mass,
+            seat_posture: seat.map(|(q, _)| q),
+            seated_since: None,
             payload: None,
             held: held_now,
             loaded: false,
@@ -427,6 +498,7 @@ impl Machine {
         &self.cmd
     }
 
+    /// The arm's kinematics the machine plans with (the grasp frame of its hand).
     pub fn kinematics(&self) -> &Kinematics {
         &self.kin
     }
@@ -913,8 +985,11 @@ impl Machine {
                                 (offset * 1e3).map(|v| v.round()).as_slice()
                             ),
                         );
-                        // re-plan for the measured rock offset (warm start from the first plan)
-                        self.replan(t, offset);
+                        // re-plan for the measured rock offset (warm start from the first plan),
+                        // unless the stone is seated on a back stop first (re-planned there)
+                        if self.seat_posture.is_none() {
+                            self.replan(t, offset);
+                        }
                         self.enter(t, Phase::LoadUp);
                     } else if (inp.rock_p - g.rock_target).norm() < tol.left_on_table {
                         self.back_off_and_retry(t, "lift: the rock stayed on the table".into())?;
@@ -932,10 +1007,72 @@ impl Machine {
     /// Load-up: to the throw's start posture, at rest; then the throw (or a hold, or idle
     /// when no throw is feasible).
     fn load_up(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
+        let tol = &TOLERANCES;
         match self.step {
-            Step::Start => {
-                self.joint_to(t, self.cfg.throw.q_load);
-                self.go(t, Step::Moving);
+            Step::Start => match self.seat_posture {
+                Some(q) => {
+                    self.joint_to(t, q);
+                    self.go(t, Step::ToSeat);
+                }
+                None => {
+                    self.joint_to(t, self.cfg.throw.q_load);
+                    self.go(t, Step::Moving);
+                }
+            },
+            Step::ToSeat => match self.arrived(t, inp) {
+                Arrival::Yes => {
+                    let cage = self.geometry.rock_thickness + tol.seat_gap;
+                    self.cmd.width = cage;
+                    self.seated_since = None;
+                    self.log(
+                        t,
+                        format!("seating: approach up, fingers open to {:.1} mm", cage * 1e3),
+                    );
+                    self.go(t, Step::Seating);
+                }
+                Arrival::TimedOut => {
+                    return Err("load-up: arm did not reach the seating posture".into());
+                }
+                Arrival::NotYet => {}
+            },
+            Step::Seating => {
+                let seat = self.held.tool.y;
+                let hand = self.kin.grasp_pose(&inp.q);
+                let offset = hand.inverse_transform_point(&inp.rock_p.into()).coords;
+                if (offset.y - seat).abs() <= tol.seated {
+                    let since = *self.seated_since.get_or_insert(t);
+                    if t - since >= tol.seated_time {
+                        self.cmd.width = 0.0;
+                        self.go(t, Step::Squeezing);
+                    }
+                } else {
+                    self.seated_since = None;
+                    if t - self.step_t0 > tol.seat_timeout {
+                        self.cmd.width = 0.0;
+                        return Err(format!(
+                            "seating: the stone did not reach the back stop ({:.1} mm along the approach, the seat at {:.1} mm)",
+                            offset.y * 1e3,
+                            seat * 1e3
+                        ));
+                    }
+                }
+            }
+            Step::Squeezing => {
+                if t - self.step_t0 >= tol.fingers_still_time * 4.0 {
+                    let hand = self.kin.grasp_pose(&inp.q);
+                    let offset = hand.inverse_transform_point(&inp.rock_p.into()).coords;
+                    self.log(
+                        t,
+                        format!(
+                            "seated; rock at {:?} mm in the grasp frame",
+                            (offset * 1e3).map(|v| v.round()).as_slice()
+                        ),
+                    );
+                    self.seat_posture = None;
+                    self.replan(t, offset);
+                    self.joint_to(t, self.cfg.throw.q_load);
+                    self.go(t, Step::Moving);
+                }
             }
             _ => match self.arrived(t, inp) {
                 Arrival::Yes if self.cfg.hold_at_load_up => {

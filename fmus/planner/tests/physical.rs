@@ -268,3 +268,42 @@ fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
         assert!(worst < 2e-3, "{model:?}: {worst}");
     }
 }
+
+/// The thrower (issue 17) in the physical loop: after the lift the planner turns the approach
+/// up and opens the fingers to a cage 1 mm wider than the stone, the stone slides onto the V
+/// (57 mm, the seat 30 mm behind the grasp point less the V's 0.5 mm clearance), is squeezed
+/// again and thrown from there, released at the planned speed (within 2 %).
+#[test]
+fn the_thrower_seats_the_stone_on_its_back_stop_and_throws_it() {
+    let mut scene = models::Scene::load(models::data_dir()).unwrap();
+    scene.gripper.hand = models::Hand::Thrower;
+    let v = models::Hand::Thrower.back_stop().unwrap();
+    let mut at_release = None;
+    let m = common::drive::pick_and_throw_in(&scene, ArmModel::Iiwa7, 3.0, |tick| {
+        if at_release.is_none() && tick.machine.phase() == planner::machine::Phase::Released {
+            let hand = tick.machine.kinematics().grasp_pose(&tick.inputs.q);
+            at_release = Some((
+                hand.inverse_transform_point(&tick.inputs.rock_p.into())
+                    .coords,
+                tick.inputs.rock_v.norm(),
+            ));
+        }
+    });
+    for e in &m.events {
+        println!("{:.3} [{}] {}", e.time, e.phase.name(), e.message);
+    }
+    let seated = m
+        .events
+        .iter()
+        .find(|e| e.message.starts_with("seated"))
+        .expect("seated");
+    println!("{}", seated.message);
+    let (offset, speed) = at_release.expect("released");
+    // the stone stayed seated through the throw (within 1 mm of where the V holds it)
+    assert!((offset.y - (v.seat - v.clearance)).abs() < 1e-3, "{offset}");
+    let planned = m.plan.solution.release_v.norm();
+    assert!(
+        ((speed - planned) / planned).abs() < 0.02,
+        "{speed} vs {planned}"
+    );
+}

@@ -25,8 +25,18 @@ pub struct Tick<'a> {
 
 /// Picks the scene's rock with `model` and throws it at `speed` (m/s) from 0.5 m at
 /// 20 deg, calling `on_tick` after every control period; returns the machine at the end.
-pub fn pick_and_throw(model: ArmModel, speed: f64, mut on_tick: impl FnMut(&Tick)) -> Machine {
-    let scene = Scene::load(data_dir()).unwrap();
+pub fn pick_and_throw(model: ArmModel, speed: f64, on_tick: impl FnMut(&Tick)) -> Machine {
+    pick_and_throw_in(&Scene::load(data_dir()).unwrap(), model, speed, on_tick)
+}
+
+/// [`pick_and_throw`] in `scene` (its hand, its rock).
+pub fn pick_and_throw_in(
+    scene: &Scene,
+    model: ArmModel,
+    speed: f64,
+    mut on_tick: impl FnMut(&Tick),
+) -> Machine {
+    let scene = scene.clone();
     let arm = Arm::load(&scene, Some(model)).unwrap();
     let cfg = Config::new(model, Request::new(0.5, speed, 20f64.to_radians()));
     let q0 = scene.robot.q0;
