@@ -327,30 +327,48 @@ def main():
         out += ["(not run)", ""]
 
     # --- hands
-    out += ["## Two hands on the paper's throws (`sweeps/hands.toml`)", ""]
-    hd = rows(RES / "hands" / "sweep.csv")
-    if hd:
-        out += ["The seed throw (limits off, 0.5 m, 20 deg) with the WSG 50 and the thrower "
-                "(`models/data/thrower.urdf`: the WSG 50 with a V of rollers behind the stone's "
-                "near rim), each with the hand's roll free and with the load at release turned "
-                "into the hand within the V's 25 deg (`planner.release.limit_roll`). With the roll "
-                "free the V hardly bears (the load at release points out past the finger tips) and "
-                "the two hands throw alike; turned into the V the load holds the stone but the V "
-                "carries it on after the pads open and slings it off its heading, and at 20 m/s the "
-                "roll-limited throws lost the stone in the hand with either hand. docs/arm.md "
-                "(\"The throwing hand\") has the measurements behind this.", ""]
+    out += ["## Two hands (`sweeps/hands.toml`, `sweeps/hands-limits.toml`)", ""]
+    def hands_table(rows_, roll):
         body = []
-        for r in hd:
+        for r in rows_:
             planned, got = r["release_planned_mps"], r["release_achieved_mps"]
             err = (f"{(float(got) / float(planned) - 1) * 100:+.1f}" if planned and got else "-")
-            body.append([r["hand"], "limited" if r["planner.release.limit_roll"] == "true" else "free",
-                         f"{float(r['planner.release.speed']):g}", num(got), err,
-                         mm(r["throw_slip_m"]), num(r["first_attack_angle_deg"], "{:.1f}"),
-                         r["skips"], num(r["distance_m"])])
-        out += table(["hand", "roll", "requested (m/s)", "achieved (m/s)", "error (%)",
-                      "slip in the hand (mm)", "attack at 1st contact (deg)", "skips",
-                      "distance (m)"], body)
-    else:
+            cells = [r["hand"]]
+            if roll:
+                cells.append("limited" if r["planner.release.limit_roll"] == "true" else "free")
+            cells += [f"{float(r['planner.release.speed']):g}", num(planned), num(got), err,
+                      mm(r["throw_slip_m"]), num(r["first_attack_angle_deg"], "{:.1f}"),
+                      r["skips"], num(r["distance_m"])]
+            body.append(cells)
+        head = ["hand"] + (["roll"] if roll else []) + [
+            "requested (m/s)", "planned (m/s)", "achieved (m/s)", "error (%)",
+            "slip in the hand (mm)", "attack at 1st contact (deg)", "skips", "distance (m)"]
+        return table(head, body)
+    hd = rows(RES / "hands" / "sweep.csv")
+    if hd:
+        out += ["The paper's throws (seed scenario: limits off, 0.5 m, 20 deg) with the WSG 50 and "
+                "the thrower (`models/data/thrower.urdf`: the WSG 50 with a V of rollers on its "
+                "palm, on which the planner seats the stone by gravity after the lift, 30 mm behind "
+                "the grasp point), each with the hand's roll free and with the load at release "
+                "turned into the hand within the V's 25 deg (`planner.release.limit_roll`). "
+                "Seated, the stone leaves within 0.5 % of the planned speed at 15, 20 and 25 m/s "
+                "(the WSG 50: +2.9 % at 25 m/s, where it slips 7.5 mm along the pads) and its skips "
+                "grow with the speed (8, 11, 15). The WSG 50 skips more at 20 and 25 m/s (13, 20) "
+                "although its release errs more: these counts of long runs of short hops are "
+                "sensitive (docs/master.md: one throw skips 23, 22, 24 and 23 times at four "
+                "contact steps). Turning the load at release into the hand makes both hands "
+                "worse (at 20 m/s the stone is lost in the hand or leaves 31-63 % slow). "
+                "docs/arm.md (\"The throwing hand\") has the measurements behind this.", ""]
+        out += hands_table(hd, True)
+    hl = rows(RES / "hands-limits" / "sweep.csv")
+    if hl:
+        out += ["With the limits on (the default scenario: the 55 g stone from 0.55 m at 15 deg) the "
+                "seated stone, 57 mm nearer the wrist, cannot leave as fast: the thrower's largest "
+                "feasible throw is about 3.95 m/s, so the default 4.25 m/s request is refused (no "
+                "throw). At 3.5 m/s the slow stone needs 80 ms to leave the open hand and is struck "
+                "by it on the way out (a known problem, docs/arm.md).", ""]
+        out += hands_table(hl, False)
+    if not hd and not hl:
         out += ["(not run)", ""]
 
     extra = ROOT / "docs" / "results-notes.md"

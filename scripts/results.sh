@@ -22,6 +22,7 @@ $S run scenarios/seed.toml --out results/seed-run
 $S sweep sweeps/seed.toml --out results/seed
 $S sweep sweeps/seed-launch.toml --out results/seed-launch
 $S sweep sweeps/hands.toml --out results/hands
+$S sweep sweeps/hands-limits.toml --out results/hands-limits
 $S sweep sweeps/default.toml --out results/sweep-default
 $S sweep sweeps/launcher.toml --out results/sweep-launcher
 $S accuracy --out results/accuracy
