@@ -485,28 +485,26 @@ fn the_throwers_back_stop_holds_loads_inside_its_half_angle_that_the_pads_cannot
     // little at 5 N).
     let deg = |d: f64| d.to_radians();
     let slid = |hand, angle| pushed_back(hand, 5.0, 60.0, deg(angle));
-    let (wsg, thrower) = (
-        slid(models::Hand::Wsg50, 0.0),
-        slid(models::Hand::Thrower, 0.0),
+    let both = |angle: f64| {
+        let (wsg, thrower) = (
+            slid(models::Hand::Wsg50, angle),
+            slid(models::Hand::Thrower, angle),
+        );
+        println!(
+            "pushed back at {angle} deg: WSG 50 {:.2} mm, thrower {:.2} mm",
+            wsg * 1e3,
+            thrower * 1e3
+        );
+        assert!(thrower < 1.5e-3, "the V holds it: {thrower}");
+        wsg
+    };
+    let wsg = both(0.0);
+    assert!(
+        (wsg - 8.75e-3).abs() < 0.5e-3,
+        "onto the WSG 50's palm: {wsg}"
     );
-    println!(
-        "pushed straight back: WSG 50 {:.2} mm (onto its palm), thrower {:.2} mm",
-        wsg * 1e3,
-        thrower * 1e3
-    );
-    assert!((wsg - 8.75e-3).abs() < 0.5e-3, "{wsg}");
-    assert!(thrower < 1.5e-3, "{thrower}");
-    let (wsg, thrower) = (
-        slid(models::Hand::Wsg50, 20.0),
-        slid(models::Hand::Thrower, 20.0),
-    );
-    println!(
-        "at 20 deg: WSG 50 {:.1} mm, thrower {:.2} mm",
-        wsg * 1e3,
-        thrower * 1e3
-    );
+    let wsg = both(20.0);
     assert!(wsg > 0.02, "it rolls off the flat palm: {wsg}");
-    assert!(thrower < 1.5e-3, "the V holds it: {thrower}");
     let outside = slid(models::Hand::Thrower, 40.0);
     println!("thrower at 40 deg {:.1} mm", outside * 1e3);
     assert!(
