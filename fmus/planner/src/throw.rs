@@ -318,32 +318,44 @@ struct Release {
     v: Vector3<f64>,
     /// The rock's axis (grasp x).
     axis: Vector3<f64>,
-    /// The approach (grasp y) and grasp z.
-    y: Vector3<f64>,
-    z: Vector3<f64>,
     /// Angular velocity of the hand.
     w: Vector3<f64>,
-    /// The load on the held rock per unit mass, gravity minus its acceleration (m/s^2): the
-    /// force per kilogram the hand must apply, reversed.
-    load: Vector3<f64>,
 }
 
 fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; N_JOINTS]], s_r: f64, t: f64) -> Release {
-    let [q, dq, ddq] = spline.eval(cp, s_r);
-    let (pose, j, dv) = kin.velocity_derivative(&q, &dq);
-    let dq_v = SVector::<f64, N_JOINTS>::from_column_slice(&dq);
-    let v6 = j * dq_v / t;
-    // the point's acceleration J q'' + (dJ/dq q') q', with q' = dq / T and q'' = ddq / T^2
-    let a6 = (j * SVector::<f64, N_JOINTS>::from_column_slice(&ddq) + dv * dq_v) / (t * t);
+    let [q, dq, _] = spline.eval(cp, s_r);
+    let (pose, j) = kin.jacobian(&q);
+    let v6 = j * SVector::<f64, N_JOINTS>::from_column_slice(&dq) / t;
     Release {
         p: pose.translation.vector,
         v: Vector3::new(v6[3], v6[4], v6[5]),
         axis: pose.rotation * Vector3::x(),
-        y: pose.rotation * Vector3::y(),
-        z: pose.rotation * Vector3::z(),
         w: Vector3::new(v6[0], v6[1], v6[2]),
-        load: GRAVITY - Vector3::new(a6[3], a6[4], a6[5]),
     }
+}
+
+/// Where the throw's load at release pushes the rock in the hand ([`roll_off`]): the load on
+/// the held rock per unit mass is gravity minus its acceleration `J q'' + (dJ/dq q') q'`
+/// (with `q' = dq / T`, `q'' = ddq / T^2`). Only a roll limit and the reported
+/// [`Solution::release_roll`] need it (it costs the kinematics' velocity derivative, which
+/// [`release`] does not).
+fn release_roll(
+    kin: &Kinematics,
+    spline: &Spline,
+    cp: &[[f64; N_JOINTS]],
+    s_r: f64,
+    t: f64,
+) -> f64 {
+    let [q, dq, ddq] = spline.eval(cp, s_r);
+    let (pose, j, dv) = kin.velocity_derivative(&q, &dq);
+    let dq_v = SVector::<f64, N_JOINTS>::from_column_slice(&dq);
+    let a6 = (j * SVector::<f64, N_JOINTS>::from_column_slice(&ddq) + dv * dq_v) / (t * t);
+    let load = GRAVITY - Vector3::new(a6[3], a6[4], a6[5]);
+    roll_off(
+        &(pose.rotation * Vector3::y()),
+        &(pose.rotation * Vector3::z()),
+        &load,
+    )
 }
 
 /// Step of the roll's central differences (rad in the control points, s in the duration).
@@ -588,17 +600,16 @@ impl<'a> Scp<'a> {
     }
 
     fn residuals(&self, it: &Iterate) -> [f64; NR] {
-        let Release {
-            p,
-            v,
-            axis,
-            y,
-            z,
-            w,
-            load,
-        } = release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
+        let Release { p, v, axis, w } =
+            release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
         let vd = it.s * self.req.direction();
         let nd = self.sign * self.req.normal();
+        // outside the QP (no limit) the roll's band leaves any value free
+        let roll = if self.req.max_roll.is_some() {
+            self.roll_at(it)
+        } else {
+            0.0
+        };
         [
             p.z - self.req.height,
             v.x - vd.x,
@@ -609,7 +620,7 @@ impl<'a> Scp<'a> {
             axis.z - nd.z,
             w.dot(&self.e1),
             w.dot(&self.e2),
-            roll_off(&y, &z, &load),
+            roll,
             w.dot(&self.req.normal()) - self.req.spin.unwrap_or(0.0),
         ]
     }
@@ -668,8 +679,7 @@ impl<'a> Scp<'a> {
 
     /// Where the load at release pushes the rock in the hand ([`roll_off`]) at `it`.
     fn roll_at(&self, it: &Iterate) -> f64 {
-        let r = release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
-        roll_off(&r.y, &r.z, &r.load)
+        release_roll(self.kin, &self.spline, &it.cp, self.req.release_s, it.t)
     }
 
     /// [`Scp::release_rows`]; `roll_gradient` false leaves the roll's row without a gradient
@@ -721,9 +731,8 @@ impl<'a> Scp<'a> {
                 grad.push((self.col_t(), d_t));
                 grad.push((self.col_s(), d_s));
                 if i == ROLL {
-                    let active = roll_gradient;
                     for (col, g) in grad.iter_mut() {
-                        *g = if active && *col != self.col_s() {
+                        *g = if roll_gradient && *col != self.col_s() {
                             let h = ROLL_STEP;
                             (self.roll_at(&it.moved(self, *col, h))
                                 - self.roll_at(&it.moved(self, *col, -h)))
@@ -1126,15 +1135,9 @@ impl<'a> Scp<'a> {
     /// The iterate as a [`Solution`], checked against the full tolerances, the limits sampled
     /// at 1 ms and the keep-out.
     fn solution(&self, it: &Iterate, iterations: usize) -> Solution {
-        let Release {
-            p,
-            v,
-            axis,
-            y,
-            z,
-            w,
-            load,
-        } = release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
+        let Release { p, v, axis, w } =
+            release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
+        let roll = self.roll_at(it);
         let nd = self.sign * self.req.normal();
         let vd = it.s * self.req.direction();
         let ok = (p.z - self.req.height).abs() <= HEIGHT_TOL
@@ -1147,7 +1150,7 @@ impl<'a> Scp<'a> {
             && self
                 .req
                 .max_roll
-                .is_none_or(|m| roll_off(&y, &z, &load).abs() <= m.max(ANGLE_TOL))
+                .is_none_or(|m| roll.abs() <= m.max(ANGLE_TOL))
             && self
                 .req
                 .spin
@@ -1160,7 +1163,7 @@ impl<'a> Scp<'a> {
             release_p: p,
             release_v: v,
             release_axis: axis,
-            release_roll: roll_off(&y, &z, &load),
+            release_roll: roll,
             release_spin: w.dot(&self.req.normal()),
             ok,
             iterations,
