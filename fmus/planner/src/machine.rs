@@ -324,7 +324,8 @@ enum Step {
     Moving,
     /// Load-up with a back stop: to the seating posture (the approach pointing up).
     ToSeat,
-    /// Load-up with a back stop: the grip relaxed, the stone sliding onto the back stop.
+    /// Load-up with a back stop: the fingers opened to a cage, the stone sliding onto the
+    /// back stop.
     Seating,
     /// Load-up with a back stop: squeezing the seated stone again.
     Squeezing,
@@ -378,16 +379,13 @@ pub struct Machine {
 /// throw) turned, within its limits, to point the approach as nearly straight up as it goes
 /// (sampled every 0.01 rad, then the best refined by a golden-section search); `None` when the
 /// approach cannot come within 18 deg of vertical there.
-pub fn seat_posture(
-    kin: &Kinematics,
-    q_load: &[f64; N_JOINTS],
-    limits: &Limits,
-) -> Option<[f64; N_JOINTS]> {
+pub fn seat_posture(kin: &Kinematics, q_load: &[f64; N_JOINTS]) -> Option<[f64; N_JOINTS]> {
     let up = |q6: f64| {
         let mut q = *q_load;
-        q[5] = q6;
+        q[WRIST_PITCH] = q6;
         kin.grasp_pose(&q).rotation * Vector3::y()
     };
+    let limits = kin.arm.arm_limits()[WRIST_PITCH];
     let (lo, hi) = (limits.lower + 0.05, limits.upper - 0.05);
     let n = ((hi - lo) / 0.01).ceil() as usize;
     let best = (0..=n)
@@ -406,10 +404,13 @@ pub fn seat_posture(
     let q6 = 0.5 * (a + b);
     (up(q6).z >= 0.95).then(|| {
         let mut q = *q_load;
-        q[5] = q6;
+        q[WRIST_PITCH] = q6;
         q
     })
 }
+
+/// Joint 6, the wrist's pitch (index into the arm's joints).
+const WRIST_PITCH: usize = 5;
 
 impl Machine {
     /// Loads the arm, checks the task's poses, plans the throw (and, when it is infeasible,
@@ -428,9 +429,10 @@ impl Machine {
         let limits = kin.arm.arm_limits();
         let geometry = Geometry::new(scene);
         // a hand with a back stop throws the stone seated on it, if it can point up to seat it
-        let seat = kin.arm.hand.back_stop().and_then(|v| {
-            seat_posture(&kin, &cfg.throw.q_load, &limits[5]).map(|q| (q, v.seat - v.clearance))
-        });
+        let seat =
+            kin.arm.hand.back_stop().and_then(|v| {
+                seat_posture(&kin, &cfg.throw.q_load).map(|q| (q, v.seat - v.clearance))
+            });
         let tool = match seat {
             Some((_, y)) => Vector3::new(0.0, y, 0.0),
             None => geometry.nominal_tool(),
@@ -674,6 +676,14 @@ impl Machine {
     fn watch_fingers(&mut self, time: f64, width: f64) {
         self.width_still_at = width;
         self.width_still_since = time;
+    }
+
+    /// The measured rock's centre in the grasp frame (m).
+    fn rock_in_hand(&self, inp: &Inputs) -> Vector3<f64> {
+        self.kin
+            .grasp_pose(&inp.q)
+            .inverse_transform_point(&inp.rock_p.into())
+            .coords
     }
 
     /// Whether the measured finger width has stayed within the band for the time of
@@ -938,8 +948,7 @@ impl Machine {
                             inp.force
                         ),
                     );
-                    let hand = self.kin.grasp_pose(&inp.q);
-                    let com = hand.inverse_transform_point(&inp.rock_p.into()).coords;
+                    let com = self.rock_in_hand(inp);
                     let g = &self.geometry;
                     self.payload = Some(Payload::disc(
                         self.rock_mass,
@@ -974,8 +983,7 @@ impl Machine {
             _ => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     let g = &self.geometry;
-                    let hand = self.kin.grasp_pose(&inp.q);
-                    let offset = hand.inverse_transform_point(&inp.rock_p.into()).coords;
+                    let offset = self.rock_in_hand(inp);
                     let lifted = inp.rock_p.z > g.table_top + tol.lifted_share * self.cfg.clearance;
                     if lifted && offset.norm() < tol.in_hand {
                         self.log(
@@ -1037,8 +1045,7 @@ impl Machine {
             },
             Step::Seating => {
                 let seat = self.held.tool.y;
-                let hand = self.kin.grasp_pose(&inp.q);
-                let offset = hand.inverse_transform_point(&inp.rock_p.into()).coords;
+                let offset = self.rock_in_hand(inp);
                 if (offset.y - seat).abs() <= tol.seated {
                     let since = *self.seated_since.get_or_insert(t);
                     if t - since >= tol.seated_time {
@@ -1059,8 +1066,7 @@ impl Machine {
             }
             Step::Squeezing => {
                 if t - self.step_t0 >= tol.fingers_still_time * 4.0 {
-                    let hand = self.kin.grasp_pose(&inp.q);
-                    let offset = hand.inverse_transform_point(&inp.rock_p.into()).coords;
+                    let offset = self.rock_in_hand(inp);
                     self.log(
                         t,
                         format!(
