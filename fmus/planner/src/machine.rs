@@ -500,6 +500,12 @@ impl Machine {
         &self.cmd
     }
 
+    /// The held rock the servo's feed-forward carries (grasp frame), from the grasp to the
+    /// release.
+    pub fn payload(&self) -> Option<&Payload> {
+        self.payload.as_ref()
+    }
+
     /// The arm's kinematics the machine plans with (the grasp frame of its hand).
     pub fn kinematics(&self) -> &Kinematics {
         &self.kin
@@ -1075,6 +1081,15 @@ impl Machine {
                         ),
                     );
                     self.seat_posture = None;
+                    // the feed-forward's payload moved with the stone (the grasp set it where
+                    // the pick held it, 57 mm further out)
+                    let g = &self.geometry;
+                    self.payload = Some(Payload::disc(
+                        self.rock_mass,
+                        g.rock_radius,
+                        g.rock_thickness,
+                        offset,
+                    ));
                     self.replan(t, offset);
                     self.joint_to(t, self.cfg.throw.q_load);
                     self.go(t, Step::Moving);

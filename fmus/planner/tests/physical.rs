@@ -272,14 +272,19 @@ fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
 /// The thrower (issue 17) in the physical loop: after the lift the planner turns the approach
 /// up and opens the fingers to a cage 1 mm wider than the stone, the stone slides onto the V
 /// (57 mm, the seat 30 mm behind the grasp point less the V's 0.5 mm clearance), is squeezed
-/// again and thrown from there, released at the planned speed (within 2 %).
+/// again and thrown from there, released at the planned speed (within 2 %); the servo's
+/// feed-forward carries the stone where it is seated, not where the pick held it.
 #[test]
 fn the_thrower_seats_the_stone_on_its_back_stop_and_throws_it() {
     let mut scene = models::Scene::load(models::data_dir()).unwrap();
     scene.gripper.hand = models::Hand::Thrower;
     let v = models::Hand::Thrower.back_stop().unwrap();
     let mut at_release = None;
+    let mut carried = None;
     let m = common::drive::pick_and_throw_in(&scene, ArmModel::Iiwa7, 3.0, |tick| {
+        if carried.is_none() && tick.machine.phase() == planner::machine::Phase::Throw {
+            carried = tick.machine.payload().map(|p| p.com);
+        }
         if at_release.is_none() && tick.machine.phase() == planner::machine::Phase::Released {
             let hand = tick.machine.kinematics().grasp_pose(&tick.inputs.q);
             at_release = Some((
@@ -305,5 +310,10 @@ fn the_thrower_seats_the_stone_on_its_back_stop_and_throws_it() {
     assert!(
         ((speed - planned) / planned).abs() < 0.02,
         "{speed} vs {planned}"
+    );
+    let carried = carried.expect("a payload through the throw");
+    assert!(
+        (carried.y - (v.seat - v.clearance)).abs() < 1e-3,
+        "the feed-forward's stone at {carried}"
     );
 }
