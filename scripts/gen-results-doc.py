@@ -357,7 +357,7 @@ def main():
                 "although its release errs more: these counts of long runs of short hops are "
                 "sensitive (docs/master.md: one throw skips 23, 22, 24 and 23 times at four "
                 "contact steps). Turning the load at release into the hand makes both hands "
-                "worse (at 20 m/s the stone is lost in the hand or leaves 31-63 % slow). "
+                "worse (at 20 m/s the stone is lost in the hand or leaves 30-63 % slow). "
                 "docs/arm.md (\"The throwing hand\") has the measurements behind this.", ""]
         out += hands_table(hd, True)
     hl = rows(RES / "hands-limits" / "sweep.csv")
@@ -365,8 +365,8 @@ def main():
         out += ["With the limits on (the default scenario: the 55 g stone from 0.55 m at 15 deg) the "
                 "seated stone, 57 mm nearer the wrist, cannot leave as fast: the thrower's largest "
                 "feasible throw is about 3.95 m/s, so the default 4.25 m/s request is refused (no "
-                "throw). At 3.5 m/s the slow stone needs 80 ms to leave the open hand and is struck "
-                "by it on the way out (a known problem, docs/arm.md).", ""]
+                "throw). At 3.5 m/s the slow stone needs about 95 ms to leave the open hand and is "
+                "struck by it on the way out (a known problem, docs/arm.md).", ""]
         out += hands_table(hl, False)
     if not hd and not hl:
         out += ["(not run)", ""]
