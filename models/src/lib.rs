@@ -78,6 +78,25 @@ pub const DEFAULT_ROCK: RockSpec = RockSpec {
     friction: 1.0,
 };
 
+/// The item of `all` (an FMU enumeration's items, in order) that the enumeration's value
+/// names (1 the first), else the first: the default.
+fn of_enumeration<T: Copy>(all: &[T], value: i32) -> T {
+    usize::try_from(value)
+        .ok()
+        .and_then(|v| v.checked_sub(1))
+        .and_then(|i| all.get(i))
+        .copied()
+        .unwrap_or(all[0])
+}
+
+/// The item of `all` whose `name_of` is `name`, else the first: the default.
+fn of_name<T: Copy>(all: &[T], name: &str, name_of: impl Fn(T) -> &'static str) -> T {
+    all.iter()
+        .copied()
+        .find(|t| name_of(*t) == name)
+        .unwrap_or(all[0])
+}
+
 /// The two arms the project models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -92,21 +111,13 @@ impl ArmModel {
 
     /// The model of the FMUs' `robot` enumeration value (1 iiwa7, 2 iiwa14).
     pub fn from_enumeration(value: i32) -> ArmModel {
-        if value == 2 {
-            ArmModel::Iiwa14
-        } else {
-            ArmModel::Iiwa7
-        }
+        of_enumeration(&ArmModel::ALL, value)
     }
 
     /// The model of its [`name`](ArmModel::name) as a summary or scenario writes it
     /// (`iiwa14`; anything else the iiwa7, the default).
     pub fn from_name(name: &str) -> ArmModel {
-        if name == ArmModel::Iiwa14.name() {
-            ArmModel::Iiwa14
-        } else {
-            ArmModel::Iiwa7
-        }
+        of_name(&ArmModel::ALL, name, ArmModel::name)
     }
 
     /// What the FMUs' `robot` enumeration says of this model.
@@ -183,20 +194,12 @@ impl Hand {
 
     /// The hand of the FMUs' `hand` enumeration value (1 wsg50, 2 thrower).
     pub fn from_enumeration(value: i32) -> Hand {
-        if value == 2 {
-            Hand::Thrower
-        } else {
-            Hand::Wsg50
-        }
+        of_enumeration(&Hand::ALL, value)
     }
 
     /// The hand of its [`name`](Hand::name) (anything else: the WSG 50, the default).
     pub fn from_name(name: &str) -> Hand {
-        if name == Hand::Thrower.name() {
-            Hand::Thrower
-        } else {
-            Hand::Wsg50
-        }
+        of_name(&Hand::ALL, name, Hand::name)
     }
 
     pub fn name(self) -> &'static str {

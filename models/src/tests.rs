@@ -368,3 +368,22 @@ fn a_collision_friction_is_read_and_a_bad_one_refused() {
     let e = from(&urdf("-1")).unwrap_err().to_string();
     assert!(e.contains("link `a`") && e.contains("mu_dynamic"), "{e}");
 }
+
+#[test]
+fn enumeration_values_and_names_name_their_items_and_default_to_the_first() {
+    assert_eq!(ArmModel::from_enumeration(1), ArmModel::Iiwa7);
+    assert_eq!(ArmModel::from_enumeration(2), ArmModel::Iiwa14);
+    assert_eq!(Hand::from_enumeration(2), Hand::Thrower);
+    for bad in [0, -1, 3, i32::MIN, i32::MAX] {
+        assert_eq!(ArmModel::from_enumeration(bad), ArmModel::Iiwa7);
+        assert_eq!(Hand::from_enumeration(bad), Hand::Wsg50);
+    }
+    for m in ArmModel::ALL {
+        assert_eq!(ArmModel::from_name(m.name()), m);
+    }
+    for h in Hand::ALL {
+        assert_eq!(Hand::from_name(h.name()), h);
+    }
+    assert_eq!(ArmModel::from_name("ur5"), ArmModel::Iiwa7);
+    assert_eq!(Hand::from_name(""), Hand::Wsg50);
+}
