@@ -304,19 +304,6 @@ fn request(v: &Values) -> Request {
     req
 }
 
-/// Whether two requests ask for the same release.
-fn same_release(a: &Request, b: &Request) -> bool {
-    a.height == b.height
-        && a.speed == b.speed
-        && a.attack == b.attack
-        && a.heading == b.heading
-        && a.elevation == b.elevation
-        && a.max_tumble == b.max_tumble
-        && a.max_roll == b.max_roll
-        && a.spin == b.spin
-        && a.min_duration == b.min_duration
-}
-
 fn inputs(v: &Values) -> Result<Inputs, String> {
     use vr::*;
     let [w, x, y, z] = v.reals::<4>(ROCK_QUAT);
@@ -443,7 +430,7 @@ impl Model for PlannerFmu {
         // tunable parameters: a changed release request is re-planned before the throw starts
         m.cfg.hold_at_load_up = v.boolean(HOLD);
         let req = request(v);
-        if !same_release(&req, &m.cfg.throw)
+        if !m.cfg.throw.same_release(&req)
             && let Err(e) = m.retarget(time, &req)
         {
             // keep the FMU's parameters equal to the request in force

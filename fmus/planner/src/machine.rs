@@ -1182,16 +1182,7 @@ impl Machine {
                 self.phase.name()
             ));
         }
-        let r = &mut self.cfg.throw;
-        r.height = new.height;
-        r.speed = new.speed;
-        r.attack = new.attack;
-        r.heading = new.heading;
-        r.elevation = new.elevation;
-        r.max_tumble = new.max_tumble;
-        r.max_roll = new.max_roll;
-        r.spin = new.spin;
-        r.min_duration = new.min_duration;
+        self.cfg.throw.take_release(new);
         let warm = self.plan.ok.then(|| self.plan.solution.clone());
         self.plan = plan_throw(&self.kin, &self.cfg.throw, &self.held, warm, false);
         let msg = if self.plan.ok {

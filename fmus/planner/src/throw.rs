@@ -141,6 +141,28 @@ impl Request {
         }
     }
 
+    /// Takes `from`'s release (height, speed, attack, heading, elevation, tumble, roll and spin
+    /// limits, shortest duration: what the planner FMU's tunable release parameters set),
+    /// keeping this request's load-up, limits, spline and keep-out.
+    pub fn take_release(&mut self, from: &Request) {
+        self.height = from.height;
+        self.speed = from.speed;
+        self.attack = from.attack;
+        self.heading = from.heading;
+        self.elevation = from.elevation;
+        self.max_tumble = from.max_tumble;
+        self.max_roll = from.max_roll;
+        self.spin = from.spin;
+        self.min_duration = from.min_duration;
+    }
+
+    /// Whether `other` asks for the same release ([`Request::take_release`]'s fields).
+    pub fn same_release(&self, other: &Request) -> bool {
+        let mut with = self.clone();
+        with.take_release(other);
+        with == *self
+    }
+
     pub fn velocity(&self) -> Vector3<f64> {
         self.speed * self.direction()
     }
@@ -1737,6 +1759,31 @@ mod tests {
 
     fn request(speed: f64) -> Request {
         Request::new(0.5, speed, 20f64.to_radians())
+    }
+
+    #[test]
+    fn a_release_is_the_tunable_part_of_a_request() {
+        let held = Request {
+            q_load: [0.1; N_JOINTS],
+            limits: false,
+            ..request(3.0)
+        };
+        let mut asked = Request {
+            spin: Some(6.0),
+            max_roll: Some(0.4),
+            ..request(4.0)
+        };
+        assert!(!held.same_release(&asked));
+        // what is not the release (the load-up, the limits) does not count
+        asked.q_load = LOAD_UP;
+        let mut taken = held.clone();
+        taken.take_release(&asked);
+        assert!(taken.same_release(&asked));
+        assert_eq!((taken.q_load, taken.limits), (held.q_load, held.limits));
+        assert_eq!(
+            (taken.speed, taken.spin, taken.max_roll),
+            (4.0, Some(6.0), Some(0.4))
+        );
     }
 
     #[test]
