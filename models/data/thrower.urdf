@@ -16,15 +16,26 @@
      geometry, whatever the pads' friction (beyond it a disc rolls out along one face, rubber or
      roller alike: measured in the arm crate's tests).
 
-     Numbers: body mass 0.988882 kg (the WSG 50's) + stem 0.6 g + V rollers 2 x 0.6 g; inertia
-     of the assembly about its centre of mass (solid boxes); V face boxes 10 x 3 x 17.3 mm,
+     Numbers: body mass 0.988882 kg (the WSG 50's) + stem 0.6 g + V rollers 2 x 0.6 g + the
+     spinner's motor 20 g (in the palm, driving the disc through a belt in the left finger: a
+     motor in the finger made the fingers' masses unequal, which the WSG 50's drive does not
+     expect: a relaxed grip then let the stone walk out sideways); inertia of the assembly
+     about its centre of mass (solid boxes; the motor's 20 g near the centre not added); V face boxes 10 x 3 x 17.3 mm,
      posed from the angle, a 0.5 mm clearance and the seat of the paper's puck (radius 35 mm:
-     models::BackStop; a test checks every face against it). The fingers are wsg_50.urdf's. -->
+     models::BackStop; a test checks every face against it). The fingers are wsg_50.urdf's
+     (same joints, masses and stroke), with the spinner's discs in their pads.
+
+     The spinner: the seated stone's axis is the fingers' closing axis, so a disc in each pad,
+     coaxial with the seated stone, can turn it about its own axis: the left disc is driven
+     (a flat brushless motor's class: 0.1 N m, 150 rad/s = 24 rev/s), the right one idles.
+     They stand 1 mm proud of the pads, so the squeezed stone is held between them alone and
+     the pads' rubber does not brake its spin; the V's rollers then carry the rim as it turns.
+     The planner commands the disc's speed during the load-up (release.spin). -->
 <robot name="thrower" xmlns:drake="http://drake.mit.edu">
   <link name="thrower_body">
     <inertial>
       <origin xyz="0 0.0000781672 0" rpy="0 0 0"/>
-      <mass value="0.990748"/>
+      <mass value="1.010748"/>
       <inertia ixx="0.000642518" ixy="0" ixz="0" iyy="0.001962743" iyz="0" izz="0.002192970"/>
     </inertial>
     <collision>
@@ -71,6 +82,35 @@
       <geometry><box size="0.012 0.082 0.02"/></geometry>
     </collision>
   </link>
+  <!-- the spinner (docs/arm.md, "The spinner"): a disc in each finger's pad, coaxial with the
+       seated stone (its centre 30.5 mm behind the grasp point, the V's seat less its clearance:
+       y = 79.5 mm in the body frame; a stone off the axis would be made to orbit it),
+       standing 1 mm proud of the pad so that the seated, squeezed stone is held by the two
+       discs alone (with 40 N the contacts sink 0.2 mm in): the left one driven (speed servo, torque and speed limit of the joint's
+       <limit>, rotor inertia of its transmission), the right one idling on a bearing. Discs:
+       aluminium with a rubber face, radius 9 mm, 3 mm thick, 2 g; the motor is in the palm. -->
+  <link name="thrower_spinner">
+    <inertial>
+      <origin xyz="-0.0005 0 0" rpy="0 0 0"/>
+      <mass value="0.002"/>
+      <inertia ixx="8.1e-08" ixy="0" ixz="0" iyy="4.2e-08" iyz="0" izz="4.2e-08"/>
+    </inertial>
+    <collision>
+      <origin xyz="-0.0005 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.009" length="0.003"/></geometry>
+    </collision>
+  </link>
+  <link name="thrower_idler">
+    <inertial>
+      <origin xyz="0.0005 0 0" rpy="0 0 0"/>
+      <mass value="0.002"/>
+      <inertia ixx="8.1e-08" ixy="0" ixz="0" iyy="4.2e-08" iyz="0" izz="4.2e-08"/>
+    </inertial>
+    <collision>
+      <origin xyz="0.0005 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.009" length="0.003"/></geometry>
+    </collision>
+  </link>
   <joint name="thrower_left_finger_joint" type="prismatic">
     <parent link="thrower_body"/>
     <child link="thrower_left_finger"/>
@@ -87,4 +127,39 @@
     <limit lower="0" upper="0.055" effort="80" velocity="0.21"/>
     <dynamics damping="0" friction="0"/>
   </joint>
+  <joint name="thrower_spinner_joint" type="continuous">
+    <parent link="thrower_left_finger"/>
+    <child link="thrower_spinner"/>
+    <origin xyz="0 0.002367 0" rpy="0 0 0"/>
+    <axis xyz="1 0 0"/>
+    <limit effort="0.1" velocity="150"/>
+    <dynamics damping="0" friction="0"/>
+  </joint>
+  <joint name="thrower_idler_joint" type="continuous">
+    <parent link="thrower_right_finger"/>
+    <child link="thrower_idler"/>
+    <origin xyz="0 0.002367 0" rpy="0 0 0"/>
+    <axis xyz="1 0 0"/>
+    <limit effort="0.1" velocity="150"/>
+    <dynamics damping="0.000001" friction="0"/>
+  </joint>
+  <transmission name="thrower_spinner_transmission">
+    <type>transmission_interface/SimpleTransmission</type>
+    <joint name="thrower_spinner_joint"/>
+    <actuator name="thrower_spinner_motor">
+      <drake:gear_ratio value="1"/>
+      <drake:rotor_inertia value="0.000003"/>
+    </actuator>
+  </transmission>
+  <!-- the idler's bearing carries a hub of the rotor's inertia: the two discs then have the
+       same (a bare 2 g disc, 8e-8 kg m^2, is too light a link for the multibody's contact
+       steps: it spun up to 10^4 rad/s under a squeeze) -->
+  <transmission name="thrower_idler_transmission">
+    <type>transmission_interface/SimpleTransmission</type>
+    <joint name="thrower_idler_joint"/>
+    <actuator name="thrower_idler_hub">
+      <drake:gear_ratio value="1"/>
+      <drake:rotor_inertia value="0.000003"/>
+    </actuator>
+  </transmission>
 </robot>

@@ -188,6 +188,17 @@ pub struct BackStop {
     pub max_radius: f64,
 }
 
+/// The thrower's spinner discs, one in each pad, coaxial with the seated stone (the joints
+/// are [`Spinner`]'s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SpinnerDiscs {
+    /// Radius of each disc (m).
+    pub radius: f64,
+    /// How far each disc's face stands out of its pad towards the stone (m): a stone passing
+    /// between them needs the fingers this much wider on each side.
+    pub proud: f64,
+}
+
 impl Hand {
     /// Both, in the order of the FMUs' `hand` enumeration (1 wsg50, 2 thrower).
     pub const ALL: [Hand; 2] = [Hand::Wsg50, Hand::Thrower];
@@ -235,6 +246,17 @@ impl Hand {
                 seat: -0.030,
                 clearance: 5e-4,
                 max_radius: 0.037,
+            }),
+        }
+    }
+
+    /// The hand's spinner discs (`thrower.urdf`'s; a test checks the file against it).
+    pub fn spinner(self) -> Option<SpinnerDiscs> {
+        match self {
+            Hand::Wsg50 => None,
+            Hand::Thrower => Some(SpinnerDiscs {
+                radius: 0.009,
+                proud: 1e-3,
             }),
         }
     }
@@ -380,9 +402,23 @@ pub struct Arm {
     pub arm_joints: [usize; N_JOINTS],
     /// The finger joints (left, right).
     pub finger_joints: [usize; 2],
+    /// The hand's spinner, if it has one (the thrower's).
+    pub spinner: Option<Spinner>,
     /// The link the grasp frame is attached to (the gripper body) and its offset.
     pub grasp_link: usize,
     pub grasp_offset: Isometry3<f64>,
+}
+
+/// A spinner: two discs coaxial with the seated stone, one in each finger's pad, turning
+/// about the fingers' closing axis (the thrower's: `thrower.urdf`). Indices into
+/// `robot.joints`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Spinner {
+    /// The driven disc's joint (left finger): its `<limit>` effort and velocity are the
+    /// drive's torque (N m) and speed (rad/s) limits.
+    pub driven: usize,
+    /// The idling disc's joint (right finger).
+    pub idler: usize,
 }
 
 impl Arm {
@@ -404,12 +440,30 @@ impl Arm {
                 .collect()
         };
         let arm: Vec<usize> = names("iiwa_joint_");
-        // the hand's own movable joints, in its file's order (left finger, right finger)
-        let fingers: Vec<usize> = gripper
-            .movable()
-            .into_iter()
-            .filter_map(|j| robot.joint(&gripper.joints[j].name))
-            .collect();
+        // the hand's own movable joints, in its file's order: the prismatic ones are the
+        // fingers (left, right), the revolute ones the spinner's discs
+        let hand_joints = |kind: JointKind| -> Vec<usize> {
+            gripper
+                .movable()
+                .into_iter()
+                .filter(|j| gripper.joints[*j].kind == kind)
+                .filter_map(|j| robot.joint(&gripper.joints[j].name))
+                .collect()
+        };
+        let fingers = hand_joints(JointKind::Prismatic);
+        let spinner = match hand_joints(JointKind::Revolute)[..] {
+            [] => None,
+            [driven, idler] => Some(Spinner { driven, idler }),
+            ref other => {
+                return Err(ModelError::file(
+                    &gripper_path,
+                    format!(
+                        "expected no revolute joints or two (a spinner's driven disc and its idler), found {}",
+                        other.len()
+                    ),
+                ));
+            }
+        };
         let arm_joints: [usize; N_JOINTS] = arm.try_into().map_err(|v: Vec<usize>| {
             ModelError::file(
                 &arm_path,
@@ -433,6 +487,7 @@ impl Arm {
             base: scene.base(),
             arm_joints,
             finger_joints,
+            spinner,
             grasp_link,
             grasp_offset: iso(g.grasp_xyz, [0.0; 3]),
         })

@@ -315,7 +315,9 @@ impl Robot {
                 )
             })?;
             let kind = match j.joint_type {
-                urdf_rs::JointType::Revolute => JointKind::Revolute,
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                    JointKind::Revolute
+                }
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
                 urdf_rs::JointType::Fixed => JointKind::Fixed,
                 ref other => {
@@ -326,9 +328,16 @@ impl Robot {
                 .ok_or_else(|| el(what.clone(), "axis has zero length".into()))?;
             let l = &j.limit;
             let raw_j = raw.joints.iter().find(|r| r.name == j.name);
+            // a continuous joint turns without end: no position limits (its <limit> still
+            // gives the effort and speed)
+            let continuous = j.joint_type == urdf_rs::JointType::Continuous;
             let limits = Limits {
-                lower: l.lower,
-                upper: l.upper,
+                lower: if continuous {
+                    f64::NEG_INFINITY
+                } else {
+                    l.lower
+                },
+                upper: if continuous { f64::INFINITY } else { l.upper },
                 velocity: l.velocity,
                 effort: l.effort,
                 acceleration: raw_j

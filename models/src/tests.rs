@@ -283,9 +283,68 @@ fn the_thrower_is_the_wsg_50_with_its_back_stop() {
         }
     }
     assert!(close(&wsg.grasp_pose(&q), &thrower.grasp_pose(&q), 1e-12));
-    // 1.9 g more: the stem and the V's rollers
+    // 25.9 g more: the stem and the V's rollers (1.9 g), the spinner's motor (20 g) and
+    // its two discs (2 g each)
     let extra = thrower.robot.total_mass() - wsg.robot.total_mass();
-    assert!((0.0015..0.0025).contains(&extra), "{extra}");
+    assert!((extra - 0.0259).abs() < 2e-4, "{extra}");
+    assert_eq!(wsg.spinner, None);
+}
+
+#[test]
+fn the_spinners_discs_are_coaxial_with_the_seated_stone_and_proud_of_the_pads() {
+    // computed here from the design (docs/arm.md "The spinner"): with the fingers at any
+    // opening, both discs turn about the fingers' closing axis through the seated stone's
+    // centre (`seat` less `clearance` behind the grasp point), their faces `proud` nearer the stone than their
+    // pads', of the radius `Hand::spinner` says, and the drive's limits are its joint's
+    let mut s = scene();
+    s.gripper.hand = Hand::Thrower;
+    let arm = Arm::load(&s, None).unwrap();
+    let spinner = arm.spinner.expect("the thrower has a spinner");
+    let v = Hand::Thrower.back_stop().unwrap();
+    let spin = Hand::Thrower.spinner().unwrap();
+    assert_eq!(Hand::Wsg50.spinner(), None);
+    let driven = &arm.robot.joints[spinner.driven];
+    assert_eq!((driven.limits.effort, driven.limits.velocity), (0.1, 150.0));
+    assert!(driven.limits.lower.is_infinite() && driven.limits.upper.is_infinite());
+    assert!((driven.armature - 3e-6).abs() < 1e-15);
+    let q = s.robot.q0;
+    for f in [0.003, 0.01] {
+        let poses = arm.link_poses(&q, [f, f]);
+        let grasp = poses[arm.grasp_link] * arm.grasp_offset;
+        // where the stone rests on the V: its seat less the clearance
+        let centre = grasp * nalgebra::Point3::new(0.0, v.seat - v.clearance, 0.0);
+        let closing = grasp.rotation * Vector3::x();
+        for (k, joint) in [spinner.driven, spinner.idler].into_iter().enumerate() {
+            let j = &arm.robot.joints[joint];
+            let disc = poses[j.child];
+            // the disc's axis is the closing axis and passes through the stone's centre
+            let axis = disc.rotation * j.axis.into_inner();
+            assert!(axis.cross(&closing).norm() < 1e-12, "{axis}");
+            let off = centre.coords - disc.translation.vector;
+            assert!((off - closing * closing.dot(&off)).norm() < 1e-9, "{off}");
+            // the pad's and the disc's faces towards the stone, along the closing axis
+            let towards = if k == 0 { 1.0 } else { -1.0 };
+            let face = |link: usize, c: &Collision| {
+                let extent = match c.shape {
+                    Shape::Box { half_extents: h } => h.x,
+                    Shape::Cylinder { half_length, .. } => half_length,
+                    _ => panic!("a box or a cylinder"),
+                };
+                let centre = poses[link] * c.origin;
+                closing.dot(&centre.translation.vector) * towards + extent
+            };
+            let finger = arm.robot.joints[arm.finger_joints[k]].child;
+            let pad = face(finger, &arm.robot.links[finger].collisions[0]);
+            let disc = &arm.robot.links[j.child].collisions[0];
+            let disc_face = face(j.child, disc);
+            assert!(matches!(disc.shape, Shape::Cylinder { radius, .. } if radius == spin.radius));
+            assert!(
+                (disc_face - pad - spin.proud).abs() < 1e-9,
+                "{}",
+                disc_face - pad
+            );
+        }
+    }
 }
 
 #[test]

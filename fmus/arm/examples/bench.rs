@@ -22,6 +22,7 @@ fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
         qd: [0.0; N_JOINTS],
         tau_ff: [0.0; N_JOINTS],
         width: 0.0,
+        spin: 0.0,
     };
     let n = (1.0 / dt).round() as usize;
     let start = Instant::now();

@@ -21,6 +21,7 @@ pub mod vr {
     pub const FORCE_LIMIT: u32 = 22;
     pub const F_EXT: u32 = 23;
     pub const TAU_EXT: u32 = 26;
+    pub const SPIN_CMD: u32 = 29;
 
     pub const Q: u32 = 30;
     pub const QD: u32 = 37;
@@ -35,6 +36,8 @@ pub mod vr {
     pub const EE_QUAT: u32 = 69;
     pub const EE_V: u32 = 73;
     pub const GRASPED: u32 = 76;
+    pub const SPIN: u32 = 77;
+    pub const SPIN_TORQUE: u32 = 78;
 
     pub const ROBOT: u32 = 80;
     pub const SCENE: u32 = 81;
@@ -75,6 +78,9 @@ pub const Q0_RANGE: [f64; N_JOINTS] = [
 ];
 
 pub const DEFAULT_WIDTH0: f64 = 0.08;
+/// Declared range of `gripper.spin_cmd` (rad/s): the thrower's spinner drive's speed limit
+/// (`thrower.urdf`; a test checks it against the file).
+pub const SPIN_SPEED: f64 = 150.0;
 pub use crate::world::DEFAULT_PHYSICS_STEP;
 /// Declared range of `physics_step` (s), also checked on a restored state.
 const PHYSICS_STEP_RANGE: (f64, f64) = (1e-5, 0.01);
@@ -137,6 +143,10 @@ pub fn info() -> ModelInfo {
         v.start(0.0)
             .doc("External torque on the rock about its centre of mass, world frame");
     });
+    m.real(SPIN_CMD, "gripper.spin_cmd", Input, "rad/s")
+        .start(0.0)
+        .range(-SPIN_SPEED, SPIN_SPEED)
+        .doc("Commanded speed of the thrower's spinner disc relative to its finger, about the finger motion (x of the grasp frame); its drive's limits: 0.1 N m, 150 rad/s (docs/arm.md); the WSG 50 has no spinner and ignores it");
 
     // Outputs are states of the physics: none depends directly on an input.
     let none: [u32; 0] = [];
@@ -186,6 +196,12 @@ pub fn info() -> ModelInfo {
     });
     m.boolean(GRASPED, "rock.grasped", Output)
         .doc("Both fingers touch the rock")
+        .depends_on(&none);
+    m.real(SPIN, "gripper.spin", Output, "rad/s")
+        .doc("Speed of the thrower's spinner disc relative to its finger (0 for the WSG 50)")
+        .depends_on(&none);
+    m.real(SPIN_TORQUE, "gripper.spin_torque", Output, "N.m")
+        .doc("Torque of the spinner's drive in the last physics step (0 before the first, and for the WSG 50)")
         .depends_on(&none);
 
     m.enumeration(ROBOT, "robot", Parameter, "Robot")
@@ -316,6 +332,9 @@ pub fn info() -> ModelInfo {
         m.variable_mut(EE_V + i).initially_depends_on(&[]);
     }
     m.variable_mut(GRASPED).initially_depends_on(&[]);
+    // the discs start at rest, and no step has driven them yet
+    m.variable_mut(SPIN).initially_depends_on(&[]);
+    m.variable_mut(SPIN_TORQUE).initially_depends_on(&[]);
     m.finish()
 }
 
@@ -351,6 +370,7 @@ fn commands(v: &Values) -> Commands {
         qd: v.reals::<N_JOINTS>(QD_CMD),
         tau_ff: v.reals::<N_JOINTS>(TAU_FF),
         width: v.real(WIDTH_CMD),
+        spin: v.real(SPIN_CMD),
     }
 }
 
@@ -534,6 +554,8 @@ impl Model for ArmFmu {
         out.set_reals(EE_QUAT, &[r.w, r.i, r.j, r.k]);
         out.set_reals(EE_V, ee_v.as_slice());
         out.set_boolean(GRASPED, grasped);
+        out.set_real(SPIN, state.spin);
+        out.set_real(SPIN_TORQUE, state.spin_torque);
         Ok(())
     }
 

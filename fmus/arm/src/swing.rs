@@ -54,6 +54,7 @@ pub fn grasped_world(
         qd: [0.0; N_JOINTS],
         tau_ff: [0.0; N_JOINTS],
         width: 0.0,
+        spin: 0.0,
     };
     for _ in 0..(SETTLE_TIME / physics.step).round() as usize {
         w.step(arm, servo, &hold, &Vector3::zeros(), &Vector3::zeros());
@@ -150,6 +151,7 @@ pub fn swing(arm: &Arm, scene: &Scene, physics: &Physics, cycles: usize) -> Swin
             qd,
             tau_ff: [0.0; N_JOINTS],
             width: if open { 0.11 } else { 0.0 },
+            spin: 0.0,
         };
         let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
         let ee_v = w.link_velocity(arm.grasp_link, &grasp.translation.vector);

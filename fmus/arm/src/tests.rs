@@ -49,6 +49,7 @@ fn holds_q0_for_five_seconds_within_a_milliradian() {
         qd: [0.0; N_JOINTS],
         tau_ff: [0.0; N_JOINTS],
         width: 0.08,
+        spin: 0.0,
     };
     let mut worst = 0.0f64;
     for _ in 0..5000 {
@@ -96,6 +97,7 @@ fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
         qd: [0.0; N_JOINTS],
         tau_ff: [0.0; N_JOINTS],
         width: 0.08,
+        spin: 0.0,
     };
     // largest joint motion away from q0 after 0.3 s with this servo
     let motion = |servo: &Servo| {
@@ -156,6 +158,7 @@ fn track_sines(arm: &Arm, scene: &Scene, servo: &Servo) -> ([f64; N_JOINTS], [f6
             qd: std::array::from_fn(|i| amp[i] * omega * (omega * t).cos()),
             tau_ff: [0.0; N_JOINTS],
             width: 0.08,
+            spin: 0.0,
         };
         w.step(arm, servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
         let s = w.arm_state();
@@ -220,6 +223,7 @@ fn the_rock_rests_on_the_table() {
         qd: [0.0; N_JOINTS],
         tau_ff: [0.0; N_JOINTS],
         width: 0.08,
+        spin: 0.0,
     };
     let start = w.bodies[w.rock].translation();
     for _ in 0..2000 {
@@ -321,6 +325,7 @@ fn slide_under_gravity(physics: &Physics, force: f64, duration: f64) -> Vec<(f64
         qd: [0.0; N_JOINTS],
         tau_ff: [0.0; N_JOINTS],
         width: 0.0,
+        spin: 0.0,
     };
     let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
     let down = grasp.inverse_transform_vector(&Vector3::new(0.0, 0.0, -1.0));
@@ -404,6 +409,7 @@ fn joint_stops_hold_the_published_position_limits_unless_turned_off() {
             qd: [0.0; N_JOINTS],
             tau_ff: [0.0; N_JOINTS],
             width: 0.08,
+            spin: 0.0,
         };
         let mut max_q = f64::MIN;
         for _ in 0..2000 {
@@ -452,6 +458,7 @@ fn pushed_back(hand: models::Hand, grip: f64, load: f64, angle: f64) -> f64 {
         qd: [0.0; N_JOINTS],
         tau_ff: [0.0; N_JOINTS],
         width: 0.0,
+        spin: 0.0,
     };
     let zero = Vector3::zeros();
     for _ in 0..300 {
@@ -513,11 +520,27 @@ fn the_throwers_back_stop_holds_loads_inside_its_half_angle_that_the_pads_cannot
     );
 }
 
+/// How the grip lets go of the stone to seat it.
+#[derive(Clone, Copy)]
+enum Letting {
+    /// The grip force limit relaxed to this (N), the fingers still commanded shut.
+    Relaxed(f64),
+    /// The spinner's discs opened to the stone's thickness plus this (m), as the planner's
+    /// seating.
+    Cage(f64),
+}
+
 /// The arm straight up (q = 0: the approach points up) holding the default rock as the corner
-/// pick holds it, its centre 27 mm ahead of the grasp point, squeezed with 40 N; then the
-/// grip relaxed to `grip` N for 0.6 s and squeezed again: the rock's centre in the grasp frame
-/// before and after (m).
-fn seated_by_gravity(grip: f64) -> (Vector3<f64>, Vector3<f64>) {
+/// pick holds it, its centre 27 mm ahead of the grasp point, squeezed with 40 N; then let go
+/// of for 0.6 s and squeezed again: the rock's centre in the grasp frame before and after (m).
+fn seated_by_gravity(letting: Letting) -> (Vector3<f64>, Vector3<f64>) {
+    let (w, arm, before, _) = seat(letting);
+    (before, rock_in_grasp(&w, &arm))
+}
+
+/// [`seated_by_gravity`]'s world after the squeeze, its arm, the rock in the grasp frame
+/// before the letting go and the commands that hold the arm.
+fn seat(letting: Letting) -> (World, Arm, Vector3<f64>, Commands) {
     let mut scene = Scene::load(data_dir()).unwrap();
     scene.gripper.hand = models::Hand::Thrower;
     let arm = Arm::load(&scene, None).unwrap();
@@ -533,41 +556,163 @@ fn seated_by_gravity(grip: f64) -> (Vector3<f64>, Vector3<f64>) {
     };
     let mut w = build(&arm, &scene, &q, scene.rock.thickness + 0.002, &physics);
     w.place_rock_ahead(&arm, 0.027);
-    let cmd = Commands {
+    let mut cmd = Commands {
         q,
         qd: [0.0; N_JOINTS],
         tau_ff: [0.0; N_JOINTS],
         width: 0.0,
+        spin: 0.0,
     };
     let zero = Vector3::zeros();
-    let run = |w: &mut World, servo: &Servo, steps: usize| {
+    let run = |w: &mut World, servo: &Servo, cmd: &Commands, steps: usize| {
         for _ in 0..steps {
-            w.step(&arm, servo, &cmd, &zero, &zero);
+            w.step(&arm, servo, cmd, &zero, &zero);
         }
     };
-    run(&mut w, &servo, 300);
+    run(&mut w, &servo, &cmd, 300);
     let before = rock_in_grasp(&w, &arm);
-    servo.force_limit = grip;
-    run(&mut w, &servo, 600);
+    let mut letting_go = cmd;
+    match letting {
+        Letting::Relaxed(grip) => servo.force_limit = grip,
+        Letting::Cage(gap) => {
+            let proud = models::Hand::Thrower.spinner().unwrap().proud;
+            letting_go.width = scene.rock.thickness + 2.0 * proud + gap;
+        }
+    }
+    run(&mut w, &servo, &letting_go, 600);
     servo.force_limit = 40.0;
-    run(&mut w, &servo, 200);
-    assert!(w.rock_grasped());
-    (before, rock_in_grasp(&w, &arm))
+    cmd.width = 0.0;
+    for k in 0..40 {
+        run(&mut w, &servo, &cmd, 5);
+        let g = w.link_pose(arm.grasp_link) * arm.grasp_offset;
+        let (_, rq, _, _) = w.rock_state();
+        eprintln!(
+            "{k} {:?} width {:.2}mm axis.x {:.4} spin {:.2} idler {:.2}",
+            rock_in_grasp(&w, &arm) * 1e3,
+            w.arm_state().width * 1e3,
+            (g.rotation.inverse() * rq * Vector3::z()).x,
+            w.spin_rate(),
+            w.idler_rate()
+        );
+    }
+    assert!(
+        w.rock_grasped(),
+        "not grasped: {:?}, width {:.2} mm",
+        rock_in_grasp(&w, &arm) * 1e3,
+        w.arm_state().width * 1e3
+    );
+    (w, arm, before, cmd)
 }
 
 #[test]
-fn the_thrower_seats_the_stone_by_gravity_when_the_grip_drops_below_its_weight() {
+fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed() {
+    // The scene's puck (0.25 kg, 35 mm: axial inertia m r^2 / 2) seated on the V, pointing
+    // up, squeezed between the spinner's discs, and the disc commanded to 100 rad/s: the
+    // drive runs at its torque limit until near the speed, so the disc, its rotor, the stone
+    // and the idler with its hub accelerate together (the discs' static friction carries the
+    // stone) at (tau_max - drag) / I_total, the drag being the V's rollers' friction under the
+    // stone's weight (each face's normal force m g / (2 cos 25 deg), friction 0.05, at the
+    // rim); then the PI holds the speed. Computed here; tolerance 10 % on the acceleration
+    // while the drive is at its limit (measured from 10 to 30 rad/s; the drag is 5 % of it),
+    // 1 % on the speed held.
+    let (mut w, arm, _, mut cmd) = seat(Letting::Cage(1e-3));
+    let scene = Scene::load(data_dir()).unwrap();
+    let r = &scene.rock;
+    let v = models::Hand::Thrower.back_stop().unwrap();
+    let sp = arm.spinner.unwrap();
+    let (driven, idler) = (&arm.robot.joints[sp.driven], &arm.robot.joints[sp.idler]);
+    let disc = |j: &models::Joint| j.armature + arm.robot.links[j.child].mass.inertia[(0, 0)];
+    let inertia = 0.5 * r.mass * r.radius * r.radius + disc(driven) + disc(idler);
+    let drag = v.friction * r.mass * 9.81 / v.half_angle.cos() * r.radius;
+    let tau_max = driven.limits.effort;
+    let accel = (tau_max - drag) / inertia;
+    let servo = Servo {
+        force_limit: 40.0,
+        ..Servo::default()
+    };
+    cmd.spin = 100.0;
+    let zero = Vector3::zeros();
+    let dt = Physics::default().step;
+    let (mut at10, mut at30, mut peak) = (None, None, 0.0f64);
+    for k in 0..1000 {
+        w.step(&arm, &servo, &cmd, &zero, &zero);
+        let s = w.arm_state();
+        peak = peak.max(s.spin_torque.abs());
+        let t = (k + 1) as f64 * dt;
+        if at10.is_none() && s.spin >= 10.0 {
+            at10 = Some(t);
+        }
+        if at30.is_none() && s.spin >= 30.0 {
+            assert_eq!(s.spin_torque, tau_max, "at its limit up to 30 rad/s");
+            at30 = Some(t);
+        }
+    }
+    let measured = 20.0 / (at30.expect("30 rad/s") - at10.expect("10 rad/s"));
+    let g = w.link_pose(arm.grasp_link) * arm.grasp_offset;
+    let (_, rq, _, rw) = w.rock_state();
+    let axis = rq * Vector3::z();
+    let stone_spin =
+        rw.dot(&(g.rotation * Vector3::x())) * axis.dot(&(g.rotation * Vector3::x())).signum();
+    let s = w.arm_state();
+    let seated = rock_in_grasp(&w, &arm);
+    println!(
+        "spin-up {:.0} rad/s^2 (closed form {:.0}); after 1 s: disc {:.2}, stone {:.2}, idler {:.2} rad/s, torque {:.4} N m (peak {:.4}), stone at {:.1} mm",
+        measured,
+        accel,
+        s.spin,
+        stone_spin,
+        w.idler_rate(),
+        s.spin_torque,
+        peak,
+        seated.y * 1e3
+    );
+    assert!(
+        (measured - accel).abs() < 0.1 * accel,
+        "{measured} vs {accel}"
+    );
+    assert!(peak <= tau_max + 1e-12, "{peak}");
+    assert!((s.spin - 100.0).abs() < 1.0, "{}", s.spin);
+    assert!((stone_spin - 100.0).abs() < 1.0, "{stone_spin}");
+    assert!((w.idler_rate() - 100.0).abs() < 1.0, "{}", w.idler_rate());
+    // still seated and held, turning on the V
+    assert!(w.rock_grasped());
+    assert!((seated.y - (v.seat - v.clearance)).abs() < 1e-3, "{seated}");
+    // the speed loop's steady torque: no more than the rollers' drag (the stone, held by the
+    // discs, bears on the V with less than its weight)
+    assert!(
+        s.spin_torque.abs() < 1.2 * drag,
+        "{} vs {drag}",
+        s.spin_torque
+    );
+}
+
+#[test]
+fn the_thrower_seats_the_stone_by_gravity_in_a_cage_not_in_a_relaxed_grip() {
     // Pointing up, the stone slides down the pads when their friction 2 mu F falls below its
-    // weight m g (closed form: F < 0.25 x 9.81 / 2 = 1.23 N with friction 1), 57 mm onto the
-    // V, where it rests 0.5 mm (the V's clearance) nearer the palm than the seat the V is posed
-    // for; above that grip it stays where the pick put it.
+    // weight m g (closed form: F < 0.25 x 9.81 / 2 = 1.23 N with friction 1); above it it
+    // stays where the pick put it. Below it, it slides until its rim meets the spinner's
+    // discs, 1 mm proud of the pads, and stops there: hence the cage the planner seats it in
+    // (the discs 1 mm further apart than the stone is thick), in which it slides 57 mm onto the
+    // V, where it rests 0.5 mm (the V's clearance) nearer the palm than the seat the V is
+    // posed for.
     let scene = Scene::load(data_dir()).unwrap();
     let v = models::Hand::Thrower.back_stop().unwrap();
     let threshold = scene.rock.mass * 9.81 / 2.0;
-    let (before, seated) = seated_by_gravity(0.8 * threshold);
+    let (before, stopped) = seated_by_gravity(Letting::Relaxed(0.8 * threshold));
     println!(
         "grip {:.2} N: from {:.1} to {:.1} mm along the approach",
         0.8 * threshold,
+        before.y * 1e3,
+        stopped.y * 1e3
+    );
+    assert!((before.y - 0.027).abs() < 0.5e-3, "{before}");
+    // slid, and stopped with its rim (35 mm from its centre) on the discs' far edge, their
+    // radius beyond the seat
+    let disc_edge = v.seat + models::Hand::Thrower.spinner().unwrap().radius;
+    assert!((stopped.y - v.radius - disc_edge).abs() < 1e-3, "{stopped}");
+    let (before, seated) = seated_by_gravity(Letting::Cage(1e-3));
+    println!(
+        "cage 1 mm: from {:.1} to {:.1} mm along the approach",
         before.y * 1e3,
         seated.y * 1e3
     );
@@ -578,10 +723,13 @@ fn the_thrower_seats_the_stone_by_gravity_when_the_grip_drops_below_its_weight()
         seated.x.abs() < 0.5e-3 && seated.z.abs() < 0.5e-3,
         "{seated}"
     );
-    let (_, kept) = seated_by_gravity(1.25 * threshold);
+    // (at 1.25 times the threshold it stays too, but as an inverted pendulum on a 16 mm lens
+    // of pad, held up only by the pads' torsional friction, which a gram's change in the hand
+    // was enough to tip over sideways: 1.5 times)
+    let (_, kept) = seated_by_gravity(Letting::Relaxed(1.5 * threshold));
     println!(
         "grip {:.2} N: stays at {:.1} mm",
-        1.25 * threshold,
+        1.5 * threshold,
         kept.y * 1e3
     );
     assert!((kept.y - 0.027).abs() < 1e-3, "{kept}");
@@ -620,6 +768,7 @@ fn free_flight_drift(dt: f64) -> (f64, f64) {
         qd: [0.0; N_JOINTS],
         tau_ff: [0.0; N_JOINTS],
         width: 0.08,
+        spin: 0.0,
     };
     let zero = Vector3::zeros();
     let mut worst = (0.0f64, 0.0f64);

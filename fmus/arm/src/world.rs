@@ -93,6 +93,9 @@ pub struct Commands {
     pub tau_ff: [f64; N_JOINTS],
     /// Commanded distance between the finger pads (m).
     pub width: f64,
+    /// Commanded speed of the spinner's driven disc relative to its finger (rad/s, about
+    /// the finger's closing axis; a hand without a spinner ignores it).
+    pub spin: f64,
 }
 
 /// Measured state of the arm after a step.
@@ -105,6 +108,25 @@ pub struct ArmState {
     pub width: f64,
     /// Grip force of the last sub-step (N, positive closing).
     pub grip_force: f64,
+    /// The spinner's driven disc: speed relative to its finger (rad/s) and the drive's
+    /// torque in the last sub-step (N m); zero for a hand without one.
+    pub spin: f64,
+    pub spin_torque: f64,
+}
+
+/// The spinner's two disc joints in the multibody ([`models::Spinner`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SpinnerJoints {
+    driven: MultibodyJointHandle,
+    idler: MultibodyJointHandle,
+    /// The driven disc's `models` joint.
+    driven_joint: usize,
+    /// Proportional (N m s/rad) and integral (N m/rad) gains of the drive's speed loop.
+    gain: f64,
+    integral_gain: f64,
+    /// Torque (N m) and speed (rad/s) limits of the drive.
+    effort: f64,
+    speed: f64,
 }
 
 /// The physics of the full scene.
@@ -130,10 +152,16 @@ pub struct World {
     joints: [MultibodyJointHandle; N_COORDS],
     pub rock: RigidBodyHandle,
     pub rock_collider: ColliderHandle,
-    pub finger_colliders: [ColliderHandle; 2],
+    /// The colliders of each finger that touch the rock: its pad, and its spinner disc.
+    pub finger_colliders: [Vec<ColliderHandle>; 2],
     pub gravity: Vector3<f64>,
     /// Last applied torques and forces.
     applied: [f64; N_COORDS],
+    /// The spinner (a hand with one), its drive's last torque and its speed loop's integral
+    /// of the speed error (rad).
+    spinner: Option<SpinnerJoints>,
+    spin_torque: f64,
+    spin_integral: f64,
     /// Static friction between each finger pad and the rock (see [`GraspFriction`]).
     pub grasp_friction: GraspFriction,
     /// Links moved by each of the nine joints (for gravity compensation).
@@ -158,9 +186,12 @@ impl Clone for World {
             joints: self.joints,
             rock: self.rock,
             rock_collider: self.rock_collider,
-            finger_colliders: self.finger_colliders,
+            finger_colliders: self.finger_colliders.clone(),
             gravity: self.gravity,
             applied: self.applied,
+            spinner: self.spinner,
+            spin_torque: self.spin_torque,
+            spin_integral: self.spin_integral,
             grasp_friction: self.grasp_friction.clone(),
             subtrees: self.subtrees.clone(),
         }
@@ -240,6 +271,13 @@ pub fn build(
         .iter()
         .map(|j| robot.joints[*j].child)
         .collect();
+    // the spinner's discs (left, right) are part of their fingers' pads
+    let discs: Vec<usize> = arm
+        .spinner
+        .iter()
+        .flat_map(|s| [s.driven, s.idler])
+        .map(|j| robot.joints[j].child)
+        .collect();
     // A link welded to its parent (the gripper body on link 7) is part of its parent's
     // rigid body, not a link of its own: every multibody link costs a term of the mass
     // matrix and of its Jacobians each step (docs/arm.md), and a fixed joint of a reduced-
@@ -281,28 +319,40 @@ pub fn build(
         .collect();
     for (i, link) in robot.links.iter().enumerate() {
         let body = link_body[i];
-        let is_finger = fingers.contains(&i);
+        let is_finger = fingers.contains(&i) || discs.contains(&i);
         let (member, filter) = if is_finger {
             (FINGERS, ROCK | TABLE)
         } else {
             (ARM, TABLE | ROCK)
         };
         for c in &link.collisions {
-            let shape = match c.shape {
-                models::Shape::Box { half_extents: h } => ColliderBuilder::cuboid(h.x, h.y, h.z),
+            // parry's cylinder axis is its y, a URDF cylinder's its z: turned into place in
+            // the collision's own frame (a builder's `rotation` would be overwritten by its
+            // `position`)
+            let y_to_z = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), FRAC_PI_2);
+            let (shape, local) = match c.shape {
+                models::Shape::Box { half_extents: h } => (
+                    ColliderBuilder::cuboid(h.x, h.y, h.z),
+                    UnitQuaternion::identity(),
+                ),
                 models::Shape::Capsule {
                     radius,
                     half_length,
-                } => ColliderBuilder::capsule_z(half_length, radius),
+                } => (
+                    ColliderBuilder::capsule_z(half_length, radius),
+                    UnitQuaternion::identity(),
+                ),
                 models::Shape::Cylinder {
                     radius,
                     half_length,
-                } => ColliderBuilder::cylinder(half_length, radius).rotation(Vector::X * FRAC_PI_2),
-                models::Shape::Sphere { radius } => ColliderBuilder::ball(radius),
+                } => (ColliderBuilder::cylinder(half_length, radius), y_to_z),
+                models::Shape::Sphere { radius } => {
+                    (ColliderBuilder::ball(radius), UnitQuaternion::identity())
+                }
             };
             colliders.insert_with_parent(
                 shape
-                    .position(to_pose(&(frame_in_owner[i] * c.origin)))
+                    .position(to_pose(&(frame_in_owner[i] * c.origin * local)))
                     .density(0.0)
                     // the URDF's own (the thrower's roller faces), the pair's coefficient
                     // unless the other surface's is lower; else the pads' 1.0 and the arm's
@@ -346,9 +396,11 @@ pub fn build(
             .contacts_enabled(false);
         // published position limits (arm) and the finger stroke, as joint stops
         builder = match j.kind {
-            JointKind::Revolute => {
+            // a continuous joint (the spinner's discs) has none
+            JointKind::Revolute if j.limits.lower.is_finite() && j.limits.upper.is_finite() => {
                 builder.limits(JointAxis::AngX, [j.limits.lower, j.limits.upper])
             }
+            JointKind::Revolute => builder,
             JointKind::Prismatic => {
                 builder.limits(JointAxis::LinX, [j.limits.lower, j.limits.upper])
             }
@@ -372,9 +424,39 @@ pub fn build(
         .get_multibody_mut(mb_index)
         .expect("multibody")
         .set_self_contacts_enabled(false);
-    for (i, h) in joints.iter().enumerate() {
-        let jd = &robot.joints[joint_index(arm, i)];
-        let (mb, link_id) = multibody_joints.get_mut(*h).expect("inserted");
+    let spinner = arm.spinner.map(|s| {
+        let driven = &robot.joints[s.driven];
+        // the drive's speed loop, a PI as a motor controller's (explicit, as the servo): the
+        // proportional gain 100 rad/s for the disc, its rotor and the stone (3.4e-5 kg m^2,
+        // the default stone's axial inertia), but never above the gain at which a step
+        // brings the disc turning alone exactly to its target (gain dt / rotor inertia = 1;
+        // 2 is unstable): at 1 ms that bound holds, a 13 ms time constant with the default
+        // stone; the integral, overdamped, takes out the speed lost to the V's rollers
+        let rotor = driven.armature + robot.links[driven.child].mass.inertia[(0, 0)];
+        let gain = (100.0 * (rotor + 3.4e-5)).min(rotor / physics.step);
+        let integral_gain = gain * 2.0;
+        SpinnerJoints {
+            driven: joint_handle(s.driven),
+            idler: joint_handle(s.idler),
+            driven_joint: s.driven,
+            gain,
+            integral_gain,
+            effort: driven.limits.effort,
+            speed: driven.limits.velocity,
+        }
+    });
+    let all_joints: Vec<(usize, MultibodyJointHandle)> = (0..N_COORDS)
+        .map(|i| (joint_index(arm, i), joints[i]))
+        .chain(
+            arm.spinner
+                .iter()
+                .flat_map(|s| [s.driven, s.idler])
+                .map(|j| (j, joint_handle(j))),
+        )
+        .collect();
+    for (j, h) in all_joints {
+        let jd = &robot.joints[j];
+        let (mb, link_id) = multibody_joints.get_mut(h).expect("inserted");
         let dof = mb.link(link_id).expect("link").assembly_id();
         mb.armature_mut()[dof] = jd.armature;
         mb.damping_mut()[dof] = jd.damping;
@@ -421,7 +503,13 @@ pub fn build(
         rock,
         &mut bodies,
     );
-    let finger_colliders = std::array::from_fn(|i| bodies[link_body[fingers[i]]].colliders()[0]);
+    let finger_colliders: [Vec<ColliderHandle>; 2] = std::array::from_fn(|i| {
+        let mut c = vec![bodies[link_body[fingers[i]]].colliders()[0]];
+        if let Some(d) = discs.get(i) {
+            c.extend_from_slice(bodies[link_body[*d]].colliders());
+        }
+        c
+    });
 
     let mut params = IntegrationParameters {
         dt: physics.step,
@@ -435,6 +523,14 @@ pub fn build(
     // 5 cm: at the scale of a gripper that made fingers push on a rock 10-20 mm away and
     // stall the fingers there. Every pair is updated every step instead.
     params.contact_recycling = false;
+    // each side's first collider is its pad, on the finger's body
+    let frames: Vec<RigidBodyHandle> = finger_colliders
+        .iter()
+        .flat_map(|side| {
+            let pad = colliders_parent(&colliders, side[0]);
+            side.iter().map(move |_| pad)
+        })
+        .collect();
     let mut world = World {
         params,
         islands: IslandManager::new(),
@@ -451,16 +547,24 @@ pub fn build(
         joints,
         rock,
         rock_collider,
-        finger_colliders,
-        gravity: Vector3::new(0.0, 0.0, -9.81),
-        applied: [0.0; N_COORDS],
         grasp_friction: GraspFriction {
             rock: rock_collider,
-            fingers: finger_colliders,
-            anchors: [None; 2],
+            anchors: vec![None; finger_colliders.iter().map(Vec::len).sum()],
+            fingers: finger_colliders.iter().flatten().copied().collect(),
+            frames,
+            centre_only: finger_colliders
+                .iter()
+                .flat_map(|side| side.iter().enumerate().map(|(k, _)| k > 0))
+                .collect(),
             anchored: physics.anchored_friction,
             rate: 0.0,
         },
+        finger_colliders,
+        gravity: Vector3::new(0.0, 0.0, -9.81),
+        applied: [0.0; N_COORDS],
+        spinner,
+        spin_torque: 0.0,
+        spin_integral: 0.0,
         subtrees: std::array::from_fn(|i| subtree(robot, robot.joints[joint_index(arm, i)].child)),
     };
     let mut all = [0.0; N_COORDS];
@@ -469,6 +573,12 @@ pub fn build(
     all[F2] = width0 / 2.0;
     world.set_coordinates(&all);
     world
+}
+
+fn colliders_parent(colliders: &ColliderSet, c: ColliderHandle) -> RigidBodyHandle {
+    colliders[c]
+        .parent()
+        .expect("the fingers' colliders are attached")
 }
 
 /// Mass properties of a solid disc of axis body z.
@@ -692,9 +802,22 @@ impl World {
             body.reset_torques(false);
         }
         for (i, t) in tau.iter().enumerate() {
-            self.apply_joint_effort(arm, i, *t);
+            self.apply_joint_effort(arm, joint_index(arm, i), *t);
         }
         self.applied = tau;
+        if let Some(sp) = self.spinner {
+            let target = cmd.spin.clamp(-sp.speed, sp.speed);
+            let error = target - self.spin_rate();
+            let wanted = sp.gain * error + sp.integral_gain * self.spin_integral;
+            let t = wanted.clamp(-sp.effort, sp.effort);
+            // anti-windup: the integral grows only while the drive is not saturated (or
+            // while the error would bring it out of saturation)
+            if t == wanted || error.signum() != wanted.signum() {
+                self.spin_integral += error * self.params.dt;
+            }
+            self.apply_joint_effort(arm, sp.driven_joint, t);
+            self.spin_torque = t;
+        }
         let rock = &mut self.bodies[self.rock];
         rock.reset_forces(false);
         rock.reset_torques(false);
@@ -720,9 +843,9 @@ impl World {
             .update(&self.narrow_phase, &self.colliders, &self.bodies);
     }
 
-    /// Joint effort as equal and opposite wrenches on child and parent.
-    fn apply_joint_effort(&mut self, arm: &Arm, i: usize, effort: f64) {
-        let j = &arm.robot.joints[joint_index(arm, i)];
+    /// Effort of `models` joint `joint` as equal and opposite wrenches on child and parent.
+    fn apply_joint_effort(&mut self, arm: &Arm, joint: usize, effort: f64) {
+        let j = &arm.robot.joints[joint];
         let child = self.link_body[j.child];
         let parent = self.link_body[j.parent];
         let child_pose = *self.bodies[child].position();
@@ -821,7 +944,27 @@ impl World {
         s.tau.copy_from_slice(&self.applied[..N_JOINTS]);
         s.width = q[F1] + q[F2];
         s.grip_force = -0.5 * (self.applied[F1] + self.applied[F2]);
+        s.spin = self.spin_rate();
+        s.spin_torque = self.spin_torque;
         s
+    }
+
+    /// Speed of the spinner's driven disc relative to its finger (rad/s; 0 without one).
+    pub fn spin_rate(&self) -> f64 {
+        self.disc_rate(|s| s.driven)
+    }
+
+    /// Speed of the spinner's idling disc relative to its finger (rad/s; 0 without one).
+    pub fn idler_rate(&self) -> f64 {
+        self.disc_rate(|s| s.idler)
+    }
+
+    fn disc_rate(&self, which: impl Fn(&SpinnerJoints) -> MultibodyJointHandle) -> f64 {
+        let Some(sp) = &self.spinner else {
+            return 0.0;
+        };
+        let (mb, id) = self.multibody_joints.get(which(sp)).expect("joint");
+        mb.joint_velocity(mb.link(id).expect("link"))[0]
     }
 
     /// Rock position, orientation, velocity and angular velocity (world frame).
@@ -889,7 +1032,7 @@ impl World {
             .collect()
     }
 
-    /// Whether both fingers touch the rock: the finger pad and the rock are within 0.1 mm
+    /// Whether both fingers touch the rock: a finger's pad (or its spinner disc) and the rock are within 0.1 mm
     /// of each other (a geometric distance query). The narrow phase is not asked: it keeps
     /// contacts, and their last impulses, while the fingers open within its prediction
     /// distance, which would report a released rock as held for several milliseconds.
@@ -902,7 +1045,7 @@ impl World {
             (c.position().transform_point(s.center()), s.radius())
         };
         let (rock_centre, rock_radius) = sphere(rock);
-        self.finger_colliders.iter().all(|f| {
+        let touches = |f: &ColliderHandle| {
             let finger = &self.colliders[*f];
             let (centre, radius) = sphere(finger);
             if (centre - rock_centre).length() > radius + rock_radius + TOUCHING {
@@ -915,7 +1058,11 @@ impl World {
                 rock.shape(),
             )
             .is_ok_and(|d| d.distance <= TOUCHING)
-        })
+        };
+        // each finger by its pad or its spinner disc
+        self.finger_colliders
+            .iter()
+            .all(|side| side.iter().any(touches))
     }
 }
 
@@ -937,9 +1084,18 @@ impl World {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct GraspFriction {
     rock: ColliderHandle,
-    fingers: [ColliderHandle; 2],
-    /// The rock's pose in each finger's body frame while that pad sticks.
-    anchors: [Option<Isometry3<f64>>; 2],
+    /// The colliders that grip the rock: the pads and the spinner's discs.
+    fingers: Vec<ColliderHandle>,
+    /// The body each one's anchor is kept in: a pad's own; for a disc its finger's, and the
+    /// anchor then holds only where the rock's centre is, not how far it has turned (a disc
+    /// anchored in its own turning frame would drag a rock whose centre is a hair off its
+    /// axis round in a circle, against the V: 20-40 N in the spin-up test, measured; the
+    /// turning is left to the velocity-level friction, which carries the rock round with the
+    /// disc as long as it sticks).
+    frames: Vec<RigidBodyHandle>,
+    centre_only: Vec<bool>,
+    /// The rock's pose in each one's frame while it sticks.
+    anchors: Vec<Option<Isometry3<f64>>>,
     /// Off: plain velocity-level friction.
     anchored: bool,
     /// Correction rate (1/s), the contacts' error reduction over the step.
@@ -980,7 +1136,7 @@ impl GraspFriction {
                 .parent()
                 .map(|b| from_pose(bodies[b].position()))
         };
-        for k in 0..2 {
+        for k in 0..self.fingers.len() {
             let finger = self.fingers[k];
             let pair = narrow.contact_pair(finger, self.rock);
             // touching, not merely within the narrow phase's prediction distance (2 cm: a
@@ -1007,10 +1163,11 @@ impl GraspFriction {
                 })
             });
             if self.anchors[k].is_none() || sliding {
-                let (Some(fb), Some(rock)) = (colliders[finger].parent(), rock_pose()) else {
+                let Some(rock) = rock_pose() else {
                     continue;
                 };
-                self.anchors[k] = Some(from_pose(bodies[fb].position()).inverse() * rock);
+                let frame = from_pose(bodies[self.frames[k]].position());
+                self.anchors[k] = Some(frame.inverse() * rock);
             }
         }
     }
@@ -1027,15 +1184,13 @@ impl PhysicsHooks for GraspFriction {
         let Some(anchor) = self.anchors[k] else {
             return;
         };
-        let (Some(fb), Some(rb)) = (
-            context.colliders[self.fingers[k]].parent(),
-            context.colliders[self.rock].parent(),
-        ) else {
+        let Some(rb) = context.colliders[self.rock].parent() else {
             return;
         };
-        let finger = from_pose(context.bodies[fb].position());
+        let finger = from_pose(context.bodies[self.frames[k]].position());
         let rock = from_pose(context.bodies[rb].position());
         let target = finger * anchor;
+        let centre_only = self.centre_only[k];
         let rate = self.rate;
         let Some(m) = context.rigid_mut() else {
             return;
@@ -1045,7 +1200,11 @@ impl PhysicsHooks for GraspFriction {
             // the rock's material point at the contact, and where the anchored pose puts it
             let p =
                 nalgebra::Point3::from(from_vec(if rock_second { c.anchor2 } else { c.anchor1 }));
-            let e = p - target * rock.inverse_transform_point(&p);
+            let e = if centre_only {
+                rock.translation.vector - target.translation.vector
+            } else {
+                p - target * rock.inverse_transform_point(&p)
+            };
             let e_t = e - n * n.dot(&e);
             // the solver drives (v1 - v2) . t to -tangent_velocity . t: the rock should move
             // by -e_t relative to the finger
@@ -1102,6 +1261,7 @@ mod kinematics_skip_tests {
                 qd: [0.0; N_JOINTS],
                 tau_ff: [0.0; N_JOINTS],
                 width: 0.06,
+                spin: 0.0,
             }
         };
         (arm, w, Servo::default(), cmd)

@@ -76,6 +76,7 @@ pub fn pick_and_throw_in(
             qd: cmd.qd,
             tau_ff: cmd.tau_ff,
             width: cmd.width,
+            spin: 0.0,
         };
         let started = Instant::now();
         for _ in 0..n {
