@@ -34,7 +34,8 @@ for v, n in [("rock.p", 3), ("rock.quat", 4), ("rock.v", 3)]:
 for a, p in [("q_cmd", "q_cmd"), ("qd_cmd", "qd_cmd"), ("tau_ff", "tau_ff")]:
     links += [("planner", x, "arm", y) for x, y in zip(arr(a, 7), arr(p, 7))]
 links += [("planner", "gripper.width_cmd", "arm", "gripper.width_cmd"),
-          ("planner", "gripper.force_limit", "arm", "gripper.force_limit")]
+          ("planner", "gripper.force_limit", "arm", "gripper.force_limit"),
+          ("planner", "gripper.spin_cmd", "arm", "gripper.spin_cmd")]
 for v, n in [("rock.p", 3), ("rock.quat", 4), ("rock.v", 3), ("rock.w", 3)]:
     links += [("arm", x, "water", x) for x in arr(v, n)]
 links += [("water", x, "arm", y) for x, y in zip(arr("rock.f", 3), arr("rock.f_ext", 3))]

@@ -1,5 +1,5 @@
 """The systems in other SSP tools: libcosim's own SSP reader loads target/ssp/rockskip.ssp's
-three FMUs and 68 connections and steps the system (the planner starts its approach, the rock
+three FMUs and 69 connections and steps the system (the planner starts its approach, the rock
 rests on the table); the SSDs are valid against the SSP 1.0 schema (systems/schema/) and carry
 the annotation OMSimulator needs; fmpy's experimental `fmpy.ssp.simulate_ssp` is shown to hand
 the FMUs zeros at the first step (docs/other-tools.md)."""

@@ -69,6 +69,7 @@ pub mod vr {
     pub const LIMIT_SPIN: u32 = 93;
     pub const SPIN: u32 = 94;
     pub const PLANNED_SPIN: u32 = 66;
+    pub const SPIN_CMD: u32 = 67;
 }
 
 /// The variable table of `planner.fmu`.
@@ -134,6 +135,9 @@ pub fn info() -> ModelInfo {
     m.real(FORCE_LIMIT, "gripper.force_limit", Output, "N")
         .doc("Grip force limit")
         .depends_on(&none);
+    m.real(SPIN_CMD, "gripper.spin_cmd", Output, "rad/s")
+        .doc("Speed of the thrower's spinner disc relative to its finger: from the seating on, what release.spin needs beyond the hand's own rate at release (0 for the WSG 50, or without release.limit_spin)")
+        .depends_on(&none);
     m.integer(PHASE, "phase", Output)
         .doc("0 approach, 1 drag, 2 pre-grasp, 3 grasp, 4 lift, 5 load-up, 6 throw, 7 released (follow-through), 8 idle")
         .depends_on(&none);
@@ -152,7 +156,7 @@ pub fn info() -> ModelInfo {
         .doc("Where the planned throw's load at release (gravity minus the rock's acceleration) pushes the rock in the hand: its angle in the rock's plane from the grasp frame's -y, into the hand (0: into the palm and the thrower's back stop; +-pi: out past the finger tips)")
         .depends_on(&none);
     m.real(PLANNED_SPIN, "release.planned_spin", Output, "rad/s")
-        .doc("The planned throw's spin at release: the hand's angular velocity about the rock's upward face normal, which the rock leaves with")
+        .doc("The planned throw's spin at release, which the rock leaves with: the hand's angular velocity about the rock's upward face normal, plus the thrower's spinner disc's")
         .depends_on(&none);
     m.boolean(PLAN_OK, "plan.ok", Output)
         .doc("The requested throw is feasible (with the limits when enforced)")
@@ -219,7 +223,7 @@ pub fn info() -> ModelInfo {
     m.boolean(LIMIT_SPIN, "release.limit_spin", Parameter)
         .start(false)
         .tunable()
-        .doc("Plan the throw with the spin release.spin at release (the hand's angular velocity about the rock's face normal, which the rock keeps); off: the spin is what the throw gives");
+        .doc("Throw with the spin release.spin at release: with the WSG 50 the swing is planned for it (the hand's angular velocity about the rock's face normal, which the rock keeps); with the thrower its spinner disc gives what the swing's own rate lacks, up to the drive's 150 rad/s; off: the spin is what the throw gives");
     m.real(SPIN, "release.spin", Parameter, "rad/s")
         .start(0.0)
         .range(-200.0, 200.0)
@@ -384,6 +388,7 @@ impl Model for PlannerFmu {
             out.set_reals(TAU_FF, &[0.0; N_JOINTS]);
             out.set_real(WIDTH_CMD, 0.11);
             out.set_real(FORCE_LIMIT, out.real(GRIP_FORCE));
+            out.set_real(SPIN_CMD, 0.0);
             out.set_real(RELEASE_TIME, -1.0);
             return Ok(());
         };
@@ -393,13 +398,14 @@ impl Model for PlannerFmu {
         out.set_reals(TAU_FF, &c.tau_ff);
         out.set_real(WIDTH_CMD, c.width);
         out.set_real(FORCE_LIMIT, c.force_limit);
+        out.set_real(SPIN_CMD, c.spin);
         out.set_integer(PHASE, m.phase() as i32);
         out.set_reals(PLANNED_V, m.plan.solution.release_v.as_slice());
         out.set_reals(PLANNED_P, m.plan.solution.release_p.as_slice());
         out.set_real(RELEASE_TIME, m.planned_release_time().unwrap_or(-1.0));
         out.set_boolean(PLAN_OK, m.plan.ok);
         out.set_real(ROLL, m.plan.solution.release_roll);
-        out.set_real(PLANNED_SPIN, m.plan.solution.release_spin);
+        out.set_real(PLANNED_SPIN, m.planned_spin());
         out.set_real(MAX_SPEED, m.plan.max_speed);
         out.set_real(DURATION, m.plan.solution.duration);
         out.set_boolean(FAILED, m.failure.is_some());

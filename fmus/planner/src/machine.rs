@@ -139,6 +139,8 @@ pub struct Commands {
     pub tau_ff: [f64; N_JOINTS],
     pub width: f64,
     pub force_limit: f64,
+    /// The spinner's disc speed relative to its finger (rad/s; a hand without one: 0).
+    pub spin: f64,
 }
 
 /// A logged event (phase change, failure, re-plan).
@@ -252,7 +254,7 @@ pub struct Tolerances {
     pub fingers_still_band: f64,
     pub fingers_still_time: f64,
     /// Seating (a hand with a back stop): the fingers opened to a cage this much wider than
-    /// the stone (m), in which it slides onto the back stop without squeeze and without room
+    /// the stone (m; between the spinner's discs where the hand has them), in which it slides onto the back stop without squeeze and without room
     /// to tumble (a grip merely relaxed below the stone's weight lets a light stone knock the
     /// fingers open: the default 55 g stone at 0.13 N fell out); the stone counts as seated once
     /// within `seated` of the seat (m) for `seated_time` (s), and must be within `seat_timeout`
@@ -368,6 +370,11 @@ pub struct Machine {
     held: HeldRock,
     /// At rest at the load-up posture, waiting (`hold_at_load_up`).
     loaded: bool,
+    /// The hand's spinner drive's speed limit (rad/s), if it has one: the request's spin is
+    /// then the disc's to give, not the swing's ([`for_hand`]).
+    spin_limit: Option<f64>,
+    /// The stone is seated and the spinner follows the plan (`cmd.spin`).
+    spinning: bool,
     /// The posture the stone is seated in, for a hand with a back stop (`None`: no seating).
     seat_posture: Option<[f64; N_JOINTS]>,
     /// Since when the stone has been within `seated` of the seat (s).
@@ -438,7 +445,13 @@ impl Machine {
             None => geometry.nominal_tool(),
         };
         let held = HeldRock::new(scene, tool);
-        let plan = plan_throw(&kin, &cfg.throw, &held, None, true);
+        // a hand with a spinner gives the stone its spin with the disc: the throw is planned
+        // without the request, the disc makes up the difference (`spinner_speed`)
+        let spin_limit = kin
+            .arm
+            .spinner
+            .map(|s| kin.arm.robot.joints[s.driven].limits.velocity);
+        let plan = plan_throw(&kin, &for_hand(&cfg.throw, spin_limit), &held, None, true);
         let held_now = held;
         let width_open = kin.arm.robot.joints[kin.arm.finger_joints[0]].limits.upper
             + kin.arm.robot.joints[kin.arm.finger_joints[1]].limits.upper;
@@ -449,6 +462,7 @@ impl Machine {
                 tau_ff: [0.0; N_JOINTS],
                 width: width_open,
                 force_limit: cfg.grip_force,
+                spin: 0.0,
             },
             cfg,
             kin,
@@ -474,6 +488,8 @@ impl Machine {
             payload: None,
             held: held_now,
             loaded: false,
+            spin_limit,
+            spinning: false,
         };
         let msg = if m.plan.ok {
             format!(
@@ -1035,7 +1051,9 @@ impl Machine {
             },
             Step::ToSeat => match self.arrived(t, inp) {
                 Arrival::Yes => {
-                    let cage = self.geometry.rock_thickness + tol.seat_gap;
+                    // the gap between the spinner's discs, where the hand has them
+                    let proud = self.kin.arm.hand.spinner().map_or(0.0, |s| s.proud);
+                    let cage = self.geometry.rock_thickness + tol.seat_gap + 2.0 * proud;
                     self.cmd.width = cage;
                     self.seated_since = None;
                     self.log(
@@ -1091,6 +1109,19 @@ impl Machine {
                         offset,
                     ));
                     self.replan(t, offset);
+                    // spin the stone up on the way to the load-up posture
+                    self.spinning = true;
+                    self.cmd.spin = self.spinner_speed();
+                    if self.cmd.spin != 0.0 {
+                        self.log(
+                            t,
+                            format!(
+                                "spinner to {:.2} rev/s for {:.2} rev/s at release",
+                                self.cmd.spin / std::f64::consts::TAU,
+                                self.planned_spin() / std::f64::consts::TAU
+                            ),
+                        );
+                    }
                     self.joint_to(t, self.cfg.throw.q_load);
                     self.go(t, Step::Moving);
                 }
@@ -1170,6 +1201,32 @@ impl Machine {
         self.loaded
     }
 
+    /// The spinner's disc speed for the plan (rad/s): what it must add to the hand's own
+    /// angular velocity about the rock's upward face normal at release for the requested
+    /// spin (the disc turns about the rock's axis, the grasp x, which is the normal or its
+    /// reverse), within the drive's speed limit; 0 without a spinner or a request.
+    pub fn spinner_speed(&self) -> f64 {
+        let (Some(target), Some(limit)) = (self.spin_target(), self.spin_limit) else {
+            return 0.0;
+        };
+        let sol = &self.plan.solution;
+        let sign = sol.release_axis.dot(&self.cfg.throw.normal()).signum();
+        (sign * (target - sol.release_spin)).clamp(-limit, limit)
+    }
+
+    /// The spin the rock leaves with in the plan (rad/s about its upward face normal): the
+    /// hand's, plus the spinner's disc where there is one.
+    pub fn planned_spin(&self) -> f64 {
+        let sol = &self.plan.solution;
+        let sign = sol.release_axis.dot(&self.cfg.throw.normal()).signum();
+        sol.release_spin + sign * self.spinner_speed()
+    }
+
+    /// The spin requested of the hand's spinner (rad/s; `None`: none, or no spinner).
+    pub fn spin_target(&self) -> Option<f64> {
+        self.spin_limit.and(self.cfg.throw.spin)
+    }
+
     /// Changes the requested release (height, speed, attack, heading, elevation, tumble, roll,
     /// spin) and
     /// re-plans the throw for the rock as held. Only before the throw starts: afterwards the
@@ -1184,7 +1241,11 @@ impl Machine {
         }
         self.cfg.throw.take_release(new);
         let warm = self.plan.ok.then(|| self.plan.solution.clone());
-        self.plan = plan_throw(&self.kin, &self.cfg.throw, &self.held, warm, false);
+        let req = for_hand(&self.cfg.throw, self.spin_limit);
+        self.plan = plan_throw(&self.kin, &req, &self.held, warm, false);
+        if self.spinning {
+            self.cmd.spin = self.spinner_speed();
+        }
         let msg = if self.plan.ok {
             format!(
                 "re-planned for {:.3} m/s at {:.3} m, attack {:.1} deg: {:.3} s",
@@ -1215,7 +1276,8 @@ impl Machine {
             ),
             grip_width: self.geometry.rock_thickness,
         };
-        let plan = plan_throw(&self.kin, &self.cfg.throw, &held, warm, true);
+        let req = for_hand(&self.cfg.throw, self.spin_limit);
+        let plan = plan_throw(&self.kin, &req, &held, warm, true);
         self.held = held;
         let msg = format!(
             "re-planned for the measured rock offset: ok {}, {:.3} s, release {:.3} m/s",
@@ -1342,6 +1404,16 @@ enum Arrival {
     Yes,
     NotYet,
     TimedOut,
+}
+
+/// The request the throw is planned for with this hand: a hand with a spinner (its drive's
+/// speed limit given) leaves the spin out, the disc gives it.
+fn for_hand(req: &Request, spin_limit: Option<f64>) -> Request {
+    let mut req = req.clone();
+    if spin_limit.is_some() {
+        req.spin = None;
+    }
+    req
 }
 
 /// The rock as the throw planner sees it: held at `tool` (grasp frame), its mass

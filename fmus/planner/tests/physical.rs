@@ -110,6 +110,7 @@ fn simulator_mass_matrix_equals_inverse_dynamics() {
                 qd: [0.0; N_JOINTS],
                 tau_ff: [0.0; N_JOINTS],
                 width,
+                spin: 0.0,
             };
             w.step(
                 &arm,
@@ -252,6 +253,7 @@ fn inverse_dynamics_drives_the_simulated_arm_open_loop() {
                 qd,
                 tau_ff: tau,
                 width,
+                spin: 0.0,
             };
             w.step(&arm, &servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
             let (q_sim, _) = w.coordinates();
@@ -315,5 +317,52 @@ fn the_thrower_seats_the_stone_on_its_back_stop_and_throws_it() {
     assert!(
         (carried.y - (v.seat - v.clearance)).abs() < 1e-3,
         "the feed-forward's stone at {carried}"
+    );
+}
+
+/// The thrower's spinner in the physical loop: a 10 rev/s request is the disc's to give (the
+/// swing is planned without it); the planner spins the seated stone up after the squeeze and
+/// the stone leaves the open hand with the planned spin about its upward face normal (within
+/// 5 %, measured once it is free of the fingers), at the planned speed (within 2 %).
+#[test]
+fn the_throwers_spinner_gives_the_stone_the_requested_spin() {
+    let mut scene = models::Scene::load(models::data_dir()).unwrap();
+    scene.gripper.hand = models::Hand::Thrower;
+    let mut request = planner::throw::Request::new(0.5, 3.0, 20f64.to_radians());
+    let want = 10.0 * std::f64::consts::TAU;
+    request.spin = Some(want);
+    let mut free = None;
+    let mut disc = 0.0f64;
+    let m = common::drive::pick_and_throw_for(&scene, ArmModel::Iiwa7, request, |tick| {
+        disc = disc.max(tick.world.spin_rate().abs());
+        if tick.machine.release_time.is_some() && free.is_none() && !tick.world.rock_grasped() {
+            let (_, q, v, w) = tick.world.rock_state();
+            free = Some((tick.t, q * Vector3::z(), v, w));
+        }
+    });
+    for e in &m.events {
+        println!("{:.3} [{}] {}", e.time, e.phase.name(), e.message);
+    }
+    assert!(m.failure.is_none(), "{:?}", m.failure);
+    let (t, axis, v, w) = free.expect("the stone left the hand");
+    let up = if axis.z >= 0.0 { axis } else { -axis };
+    let spin = w.dot(&up);
+    let planned_spin = m.planned_spin();
+    let planned = m.plan.solution.release_v.norm();
+    println!(
+        "free at {t:.3} s: {:.3} m/s (planned {planned:.3}), spin {:.2} rev/s (planned {:.2}, asked {:.2}); disc up to {:.1} rad/s, the hand's own {:.2} rad/s",
+        v.norm(),
+        spin / std::f64::consts::TAU,
+        planned_spin / std::f64::consts::TAU,
+        want / std::f64::consts::TAU,
+        disc,
+        m.plan.solution.release_spin
+    );
+    assert!((planned_spin - want).abs() < 1e-9, "{planned_spin}");
+    assert!((spin - want).abs() < 0.05 * want, "{spin} vs {want}");
+    assert!(
+        ((v.norm() - planned) / planned).abs() < 0.02,
+        "{} vs {planned}",
+        v.norm()
     );
 }

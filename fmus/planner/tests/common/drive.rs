@@ -34,11 +34,22 @@ pub fn pick_and_throw_in(
     scene: &Scene,
     model: ArmModel,
     speed: f64,
+    on_tick: impl FnMut(&Tick),
+) -> Machine {
+    let request = Request::new(0.5, speed, 20f64.to_radians());
+    pick_and_throw_for(scene, model, request, on_tick)
+}
+
+/// [`pick_and_throw_in`] for a release `request` of its own.
+pub fn pick_and_throw_for(
+    scene: &Scene,
+    model: ArmModel,
+    request: Request,
     mut on_tick: impl FnMut(&Tick),
 ) -> Machine {
     let scene = scene.clone();
     let arm = Arm::load(&scene, Some(model)).unwrap();
-    let cfg = Config::new(model, Request::new(0.5, speed, 20f64.to_radians()));
+    let cfg = Config::new(model, request);
     let q0 = scene.robot.q0;
     let mut m = Machine::new(&scene, cfg.clone(), q0).unwrap();
     let physics = arm::fmu::DEFAULT_PHYSICS_STEP;
@@ -76,7 +87,7 @@ pub fn pick_and_throw_in(
             qd: cmd.qd,
             tau_ff: cmd.tau_ff,
             width: cmd.width,
-            spin: 0.0,
+            spin: cmd.spin,
         };
         let started = Instant::now();
         for _ in 0..n {
