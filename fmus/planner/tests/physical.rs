@@ -328,6 +328,9 @@ fn the_thrower_seats_the_stone_on_its_back_stop_and_throws_it() {
 fn the_throwers_spinner_gives_the_stone_the_requested_spin() {
     let mut scene = models::Scene::load(models::data_dir()).unwrap();
     scene.gripper.hand = models::Hand::Thrower;
+    // the default scenario's stone (scenarios/default.toml): 55 g, 6 mm thick
+    scene.rock.mass = 0.055;
+    scene.rock.thickness = 0.006;
     let mut request = planner::throw::Request::new(0.5, 3.0, 20f64.to_radians());
     let want = 10.0 * std::f64::consts::TAU;
     request.spin = Some(want);
