@@ -57,11 +57,11 @@ fn the_systems_connect_what_the_fmus_tables_declare() {
         println!("{system}: {n} connections match the FMUs' tables");
     }
     // the rock-skipping system: the planner's joint states and commands (7 each way, three
-    // signals each), the gripper, the rock's state to the planner and the water, the water's
-    // force and torque back
+    // signals each), the gripper (width and force each way, the spinner's command), the
+    // rock's state to the planner and the water, the water's force and torque back
     assert_eq!(
         check("rockskip", |_, _| {}).unwrap(),
-        models::N_JOINTS * 5 + 4 + 10 + 13 + 6
+        models::N_JOINTS * 5 + 5 + 10 + 13 + 6
     );
 }
 
