@@ -96,6 +96,9 @@ pub struct SweepSpec {
     pub branch: Option<Branch>,
     /// Simulated time per throw after the branch point (s); default: to the stop time.
     pub throw_time: Option<f64>,
+    /// Stop time of every throw (s), instead of the scenario's: for a change that makes the
+    /// throw come later than the scenario allows (the thrower seats the stone first).
+    pub stop_time: Option<f64>,
     /// More end conditions, on top of the scenario's.
     pub end_when: Option<OneOrMany>,
     /// Base values of the launcher pseudo-factors (`launch.*`), over the scenario's launch.
@@ -743,7 +746,8 @@ fn with_extra_end(sys: &System, settings: &mut Settings, extra: &[String]) -> Re
 impl Worker {
     fn new(sweep: &Sweep) -> Result<Worker, String> {
         let sys = System::load(&sweep.job.spec).map_err(|e| e.to_string())?;
-        let (mut settings, init_order) = run::settings(&sweep.job, &sys, None, None, &[])?;
+        let (mut settings, init_order) =
+            run::settings(&sweep.job, &sys, sweep.spec.stop_time, None, &[])?;
         with_extra_end(&sys, &mut settings, &sweep.extra_end)?;
         Ok(Worker {
             sys,

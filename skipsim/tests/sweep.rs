@@ -378,3 +378,21 @@ fn a_shared_factor_is_set_in_every_fmu_that_has_it() {
     }
     assert_ne!(distance[0], distance[1]);
 }
+
+#[test]
+fn a_sweeps_stop_time_replaces_the_scenarios() {
+    // the launcher's scenario runs 10 s; the sweep's stop time 0.05 s ends every throw there
+    // (in the air: 0 skips), and the table says so
+    let text = launcher_sweep().replace("design = \"grid\"", "design = \"grid\"\nstop_time = 0.05");
+    let (_d, file) = sweep_file("short.toml", &text);
+    let sw = Sweep::load(&file, None).unwrap();
+    let out = sweep::execute(&sw, (1, 1), 2, |_| {}).unwrap();
+    let t = &out.table;
+    let sim = t.header.iter().position(|h| h == "sim_s").unwrap();
+    let skips = t.header.iter().position(|h| h == "skips").unwrap();
+    for r in &t.rows {
+        let s: f64 = r[sim].parse().unwrap();
+        assert!((s - 0.05).abs() < 1e-9, "{r:?}");
+        assert_eq!(r[skips], "0");
+    }
+}
