@@ -346,17 +346,27 @@ def main():
         return table(head, body)
     hd = rows(RES / "hands" / "sweep.csv")
     if hd:
+        def free(hand):
+            return [r for r in hd if r["hand"] == hand and r["planner.release.limit_roll"] != "true"]
+        def errs(rs):
+            return "/".join(f"{(float(r['release_achieved_mps']) / float(r['release_planned_mps']) - 1) * 100:+.1f}"
+                            if r["release_achieved_mps"] else "-" for r in rs) + " %"
+        def slips(rs):
+            return "/".join(mm(r["throw_slip_m"]) for r in rs) + " mm"
+        def skips(rs):
+            return ", ".join(r["skips"] for r in rs)
+        th, wsg = free("thrower"), free("wsg50")
         out += ["The paper's throws (seed scenario: limits off, 0.5 m, 20 deg) with the WSG 50 and "
                 "the thrower (`models/data/thrower.urdf`: the WSG 50 with a V of rollers on its "
                 "palm, on which the planner seats the stone by gravity after the lift, 30 mm behind "
-                "the grasp point), each with the hand's roll free and with the load at release "
-                "turned into the hand within the V's 25 deg (`planner.release.limit_roll`). "
-                "Seated, the stone leaves within 0.5 % of the planned speed at 15, 20 and 25 m/s "
-                "(the WSG 50: +2.9 % at 25 m/s, where it slips 7.5 mm along the pads) and its skips "
-                "grow with the speed (8, 11, 15). The WSG 50 skips more at 20 and 25 m/s (13, 20) "
-                "although its release errs more: these counts of long runs of short hops are "
-                "sensitive (docs/master.md: one throw skips 23, 22, 24 and 23 times at four "
-                "contact steps). Turning the load at release into the hand makes both hands "
+                "the grasp point, held there between the spinner's two discs), each with the "
+                "hand's roll free and with the load at release turned into the hand within the "
+                "V's 25 deg (`planner.release.limit_roll`). At 15, 20 and 25 m/s with the roll "
+                f"free the thrower's stone leaves at {errs(th)} of the planned speed, having moved "
+                f"{slips(th)} in the hand, and skips {skips(th)} times; the WSG 50's at "
+                f"{errs(wsg)}, {slips(wsg)}, {skips(wsg)} skips. These counts of long runs of short "
+                "hops are sensitive (docs/master.md: one throw skips 23, 22, 24 and 23 times at "
+                "four contact steps). Turning the load at release into the hand makes both hands "
                 "worse (at 20 m/s the stone is lost in the hand or leaves 30-63 % slow). "
                 "docs/arm.md (\"The throwing hand\") has the measurements behind this.", ""]
         out += hands_table(hd, True)
@@ -369,6 +379,63 @@ def main():
                 "struck by it on the way out (a known problem, docs/arm.md).", ""]
         out += hands_table(hl, False)
     if not hd and not hl:
+        out += ["(not run)", ""]
+
+    # --- the spinner
+    out += ["## The thrower's spinner (`sweeps/spinner.toml`, `sweeps/hand-spin.toml`)", ""]
+    TAU = 2 * math.pi
+    sn = rows(RES / "spinner" / "sweep.csv")
+    if sn:
+        out += ["The default stone with the limits on, thrown by the thrower at 3.9 m/s (its largest "
+                "default throw within the limits) at 15 deg, asking 0-20 rev/s of the spinner (two "
+                "discs in the pads, one driven: 0.1 N m, 150 rad/s; docs/arm.md, \"The spinner\"). "
+                "The swing is the same for every spin (the disc gives it); the planner's physical "
+                "loop measures the stone leaving with the asked spin (10.02 rev/s for 10, tested). "
+                "The attack angle at the first contact is against the 15 deg asked.", ""]
+        body = []
+        for r in sn:
+            planned, got = r["release_planned_mps"], r["release_achieved_mps"]
+            err = (f"{(float(got) / float(planned) - 1) * 100:+.2f}" if planned and got else "-")
+            att = r["first_attack_angle_deg"]
+            aerr = f"{float(att) - 15.0:+.2f}" if att else "-"
+            body.append([f"{float(r['planner.release.spin']) / TAU:g}", num(got), err,
+                         mm(r["throw_slip_m"]), num(att, "{:.2f}"), aerr, r["skips"],
+                         num(r["distance_m"])])
+        out += table(["spin asked (rev/s)", "release (m/s)", "error (%)", "slip in the hand (mm)",
+                      "attack at 1st contact (deg)", "attack error (deg)", "skips",
+                      "distance (m)"], body)
+        out += plot(RES / "spinner", "attack_vs_spin", "the attack angle at the first contact against the spin asked (thrower, 3.9 m/s, limits on)")
+        out += plot(RES / "spinner", "skips_vs_spin", "skips against the spin asked")
+    hs = rows(RES / "hand-spin" / "sweep.csv")
+    if hs:
+        out += ["Hand x spin x speed x attack with the limits on: the WSG 50 asks the swing for the "
+                "spin (the hand's own rate about the face normal at release), which the arm cannot "
+                "give within its limits at these speeds (a refused request shows its largest "
+                "feasible speed); the thrower's spinner gives it.", ""]
+        ok = [r for r in hs if r["status"] == "ok" and r["skips"]]
+        default = load_json(RES / "default" / "summary.json") or {}
+        if ok and default.get("skips") is not None:
+            b = max(ok, key=lambda r: (int(r["skips"]), float(r["distance_m"] or 0)))
+            more = int(b["skips"]) > int(default["skips"])
+            out += [f"The best throw here ({b['hand']}, {float(b['planner.release.spin']) / TAU:g} "
+                    f"rev/s, {float(b['planner.release.speed']):g} m/s, "
+                    f"{math.degrees(float(b['planner.release.attack'])):.0f} deg) skips "
+                    f"{b['skips']} time(s), to {num(b['distance_m'], '{:.2f}')} m; the default "
+                    f"scenario skips {default['skips']} time(s)"
+                    + (": more, a candidate for the default." if more else
+                       ": not more, so the default scenario stays as it is."), ""]
+        body = []
+        for r in hs:
+            planned, got = r["release_planned_mps"], r["release_achieved_mps"]
+            body.append([r["hand"], f"{float(r['planner.release.spin']) / TAU:g}",
+                         f"{float(r['planner.release.speed']):g}",
+                         f"{math.degrees(float(r['planner.release.attack'])):.0f}", r["status"],
+                         num(planned), num(got), num(r["first_attack_angle_deg"], "{:.1f}"),
+                         r["skips"], num(r["distance_m"])])
+        out += table(["hand", "spin (rev/s)", "speed (m/s)", "attack (deg)", "status",
+                      "planned (m/s)", "achieved (m/s)", "attack at 1st contact (deg)",
+                      "skips", "distance (m)"], body)
+    if not sn and not hs:
         out += ["(not run)", ""]
 
     extra = ROOT / "docs" / "results-notes.md"

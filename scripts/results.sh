@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every study of docs/results.md and regenerates that page: the default throw, the
 # paper's experiments (seed), the 1000-throw sweep of the default throw, the launcher sweep,
-# the accuracy study, Clanet's check, what spin buys the default throw and the two hands. About 3 minutes on 2 cores (3 before issue 12, 15-20 before the throw
+# the accuracy study, Clanet's check, what spin buys the default throw, the two hands and the thrower's spinner. About 3 minutes on 2 cores (3 before issue 12, 15-20 before the throw
 # optimiser was rewritten).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,6 +23,8 @@ $S sweep sweeps/seed.toml --out results/seed
 $S sweep sweeps/seed-launch.toml --out results/seed-launch
 $S sweep sweeps/hands.toml --out results/hands
 $S sweep sweeps/hands-limits.toml --out results/hands-limits
+$S sweep sweeps/spinner.toml --out results/spinner
+$S sweep sweeps/hand-spin.toml --out results/hand-spin
 $S sweep sweeps/default.toml --out results/sweep-default
 $S sweep sweeps/launcher.toml --out results/sweep-launcher
 $S accuracy --out results/accuracy

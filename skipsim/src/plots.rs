@@ -448,8 +448,9 @@ fn skip_lines(
 }
 
 /// The plots of a sweep table: skips against the release speed per attack angle, skips
-/// against the release height, and a speed x attack heat map of the mean skips, for the
-/// factors the table has (planner.release.* or launch.*). Throws without a result (no throw,
+/// against the release height, skips and the attack angle at the first contact against the
+/// requested spin, and a speed x attack heat map of the mean skips, for the factors the
+/// table has (planner.release.* or launch.*). Throws without a result (no throw,
 /// failed) are left out.
 pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String> {
     let Some(skips) = crate::sweep::column(t, "skips") else {
@@ -502,6 +503,47 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
                 equal_aspect: false,
             },
         )?);
+    }
+    // spin: the planner's request in rad/s, plotted in rev/s (a person reads those)
+    let spin = first_column(t, &["planner.release.spin"])
+        .map(|(_, w)| -> Vec<Option<f64>> {
+            w.into_iter()
+                .map(|x| x.map(|w| w / std::f64::consts::TAU))
+                .collect()
+        })
+        .filter(|w| groups(w, usize::MAX).0.len() > 1);
+    if let Some(w) = &spin {
+        let by = attack
+            .as_ref()
+            .map(|(_, a)| (a.as_slice(), 10, &degrees as &dyn Fn(f64) -> String));
+        files.extend(write(
+            dir,
+            "skips_vs_spin",
+            &Chart {
+                title: "Skips against the requested spin",
+                x_label: "planner.release.spin (rev/s)",
+                y_label: "mean skips",
+                series: skip_lines(w, 12, by, &skips, &ok),
+                hlines: Vec::new(),
+                marks: Vec::new(),
+                equal_aspect: false,
+            },
+        )?);
+        if let Some(first) = crate::sweep::column(t, "first_attack_angle_deg") {
+            files.extend(write(
+                dir,
+                "attack_vs_spin",
+                &Chart {
+                    title: "Attack angle at the first contact against the requested spin",
+                    x_label: "planner.release.spin (rev/s)",
+                    y_label: "mean attack angle at the first contact (deg)",
+                    series: skip_lines(w, 12, by, &first, &ok),
+                    hlines: Vec::new(),
+                    marks: Vec::new(),
+                    equal_aspect: false,
+                },
+            )?);
+        }
     }
     if let (Some((sname, s)), Some((aname, a))) = (&speed, &attack) {
         let (sc, si) = groups(s, 16);
@@ -771,4 +813,57 @@ pub fn spin(dir: &Path, rows: &[crate::accuracy::SpinRow]) -> Result<Vec<PathBuf
         },
     )?);
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table(spins_rad_s: &[f64]) -> crate::sweep::Table {
+        let header = [
+            "planner.release.spin",
+            "status",
+            "skips",
+            "first_attack_angle_deg",
+        ]
+        .map(String::from)
+        .to_vec();
+        let rows = spins_rad_s
+            .iter()
+            .enumerate()
+            .map(|(k, w)| {
+                vec![
+                    w.to_string(),
+                    "ok".into(),
+                    (k % 2).to_string(),
+                    (15.0 + k as f64).to_string(),
+                ]
+            })
+            .collect();
+        crate::sweep::Table { header, rows }
+    }
+
+    #[test]
+    fn a_sweep_over_spin_plots_skips_and_the_attack_angle_against_it_in_rev_per_s() {
+        let tau = std::f64::consts::TAU;
+        let dir = tempfile::tempdir().unwrap();
+        let files = sweep(dir.path(), &table(&[0.0, 5.0 * tau, 10.0 * tau])).unwrap();
+        for stem in ["skips_vs_spin", "attack_vs_spin"] {
+            assert!(dir.path().join(format!("{stem}.png")).is_file(), "{stem}");
+            assert!(dir.path().join(format!("{stem}.svg")).is_file(), "{stem}");
+        }
+        assert_eq!(files.len(), 4, "{files:?}");
+        // the levels as a person reads them
+        let w = first_column(&table(&[0.0, 5.0 * tau]), &["planner.release.spin"])
+            .unwrap()
+            .1;
+        let (levels, _) = groups(
+            &w.iter().map(|x| x.map(|w| w / tau)).collect::<Vec<_>>(),
+            usize::MAX,
+        );
+        assert_eq!(levels, [0.0, 5.0]);
+        // one level: nothing to plot against
+        let dir = tempfile::tempdir().unwrap();
+        assert!(sweep(dir.path(), &table(&[3.0, 3.0])).unwrap().is_empty());
+    }
 }
