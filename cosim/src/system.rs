@@ -188,6 +188,15 @@ impl System {
 
     /// Opens every FMU of `spec` and validates the connections (nothing is instantiated yet).
     pub fn load(spec: &SystemSpec) -> Result<System, SystemError> {
+        System::load_with(spec, &InstantiateOptions::default())
+    }
+
+    /// [`System::load`] with every component instantiated with `options` (e.g. logging on
+    /// and its messages echoed to stderr as they arrive).
+    pub fn load_with(
+        spec: &SystemSpec,
+        options: &InstantiateOptions,
+    ) -> Result<System, SystemError> {
         let mut by_name = HashMap::new();
         let mut components = Vec::new();
         for (i, c) in spec.components.iter().enumerate() {
@@ -206,7 +215,7 @@ impl System {
                 )));
             };
             let instance = fmu
-                .instantiate_with(&c.name, &InstantiateOptions::default())
+                .instantiate_with(&c.name, options)
                 .map_err(fmu_err(&c.name))?;
             let md = &fmu.description;
             let mut feedthrough_inputs = Vec::new();

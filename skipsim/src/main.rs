@@ -132,6 +132,7 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
     job.timing = args.timing;
     job.replay = !args.no_replay;
     job.no_events = args.no_events;
+    job.fmu_log = args.fmu_log;
     match args.step_timeout {
         Some(t) if !(t.is_finite() && t > 0.0) => {
             eprintln!("skipsim: --step-timeout {t}: expected a positive number of seconds");

@@ -57,6 +57,11 @@ pub struct RunArgs {
     /// Ignore the scenario's event indicators (`[step] events`): plain fixed steps.
     #[arg(long)]
     pub no_events: bool,
+    /// Instantiate the FMUs with logging on and print their messages on stderr as they
+    /// arrive (the planner's phases, re-plans and retries with their reasons; every refused
+    /// call's reason).
+    #[arg(long)]
+    pub fmu_log: bool,
 }
 
 /// The default scenario: `scenarios/default.toml` under the current folder, else in the
@@ -196,6 +201,8 @@ pub struct Job {
     pub replay: bool,
     /// Ignore the scenario's event indicators (`--no-events`).
     pub no_events: bool,
+    /// Log on in every FMU, its messages echoed to stderr (`--fmu-log`).
+    pub fmu_log: bool,
     _keep: Option<cosim::ssp::Loaded>,
 }
 
@@ -262,6 +269,7 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
         step_timeout: None,
         replay: false,
         no_events: false,
+        fmu_log: false,
         _keep: keep,
     })
 }
@@ -372,7 +380,12 @@ pub fn execute(
     outputs: &[String],
     progress: impl FnMut(f64),
 ) -> Result<(System, Outcome), String> {
-    let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
+    let log = fmi2::import::InstantiateOptions {
+        logging_on: job.fmu_log,
+        echo_log: job.fmu_log,
+        ..Default::default()
+    };
+    let sys = System::load_with(&job.spec, &log).map_err(|e| e.to_string())?;
     if job.timing {
         sys.enable_timing();
     }

@@ -230,3 +230,29 @@ fn the_thrower_seats_and_throws_the_default_stone_and_refuses_one_it_cannot_seat
         "{err}"
     );
 }
+
+#[test]
+fn fmu_log_prints_the_fmus_messages_and_is_quiet_without_it() {
+    // the planner logs its phases: with --fmu-log they come on stderr as they happen (the
+    // drag starts at 2.5 s in the default scenario), without it nothing does
+    let exe = env!("CARGO_BIN_EXE_skipsim");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = tempfile::tempdir().unwrap();
+    let run = |log: bool| {
+        let mut c = std::process::Command::new(exe);
+        c.args(["run", "--stop-time", "3", "--quiet", "--no-replay", "--out"])
+            .arg(out.path())
+            .arg(root.join("scenarios/default.toml"));
+        if log {
+            c.arg("--fmu-log");
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let logged = run(true);
+    assert!(logged.contains("planner"), "{logged}");
+    assert!(logged.contains("[approach] enter approach"), "{logged}");
+    assert!(logged.contains("[drag] enter drag"), "{logged}");
+    assert!(run(false).is_empty());
+}
