@@ -9,7 +9,7 @@ use std::time::Instant;
 use arm::fmu::DEFAULT_PHYSICS_STEP;
 use arm::swing::grasped_world;
 use arm::world::{self, Commands, Servo};
-use models::{Arm, N_JOINTS, Scene, data_dir};
+use models::{Arm, Scene, data_dir};
 use nalgebra::Vector3;
 
 fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
@@ -17,13 +17,7 @@ fn held_second(arm: &Arm, scene: &Scene, dt: f64) -> (f64, usize, bool) {
     let servo = Servo::default();
     // squeezed and settled as the swing experiment does, then held for a simulated second
     let mut w = grasped_world(arm, scene, &q, &world::Physics::with_step(dt), &servo);
-    let cmd = Commands {
-        q,
-        qd: [0.0; N_JOINTS],
-        tau_ff: [0.0; N_JOINTS],
-        width: 0.0,
-        spin: 0.0,
-    };
+    let cmd = Commands::hold(q, 0.0);
     let n = (1.0 / dt).round() as usize;
     let start = Instant::now();
     for _ in 0..n {

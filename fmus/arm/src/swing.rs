@@ -49,13 +49,7 @@ pub fn grasped_world(
     let thickness = scene.rock.thickness;
     let mut w = build(arm, scene, q, thickness + GRASP_CLEARANCE, physics);
     w.place_rock_in_grasp(arm);
-    let hold = Commands {
-        q: *q,
-        qd: [0.0; N_JOINTS],
-        tau_ff: [0.0; N_JOINTS],
-        width: 0.0,
-        spin: 0.0,
-    };
+    let hold = Commands::hold(*q, 0.0);
     for _ in 0..(SETTLE_TIME / physics.step).round() as usize {
         w.step(arm, servo, &hold, &Vector3::zeros(), &Vector3::zeros());
     }

@@ -44,13 +44,7 @@ fn holds_q0_for_five_seconds_within_a_milliradian() {
     let dt = 1e-3;
     let mut w = build(&arm, &scene, &q0, 0.08, &Physics::with_step(dt));
     let servo = Servo::default();
-    let cmd = Commands {
-        q: q0,
-        qd: [0.0; N_JOINTS],
-        tau_ff: [0.0; N_JOINTS],
-        width: 0.08,
-        spin: 0.0,
-    };
+    let cmd = Commands::hold(q0, 0.08);
     let mut worst = 0.0f64;
     for _ in 0..5000 {
         w.step(&arm, &servo, &cmd, &Vector3::zeros(), &Vector3::zeros());
@@ -92,13 +86,7 @@ fn gravity_torques_from_rapiers_poses_equal_the_models_trees() {
 fn without_servo_the_arm_falls_and_gravity_compensation_alone_holds_it() {
     let (arm, scene) = setup();
     let q0 = scene.robot.q0;
-    let cmd = Commands {
-        q: q0,
-        qd: [0.0; N_JOINTS],
-        tau_ff: [0.0; N_JOINTS],
-        width: 0.08,
-        spin: 0.0,
-    };
+    let cmd = Commands::hold(q0, 0.08);
     // largest joint motion away from q0 after 0.3 s with this servo
     let motion = |servo: &Servo| {
         let mut w = build(&arm, &scene, &q0, 0.08, &Physics::with_step(1e-3));
@@ -218,13 +206,7 @@ fn the_rock_rests_on_the_table() {
     let (arm, scene) = setup();
     let q0 = scene.robot.q0;
     let mut w = build(&arm, &scene, &q0, 0.08, &Physics::with_step(1e-3));
-    let cmd = Commands {
-        q: q0,
-        qd: [0.0; N_JOINTS],
-        tau_ff: [0.0; N_JOINTS],
-        width: 0.08,
-        spin: 0.0,
-    };
+    let cmd = Commands::hold(q0, 0.08);
     let start = w.bodies[w.rock].translation();
     for _ in 0..2000 {
         w.step(
@@ -320,13 +302,7 @@ fn slide_under_gravity(physics: &Physics, force: f64, duration: f64) -> Vec<(f64
     let q = scene.robot.q0;
     let mut servo = Servo::default();
     let mut w = crate::swing::grasped_world(&arm, &scene, &q, physics, &servo);
-    let hold = Commands {
-        q,
-        qd: [0.0; N_JOINTS],
-        tau_ff: [0.0; N_JOINTS],
-        width: 0.0,
-        spin: 0.0,
-    };
+    let hold = Commands::hold(q, 0.0);
     let grasp = w.link_pose(arm.grasp_link) * arm.grasp_offset;
     let down = grasp.inverse_transform_vector(&Vector3::new(0.0, 0.0, -1.0));
     assert!(down.y > 0.999, "gravity along the pads ({down:?})");
@@ -404,13 +380,7 @@ fn joint_stops_hold_the_published_position_limits_unless_turned_off() {
         w.set_arm_position_limits(&arm, on);
         let mut q = q0;
         q[3] = upper + 1.0;
-        let cmd = Commands {
-            q,
-            qd: [0.0; N_JOINTS],
-            tau_ff: [0.0; N_JOINTS],
-            width: 0.08,
-            spin: 0.0,
-        };
+        let cmd = Commands::hold(q, 0.08);
         let mut max_q = f64::MIN;
         for _ in 0..2000 {
             w.step(
@@ -453,13 +423,7 @@ fn pushed_back(hand: models::Hand, grip: f64, load: f64, angle: f64) -> f64 {
     };
     let mut w = build(&arm, &scene, &q, scene.rock.thickness + 0.002, &physics);
     w.place_rock_ahead(&arm, seat);
-    let mut cmd = Commands {
-        q,
-        qd: [0.0; N_JOINTS],
-        tau_ff: [0.0; N_JOINTS],
-        width: 0.0,
-        spin: 0.0,
-    };
+    let mut cmd = Commands::hold(q, 0.0);
     let zero = Vector3::zeros();
     for _ in 0..300 {
         w.step(&arm, &servo, &cmd, &zero, &zero);
@@ -556,13 +520,7 @@ fn seat(letting: Letting) -> (World, Arm, Vector3<f64>, Commands) {
     };
     let mut w = build(&arm, &scene, &q, scene.rock.thickness + 0.002, &physics);
     w.place_rock_ahead(&arm, 0.027);
-    let mut cmd = Commands {
-        q,
-        qd: [0.0; N_JOINTS],
-        tau_ff: [0.0; N_JOINTS],
-        width: 0.0,
-        spin: 0.0,
-    };
+    let mut cmd = Commands::hold(q, 0.0);
     let zero = Vector3::zeros();
     let run = |w: &mut World, servo: &Servo, cmd: &Commands, steps: usize| {
         for _ in 0..steps {
@@ -763,13 +721,7 @@ fn free_flight_drift(dt: f64) -> (f64, f64) {
     };
     let (l0, spin0) = momentum(&w);
     let servo = Servo::default();
-    let hold = Commands {
-        q: scene.robot.q0,
-        qd: [0.0; N_JOINTS],
-        tau_ff: [0.0; N_JOINTS],
-        width: 0.08,
-        spin: 0.0,
-    };
+    let hold = Commands::hold(scene.robot.q0, 0.08);
     let zero = Vector3::zeros();
     let mut worst = (0.0f64, 0.0f64);
     for _ in 0..(0.3 / dt).round() as usize {

@@ -98,6 +98,20 @@ pub struct Commands {
     pub spin: f64,
 }
 
+impl Commands {
+    /// Hold posture `q` at rest with the fingers commanded to `width`: no velocity set-point,
+    /// no feed-forward, the spinner at rest.
+    pub fn hold(q: [f64; N_JOINTS], width: f64) -> Commands {
+        Commands {
+            q,
+            qd: [0.0; N_JOINTS],
+            tau_ff: [0.0; N_JOINTS],
+            width,
+            spin: 0.0,
+        }
+    }
+}
+
 /// Measured state of the arm after a step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ArmState {
@@ -1256,13 +1270,7 @@ mod kinematics_skip_tests {
         let cmd = move |k: usize| {
             let t = k as f64 * 1e-3;
             let s = (std::f64::consts::TAU * t).sin();
-            Commands {
-                q: std::array::from_fn(|i| q0[i] + 0.2 * s),
-                qd: [0.0; N_JOINTS],
-                tau_ff: [0.0; N_JOINTS],
-                width: 0.06,
-                spin: 0.0,
-            }
+            Commands::hold(std::array::from_fn(|i| q0[i] + 0.2 * s), 0.06)
         };
         (arm, w, Servo::default(), cmd)
     }

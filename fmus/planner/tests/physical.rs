@@ -105,13 +105,7 @@ fn simulator_mass_matrix_equals_inverse_dynamics() {
             let width = 0.01 + 0.018 * s;
             let mut w = world::build(&arm, &scene, &q, width, &world::Physics::default());
             // one step holding the posture, so that rapier has its bodies' world inertias
-            let hold = ArmCommands {
-                q,
-                qd: [0.0; N_JOINTS],
-                tau_ff: [0.0; N_JOINTS],
-                width,
-                spin: 0.0,
-            };
+            let hold = ArmCommands::hold(q, width);
             w.step(
                 &arm,
                 &Servo::default(),
