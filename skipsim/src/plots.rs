@@ -516,28 +516,31 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
         let by = attack
             .as_ref()
             .map(|(_, a)| (a.as_slice(), 10, &degrees as &dyn Fn(f64) -> String));
-        files.extend(write(
-            dir,
-            "skips_vs_spin",
-            &Chart {
-                title: "Skips against the requested spin",
-                x_label: "planner.release.spin (rev/s)",
-                y_label: "mean skips",
-                series: skip_lines(w, 12, by, &skips, &ok),
-                hlines: Vec::new(),
-                marks: Vec::new(),
-                equal_aspect: false,
-            },
-        )?);
-        if let Some(first) = crate::sweep::column(t, "first_attack_angle_deg") {
+        let first = crate::sweep::column(t, "first_attack_angle_deg");
+        let charts = [
+            (
+                "skips_vs_spin",
+                "Skips against the requested spin",
+                "mean skips",
+                Some(&skips),
+            ),
+            (
+                "attack_vs_spin",
+                "Attack angle at the first contact against the requested spin",
+                "mean attack angle at the first contact (deg)",
+                first.as_ref(),
+            ),
+        ];
+        for (stem, title, y_label, values) in charts {
+            let Some(values) = values else { continue };
             files.extend(write(
                 dir,
-                "attack_vs_spin",
+                stem,
                 &Chart {
-                    title: "Attack angle at the first contact against the requested spin",
+                    title,
                     x_label: "planner.release.spin (rev/s)",
-                    y_label: "mean attack angle at the first contact (deg)",
-                    series: skip_lines(w, 12, by, &first, &ok),
+                    y_label,
+                    series: skip_lines(w, 12, by, values, &ok),
                     hlines: Vec::new(),
                     marks: Vec::new(),
                     equal_aspect: false,

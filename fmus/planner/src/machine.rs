@@ -1210,16 +1210,20 @@ impl Machine {
             return 0.0;
         };
         let sol = &self.plan.solution;
-        let sign = sol.release_axis.dot(&self.cfg.throw.normal()).signum();
-        (sign * (target - sol.release_spin)).clamp(-limit, limit)
+        (self.axis_up() * (target - sol.release_spin)).clamp(-limit, limit)
     }
 
     /// The spin the rock leaves with in the plan (rad/s about its upward face normal): the
     /// hand's, plus the spinner's disc where there is one.
     pub fn planned_spin(&self) -> f64 {
+        self.plan.solution.release_spin + self.axis_up() * self.spinner_speed()
+    }
+
+    /// +1 where the rock's axis at release (the grasp x, the disc's axis) is its upward face
+    /// normal, -1 where it is the reverse.
+    fn axis_up(&self) -> f64 {
         let sol = &self.plan.solution;
-        let sign = sol.release_axis.dot(&self.cfg.throw.normal()).signum();
-        sol.release_spin + sign * self.spinner_speed()
+        sol.release_axis.dot(&self.cfg.throw.normal()).signum()
     }
 
     /// The spin requested of the hand's spinner (rad/s; `None`: none, or no spinner).
