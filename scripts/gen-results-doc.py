@@ -327,20 +327,23 @@ def main():
         out += ["(not run)", ""]
 
     # --- hands
-    out += ["## Two hands (`sweeps/hands.toml`, `sweeps/hands-limits.toml`)", ""]
-    def hands_table(rows_, roll):
+    out += ["## Two hands (`sweeps/hands.toml`, `sweeps/hands-limits.toml`, `sweeps/hands-fast.toml`)", ""]
+    def hands_table(rows_, limit=None):
+        """One row per throw; `limit` names a release limit switched in the sweep (a
+        column of its own: `roll` for planner.release.limit_roll)."""
         body = []
         for r in rows_:
             planned, got = r["release_planned_mps"], r["release_achieved_mps"]
             err = (f"{(float(got) / float(planned) - 1) * 100:+.1f}" if planned and got else "-")
             cells = [r["hand"]]
-            if roll:
-                cells.append("limited" if r["planner.release.limit_roll"] == "true" else "free")
+            if limit:
+                on = r[f"planner.release.limit_{limit}"] == "true"
+                cells.append("limited" if on else "free")
             cells += [f"{float(r['planner.release.speed']):g}", num(planned), num(got), err,
                       mm(r["throw_slip_m"]), num(r["first_attack_angle_deg"], "{:.1f}"),
                       r["skips"], num(r["distance_m"])]
             body.append(cells)
-        head = ["hand"] + (["roll"] if roll else []) + [
+        head = ["hand"] + ([limit] if limit else []) + [
             "requested (m/s)", "planned (m/s)", "achieved (m/s)", "error (%)",
             "slip in the hand (mm)", "attack at 1st contact (deg)", "skips", "distance (m)"]
         return table(head, body)
@@ -369,7 +372,7 @@ def main():
                 "four contact steps). Turning the load at release into the hand makes both hands "
                 "worse (at 20 m/s the stone is lost in the hand or leaves 30-63 % slow). "
                 "docs/arm.md (\"The throwing hand\") has the measurements behind this.", ""]
-        out += hands_table(hd, True)
+        out += hands_table(hd, "roll")
     hl = rows(RES / "hands-limits" / "sweep.csv")
     if hl:
         out += ["With the limits on (the default scenario: the 55 g stone from 0.55 m at 15 deg) the "
@@ -377,8 +380,26 @@ def main():
                 "feasible throw is about 3.95 m/s, so the default 4.25 m/s request is refused (no "
                 "throw). At 3.5 m/s the slow stone needs about 95 ms to leave the open hand and is "
                 "struck by it on the way out (a known problem, docs/arm.md).", ""]
-        out += hands_table(hl, False)
-    if not hd and not hl:
+        out += hands_table(hl)
+    hf = rows(RES / "hands-fast" / "sweep.csv")
+    if hf:
+        def err_of(hand, tumble):
+            r = next((r for r in hf if r["hand"] == hand
+                      and r["planner.release.limit_tumble"] == tumble), None)
+            if not r or not r["release_achieved_mps"]:
+                return "no throw"
+            e = (float(r["release_achieved_mps"]) / float(r["release_planned_mps"]) - 1) * 100
+            return f"{e:+.2f} % with {mm(r['throw_slip_m'])} mm of slip"
+        out += ["At 4.5 m/s with the limits on (`sweeps/hands-fast.toml`): from 0.7 m instead of "
+                "0.55 m the thrower's seated stone can leave that fast within the published limits "
+                "(`skipsim plan --hand thrower --speed 4.5 --height 0.7 --attack 15`: largest 4.51 "
+                "m/s, at 0.55 m 4.30), the hand's tumble at release left free. There the thrower "
+                f"releases at {err_of('thrower', 'false')} and the WSG 50 at "
+                f"{err_of('wsg50', 'false')}; with the tumble limited as the default scenario "
+                f"limits it the thrower's throw is refused ({err_of('thrower', 'true')}) and the "
+                f"WSG 50's releases at {err_of('wsg50', 'true')}.", ""]
+        out += hands_table(hf, "tumble")
+    if not hd and not hl and not hf:
         out += ["(not run)", ""]
 
     # --- the spinner

@@ -23,6 +23,7 @@ $S sweep sweeps/seed.toml --out results/seed
 $S sweep sweeps/seed-launch.toml --out results/seed-launch
 $S sweep sweeps/hands.toml --out results/hands
 $S sweep sweeps/hands-limits.toml --out results/hands-limits
+$S sweep sweeps/hands-fast.toml --out results/hands-fast
 $S sweep sweeps/spinner.toml --out results/spinner
 $S sweep sweeps/hand-spin.toml --out results/hand-spin
 $S sweep sweeps/default.toml --out results/sweep-default

@@ -3,10 +3,10 @@
 use std::time::Instant;
 
 use clap::{Args, ValueEnum};
-use models::{Arm, ArmModel, Scene};
+use models::{Arm, ArmModel, Hand, Scene};
 use planner::bspline::Spline;
 use planner::kinematics::Kinematics;
-use planner::machine::{HeldRock, plan_throw};
+use planner::machine::{for_hand, plan_throw, throw_grasp};
 use planner::task::Geometry;
 use planner::throw::{self, Request};
 
@@ -22,11 +22,22 @@ pub enum OnOff {
     Off,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum HandArg {
+    Wsg50,
+    Thrower,
+}
+
 #[derive(Debug, Clone, Args)]
 pub struct PlanArgs {
     /// Arm model.
     #[arg(long, value_enum, default_value = "iiwa7")]
     pub robot: Robot,
+    /// End effector (the FMUs' `hand`): the thrower throws the stone seated on its back stop,
+    /// 57 mm nearer the wrist than the WSG 50's face grasp, and a --spin request is its
+    /// spinner's to give (the swing is planned without it).
+    #[arg(long, value_enum, default_value = "wsg50")]
+    pub hand: HandArg,
     /// Release speed (m/s, 0.1-100).
     #[arg(long)]
     pub speed: f64,
@@ -88,7 +99,11 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         Some(w) => Some(finite("spin", w, -30.0, 30.0)? * std::f64::consts::TAU),
         None => None,
     };
-    let scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+    let mut scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+    scene.gripper.hand = match args.hand {
+        HandArg::Wsg50 => Hand::Wsg50,
+        HandArg::Thrower => Hand::Thrower,
+    };
     let model = match args.robot {
         Robot::Iiwa7 => ArmModel::Iiwa7,
         Robot::Iiwa14 => ArmModel::Iiwa14,
@@ -105,8 +120,11 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         keep_out: Some(Geometry::new(&scene).keep_out(&scene)),
         ..Request::new(height, speed, attack)
     };
-    // the rock held as the planner FMU holds it after the pick: its centre is the point thrown
-    let rock = HeldRock::new(&scene, Geometry::new(&scene).nominal_tool());
+    // the rock held as the planner FMU holds it through the throw (after the pick, or seated
+    // on the thrower's back stop): its centre is the point thrown; with a spinner the swing is
+    // planned without the spin request, as the FMU plans it
+    let (rock, _) = throw_grasp(&kin, &scene, &req.q_load);
+    let req = for_hand(&kin, &req);
     let kt = kin.with_tool(&rock.tool);
     let start = Instant::now();
     let plan = plan_throw(&kin, &req, &rock, None, !args.no_max_speed);
@@ -138,6 +156,8 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
     let mut json = serde_json::json!({
         "ok": plan.ok,
         "robot": model.name(),
+        "hand": scene.gripper.hand.name(),
+        "tool": rock.tool.as_slice(),
         "limits_enforced": req.limits,
         "duration_s": sol.duration,
         "release": {

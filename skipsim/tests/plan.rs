@@ -71,3 +71,51 @@ fn the_load_up_can_be_left_to_the_optimiser() {
     assert_eq!(a, planner::throw::LOAD_UP.to_vec());
     assert!(a.iter().zip(&b).any(|(x, y)| (x - y).abs() > 1e-3), "{b:?}");
 }
+
+/// `--hand thrower` plans as the planner FMU plans for the thrower: the stone seated on the
+/// back stop (the tool on the approach axis, behind the grasp point by the V's seat less its
+/// clearance, from models), which is nearer the wrist than the WSG 50's face grasp and so
+/// slower within the limits; and a spin request left to the spinner, the swing the same.
+#[test]
+fn the_thrower_is_planned_with_the_stone_seated_and_its_spin_left_to_the_spinner() {
+    let args = ["--speed", "3", "--height", "0.55", "--attack", "15"];
+    let wsg = plan(&args);
+    let thrower = plan(&[&args[..], &["--hand", "thrower"]].concat());
+    assert_eq!(wsg["hand"], "wsg50");
+    assert_eq!(thrower["hand"], "thrower");
+    let v = models::Hand::Thrower.back_stop().unwrap();
+    let tool = |j: &serde_json::Value| -> Vec<f64> {
+        j["tool"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let t = tool(&thrower);
+    assert!(t[0].abs() < 1e-12 && t[2].abs() < 1e-12, "{t:?}");
+    assert!((t[1] - (v.seat - v.clearance)).abs() < 1e-12, "{t:?}");
+    assert!(tool(&wsg)[1] > t[1] + 0.05, "{:?}", tool(&wsg));
+    assert_eq!(thrower["ok"], true);
+    let fastest = |j: &serde_json::Value| j["max_feasible_speed"].as_f64().unwrap();
+    assert!(
+        fastest(&thrower) < fastest(&wsg),
+        "{} vs {}",
+        fastest(&thrower),
+        fastest(&wsg)
+    );
+    // 10 rev/s asked: the thrower's swing is the one planned without the request
+    let spun = plan(
+        &[
+            &args[..],
+            &["--hand", "thrower", "--spin", "10", "--no-max-speed"],
+        ]
+        .concat(),
+    );
+    assert_eq!(spun["ok"], true);
+    assert_eq!(
+        spun["release"]["spin_rev_s"],
+        thrower["release"]["spin_rev_s"]
+    );
+    assert!(spun["release"]["spin_rev_s"].as_f64().unwrap().abs() < 2.0);
+}

@@ -396,3 +396,20 @@ fn a_sweeps_stop_time_replaces_the_scenarios() {
         assert_eq!(r[skips], "0");
     }
 }
+
+/// Every sweep the project ships (sweeps/*.toml, which scripts/results.sh runs) loads: its
+/// scenario, its factors' names and units against the system, its design.
+#[test]
+fn every_shipped_sweep_loads() {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(root().join("sweeps"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "{files:?}");
+    for f in &files {
+        let s = Sweep::load(f, None).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        assert!(!s.points.is_empty(), "{}", f.display());
+    }
+}

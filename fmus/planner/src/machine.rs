@@ -435,23 +435,13 @@ impl Machine {
         let kin = Kinematics::new(arm);
         let limits = kin.arm.arm_limits();
         let geometry = Geometry::new(scene);
-        // a hand with a back stop throws the stone seated on it, if it can point up to seat it
-        let seat =
-            kin.arm.hand.back_stop().and_then(|v| {
-                seat_posture(&kin, &cfg.throw.q_load).map(|q| (q, v.seat - v.clearance))
-            });
-        let tool = match seat {
-            Some((_, y)) => Vector3::new(0.0, y, 0.0),
-            None => geometry.nominal_tool(),
-        };
-        let held = HeldRock::new(scene, tool);
-        // a hand with a spinner gives the stone its spin with the disc: the throw is planned
-        // without the request, the disc makes up the difference (`spinner_speed`)
+        let (held, seat) = throw_grasp(&kin, scene, &cfg.throw.q_load);
+        let plan = plan_throw(&kin, &for_hand(&kin, &cfg.throw), &held, None, true);
+        // the spinner's drive's speed limit (its joint's)
         let spin_limit = kin
             .arm
             .spinner
             .map(|s| kin.arm.robot.joints[s.driven].limits.velocity);
-        let plan = plan_throw(&kin, &for_hand(&cfg.throw, spin_limit), &held, None, true);
         let held_now = held;
         let width_open = kin.arm.robot.joints[kin.arm.finger_joints[0]].limits.upper
             + kin.arm.robot.joints[kin.arm.finger_joints[1]].limits.upper;
@@ -483,7 +473,7 @@ impl Machine {
             width_still_at: 0.0,
             width_still_since: 0.0,
             rock_mass: scene.rock.mass,
-            seat_posture: seat.map(|(q, _)| q),
+            seat_posture: seat,
             seated_since: None,
             payload: None,
             held: held_now,
@@ -1245,7 +1235,7 @@ impl Machine {
         }
         self.cfg.throw.take_release(new);
         let warm = self.plan.ok.then(|| self.plan.solution.clone());
-        let req = for_hand(&self.cfg.throw, self.spin_limit);
+        let req = for_hand(&self.kin, &self.cfg.throw);
         self.plan = plan_throw(&self.kin, &req, &self.held, warm, false);
         if self.spinning {
             self.cmd.spin = self.spinner_speed();
@@ -1280,7 +1270,7 @@ impl Machine {
             ),
             grip_width: self.geometry.rock_thickness,
         };
-        let req = for_hand(&self.cfg.throw, self.spin_limit);
+        let req = for_hand(&self.kin, &self.cfg.throw);
         let plan = plan_throw(&self.kin, &req, &held, warm, true);
         self.held = held;
         let msg = format!(
@@ -1410,14 +1400,35 @@ enum Arrival {
     TimedOut,
 }
 
-/// The request the throw is planned for with this hand: a hand with a spinner (its drive's
-/// speed limit given) leaves the spin out, the disc gives it.
-fn for_hand(req: &Request, spin_limit: Option<f64>) -> Request {
+/// The request the throw is planned for with this hand: a hand with a spinner leaves the spin
+/// out, the disc gives it (the difference the swing's own rate leaves, `spinner_speed`).
+pub fn for_hand(kin: &Kinematics, req: &Request) -> Request {
     let mut req = req.clone();
-    if spin_limit.is_some() {
+    if kin.arm.spinner.is_some() {
         req.spin = None;
     }
     req
+}
+
+/// How this hand holds the stone through the throw: a hand with a back stop that can point
+/// its approach up at the load-up `q_load` throws the stone seated on the stop (and the
+/// posture it seats it in is returned); any other hand, or a back stop that cannot seat, from
+/// the pick's face grasp.
+pub fn throw_grasp(
+    kin: &Kinematics,
+    scene: &Scene,
+    q_load: &[f64; N_JOINTS],
+) -> (HeldRock, Option<[f64; N_JOINTS]>) {
+    let seat = kin
+        .arm
+        .hand
+        .back_stop()
+        .and_then(|v| seat_posture(kin, q_load).map(|q| (q, v.seat - v.clearance)));
+    let tool = match seat {
+        Some((_, y)) => Vector3::new(0.0, y, 0.0),
+        None => Geometry::new(scene).nominal_tool(),
+    };
+    (HeldRock::new(scene, tool), seat.map(|(q, _)| q))
 }
 
 /// The rock as the throw planner sees it: held at `tool` (grasp frame), its mass
