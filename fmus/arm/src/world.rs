@@ -441,13 +441,17 @@ pub fn build(
     let spinner = arm.spinner.map(|s| {
         let driven = &robot.joints[s.driven];
         // the drive's speed loop, a PI as a motor controller's (explicit, as the servo): the
-        // proportional gain 100 rad/s for the disc, its rotor and the stone (3.4e-5 kg m^2,
-        // the default stone's axial inertia), but never above the gain at which a step
-        // brings the disc turning alone exactly to its target (gain dt / rotor inertia = 1;
-        // 2 is unstable): at 1 ms that bound holds, a 13 ms time constant with the default
-        // stone; the integral, overdamped, takes out the speed lost to the V's rollers
+        // stiffest proportional gain the explicit loop allows, the one at which a step brings
+        // the disc turning alone exactly to its target (gain dt / rotor inertia = 1; 2 is
+        // unstable). Holding the stone (3.4e-5 kg m^2 for the default one) its time constant
+        // is then 12 ms at a 1 ms physics step and 3 ms at 0.25 ms. Stiffness is what holds a
+        // seated stone's turn against the swing's angular acceleration: with the gain capped
+        // at 100 rad/s for disc and stone (3.7e-3 N m s, as before) the seed throw's disc
+        // lagged the hand by 18 rad/s and the stone left at +18.7 rad/s about its axis instead
+        // of the hand's -28, having rolled 13 mm along the V (docs/arm.md, "The spinner").
+        // The integral, overdamped, takes out the speed lost to the V's rollers.
         let rotor = driven.armature + robot.links[driven.child].mass.inertia[(0, 0)];
-        let gain = (100.0 * (rotor + 3.4e-5)).min(rotor / physics.step);
+        let gain = rotor / physics.step;
         let integral_gain = gain * 2.0;
         SpinnerJoints {
             driven: joint_handle(s.driven),
