@@ -750,3 +750,63 @@ fn a_spinning_tumbling_stone_keeps_its_angular_momentum_in_free_flight() {
     let ratio = coarse.0 / fine.0;
     assert!((ratio - 4.0).abs() < 0.6, "second order: {ratio}");
 }
+
+#[test]
+fn the_fingers_close_at_their_speed_limit_and_stop_on_the_stone_without_passing_into_it() {
+    // The default scenario's stone (55 g, 6 mm thick) held in the air (gravity off) between
+    // the open fingers (110 mm) and the grasp commanded (width 0, 40 N): the set-point
+    // closes at the fingers' URDF speed (0.21 m/s each, the WSG 50's published 420 mm/s),
+    // so the pads reach the stone after (110 - 6) mm / 0.42 m/s = 0.248 s, computed here
+    // (tolerance 10 ms: the PD's lag and its start), arriving at that speed (5 %), and
+    // stop there: the width at least the stone less 1.5 mm of the contacts' softness for both
+    // pads at 40 N. Without the limit the saturated PD closed them at 4.6 m/s and the pads
+    // passed 3.7 mm into the stone (docs/arm.md).
+    let (arm, mut scene) = setup();
+    scene.rock.mass = 0.055;
+    scene.rock.thickness = 0.006;
+    let q = scene.robot.q0;
+    let open = 0.11;
+    let mut w = build(&arm, &scene, &q, open, &Physics::default());
+    w.gravity = Vector3::zeros();
+    w.place_rock_in_grasp(&arm);
+    let servo = Servo {
+        force_limit: 40.0,
+        ..Servo::default()
+    };
+    let speed = arm.robot.joints[arm.finger_joints[0]].limits.velocity
+        + arm.robot.joints[arm.finger_joints[1]].limits.velocity;
+    let thickness = scene.rock.thickness;
+    let expected = (open - thickness) / speed;
+    let dt = Physics::default().step;
+    let cmd = Commands::hold(q, 0.0);
+    let zero = Vector3::zeros();
+    let (mut touched, mut fastest, mut narrowest) = (None, 0.0f64, f64::INFINITY);
+    let mut last = w.arm_state().width;
+    for k in 0..500 {
+        w.step(&arm, &servo, &cmd, &zero, &zero);
+        let width = w.arm_state().width;
+        // the speed it arrives at: over the 20 ms before the touch (starting, the PD
+        // overshoots the ramp's speed by 12 % while it catches up with it)
+        if touched.is_none() && (k + 1) as f64 * dt > expected - 0.02 {
+            fastest = fastest.max((last - width) / dt);
+        }
+        narrowest = narrowest.min(width);
+        last = width;
+        if touched.is_none() && w.rock_grasped() {
+            touched = Some((k + 1) as f64 * dt);
+        }
+    }
+    let touched = touched.expect("the pads reach the stone");
+    let s = w.arm_state();
+    println!(
+        "pads on the stone at {touched:.3} s (computed {expected:.3}); arriving at {fastest:.3} m/s (limit {speed}); narrowest {:.2} mm, at rest {:.2} mm with {:.1} N",
+        narrowest * 1e3,
+        s.width * 1e3,
+        s.grip_force
+    );
+    assert!((touched - expected).abs() < 0.01, "{touched} vs {expected}");
+    assert!((fastest - speed).abs() < 0.05 * speed, "{fastest}");
+    assert!(narrowest > thickness - 1.5e-3, "{narrowest}");
+    assert!((s.grip_force - 40.0).abs() < 1.0, "{}", s.grip_force);
+    assert!(w.rock_grasped());
+}

@@ -176,6 +176,10 @@ pub struct World {
     spinner: Option<SpinnerJoints>,
     spin_torque: f64,
     spin_integral: f64,
+    /// The fingers' set-point (half the width between the pads, m) after the last step
+    /// (`None` before the first: it starts where the fingers are; see
+    /// [`World::finger_setpoint`]).
+    finger_setpoint: Option<f64>,
     /// Static friction between each finger pad and the rock (see [`GraspFriction`]).
     pub grasp_friction: GraspFriction,
     /// Links moved by each of the nine joints (for gravity compensation).
@@ -206,6 +210,7 @@ impl Clone for World {
             spinner: self.spinner,
             spin_torque: self.spin_torque,
             spin_integral: self.spin_integral,
+            finger_setpoint: self.finger_setpoint,
             grasp_friction: self.grasp_friction.clone(),
             subtrees: self.subtrees.clone(),
         }
@@ -583,6 +588,7 @@ pub fn build(
         spinner,
         spin_torque: 0.0,
         spin_integral: 0.0,
+        finger_setpoint: None,
         subtrees: std::array::from_fn(|i| subtree(robot, robot.joints[joint_index(arm, i)].child)),
     };
     let mut all = [0.0; N_COORDS];
@@ -742,6 +748,8 @@ impl World {
         mb.generalized_velocity_mut().fill(0.0);
         mb.forward_kinematics(&self.bodies, false);
         mb.update_rigid_bodies(&mut self.bodies, true);
+        // the fingers' set-point starts again where they now are
+        self.finger_setpoint = None;
     }
 
     /// World poses of the links of the arm model (for the grasp frame and gravity
@@ -758,6 +766,43 @@ impl World {
     /// gravity compensation plus feed-forward (clipped to the efforts with limits on), and
     /// the fingers' force-limited opening and centring drives.
     pub fn servo_torques(&self, arm: &Arm, servo: &Servo, cmd: &Commands) -> [f64; N_COORDS] {
+        let half = self.finger_setpoint(arm, cmd);
+        self.servo_torques_at(arm, servo, cmd, half)
+    }
+
+    /// The fingers' set-point for this step (half the width between the pads, m). Closing,
+    /// the commanded half-width is approached at the fingers' speed limit (their joints' URDF
+    /// velocity, 0.21 m/s each for the WSG 50: its published 420 mm/s, the rate Drake's
+    /// `SchunkWsgTrajectoryGenerator` ramps the commanded width at); without it the
+    /// force-limited PD, its set-point at once at the far side of the stone, closed the
+    /// fingers at 4.6 m/s and the pads passed 3.7 mm into the default stone's 6 mm before its
+    /// contacts stopped them (docs/arm.md). Squeezing, the set-point goes on to the command (0
+    /// for a grasp) and the PD saturates at the force limit: a constant grip force, as the
+    /// gripper's force control holds it. Opening, the set-point is the command at once and the
+    /// force limit drives the fingers open, as Drake's `SchunkWsgPositionController` does:
+    /// the release ends the squeeze within a step. (Opening at the speed limit too, the pads
+    /// unloaded over 2-3 ms and kicked the default throw's stone: -0.6 % of its speed and 5.4
+    /// rad/s of tumble, its skip lost; docs/arm.md.)
+    pub fn finger_setpoint(&self, arm: &Arm, cmd: &Commands) -> f64 {
+        let (q, _) = self.coordinates();
+        let mean = 0.5 * (q[F1] + q[F2]);
+        let target = 0.5 * cmd.width.clamp(0.0, 0.11);
+        let speed = arm.robot.joints[arm.finger_joints[0]].limits.velocity;
+        let from = self.finger_setpoint.unwrap_or(mean);
+        if target >= from || !(speed > 0.0 && speed.is_finite()) {
+            return target;
+        }
+        (from - speed * self.params.dt).max(target)
+    }
+
+    /// [`World::servo_torques`] with the fingers' set-point `half` given.
+    fn servo_torques_at(
+        &self,
+        arm: &Arm,
+        servo: &Servo,
+        cmd: &Commands,
+        half: f64,
+    ) -> [f64; N_COORDS] {
         let (q, qd) = self.coordinates();
         let gravity = if servo.gravity_compensation {
             self.gravity_torques_now(arm)
@@ -778,11 +823,10 @@ impl World {
             };
         }
         // Fingers, as Drake's WSG controller: a force-limited PD on the opening (each finger
-        // towards half the commanded width; positive force opens) and an unlimited PD, same
+        // towards its set-point `half`; positive force opens) and an unlimited PD, same
         // gains, that keeps the two fingers symmetric, as the real gripper's single drive
         // does. Without it the squeezed rock and both saturated fingers float together
         // between the pads under the swing's loads (5 mm for the 0.25 kg puck, docs/arm.md).
-        let half = 0.5 * cmd.width.clamp(0.0, 0.11);
         let mean = 0.5 * (q[F1] + q[F2]);
         let mean_rate = 0.5 * (qd[F1] + qd[F2]);
         let opening = (servo.finger_kp * (half - mean) - servo.finger_kd * mean_rate
@@ -813,7 +857,9 @@ impl World {
         rock_force: &Vector3<f64>,
         rock_torque: &Vector3<f64>,
     ) {
-        let tau = self.servo_torques(arm, servo, cmd);
+        let half = self.finger_setpoint(arm, cmd);
+        let tau = self.servo_torques_at(arm, servo, cmd, half);
+        self.finger_setpoint = Some(half);
         for b in self.link_body.iter() {
             let body = &mut self.bodies[*b];
             body.reset_forces(false);
@@ -1116,6 +1162,7 @@ pub struct GraspFriction {
     anchors: Vec<Option<Isometry3<f64>>>,
     /// Off: plain velocity-level friction.
     anchored: bool,
+
     /// Correction rate (1/s), the contacts' error reduction over the step.
     rate: f64,
 }
@@ -1193,12 +1240,12 @@ impl GraspFriction {
 
 impl PhysicsHooks for GraspFriction {
     fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
-        if !self.anchored {
-            return;
-        }
         let Some((k, rock_second)) = self.pad(context.collider1, context.collider2) else {
             return;
         };
+        if !self.anchored {
+            return;
+        }
         let Some(anchor) = self.anchors[k] else {
             return;
         };
