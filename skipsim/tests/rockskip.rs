@@ -202,9 +202,7 @@ fn the_thrower_seats_and_throws_the_default_stone_and_refuses_one_it_cannot_seat
             .collect::<Vec<_>>()
     };
     let job = run::job(&scenario, &sets("")).unwrap();
-    // 40 s: with the spinner's discs the grasp of the default stone takes a second attempt
-    // in this run (docs/arm.md, known problems), and the throw comes after the scenario's 25 s
-    let (_, out) = run::execute(&job, Some(40.0), None, &[], |_| {}).unwrap();
+    let (_, out) = run::execute(&job, None, None, &[], |_| {}).unwrap();
     let s = &out.summary;
     let r = s.rockskip.as_ref().expect("the rock-skipping report");
     assert_eq!(s.status, run::Status::Ok);
