@@ -389,7 +389,8 @@ def main():
             if not r or not r["release_achieved_mps"]:
                 return "no throw"
             e = (float(r["release_achieved_mps"]) / float(r["release_planned_mps"]) - 1) * 100
-            return f"{e:+.2f} % with {mm(r['throw_slip_m'])} mm of slip"
+            e = f"{e:+.2f}" if abs(e) >= 0.005 else "0.00"
+            return f"{e} % with {mm(r['throw_slip_m'])} mm of slip"
         out += ["At 4.5 m/s with the limits on (`sweeps/hands-fast.toml`): from 0.7 m instead of "
                 "0.55 m the thrower's seated stone can leave that fast within the published limits "
                 "(`skipsim plan --hand thrower --speed 4.5 --height 0.7 --attack 15`: largest 4.51 "
