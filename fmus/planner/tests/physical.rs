@@ -363,3 +363,4 @@ fn the_throwers_spinner_gives_the_stone_the_requested_spin() {
         v.norm()
     );
 }
+
