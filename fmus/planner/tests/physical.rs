@@ -363,4 +363,3 @@ fn the_throwers_spinner_gives_the_stone_the_requested_spin() {
         v.norm()
     );
 }
-
