@@ -421,6 +421,13 @@ pub struct Spinner {
     pub idler: usize,
 }
 
+impl Spinner {
+    /// Both discs' joints: the driven (left) one, then the idler (right).
+    pub fn joints(&self) -> [usize; 2] {
+        [self.driven, self.idler]
+    }
+}
+
 impl Arm {
     /// The arm of `scene` (its model unless `model` overrides it) with the scene's hand
     /// (`scene.gripper.hand`) mounted.

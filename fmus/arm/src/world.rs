@@ -290,13 +290,10 @@ pub fn build(
         .iter()
         .map(|j| robot.joints[*j].child)
         .collect();
-    // the spinner's discs (left, right) are part of their fingers' pads
-    let discs: Vec<usize> = arm
-        .spinner
-        .iter()
-        .flat_map(|s| [s.driven, s.idler])
-        .map(|j| robot.joints[j].child)
-        .collect();
+    // the spinner's disc joints and discs (left, right): the discs are part of their
+    // fingers' pads
+    let disc_joints: Vec<usize> = arm.spinner.iter().flat_map(|s| s.joints()).collect();
+    let discs: Vec<usize> = disc_joints.iter().map(|j| robot.joints[*j].child).collect();
     // A link welded to its parent (the gripper body on link 7) is part of its parent's
     // rigid body, not a link of its own: every multibody link costs a term of the mass
     // matrix and of its Jacobians each step (docs/arm.md), and a fixed joint of a reduced-
@@ -470,12 +467,7 @@ pub fn build(
     });
     let all_joints: Vec<(usize, MultibodyJointHandle)> = (0..N_COORDS)
         .map(|i| (joint_index(arm, i), joints[i]))
-        .chain(
-            arm.spinner
-                .iter()
-                .flat_map(|s| [s.driven, s.idler])
-                .map(|j| (j, joint_handle(j))),
-        )
+        .chain(disc_joints.iter().map(|&j| (j, joint_handle(j))))
         .collect();
     for (j, h) in all_joints {
         let jd = &robot.joints[j];
