@@ -448,7 +448,7 @@ fn the_throwers_back_stop_holds_loads_inside_its_half_angle_that_the_pads_cannot
     // point), pushed back into the hand by 60 N against a 5 N grip (the pads hold 2 x 1.0 x
     // 5 = 10 N). Straight back, the WSG 50 lets it slide onto its flat palm, the gap in closed
     // form (the stone's near rim at 110 - 30 - 35 = 45 mm from the body's origin, the palm at
-    // 36.25 mm): 8.75 mm; the thrower's V holds it within its 0.5 mm clearance and the
+    // 36.25 mm, half the body box's 72.5 mm): 8.75 mm; the thrower's V holds it within its 0.5 mm clearance and the
     // contacts' softness. At 20 deg the stone rolls off the WSG's flat palm; the V holds it,
     // as it holds any load through the centre between its faces' normals (+-25 deg, closed
     // form: no friction needed). At 40 deg it rolls out along one face of the V too (the
@@ -470,9 +470,12 @@ fn the_throwers_back_stop_holds_loads_inside_its_half_angle_that_the_pads_cannot
         wsg
     };
     let wsg = both(0.0);
+    let scene = Scene::load(data_dir()).unwrap();
+    let v = models::Hand::Thrower.back_stop().unwrap();
+    let gap = scene.gripper.grasp_xyz[1] + v.seat - v.radius - 0.03625;
     assert!(
-        (wsg - 8.75e-3).abs() < 0.5e-3,
-        "onto the WSG 50's palm: {wsg}"
+        (wsg - gap).abs() < 0.5e-3,
+        "onto the WSG 50's palm: {wsg} vs {gap}"
     );
     let wsg = both(20.0);
     assert!(wsg > 0.02, "it rolls off the flat palm: {wsg}");
@@ -569,10 +572,13 @@ fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed
     // drive runs at its torque limit until near the speed, so the disc, its rotor, the stone
     // and the idler with its hub accelerate together (the discs' static friction carries the
     // stone) at (tau_max - drag) / I_total, the drag being the V's rollers' friction under the
-    // stone's weight (each face's normal force m g / (2 cos 25 deg), friction 0.05, at the
-    // rim); then the PI holds the speed. Computed here; tolerance 10 % on the acceleration
-    // while the drive is at its limit (measured from 10 to 30 rad/s; the drag is 5 % of it),
-    // 1 % on the speed held.
+    // part of the stone's weight the V carries: between all of it (each face's normal force
+    // m g / (2 cos 25 deg), friction 0.05, at the rim) and none (the discs' static friction,
+    // 80 N of it under the 40 N squeeze, may carry the 2.5 N weight alone: which share is the
+    // V's is statically indeterminate); then the PI holds the speed. Both bounds computed
+    // here; tolerance 2 % beyond them on the acceleration while the drive is at its limit
+    // (measured from 10 to 60 rad/s, 84 ms, so that the 1 ms steps count for 1 %), 1 % on the
+    // speed held.
     let (mut w, arm, _, mut cmd) = seat(Letting::Cage(1e-3));
     let scene = Scene::load(data_dir()).unwrap();
     let r = &scene.rock;
@@ -583,7 +589,7 @@ fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed
     let inertia = 0.5 * r.mass * r.radius * r.radius + disc(driven) + disc(idler);
     let drag = v.friction * r.mass * 9.81 / v.half_angle.cos() * r.radius;
     let tau_max = driven.limits.effort;
-    let accel = (tau_max - drag) / inertia;
+    let (accel, free) = ((tau_max - drag) / inertia, tau_max / inertia);
     let servo = Servo {
         force_limit: 40.0,
         ..Servo::default()
@@ -591,7 +597,7 @@ fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed
     cmd.spin = 100.0;
     let zero = Vector3::zeros();
     let dt = Physics::default().step;
-    let (mut at10, mut at30, mut peak) = (None, None, 0.0f64);
+    let (mut at10, mut at60, mut peak) = (None, None, 0.0f64);
     for k in 0..1000 {
         w.step(&arm, &servo, &cmd, &zero, &zero);
         let s = w.arm_state();
@@ -600,12 +606,12 @@ fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed
         if at10.is_none() && s.spin >= 10.0 {
             at10 = Some(t);
         }
-        if at30.is_none() && s.spin >= 30.0 {
-            assert_eq!(s.spin_torque, tau_max, "at its limit up to 30 rad/s");
-            at30 = Some(t);
+        if at60.is_none() && s.spin >= 60.0 {
+            assert_eq!(s.spin_torque, tau_max, "at its limit up to 60 rad/s");
+            at60 = Some(t);
         }
     }
-    let measured = 20.0 / (at30.expect("30 rad/s") - at10.expect("10 rad/s"));
+    let measured = 50.0 / (at60.expect("60 rad/s") - at10.expect("10 rad/s"));
     let g = w.link_pose(arm.grasp_link) * arm.grasp_offset;
     let (_, rq, _, rw) = w.rock_state();
     let axis = rq * Vector3::z();
@@ -614,9 +620,10 @@ fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed
     let s = w.arm_state();
     let seated = rock_in_grasp(&w, &arm);
     println!(
-        "spin-up {:.0} rad/s^2 (closed form {:.0}); after 1 s: disc {:.2}, stone {:.2}, idler {:.2} rad/s, torque {:.4} N m (peak {:.4}), stone at {:.1} mm",
+        "spin-up {:.0} rad/s^2 (closed form {:.0} to {:.0}); after 1 s: disc {:.2}, stone {:.2}, idler {:.2} rad/s, torque {:.4} N m (peak {:.4}), stone at {:.1} mm",
         measured,
         accel,
+        free,
         s.spin,
         stone_spin,
         w.idler_rate(),
@@ -625,8 +632,8 @@ fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed
         seated.y * 1e3
     );
     assert!(
-        (measured - accel).abs() < 0.1 * accel,
-        "{measured} vs {accel}"
+        measured > 0.98 * accel && measured < 1.02 * free,
+        "{measured} vs {accel} to {free}"
     );
     assert!(peak <= tau_max + 1e-12, "{peak}");
     assert!((s.spin - 100.0).abs() < 1.0, "{}", s.spin);

@@ -282,6 +282,7 @@ pub fn build(
 ) -> World {
     let mut bodies = RigidBodySet::new();
     let mut colliders = ColliderSet::new();
+    let mut stops = Vec::new();
     let mut multibody_joints = MultibodyJointSet::new();
     let robot = &arm.robot;
     let poses = arm.link_poses(&[0.0; N_JOINTS], [0.0, 0.0]);
@@ -366,7 +367,7 @@ pub fn build(
                     (ColliderBuilder::ball(radius), UnitQuaternion::identity())
                 }
             };
-            colliders.insert_with_parent(
+            let handle = colliders.insert_with_parent(
                 shape
                     .position(to_pose(&(frame_in_owner[i] * c.origin * local)))
                     .density(0.0)
@@ -387,6 +388,11 @@ pub fn build(
                 body,
                 &mut bodies,
             );
+            // the back stop's faces: the hand body's collisions with a friction of their
+            // own (the thrower's rollers; models checks the file's faces against BackStop)
+            if c.friction.is_some() && !is_finger && arm.hand.back_stop().is_some() {
+                stops.push(handle);
+            }
         }
     }
     let mut handles = Vec::new();
@@ -572,6 +578,8 @@ pub fn build(
                 .flat_map(|side| side.iter().enumerate().map(|(k, _)| k > 0))
                 .collect(),
             anchored: physics.anchored_friction,
+            stops,
+            stop_normals: Vec::new(),
             rate: 0.0,
         },
         finger_colliders,
@@ -1154,6 +1162,17 @@ pub struct GraspFriction {
     anchors: Vec<Option<Isometry3<f64>>>,
     /// Off: plain velocity-level friction.
     anchored: bool,
+    /// The hand's back stop (the thrower's V faces), and the normals (world, from the face
+    /// towards the rock) of those the rock touched after the last step: an anchor never pulls
+    /// the rock into a face it rests on. Anchored in the fingers' frames a hair inside where
+    /// the V's soft contact puts the stone, the anchors pressed it into the V with up to 45 N
+    /// through a swing, which the V gave back as a kick when the hand opened (2.99 to 3.12
+    /// m/s for a spinning stone in the planner's physical loop), and with 8 N beyond the
+    /// stone's weight in the spin-up test (the rollers' drag then 3.4 times their share under
+    /// the weight alone).
+    stops: Vec<ColliderHandle>,
+    #[serde(default)]
+    stop_normals: Vec<Vector3<f64>>,
 
     /// Correction rate (1/s), the contacts' error reduction over the step.
     rate: f64,
@@ -1187,6 +1206,20 @@ impl GraspFriction {
     fn update(&mut self, narrow: &NarrowPhase, colliders: &ColliderSet, bodies: &RigidBodySet) {
         if !self.anchored {
             return;
+        }
+        self.stop_normals.clear();
+        for &stop in &self.stops {
+            let Some(pair) = narrow.contact_pair(stop, self.rock) else {
+                continue;
+            };
+            for m in pair.manifolds() {
+                if m.points.iter().any(|pt| pt.dist <= TOUCHING) {
+                    // the manifold's normal points from collider1 to collider2
+                    let n = from_vec(m.data.normal);
+                    self.stop_normals
+                        .push(if pair.collider2 == self.rock { n } else { -n });
+                }
+            }
         }
         let rock_pose = || {
             colliders[self.rock]
@@ -1249,6 +1282,7 @@ impl PhysicsHooks for GraspFriction {
         let target = finger * anchor;
         let centre_only = self.centre_only[k];
         let rate = self.rate;
+        let stop_normals = &self.stop_normals;
         let Some(m) = context.rigid_mut() else {
             return;
         };
@@ -1264,8 +1298,14 @@ impl PhysicsHooks for GraspFriction {
             };
             let e_t = e - n * n.dot(&e);
             // the solver drives (v1 - v2) . t to -tangent_velocity . t: the rock should move
-            // by -e_t relative to the finger
-            let v_rock = -e_t * rate;
+            // by -e_t relative to the finger, but not into a back-stop face it rests on
+            let mut v_rock = -e_t * rate;
+            for s in stop_normals {
+                let into = v_rock.dot(s);
+                if into < 0.0 {
+                    v_rock -= s * into;
+                }
+            }
             c.tangent_velocity = to_vec(&if rock_second { v_rock } else { -v_rock });
         }
     }
