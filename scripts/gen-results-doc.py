@@ -412,7 +412,7 @@ def main():
                 "default throw within the limits) at 15 deg, asking 0-20 rev/s of the spinner (two "
                 "discs in the pads, one driven: 0.1 N m, 150 rad/s; docs/arm.md, \"The spinner\"). "
                 "The swing is the same for every spin (the disc gives it); the planner's physical "
-                "loop measures the stone leaving with the asked spin (10.02 rev/s for 10, tested). "
+                "loop measures the stone leaving with the asked spin (9.99 rev/s for 10, tested). "
                 "The attack angle at the first contact is against the 15 deg asked.", ""]
         body = []
         for r in sn:
