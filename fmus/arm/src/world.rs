@@ -1171,9 +1171,7 @@ pub struct GraspFriction {
     /// stone's weight in the spin-up test (the rollers' drag then 3.4 times their share under
     /// the weight alone).
     stops: Vec<ColliderHandle>,
-    #[serde(default)]
     stop_normals: Vec<Vector3<f64>>,
-
     /// Correction rate (1/s), the contacts' error reduction over the step.
     rate: f64,
 }
@@ -1265,12 +1263,12 @@ impl GraspFriction {
 
 impl PhysicsHooks for GraspFriction {
     fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
-        let Some((k, rock_second)) = self.pad(context.collider1, context.collider2) else {
-            return;
-        };
         if !self.anchored {
             return;
         }
+        let Some((k, rock_second)) = self.pad(context.collider1, context.collider2) else {
+            return;
+        };
         let Some(anchor) = self.anchors[k] else {
             return;
         };
