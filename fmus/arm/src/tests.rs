@@ -578,7 +578,8 @@ fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed
     // V's is statically indeterminate); then the PI holds the speed. Both bounds computed
     // here; tolerance 2 % beyond them on the acceleration while the drive is at its limit
     // (measured from 10 to 60 rad/s, 84 ms, so that the 1 ms steps count for 1 %), 1 % on the
-    // speed held.
+    // speed held after 2 s (the PI's integral, wound up against the drag while it spun up,
+    // overshoots by up to 2 % and settles within about 1.5 s).
     let (mut w, arm, _, mut cmd) = seat(Letting::Cage(1e-3));
     let scene = Scene::load(data_dir()).unwrap();
     let r = &scene.rock;
@@ -598,7 +599,7 @@ fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed
     let zero = Vector3::zeros();
     let dt = Physics::default().step;
     let (mut at10, mut at60, mut peak) = (None, None, 0.0f64);
-    for k in 0..1000 {
+    for k in 0..2000 {
         w.step(&arm, &servo, &cmd, &zero, &zero);
         let s = w.arm_state();
         peak = peak.max(s.spin_torque.abs());
@@ -620,7 +621,7 @@ fn the_spinner_spins_the_seated_stone_up_at_its_torque_limit_and_holds_the_speed
     let s = w.arm_state();
     let seated = rock_in_grasp(&w, &arm);
     println!(
-        "spin-up {:.0} rad/s^2 (closed form {:.0} to {:.0}); after 1 s: disc {:.2}, stone {:.2}, idler {:.2} rad/s, torque {:.4} N m (peak {:.4}), stone at {:.1} mm",
+        "spin-up {:.0} rad/s^2 (closed form {:.0} to {:.0}); after 2 s: disc {:.2}, stone {:.2}, idler {:.2} rad/s, torque {:.4} N m (peak {:.4}), stone at {:.1} mm",
         measured,
         accel,
         free,

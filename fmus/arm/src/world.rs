@@ -1176,6 +1176,9 @@ pub struct GraspFriction {
     rate: f64,
 }
 
+/// How far off a spinner disc's axis the stone's centre may be with the disc's rubber face
+/// taking up the offset in shear instead of dragging the stone round (m).
+const ECCENTRICITY_TAKEN_UP: f64 = 5e-4;
 /// A contact at this fraction of the Coulomb cone or more is sliding.
 const SLIDING: f64 = 0.999;
 /// A pad touches the rock when a contact point is this close or closer (m; the same
@@ -1276,6 +1279,21 @@ impl PhysicsHooks for GraspFriction {
             return;
         };
         let finger = from_pose(context.bodies[self.frames[k]].position());
+        let finger_collider = if rock_second {
+            context.collider1
+        } else {
+            context.collider2
+        };
+        let (disc_centre, disc_spin) = context.colliders[finger_collider]
+            .parent()
+            .map(|b| {
+                let body = &context.bodies[b];
+                (
+                    from_pose(body.position()).translation.vector,
+                    from_vec(body.angvel()),
+                )
+            })
+            .unwrap_or_default();
         let rock = from_pose(context.bodies[rb].position());
         let target = finger * anchor;
         let centre_only = self.centre_only[k];
@@ -1298,6 +1316,18 @@ impl PhysicsHooks for GraspFriction {
             // the solver drives (v1 - v2) . t to -tangent_velocity . t: the rock should move
             // by -e_t relative to the finger, but not into a back-stop face it rests on
             let mut v_rock = -e_t * rate;
+            if centre_only {
+                // a disc turning about an axis a hair off the stone's centre (the V's soft
+                // contact holds it 0.1 mm off) would drag it round at spin x offset, against
+                // the V: velocity-level friction then pressed the stone into one V face with
+                // 21 N, which the face gave back as a kick at the release (2.99 to 3.18 m/s
+                // for the 10 rev/s spinner test). The disc's rubber face takes up such an
+                // offset in shear, up to ECCENTRICITY_TAKEN_UP; the rock is let slip by it
+                let off = rock.translation.vector - disc_centre;
+                let off = off - n * n.dot(&off);
+                let off = off * (ECCENTRICITY_TAKEN_UP / off.norm()).min(1.0);
+                v_rock -= disc_spin.cross(&off);
+            }
             for s in stop_normals {
                 let into = v_rock.dot(s);
                 if into < 0.0 {

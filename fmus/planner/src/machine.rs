@@ -249,8 +249,11 @@ pub struct Tolerances {
     /// `fingers_still_time` (s). Not a per-step rate: squeezing the 0.25 kg puck at 40 N, the
     /// contacts chatter by +-5 um at the 1 ms step (3 um per step on average, for seconds),
     /// which a rate test of 2 um per step took for motion until the grasp timed out and was
-    /// retried (seen in libcosim's run of rockskip.ssp); a closing finger leaves the band
-    /// within a control period.
+    /// retried (seen in libcosim's run of rockskip.ssp). Since the fingers close at their
+    /// speed limit the squeezed puck's width also wanders by +-30 um over 0.1-0.2 s (the
+    /// stone rocking on the table corner under the squeeze, seen through fmpy: a 20 um band
+    /// timed the first grasp out), hence 0.1 mm; a closing finger (0.42 mm per control
+    /// period at the speed limit) still leaves the band within a period.
     pub fingers_still_band: f64,
     pub fingers_still_time: f64,
     /// Seating (a hand with a back stop): the fingers opened to a cage this much wider than
@@ -288,7 +291,7 @@ pub const TOLERANCES: Tolerances = Tolerances {
     lifted_share: 0.5,
     in_hand: 0.05,
     left_on_table: 0.03,
-    fingers_still_band: 20e-6,
+    fingers_still_band: 1e-4,
     fingers_still_time: 0.05,
     seat_gap: 1e-3,
     seated: 2e-3,
@@ -1567,7 +1570,9 @@ mod tests {
 
     /// The finger-stillness test: a squeezed width that chatters by +-5 um every control
     /// period (what the contacts do at 1 ms, squeezing the 0.25 kg puck) is still after
-    /// `fingers_still_time`; a width creeping at 2 mm/s (0.1 mm per 50 ms) never is.
+    /// `fingers_still_time`, and so is one that wanders by +-30 um over 160 ms (the squeezed
+    /// puck rocking on the table corner); a width creeping at 4 mm/s (0.2 mm per 50 ms) never
+    /// is.
     #[test]
     fn fingers_are_still_through_contact_chatter_but_not_while_creeping() {
         let scene = Scene::load(data_dir()).unwrap();
@@ -1597,7 +1602,14 @@ mod tests {
             (t - TOLERANCES.fingers_still_time).abs() < 1e-9,
             "still at {t} s"
         );
-        let creep = |k: usize| 0.0146 - 2e-3 * (k as f64 * 1e-3);
+        let wander =
+            |k: usize| 0.0146 + 30e-6 * (std::f64::consts::TAU * k as f64 * 1e-3 / 0.16).sin();
+        let t = first_still(&wander, &mut inp).expect("still despite the wander");
+        assert!(
+            (t - TOLERANCES.fingers_still_time).abs() < 1e-9,
+            "still at {t} s"
+        );
+        let creep = |k: usize| 0.0146 - 4e-3 * (k as f64 * 1e-3);
         assert_eq!(
             first_still(&creep, &mut inp),
             None,
