@@ -766,8 +766,7 @@ impl World {
     /// gravity compensation plus feed-forward (clipped to the efforts with limits on), and
     /// the fingers' force-limited opening and centring drives.
     pub fn servo_torques(&self, arm: &Arm, servo: &Servo, cmd: &Commands) -> [f64; N_COORDS] {
-        let half = self.finger_setpoint(arm, cmd);
-        self.servo_torques_at(arm, servo, cmd, half)
+        self.servo_torques_and_setpoint(arm, servo, cmd).0
     }
 
     /// The fingers' set-point for this step (half the width between the pads, m). Closing,
@@ -783,9 +782,8 @@ impl World {
     /// the release ends the squeeze within a step. (Opening at the speed limit too, the pads
     /// unloaded over 2-3 ms and kicked the default throw's stone: -0.6 % of its speed and 5.4
     /// rad/s of tumble, its skip lost; docs/arm.md.)
-    pub fn finger_setpoint(&self, arm: &Arm, cmd: &Commands) -> f64 {
-        let (q, _) = self.coordinates();
-        let mean = 0.5 * (q[F1] + q[F2]);
+    /// `mean` is the fingers' present mean opening (half the width between the pads).
+    fn finger_setpoint(&self, arm: &Arm, cmd: &Commands, mean: f64) -> f64 {
         let target = 0.5 * cmd.width.clamp(0.0, 0.11);
         let speed = arm.robot.joints[arm.finger_joints[0]].limits.velocity;
         let from = self.finger_setpoint.unwrap_or(mean);
@@ -795,14 +793,14 @@ impl World {
         (from - speed * self.params.dt).max(target)
     }
 
-    /// [`World::servo_torques`] with the fingers' set-point `half` given.
-    fn servo_torques_at(
+    /// [`World::servo_torques`] and the fingers' set-point they follow this step (which
+    /// [`World::step`] keeps for the next).
+    fn servo_torques_and_setpoint(
         &self,
         arm: &Arm,
         servo: &Servo,
         cmd: &Commands,
-        half: f64,
-    ) -> [f64; N_COORDS] {
+    ) -> ([f64; N_COORDS], f64) {
         let (q, qd) = self.coordinates();
         let gravity = if servo.gravity_compensation {
             self.gravity_torques_now(arm)
@@ -828,6 +826,7 @@ impl World {
         // does. Without it the squeezed rock and both saturated fingers float together
         // between the pads under the swing's loads (5 mm for the 0.25 kg puck, docs/arm.md).
         let mean = 0.5 * (q[F1] + q[F2]);
+        let half = self.finger_setpoint(arm, cmd, mean);
         let mean_rate = 0.5 * (qd[F1] + qd[F2]);
         let opening = (servo.finger_kp * (half - mean) - servo.finger_kd * mean_rate
             + 0.5 * (gravity[F1] + gravity[F2]))
@@ -838,7 +837,7 @@ impl World {
             + 0.5 * (gravity[F1] - gravity[F2]);
         tau[F1] = opening + centring;
         tau[F2] = opening - centring;
-        tau
+        (tau, half)
     }
 
     /// Reports `tau` as the torques applied (before the first step: the torques the first
@@ -857,8 +856,7 @@ impl World {
         rock_force: &Vector3<f64>,
         rock_torque: &Vector3<f64>,
     ) {
-        let half = self.finger_setpoint(arm, cmd);
-        let tau = self.servo_torques_at(arm, servo, cmd, half);
+        let (tau, half) = self.servo_torques_and_setpoint(arm, servo, cmd);
         self.finger_setpoint = Some(half);
         for b in self.link_body.iter() {
             let body = &mut self.bodies[*b];
@@ -1279,24 +1277,26 @@ impl PhysicsHooks for GraspFriction {
             return;
         };
         let finger = from_pose(context.bodies[self.frames[k]].position());
-        let finger_collider = if rock_second {
-            context.collider1
-        } else {
-            context.collider2
-        };
-        let (disc_centre, disc_spin) = context.colliders[finger_collider]
-            .parent()
-            .map(|b| {
+        let rock = from_pose(context.bodies[rb].position());
+        let target = finger * anchor;
+        let centre_only = self.centre_only[k];
+        // a disc's centre and angular velocity (world), for the offset it takes up below
+        let disc = if centre_only {
+            let collider = if rock_second {
+                context.collider1
+            } else {
+                context.collider2
+            };
+            context.colliders[collider].parent().map(|b| {
                 let body = &context.bodies[b];
                 (
                     from_pose(body.position()).translation.vector,
                     from_vec(body.angvel()),
                 )
             })
-            .unwrap_or_default();
-        let rock = from_pose(context.bodies[rb].position());
-        let target = finger * anchor;
-        let centre_only = self.centre_only[k];
+        } else {
+            None
+        };
         let rate = self.rate;
         let stop_normals = &self.stop_normals;
         let Some(m) = context.rigid_mut() else {
@@ -1316,7 +1316,7 @@ impl PhysicsHooks for GraspFriction {
             // the solver drives (v1 - v2) . t to -tangent_velocity . t: the rock should move
             // by -e_t relative to the finger, but not into a back-stop face it rests on
             let mut v_rock = -e_t * rate;
-            if centre_only {
+            if let Some((disc_centre, disc_spin)) = disc {
                 // a disc turning about an axis a hair off the stone's centre (the V's soft
                 // contact holds it 0.1 mm off) would drag it round at spin x offset, against
                 // the V: velocity-level friction then pressed the stone into one V face with
