@@ -373,9 +373,6 @@ pub struct Machine {
     held: HeldRock,
     /// At rest at the load-up posture, waiting (`hold_at_load_up`).
     loaded: bool,
-    /// The hand's spinner drive's speed limit (rad/s), if it has one: the request's spin is
-    /// then the disc's to give, not the swing's ([`for_hand`]).
-    spin_limit: Option<f64>,
     /// The stone is seated and the spinner follows the plan (`cmd.spin`).
     spinning: bool,
     /// The posture the stone is seated in, for a hand with a back stop (`None`: no seating).
@@ -440,11 +437,6 @@ impl Machine {
         let geometry = Geometry::new(scene);
         let (held, seat) = throw_grasp(&kin, scene, &cfg.throw.q_load);
         let plan = plan_throw(&kin, &for_hand(&kin, &cfg.throw), &held, None, true);
-        // the spinner's drive's speed limit (its joint's)
-        let spin_limit = kin
-            .arm
-            .spinner
-            .map(|s| kin.arm.robot.joints[s.driven].limits.velocity);
         let held_now = held;
         let width_open = kin.arm.robot.joints[kin.arm.finger_joints[0]].limits.upper
             + kin.arm.robot.joints[kin.arm.finger_joints[1]].limits.upper;
@@ -481,7 +473,6 @@ impl Machine {
             payload: None,
             held: held_now,
             loaded: false,
-            spin_limit,
             spinning: false,
         };
         let msg = if m.plan.ok {
@@ -1199,7 +1190,7 @@ impl Machine {
     /// spin (the disc turns about the rock's axis, the grasp x, which is the normal or its
     /// reverse), within the drive's speed limit; 0 without a spinner or a request.
     pub fn spinner_speed(&self) -> f64 {
-        let (Some(target), Some(limit)) = (self.spin_target(), self.spin_limit) else {
+        let (Some(target), Some(limit)) = (self.spin_target(), self.spin_limit()) else {
             return 0.0;
         };
         let sol = &self.plan.solution;
@@ -1221,7 +1212,15 @@ impl Machine {
 
     /// The spin requested of the hand's spinner (rad/s; `None`: none, or no spinner).
     pub fn spin_target(&self) -> Option<f64> {
-        self.spin_limit.and(self.cfg.throw.spin)
+        self.spin_limit().and(self.cfg.throw.spin)
+    }
+
+    /// The hand's spinner drive's speed limit (rad/s, its joint's), if it has one: the
+    /// request's spin is then the disc's to give, not the swing's ([`for_hand`]).
+    fn spin_limit(&self) -> Option<f64> {
+        let arm = &self.kin.arm;
+        arm.spinner
+            .map(|s| arm.robot.joints[s.driven].limits.velocity)
     }
 
     /// Changes the requested release (height, speed, attack, heading, elevation, tumble, roll,
