@@ -40,6 +40,13 @@ def mm(x):
         return "-"
 
 
+def release_error(r):
+    """A sweep row's achieved release speed against the planned one (%), or None without a
+    release."""
+    planned, got = r["release_planned_mps"], r["release_achieved_mps"]
+    return (float(got) / float(planned) - 1) * 100 if planned and got else None
+
+
 def num(x, fmt="{:.3f}"):
     try:
         v = float(x)
@@ -334,7 +341,7 @@ def main():
         body = []
         for r in rows_:
             planned, got = r["release_planned_mps"], r["release_achieved_mps"]
-            err = (f"{(float(got) / float(planned) - 1) * 100:+.1f}" if planned and got else "-")
+            err = num(release_error(r), "{:+.1f}")
             cells = [r["hand"]]
             if limit:
                 on = r[f"planner.release.limit_{limit}"] == "true"
@@ -352,8 +359,7 @@ def main():
         def free(hand):
             return [r for r in hd if r["hand"] == hand and r["planner.release.limit_roll"] != "true"]
         def errs(rs):
-            return "/".join(f"{(float(r['release_achieved_mps']) / float(r['release_planned_mps']) - 1) * 100:+.1f}"
-                            if r["release_achieved_mps"] else "-" for r in rs) + " %"
+            return "/".join(num(release_error(r), "{:+.1f}") for r in rs) + " %"
         def slips(rs):
             return "/".join(mm(r["throw_slip_m"]) for r in rs) + " mm"
         def skips(rs):
@@ -386,9 +392,9 @@ def main():
         def err_of(hand, tumble):
             r = next((r for r in hf if r["hand"] == hand
                       and r["planner.release.limit_tumble"] == tumble), None)
-            if not r or not r["release_achieved_mps"]:
+            e = release_error(r) if r else None
+            if e is None:
                 return "no throw"
-            e = (float(r["release_achieved_mps"]) / float(r["release_planned_mps"]) - 1) * 100
             e = f"{e:+.2f}" if abs(e) >= 0.005 else "0.00"
             return f"{e} % with {mm(r['throw_slip_m'])} mm of slip"
         out += ["At 4.5 m/s with the limits on (`sweeps/hands-fast.toml`): from 0.7 m instead of "
@@ -416,8 +422,8 @@ def main():
                 "The attack angle at the first contact is against the 15 deg asked.", ""]
         body = []
         for r in sn:
-            planned, got = r["release_planned_mps"], r["release_achieved_mps"]
-            err = (f"{(float(got) / float(planned) - 1) * 100:+.2f}" if planned and got else "-")
+            got = r["release_achieved_mps"]
+            err = num(release_error(r), "{:+.2f}")
             att = r["first_attack_angle_deg"]
             aerr = f"{float(att) - 15.0:+.2f}" if att else "-"
             body.append([f"{float(r['planner.release.spin']) / TAU:g}", num(got), err,
