@@ -21,7 +21,7 @@ WATER_START = {"rock.p[1]": 0.3, "rock.p[2]": -0.2, "rock.p[3]": 0.004,
                "force_point": 2}
 # states the outputs are probed at: a dependency must show in one of them (one state can hide
 # one by symmetry: with the seed model the torque's z component does not move with v_z there)
-STATES = {"water": [dict(WATER_START, model=m) for m in (1, 2, 3)], "arm": [{}], "planner": [{}]}
+STATES = {"water": [dict(WATER_START, model=m) for m in (1, 2, 3, 4)], "arm": [{}], "planner": [{}]}
 STARTS = {"water": WATER_START, "arm": {}, "planner": {}}
 
 

@@ -10,7 +10,8 @@ from fmpy import simulate_fmu
 from conftest import fmu_path, quat_mul
 
 RADIUS, THICK, RHO, SURFACE = 0.04, 0.012, 1000.0, 0.02
-PARAMS = {"C_D": 0.5, "D": 0.15, "nagahiro.C_D": 1.4, "rosellini.C_L": 0.9, "rosellini.C_f": 0.03}
+PARAMS = {"C_D": 0.5, "D": 0.15, "nagahiro.C_D": 1.4, "bocquet.C_L": 0.9, "bocquet.C_f": 0.03,
+          "rosellini.C_p": 1.1, "rosellini.nu": 1.2e-6, "rosellini.pile_up": 1.4}
 INPUTS = [f"rock.p[{i}]" for i in (1, 2, 3)] + [f"rock.quat[{i}]" for i in (1, 2, 3, 4)] + [
     f"rock.v[{i}]" for i in (1, 2, 3)
 ] + [f"rock.w[{i}]" for i in (1, 2, 3)]
@@ -52,7 +53,19 @@ def rotation(q):
                      [2*(x*z - w*y), 2*(y*z + w*x), 1 - 2*(x*x + y*y)]])
 
 
-def reference(p, q, v, model, point):
+def segment(sagitta, face, up):
+    """Area and centroid of the lower face's segment of this sagitta (central-angle forms)."""
+    if sagitta <= 0:
+        return 0.0, face - RADIUS * up
+    if sagitta >= 2 * RADIUS:
+        return np.pi * RADIUS**2, face
+    theta = 2 * np.arccos((RADIUS - sagitta) / RADIUS)
+    area = RADIUS**2 * (theta - np.sin(theta)) / 2
+    ybar = 4 * RADIUS * np.sin(theta / 2)**3 / (3 * (theta - np.sin(theta)))
+    return area, face - ybar * up
+
+
+def reference(p, q, v, w, model, point):
     axis = rotation(q)[:, 2]
     n = axis if axis[2] >= 0 else -axis
     face = p - 0.5 * THICK * n
@@ -63,15 +76,8 @@ def reference(p, q, v, model, point):
     lowest = face - RADIUS * up
     depth = SURFACE - lowest[2]
     sagitta = depth / sin_tilt
-    if sagitta <= 0:
-        area, centroid = 0.0, lowest
-    elif sagitta >= 2 * RADIUS:
-        area, centroid = np.pi * RADIUS**2, face
-    else:
-        theta = 2 * np.arccos((RADIUS - sagitta) / RADIUS)
-        area = RADIUS**2 * (theta - np.sin(theta)) / 2
-        ybar = 4 * RADIUS * np.sin(theta / 2)**3 / (3 * (theta - np.sin(theta)))
-        centroid = face - ybar * up
+    area, centroid = segment(sagitta, face, up)
+    at = centroid
     speed = np.linalg.norm(v)
     vn = v @ n
     f = np.zeros(3)
@@ -80,18 +86,27 @@ def reference(p, q, v, model, point):
             f = RHO * PARAMS["C_D"] * area * speed**2 * max(0.0, -vn / speed) * n - PARAMS["D"] * v
         elif model == 2:  # nagahiro: 1/2 C_D rho S (V.n)^2 n while V.n < 0
             f = 0.5 * PARAMS["nagahiro.C_D"] * RHO * area * vn**2 * n if vn < 0 else np.zeros(3)
-        else:  # rosellini: 1/2 rho |V|^2 S (C_L n - C_f t)
+        elif model == 3:  # bocquet: 1/2 rho |V|^2 S (C_L n - C_f t)
             tang = v - vn * n
             tang = tang / np.linalg.norm(tang)
-            f = 0.5 * RHO * speed**2 * area * (PARAMS["rosellini.C_L"] * n - PARAMS["rosellini.C_f"] * tang)
-    tau = np.cross(centroid - p, f) if point == 2 else np.zeros(3)
+            f = 0.5 * RHO * speed**2 * area * (PARAMS["bocquet.C_L"] * n - PARAMS["bocquet.C_f"] * tang)
+        else:  # rosellini: on the segment the risen water wets, at its centroid
+            grown, at = segment(PARAMS["rosellini.pile_up"] * sagitta, face, up)
+            v_cp = v + np.cross(w, at - p)
+            push = max(0.0, -(v_cp @ n))
+            tang = v - vn * n
+            re = max(speed * 2 * RADIUS / PARAMS["rosellini.nu"], 1e4)
+            c_f = 0.075 / (np.log10(re) - 2) ** 2  # ITTC-1957
+            f = (0.5 * PARAMS["rosellini.C_p"] * RHO * grown * speed * push * n
+                 - 0.5 * c_f * RHO * grown * np.linalg.norm(tang) * tang)
+    tau = np.cross(at - p, f) if point == 2 else np.zeros(3)
     vh = np.array([v[0], v[1], 0.0])
     impact = np.arctan2(-v[2], np.linalg.norm(vh))
     attack = np.arcsin(-(n @ (vh / np.linalg.norm(vh))))
     return np.concatenate([f, tau, [area, depth, impact, attack, area > 0]])
 
 
-@pytest.mark.parametrize("model", [1, 2, 3], ids=["seed", "nagahiro", "rosellini"])
+@pytest.mark.parametrize("model", [1, 2, 3, 4], ids=["seed", "nagahiro", "bocquet", "rosellini"])
 @pytest.mark.parametrize("point", [1, 2], ids=["com", "centroid"])
 def test_forces_match_the_formulas(model, point):
     signal = trajectory()
@@ -108,7 +123,8 @@ def test_forces_match_the_formulas(model, point):
     got = np.array([[row[name] for name in OUTPUTS] for row in result], dtype=float)
     want = np.array([reference(np.array([row[f"rock.p[{i}]"] for i in (1, 2, 3)]),
                                np.array([row[f"rock.quat[{i}]"] for i in (1, 2, 3, 4)]),
-                               np.array([row[f"rock.v[{i}]"] for i in (1, 2, 3)]), model, point)
+                               np.array([row[f"rock.v[{i}]"] for i in (1, 2, 3)]),
+                               np.array([row[f"rock.w[{i}]"] for i in (1, 2, 3)]), model, point)
                      for row in result])
     wet = want[:, 6] > 0
     assert wet.sum() > 50 and (~wet).sum() > 20, "the path must enter and leave the water"

@@ -74,6 +74,12 @@ pub fn water_values(p: &Params) -> Vec<(String, Value)> {
         ),
     ];
     match p.model {
+        WaterModel::Rosellini { c_p, nu, pile_up } => {
+            v.push(("water.model".into(), Value::String("rosellini".into())));
+            v.push(("water.rosellini.C_p".into(), Value::Real(c_p)));
+            v.push(("water.rosellini.nu".into(), Value::Real(nu)));
+            v.push(("water.rosellini.pile_up".into(), Value::Real(pile_up)));
+        }
         WaterModel::Seed { c_d, damping } => {
             v.push(("water.model".into(), Value::String("seed".into())));
             v.push(("water.C_D".into(), Value::Real(c_d)));
@@ -83,10 +89,10 @@ pub fn water_values(p: &Params) -> Vec<(String, Value)> {
             v.push(("water.model".into(), Value::String("nagahiro".into())));
             v.push(("water.nagahiro.C_D".into(), Value::Real(c_d)));
         }
-        WaterModel::Rosellini { c_l, c_f } => {
-            v.push(("water.model".into(), Value::String("rosellini".into())));
-            v.push(("water.rosellini.C_L".into(), Value::Real(c_l)));
-            v.push(("water.rosellini.C_f".into(), Value::Real(c_f)));
+        WaterModel::Bocquet { c_l, c_f } => {
+            v.push(("water.model".into(), Value::String("bocquet".into())));
+            v.push(("water.bocquet.C_L".into(), Value::Real(c_l)));
+            v.push(("water.bocquet.C_f".into(), Value::Real(c_f)));
         }
     }
     v
@@ -225,6 +231,7 @@ pub fn stone(launch: Launch, model: WaterModel) -> Throw {
         mass: 0.055,
         water: Params {
             model,
+            point: force_point(&model),
             disk: Disk {
                 radius: 0.035,
                 thickness: 0.006,
@@ -234,8 +241,17 @@ pub fn stone(launch: Launch, model: WaterModel) -> Throw {
     }
 }
 
-/// The three water models with their default coefficients.
-pub fn models() -> [(&'static str, WaterModel); 3] {
+/// Where `model`'s force acts in these studies: the default model at the wetted centroid (as
+/// it is defined), the others at the centre of mass (as their papers apply them).
+pub fn force_point(model: &WaterModel) -> ForcePoint {
+    match model {
+        WaterModel::Rosellini { .. } => ForcePoint::Centroid,
+        _ => ForcePoint::Com,
+    }
+}
+
+/// The four water models with their default coefficients (the seed model first).
+pub fn models() -> [(&'static str, WaterModel); 4] {
     [
         (
             "seed",
@@ -246,12 +262,13 @@ pub fn models() -> [(&'static str, WaterModel); 3] {
         ),
         ("nagahiro", WaterModel::Nagahiro { c_d: 1.4 }),
         (
-            "rosellini",
-            WaterModel::Rosellini {
+            "bocquet",
+            WaterModel::Bocquet {
                 c_l: 1.0,
                 c_f: 0.02,
             },
         ),
+        ("rosellini", water::hydro::ROSELLINI),
     ]
 }
 
@@ -394,6 +411,7 @@ pub fn clanet_skips(model: WaterModel, attack: f64, speed: f64) -> Result<bool, 
         mass,
         water: Params {
             model,
+            point: force_point(&model),
             disk,
             ..Params::default()
         },
@@ -463,7 +481,7 @@ pub const SPIN_LEVELS: [f64; 9] = [0.0, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.
 /// The default throw as a launch (`scenarios/default.toml` with the arm's limits on): its
 /// 55 g stone, 35 mm radius, 6 mm thick, released at 4.25 m/s horizontally from 0.55 m with
 /// a 15 deg attack angle, tumbling (leading edge up) at the planner's limit
-/// `release.max_tumble` = 0.3 rad/s, spinning at `spin_rev` rev/s; the seed water model
+/// `release.max_tumble` = 0.3 rad/s, spinning at `spin_rev` rev/s; the default water model
 /// with the force at `point`.
 pub fn default_throw(spin_rev: f64, point: ForcePoint) -> Throw {
     let mut t = Throw {
@@ -478,7 +496,7 @@ pub fn default_throw(spin_rev: f64, point: ForcePoint) -> Throw {
         },
         mass: 0.055,
         water: Params {
-            model: models()[0].1,
+            model: Params::default().model,
             disk: Disk {
                 radius: 0.035,
                 thickness: 0.006,

@@ -5,6 +5,7 @@
 //!   and summary.json;
 //! - [`sweep`]: `skipsim sweep` and `merge` (designs, branching, shards, the journal);
 //! - [`accuracy`], [`reference`]: the launcher studies against the monolithic RK4 reference;
+//! - [`experiments`]: the water model against the published skipping experiments;
 //! - [`report`]: what a rock-skipping run achieved (phases, release, skips, distance);
 //! - [`plots`]: PNG/SVG plots of runs and sweeps;
 //! - [`replay`]: the 3-D replay page;
@@ -14,6 +15,7 @@
 //! FMI, SSP, systems, stepping and recording are [`cosim`]'s; nothing here calls FMI itself.
 
 pub mod accuracy;
+pub mod experiments;
 pub mod plan;
 pub mod plots;
 pub mod reference;

@@ -52,6 +52,10 @@ enum Command {
     /// Clanet et al.'s disc: the least speed that skips against the attack angle, per water
     /// model; writes CSV and a plot.
     Clanet(skipsim::accuracy::ClanetArgs),
+    /// The default water model against every published skipping experiment (Clanet et al.
+    /// 2004, Rosellini et al. 2005, Bocquet 2003): each fact computed with the monolithic
+    /// reference and the co-simulation; writes table.csv, table.json and the least-speed plot.
+    Experiments(skipsim::experiments::ExperimentsArgs),
     /// What spin buys the default throw: its stone released as the default scenario
     /// releases it, tumbling at the planner's limit, spun 0-20 rev/s (the reference
     /// integration); writes CSV and plots.
@@ -93,6 +97,9 @@ fn main() -> ExitCode {
         }
         Command::Clanet(args) => {
             return report(study(|p| skipsim::accuracy::clanet(&args, p)));
+        }
+        Command::Experiments(args) => {
+            return report(study(|p| skipsim::experiments::experiments(&args, p)));
         }
         Command::Spin(args) => {
             return report(study(|p| skipsim::accuracy::spin(&args, p)));

@@ -761,6 +761,45 @@ pub fn clanet(dir: &Path, models: &[(String, Vec<(f64, f64)>)]) -> Result<Vec<Pa
     )
 }
 
+/// `skipsim experiments`: the least speed that skips against the attack angle, with the
+/// measured points (Clanet et al. 2004: 2.5 m/s at 20 deg; Rosellini et al. 2005: 2.6 m/s).
+pub fn experiments(
+    dir: &Path,
+    curves: &[(String, Vec<(f64, f64)>)],
+) -> Result<Vec<PathBuf>, String> {
+    write(
+        dir,
+        "least_speed",
+        &Chart {
+            title: "Least speed that skips, Clanet's disc (R 2.5 cm, 2.75 mm Al, 65 rev/s, impact 20 deg)",
+            x_label: "attack angle (deg)",
+            y_label: "least skipping speed (m/s)",
+            series: curves
+                .iter()
+                .map(|(n, p)| Series {
+                    name: n.clone(),
+                    points: p.clone(),
+                })
+                .collect(),
+            hlines: vec![(
+                5.0,
+                "no skip above 45 deg up to 5 m/s (Clanet et al. 2004)".into(),
+            )],
+            marks: vec![
+                (
+                    "measured: Clanet et al. 2004 (2.5 m/s)".into(),
+                    vec![(20.0, 2.5)],
+                ),
+                (
+                    "measured: Rosellini et al. 2005, Fig. 6b (2.6 m/s)".into(),
+                    vec![(20.0, 2.6)],
+                ),
+            ],
+            equal_aspect: false,
+        },
+    )
+}
+
 /// `skipsim spin`: the attack angle error at the first contact and the skips against the
 /// spin, one line per force point.
 pub fn spin(dir: &Path, rows: &[crate::accuracy::SpinRow]) -> Result<Vec<PathBuf>, String> {

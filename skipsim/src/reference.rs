@@ -36,6 +36,8 @@ pub struct Outcome {
     pub distance_m: f64,
     /// Times and x positions of the entries into the water.
     pub contacts: Vec<(f64, f64)>,
+    /// Times of the exits from the water.
+    pub exits: Vec<f64>,
     /// The attack angle (rad, the water model's: the face's pitch along the direction of
     /// travel, leading edge up) at each entry and at each exit from the water.
     pub attack_in: Vec<f64>,
@@ -87,6 +89,11 @@ pub fn disc_inertia(mass: f64, radius: f64, thickness: f64) -> Vector3<f64> {
 
 /// Integrates the throw with RK4 at step `h` until the rock sinks or `stop` (s).
 pub fn integrate(throw: &Throw, h: f64, stop: f64) -> Result<Outcome, String> {
+    integrate_until(throw, h, stop, i32::MAX)
+}
+
+/// [`integrate`], ending early once the rock has made `skips` skips.
+pub fn integrate_until(throw: &Throw, h: f64, stop: f64, skips: i32) -> Result<Outcome, String> {
     if !(h > 0.0 && h.is_finite() && stop > 0.0) {
         return Err(format!("step {h} s and stop {stop} s must be positive"));
     }
@@ -124,6 +131,7 @@ pub fn integrate(throw: &Throw, h: f64, stop: f64) -> Result<Outcome, String> {
     let mut t = 0.0;
     let mut k = 0usize;
     let mut contacts = Vec::new();
+    let mut exits = Vec::new();
     let (mut attack_in, mut attack_out, mut attack_swing) = (Vec::new(), Vec::new(), Vec::new());
     let mut wet = false;
     loop {
@@ -136,6 +144,7 @@ pub fn integrate(throw: &Throw, h: f64, stop: f64) -> Result<Outcome, String> {
             attack_swing.push(0.0);
         } else if wet && !out.contact {
             attack_out.push(out.attack_angle);
+            exits.push(t);
         }
         if out.contact
             && let (Some(a0), Some(swing)) = (attack_in.last(), attack_swing.last_mut())
@@ -143,7 +152,7 @@ pub fn integrate(throw: &Throw, h: f64, stop: f64) -> Result<Outcome, String> {
             *swing = f64::max(*swing, (out.attack_angle - a0).abs());
         }
         wet = out.contact;
-        if out.sunk || t >= stop - 1e-12 {
+        if out.sunk || out.skips >= skips || t >= stop - 1e-12 {
             break;
         }
         let hk = h.min(stop - t);
@@ -173,6 +182,7 @@ pub fn integrate(throw: &Throw, h: f64, stop: f64) -> Result<Outcome, String> {
         end_s: t,
         distance_m: (d.x * d.x + d.y * d.y).sqrt(),
         contacts,
+        exits,
         attack_in,
         attack_out,
         attack_swing,

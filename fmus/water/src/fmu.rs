@@ -32,13 +32,16 @@ pub mod vr {
     pub const C_D: u32 = 33;
     pub const D: u32 = 34;
     pub const NAGAHIRO_C_D: u32 = 35;
-    pub const ROSELLINI_C_L: u32 = 36;
-    pub const ROSELLINI_C_F: u32 = 37;
+    pub const BOCQUET_C_L: u32 = 36;
+    pub const BOCQUET_C_F: u32 = 37;
     pub const ROCK_RADIUS: u32 = 38;
     pub const ROCK_THICKNESS: u32 = 39;
     pub const SURFACE_Z: u32 = 40;
     pub const SKIP_APEX: u32 = 41;
     pub const SINK_CONTACT_TIME: u32 = 42;
+    pub const ROSELLINI_C_P: u32 = 43;
+    pub const ROSELLINI_NU: u32 = 44;
+    pub const ROSELLINI_PILE_UP: u32 = 45;
 }
 
 /// The variable table of `water.fmu`.
@@ -63,8 +66,12 @@ pub fn info() -> ModelInfo {
                 "Nagahiro & Hayakawa (PRL 2005): 1/2 C_D rho S (V.n)^2 n while V.n < 0",
             ),
             (
+                "bocquet",
+                "Bocquet (AJP 2003): 1/2 rho |V|^2 S (C_L n - C_f t), a constant lift coefficient",
+            ),
+            (
                 "rosellini",
-                "Bocquet (AJP 2003), Rosellini et al. (JFM 2005): 1/2 rho |V|^2 S (C_L n - C_f t)",
+                "The default, validated (docs/water.md): Rosellini et al. (JFM 2005) 1/2 C_p rho S |V| max(0, -v_cp.n) n, skin friction (ITTC-1957) within the face, at the wetted centroid",
             ),
         ],
     );
@@ -88,7 +95,9 @@ pub fn info() -> ModelInfo {
     // it (rock.p[1], rock.p[2]), only on its height, orientation and velocity (tested by
     // perturbation: tests/test_dependencies.py)
     let pose: Vec<u32> = (ROCK_P + 2..ROCK_V).collect();
-    let pose_vel: Vec<u32> = (ROCK_P + 2..ROCK_W).collect();
+    // the force and torque: also the rotation (the rosellini model's centre of pressure moves
+    // with it)
+    let pose_vel_rot: Vec<u32> = (ROCK_P + 2..=ROCK_W + 2).collect();
     let start_p = [0.0, 0.0, 1.0];
     m.real_array(ROCK_P, "rock.p", 3, Input, "m", |i, v| {
         v.start(start_p[i])
@@ -104,16 +113,16 @@ pub fn info() -> ModelInfo {
     });
     m.real_array(ROCK_W, "rock.w", 3, Input, "rad/s", |_, v| {
         v.start(0.0)
-            .doc("Rock angular velocity, world frame (no model uses it yet)");
+            .doc("Rock angular velocity, world frame (the rosellini model: the face's pitch and roll rates)");
     });
 
     m.real_array(ROCK_F, "rock.f", 3, Output, "N", |_, v| {
         v.doc("Water force on the rock, world frame")
-            .depends_on(&pose_vel);
+            .depends_on(&pose_vel_rot);
     });
     m.real_array(ROCK_TAU, "rock.tau", 3, Output, "N.m", |_, v| {
         v.doc("Water torque on the rock about its centre of mass, world frame (zero with force_point = com)")
-            .depends_on(&pose_vel);
+            .depends_on(&pose_vel_rot);
     });
     m.boolean(CONTACT, "contact", Output)
         .doc("The rock's lower face touches the water")
@@ -140,13 +149,13 @@ pub fn info() -> ModelInfo {
     debug_assert_eq!(inputs.len(), 13);
 
     m.enumeration(MODEL, "model", Parameter, "WaterModel")
-        .start(1)
+        .start(4)
         .tunable()
-        .doc("Force model: 1 seed, 2 nagahiro, 3 rosellini");
+        .doc("Force model: 1 seed, 2 nagahiro, 3 bocquet, 4 rosellini (the default)");
     m.enumeration(FORCE_POINT, "force_point", Parameter, "ForcePoint")
-        .start(1)
+        .start(2)
         .tunable()
-        .doc("Point of application: 1 com (as the paper), 2 centroid of the wetted area");
+        .doc("Point of application: 1 com (as the paper), 2 centroid of the wetted area (the default)");
     m.real(RHO, "rho", Parameter, "kg/m3")
         .start(1000.0)
         .range(500.0, 2000.0)
@@ -167,16 +176,31 @@ pub fn info() -> ModelInfo {
         .range(0.0, 10.0)
         .tunable()
         .doc("Normal-force coefficient of the Nagahiro-Hayakawa model (about 1.4)");
-    m.real(ROSELLINI_C_L, "rosellini.C_L", Parameter, "1")
+    m.real(BOCQUET_C_L, "bocquet.C_L", Parameter, "1")
         .start(1.0)
         .range(0.0, 10.0)
         .tunable()
-        .doc("Lift coefficient of the Rosellini/Bocquet model (Bocquet: about 1)");
-    m.real(ROSELLINI_C_F, "rosellini.C_f", Parameter, "1")
+        .doc("Lift coefficient of the Bocquet model (Bocquet: about 1)");
+    m.real(BOCQUET_C_F, "bocquet.C_f", Parameter, "1")
         .start(0.02)
         .range(0.0, 1.0)
         .tunable()
-        .doc("Skin-friction coefficient of the Rosellini/Bocquet model (0.01-0.05)");
+        .doc("Skin-friction coefficient of the Bocquet model (0.01-0.05)");
+    m.real(ROSELLINI_C_P, "rosellini.C_p", Parameter, "1")
+        .start(1.0)
+        .range(0.0, 10.0)
+        .tunable()
+        .doc("Pressure coefficient of the rosellini model (Rosellini et al. 2005 measured 1)");
+    m.real(ROSELLINI_NU, "rosellini.nu", Parameter, "m2/s")
+        .start(1.0e-6)
+        .range(1e-7, 1e-3)
+        .tunable()
+        .doc("Kinematic viscosity of the water, for the skin friction's Reynolds number (20 deg C: 1.0e-6)");
+    m.real(ROSELLINI_PILE_UP, "rosellini.pile_up", Parameter, "1")
+        .start(std::f64::consts::FRAC_PI_2)
+        .range(1.0, 3.0)
+        .tunable()
+        .doc("How far up the face the water rises ahead of it, in the undisturbed surface's wetted length (Wagner: pi/2; 1: no rise)");
     m.real(ROCK_RADIUS, "rock.radius", Parameter, "m")
         .start(0.035)
         .range(0.001, 1.0)
@@ -231,21 +255,26 @@ impl WaterFmu {
             2 => WaterModel::Nagahiro {
                 c_d: v.real(NAGAHIRO_C_D),
             },
-            3 => WaterModel::Rosellini {
-                c_l: v.real(ROSELLINI_C_L),
-                c_f: v.real(ROSELLINI_C_F),
-            },
-            _ => WaterModel::Seed {
+            1 => WaterModel::Seed {
                 c_d: v.real(C_D),
                 damping: v.real(D),
+            },
+            3 => WaterModel::Bocquet {
+                c_l: v.real(BOCQUET_C_L),
+                c_f: v.real(BOCQUET_C_F),
+            },
+            _ => WaterModel::Rosellini {
+                c_p: v.real(ROSELLINI_C_P),
+                nu: v.real(ROSELLINI_NU),
+                pile_up: v.real(ROSELLINI_PILE_UP),
             },
         };
         Params {
             model,
-            point: if v.integer(FORCE_POINT) == 2 {
-                ForcePoint::Centroid
-            } else {
+            point: if v.integer(FORCE_POINT) == 1 {
                 ForcePoint::Com
+            } else {
+                ForcePoint::Centroid
             },
             rho: v.real(RHO),
             disk: Disk {

@@ -36,6 +36,30 @@ pub struct Wetted {
     pub top_clearance: f64,
     /// Angle between the face normal and the vertical (rad), in [0, pi/2].
     pub tilt: f64,
+    /// The segment's sagitta in the face plane, from the lowest rim point up the face (m;
+    /// 0 when dry, `2 R` when the face is all under; a flat face is all or nothing).
+    pub sagitta: f64,
+    /// The centre of the lower face (m) and the steepest-ascent unit direction in its plane
+    /// (zero for a flat face).
+    pub face: Vector3<f64>,
+    pub up: Vector3<f64>,
+}
+
+impl Wetted {
+    /// The area and centroid of the segment that reaches `k` times as far up the face as the
+    /// water's undisturbed surface does (capped at the whole face): the wetted part when the
+    /// water rises ahead of the face (Wagner's water-entry theory: k = pi/2). `k = 1` gives
+    /// `area` and `centroid`.
+    pub fn grown(&self, radius: f64, k: f64) -> (f64, Vector3<f64>) {
+        if self.area <= 0.0 || self.up == Vector3::zeros() {
+            return (self.area, self.centroid);
+        }
+        let s = (k * self.sagitta).min(2.0 * radius);
+        (
+            segment_area(radius, s),
+            self.face - segment_centroid_offset(radius, s) * self.up,
+        )
+    }
 }
 
 /// Area of a circular segment of a circle of radius `r` with sagitta `s` in [0, 2r].
@@ -78,6 +102,9 @@ pub fn wetted(disk: &Disk, p: &Vector3<f64>, q: &UnitQuaternion<f64>, surface_z:
             depth,
             top_clearance: top.z - surface_z,
             tilt,
+            sagitta: if depth > 0.0 { 2.0 * r } else { 0.0 },
+            face,
+            up: Vector3::zeros(),
         };
     }
     let up = g / sin_tilt;
@@ -100,6 +127,9 @@ pub fn wetted(disk: &Disk, p: &Vector3<f64>, q: &UnitQuaternion<f64>, surface_z:
         depth,
         top_clearance: highest.z - surface_z,
         tilt,
+        sagitta: sagitta.clamp(0.0, 2.0 * r),
+        face,
+        up,
     }
 }
 

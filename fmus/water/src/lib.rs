@@ -5,7 +5,7 @@
 //! dynamics of its own (the arm FMU integrates the rock); its only state is the skip counter.
 //!
 //! - [`geometry`]: exact wetted area and centroid of the tilted disc's immersed face.
-//! - [`hydro`]: the force models (`seed`, `nagahiro`, `rosellini`).
+//! - [`hydro`]: the force models (`rosellini`, the default; `seed`, `nagahiro`, `bocquet`).
 //! - [`Water`]: the plain model (`new`, `set_inputs`, `step`, `outputs`) that tests drive.
 //! - [`fmu`]: the variable table and the [`fmi2::Model`] adapter, exported by one macro call.
 //!
@@ -44,11 +44,8 @@ pub struct Params {
 impl Default for Params {
     fn default() -> Self {
         Params {
-            model: WaterModel::Seed {
-                c_d: 0.5,
-                damping: 0.15,
-            },
-            point: ForcePoint::Com,
+            model: hydro::ROSELLINI,
+            point: ForcePoint::Centroid,
             rho: 1000.0,
             disk: Disk {
                 radius: 0.035,
@@ -168,7 +165,13 @@ impl Water {
         let rock = &self.inputs;
         let q = rock.orientation()?;
         let wet = geometry::wetted(&p.disk, &rock.p, &q, p.surface_z);
-        let (force, torque) = hydro::force(&p.model, p.rho, p.point, &wet, &rock.p, &rock.v);
+        let motion = hydro::Motion {
+            com: rock.p,
+            v: rock.v,
+            w: rock.w,
+            radius: p.disk.radius,
+        };
+        let (force, torque) = hydro::force(&p.model, p.rho, p.point, &wet, &motion);
         let seen = self.tracker.advance(&wet, p, 0.0);
         Ok(Outputs {
             force,
