@@ -132,6 +132,46 @@ def main():
     else:
         out += ["(not run)", ""]
 
+    # --- the WSG 50's throw
+    w = load_json(RES / "wsg50" / "summary.json")
+    if w:
+        out += ["The same throw with the two-finger WSG 50 (`scenarios/wsg50.toml`, the default "
+                "until the water model was validated): it cannot spin the stone within the limits, "
+                f"and released at {num(w.get('release_achieved_mps'))} m/s (planned "
+                f"{num(w.get('release_planned_mps'))}) from {num(w.get('release_height_m'))} m at "
+                f"{num(w.get('attack_angle_deg'), '{:.1f}')} deg it skips {w.get('skips')} time(s), "
+                f"{num(w.get('distance_m'))} m: the water's pitching torque turns the unspun "
+                "face nose-down in the first contact (the seed law, without torque, skipped it "
+                "once).", ""]
+
+    # --- the water model against the experiments
+    out += ["## The water model against the experiments (`skipsim experiments`)", ""]
+    ex = rows(RES / "experiments" / "table.csv")
+    if ex:
+        out += ["Every published fact the project could source, computed with the water FMU's "
+                "default model and coefficients (`rosellini`, docs/water.md; nothing fitted per "
+                "case) by the monolithic RK4 reference and by the co-simulation of the launcher "
+                "system (the FMUs through the master). The discs start with their lowest point "
+                "1 mm above the water. Reliability: *paper text* read in the paper; *figure, "
+                "quoted* a number read off a figure, as others quote it; *press report* the "
+                "authors' result as the press reported it; *model estimate* a published model, "
+                "reported beside ours, not a target.", ""]
+        has_cosim = "cosim" in ex[0]
+        body = []
+        for r in ex:
+            line = [r["fact"], r["source"], r["reliability"], r["conditions"], r["measured"],
+                    f"{r['reference']} ({r['reference_verdict']})"]
+            if has_cosim:
+                line.append(f"{r['cosim']} ({r['cosim_verdict']})")
+            body.append([c.replace("|", "/") for c in line])
+        out += table(["fact", "source", "reliability", "conditions", "measured", "reference"]
+                     + (["co-simulation"] if has_cosim else []), body)
+        out += plot(RES / "experiments", "least_speed",
+                    "least skipping speed of Clanet's disc against the attack angle, with the "
+                    "measured points")
+    else:
+        out += ["(not run)", ""]
+
     # --- the paper's experiments
     out += ["## The paper's experiments (`scenarios/seed.toml`, `sweeps/seed.toml`, limits off)", ""]
     seed = rows(RES / "seed" / "sweep.csv")
@@ -301,16 +341,16 @@ def main():
     sp = rows(RES / "spin" / "spin.csv")
     if sp:
         out += ["The default scenario's stone (55 g, 35 mm radius, 6 mm thick) released as the "
-                "default throw releases it (4.25 m/s horizontally from 0.55 m, attack 15 deg) and "
+                "WSG 50's throw releases it (4.25 m/s horizontally from 0.55 m, attack 15 deg) and "
                 "tumbling at the planner's limit with the arm's limits on (`release.max_tumble` = "
                 "0.3 rad/s, leading edge up), spun about its axis; the RK4 reference at 10 us with "
-                "the seed water model, the force at the centre of mass (the default) and at the "
-                "wetted centroid (a pitching torque). Without spin the tumble turns the face "
-                "through the flight; spin turns the tumble into a nutation of the axis about the "
-                "angular momentum, whose cone narrows as the spin grows (the reference keeps the "
-                "closed-form cone angle to 1e-15 rad, tested). No hand of the arm spins the stone "
-                "yet, and the arm's wrist gives at most about 1.4 rev/s with its limits on: this is "
-                "what a spinner would buy (issue 17, docs/arm.md).", ""]
+                "the default water model, its force at the wetted centroid (as defined: a pitching "
+                "torque) and, for comparison, at the centre of mass (no torque). Without spin the "
+                "tumble turns the face through the flight; spin turns the tumble into a nutation of "
+                "the axis about the angular momentum, whose cone narrows as the spin grows (the "
+                "reference keeps the closed-form cone angle to 1e-15 rad, tested). The arm's wrist "
+                "gives at most about 1.4 rev/s with its limits on; the thrower's spinner gives up "
+                "to 24 rev/s (docs/arm.md).", ""]
         spins = sorted({float(r["spin_rev_s"]) for r in sp})
         body = []
         for v in spins:

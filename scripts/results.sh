@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every study of docs/results.md and regenerates that page: the default throw, the
 # paper's experiments (seed), the 1000-throw sweep of the default throw, the launcher sweep,
-# the accuracy study, Clanet's check, what spin buys the default throw, the two hands and the thrower's spinner. About 3 minutes on 2 cores (3 before issue 12, 15-20 before the throw
+# the WSG 50's throw, the water model against the experiments, the accuracy study, Clanet's check, what spin buys the default throw, the two hands and the thrower's spinner. About 3 minutes on 2 cores (3 before issue 12, 15-20 before the throw
 # optimiser was rewritten).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,6 +18,8 @@ if [ -x .venv/bin/python ] && [ -x /usr/bin/chromium ]; then
 fi
 $S run scenarios/default.toml --no-events --no-replay --out results/default-fixed
 $S run scenarios/default.toml --no-events --no-replay --step 5e-5 --out results/default-fine
+$S run scenarios/wsg50.toml --no-replay --out results/wsg50
+$S experiments --out results/experiments
 $S run scenarios/seed.toml --out results/seed-run
 $S sweep sweeps/seed.toml --out results/seed
 $S sweep sweeps/seed-launch.toml --out results/seed-launch
