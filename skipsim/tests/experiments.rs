@@ -47,7 +47,11 @@ fn the_first_contact_lasts_as_measured() {
         .unwrap()
     };
     let (t35, t5) = (tau(3.5), tau(5.0));
-    println!("first contact {:.1} ms at 3.5 m/s, {:.1} ms at 5 m/s", 1e3 * t35, 1e3 * t5);
+    println!(
+        "first contact {:.1} ms at 3.5 m/s, {:.1} ms at 5 m/s",
+        1e3 * t35,
+        1e3 * t5
+    );
     assert!((t35 / 0.032 - 1.0).abs() < 0.2, "{t35}");
     assert!((t5 / t35 / 0.7 - 1.0).abs() < 0.15, "{}", t5 / t35);
 }
@@ -138,7 +142,11 @@ fn the_cosimulation_agrees_with_the_reference() {
     let r = experiments::fly(Engine::Reference, &shot, model(), 0.8, 1).unwrap();
     let c = experiments::fly(Engine::CoSim(&job), &shot, model(), 0.8, 1).unwrap();
     let (tr, tc) = (r.first_contact_s.unwrap(), c.first_contact_s.unwrap());
-    println!("first contact: reference {:.2} ms, co-simulation {:.2} ms", 1e3 * tr, 1e3 * tc);
+    println!(
+        "first contact: reference {:.2} ms, co-simulation {:.2} ms",
+        1e3 * tr,
+        1e3 * tc
+    );
     assert!((tc / tr - 1.0).abs() < 0.02, "{tc} vs {tr}");
     assert_eq!(r.skips.min(1), c.skips.min(1));
 }

@@ -102,13 +102,13 @@ fn enumerations_are_set_and_read_by_item_name() {
     let scene = sys.variable_path("arm.scene").unwrap();
     let model = sys.variable_path("water.model").unwrap();
     assert_eq!(sys.get_enumeration(&scene).unwrap(), "full");
-    assert_eq!(sys.get_enumeration(&model).unwrap(), "seed");
+    assert_eq!(sys.get_enumeration(&model).unwrap(), "rosellini");
     sys.set_value(&scene, &Value::String("rock_only".into()))
         .unwrap();
-    sys.set_value(&model, &Value::String("rosellini".into()))
+    sys.set_value(&model, &Value::String("bocquet".into()))
         .unwrap();
     assert_eq!(sys.get_enumeration(&scene).unwrap(), "rock_only");
-    assert_eq!(sys.get_enumeration(&model).unwrap(), "rosellini");
+    assert_eq!(sys.get_enumeration(&model).unwrap(), "bocquet");
     let err = sys
         .set_value(&model, &Value::String("bogus".into()))
         .unwrap_err();
