@@ -95,9 +95,11 @@ pub fn info() -> ModelInfo {
     // it (rock.p[1], rock.p[2]), only on its height, orientation and velocity (tested by
     // perturbation: tests/test_dependencies.py)
     let pose: Vec<u32> = (ROCK_P + 2..ROCK_V).collect();
-    // the force and torque: also the rotation (the rosellini model's centre of pressure moves
-    // with it)
-    let pose_vel_rot: Vec<u32> = (ROCK_P + 2..=ROCK_W + 2).collect();
+    // the force and torque: also the rotation about a horizontal axis (the rosellini model's
+    // centre of pressure moves with it). Not rock.w[3]: the centre of pressure lies on the
+    // face's steepest line through its centre, and a turn about the vertical moves it along
+    // the horizontal waterline, never into the water (exactly: w_z e_z . (r x n) = 0).
+    let pose_vel_rot: Vec<u32> = (ROCK_P + 2..=ROCK_W + 1).collect();
     let start_p = [0.0, 0.0, 1.0];
     m.real_array(ROCK_P, "rock.p", 3, Input, "m", |i, v| {
         v.start(start_p[i])
@@ -120,9 +122,12 @@ pub fn info() -> ModelInfo {
         v.doc("Water force on the rock, world frame")
             .depends_on(&pose_vel_rot);
     });
-    m.real_array(ROCK_TAU, "rock.tau", 3, Output, "N.m", |_, v| {
+    // the rotation only scales the pressure along n, and (c - p) x n is horizontal: the
+    // vertical torque does not move with it
+    let pose_vel: Vec<u32> = (ROCK_P + 2..ROCK_W).collect();
+    m.real_array(ROCK_TAU, "rock.tau", 3, Output, "N.m", |i, v| {
         v.doc("Water torque on the rock about its centre of mass, world frame (zero with force_point = com)")
-            .depends_on(&pose_vel_rot);
+            .depends_on(if i == 2 { &pose_vel } else { &pose_vel_rot });
     });
     m.boolean(CONTACT, "contact", Output)
         .doc("The rock's lower face touches the water")
