@@ -20,9 +20,10 @@
 //! - [`WaterModel::Nagahiro`] (Nagahiro & Hayakawa, PRL 94, 174501, 2005): the normal
 //!   pressure force `F = 1/2 C_D rho S (V . n)^2 n`, only while `V . n < 0` (the face moves
 //!   into the water).
-//! - [`WaterModel::Bocquet`] (Bocquet, Am. J. Phys. 71, 150, 2003): `F = 1/2 rho |V|^2 S (C_L n
-//!   - C_f t)`, `t` the unit direction of travel within the face plane; a constant lift
-//!   coefficient for the whole contact, friction scaled by the wetted area.
+//! - [`WaterModel::Bocquet`] (Bocquet, Am. J. Phys. 71, 150, 2003):
+//!   `F = 1/2 rho |V|^2 S (C_L n - C_f t)`, `t` the unit direction of travel within the face
+//!   plane; a constant lift coefficient for the whole contact, friction scaled by the wetted
+//!   area.
 
 use nalgebra::Vector3;
 
