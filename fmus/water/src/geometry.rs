@@ -39,6 +39,8 @@ pub struct Wetted {
     /// The segment's sagitta in the face plane, from the lowest rim point up the face (m;
     /// 0 when dry, `2 R` when the face is all under; a flat face is all or nothing).
     pub sagitta: f64,
+    /// The disc's radius `R` (m).
+    pub radius: f64,
     /// The centre of the lower face (m) and the steepest-ascent unit direction in its plane
     /// (zero for a flat face).
     pub face: Vector3<f64>,
@@ -50,14 +52,15 @@ impl Wetted {
     /// water's undisturbed surface does (capped at the whole face): the wetted part when the
     /// water rises ahead of the face (Wagner's water-entry theory: k = pi/2). `k = 1` gives
     /// `area` and `centroid`.
-    pub fn grown(&self, radius: f64, k: f64) -> (f64, Vector3<f64>) {
+    pub fn grown(&self, k: f64) -> (f64, Vector3<f64>) {
         if self.area <= 0.0 || self.up == Vector3::zeros() {
             return (self.area, self.centroid);
         }
-        let s = (k * self.sagitta).min(2.0 * radius);
+        let r = self.radius;
+        let s = (k * self.sagitta).min(2.0 * r);
         (
-            segment_area(radius, s),
-            self.face - segment_centroid_offset(radius, s) * self.up,
+            segment_area(r, s),
+            self.face - segment_centroid_offset(r, s) * self.up,
         )
     }
 }
@@ -103,6 +106,7 @@ pub fn wetted(disk: &Disk, p: &Vector3<f64>, q: &UnitQuaternion<f64>, surface_z:
             top_clearance: top.z - surface_z,
             tilt,
             sagitta: if depth > 0.0 { 2.0 * r } else { 0.0 },
+            radius: r,
             face,
             up: Vector3::zeros(),
         };
@@ -128,6 +132,7 @@ pub fn wetted(disk: &Disk, p: &Vector3<f64>, q: &UnitQuaternion<f64>, surface_z:
         top_clearance: highest.z - surface_z,
         tilt,
         sagitta: sagitta.clamp(0.0, 2.0 * r),
+        radius: r,
         face,
         up,
     }

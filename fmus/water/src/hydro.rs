@@ -34,7 +34,8 @@ use crate::geometry::Wetted;
 pub enum WaterModel {
     /// The default: Rosellini et al.'s pressure law with skin friction (module docs).
     /// `c_p` scales the pressure force (1: the law as measured); `nu` is the water's kinematic
-    /// viscosity (m^2/s), which sets the skin friction's Reynolds number.
+    /// viscosity (m^2/s), which sets the skin friction's Reynolds number; `pile_up` is how many
+    /// times the undisturbed surface's wetted length the risen water wets ([`Wetted::grown`]).
     Rosellini {
         c_p: f64,
         nu: f64,
@@ -54,7 +55,8 @@ pub enum WaterModel {
 }
 
 /// The Rosellini model's coefficients as docs/water.md sources them: the pressure law as
-/// Rosellini et al. measured it (C_p = 1) and water at 20 deg C (nu = 1.0e-6 m^2/s).
+/// Rosellini et al. measured it (C_p = 1), water at 20 deg C (nu = 1.0e-6 m^2/s) and
+/// Wagner's rise of the water ahead of the face (pile_up = pi/2).
 pub const ROSELLINI: WaterModel = WaterModel::Rosellini {
     c_p: 1.0,
     nu: 1.0e-6,
@@ -78,14 +80,13 @@ pub enum ForcePoint {
     Centroid,
 }
 
-/// The rock's motion as the force models see it: centre of mass, its velocity, the angular
-/// velocity (world frame) and the disc's radius.
+/// The rock's motion as the force models see it: centre of mass, its velocity and the
+/// angular velocity (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Motion {
     pub com: Vector3<f64>,
     pub v: Vector3<f64>,
     pub w: Vector3<f64>,
-    pub radius: f64,
 }
 
 /// Force (N) and torque about the centre of mass (N m), world frame.
@@ -107,7 +108,7 @@ pub fn force(
     let mut at = wet.centroid;
     let f = match *model {
         WaterModel::Rosellini { c_p, nu, pile_up } => {
-            let (s, centroid) = wet.grown(motion.radius, pile_up);
+            let (s, centroid) = wet.grown(pile_up);
             at = centroid;
             // the centre of pressure's velocity into the face: the translation and the
             // face's pitch and roll (the spin about n moves it within the face, not into it)
@@ -115,7 +116,7 @@ pub fn force(
             let push = (-v_cp.dot(&n)).max(0.0);
             let in_plane = v - vn * n;
             let u_t = in_plane.norm();
-            let c_f = ittc_friction(speed * 2.0 * motion.radius / nu);
+            let c_f = ittc_friction(speed * 2.0 * wet.radius / nu);
             let friction = if u_t > 1e-12 {
                 -0.5 * c_f * rho * s * u_t * in_plane
             } else {
@@ -182,7 +183,6 @@ mod tests {
             com,
             v,
             w: Vector3::zeros(),
-            radius: DISK.radius,
         }
     }
 
@@ -346,15 +346,15 @@ mod tests {
         let w = wetted(&DISK, &p, &q, 0.0);
         let r = DISK.radius;
         assert!((w.sagitta - r).abs() < 1e-14);
-        let (a, c) = w.grown(r, 2.0);
+        let (a, c) = w.grown(2.0);
         assert!((a - PI * r * r).abs() < 1e-15);
         assert!((c - w.face).norm() < 1e-15);
-        let (a, c) = w.grown(r, 1.5);
+        let (a, c) = w.grown(1.5);
         let expect = crate::geometry::segment_area(r, 1.5 * r);
         assert!((a - expect).abs() < 1e-15);
         let off = crate::geometry::segment_centroid_offset(r, 1.5 * r);
         assert!(((w.face - c).norm() - off).abs() < 1e-15);
-        assert_eq!(w.grown(r, 1.0), (w.area, w.centroid));
+        assert_eq!(w.grown(1.0), (w.area, w.centroid));
     }
 
     /// The face's rotation changes how fast the centre of pressure pushes into the water:
@@ -373,7 +373,6 @@ mod tests {
                 com: p,
                 v,
                 w: omega,
-                radius: DISK.radius,
             };
             force(&model, RHO, ForcePoint::Centroid, &w, &m).0
         };
@@ -383,7 +382,7 @@ mod tests {
         assert!((spun - base).norm() < 1e-12 * base.norm());
         // rotation about +y lowers the +x edge and raises the trailing (-x) side: less push
         let pitch = 2.0;
-        let (s, c) = w.grown(DISK.radius, std::f64::consts::FRAC_PI_2);
+        let (s, c) = w.grown(std::f64::consts::FRAC_PI_2);
         let extra = (Vector3::new(0.0, pitch, 0.0).cross(&(c - p))).dot(&n);
         assert!(extra > 0.0, "the trailing side rises");
         let pitched = at(Vector3::new(0.0, pitch, 0.0));

@@ -169,7 +169,6 @@ impl Water {
             com: rock.p,
             v: rock.v,
             w: rock.w,
-            radius: p.disk.radius,
         };
         let (force, torque) = hydro::force(&p.model, p.rho, p.point, &wet, &motion);
         let seen = self.tracker.advance(&wet, p, 0.0);
