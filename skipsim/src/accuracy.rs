@@ -17,6 +17,7 @@ use std::path::PathBuf;
 use clap::Args;
 use water::{Disk, ForcePoint, Params, WaterModel};
 
+use crate::experiments::{self, Engine, Shot};
 use crate::reference::{self, Throw};
 use crate::run::{self, Job};
 use crate::sweep::Launch;
@@ -393,51 +394,16 @@ pub fn clanet_disc() -> (Disk, f64) {
     (disk, mass)
 }
 
-/// Whether Clanet's disc skips at `speed` with `attack`, impact angle 20 deg, 65 rev/s,
-/// released with its lowest point 1 mm above the water.
-pub fn clanet_skips(model: WaterModel, attack: f64, speed: f64) -> Result<bool, String> {
-    let (disk, mass) = clanet_disc();
-    let height = disk.radius * attack.sin() + 0.5 * disk.thickness * attack.cos() + 1e-3;
-    let t = Throw {
-        launch: Launch {
-            speed,
-            angle: 20f64.to_radians(),
-            attack,
-            spin: 65.0 * std::f64::consts::TAU,
-            tumble: 0.0,
-            height,
-            heading: 0.0,
-        },
-        mass,
-        water: Params {
-            model,
-            point: force_point(&model),
-            disk,
-            ..Params::default()
-        },
-    };
-    Ok(reference::integrate(&t, 2e-5, 5.0)?.skips >= 1)
-}
-
-/// The least speed that skips (bisection to 1 mm/s in [0.2, 30] m/s); None if even 30 m/s
-/// does not.
+/// The least speed that skips for Clanet's disc at `attack` (rad), impact angle 20 deg,
+/// 65 rev/s, released with its lowest point 1 mm above the water (bisection to 1 mm/s in
+/// [0.2, 30] m/s on the reference, as `skipsim experiments` does); None if even 30 m/s does
+/// not.
 pub fn least_speed(model: WaterModel, attack: f64) -> Result<Option<f64>, String> {
-    let (mut lo, mut hi) = (0.2, 30.0);
-    if !clanet_skips(model, attack, hi)? {
-        return Ok(None);
-    }
-    if clanet_skips(model, attack, lo)? {
-        return Ok(Some(lo));
-    }
-    while hi - lo > 1e-3 {
-        let mid = 0.5 * (lo + hi);
-        if clanet_skips(model, attack, mid)? {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    Ok(Some(hi))
+    let shot = Shot {
+        alpha: attack,
+        ..Shot::clanet(30.0, 20.0, 0.0, 65.0)
+    };
+    experiments::least_speed(Engine::Reference, &shot, model, (0.2, 30.0), 1e-3)
 }
 
 /// `skipsim clanet`: the least skipping speed against the attack angle per water model.

@@ -213,6 +213,26 @@ pub fn skips(engine: Engine, shot: &Shot, model: WaterModel) -> Result<bool, Str
     Ok(fly(engine, shot, model, BOUNCE_STOP, 1)?.skips >= 1)
 }
 
+/// The edge between `lo` and `hi` where `at` changes, by bisection to `tol`: the end of the
+/// last bracket at which `at` holds. The caller has found it to hold at `hi` only
+/// (`holds_high`) or at `lo` only.
+fn edge(
+    (mut lo, mut hi): (f64, f64),
+    tol: f64,
+    holds_high: bool,
+    at: impl Fn(f64) -> Result<bool, String>,
+) -> Result<f64, String> {
+    while hi - lo > tol {
+        let mid = 0.5 * (lo + hi);
+        if at(mid)? == holds_high {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Ok(if holds_high { hi } else { lo })
+}
+
 /// The least speed (m/s) at which `shot` skips, by bisection to `tol` within [lo, hi]; None
 /// if it does not skip at `hi`, `lo` if it skips there.
 pub fn least_speed(
@@ -229,16 +249,7 @@ pub fn least_speed(
     if at(lo)? {
         return Ok(Some(lo));
     }
-    let (mut lo, mut hi) = (lo, hi);
-    while hi - lo > tol {
-        let mid = 0.5 * (lo + hi);
-        if at(mid)? {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    Ok(Some(hi))
+    edge((lo, hi), tol, true, at).map(Some)
 }
 
 /// The steepest impact angle (deg) at which `shot` still skips, by bisection to 0.1 deg in
@@ -250,14 +261,8 @@ pub fn steepest_impact(
     (lo, hi): (f64, f64),
 ) -> Result<Option<f64>, String> {
     let at = |b: f64| {
-        skips(
-            engine,
-            &Shot {
-                beta: b.to_radians(),
-                ..*shot
-            },
-            model,
-        )
+        let beta = f64::to_radians(b);
+        skips(engine, &Shot { beta, ..*shot }, model)
     };
     if !at(lo)? {
         return Ok(None);
@@ -265,16 +270,7 @@ pub fn steepest_impact(
     if at(hi)? {
         return Ok(Some(hi));
     }
-    let (mut lo, mut hi) = (lo, hi);
-    while hi - lo > 0.1 {
-        let mid = 0.5 * (lo + hi);
-        if at(mid)? {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    Ok(Some(lo))
+    edge((lo, hi), 0.1, false, at).map(Some)
 }
 
 /// How well a source backs a number (the tiers of docs/water.md).
