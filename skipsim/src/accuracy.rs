@@ -49,12 +49,11 @@ pub struct ClanetArgs {
     pub out: PathBuf,
 }
 
-/// The water FMU's parameter values of `p`.
+/// The water FMU's parameter values of `p`, but for the disc (a quantity of the whole
+/// system: [`launcher_values`] sets it).
 pub fn water_values(p: &Params) -> Vec<(String, Value)> {
     let mut v = vec![
         ("water.rho".to_string(), Value::Real(p.rho)),
-        ("water.rock.radius".into(), Value::Real(p.disk.radius)),
-        ("water.rock.thickness".into(), Value::Real(p.disk.thickness)),
         ("water.surface_z".into(), Value::Real(p.surface_z)),
         ("water.skip_apex".into(), Value::Real(p.skip_apex)),
         (
@@ -99,17 +98,16 @@ pub fn water_values(p: &Params) -> Vec<(String, Value)> {
     v
 }
 
-/// Every value the launcher system needs for `throw` (rock, launch, water).
+/// Every value the launcher system needs for `throw` (rock, launch, water). The stone is a
+/// quantity of the whole system, set once as the shared `rock.*` (over the scenario's own,
+/// docs/master.md), so that any disc can be thrown.
 pub fn launcher_values(throw: &Throw) -> Vec<(String, Value)> {
     let mut v = vec![
         ("arm.scene".to_string(), Value::String("rock_only".into())),
-        ("arm.rock.mass".into(), Value::Real(throw.mass)),
+        ("rock.mass".into(), Value::Real(throw.mass)),
+        ("rock.radius".into(), Value::Real(throw.water.disk.radius)),
         (
-            "arm.rock.radius".into(),
-            Value::Real(throw.water.disk.radius),
-        ),
-        (
-            "arm.rock.thickness".into(),
+            "rock.thickness".into(),
             Value::Real(throw.water.disk.thickness),
         ),
     ];
@@ -185,13 +183,14 @@ impl Tally {
     }
 }
 
-/// Runs `throw` with the scenario's settings as `adjust` leaves them.
-pub fn cosim_with(
+/// Runs `throw` through the launcher system of `job` until `stop` (s), with the scenario's
+/// settings as `adjust` leaves them: the system and its record.
+pub fn launcher_run(
     job: &Job,
     throw: &Throw,
     stop: f64,
     adjust: impl FnOnce(&mut master::Settings),
-) -> Result<CoSim, String> {
+) -> Result<(System, master::Record), String> {
     let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
     let (mut settings, init_order) = run::settings(job, &sys, Some(stop), None, &[])?;
     adjust(&mut settings);
@@ -200,6 +199,17 @@ pub fn cosim_with(
     if let End::Failed(f) = &rec.end {
         return Err(f.clone());
     }
+    Ok((sys, rec))
+}
+
+/// Runs `throw` with the scenario's settings as `adjust` leaves them.
+pub fn cosim_with(
+    job: &Job,
+    throw: &Throw,
+    stop: f64,
+    adjust: impl FnOnce(&mut master::Settings),
+) -> Result<CoSim, String> {
+    let (sys, rec) = launcher_run(job, throw, stop, adjust)?;
     let r =
         crate::report::rockskip(&sys, &rec).ok_or("the record has no rock and water columns")?;
     Ok(CoSim {

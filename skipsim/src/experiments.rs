@@ -21,8 +21,6 @@ use crate::accuracy::{self, clanet_disc};
 use crate::reference::{self, Throw};
 use crate::run::{self, Job};
 use crate::sweep::Launch;
-use cosim::master::{self, End};
-use cosim::system::System;
 
 /// The reference's step (s): at 20 us the least speeds move by less than 1 mm/s when it is
 /// halved (test).
@@ -149,22 +147,7 @@ pub fn fly(
 /// The launcher system's throw, read from its record: skips, the first contact's length and
 /// the attack angle's swing in it.
 fn cosim(job: &Job, throw: &Throw, stop: f64) -> Result<Bounce, String> {
-    let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
-    let (settings, init_order) = run::settings(job, &sys, Some(stop), None, &[])?;
-    // the stone is a quantity of the whole system: set once, as the shared `rock.*`
-    let values: Vec<_> = accuracy::launcher_values(throw)
-        .into_iter()
-        .filter(|(name, _)| !name.starts_with("water.rock."))
-        .map(|(name, v)| match name.strip_prefix("arm.rock.") {
-            Some(q @ ("mass" | "radius" | "thickness")) => (format!("rock.{q}"), v),
-            _ => (name, v),
-        })
-        .collect();
-    run::initialise(job, &sys, &settings, &init_order, &values)?;
-    let rec = master::run(&sys, &settings, |_| {});
-    if let End::Failed(f) = &rec.end {
-        return Err(f.clone());
-    }
+    let (_, rec) = accuracy::launcher_run(job, throw, stop, |_| {})?;
     let col = |name: &str| {
         rec.names
             .iter()
