@@ -144,6 +144,9 @@ pub fn fly(
     }
 }
 
+/// What the experiments read from the co-simulation's record.
+const RECORDED: [&str; 3] = ["water.contact", "water.attack_angle", "water.skips"];
+
 /// The launcher system's throw, read from its record: skips, the first contact's length and
 /// the attack angle's swing in it.
 fn cosim(job: &Job, throw: &Throw, stop: f64) -> Result<Bounce, String> {
@@ -154,11 +157,7 @@ fn cosim(job: &Job, throw: &Throw, stop: f64) -> Result<Bounce, String> {
             .position(|n| n == name)
             .ok_or_else(|| format!("the launcher scenario does not record `{name}`"))
     };
-    let (c_contact, c_attack, c_skips) = (
-        col("water.contact")?,
-        col("water.attack_angle")?,
-        col("water.skips")?,
-    );
+    let [c_contact, c_attack, c_skips] = [col(RECORDED[0])?, col(RECORDED[1])?, col(RECORDED[2])?];
     let n = rec.times.len();
     if n == 0 {
         return Err("the co-simulation recorded nothing".into());
@@ -629,14 +628,48 @@ fn csv_field(s: &str) -> String {
 /// `skipsim experiments`: table.csv, table.json, least_speed.csv and the plot in `args.out`.
 pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
     let model = Params::default().model;
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
-    let reference = compute(Engine::Reference, model, &progress)?;
-    let job;
-    let cosim = if args.reference_only {
+    // every input checked before any work: the scenario loads, the folder can be made
+    let job = if args.reference_only {
         None
     } else {
-        job = run::job(&args.scenario, &[])?;
-        Some(compute(Engine::CoSim(&job), model, &progress)?)
+        let job = run::job(&args.scenario, &[]).map_err(|e| format!("--scenario: {e}"))?;
+        let names: Vec<&str> = job
+            .spec
+            .components
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect();
+        if names.len() != 2 || !names.contains(&"arm") || !names.contains(&"water") {
+            return Err(format!(
+                "--scenario {}: a launcher system is needed (the components `arm` and `water`, as scenarios/launcher.toml); this one has {}",
+                args.scenario.display(),
+                names.join(", ")
+            ));
+        }
+        let recorded = job.scenario.as_ref().and_then(|s| s.outputs.as_ref());
+        if let Some(missing) = RECORDED
+            .iter()
+            .find(|n| recorded.is_some_and(|r| !r.iter().any(|o| o == *n)))
+        {
+            return Err(format!(
+                "--scenario {}: its outputs do not record `{missing}`, which the experiments read (they need {})",
+                args.scenario.display(),
+                RECORDED.join(", ")
+            ));
+        }
+        Some(job)
+    };
+    if args.out.exists() && !args.out.is_dir() {
+        return Err(format!(
+            "--out {}: a file, not a folder (give a folder to write the tables and the plot into)",
+            args.out.display()
+        ));
+    }
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    let reference = compute(Engine::Reference, model, &progress)?;
+    let cosim = match &job {
+        Some(job) => Some(compute(Engine::CoSim(job), model, &progress)?),
+        None => None,
     };
     let mut engines = vec![("reference", &reference)];
     if let Some(c) = &cosim {

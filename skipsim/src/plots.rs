@@ -781,11 +781,13 @@ pub fn experiments(
                     points: p.clone(),
                 })
                 .collect(),
-            hlines: vec![(
-                5.0,
-                "no skip above 45 deg up to 5 m/s (Clanet et al. 2004)".into(),
-            )],
+            hlines: Vec::new(),
             marks: vec![
+                (
+                    "measured: no skip at 45 deg up to 5 m/s (Clanet et al. 2004, as reported)"
+                        .into(),
+                    vec![(45.0, 5.0)],
+                ),
                 (
                     "measured: Clanet et al. 2004 (2.5 m/s)".into(),
                     vec![(20.0, 2.5)],
