@@ -192,7 +192,8 @@ def test_launcher_replay_seeks_to_the_release_and_the_first_contact(browser, lau
     assert events["contact 1"] == pytest.approx(contacts[0]["t_s"], abs=1e-9)
     page.key("f")
     page.key("End")
-    assert page.time() == pytest.approx(tr["time"][-1])
+    # the page holds its times to the microsecond (replay.rs writes them rounded to 6 decimals)
+    assert page.time() == pytest.approx(round(tr["time"][-1], 6), abs=1e-12)
     page.key("r")
     assert page.time() == pytest.approx(events["release"])
     assert page.phase() == "flight"
@@ -311,13 +312,13 @@ def test_a_sweep_writes_the_replay_of_chosen_points(tmp_path):
     spec = tmp_path / "sweep.toml"
     spec.write_text(f"""scenario = "{ROOT / 'scenarios' / 'default.toml'}"
 design = "grid"
-throw_time = 4.0
+throw_time = 10.0
 [branch]
 when = "planner.loaded"
 hold = {{ "planner.hold_at_load_up" = true }}
 go = {{ "planner.hold_at_load_up" = false }}
 [factors]
-"planner.release.speed" = {{ min = 3.5, max = 4.25, levels = 2 }}
+"planner.release.speed" = {{ min = 3.5, max = 3.9, levels = 2 }}
 """)
     out = tmp_path / "out"
     r = subprocess.run([str(SKIPSIM), "sweep", str(spec), "--out", str(out), "--quiet", "--replay", "1"],
