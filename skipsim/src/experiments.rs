@@ -341,10 +341,17 @@ pub fn bocquet_stone(speed: f64) -> Shot {
     }
 }
 
-/// Every fact of the table for `engine`, computed with `model`: (rows' model cells in the
-/// order of [`facts`], the least-speed curve).
+/// What the model gives for one fact: its row's id ([`facts`]), the value as text and the
+/// verdict (Some(true) matched, Some(false) not matched, None reported only).
+pub type Cell = (&'static str, String, Option<bool>);
+
+fn keyed(id: &'static str, (value, verdict): (String, Option<bool>)) -> Cell {
+    (id, value, verdict)
+}
+
+/// Every fact of the table for `engine`, computed with `model`, and the least-speed curve.
 pub struct Computed {
-    pub cells: Vec<(String, Option<bool>)>,
+    pub cells: Vec<Cell>,
     pub curve: Vec<(f64, Option<f64>)>,
 }
 
@@ -362,19 +369,25 @@ pub fn compute(
     let mut cells = Vec::new();
     // 1. least speed at 20 deg
     let at20 = curve.iter().find(|c| c.0 == 20.0).and_then(|c| c.1);
-    cells.push((
-        fmt_speed(at20),
-        Some(at20.is_some_and(|v| within(v, 0.9 * 2.5, 1.1 * 2.6))),
+    cells.push(keyed(
+        "least_speed_20",
+        (
+            fmt_speed(at20),
+            Some(at20.is_some_and(|v| within(v, 0.9 * 2.5, 1.1 * 2.6))),
+        ),
     ));
     // 2. the magic angle
     let best = curve
         .iter()
         .filter_map(|&(a, v)| v.map(|v| (a, v)))
         .min_by(|x, y| x.1.total_cmp(&y.1));
-    cells.push(match best {
-        Some((a, v)) => (format!("{a} deg ({v:.2} m/s)"), Some(within(a, 15.0, 25.0))),
-        None => ("no skip at any attack".into(), Some(false)),
-    });
+    cells.push(keyed(
+        "magic_angle",
+        match best {
+            Some((a, v)) => (format!("{a} deg ({v:.2} m/s)"), Some(within(a, 15.0, 25.0))),
+            None => ("no skip at any attack".into(), Some(false)),
+        },
+    ));
     // 3. no skip at 45 deg and more, up to the fastest throw of the experiments (5 m/s)
     progress(&format!("{}: attack 45-60 deg", engine.name()));
     let mut steep = Vec::new();
@@ -382,13 +395,16 @@ pub fn compute(
         steep.push((a, skips(engine, &Shot::clanet(5.0, 20.0, a, 65.0), model)?));
     }
     let none = steep.iter().all(|s| !s.1);
-    cells.push((
-        steep
-            .iter()
-            .map(|(a, s)| format!("{a} deg: {}", if *s { "skips" } else { "no skip" }))
-            .collect::<Vec<_>>()
-            .join(", "),
-        Some(none),
+    cells.push(keyed(
+        "no_skip_steep_attack",
+        (
+            steep
+                .iter()
+                .map(|(a, s)| format!("{a} deg: {}", if *s { "skips" } else { "no skip" }))
+                .collect::<Vec<_>>()
+                .join(", "),
+            Some(none),
+        ),
     ));
     // 4. the impact-angle window at 3.5 m/s, attack 20 deg
     progress(&format!("{}: impact-angle window", engine.name()));
@@ -400,14 +416,17 @@ pub fn compute(
         model,
         (20.0, 60.0),
     )?;
-    cells.push((
-        format!(
-            "30 deg: {}; 45 deg: {}; steepest that skips {}",
-            if s30 { "skips" } else { "no skip" },
-            if s45 { "skips" } else { "no skip" },
-            steepest.map_or("none".into(), |b| format!("{b:.1} deg"))
+    cells.push(keyed(
+        "impact_window",
+        (
+            format!(
+                "30 deg: {}; 45 deg: {}; steepest that skips {}",
+                if s30 { "skips" } else { "no skip" },
+                if s45 { "skips" } else { "no skip" },
+                steepest.map_or("none".into(), |b| format!("{b:.1} deg"))
+            ),
+            Some(s30 && !s45),
         ),
-        Some(s30 && !s45),
     ));
     // 5. the first contact's length at 3.5 m/s, 20/20 deg
     progress(&format!("{}: contact times", engine.name()));
@@ -422,11 +441,14 @@ pub fn compute(
         .first_contact_s)
     };
     let t20 = tau(3.5, 20.0)?;
-    cells.push((
-        t20.map_or("did not leave the water".into(), |t| {
-            format!("{:.1} ms", 1e3 * t)
-        }),
-        Some(t20.is_some_and(|t| within(t, 0.8 * 0.032, 1.2 * 0.032))),
+    cells.push(keyed(
+        "contact_time",
+        (
+            t20.map_or("did not leave the water".into(), |t| {
+                format!("{:.1} ms", 1e3 * t)
+            }),
+            Some(t20.is_some_and(|t| within(t, 0.8 * 0.032, 1.2 * 0.032))),
+        ),
     ));
     // 6. the contact is shortest near the magic angle
     let mut taus = Vec::new();
@@ -436,26 +458,32 @@ pub fn compute(
         }
     }
     let shortest = taus.iter().copied().min_by(|x, y| x.1.total_cmp(&y.1));
-    cells.push((
-        format!(
-            "{}; shortest at {}",
-            taus.iter()
-                .map(|(a, t)| format!("{a}: {:.1}", 1e3 * t))
-                .collect::<Vec<_>>()
-                .join(", ")
-                + " ms",
-            shortest.map_or("-".into(), |s| format!("{} deg", s.0))
+    cells.push(keyed(
+        "contact_time_shortest",
+        (
+            format!(
+                "{}; shortest at {}",
+                taus.iter()
+                    .map(|(a, t)| format!("{a}: {:.1}", 1e3 * t))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+                    + " ms",
+                shortest.map_or("-".into(), |s| format!("{} deg", s.0))
+            ),
+            Some(shortest.is_some_and(|s| within(s.0, 15.0, 25.0))),
         ),
-        Some(shortest.is_some_and(|s| within(s.0, 15.0, 25.0))),
     ));
     // 7. tau ~ 1/U: the contact at 5 m/s against 3.5 m/s
     let t5 = tau(5.0, 20.0)?;
     let ratio = t20.zip(t5).map(|(a, b)| b / a);
-    cells.push((
-        ratio.map_or("-".into(), |r| {
-            format!("tau(5)/tau(3.5) = {r:.2} (1/U: 0.70)")
-        }),
-        Some(ratio.is_some_and(|r| (r / 0.7 - 1.0).abs() <= 0.15)),
+    cells.push(keyed(
+        "contact_time_speed",
+        (
+            ratio.map_or("-".into(), |r| {
+                format!("tau(5)/tau(3.5) = {r:.2} (1/U: 0.70)")
+            }),
+            Some(ratio.is_some_and(|r| (r / 0.7 - 1.0).abs() <= 0.15)),
+        ),
     ));
     // 8. without spin, 35/20 deg: it tumbles and does not skip
     progress(&format!("{}: spin", engine.name()));
@@ -467,12 +495,15 @@ pub fn compute(
         1,
     )?;
     let swing = still.first_swing.unwrap_or(0.0).to_degrees();
-    cells.push((
-        format!(
-            "{}; the attack angle swings {swing:.1} deg in the contact",
-            if still.skips > 0 { "skips" } else { "no skip" }
+    cells.push(keyed(
+        "no_spin_tumbles",
+        (
+            format!(
+                "{}; the attack angle swings {swing:.1} deg in the contact",
+                if still.skips > 0 { "skips" } else { "no skip" }
+            ),
+            Some(still.skips == 0 && swing > 10.0),
         ),
-        Some(still.skips == 0 && swing > 10.0),
     ));
     // 9. at 10 rev/s, 20/20 deg: still bounces
     let slow = fly(
@@ -482,13 +513,16 @@ pub fn compute(
         BOUNCE_STOP,
         1,
     )?;
-    cells.push((
-        format!(
-            "{}; the attack angle swings {:.1} deg in the contact",
-            if slow.skips > 0 { "skips" } else { "no skip" },
-            slow.first_swing.unwrap_or(0.0).to_degrees()
+    cells.push(keyed(
+        "low_spin_bounces",
+        (
+            format!(
+                "{}; the attack angle swings {:.1} deg in the contact",
+                if slow.skips > 0 { "skips" } else { "no skip" },
+                slow.first_swing.unwrap_or(0.0).to_degrees()
+            ),
+            Some(slow.skips > 0),
         ),
-        Some(slow.skips > 0),
     ));
     // 10. Bocquet's standard stone: many skips (his estimate, not a measurement)
     progress(&format!("{}: Bocquet's stone", engine.name()));
@@ -496,9 +530,12 @@ pub fn compute(
     for v in [5.0, 8.0, 12.0] {
         counts.push(fly(engine, &bocquet_stone(v), model, 30.0, i32::MAX)?.skips);
     }
-    cells.push((
-        format!("{}, {} and {} skips", counts[0], counts[1], counts[2]),
-        None,
+    cells.push(keyed(
+        "bocquet_counts",
+        (
+            format!("{}, {} and {} skips", counts[0], counts[1], counts[2]),
+            None,
+        ),
     ));
     Ok(Computed { cells, curve })
 }
@@ -601,12 +638,30 @@ pub fn facts() -> Vec<Row> {
 }
 
 /// The table with the model's cells of each engine filled in.
-pub fn table(computed: &[&Computed]) -> Vec<Row> {
+/// The table with the model's cells of each engine filled in, matched by the facts' ids; an
+/// error if a fact has no cell or a cell no fact.
+pub fn table(computed: &[&Computed]) -> Result<Vec<Row>, String> {
     let mut rows = facts();
-    for (i, r) in rows.iter_mut().enumerate() {
-        r.model = computed.iter().map(|c| c.cells[i].clone()).collect();
+    for c in computed {
+        if let Some(stray) = c
+            .cells
+            .iter()
+            .find(|cell| !rows.iter().any(|r| r.id == cell.0))
+        {
+            return Err(format!("a computed cell `{}` has no fact", stray.0));
+        }
     }
-    rows
+    for r in &mut rows {
+        for c in computed {
+            let (_, value, verdict) = c
+                .cells
+                .iter()
+                .find(|cell| cell.0 == r.id)
+                .ok_or_else(|| format!("the fact `{}` was not computed", r.id))?;
+            r.model.push((value.clone(), *verdict));
+        }
+    }
+    Ok(rows)
 }
 
 fn verdict(v: Option<bool>) -> &'static str {
@@ -675,7 +730,7 @@ pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Ve
     if let Some(c) = &cosim {
         engines.push(("cosim", c));
     }
-    let rows = table(&engines.iter().map(|e| e.1).collect::<Vec<_>>());
+    let rows = table(&engines.iter().map(|e| e.1).collect::<Vec<_>>())?;
     // the table
     let mut csv = String::from("id,fact,source,reliability,conditions,measured");
     for (name, _) in &engines {

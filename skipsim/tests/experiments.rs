@@ -150,3 +150,17 @@ fn the_cosimulation_agrees_with_the_reference() {
     assert!((tc / tr - 1.0).abs() < 0.02, "{tc} vs {tr}");
     assert_eq!(r.skips.min(1), c.skips.min(1));
 }
+
+/// Every fact of the table gets the reference's cell, matched by its id, and every id is
+/// one fact's.
+#[test]
+fn every_fact_is_computed_once() {
+    let c = experiments::compute(Engine::Reference, model(), &|_| {}).unwrap();
+    let rows = experiments::table(&[&c]).unwrap();
+    let mut ids: Vec<&str> = rows.iter().map(|r| r.id).collect();
+    assert!(rows.iter().all(|r| r.model.len() == 1));
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), rows.len());
+    assert_eq!(c.cells.len(), rows.len());
+}
