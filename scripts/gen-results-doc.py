@@ -284,7 +284,7 @@ def main():
             return same, worst, steps
         sf, wf, nf = summary("fixed")
         se, we, ne = summary("events")
-        out += [f"Launcher throws (3 water models x 4 speeds x 3 angles, attack 20 deg) against "
+        out += [f"Launcher throws ({len({r['model'] for r in grid})} water models x 4 speeds x 3 angles, attack 20 deg) against "
                 f"RK4 at 10 us with the force evaluated at every stage. A fixed 0.1 ms step: skip "
                 f"count equal in {sf} of {len(grid)}, largest distance error {100 * wf:.3f} %, "
                 f"{nf} communication steps. The launcher scenario's event location (1 ms steps, "

@@ -331,7 +331,8 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
     }
     std::fs::write(args.out.join("grid.csv"), &csv).map_err(|e| e.to_string())?;
     lines.push(format!(
-        "grid (3 water models x 4 speeds x 3 angles against RK4 at {} ms): fixed {} ms: skip count equal in {} of {n}, largest distance error {:.3} %, {} steps; event location: equal in {} of {n}, largest error {:.3} %, {} steps ({:.1} % of the fixed step's)",
+        "grid ({} water models x 4 speeds x 3 angles against RK4 at {} ms): fixed {} ms: skip count equal in {} of {n}, largest distance error {:.3} %, {} steps; event location: equal in {} of {n}, largest error {:.3} %, {} steps ({:.1} % of the fixed step's)",
+        models().len(),
         REFERENCE_STEP * 1e3,
         FIXED_STEP * 1e3,
         fixed.same,

@@ -30,7 +30,7 @@ fn job() -> run::Job {
 /// distance within 1 %; with the launcher scenario's event location (1 ms steps, contacts
 /// located and stepped by the force's change) the same skip counts and the distance within
 /// 0.75 % for under a quarter of the fixed step's communication steps (docs/results.md has
-/// the 36-throw grid: 0.47 % and 18.5 %).
+/// the whole grid).
 #[test]
 fn the_cosimulation_matches_the_reference_fixed_and_with_event_location() {
     let job = job();
