@@ -485,45 +485,26 @@ pub fn compute(
             Some(ratio.is_some_and(|r| (r / 0.7 - 1.0).abs() <= 0.15)),
         ),
     ));
-    // 8. without spin, 35/20 deg: it tumbles and does not skip
+    // 8. without spin, 35/20 deg: it tumbles and does not skip; 9. at 10 rev/s, 20/20 deg:
+    // it still bounces
     progress(&format!("{}: spin", engine.name()));
-    let still = fly(
-        engine,
-        &Shot::clanet(3.5, 20.0, 35.0, 0.0),
-        model,
-        BOUNCE_STOP,
-        1,
-    )?;
-    let swing = still.first_swing.unwrap_or(0.0).to_degrees();
+    let attitude = |alpha: f64, spin_rev: f64| -> Result<(String, Bounce, f64), String> {
+        let shot = Shot::clanet(3.5, 20.0, alpha, spin_rev);
+        let b = fly(engine, &shot, model, BOUNCE_STOP, 1)?;
+        let swing = b.first_swing.unwrap_or(0.0).to_degrees();
+        let text = format!(
+            "{}; the attack angle swings {swing:.1} deg in the contact",
+            if b.skips > 0 { "skips" } else { "no skip" }
+        );
+        Ok((text, b, swing))
+    };
+    let (text, still, swing) = attitude(35.0, 0.0)?;
     cells.push(keyed(
         "no_spin_tumbles",
-        (
-            format!(
-                "{}; the attack angle swings {swing:.1} deg in the contact",
-                if still.skips > 0 { "skips" } else { "no skip" }
-            ),
-            Some(still.skips == 0 && swing > 10.0),
-        ),
+        (text, Some(still.skips == 0 && swing > 10.0)),
     ));
-    // 9. at 10 rev/s, 20/20 deg: still bounces
-    let slow = fly(
-        engine,
-        &Shot::clanet(3.5, 20.0, 20.0, 10.0),
-        model,
-        BOUNCE_STOP,
-        1,
-    )?;
-    cells.push(keyed(
-        "low_spin_bounces",
-        (
-            format!(
-                "{}; the attack angle swings {:.1} deg in the contact",
-                if slow.skips > 0 { "skips" } else { "no skip" },
-                slow.first_swing.unwrap_or(0.0).to_degrees()
-            ),
-            Some(slow.skips > 0),
-        ),
-    ));
+    let (text, slow, _) = attitude(20.0, 10.0)?;
+    cells.push(keyed("low_spin_bounces", (text, Some(slow.skips > 0))));
     // 10. Bocquet's standard stone: many skips (his estimate, not a measurement)
     progress(&format!("{}: Bocquet's stone", engine.name()));
     let mut counts = Vec::new();
