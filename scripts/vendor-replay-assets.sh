@@ -3,7 +3,7 @@
 # the build and the tests never run it (they use the committed files), so neither needs
 # Node.js nor the network. Re-run it to move to another three.js or to re-simplify the meshes.
 #
-# - skipsim/assets/three/three-replay.min.js: three.js (npm package `three`, version
+# - orchestrator/skipsim/assets/three/three-replay.min.js: three.js (npm package `three`, version
 #   THREE_VERSION) with its GLTFLoader and OrbitControls, bundled and minified by esbuild into
 #   one classic script that defines the global `THREE` (a replay.html opens from disk, where a
 #   browser refuses to load ES modules from other files); LICENSE and VERSION beside it.
@@ -29,10 +29,10 @@ export { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 export { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 JS
 node_modules/.bin/esbuild entry.js --bundle --minify --format=iife --global-name=THREE \
-    --legal-comments=none --outfile="$root/skipsim/assets/three/three-replay.min.js"
-cp node_modules/three/LICENSE "$root/skipsim/assets/three/LICENSE"
+    --legal-comments=none --outfile="$root/orchestrator/skipsim/assets/three/three-replay.min.js"
+cp node_modules/three/LICENSE "$root/orchestrator/skipsim/assets/three/LICENSE"
 echo "three $THREE_VERSION (npm), bundled with GLTFLoader and OrbitControls by esbuild $(node_modules/.bin/esbuild --version)" \
-    >"$root/skipsim/assets/three/VERSION"
+    >"$root/orchestrator/skipsim/assets/three/VERSION"
 
 out=$root/models/data/meshes
 mkdir -p "$out/iiwa7" "$out/wsg_50"
@@ -43,4 +43,4 @@ done
 for m in wsg_body finger_with_tip; do
     node_modules/.bin/gltfpack -i "$MODELS/wsg_50_description/meshes/$m.gltf" -o "$out/wsg_50/$m.glb" >/dev/null
 done
-du -sh "$out" "$root/skipsim/assets/three/three-replay.min.js"
+du -sh "$out" "$root/orchestrator/skipsim/assets/three/three-replay.min.js"

@@ -85,7 +85,7 @@ def test_the_ssds_are_valid_ssp_1_0():
 def test_the_checked_in_ssds_are_what_the_generator_writes(tmp_path):
     """systems/*/SystemStructure.ssd against scripts/gen-rockskip-ssd.py's output (the
     connections themselves are checked against the FMUs' variable tables in
-    skipsim/tests/contract.rs); and the check does fail on a changed copy."""
+    orchestrator/skipsim/tests/contract.rs); and the check does fail on a changed copy."""
     gen = ROOT / "scripts" / "gen-rockskip-ssd.py"
     r = subprocess.run(["python3", str(gen), "--check"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

@@ -1,5 +1,5 @@
 //! A global allocator that counts, for tests showing that a hot path does not allocate
-//! (`skipsim/tests/allocation.rs`). It lives here because implementing `GlobalAlloc` is
+//! (`orchestrator/skipsim/tests/allocation.rs`). It lives here because implementing `GlobalAlloc` is
 //! `unsafe`, and this crate holds all of the project's `unsafe`.
 
 use std::alloc::{GlobalAlloc, Layout, System};

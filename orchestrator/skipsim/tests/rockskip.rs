@@ -8,7 +8,7 @@ use skipsim::run;
 
 #[test]
 fn the_default_throw_skips_with_the_limits_enforced() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let scenario = root.join("scenarios/default.toml");
     let ssp = root.join("target/ssp/rockskip.ssp");
     assert!(
@@ -94,7 +94,7 @@ fn the_default_throw_skips_with_the_limits_enforced() {
 fn enumerations_are_set_and_read_by_item_name() {
     use cosim::ssp::{self, Value};
     use cosim::system::System;
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let loaded = ssp::load(&root.join("target/ssp/launcher.ssp")).unwrap();
     let sys = System::load(&loaded.spec).unwrap();
     sys.enter_initialization(&loaded.spec, &[], 0.0, Some(1.0))
@@ -125,7 +125,7 @@ fn shared_quantities_fan_out_to_every_fmu_that_has_them() {
     use cosim::ssp::{self, Value};
     use cosim::system::System;
     use cosim::system::fan_out;
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let loaded = ssp::load(&root.join("target/ssp/launcher.ssp")).unwrap();
     let sys = System::load(&loaded.spec).unwrap();
     let v = |pairs: &[(&str, f64)]| -> Vec<(String, Value)> {
@@ -192,7 +192,7 @@ fn shared_quantities_fan_out_to_every_fmu_that_has_them() {
 /// names the hand; a stone too large for the V is refused at initialisation, naming why.
 #[test]
 fn the_thrower_seats_and_throws_the_default_stone_and_refuses_one_it_cannot_seat() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let scenario = root.join("scenarios/default.toml");
     let sets = |extra: &str| {
         ["hand=thrower", "planner.release.speed=3.9", extra]
@@ -234,7 +234,7 @@ fn fmu_log_prints_the_fmus_messages_and_is_quiet_without_it() {
     // the planner logs its phases: with --fmu-log they come on stderr as they happen (the
     // drag starts at 2.5 s in the default scenario), without it nothing does
     let exe = env!("CARGO_BIN_EXE_skipsim");
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let out = tempfile::tempdir().unwrap();
     let run = |log: bool| {
         let mut c = std::process::Command::new(exe);

@@ -572,7 +572,7 @@ impl System {
 /// may be driven twice. `components` are (name, description) in the order the returned
 /// [`VarRef`]s index. [`System::load`] runs this on the loaded FMUs; it needs no binary, so a
 /// system description can also be checked against the FMUs' variable tables alone
-/// (`skipsim/tests/contract.rs` does, for the project's SSDs).
+/// (`orchestrator/skipsim/tests/contract.rs` does, for the project's SSDs).
 pub fn check_connections(
     spec: &SystemSpec,
     components: &[(&str, &ModelDescription)],

@@ -13,7 +13,7 @@ use cosim::system::System;
 fn dahlquist() -> PathBuf {
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../target"));
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target"));
     let p = target.join("test-fmu/dahlquist.fmu");
     assert!(
         p.is_file(),

@@ -136,7 +136,7 @@ fn the_least_speed_is_converged_in_the_step() {
 /// scenario's event location) gives the reference's first contact to 2 % and its skips.
 #[test]
 fn the_cosimulation_agrees_with_the_reference() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let job = skipsim::run::job(&root.join("scenarios/launcher.toml"), &[]).unwrap();
     let shot = Shot::clanet(3.5, 20.0, 20.0, 65.0);
     let r = experiments::fly(Engine::Reference, &shot, model(), 0.8, 1).unwrap();

@@ -15,7 +15,7 @@ static GLOBAL: fmi2::CountingAllocator = fmi2::CountingAllocator::new();
 /// (the approach phase), and the steps taken in between: with the scenario's stepping (fixed
 /// steps with event location) or adaptive steps.
 fn allocations_in_the_approach(adaptive: bool) -> (u64, u64) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let ssp = root.join("target/ssp/rockskip.ssp");
     assert!(
         ssp.is_file(),

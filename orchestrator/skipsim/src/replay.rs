@@ -39,43 +39,43 @@ const TEMPLATE: &str = include_str!("../assets/replay/replay.html");
 const MESHES: [(&str, &[u8]); 10] = [
     (
         "iiwa7/link_0",
-        include_bytes!("../../models/data/meshes/iiwa7/link_0.glb"),
+        include_bytes!("../../../models/data/meshes/iiwa7/link_0.glb"),
     ),
     (
         "iiwa7/link_1",
-        include_bytes!("../../models/data/meshes/iiwa7/link_1.glb"),
+        include_bytes!("../../../models/data/meshes/iiwa7/link_1.glb"),
     ),
     (
         "iiwa7/link_2",
-        include_bytes!("../../models/data/meshes/iiwa7/link_2.glb"),
+        include_bytes!("../../../models/data/meshes/iiwa7/link_2.glb"),
     ),
     (
         "iiwa7/link_3",
-        include_bytes!("../../models/data/meshes/iiwa7/link_3.glb"),
+        include_bytes!("../../../models/data/meshes/iiwa7/link_3.glb"),
     ),
     (
         "iiwa7/link_4",
-        include_bytes!("../../models/data/meshes/iiwa7/link_4.glb"),
+        include_bytes!("../../../models/data/meshes/iiwa7/link_4.glb"),
     ),
     (
         "iiwa7/link_5",
-        include_bytes!("../../models/data/meshes/iiwa7/link_5.glb"),
+        include_bytes!("../../../models/data/meshes/iiwa7/link_5.glb"),
     ),
     (
         "iiwa7/link_6",
-        include_bytes!("../../models/data/meshes/iiwa7/link_6.glb"),
+        include_bytes!("../../../models/data/meshes/iiwa7/link_6.glb"),
     ),
     (
         "iiwa7/link_7",
-        include_bytes!("../../models/data/meshes/iiwa7/link_7.glb"),
+        include_bytes!("../../../models/data/meshes/iiwa7/link_7.glb"),
     ),
     (
         "wsg_50/wsg_body",
-        include_bytes!("../../models/data/meshes/wsg_50/wsg_body.glb"),
+        include_bytes!("../../../models/data/meshes/wsg_50/wsg_body.glb"),
     ),
     (
         "wsg_50/finger_with_tip",
-        include_bytes!("../../models/data/meshes/wsg_50/finger_with_tip.glb"),
+        include_bytes!("../../../models/data/meshes/wsg_50/finger_with_tip.glb"),
     ),
 ];
 

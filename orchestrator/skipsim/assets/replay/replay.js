@@ -1,4 +1,4 @@
-// skipsim's 3-D replay: plays back a run's sampled track (skipsim/src/replay.rs writes
+// skipsim's 3-D replay: plays back a run's sampled track (orchestrator/skipsim/src/replay.rs writes
 // the data into this page). World frame as the simulation's: z up, metres, seconds. The track
 // has rows at 60 Hz and at every step while the stone touches the water; the page
 // interpolates between rows (positions linearly, rotations by slerp).

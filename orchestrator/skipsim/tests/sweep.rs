@@ -9,7 +9,7 @@ use skipsim::run;
 use skipsim::sweep::{self, Sweep};
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
 fn sweep_file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {

@@ -10,7 +10,7 @@ use models::N_JOINTS;
 use skipsim::run;
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
 fn column(o: &run::Outcome, name: &str) -> Vec<f64> {

@@ -22,7 +22,7 @@ fn launch(speed: f64, angle_deg: f64) -> Launch {
 }
 
 fn job() -> run::Job {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     run::job(&root.join("scenarios/launcher.toml"), &[]).unwrap()
 }
 
@@ -143,7 +143,7 @@ fn the_launcher_scenario_holds_its_launch() {
 /// radians, is refused by name.
 #[test]
 fn a_launch_set_twice_or_in_radians_is_refused() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let text = std::fs::read_to_string(root.join("scenarios/launcher.toml"))
         .unwrap()
         .replace(

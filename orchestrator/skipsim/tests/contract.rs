@@ -13,7 +13,7 @@ use fmi2::model::{Causality, ModelInfo};
 
 fn ssd(system: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../systems")
+        .join("../../systems")
         .join(system)
         .join("SystemStructure.ssd")
 }

@@ -14,7 +14,7 @@ use models::N_JOINTS;
 use rand::{Rng, SeedableRng};
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
 fn budget() -> Duration {
