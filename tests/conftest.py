@@ -54,6 +54,13 @@ class Captured:
         )
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
 
+    def items(self, name):
+        """The items of the enumeration variable `name` as its model description declares
+        them: {item name: value}."""
+        v = next(v for v in self.md.modelVariables if v.name == name)
+        assert v.type == "Enumeration", f"{name} is {v.type}, not an Enumeration"
+        return {i.name: int(i.value) for i in v.declaredType.items}
+
     def instantiate(self):
         self.fmu.instantiate(callbacks=self.callbacks)
         return self

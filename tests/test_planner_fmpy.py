@@ -40,10 +40,10 @@ def test_planner_alone_plans_at_initialisation(captured):
     assert ok
     assert abs(np.linalg.norm(v) - 2.0) <= 0.02 * 2.0
     assert any("throw planned" in m for _, _, m in p.messages)
-    # holding the inputs at their start values, the arm is told to move: phase 0 (approach)
+    # holding the inputs at their start values, the arm is told to move: the approach
     for k in range(10):
         p.fmu.doStep(k * 1e-3, 1e-3)
-    assert p.fmu.getInteger([p.vr["phase"]])[0] == 0
+    assert p.fmu.getInteger([p.vr["phase"]])[0] == p.items("phase")["approach"]
 
 
 def test_an_infeasible_throw_is_refused_with_the_largest_feasible_speed(captured):
@@ -93,6 +93,8 @@ def test_planner_and_arm_fmus_pick_and_throw_through_fmi(captured):
     released_at = None
     t = 0.0
     vr_phase = planner.vr["phase"]
+    item = planner.items("phase")
+    name = {v: k for k, v in item.items()}
     vr_grasped = arm.vr["rock.grasped"]
     vr_rock_v = [arm.vr["rock.v[%d]" % i] for i in (1, 2, 3)]
     while t < 40.0:
@@ -104,17 +106,18 @@ def test_planner_and_arm_fmus_pick_and_throw_through_fmi(captured):
         phase = planner.fmu.getInteger([vr_phase])[0]
         if not phases or phases[-1] != phase:
             phases.append(phase)
-        if phase >= 7 and released_at is None:
+        if name[phase] == "released" and released_at is None:
             released_at = t
         if released_at is not None and free_v is None and not arm.fmu.getBoolean([vr_grasped])[0]:
             free_v = np.array(arm.fmu.getReal(vr_rock_v))
-        if phase == 8:
+        if name[phase] == "idle":
             break
     for _, _, m in planner.messages:
         print("   ", m)
     err = np.linalg.norm(free_v - planned) / np.linalg.norm(planned)
     print(f"through FMI: phases {phases}; planned {planned}, rock free with {free_v} "
           f"({100 * err:.2f} % off) at {t:.2f} s")
-    assert phases == list(range(9))
+    assert [name[p] for p in phases] == ["approach", "drag", "pre-grasp", "grasp", "lift",
+                                         "load-up", "throw", "released", "idle"]
     assert not planner.fmu.getBoolean([planner.vr["failed"]])[0]
     assert err < 0.02

@@ -331,7 +331,8 @@ go = {{ "planner.hold_at_load_up" = false }}
     assert summary["skips"] == int(row["skips"])
     assert summary["distance_m"] == float(row["distance_m"])
     tr = track(out / "replay-1")
-    assert tr["time"][0] == 0.0 and tr["planner.phase"][0] == 0, "the replay starts at the pick"
+    approach = next(p["value"] for p in summary["scene"]["phases"] if p["name"] == "approach")
+    assert tr["time"][0] == 0.0 and tr["planner.phase"][0] == approach, "the replay starts at the pick"
     assert np.all(np.diff(tr["time"]) > 0)
     assert (out / "replay-1" / "replay.html").stat().st_size > 1e6
     r = subprocess.run([str(SKIPSIM), "sweep", str(spec), "--out", str(out), "--quiet", "--replay", "7"],

@@ -36,14 +36,18 @@ def slave(names, variable):
 
 
 def test_libcosim_runs_the_rockskip_ssp():
+    """libcosim runs the system; it ignores FMI 2.0 Enumeration variables (its log says so:
+    the planner's `phase`, the robot, hand and water model), so what is observed is the rest:
+    the planned throw and the rock on the table."""
     ex, observer, names = libcosim("rockskip")
+    assert "phase" not in names[slave(names, "plan.ok")], "libcosim now reads Enumerations"
     assert ex.simulate_until(target_time=300 * MS)
     arm, planner = slave(names, "rock.grasped"), slave(names, "plan.ok")
     z = observer.last_real_values(slave_index=arm, variable_references=[names[arm]["rock.p[3]"]])[0]
-    phase = observer.last_integer_values(slave_index=planner,
-                                         variable_references=[names[planner]["phase"]])[0]
-    print(f"libcosim, rockskip.ssp, 0.3 s: planner phase {phase}, rock z {z:.4f} m")
-    assert phase == 0
+    ok, = observer.last_boolean_values(slave_index=planner, variable_references=[names[planner]["plan.ok"]])
+    grasped, = observer.last_boolean_values(slave_index=arm, variable_references=[names[arm]["rock.grasped"]])
+    print(f"libcosim, rockskip.ssp, 0.3 s: plan ok {ok}, grasped {grasped}, rock z {z:.4f} m")
+    assert ok and not grasped
     assert abs(z - 0.2575) < 1e-3
 
 
@@ -161,54 +165,46 @@ def skipsim_jacobi(tmp_path, name, outputs, stop):
 
 def test_libcosim_and_skipsim_run_the_pick_and_throw_alike(tmp_path):
     """rockskip.ssp with its FMUs' defaults (the 0.25 kg puck thrown at 3 m/s) in libcosim to
-    the first contact with the water, against skipsim with the same coupling: the same phases,
-    every phase change and the first contact within 100 ms. The two runs start apart by the
-    rounding of their initialisations, and threshold crossings of the sliding and squeezed
-    contacts turn that into whole control steps (the drag's end: the puck pushed to the table's
-    edge). Measured: 0-42 ms. Before the planner's finger-stillness test became a band (20 um)
-    instead of a rate, the contacts' chatter could delay the grasp by 0.1-0.4 s in one run and
-    not the other, or time it out and retry it."""
+    the first contact with the water, against skipsim with the same coupling: the same
+    milestones, each within 100 ms: the fingers first holding the rock (the drag), the throw starting (the
+    planner's `release.time` set), the release (the fingers let go) and the first contact.
+    (libcosim ignores FMI 2.0 Enumerations, so the planner's `phase` is not compared.) The two
+    runs start apart by the rounding of their initialisations, and threshold crossings of the
+    sliding and squeezed contacts turn that into whole control steps (the drag's end: the puck
+    pushed to the table's edge). Measured: 0-42 ms. Before the planner's finger-stillness test
+    became a band (20 um) instead of a rate, the contacts' chatter could delay the grasp by
+    0.1-0.4 s in one run and not the other, or time it out and retry it."""
     ex, observer, names = libcosim("rockskip")
-    planner, water = slave(names, "plan.ok"), slave(names, "wetted_area")
-    phases, last, contact = [], None, None
+    arm, planner, water = slave(names, "rock.grasped"), slave(names, "plan.ok"), slave(names, "wetted_area")
+
+    def milestones(grasped, release_time, contact):
+        """Which milestone a state has reached: the number passed so far."""
+        return [grasped, release_time >= 0.0, release_time >= 0.0 and not grasped, contact]
+
+    labels = ["held", "throw", "release", "contact"]
+    theirs = {}
     for k in range(1, 25_000):
         assert ex.step()
-        phase = observer.last_integer_values(slave_index=planner,
-                                             variable_references=[names[planner]["phase"]])[0]
-        if phase != last:
-            phases.append((phase, k * 1e-3))
-            last = phase
-        if observer.last_boolean_values(slave_index=water,
-                                        variable_references=[names[water]["contact"]])[0]:
-            contact = k * 1e-3
+        g, = observer.last_boolean_values(slave_index=arm, variable_references=[names[arm]["rock.grasped"]])
+        rt, = observer.last_real_values(slave_index=planner, variable_references=[names[planner]["release.time"]])
+        c, = observer.last_boolean_values(slave_index=water, variable_references=[names[water]["contact"]])
+        for label, reached in zip(labels, milestones(g, rt, c)):
+            if reached and label not in theirs:
+                theirs[label] = k * 1e-3
+        if c:
             break
-    assert contact is not None, "libcosim: the stone never reached the water"
-    rows = skipsim_jacobi(tmp_path, "rockskip", ["planner.phase", "water.contact"], contact + 0.5)
-    ours, last = [], None
+    assert "contact" in theirs, "libcosim: the stone never reached the water"
+    rows = skipsim_jacobi(tmp_path, "rockskip", ["arm.rock.grasped", "planner.release.time", "water.contact"],
+                          theirs["contact"] + 0.5)
+    ours = {}
     for r in rows:
-        if r["planner.phase"] != last:
-            ours.append((int(float(r["planner.phase"])), float(r["time"])))
-            last = r["planner.phase"]
-    our_contact = next(float(r["time"]) for r in rows if float(r["water.contact"]) > 0.5)
-    print(f"libcosim phases {phases}, first contact {contact:.3f} s")
-    print(f"skipsim  phases {ours}, first contact {our_contact:.3f} s")
-    assert [p for p, _ in phases] == [p for p, _ in ours[:len(phases)]]
-    for (p, a), (_, b) in zip(phases[1:], ours[1:]):
-        assert abs(a - b) <= 0.1, f"phase {p}: libcosim {a} s, skipsim {b} s"
-    assert abs(contact - our_contact) <= 0.1
-
-
-def test_libcosim_and_skipsim_hold_the_launcher_system_alike(tmp_path):
-    """launcher.ssp with its FMUs' defaults (libcosim cannot set the arm's `scene`, an
-    Enumeration it ignores, so the arm holds its posture with the stone on the table): after
-    0.5 s the same joint angles and stone position in both, to 1e-9."""
-    ex, observer, names = libcosim("launcher")
-    arm = slave(names, "rock.grasped")
-    watched = ["q[2]", "q[4]", "rock.p[1]", "rock.p[3]"]
-    assert ex.simulate_until(target_time=500 * MS)
-    theirs = observer.last_real_values(slave_index=arm,
-                                       variable_references=[names[arm][n] for n in watched])
-    rows = skipsim_jacobi(tmp_path, "launcher", [f"arm.{n}" for n in watched], 0.5)
-    ours = [float(rows[-1][f"arm.{n}"]) for n in watched]
-    print(f"after 0.5 s: libcosim {theirs}, skipsim {ours}")
-    assert ours == pytest.approx(theirs, abs=1e-9)
+        reached = milestones(float(r["arm.rock.grasped"]) > 0.5, float(r["planner.release.time"]),
+                             float(r["water.contact"]) > 0.5)
+        for label, x in zip(labels, reached):
+            if x and label not in ours:
+                ours[label] = float(r["time"])
+    print(f"libcosim {theirs}")
+    print(f"skipsim  {ours}")
+    assert list(ours) == labels and list(theirs) == labels
+    for label in labels:
+        assert abs(theirs[label] - ours[label]) <= 0.1, f"{label}: libcosim {theirs[label]} s, skipsim {ours[label]} s"

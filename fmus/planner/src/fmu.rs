@@ -91,6 +91,11 @@ pub fn info() -> ModelInfo {
         .map(|h| (h.name(), h.description()))
         .collect();
     m.enum_type("Hand", "End effector", &hands);
+    let phases: Vec<(&str, &str)> = Phase::SEQUENCE
+        .iter()
+        .map(|p| (p.name(), p.description()))
+        .collect();
+    m.enum_type("Phase", "Planner phase", &phases);
     m.real_array(Q, "q", N_JOINTS, Input, "rad", |i, v| {
         v.start(DEFAULT_Q0[i]).doc("Measured joint positions");
     });
@@ -138,8 +143,8 @@ pub fn info() -> ModelInfo {
     m.real(SPIN_CMD, "gripper.spin_cmd", Output, "rad/s")
         .doc("Speed of the thrower's spinner disc relative to its finger: from the seating on, what release.spin needs beyond the hand's own rate at release (0 for the WSG 50, or without release.limit_spin)")
         .depends_on(&none);
-    m.integer(PHASE, "phase", Output)
-        .doc("0 approach, 1 drag, 2 pre-grasp, 3 grasp, 4 lift, 5 load-up, 6 throw, 7 released (follow-through), 8 idle")
+    m.enumeration(PHASE, "phase", Output, "Phase")
+        .doc("The planner's phase: the Phase type's items, in the order a throw goes through them")
         .depends_on(&none);
     m.real_array(PLANNED_V, "release.planned_v", 3, Output, "m/s", |_, v| {
         v.doc("Planned velocity of the rock at release, world frame")
@@ -399,7 +404,7 @@ impl Model for PlannerFmu {
         out.set_real(WIDTH_CMD, c.width);
         out.set_real(FORCE_LIMIT, c.force_limit);
         out.set_real(SPIN_CMD, c.spin);
-        out.set_integer(PHASE, m.phase() as i32);
+        out.set_integer(PHASE, m.phase().item());
         out.set_reals(PLANNED_V, m.plan.solution.release_v.as_slice());
         out.set_reals(PLANNED_P, m.plan.solution.release_p.as_slice());
         out.set_real(RELEASE_TIME, m.planned_release_time().unwrap_or(-1.0));

@@ -65,6 +65,29 @@ impl Phase {
         Phase::Idle,
     ];
 
+    /// The phase's item in the FMU's `Phase` enumeration (items are numbered from 1, in the
+    /// order of [`Phase::SEQUENCE`]).
+    pub fn item(self) -> i32 {
+        self as i32 + 1
+    }
+
+    /// What the phase does, as the FMU's enumeration item describes it.
+    pub fn description(self) -> &'static str {
+        match self {
+            Phase::Approach => "Above the rock and down around its rim",
+            Phase::Drag => "Drag the rock to the table's corner",
+            Phase::PreGrasp => {
+                "To the pre-grasp posture above the corner and down to the pre-grasp"
+            }
+            Phase::Grasp => "Along the bisector and close the fingers on the rock's faces",
+            Phase::Lift => "Lift the rock off the table",
+            Phase::LoadUp => "To the load-up posture, held there while hold_at_load_up is set",
+            Phase::Throw => "The optimised throw, up to the release",
+            Phase::Released => "The fingers open: follow-through",
+            Phase::Idle => "At rest: after the throw, or having given up",
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Phase::Approach => "approach",

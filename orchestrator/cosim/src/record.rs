@@ -6,8 +6,44 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::master::Record;
+use crate::master::{Record, Sampled};
 use crate::system::System;
+
+/// A table whose columns are named: a run's [`Record`], its [`Sampled`] track, a table read
+/// back. The one way to find a column: by its name, and a vector variable (`base[1]` ..
+/// `base[N]`, as the FMUs name their elements) element by element, so that no reader assumes
+/// the order in which the columns were recorded.
+pub trait Columns {
+    /// The column names, in column order.
+    fn names(&self) -> &[String];
+
+    /// The index of the column `name`, if recorded.
+    fn column(&self, name: &str) -> Option<usize> {
+        self.names().iter().position(|n| n == name)
+    }
+
+    /// The indices of the columns `base[1]` .. `base[N]`: all of them, or `None` if one is
+    /// not recorded.
+    fn vector<const N: usize>(&self, base: &str) -> Option<[usize; N]> {
+        let mut cols = [0; N];
+        for (i, c) in cols.iter_mut().enumerate() {
+            *c = self.column(&format!("{base}[{}]", i + 1))?;
+        }
+        Some(cols)
+    }
+}
+
+impl Columns for Record {
+    fn names(&self) -> &[String] {
+        &self.names
+    }
+}
+
+impl Columns for Sampled {
+    fn names(&self) -> &[String] {
+        &self.names
+    }
+}
 
 /// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`
 /// and `read_csv` use) with every value at full precision.
@@ -40,6 +76,11 @@ pub fn write_table(
         s.push('\n');
     }
     std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The values of the columns `cols` in `row`, in that order.
+pub fn pick<const N: usize>(row: &[f64], cols: &[usize; N]) -> [f64; N] {
+    cols.map(|c| row[c])
 }
 
 /// The shortest text that reads back as exactly `v` (ryu; `NaN`, `inf`, `-inf` as Rust and
@@ -154,6 +195,20 @@ impl Timing {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Columns are found by name, vectors element by element in any recorded order, and a
+    /// vector with an element missing is not found.
+    #[test]
+    fn columns_by_name() {
+        let names = ["b[2]", "a", "b[1]", "c[1]"].map(String::from).to_vec();
+        let rec = Record::empty(names, vec![None; 4], 0.0);
+        assert_eq!(rec.column("a"), Some(1));
+        assert_eq!(rec.column("b"), None);
+        assert_eq!(rec.vector::<2>("b"), Some([2, 0]));
+        assert_eq!(rec.vector::<2>("c"), None);
+        assert_eq!(rec.vector::<1>("c"), Some([3]));
+        assert_eq!(pick(&[10.0, 11.0, 12.0, 13.0], &[2, 0]), [12.0, 10.0]);
+    }
 
     /// Every value written to results.csv reads back as exactly itself: the shortest
     /// round-trip text (ryu) of ordinary, tiny, huge, subnormal, negative-zero and

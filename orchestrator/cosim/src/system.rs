@@ -333,6 +333,15 @@ impl System {
             .ok_or_else(|| format!("`{}` = {x} is not an item of its enumeration", var.name))
     }
 
+    /// The items `(value, name)` of the enumeration variable `var`'s type: how a recorded
+    /// value of it is read by name.
+    pub fn enumeration_items(&self, var: &VarRef) -> Result<Vec<(i32, String)>, String> {
+        let md = self.components[var.component].description();
+        let items = enumeration_items(md, var.vr)
+            .ok_or_else(|| format!("`{}` is not an enumeration", var.name))?;
+        Ok(items.iter().map(|i| (i.value, i.name.clone())).collect())
+    }
+
     /// Sets one value (a parameter or a start value), converting integers to reals and
     /// checking the type.
     pub fn set_value(&self, var: &VarRef, value: &Value) -> Result<(), String> {

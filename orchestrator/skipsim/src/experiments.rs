@@ -15,6 +15,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
+use cosim::record::Columns;
 use water::{Disk, Params, WaterModel};
 
 use crate::accuracy::{self, clanet_disc};
@@ -152,9 +153,7 @@ const RECORDED: [&str; 3] = ["water.contact", "water.attack_angle", "water.skips
 fn cosim(job: &Job, throw: &Throw, stop: f64) -> Result<Bounce, String> {
     let (_, rec) = accuracy::launcher_run(job, throw, stop, |_| {})?;
     let col = |name: &str| {
-        rec.names
-            .iter()
-            .position(|n| n == name)
+        rec.column(name)
             .ok_or_else(|| format!("the launcher scenario does not record `{name}`"))
     };
     let [c_contact, c_attack, c_skips] = [col(RECORDED[0])?, col(RECORDED[1])?, col(RECORDED[2])?];

@@ -13,6 +13,7 @@ use models::N_JOINTS;
 use plotters::prelude::*;
 
 use cosim::master::Record;
+use cosim::record::{Columns, pick};
 
 const FONT_PATHS: [&str; 3] = [
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
@@ -53,6 +54,9 @@ pub struct Chart<'a> {
     pub hlines: Vec<(f64, String)>,
     pub marks: Vec<(String, Vec<(f64, f64)>)>,
     pub equal_aspect: bool,
+    /// Names of y values (an enumeration's items): when given, the y axis is labelled with
+    /// them at their values and nothing else.
+    pub y_names: Vec<(f64, String)>,
 }
 
 fn bounds(c: &Chart) -> ((f64, f64), (f64, f64)) {
@@ -105,16 +109,24 @@ where
         .caption(c.title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(40)
-        .y_label_area_size(60)
+        .y_label_area_size(if c.y_names.is_empty() { 60 } else { 90 })
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc(c.x_label)
+    let name_of = |y: &f64| {
+        c.y_names
+            .iter()
+            .find(|(v, _)| (v - y).abs() < 1e-6)
+            .map_or(String::new(), |(_, n)| n.clone())
+    };
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(c.x_label)
         .y_desc(c.y_label)
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(e)?;
+        .label_style(("sans-serif", 14));
+    if !c.y_names.is_empty() {
+        mesh.y_labels(2 * c.y_names.len() + 1)
+            .y_label_formatter(&name_of);
+    }
+    mesh.draw().map_err(e)?;
     for (y, label) in &c.hlines {
         chart
             .draw_series(LineSeries::new(
@@ -170,10 +182,6 @@ pub fn write(dir: &Path, stem: &str, c: &Chart) -> Result<Vec<PathBuf>, String> 
     Ok(vec![png, svg])
 }
 
-fn col(rec: &Record, name: &str) -> Option<usize> {
-    rec.names.iter().position(|n| n == name)
-}
-
 fn series(rec: &Record, x: Option<usize>, y: usize, from: usize, to: usize) -> Vec<(f64, f64)> {
     (from..to)
         .map(|i| {
@@ -188,6 +196,7 @@ pub fn rockskip(
     dir: &Path,
     rec: &Record,
     report: &crate::report::Rockskip,
+    phases: &[crate::replay::PhaseItem],
     limits: &[models::Limits; N_JOINTS],
 ) -> Result<Vec<PathBuf>, String> {
     let n = rec.times.len();
@@ -197,8 +206,8 @@ pub fn rockskip(
         .and_then(|t| rec.times.iter().position(|&x| x >= t));
     // the rock's path after the release, x-z, water surface and contacts
     if let (Some(px), Some(pz), Some(r)) = (
-        col(rec, "arm.rock.p[1]"),
-        col(rec, "arm.rock.p[3]"),
+        rec.column("arm.rock.p[1]"),
+        rec.column("arm.rock.p[3]"),
         release_i,
     ) {
         let from = r.saturating_sub(50);
@@ -242,17 +251,17 @@ pub fn rockskip(
                 hlines: vec![],
                 marks: vec![("water contacts".into(), contacts)],
                 equal_aspect: true,
+                y_names: vec![],
             },
         )?);
     }
     // speed around the release against the plan
-    if let (Some(vx), Some(r)) = (col(rec, "arm.rock.v[1]"), release_i) {
+    if let (Some(vc), Some(r)) = (rec.vector::<3>("arm.rock.v"), release_i) {
         let (from, to) = (r.saturating_sub(600), (r + 200).min(n));
         let speed: Vec<(f64, f64)> = (from..to)
             .map(|i| {
-                let row = rec.row(i);
-                let v = (row[vx].powi(2) + row[vx + 1].powi(2) + row[vx + 2].powi(2)).sqrt();
-                (rec.times[i], v)
+                let [vx, vy, vz] = pick(rec.row(i), &vc);
+                (rec.times[i], (vx * vx + vy * vy + vz * vz).sqrt())
             })
             .collect();
         let planned = report.release_planned_mps.unwrap_or(f64::NAN);
@@ -279,18 +288,19 @@ pub fn rockskip(
                     )],
                 )],
                 equal_aspect: false,
+                y_names: vec![],
             },
         )?);
     }
     // phase timeline
-    if let Some(ph) = col(rec, "planner.phase") {
+    if let Some(ph) = rec.column("planner.phase") {
         written.extend(write(
             dir,
             "phases",
             &Chart {
-                title: "planner phase: 0 approach, 1 drag, 2 pre-grasp, 3 grasp, 4 lift, 5 load-up, 6 throw, 7 released, 8 idle",
+                title: "planner phase",
                 x_label: "t (s)",
-                y_label: "phase",
+                y_label: "",
                 series: vec![Series {
                     name: "phase".into(),
                     points: series(rec, None, ph, 0, n),
@@ -298,22 +308,30 @@ pub fn rockskip(
                 hlines: vec![],
                 marks: vec![],
                 equal_aspect: false,
+                y_names: phases
+                    .iter()
+                    .map(|p| (f64::from(p.value), p.name.clone()))
+                    .collect(),
             },
         )?);
     }
     // joints against their limits
-    if let (Some(q), Some(qd)) = (col(rec, "arm.q[1]"), col(rec, "arm.qd[1]")) {
-        let norm_series = |base: usize, scale: &dyn Fn(usize) -> f64, what: &str| -> Vec<Series> {
-            (0..N_JOINTS)
-                .map(|j| Series {
-                    name: format!("{what} {}", j + 1),
-                    points: (0..n)
-                        .step_by(5)
-                        .map(|i| (rec.times[i], rec.row(i)[base + j] / scale(j)))
-                        .collect(),
-                })
-                .collect()
-        };
+    if let (Some(q), Some(qd)) = (
+        rec.vector::<N_JOINTS>("arm.q"),
+        rec.vector::<N_JOINTS>("arm.qd"),
+    ) {
+        let norm_series =
+            |cols: [usize; N_JOINTS], scale: &dyn Fn(usize) -> f64, what: &str| -> Vec<Series> {
+                (0..N_JOINTS)
+                    .map(|j| Series {
+                        name: format!("{what} {}", j + 1),
+                        points: (0..n)
+                            .step_by(5)
+                            .map(|i| (rec.times[i], rec.row(i)[cols[j]] / scale(j)))
+                            .collect(),
+                    })
+                    .collect()
+            };
         let pos = |j: usize| {
             let l = &limits[j];
             if rec_range_centered(l) {
@@ -333,6 +351,7 @@ pub fn rockskip(
                 hlines: vec![(1.0, "limit".into()), (-1.0, "limit".into())],
                 marks: vec![],
                 equal_aspect: false,
+                y_names: vec![],
             },
         )?);
         written.extend(write(
@@ -346,6 +365,7 @@ pub fn rockskip(
                 hlines: vec![(1.0, "limit".into()), (-1.0, "limit".into())],
                 marks: vec![],
                 equal_aspect: false,
+                y_names: vec![],
             },
         )?);
     }
@@ -456,7 +476,7 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
     let Some(skips) = crate::sweep::column(t, "skips") else {
         return Ok(Vec::new());
     };
-    let status = t.header.iter().position(|h| h == "status");
+    let status = t.column("status");
     let ok = |r: usize| status.is_none_or(|s| t.rows[r][s] == "ok");
     let speed = first_column(t, &["planner.release.speed", "launch.speed"]);
     // the planner's attack in radians (an FMU parameter), the launcher's in degrees
@@ -483,6 +503,7 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
                 hlines: Vec::new(),
                 marks: Vec::new(),
                 equal_aspect: false,
+                y_names: vec![],
             },
         )?);
     }
@@ -501,6 +522,7 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
                 hlines: Vec::new(),
                 marks: Vec::new(),
                 equal_aspect: false,
+                y_names: vec![],
             },
         )?);
     }
@@ -544,6 +566,7 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
                     hlines: Vec::new(),
                     marks: Vec::new(),
                     equal_aspect: false,
+                    y_names: vec![],
                 },
             )?);
         }
@@ -734,6 +757,7 @@ pub fn convergence(
             hlines: vec![(-2.0, "1 %".into())],
             marks: Vec::new(),
             equal_aspect: false,
+            y_names: vec![],
         },
     )
 }
@@ -757,6 +781,7 @@ pub fn clanet(dir: &Path, models: &[(String, Vec<(f64, f64)>)]) -> Result<Vec<Pa
             hlines: vec![(2.5, "Clanet et al. 2004: about 2.5 m/s at 20 deg".into())],
             marks: Vec::new(),
             equal_aspect: false,
+            y_names: vec![],
         },
     )
 }
@@ -798,6 +823,7 @@ pub fn experiments(
                 ),
             ],
             equal_aspect: false,
+            y_names: vec![],
         },
     )
 }
@@ -838,6 +864,7 @@ pub fn spin(dir: &Path, rows: &[crate::accuracy::SpinRow]) -> Result<Vec<PathBuf
             hlines: vec![(0.0, "no error".into())],
             marks: Vec::new(),
             equal_aspect: false,
+            y_names: vec![],
         },
     )?;
     files.extend(write(
@@ -854,6 +881,7 @@ pub fn spin(dir: &Path, rows: &[crate::accuracy::SpinRow]) -> Result<Vec<PathBuf
             hlines: Vec::new(),
             marks: Vec::new(),
             equal_aspect: false,
+            y_names: vec![],
         },
     )?);
     Ok(files)

@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value as Json, json};
 
 use cosim::master::{Sampled, Sampling};
+use cosim::record::Columns;
 use cosim::system::System;
 
 /// The track's file name in a results folder.
@@ -159,6 +160,14 @@ pub fn scene(sys: &System) -> Scene {
             .ok()
             .and_then(|v| sys.get_enumeration(&v).ok())
     };
+    let phases = sys
+        .variable_path("planner.phase")
+        .ok()
+        .and_then(|v| sys.enumeration_items(&v).ok())
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(value, name)| PhaseItem { value, name })
+        .collect();
     Scene {
         robot: item("arm.robot"),
         hand: item("arm.hand"),
@@ -167,7 +176,15 @@ pub fn scene(sys: &System) -> Scene {
         rock_thickness_m: param("arm.rock.thickness"),
         table_height_m: param("arm.table.height"),
         water_surface_m: param("water.surface_z").unwrap_or(0.0),
+        phases,
     }
+}
+
+/// An item of the planner's `phase` enumeration: how its recorded value is named.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhaseItem {
+    pub value: i32,
+    pub name: String,
 }
 
 /// The scene as the replay draws it (summary.json's `scene`): the robot, the full scene or
@@ -183,6 +200,19 @@ pub struct Scene {
     pub rock_thickness_m: Option<f64>,
     pub table_height_m: Option<f64>,
     pub water_surface_m: f64,
+    /// The items of the planner's `phase` enumeration (none without a planner).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub phases: Vec<PhaseItem>,
+}
+
+impl Scene {
+    /// The name of the phase item whose value is `v` (a recorded value).
+    pub fn phase_name(&self, v: f64) -> Option<&str> {
+        self.phases
+            .iter()
+            .find(|p| f64::from(p.value) == v)
+            .map(|p| p.name.as_str())
+    }
 }
 
 impl Default for Scene {
@@ -196,6 +226,7 @@ impl Default for Scene {
             rock_thickness_m: None,
             table_height_m: None,
             water_surface_m: 0.0,
+            phases: Vec::new(),
         }
     }
 }
@@ -298,19 +329,18 @@ fn pose_json(p: &Isometry3<f64>, out: &mut Vec<Json>) {
 }
 
 fn column(track: &Sampled, name: &str) -> Option<Vec<f64>> {
-    let c = track.names.iter().position(|n| n == name)?;
-    let w = track.names.len();
-    Some(
-        (0..track.times.len())
-            .map(|i| track.values[i * w + c])
-            .collect(),
-    )
+    let c = track.column(name)?;
+    Some((0..track.times.len()).map(|i| track.row(i)[c]).collect())
 }
 
-fn vec_column(track: &Sampled, base: &str, n: usize) -> Option<Vec<Vec<f64>>> {
-    (1..=n)
-        .map(|i| column(track, &format!("{base}[{i}]")))
-        .collect()
+/// The elements `base[1]` .. `base[N]` of a vector variable, one series each.
+fn vec_column<const N: usize>(track: &Sampled, base: &str) -> Option<Vec<Vec<f64>>> {
+    let cols = track.vector::<N>(base)?;
+    Some(
+        cols.iter()
+            .map(|&c| (0..track.times.len()).map(|i| track.row(i)[c]).collect())
+            .collect(),
+    )
 }
 
 /// glTF is y-up, the robot's link frames z-up: a mesh is turned +90 degrees about x (Drake
@@ -414,8 +444,8 @@ pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<Strin
     let n = track.times.len();
     let sc = summary.scene.as_ref();
     let report = summary.rockskip.as_ref();
-    let p = vec_column(track, "arm.rock.p", 3).ok_or("the track has no arm.rock.p")?;
-    let quat = vec_column(track, "arm.rock.quat", 4).ok_or("the track has no arm.rock.quat")?;
+    let p = vec_column::<3>(track, "arm.rock.p").ok_or("the track has no arm.rock.p")?;
+    let quat = vec_column::<4>(track, "arm.rock.quat").ok_or("the track has no arm.rock.quat")?;
     let mut rock_p = Vec::with_capacity(3 * n);
     let mut rock_q = Vec::with_capacity(4 * n);
     for i in 0..n {
@@ -432,7 +462,7 @@ pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<Strin
 
     // the arm: every link's pose at every row
     let scene_full = sc.is_none_or(|s| s.full);
-    let q = vec_column(track, "arm.q", N_JOINTS);
+    let q = vec_column::<N_JOINTS>(track, "arm.q");
     let mut arm = Json::Null;
     let mut meshes = serde_json::Map::new();
     let mut table = Json::Null;
@@ -486,9 +516,9 @@ pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<Strin
 
     // the release: the planned point and velocity (the planner's), else the stone's start
     let last = n - 1;
-    let planned_p = vec_column(track, "planner.release.planned_p", 3);
-    let planned_v = vec_column(track, "planner.release.planned_v", 3);
-    let v0 = vec_column(track, "arm.rock.v", 3);
+    let planned_p = vec_column::<3>(track, "planner.release.planned_p");
+    let planned_v = vec_column::<3>(track, "planner.release.planned_v");
+    let v0 = vec_column::<3>(track, "arm.rock.v");
     let release_t = report
         .and_then(|r| r.release_time_s)
         .or(if phase.is_none() {
@@ -548,7 +578,7 @@ pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<Strin
         "skips": skips,
         "sunk": sunk,
         "phase": phase,
-        "phase_names": planner::machine::Phase::SEQUENCE.map(|p| p.name()),
+        "phase_names": sc.map(|s| s.phases.iter().map(|p| (p.value.to_string(), json!(p.name))).collect::<serde_json::Map<_, _>>()),
         "total_skips": report.and_then(|r| r.skips).or_else(|| skips.as_ref().and_then(|s| s.last().copied())),
         "distance_m": report.and_then(|r| r.distance_m),
         "release": release,

@@ -5,20 +5,13 @@
 use std::sync::OnceLock;
 
 use cosim::master::Record;
+use cosim::record::{Columns, pick};
 use cosim::system::System;
 use models::N_JOINTS;
 use serde::{Deserialize, Deserializer, Serialize};
 
-fn col(rec: &Record, name: &str) -> Option<usize> {
-    rec.names.iter().position(|n| n == name)
-}
-
 fn vec3(rec: &Record, row: usize, base: &str) -> Option<[f64; 3]> {
-    let mut v = [0.0; 3];
-    for (i, x) in v.iter_mut().enumerate() {
-        *x = rec.row(row)[col(rec, &format!("{base}[{}]", i + 1))?];
-    }
-    Some(v)
+    Some(pick(rec.row(row), &rec.vector::<3>(base)?))
 }
 
 fn norm(v: [f64; 3]) -> f64 {
@@ -132,10 +125,10 @@ impl Rockskip {
             out.push(format!("phases: {}", parts.join(", ")));
         }
         out.push(format!(
-            "robot {}, limits {}; release planned {:.3} m/s, achieved {} m/s ({}) at {} m height; attack angle {:.1} deg",
+            "robot {}, limits {}; release planned {} m/s, achieved {} m/s ({}) at {} m height; attack angle {:.1} deg",
             self.robot.as_deref().unwrap_or("?"),
             if self.limits_enforced == Some(true) { "enforced" } else { "off" },
-            self.release_planned_mps.unwrap_or(f64::NAN),
+            self.release_planned_mps.map_or("-".into(), |v| format!("{v:.3}")),
             self.release_achieved_mps.map_or("-".into(), |v| format!("{v:.3}")),
             self.release_speed_error.map_or("-".into(), |e| format!("{:+.2} %", 100.0 * e)),
             self.release_height_m.map_or("-".into(), |v| format!("{v:.3}")),
@@ -173,20 +166,46 @@ fn kinematics(model: models::ArmModel) -> Option<&'static planner::kinematics::K
     .as_ref()
 }
 
+/// The planner's phase as recorded: its column and the items of its enumeration, so that a
+/// recorded value is read by its item's name (no number of an item is written here).
+struct Phases {
+    col: usize,
+    items: Vec<(i32, String)>,
+}
+
+impl Phases {
+    /// `None` when the record has no `planner.phase` or the system's is not an enumeration.
+    fn of(sys: &System, rec: &Record) -> Option<Phases> {
+        let col = rec.column("planner.phase")?;
+        let var = sys.variable_path("planner.phase").ok()?;
+        let items = sys.enumeration_items(&var).ok()?;
+        Some(Phases { col, items })
+    }
+
+    /// The item's name of row `i`'s phase.
+    fn name<'a>(&'a self, rec: &Record, i: usize) -> Option<&'a str> {
+        let v = rec.row(i)[self.col];
+        self.items
+            .iter()
+            .find(|(x, _)| f64::from(*x) == v)
+            .map(|(_, n)| n.as_str())
+    }
+
+    /// The rows whose phase is the item `name`.
+    fn rows<'a>(&'a self, rec: &'a Record, name: &'a str) -> impl Iterator<Item = usize> + 'a {
+        (0..rec.times.len()).filter(move |&i| self.name(rec, i) == Some(name))
+    }
+}
+
 /// The stone's displacement in the grasp frame over the throw phase (the planner's `throw`,
 /// before the gripper opens), from the recorded joint angles through the arm's kinematics.
-fn throw_slip(rec: &Record, phase: usize, robot: &str) -> Option<f64> {
-    let throw = planner::machine::Phase::Throw as i32 as f64;
-    let rows: Vec<usize> = (0..rec.times.len())
-        .filter(|&i| rec.row(i)[phase] == throw)
-        .collect();
+fn throw_slip(rec: &Record, phases: &Phases, robot: &str) -> Option<f64> {
+    let rows: Vec<usize> = phases.rows(rec, "throw").collect();
     let (&first, &last) = (rows.first()?, rows.last()?);
-    let qcols: Vec<usize> = (1..=N_JOINTS)
-        .map(|k| col(rec, &format!("arm.q[{k}]")))
-        .collect::<Option<_>>()?;
+    let qcols = rec.vector::<N_JOINTS>("arm.q")?;
     let kin = kinematics(models::ArmModel::from_name(robot))?;
     let in_hand = |i: usize| {
-        let q: [f64; N_JOINTS] = std::array::from_fn(|k| rec.row(i)[qcols[k]]);
+        let q = pick(rec.row(i), &qcols);
         let p = vec3(rec, i, "arm.rock.p")?;
         Some(
             kin.grasp_pose(&q)
@@ -201,44 +220,40 @@ fn throw_slip(rec: &Record, phase: usize, robot: &str) -> Option<f64> {
 /// `arm.rock.p[..]`, `arm.rock.v[..]` and `water.skips` columns). Without a planner (the
 /// launcher system) the release is the start of the record.
 pub fn rockskip(sys: &System, rec: &Record) -> Option<Rockskip> {
-    col(rec, "water.skips")?;
-    let phase = col(rec, "planner.phase");
-    vec3(rec, 0, "arm.rock.p")?;
-    vec3(rec, 0, "arm.rock.v")?;
+    rec.column("water.skips")?;
+    let phases = Phases::of(sys, rec);
+    rec.vector::<3>("arm.rock.p")?;
+    rec.vector::<3>("arm.rock.v")?;
     let n = rec.times.len();
     if n == 0 {
         return None;
     }
     // phase timeline
     let mut timeline = Vec::new();
-    let mut last = f64::NAN;
-    for i in (0..n).filter(|_| phase.is_some()) {
-        let p = rec.row(i)[phase?];
-        if p != last {
-            let name = planner::machine::Phase::SEQUENCE
-                .get(p as usize)
-                .map_or("?", |ph| ph.name());
-            timeline.push(PhaseStart {
-                phase: name.to_string(),
-                start_s: rec.times[i],
-            });
-            last = p;
+    if let Some(ph) = &phases {
+        let mut last = f64::NAN;
+        for i in 0..n {
+            let p = rec.row(i)[ph.col];
+            if p != last {
+                timeline.push(PhaseStart {
+                    phase: ph.name(rec, i).unwrap_or("?").to_string(),
+                    start_s: rec.times[i],
+                });
+                last = p;
+            }
         }
     }
     // the release: the first record after the planner opened the gripper in which the rock is
     // free of the fingers
-    let released = match phase {
-        Some(ph) => (0..n).find(|&i| rec.row(i)[ph] >= 7.0),
+    let released = match &phases {
+        Some(ph) => ph.rows(rec, "released").next(),
+        // a planner whose phase was not recorded: the release cannot be told
+        None if sys.variable_path("planner.phase").is_ok() => None,
         None => Some(0),
     };
-    let grasped = col(rec, "arm.rock.grasped");
+    let grasped = rec.column("arm.rock.grasped");
     let free = released.and_then(|r| (r..n).find(|&i| grasped.is_none_or(|g| rec.row(i)[g] < 0.5)));
-    let planned = if let Some(c) = col(rec, "planner.release.planned_v[1]") {
-        let r = rec.row(n - 1);
-        Some([r[c], r[c + 1], r[c + 2]])
-    } else {
-        None
-    };
+    let planned = vec3(rec, n - 1, "planner.release.planned_v");
     let param = |name: &str| {
         sys.variable_path(name)
             .ok()
@@ -272,16 +287,16 @@ pub fn rockskip(sys: &System, rec: &Record) -> Option<Rockskip> {
         let (dx, dy) = (end[0] - p[0], end[1] - p[1]);
         j.distance_m = Some((dx * dx + dy * dy).sqrt());
     }
-    if let (Some(ph), Some(robot)) = (phase, &j.robot) {
+    if let (Some(ph), Some(robot)) = (&phases, &j.robot) {
         j.throw_slip_m = throw_slip(rec, ph, robot);
     }
-    if let Some(s) = col(rec, "water.skips") {
+    if let Some(s) = rec.column("water.skips") {
         j.skips = Some(rec.row(n - 1)[s] as i64);
     }
     if let (Some(c), Some(a), Some(ia)) = (
-        col(rec, "water.contact"),
-        col(rec, "water.attack_angle"),
-        col(rec, "water.impact_angle"),
+        rec.column("water.contact"),
+        rec.column("water.attack_angle"),
+        rec.column("water.impact_angle"),
     ) {
         // each entry into the water: time, position, impact and attack angles
         let mut contacts = Vec::new();

@@ -739,5 +739,10 @@ pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
     let model = models::ArmModel::from_name(r.robot.as_deref().unwrap_or_default());
     let scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
     let arm = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
-    crate::plots::rockskip(dir, &out.record, r, &arm.arm_limits())
+    let phases = out
+        .summary
+        .scene
+        .as_ref()
+        .map_or(&[][..], |s| s.phases.as_slice());
+    crate::plots::rockskip(dir, &out.record, r, phases, &arm.arm_limits())
 }

@@ -32,6 +32,7 @@ use serde::Deserialize;
 
 use crate::run::{self, Job, OneOrMany};
 use cosim::master::{self, End, Settings};
+use cosim::record::Columns;
 use cosim::ssp::Value;
 use cosim::system::{System, fan_out};
 
@@ -858,6 +859,12 @@ pub struct Table {
     pub rows: Vec<Vec<String>>,
 }
 
+impl Columns for Table {
+    fn names(&self) -> &[String] {
+        &self.header
+    }
+}
+
 /// What a sweep did.
 pub struct Outcome {
     pub table: Table,
@@ -1379,7 +1386,7 @@ pub fn merge(tables: &[Table]) -> Result<(Table, Vec<usize>), String> {
 
 /// A numeric column of a table (None where empty or not a number).
 pub fn column(t: &Table, name: &str) -> Option<Vec<Option<f64>>> {
-    let c = t.header.iter().position(|h| h == name)?;
+    let c = t.column(name)?;
     Some(t.rows.iter().map(|r| r[c].parse::<f64>().ok()).collect())
 }
 
@@ -1410,7 +1417,7 @@ pub fn write(dir: &Path, t: &Table, info: &mut serde_json::Value) -> Result<Vec<
             .collect();
         info["best"] = serde_json::Value::Object(obj);
     }
-    let status = t.header.iter().position(|h| h == "status");
+    let status = t.column("status");
     if let Some(s) = status {
         let count = |x: &str| t.rows.iter().filter(|r| r[s] == x).count();
         info["ok"] = serde_json::json!(count("ok"));

@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use cosim::record::Columns;
 use models::N_JOINTS;
 use skipsim::run;
 
@@ -25,7 +26,7 @@ fn column(o: &run::Outcome, name: &str) -> Vec<f64> {
 
 fn sampled_column(o: &run::Outcome, name: &str) -> Vec<f64> {
     let s = o.record.sampled.as_ref().expect("sampled");
-    let i = s.names.iter().position(|n| n == name).expect(name);
+    let i = s.column(name).expect(name);
     (0..s.times.len()).map(|k| s.row(k)[i]).collect()
 }
 

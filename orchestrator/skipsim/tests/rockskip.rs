@@ -254,3 +254,47 @@ fn fmu_log_prints_the_fmus_messages_and_is_quiet_without_it() {
     assert!(logged.contains("[drag] enter drag"), "{logged}");
     assert!(run(false).is_empty());
 }
+
+/// The report and the plots find every column by its name: the default scenario's outputs in
+/// another order, or only some elements of a vector, give the same numbers or none, never a
+/// panic nor a wrong speed (once `planned_v[1]` alone read `planned_v[2..3]` from the next
+/// columns). Checked against the run that records the scenario's own outputs.
+#[test]
+fn the_report_reads_columns_by_name_in_any_order() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let job = run::job(&root.join("scenarios/default.toml"), &[]).unwrap();
+    let stop = Some(19.0);
+    let vector = |base: &'static str, n: usize| (1..=n).map(move |i| format!("{base}[{i}]"));
+    let mut ordered: Vec<String> = vector("arm.rock.p", 3)
+        .chain(vector("arm.rock.v", 3))
+        .chain(["water.skips".to_string(), "planner.phase".to_string()])
+        .chain(vector("planner.release.planned_v", 3))
+        .collect();
+    let (_, a) = run::execute(&job, stop, None, &ordered, |_| {}).unwrap();
+    ordered.reverse();
+    let (_, b) = run::execute(&job, stop, None, &ordered, |_| {}).unwrap();
+    let (ra, rb) = (
+        a.summary.rockskip.as_ref().unwrap(),
+        b.summary.rockskip.as_ref().unwrap(),
+    );
+    let planned = ra.release_planned_v.expect("the planned release velocity");
+    assert!(planned.iter().all(|x| x.is_finite()) && planned[0].abs() > 0.1);
+    assert_eq!(ra.release_planned_v, rb.release_planned_v);
+    assert_eq!(ra.phase_timeline, rb.phase_timeline);
+    assert_eq!(ra.phase_timeline.len(), 6, "approach .. load-up by 19 s");
+    // one element of a vector is not the vector: no planned velocity, no panic
+    let partial: Vec<String> = vector("arm.rock.p", 3)
+        .chain(vector("arm.rock.v", 3))
+        .chain([
+            "water.skips".to_string(),
+            "planner.release.planned_v[1]".to_string(),
+        ])
+        .collect();
+    let (_, c) = run::execute(&job, Some(0.05), None, &partial, |_| {}).unwrap();
+    let rc = c.summary.rockskip.as_ref().unwrap();
+    assert_eq!(rc.release_planned_v, None);
+    // without the planner's phase the release cannot be told: none reported
+    assert_eq!(rc.release_achieved_mps, None);
+    let dir = tempfile::tempdir().unwrap();
+    run::plots(dir.path(), &c).unwrap();
+}

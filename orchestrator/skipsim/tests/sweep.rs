@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
+use cosim::record::Columns;
 use skipsim::run;
 use skipsim::sweep::{self, Sweep};
 
@@ -40,7 +41,7 @@ height = 0.1
 }
 
 fn without_wall(t: &sweep::Table) -> Vec<Vec<String>> {
-    let w = t.header.iter().position(|h| h == "wall_s").unwrap();
+    let w = t.column("wall_s").unwrap();
     t.rows
         .iter()
         .map(|r| {
@@ -393,8 +394,8 @@ fn a_sweeps_stop_time_replaces_the_scenarios() {
     let sw = Sweep::load(&file, None).unwrap();
     let out = sweep::execute(&sw, (1, 1), 2, |_| {}).unwrap();
     let t = &out.table;
-    let sim = t.header.iter().position(|h| h == "sim_s").unwrap();
-    let skips = t.header.iter().position(|h| h == "skips").unwrap();
+    let sim = t.column("sim_s").unwrap();
+    let skips = t.column("skips").unwrap();
     for r in &t.rows {
         let s: f64 = r[sim].parse().unwrap();
         assert!((s - 0.05).abs() < 1e-9, "{r:?}");
