@@ -269,16 +269,20 @@ def test_playback_runs_at_the_chosen_speed_and_pauses(browser, default_run):
     page.page.select_option("#speed", "0.25")
     page.key(" ")
     assert page.page.evaluate("window.skipsim.playing()")
-    sample = "[window.skipsim.time(), performance.now() / 1000]"
-    t_a, wall_a = page.page.evaluate(sample)
+    # the run's time and the page's own clock (the last frame's timestamp) read together:
+    # each frame advances the time by the speed times the frames' interval, so over any
+    # stretch the time played is 0.25 of the page's clock however slowly frames come (a
+    # busy machine draws fewer of them; the wall clock is not what the page promises)
+    sample = "[window.skipsim.time(), window.skipsim.frameMs() / 1000]"
+    t_a, clock_a = page.page.evaluate(sample)
     page.page.wait_for_timeout(1500)
-    t_b, wall_b = page.page.evaluate(sample)
+    t_b, clock_b = page.page.evaluate(sample)
     page.key(" ")
     assert not page.page.evaluate("window.skipsim.playing()")
-    # a quarter of the page's own wall time, within a frame or two of software rendering
-    played, wall = t_b - t_a, wall_b - wall_a
-    print(f"playback at 0.25x: {played:.3f} s of the run in {wall:.3f} s")
-    assert abs(played - 0.25 * wall) < 0.25 * 0.3, (played, wall)
+    played, clock = t_b - t_a, clock_b - clock_a
+    print(f"playback at 0.25x: {played:.3f} s of the run in {clock:.3f} s of the page's clock")
+    assert clock > 0, "no frame was drawn in 1.5 s"
+    assert abs(played - 0.25 * clock) < 1e-9, (played, clock)
     paused = page.time()
     page.page.wait_for_timeout(300)
     assert page.time() == paused

@@ -67,6 +67,16 @@ pub const DEFAULT_Q0: [f64; N_JOINTS] = [
     0.0,
 ];
 
+/// The principal moments of inertia (kg m^2) of a solid disc of `mass`, `radius` and
+/// `thickness` (a uniform cylinder): `(transverse, axial)`, the transverse one about any
+/// diameter through the centre, `m (3 r^2 + h^2) / 12`, the axial one `m r^2 / 2`. The one
+/// formula every crate's rock uses (the arm's bodies, the planner's payload, the RK4 reference).
+pub fn disc_inertia(mass: f64, radius: f64, thickness: f64) -> (f64, f64) {
+    let transverse = mass * (3.0 * radius * radius + thickness * thickness) / 12.0;
+    let axial = 0.5 * mass * radius * radius;
+    (transverse, axial)
+}
+
 /// The rock of the shipped `scene.toml` (the paper's puck: 0.035 m radius, 0.015 m thick,
 /// 0.25 kg, lying flat at the table's centre), the one source of the arm and planner FMUs'
 /// start values for it (a test keeps `scene.toml` equal).

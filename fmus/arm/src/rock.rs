@@ -25,8 +25,7 @@ pub struct FreeRock {
 impl FreeRock {
     /// A solid disc.
     pub fn disc(mass: f64, radius: f64, thickness: f64) -> FreeRock {
-        let axial = 0.5 * mass * radius * radius;
-        let transverse = mass * (3.0 * radius * radius + thickness * thickness) / 12.0;
+        let (transverse, axial) = models::disc_inertia(mass, radius, thickness);
         FreeRock {
             p: Vector3::zeros(),
             v: Vector3::zeros(),

@@ -606,29 +606,8 @@ fn colliders_parent(colliders: &ColliderSet, c: ColliderHandle) -> RigidBodyHand
 }
 
 /// Mass properties of a solid disc of axis body z.
-/// Sides of the rock's prism collider.
-pub const ROCK_SIDES: usize = 32;
-
-/// Vertices of the rock's collider: a prism whose regular polygon has the same area as the
-/// disc (radius r sqrt(2 pi / (n sin(2 pi / n)))), so that faces and rims sit where the
-/// cylinder's do on average.
-pub fn rock_prism(radius: f64, thickness: f64) -> Vec<Vector> {
-    let n = ROCK_SIDES as f64;
-    let r =
-        radius * (2.0 * std::f64::consts::PI / (n * (2.0 * std::f64::consts::PI / n).sin())).sqrt();
-    let mut pts = Vec::with_capacity(2 * ROCK_SIDES);
-    for z in [-thickness / 2.0, thickness / 2.0] {
-        for k in 0..ROCK_SIDES {
-            let a = 2.0 * std::f64::consts::PI * k as f64 / n;
-            pts.push(Vector::new(r * a.cos(), r * a.sin(), z));
-        }
-    }
-    pts
-}
-
 pub fn rock_mass(mass: f64, radius: f64, thickness: f64) -> MassProperties {
-    let axial = 0.5 * mass * radius * radius;
-    let transverse = mass * (3.0 * radius * radius + thickness * thickness) / 12.0;
+    let (transverse, axial) = models::disc_inertia(mass, radius, thickness);
     MassProperties::new(
         Vector::ZERO,
         mass,

@@ -26,8 +26,7 @@ impl Payload {
     /// A solid disc (the rock) of `mass`, `radius` and `thickness` centred at `com` (grasp
     /// frame) with its axis along the grasp frame's x (the finger motion).
     pub fn disc(mass: f64, radius: f64, thickness: f64, com: Vector3<f64>) -> Payload {
-        let axial = 0.5 * mass * radius * radius;
-        let transverse = mass * (3.0 * radius * radius + thickness * thickness) / 12.0;
+        let (transverse, axial) = models::disc_inertia(mass, radius, thickness);
         Payload {
             mass,
             com,

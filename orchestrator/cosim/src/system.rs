@@ -78,7 +78,8 @@ pub struct Component {
 /// initialisation (fmi2SetupExperiment, fmi2EnterInitializationMode,
 /// fmi2ExitInitializationMode) and fmi2DoStep. Off unless enabled ([`System::enable_timing`]):
 /// two clock reads per call cost 40-50 ns, a quarter of the master's own cost per step on a
-/// trivial FMU. Atomics, so that a `System` stays `Sync`.
+/// trivial FMU. Atomics, so that the calls that read and add to it take `&self`, as the
+/// component's other calls do.
 #[derive(Debug, Default)]
 pub struct Timing {
     enabled: std::sync::atomic::AtomicBool,
@@ -447,9 +448,11 @@ impl System {
     }
 
     /// Sets parameters (`component.variable` = value) and start values, refusing unknown
-    /// names with the component's variables in the message.
+    /// names with the component's variables in the message. A name without a component
+    /// (`rock.mass`) is a shared quantity, set in every component that has it ([`fan_out`]):
+    /// wherever values are applied, at initialisation or to a restored state.
     pub fn apply(&self, values: &[(String, Value)]) -> Result<(), SystemError> {
-        for (path, value) in values {
+        for (path, value) in &fan_out(self, values).map_err(SystemError::Spec)? {
             let var = self.variable_path(path).map_err(SystemError::Spec)?;
             self.set_value(&var, value).map_err(SystemError::Spec)?;
         }

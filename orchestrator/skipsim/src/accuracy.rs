@@ -18,9 +18,9 @@ use clap::Args;
 use water::{Disk, ForcePoint, Params, WaterModel};
 
 use crate::experiments::{self, Engine, Shot};
+use crate::launch::Launch;
 use crate::reference::{self, Throw};
 use crate::run::{self, Job};
-use crate::sweep::Launch;
 use cosim::master::{self, AdaptiveStep, End, Stepping};
 use cosim::ssp::Value;
 use cosim::system::System;

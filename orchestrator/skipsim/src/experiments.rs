@@ -19,9 +19,9 @@ use cosim::record::Columns;
 use water::{Disk, Params, WaterModel};
 
 use crate::accuracy::{self, clanet_disc};
+use crate::launch::Launch;
 use crate::reference::{self, Throw};
 use crate::run::{self, Job};
-use crate::sweep::Launch;
 
 /// The reference's step (s): at 20 us the least speeds move by less than 1 mm/s when it is
 /// halved (test).

@@ -3,7 +3,9 @@
 //!
 //! - [`run`]: `skipsim run` (an FMU, an SSP or a scenario): scenarios, settings, results.csv
 //!   and summary.json;
-//! - [`sweep`]: `skipsim sweep` and `merge` (designs, branching, shards, the journal);
+//! - [`launch`]: the launcher's throw (a rock set free above the water);
+//! - [`sweep`]: `skipsim sweep` and `merge` (its [`design`](sweep::design_points), branching,
+//!   shards, the journal, the table);
 //! - [`accuracy`], [`reference`]: the launcher studies against the monolithic RK4 reference;
 //! - [`experiments`]: the water model against the published skipping experiments;
 //! - [`report`]: what a rock-skipping run achieved (phases, release, skips, distance);
@@ -16,6 +18,7 @@
 
 pub mod accuracy;
 pub mod experiments;
+pub mod launch;
 pub mod plan;
 pub mod plots;
 pub mod reference;

@@ -196,7 +196,7 @@ pub fn rockskip(
     dir: &Path,
     rec: &Record,
     report: &crate::report::Rockskip,
-    phases: &[crate::replay::PhaseItem],
+    phase_names: &[(f64, String)],
     limits: &[models::Limits; N_JOINTS],
 ) -> Result<Vec<PathBuf>, String> {
     let n = rec.times.len();
@@ -308,10 +308,7 @@ pub fn rockskip(
                 hlines: vec![],
                 marks: vec![],
                 equal_aspect: false,
-                y_names: phases
-                    .iter()
-                    .map(|p| (f64::from(p.value), p.name.clone()))
-                    .collect(),
+                y_names: phase_names.to_vec(),
             },
         )?);
     }

@@ -12,7 +12,7 @@
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use water::{Params, RockState, Water};
 
-use crate::sweep::Launch;
+use crate::launch::Launch;
 
 /// Gravity of the arm FMU's worlds (m/s^2).
 pub const G: f64 = 9.81;
@@ -83,8 +83,8 @@ impl State {
 
 /// The principal inertia of a uniform disc (about the body x, y, z axes; z is the axis).
 pub fn disc_inertia(mass: f64, radius: f64, thickness: f64) -> Vector3<f64> {
-    let perp = mass * (3.0 * radius * radius + thickness * thickness) / 12.0;
-    Vector3::new(perp, perp, 0.5 * mass * radius * radius)
+    let (transverse, axial) = models::disc_inertia(mass, radius, thickness);
+    Vector3::new(transverse, transverse, axial)
 }
 
 /// Integrates the throw with RK4 at step `h` until the rock sinks or `stop` (s).

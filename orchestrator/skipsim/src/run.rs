@@ -133,7 +133,7 @@ pub struct Scenario {
     pub parameters: toml::Table,
     /// A launcher throw in physical terms (speed, angles in degrees, spin, height), turned into
     /// the arm FMU's rock initial state (`arm.rock.p0`, `quat0`, `v0`, `w0`) by the loader.
-    pub launch: Option<crate::sweep::LaunchSpec>,
+    pub launch: Option<crate::launch::LaunchSpec>,
 }
 
 /// One name or a list of names.
@@ -417,6 +417,8 @@ pub fn initialise(
 ) -> Result<usize, String> {
     let mut values = job.overrides.clone();
     values.extend_from_slice(extra);
+    // fanned out here as well, so that a shared quantity that disagrees with a component's
+    // own setting is refused before any FMU is touched
     let values = fan_out(sys, &values)?;
     sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))
         .map_err(|e| e.to_string())?;
@@ -739,10 +741,12 @@ pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
     let model = models::ArmModel::from_name(r.robot.as_deref().unwrap_or_default());
     let scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
     let arm = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
-    let phases = out
+    let phase_names: Vec<(f64, String)> = out
         .summary
         .scene
-        .as_ref()
-        .map_or(&[][..], |s| s.phases.as_slice());
-    crate::plots::rockskip(dir, &out.record, r, phases, &arm.arm_limits())
+        .iter()
+        .flat_map(|s| &s.phases)
+        .map(|p| (f64::from(p.value), p.name.clone()))
+        .collect();
+    crate::plots::rockskip(dir, &out.record, r, &phase_names, &arm.arm_limits())
 }

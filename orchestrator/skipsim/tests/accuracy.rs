@@ -9,9 +9,9 @@ use std::path::Path;
 
 use cosim::master::Stepping;
 use skipsim::accuracy::{self, REFERENCE_STEP};
+use skipsim::launch::Launch;
 use skipsim::reference;
 use skipsim::run;
-use skipsim::sweep::Launch;
 
 fn launch(speed: f64, angle_deg: f64) -> Launch {
     Launch {

@@ -183,6 +183,20 @@ fn shared_quantities_fan_out_to_every_fmu_that_has_them() {
         ],
     );
     assert!(ok.is_ok(), "{ok:?}");
+    // System::apply fans out as well: a sweep's branched throw and its `[branch] go` values
+    // go through it without a separate fan_out
+    sys.enter_initialization(&loaded.spec, &[], 0.0, None)
+        .unwrap();
+    sys.apply(&v(&[("rock.radius", 0.031)])).unwrap();
+    for name in ["arm.rock.radius", "water.rock.radius"] {
+        let var = sys.variable_path(name).unwrap();
+        assert_eq!(sys.get_f64(&var).unwrap(), 0.031, "{name}");
+    }
+    let err = sys.apply(&v(&[("rock.colour", 1.0)])).unwrap_err();
+    assert!(
+        err.to_string().contains("`rock.colour`: no component has"),
+        "{err}"
+    );
 }
 
 /// The thrower (issue 17) in the default scenario: it picks the stone as the WSG 50 does (its

@@ -349,6 +349,8 @@
     loadMs: null,
     events: data.events,
     time: () => now,
+    /** The timestamp (ms) of the last frame drawn: the clock playback advances by. */
+    frameMs: () => last,
     phase: () => phaseLabel.textContent,
     playing: () => playing,
     /** The camera's projection times view matrix (column-major, as three.js keeps it). */
