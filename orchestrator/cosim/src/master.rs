@@ -155,7 +155,9 @@ impl Sampled {
 pub enum End {
     StopTime,
     Condition(String),
-    Failed(String),
+    /// A step failed: the component, the time and its message, as typed fields (its
+    /// `Display` is the sentence the summaries write).
+    Failed(StepFailure),
 }
 
 /// A run's record and statistics.
@@ -871,7 +873,7 @@ pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> 
     })();
     rec.end = match result {
         Ok(e) => e,
-        Err(f) => End::Failed(f.to_string()),
+        Err(f) => End::Failed(f),
     };
     rec.end_time = rec.times.last().copied().unwrap_or(settings.start);
     rec.wall_s = wall.elapsed().as_secs_f64();

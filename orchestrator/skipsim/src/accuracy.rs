@@ -197,7 +197,7 @@ pub fn launcher_run(
     run::initialise(job, &sys, &settings, &init_order, &launcher_values(throw))?;
     let rec = master::run(&sys, &settings, |_| {});
     if let End::Failed(f) = &rec.end {
-        return Err(f.clone());
+        return Err(f.to_string());
     }
     Ok((sys, rec))
 }

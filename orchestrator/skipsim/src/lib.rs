@@ -36,7 +36,7 @@ pub fn check_system(path: &Path, step: f64) -> Result<String, String> {
     let start = job.spec.start_time.unwrap_or(0.0);
     let (sys, out) = run::execute(&job, Some(start + step), Some(step), &[], |_| {})?;
     if let cosim::master::End::Failed(f) = &out.record.end {
-        return Err(f.clone());
+        return Err(f.to_string());
     }
     Ok(format!(
         "{}: system `{}`: {} components ({}), {} connections validated, instantiated, initialised, stepped {step} s",

@@ -632,7 +632,7 @@ fn summary(sys: &System, job: &Job, s: &Settings, rec: &Record, init_iterations:
     let (status, end) = match &rec.end {
         End::StopTime => (Status::Ok, "stop time reached".to_string()),
         End::Condition(c) => (Status::Ok, c.clone()),
-        End::Failed(f) => (Status::Failed, f.clone()),
+        End::Failed(f) => (Status::Failed, f.to_string()),
     };
     let finite = |x: f64| x.is_finite().then_some(x);
     let last = rec

@@ -51,7 +51,7 @@ fn execute(file: &Path) -> Result<run::Outcome, String> {
     let job = run::job(file, &[])?;
     let (_, o) = run::execute(&job, None, None, &[], |_| {})?;
     if let cosim::master::End::Failed(f) = &o.record.end {
-        return Err(f.clone());
+        return Err(f.to_string());
     }
     Ok(o)
 }

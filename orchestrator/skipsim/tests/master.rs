@@ -300,7 +300,7 @@ fn two_masses_with(dir: &Path, replace: &[(&str, &str)]) -> PathBuf {
 fn refusal(file: &Path, sets: &[&str]) -> String {
     match run_file(file, sets, Some(1.0), Some(0.01)) {
         Ok(o) => match o.record.end {
-            End::Failed(f) => f,
+            End::Failed(f) => f.to_string(),
             e => panic!("accepted: {e:?}"),
         },
         Err(e) => e,
@@ -452,6 +452,10 @@ fn an_fmu_failing_mid_run_keeps_the_record_and_says_who_when_and_what() {
     let End::Failed(f) = &o.record.end else {
         panic!("{:?}", o.record.end);
     };
+    // typed: the component and the time, as well as the sentence
+    assert_eq!(f.component, "dahlquist");
+    assert_eq!(f.time, 0.5);
+    let f = f.to_string();
     println!("{f}");
     assert!(f.contains("t = 0.5"), "{f}");
     assert!(f.contains("`dahlquist`"), "{f}");
@@ -519,6 +523,7 @@ fn a_discarded_step_is_rolled_back_and_retried_smaller_in_an_adaptive_run() {
     let End::Failed(f) = &o.record.end else {
         panic!("{:?}", o.record.end);
     };
+    let f = f.to_string();
     assert!(
         f.contains("`dahlquist`") && f.contains("discarded the step"),
         "{f}"
@@ -540,6 +545,7 @@ fn a_discarded_step_is_rolled_back_and_retried_smaller_in_an_adaptive_run() {
     let End::Failed(f) = &o.record.end else {
         panic!("{:?}", o.record.end);
     };
+    let f = f.to_string();
     assert!(
         f.contains("discarded the step") && f.contains("t = 0.5"),
         "{f}"
@@ -561,6 +567,7 @@ fn misbehaving(failure: i32, system: &Path) -> (String, usize, f64) {
     let End::Failed(f) = &o.record.end else {
         panic!("failure {failure}: {:?}", o.record.end);
     };
+    let f = f.to_string();
     println!("failure {failure}: {f} ({wall:.2} s)");
     (f.clone(), o.record.times.len(), wall)
 }

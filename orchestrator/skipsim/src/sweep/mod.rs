@@ -46,7 +46,7 @@ use serde::Deserialize;
 
 use crate::launch::{Launch, LaunchSpec};
 use crate::run::{self, Job, OneOrMany};
-use cosim::master::{self, End, Settings};
+use cosim::master::{self, Settings};
 use cosim::ssp::Value;
 use cosim::system::System;
 
@@ -359,7 +359,7 @@ impl Worker {
             .and_then(|v| self.sys.get_f64(&v).ok())
             .map(|x| x > 0.5);
         result_row(
-            &rec.end,
+            Ok(&rec.end),
             report.as_ref(),
             plan_ok,
             rec.end_time - rec.times.first().copied().unwrap_or(0.0),
@@ -472,7 +472,7 @@ pub fn execute_with(
                     let wall_s = t0.elapsed().as_secs_f64();
                     let cells = match row {
                         Ok(rec) => w.result(&rec, wall_s),
-                        Err(e) => result_row(&End::Failed(e), None, None, 0.0, wall_s),
+                        Err(e) => result_row(Err(&e), None, None, 0.0, wall_s),
                     };
                     let mut line = vec![k.to_string()];
                     line.extend(sweep.points[k].iter().map(value_cell));

@@ -27,18 +27,20 @@ pub const RESULT_COLUMNS: [&str; 14] = [
     "wall_s",
 ];
 
-/// One throw's result row (values as written).
+/// One throw's result row (values as written): from how its run ended, or why it could not
+/// run (`Err`).
 pub(super) fn result_row(
-    summary_end: &End,
+    summary_end: Result<&End, &str>,
     report: Option<&crate::report::Rockskip>,
     plan_ok: Option<bool>,
     sim_s: f64,
     wall_s: f64,
 ) -> Vec<String> {
     let (status, end) = match summary_end {
-        End::StopTime => ("ok", "stop time".to_string()),
-        End::Condition(c) => ("ok", c.clone()),
-        End::Failed(f) => ("failed", f.clone()),
+        Ok(End::StopTime) => ("ok", "stop time".to_string()),
+        Ok(End::Condition(c)) => ("ok", c.clone()),
+        Ok(End::Failed(f)) => ("failed", f.to_string()),
+        Err(e) => ("failed", e.to_string()),
     };
     let status = if plan_ok == Some(false) && status == "ok" {
         "no-throw"
