@@ -45,9 +45,25 @@ impl Columns for Sampled {
     }
 }
 
+/// A table that could not be written: the file and why.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", .path.display())]
+pub struct WriteError {
+    pub path: std::path::PathBuf,
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// Applications whose errors are messages take the library's through `?`.
+impl From<WriteError> for String {
+    fn from(e: WriteError) -> String {
+        e.to_string()
+    }
+}
+
 /// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`
 /// and `read_csv` use) with every value at full precision.
-pub fn write_csv(path: &Path, rec: &Record) -> Result<(), String> {
+pub fn write_csv(path: &Path, rec: &Record) -> Result<(), WriteError> {
     write_table(path, &rec.names, &rec.times, &rec.values)
 }
 
@@ -58,7 +74,7 @@ pub fn write_table(
     names: &[String],
     times: &[f64],
     values: &[f64],
-) -> Result<(), String> {
+) -> Result<(), WriteError> {
     let mut s = String::with_capacity(times.len() * (names.len() + 1) * 12);
     s.push_str("time");
     for n in names {
@@ -75,7 +91,10 @@ pub fn write_table(
         }
         s.push('\n');
     }
-    std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
+    std::fs::write(path, s).map_err(|source| WriteError {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// The values of the columns `cols` in `row`, in that order.

@@ -137,9 +137,10 @@ impl Component {
     }
 }
 
-/// Why a system cannot be built or run. Every message names the component and variable.
+/// Why a system cannot be built, set or run. Every message names the component and variable.
 #[derive(Debug, thiserror::Error)]
 pub enum SystemError {
+    /// The system's description (SSP, connections, parameter bindings) is wrong.
     #[error("{0}")]
     Spec(String),
     #[error("component `{component}`: {source}")]
@@ -148,6 +149,56 @@ pub enum SystemError {
         #[source]
         source: ImportError,
     },
+    #[error("no component `{name}` (the system has {})", .known.join(", "))]
+    UnknownComponent { name: String, known: Vec<String> },
+    #[error("component `{component}` ({model}) has no variable `{variable}`")]
+    UnknownVariable {
+        component: String,
+        model: String,
+        variable: String,
+    },
+    /// A name without a component (a shared quantity) that no component has.
+    #[error(
+        "`{name}`: no component has a variable of that name (a value for one component is \
+         named `component.variable`; the components are {})",
+        .components.join(", ")
+    )]
+    NotHeld {
+        name: String,
+        components: Vec<String>,
+    },
+    #[error("`{0}` is not `component.variable`")]
+    NotAPath(String),
+    #[error("`{0}` is not an enumeration")]
+    NotAnEnumeration(String),
+    /// An enumeration set to a name its type does not have.
+    #[error("`{name}` has no item `{item}` (its items: {})", .items.join(", "))]
+    UnknownItem {
+        name: String,
+        item: String,
+        items: Vec<String>,
+    },
+    /// A value the variable cannot take (its type, unit or range), or the FMU refused it.
+    #[error("{0}")]
+    Value(String),
+    /// A component's own setting of a shared quantity that disagrees with the shared one.
+    #[error(
+        "`{own}` = {own_value} disagrees with the shared `{shared}` = {shared_value}: a \
+         quantity of the whole system is set once, as `{shared}`"
+    )]
+    Disagrees {
+        own: String,
+        own_value: Value,
+        shared: String,
+        shared_value: Value,
+    },
+}
+
+/// Applications whose errors are messages take the library's through `?`.
+impl From<SystemError> for String {
+    fn from(e: SystemError) -> String {
+        e.to_string()
+    }
 }
 
 fn fmu_err(component: &str) -> impl Fn(ImportError) -> SystemError + '_ {
@@ -271,7 +322,7 @@ impl System {
     }
 
     /// Index of the component with this name.
-    pub fn component(&self, name: &str) -> Result<usize, String> {
+    pub fn component(&self, name: &str) -> Result<usize, SystemError> {
         self.by_name
             .get(name)
             .copied()
@@ -279,7 +330,7 @@ impl System {
     }
 
     /// A variable by component and variable name.
-    pub fn variable(&self, component: &str, variable: &str) -> Result<VarRef, String> {
+    pub fn variable(&self, component: &str, variable: &str) -> Result<VarRef, SystemError> {
         let ci = self.component(component)?;
         var_ref(ci, component, self.components[ci].description(), variable)
     }
@@ -287,7 +338,7 @@ impl System {
     /// The variables a name sets: `component.variable` names one; a name without a component
     /// (`rock.mass`) is a quantity of the whole system, held by every component that has a
     /// variable of that name ([`fan_out`]). Refused when no component has it.
-    pub fn holders(&self, name: &str) -> Result<Vec<VarRef>, String> {
+    pub fn holders(&self, name: &str) -> Result<Vec<VarRef>, SystemError> {
         if let Some((c, v)) = name.split_once('.')
             && self.by_name.contains_key(c)
         {
@@ -300,59 +351,63 @@ impl System {
             .collect();
         if held.is_empty() {
             let names: Vec<&str> = self.components.iter().map(|c| c.name.as_str()).collect();
-            return Err(format!(
-                "`{name}`: no component has a variable of that name (a value for one \
-                 component is named `component.variable`; the components are {})",
-                names.join(", ")
-            ));
+            return Err(SystemError::NotHeld {
+                name: name.to_string(),
+                components: names.iter().map(|n| n.to_string()).collect(),
+            });
         }
         Ok(held)
     }
 
     /// A variable from `component.variable` (the component name is the part before the
     /// first dot that names a component).
-    pub fn variable_path(&self, path: &str) -> Result<VarRef, String> {
+    pub fn variable_path(&self, path: &str) -> Result<VarRef, SystemError> {
         let (c, v) = path
             .split_once('.')
-            .ok_or_else(|| format!("`{path}` is not `component.variable`"))?;
+            .ok_or_else(|| SystemError::NotAPath(path.to_string()))?;
         self.variable(c, v)
     }
 
     /// The item name of an enumeration variable's current value.
-    pub fn get_enumeration(&self, var: &VarRef) -> Result<String, String> {
+    pub fn get_enumeration(&self, var: &VarRef) -> Result<String, SystemError> {
         let md = self.components[var.component].description();
         let items = enumeration_items(md, var.vr)
-            .ok_or_else(|| format!("`{}` is not an enumeration", var.name))?;
+            .ok_or_else(|| SystemError::NotAnEnumeration(var.name.clone()))?;
         let x = self.components[var.component]
             .instance
             .get_integer(&[var.vr])
-            .map_err(|e| format!("`{}`: {e}", var.name))?[0];
+            .map_err(fmu_err(&self.components[var.component].name))?[0];
         items
             .iter()
             .find(|i| i.value == x)
             .map(|i| i.name.clone())
-            .ok_or_else(|| format!("`{}` = {x} is not an item of its enumeration", var.name))
+            .ok_or_else(|| {
+                SystemError::Value(format!(
+                    "`{}` = {x} is not an item of its enumeration",
+                    var.name
+                ))
+            })
     }
 
     /// The items `(value, name)` of the enumeration variable `var`'s type: how a recorded
     /// value of it is read by name.
-    pub fn enumeration_items(&self, var: &VarRef) -> Result<Vec<(i32, String)>, String> {
+    pub fn enumeration_items(&self, var: &VarRef) -> Result<Vec<(i32, String)>, SystemError> {
         let md = self.components[var.component].description();
         let items = enumeration_items(md, var.vr)
-            .ok_or_else(|| format!("`{}` is not an enumeration", var.name))?;
+            .ok_or_else(|| SystemError::NotAnEnumeration(var.name.clone()))?;
         Ok(items.iter().map(|i| (i.value, i.name.clone())).collect())
     }
 
     /// Sets one value (a parameter or a start value), converting integers to reals and
     /// checking the type.
-    pub fn set_value(&self, var: &VarRef, value: &Value) -> Result<(), String> {
+    pub fn set_value(&self, var: &VarRef, value: &Value) -> Result<(), SystemError> {
         let inst = &self.components[var.component].instance;
         let bad = |got: &str| {
-            format!(
+            SystemError::Value(format!(
                 "`{}` is {} and cannot take the {got} value {value}",
                 var.name,
                 var.ty.name()
-            )
+            ))
         };
         let r = match (var.ty, value) {
             (VarType::Real, Value::Real(x)) => inst.set_real(&[var.vr], &[*x]),
@@ -366,22 +421,31 @@ impl System {
                 // a quantity with its unit, `"15 deg"`
                 let md = self.components[var.component].description();
                 let x = quantity(md, var.unit.as_deref(), s)
-                    .map_err(|e| format!("`{}` = \"{s}\": {e}", var.name))?;
+                    .map_err(|e| SystemError::Value(format!("`{}` = \"{s}\": {e}", var.name)))?;
                 inst.set_real(&[var.vr], &[x])
             }
             (VarType::String, Value::String(s)) => inst.set_string(&[var.vr], &[s.as_str()]),
             (VarType::Integer, Value::String(s)) => {
                 // an enumeration item by name
                 let md = self.components[var.component].description();
-                let item = enumeration_item(md, var.vr, s).ok_or_else(|| bad("string"))?;
-                inst.set_integer(&[var.vr], &[item])
+                let item = match enumeration_items(md, var.vr) {
+                    None => return Err(bad("string")),
+                    Some(items) => items.iter().find(|i| i.name == *s).ok_or_else(|| {
+                        SystemError::UnknownItem {
+                            name: var.name.clone(),
+                            item: s.clone(),
+                            items: items.iter().map(|i| i.name.clone()).collect(),
+                        }
+                    })?,
+                };
+                inst.set_integer(&[var.vr], &[item.value])
             }
             (_, Value::Real(_)) => return Err(bad("Real")),
             (_, Value::Integer(_)) => return Err(bad("Integer")),
             (_, Value::Boolean(_)) => return Err(bad("Boolean")),
             (_, Value::String(_)) => return Err(bad("String")),
         };
-        r.map_err(|e| format!("`{}` = {value}: {e}", var.name))
+        r.map_err(|e| SystemError::Value(format!("`{}` = {value}: {e}", var.name)))
     }
 
     /// Reads one variable as f64 (Booleans as 0/1), for recording and end conditions.
@@ -452,9 +516,9 @@ impl System {
     /// (`rock.mass`) is a shared quantity, set in every component that has it ([`fan_out`]):
     /// wherever values are applied, at initialisation or to a restored state.
     pub fn apply(&self, values: &[(String, Value)]) -> Result<(), SystemError> {
-        for (path, value) in &fan_out(self, values).map_err(SystemError::Spec)? {
-            let var = self.variable_path(path).map_err(SystemError::Spec)?;
-            self.set_value(&var, value).map_err(SystemError::Spec)?;
+        for (path, value) in &fan_out(self, values)? {
+            let var = self.variable_path(path)?;
+            self.set_value(&var, value)?;
         }
         Ok(())
     }
@@ -687,7 +751,7 @@ fn variable_of(
     components: &[(&str, &ModelDescription)],
     component: &str,
     variable: &str,
-) -> Result<VarRef, String> {
+) -> Result<VarRef, SystemError> {
     let Some(ci) = components.iter().position(|(n, _)| *n == component) else {
         return Err(no_component(
             component,
@@ -698,12 +762,12 @@ fn variable_of(
 }
 
 /// The refusal of a component name the system does not have, naming those it has.
-fn no_component(name: &str, mut names: Vec<&str>) -> String {
+fn no_component(name: &str, mut names: Vec<&str>) -> SystemError {
     names.sort_unstable();
-    format!(
-        "no component `{name}` (the system has {})",
-        names.join(", ")
-    )
+    SystemError::UnknownComponent {
+        name: name.to_string(),
+        known: names.into_iter().map(str::to_string).collect(),
+    }
 }
 
 /// `variable` of component `ci` (named `component`, described by `md`).
@@ -712,13 +776,14 @@ fn var_ref(
     component: &str,
     md: &ModelDescription,
     variable: &str,
-) -> Result<VarRef, String> {
-    let v = md.variable(variable).ok_or_else(|| {
-        format!(
-            "component `{component}` ({}) has no variable `{variable}`",
-            md.model_name
-        )
-    })?;
+) -> Result<VarRef, SystemError> {
+    let v = md
+        .variable(variable)
+        .ok_or_else(|| SystemError::UnknownVariable {
+            component: component.to_string(),
+            model: md.model_name.clone(),
+            variable: variable.to_string(),
+        })?;
     Ok(VarRef {
         component: ci,
         vr: v.value_reference,
@@ -777,14 +842,6 @@ pub fn quantity(md: &ModelDescription, unit: Option<&str>, text: &str) -> Result
     from_display(md, unit, x, display.trim())
 }
 
-/// The integer of an enumeration item by name, for an Integer-typed enumeration variable.
-fn enumeration_item(md: &ModelDescription, vr: u32, item: &str) -> Option<i32> {
-    enumeration_items(md, vr)?
-        .iter()
-        .find(|i| i.name == item)
-        .map(|i| i.value)
-}
-
 /// The items of the enumeration type of variable `vr` (`None`: not an enumeration).
 fn enumeration_items(
     md: &ModelDescription,
@@ -818,7 +875,10 @@ fn enumeration_items(
 /// component's own setting of a shared quantity must agree with it: `arm.rock.mass = 0.06`
 /// beside `rock.mass = 0.055` is refused, naming both, instead of simulating a stone of two
 /// masses.
-pub fn fan_out(sys: &System, values: &[(String, Value)]) -> Result<Vec<(String, Value)>, String> {
+pub fn fan_out(
+    sys: &System,
+    values: &[(String, Value)],
+) -> Result<Vec<(String, Value)>, SystemError> {
     let mut shared: Vec<(&str, &Value)> = Vec::new();
     let mut own: Vec<(&str, &str, &Value)> = Vec::new();
     for (name, value) in values {
@@ -840,10 +900,12 @@ pub fn fan_out(sys: &System, values: &[(String, Value)]) -> Result<Vec<(String, 
         if let Some((_, v)) = shared.iter().find(|(n, _)| *n == var)
             && !same_value(v, value)
         {
-            return Err(format!(
-                "`{c}.{var}` = {value} disagrees with the shared `{var}` = {v}: a quantity \
-                 of the whole system is set once, as `{var}`"
-            ));
+            return Err(SystemError::Disagrees {
+                own: format!("{c}.{var}"),
+                own_value: value.clone(),
+                shared: var.to_string(),
+                shared_value: (*v).clone(),
+            });
         }
         out.push((format!("{c}.{var}"), value.clone()));
     }

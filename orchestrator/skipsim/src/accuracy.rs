@@ -191,7 +191,7 @@ pub fn launcher_run(
     stop: f64,
     adjust: impl FnOnce(&mut master::Settings),
 ) -> Result<(System, master::Record), String> {
-    let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
+    let sys = System::load(&job.spec)?;
     let (mut settings, init_order) = run::settings(job, &sys, Some(stop), None, &[])?;
     adjust(&mut settings);
     run::initialise(job, &sys, &settings, &init_order, &launcher_values(throw))?;

@@ -385,7 +385,7 @@ pub fn execute(
         echo_log: job.fmu_log,
         ..Default::default()
     };
-    let sys = System::load_with(&job.spec, &log).map_err(|e| e.to_string())?;
+    let sys = System::load_with(&job.spec, &log)?;
     if job.timing {
         sys.enable_timing();
     }
@@ -420,10 +420,8 @@ pub fn initialise(
     // fanned out here as well, so that a shared quantity that disagrees with a component's
     // own setting is refused before any FMU is touched
     let values = fan_out(sys, &values)?;
-    sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))
-        .map_err(|e| e.to_string())?;
-    sys.exit_initialization(init_order)
-        .map_err(|e| e.to_string())
+    sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))?;
+    Ok(sys.exit_initialization(init_order)?)
 }
 
 /// The summary of a finished run, with the rock-skipping report's keys at the top level

@@ -112,10 +112,21 @@ fn enumerations_are_set_and_read_by_item_name() {
     let err = sys
         .set_value(&model, &Value::String("bogus".into()))
         .unwrap_err();
-    assert!(err.contains("water.model"), "{err}");
+    // typed, and the message lists the items a user can write
+    let cosim::system::SystemError::UnknownItem { name, items, .. } = &err else {
+        panic!("{err:?}");
+    };
+    assert_eq!(name, "water.model");
+    assert_eq!(items, &["seed", "nagahiro", "bocquet", "rosellini"]);
+    assert!(
+        err.to_string().contains(
+            "`water.model` has no item `bogus` (its items: seed, nagahiro, bocquet, rosellini)"
+        ),
+        "{err}"
+    );
     let real = sys.variable_path("water.rho").unwrap();
     let err = sys.get_enumeration(&real).unwrap_err();
-    assert!(err.contains("not an enumeration"), "{err}");
+    assert!(err.to_string().contains("not an enumeration"), "{err}");
 }
 
 /// A quantity of the whole system, named without a component, is set in every FMU that has
@@ -169,11 +180,15 @@ fn shared_quantities_fan_out_to_every_fmu_that_has_them() {
     )
     .unwrap_err();
     assert!(
-        err.contains("`water.rock.radius` = 0.04 disagrees with the shared `rock.radius` = 0.035"),
+        err.to_string()
+            .contains("`water.rock.radius` = 0.04 disagrees with the shared `rock.radius` = 0.035"),
         "{err}"
     );
     let err = fan_out(&sys, &v(&[("rock.colour", 1.0)])).unwrap_err();
-    assert!(err.contains("`rock.colour`: no component has"), "{err}");
+    assert!(
+        err.to_string().contains("`rock.colour`: no component has"),
+        "{err}"
+    );
     // an integer and a real of the same number agree
     let ok = fan_out(
         &sys,

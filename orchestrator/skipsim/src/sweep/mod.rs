@@ -179,7 +179,7 @@ impl Sweep {
             .collect::<Result<_, _>>()
             .map_err(at)?;
         // the system, to check every name once and to put the factors in SI units
-        let sys = System::load(&job.spec).map_err(|e| e.to_string())?;
+        let sys = System::load(&job.spec)?;
         let factors: Vec<Factor> = names
             .iter()
             .zip(factors)
@@ -313,7 +313,7 @@ fn with_extra_end(sys: &System, settings: &mut Settings, extra: &[String]) -> Re
 
 impl Worker {
     fn new(sweep: &Sweep) -> Result<Worker, String> {
-        let sys = System::load(&sweep.job.spec).map_err(|e| e.to_string())?;
+        let sys = System::load(&sweep.job.spec)?;
         let (mut settings, init_order) =
             run::settings(&sweep.job, &sys, sweep.spec.stop_time, None, &[])?;
         with_extra_end(&sys, &mut settings, &sweep.extra_end)?;
@@ -549,8 +549,8 @@ fn throw_at(
     match branched {
         Some(time) => {
             // a shared quantity goes to every FMU that has it (System::apply fans it out)
-            w.sys.apply(&values).map_err(|e| e.to_string())?;
-            w.sys.apply(&sweep.go).map_err(|e| e.to_string())?;
+            w.sys.apply(&values)?;
+            w.sys.apply(&sweep.go)?;
             settings.start = time;
             if let Some(t) = sweep.spec.throw_time {
                 settings.stop = settings.stop.min(time + t);
