@@ -201,7 +201,7 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
         Err(e) => eprintln!("skipsim: plots skipped: {e}"),
     }
     let s = &outcome.summary;
-    let failed = s.status != skipsim::run::Status::Ok;
+    let failed = s.status == skipsim::run::Status::Failed;
     if args.json {
         println!("{}", serde_json::to_string_pretty(s).unwrap_or_default());
     } else if !args.quiet || failed {

@@ -474,7 +474,11 @@ pub fn sweep(dir: &Path, t: &crate::sweep::Table) -> Result<Vec<PathBuf>, String
         return Ok(Vec::new());
     };
     let status = t.column("status");
-    let ok = |r: usize| status.is_none_or(|s| t.rows[r][s] == "ok");
+    let ok = |r: usize| {
+        status.is_none_or(|s| {
+            crate::run::Status::from_name(&t.rows[r][s]) == Some(crate::run::Status::Ok)
+        })
+    };
     let speed = first_column(t, &["planner.release.speed", "launch.speed"]);
     // the planner's attack in radians (an FMU parameter), the launcher's in degrees
     let attack = first_column(t, &["planner.release.attack"]).or_else(|| {

@@ -280,14 +280,58 @@ pub struct Outcome {
     pub summary: Summary,
 }
 
-/// How the run ended.
+/// How a run ended: summary.json's `status` and a sweep table's `status` column, in the
+/// same words (`ok`, `no-throw`, `failed`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum Status {
     /// The stop time or an end condition was reached.
     Ok,
+    /// The run ended as planned, but the planner refused the throw (`planner.plan.ok` false:
+    /// infeasible within the limits); the arm never threw.
+    NoThrow,
     /// A component failed (the record is kept up to the failure).
     Failed,
+}
+
+impl Status {
+    /// The status and the sentence of why a run ended, from its end and the planner's
+    /// `plan.ok` (none without a planner).
+    pub fn of(end: &End, plan_ok: Option<bool>) -> (Status, String) {
+        let (status, why) = match end {
+            End::StopTime => (Status::Ok, "stop time reached".to_string()),
+            End::Condition(c) => (Status::Ok, c.clone()),
+            End::Failed(f) => (Status::Failed, f.to_string()),
+        };
+        match (status, plan_ok) {
+            (Status::Ok, Some(false)) => (Status::NoThrow, why),
+            _ => (status, why),
+        }
+    }
+
+    /// The word the files write.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::NoThrow => "no-throw",
+            Status::Failed => "failed",
+        }
+    }
+
+    /// The status a file wrote (`None` for another word).
+    pub fn from_name(s: &str) -> Option<Status> {
+        [Status::Ok, Status::NoThrow, Status::Failed]
+            .into_iter()
+            .find(|x| x.name() == s)
+    }
+}
+
+/// The planner's `plan.ok` now, if the system has a planner.
+pub fn plan_ok(sys: &System) -> Option<bool> {
+    sys.variable_path("planner.plan.ok")
+        .ok()
+        .and_then(|v| sys.get_f64(&v).ok())
+        .map(|x| x > 0.5)
 }
 
 /// One component of the system.
@@ -627,11 +671,7 @@ pub fn settings(
 }
 
 fn summary(sys: &System, job: &Job, s: &Settings, rec: &Record, init_iterations: usize) -> Summary {
-    let (status, end) = match &rec.end {
-        End::StopTime => (Status::Ok, "stop time reached".to_string()),
-        End::Condition(c) => (Status::Ok, c.clone()),
-        End::Failed(f) => (Status::Failed, f.to_string()),
-    };
+    let (status, end) = Status::of(&rec.end, plan_ok(sys));
     let finite = |x: f64| x.is_finite().then_some(x);
     let last = rec
         .names

@@ -352,12 +352,7 @@ impl Worker {
 
     fn result(&self, rec: &master::Record, wall: f64) -> Vec<String> {
         let report = crate::report::rockskip(&self.sys, rec);
-        let plan_ok = self
-            .sys
-            .variable_path("planner.plan.ok")
-            .ok()
-            .and_then(|v| self.sys.get_f64(&v).ok())
-            .map(|x| x > 0.5);
+        let plan_ok = run::plan_ok(&self.sys);
         result_row(
             Ok(&rec.end),
             report.as_ref(),
@@ -486,7 +481,11 @@ pub fn execute_with(
                             .get_or_insert(format!("the sweep's journal: {e}"));
                         stop.store(true, Ordering::Relaxed);
                     }
-                    let failures = if line.get(status_column).is_some_and(|s| s == "failed") {
+                    let failed_row = line
+                        .get(status_column)
+                        .and_then(|s| run::Status::from_name(s))
+                        == Some(run::Status::Failed);
+                    let failures = if failed_row {
                         failed.fetch_add(1, Ordering::Relaxed) + 1
                     } else {
                         failed.load(Ordering::Relaxed)

@@ -8,6 +8,7 @@ use cosim::record::Columns;
 use cosim::ssp::Value;
 
 use super::Sweep;
+use crate::run::Status;
 
 /// The columns every sweep table has after the index and the factors.
 pub const RESULT_COLUMNS: [&str; 14] = [
@@ -37,15 +38,8 @@ pub(super) fn result_row(
     wall_s: f64,
 ) -> Vec<String> {
     let (status, end) = match summary_end {
-        Ok(End::StopTime) => ("ok", "stop time".to_string()),
-        Ok(End::Condition(c)) => ("ok", c.clone()),
-        Ok(End::Failed(f)) => ("failed", f.to_string()),
-        Err(e) => ("failed", e.to_string()),
-    };
-    let status = if plan_ok == Some(false) && status == "ok" {
-        "no-throw"
-    } else {
-        status
+        Ok(end) => Status::of(end, plan_ok),
+        Err(e) => (Status::Failed, e.to_string()),
     };
     // numbers as JSON wrote them (a NaN, which JSON has not, as an empty cell)
     let cell = |x: Option<f64>| {
@@ -58,7 +52,7 @@ pub(super) fn result_row(
     let fc = |k: fn(&crate::report::Contact) -> f64| cell(first.map(k));
     let contacts = contacts.map_or(String::new(), |c| c.len().to_string());
     vec![
-        status.to_string(),
+        status.name().to_string(),
         end.replace([',', '\n'], ";"),
         report
             .and_then(|r| r.skips)
@@ -214,10 +208,15 @@ pub fn write(dir: &Path, t: &Table, info: &mut serde_json::Value) -> Result<Vec<
     }
     let status = t.column("status");
     if let Some(s) = status {
-        let count = |x: &str| t.rows.iter().filter(|r| r[s] == x).count();
-        info["ok"] = serde_json::json!(count("ok"));
-        info["no_throw"] = serde_json::json!(count("no-throw"));
-        info["failed"] = serde_json::json!(count("failed"));
+        let count = |x: Status| {
+            t.rows
+                .iter()
+                .filter(|r| Status::from_name(&r[s]) == Some(x))
+                .count()
+        };
+        info["ok"] = serde_json::json!(count(Status::Ok));
+        info["no_throw"] = serde_json::json!(count(Status::NoThrow));
+        info["failed"] = serde_json::json!(count(Status::Failed));
     }
     let json = serde_json::to_string_pretty(info).map_err(|e| e.to_string())?;
     std::fs::write(dir.join("sweep.json"), json + "\n")
@@ -228,6 +227,26 @@ pub fn write(dir: &Path, t: &Table, info: &mut serde_json::Value) -> Result<Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A throw's status and end in a sweep's row are the run's (`Status::of`), in the words
+    /// summary.json writes; every row has the result columns.
+    #[test]
+    fn a_rows_status_is_the_runs() {
+        let row = |end: Result<&End, &str>, ok| result_row(end, None, ok, 1.0, 2.0);
+        assert_eq!(
+            row(Ok(&End::StopTime), Some(true))[..2],
+            ["ok", "stop time reached"]
+        );
+        assert_eq!(row(Ok(&End::StopTime), Some(false))[0], "no-throw");
+        let sunk = End::Condition("water.sunk became true".into());
+        assert_eq!(row(Ok(&sunk), None)[..2], ["ok", "water.sunk became true"]);
+        assert_eq!(row(Err("no FMU"), Some(true))[..2], ["failed", "no FMU"]);
+        assert_eq!(row(Ok(&End::StopTime), None).len(), RESULT_COLUMNS.len());
+        for s in [Status::Ok, Status::NoThrow, Status::Failed] {
+            assert_eq!(Status::from_name(s.name()), Some(s));
+            assert_eq!(serde_json::to_value(s).unwrap(), s.name());
+        }
+    }
 
     fn table(indices: &[usize]) -> Table {
         Table {
