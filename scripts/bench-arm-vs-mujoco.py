@@ -138,7 +138,9 @@ def inertial(link):
 
 def mjcf(desc, scene, stone, step, noslip=0):
     robot = ET.parse(DATA / f"{scene['robot']['model']}.urdf").getroot()
-    gripper = ET.parse(DATA / scene["gripper"]["urdf"]).getroot()
+    # the benchmark's hand is the WSG 50 (its fingers and actuators below), whichever hand the
+    # scene's default is
+    gripper = ET.parse(DATA / "wsg_50.urdf").getroot()
     armature = {}
     for tr in robot.findall("transmission"):
         joint = tr.find("joint").get("name")
