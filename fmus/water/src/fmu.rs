@@ -246,6 +246,66 @@ pub fn info() -> ModelInfo {
     m.finish()
 }
 
+/// A parameter's value as a host sets it: a Real, or an enumeration by its item's name.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Setting {
+    Real(f64),
+    Item(String),
+}
+
+/// The parameter values (the FMU's variable names) that give the FMU the model `p`, but for
+/// the disc (`rock.radius`, `rock.thickness`: a quantity of the whole system, which hosts set
+/// once for every FMU). The inverse of what the FMU reads ([`WaterFmu`]'s `params`), written
+/// beside it so that the two change together (tested as a round trip for every model).
+pub fn parameter_values(p: &Params) -> Vec<(String, Setting)> {
+    use vr::*;
+    let (model, mut reals) = match p.model {
+        WaterModel::Seed { c_d, damping } => (1, vec![(C_D, c_d), (D, damping)]),
+        WaterModel::Nagahiro { c_d } => (2, vec![(NAGAHIRO_C_D, c_d)]),
+        WaterModel::Bocquet { c_l, c_f } => (3, vec![(BOCQUET_C_L, c_l), (BOCQUET_C_F, c_f)]),
+        WaterModel::Rosellini { c_p, nu, pile_up } => (
+            4,
+            vec![
+                (ROSELLINI_C_P, c_p),
+                (ROSELLINI_NU, nu),
+                (ROSELLINI_PILE_UP, pile_up),
+            ],
+        ),
+    };
+    let point = match p.point {
+        ForcePoint::Com => 1,
+        ForcePoint::Centroid => 2,
+    };
+    reals.extend([
+        (RHO, p.rho),
+        (SURFACE_Z, p.surface_z),
+        (SKIP_APEX, p.skip_apex),
+        (SINK_CONTACT_TIME, p.sink_contact_time),
+    ]);
+    let m = info();
+    let var = |vr: u32| {
+        m.variables
+            .iter()
+            .find(|v| v.vr == vr)
+            .expect("the parameter is in the table")
+    };
+    let item = |vr: u32, value: i32| {
+        let v = var(vr);
+        let name = m
+            .enum_type_of(v)
+            .and_then(|t| t.name_of(value))
+            .expect("an item of the variable's enumeration");
+        (v.name.clone(), Setting::Item(name.to_string()))
+    };
+    let mut out = vec![item(MODEL, model), item(FORCE_POINT, point)];
+    out.extend(
+        reals
+            .into_iter()
+            .map(|(vr, x)| (var(vr).name.clone(), Setting::Real(x))),
+    );
+    out
+}
+
 /// The [`fmi2::Model`] adapter: parameters and inputs are read from the value store before
 /// each computation, so tunable parameters take effect at once.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -384,6 +444,52 @@ impl Model for WaterFmu {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `parameter_values` is the inverse of what the FMU reads: set into the FMU's start
+    /// values, every model and force point reads back as itself.
+    #[test]
+    fn parameter_values_read_back_as_the_model() {
+        let m = info();
+        let models = [
+            WaterModel::Seed {
+                c_d: 0.8,
+                damping: 0.1,
+            },
+            WaterModel::Nagahiro { c_d: 1.1 },
+            WaterModel::Bocquet { c_l: 0.7, c_f: 0.2 },
+            WaterModel::Rosellini {
+                c_p: 1.2,
+                nu: 2e-6,
+                pile_up: 1.3,
+            },
+        ];
+        for model in models {
+            for point in [ForcePoint::Com, ForcePoint::Centroid] {
+                let mut v = m.start_values();
+                let disk = WaterFmu::params(&v).disk;
+                let p = Params {
+                    model,
+                    point,
+                    rho: 998.0,
+                    disk,
+                    surface_z: 0.01,
+                    skip_apex: 0.002,
+                    sink_contact_time: 0.7,
+                };
+                for (name, setting) in parameter_values(&p) {
+                    let var = m.by_name(&name).expect(&name);
+                    match setting {
+                        Setting::Real(x) => v.set_real(var.vr, x),
+                        Setting::Item(item) => {
+                            let t = m.enum_type_of(var).expect("an enumeration");
+                            v.set_integer(var.vr, t.value_of(&item).expect("an item"));
+                        }
+                    }
+                }
+                assert_eq!(WaterFmu::params(&v), p, "{model:?} {point:?}");
+            }
+        }
+    }
 
     #[test]
     fn table_is_well_formed_and_matches_the_contract() {

@@ -50,52 +50,19 @@ pub struct ClanetArgs {
 }
 
 /// The water FMU's parameter values of `p`, but for the disc (a quantity of the whole
-/// system: [`launcher_values`] sets it).
+/// system: [`launcher_values`] sets it), as the water crate writes them
+/// ([`water::fmu::parameter_values`], the inverse of what the FMU reads).
 pub fn water_values(p: &Params) -> Vec<(String, Value)> {
-    let mut v = vec![
-        ("water.rho".to_string(), Value::Real(p.rho)),
-        ("water.surface_z".into(), Value::Real(p.surface_z)),
-        ("water.skip_apex".into(), Value::Real(p.skip_apex)),
-        (
-            "water.sink_contact_time".into(),
-            Value::Real(p.sink_contact_time),
-        ),
-        (
-            "water.force_point".into(),
-            // enumerations by item name (the water FMU's `ForcePoint` and `WaterModel`)
-            Value::String(
-                if p.point == ForcePoint::Centroid {
-                    "centroid"
-                } else {
-                    "com"
-                }
-                .into(),
-            ),
-        ),
-    ];
-    match p.model {
-        WaterModel::Rosellini { c_p, nu, pile_up } => {
-            v.push(("water.model".into(), Value::String("rosellini".into())));
-            v.push(("water.rosellini.C_p".into(), Value::Real(c_p)));
-            v.push(("water.rosellini.nu".into(), Value::Real(nu)));
-            v.push(("water.rosellini.pile_up".into(), Value::Real(pile_up)));
-        }
-        WaterModel::Seed { c_d, damping } => {
-            v.push(("water.model".into(), Value::String("seed".into())));
-            v.push(("water.C_D".into(), Value::Real(c_d)));
-            v.push(("water.D".into(), Value::Real(damping)));
-        }
-        WaterModel::Nagahiro { c_d } => {
-            v.push(("water.model".into(), Value::String("nagahiro".into())));
-            v.push(("water.nagahiro.C_D".into(), Value::Real(c_d)));
-        }
-        WaterModel::Bocquet { c_l, c_f } => {
-            v.push(("water.model".into(), Value::String("bocquet".into())));
-            v.push(("water.bocquet.C_L".into(), Value::Real(c_l)));
-            v.push(("water.bocquet.C_f".into(), Value::Real(c_f)));
-        }
-    }
-    v
+    water::fmu::parameter_values(p)
+        .into_iter()
+        .map(|(name, setting)| {
+            let value = match setting {
+                water::fmu::Setting::Real(x) => Value::Real(x),
+                water::fmu::Setting::Item(item) => Value::String(item),
+            };
+            (format!("water.{name}"), value)
+        })
+        .collect()
 }
 
 /// Every value the launcher system needs for `throw` (rock, launch, water). The stone is a

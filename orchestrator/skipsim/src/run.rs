@@ -439,7 +439,8 @@ pub fn execute(
     }
     let iterations = initialise(job, &sys, &settings, &init_order, &[])?;
     let mut rec = master::run(&sys, &settings, progress);
-    let summary = outcome_summary(&sys, job, &settings, &mut rec, iterations);
+    fmu_names(job, &sys, &mut rec);
+    let summary = outcome_summary(&sys, job, &settings, &rec, iterations);
     Ok((
         sys,
         Outcome {
@@ -468,17 +469,10 @@ pub fn initialise(
     Ok(sys.exit_initialization(init_order)?)
 }
 
-/// The summary of a finished run, with the rock-skipping report's keys at the top level
-/// when the record has them. A single FMU's recorded names lose the component prefix.
-pub fn outcome_summary(
-    sys: &System,
-    job: &Job,
-    settings: &Settings,
-    rec: &mut Record,
-    iterations: usize,
-) -> Summary {
+/// A single FMU's record with its variables' own names, as fmpy records them (the
+/// component's prefix removed); a system's record is left as it is.
+pub fn fmu_names(job: &Job, sys: &System, rec: &mut Record) {
     if job.spec.components.len() == 1 {
-        // one FMU: its variable names, as fmpy records them
         let prefix = format!("{}.", sys.components[0].name);
         for n in &mut rec.names {
             if let Some(s) = n.strip_prefix(&prefix) {
@@ -486,6 +480,17 @@ pub fn outcome_summary(
             }
         }
     }
+}
+
+/// The summary of a finished run, with the rock-skipping report's keys at the top level
+/// when the record has them.
+pub fn outcome_summary(
+    sys: &System,
+    job: &Job,
+    settings: &Settings,
+    rec: &Record,
+    iterations: usize,
+) -> Summary {
     let mut summary = summary(sys, job, settings, rec, iterations);
     if let Some(r) = crate::report::rockskip(sys, rec) {
         summary.headline = Some(r.headline());

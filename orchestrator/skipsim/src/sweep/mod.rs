@@ -601,7 +601,8 @@ pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Stri
         rec.sampled = Some(joined);
     }
     let settings = w.settings.clone();
-    let mut summary = run::outcome_summary(&w.sys, &sweep.job, &settings, &mut rec, 0);
+    run::fmu_names(&sweep.job, &w.sys, &mut rec);
+    let mut summary = run::outcome_summary(&w.sys, &sweep.job, &settings, &rec, 0);
     summary.sweep_point = Some(run::SweepPoint {
         index: k,
         values: sweep
