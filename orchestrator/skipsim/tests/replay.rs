@@ -1,8 +1,8 @@
 //! The replay's recording and data (needs the packaged FMUs: `scripts/build-fmus.sh`): the
 //! sampled track keeps every step around each water contact and a row at least every frame
-//! elsewhere, with the values the full record has at those times; and the link poses the page
-//! draws (the models tree's forward kinematics of the recorded joint angles) put the grasp
-//! frame where the arm FMU reports it.
+//! elsewhere, with the values the full record has at those times; and the link poses a
+//! written page holds, decoded from its HTML, put the grasp frame where the arm FMU reports
+//! it.
 
 use std::path::{Path, PathBuf};
 
@@ -98,31 +98,93 @@ fn the_track_keeps_every_step_around_each_contact_and_a_frame_elsewhere() {
     );
 }
 
+/// The data a written replay.html holds (the JSON of its `replay-data` script element).
+fn page_data(html: &str) -> serde_json::Value {
+    let start = html
+        .find(r#"<script type="application/json" id="replay-data">"#)
+        .expect("the page's data element");
+    let body = &html[start..];
+    let body = &body[body.find('>').unwrap() + 1..];
+    let end = body.find("</script>").expect("its end");
+    serde_json::from_str(&body[..end].replace("<\\/", "</")).expect("JSON")
+}
+
+/// What the page draws, decoded from the written replay.html: every link's pose at every
+/// sampled row ([x, y, z, qx, qy, qz, qw], three.js's order, rounded to 1e-5), composed with
+/// the grasp frame's offset, is where the arm FMU reported its grasp frame (`arm.ee.p` of the
+/// full record at the same time); the page draws the default scenario's hand (the thrower)
+/// and the table at the scenario's height.
 #[test]
 fn the_poses_the_page_draws_put_the_grasp_frame_where_the_arm_reports_it() {
-    let job = run::job(&root().join("scenarios/default.toml"), &[]).unwrap();
+    let mut job = run::job(&root().join("scenarios/default.toml"), &[]).unwrap();
+    job.replay = true;
     let mut outputs: Vec<String> = (1..=7).map(|i| format!("arm.q[{i}]")).collect();
     outputs.extend((1..=3).map(|i| format!("arm.ee.p[{i}]")));
     let (_, o) = run::execute(&job, Some(3.0), None, &outputs, |_| {}).unwrap();
-    let scene = models::Scene::load(models::data_dir()).unwrap();
-    let arm = models::Arm::load(&scene, None).unwrap();
-    let q: Vec<Vec<f64>> = (1..=7)
-        .map(|i| column(&o, &format!("arm.q[{i}]")))
+    let dir = tempfile::tempdir().unwrap();
+    let page = run::write(dir.path(), &o).unwrap().expect("a replay page");
+    let data = page_data(&std::fs::read_to_string(page).unwrap());
+    let scene = o.summary.scene.as_ref().expect("the scene");
+    let mut models_scene = models::Scene::load(models::data_dir()).unwrap();
+    models_scene.gripper.hand = models::Hand::from_name(scene.hand.as_deref().unwrap());
+    let arm = models::Arm::load(&models_scene, None).unwrap();
+    let links: Vec<&str> = data["arm"]["links"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l["name"].as_str().unwrap())
         .collect();
+    assert!(links.contains(&"thrower_body"), "{links:?}");
+    let grasp_link = &arm.robot.links[arm.grasp_link].name;
+    let g = links
+        .iter()
+        .position(|n| n == grasp_link)
+        .expect("the grasp link");
+    let table_height = scene.table_height_m.unwrap();
+    assert_eq!(data["table"]["size"][2].as_f64(), Some(table_height));
+    let poses: Vec<f64> = data["arm"]["poses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let times: Vec<f64> = data["t"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_f64().unwrap())
+        .collect();
+    let stride = 7 * links.len();
+    assert_eq!(poses.len(), stride * times.len());
     let ee: Vec<Vec<f64>> = (1..=3)
         .map(|i| column(&o, &format!("arm.ee.p[{i}]")))
         .collect();
     let mut worst = 0.0f64;
-    for i in (0..o.record.times.len()).step_by(50) {
-        let qi: [f64; N_JOINTS] = std::array::from_fn(|k| q[k][i]);
-        let poses = arm.link_poses(&qi, [0.0, 0.0]);
-        let g = (poses[arm.grasp_link] * arm.grasp_offset)
-            .translation
-            .vector;
+    for (i, t) in times.iter().enumerate() {
+        let p = &poses[i * stride + 7 * g..i * stride + 7 * g + 7];
+        let pose = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(p[0], p[1], p[2]),
+            // three.js's (x, y, z, w) back to nalgebra's (w, i, j, k)
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                p[6], p[3], p[4], p[5],
+            )),
+        );
+        let grasp = (pose * arm.grasp_offset).translation.vector;
+        // the full record's row at the page's (rounded to 1 us) time
+        let r = o
+            .record
+            .times
+            .iter()
+            .position(|x| (x - t).abs() < 1e-6)
+            .expect("a recorded row at the page's time");
         for k in 0..3 {
-            worst = worst.max((g[k] - ee[k][i]).abs());
+            worst = worst.max((grasp[k] - ee[k][r]).abs());
         }
     }
-    println!("grasp frame from the link poses vs the arm FMU's ee.p: {worst:.2e} m");
-    assert!(worst < 1e-9, "{worst}");
+    println!(
+        "grasp frame from the page's poses ({} rows) vs the arm FMU's ee.p: {worst:.2e} m",
+        times.len()
+    );
+    // the page rounds positions and quaternions to 1e-5: a few 1e-5 m at the grasp point
+    assert!(worst < 5e-5, "{worst}");
 }
