@@ -7,7 +7,6 @@
 use std::path::{Path, PathBuf};
 
 use cosim::record::Columns;
-use models::N_JOINTS;
 use skipsim::run;
 
 fn root() -> PathBuf {
