@@ -15,7 +15,7 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::machine::{Config, Inputs, Machine, Phase};
-use crate::throw::Request;
+use crate::throw::{Release, Request};
 
 /// Value references (unique across types; arrays consecutive).
 pub mod vr {
@@ -300,16 +300,49 @@ pub struct PlannerFmu {
     logged: usize,
 }
 
-/// The release request of the (tunable) release parameters.
-fn request(v: &Values) -> Request {
+/// The release the (tunable) release parameters ask for. [`write_release`] is its inverse:
+/// the two side by side, so that a release parameter is read and written in one place.
+fn release(v: &Values) -> Release {
     use vr::*;
-    let mut req = Request::new(v.real(HEIGHT), v.real(SPEED), v.real(ATTACK));
-    req.heading = v.real(HEADING);
-    req.elevation = v.real(ELEVATION);
-    req.max_tumble = v.boolean(LIMIT_TUMBLE).then(|| v.real(MAX_TUMBLE));
-    req.max_roll = v.boolean(LIMIT_ROLL).then(|| v.real(MAX_ROLL));
-    req.spin = v.boolean(LIMIT_SPIN).then(|| v.real(SPIN));
-    req.min_duration = v.real(MIN_DURATION);
+    Release {
+        height: v.real(HEIGHT),
+        speed: v.real(SPEED),
+        attack: v.real(ATTACK),
+        heading: v.real(HEADING),
+        elevation: v.real(ELEVATION),
+        max_tumble: v.boolean(LIMIT_TUMBLE).then(|| v.real(MAX_TUMBLE)),
+        max_roll: v.boolean(LIMIT_ROLL).then(|| v.real(MAX_ROLL)),
+        spin: v.boolean(LIMIT_SPIN).then(|| v.real(SPIN)),
+        min_duration: v.real(MIN_DURATION),
+    }
+}
+
+/// Sets the release parameters to `r` (a limit that is off keeps its last value).
+fn write_release(v: &mut Values, r: &Release) {
+    use vr::*;
+    v.set_real(HEIGHT, r.height);
+    v.set_real(SPEED, r.speed);
+    v.set_real(ATTACK, r.attack);
+    v.set_real(HEADING, r.heading);
+    v.set_real(ELEVATION, r.elevation);
+    for (on, value, limit) in [
+        (LIMIT_TUMBLE, MAX_TUMBLE, r.max_tumble),
+        (LIMIT_ROLL, MAX_ROLL, r.max_roll),
+        (LIMIT_SPIN, SPIN, r.spin),
+    ] {
+        v.set_boolean(on, limit.is_some());
+        if let Some(x) = limit {
+            v.set_real(value, x);
+        }
+    }
+    v.set_real(MIN_DURATION, r.min_duration);
+}
+
+/// The request of the release parameters, from the planner's load-up.
+fn request(v: &Values) -> Request {
+    let r = release(v);
+    let mut req = Request::new(r.height, r.speed, r.attack);
+    req.take_release(&r);
     req
 }
 
@@ -440,30 +473,12 @@ impl Model for PlannerFmu {
         fmi2::model::internal_steps(h, m.cfg.dt, "control ticks")?;
         // tunable parameters: a changed release request is re-planned before the throw starts
         m.cfg.hold_at_load_up = v.boolean(HOLD);
-        let req = request(v);
-        if !m.cfg.throw.same_release(&req)
-            && let Err(e) = m.retarget(time, &req)
+        let asked = release(v);
+        if !m.cfg.throw.same_release(&asked)
+            && let Err(e) = m.retarget(time, &asked)
         {
             // keep the FMU's parameters equal to the request in force
-            let r = m.cfg.throw.clone();
-            v.set_real(HEIGHT, r.height);
-            v.set_real(SPEED, r.speed);
-            v.set_real(ATTACK, r.attack);
-            v.set_real(HEADING, r.heading);
-            v.set_real(ELEVATION, r.elevation);
-            v.set_boolean(LIMIT_TUMBLE, r.max_tumble.is_some());
-            v.set_real(MIN_DURATION, r.min_duration);
-            if let Some(m) = r.max_tumble {
-                v.set_real(MAX_TUMBLE, m);
-            }
-            v.set_boolean(LIMIT_SPIN, r.spin.is_some());
-            if let Some(w) = r.spin {
-                v.set_real(SPIN, w);
-            }
-            v.set_boolean(LIMIT_ROLL, r.max_roll.is_some());
-            if let Some(m) = r.max_roll {
-                v.set_real(MAX_ROLL, m);
-            }
+            write_release(v, &m.cfg.throw.release());
             log.event(&format!("t = {time:.3} s: release parameters ignored: {e}"));
         }
         let end = time + h;
@@ -495,6 +510,29 @@ impl Model for PlannerFmu {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The release parameters are read and written as one: what `write_release` sets,
+    /// `release` reads back, with each limit on and off.
+    #[test]
+    fn the_release_parameters_read_back_as_written() {
+        let mut v = info().start_values();
+        for (tumble, roll, spin) in [(None, None, None), (Some(1.5), Some(0.3), Some(125.0))] {
+            let r = Release {
+                height: 0.55,
+                speed: 3.9,
+                attack: 0.26,
+                heading: 0.1,
+                elevation: -0.05,
+                max_tumble: tumble,
+                max_roll: roll,
+                spin,
+                min_duration: 0.3,
+            };
+            write_release(&mut v, &r);
+            assert_eq!(release(&v), r);
+            assert!(request(&v).same_release(&r));
+        }
+    }
 
     #[test]
     fn defaults_match_the_shipped_scene() {

@@ -35,7 +35,7 @@ use crate::dynamics::Payload;
 use crate::ik::{self, Target};
 use crate::kinematics::{Kinematics, pose_error};
 use crate::task::Geometry;
-use crate::throw::{self, Request, Solution};
+use crate::throw::{self, Release, Request, Solution};
 
 /// The phases (the `phase` output).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -1251,7 +1251,7 @@ impl Machine {
     /// re-plans the throw for the rock as held. Only before the throw starts: afterwards the
     /// request is kept and an error returned. The largest feasible speed of an infeasible
     /// request is not searched (NaN): a sweep asks for many.
-    pub fn retarget(&mut self, t: f64, new: &Request) -> Result<(), String> {
+    pub fn retarget(&mut self, t: f64, new: &Release) -> Result<(), String> {
         if self.phase > Phase::LoadUp {
             return Err(format!(
                 "the release request cannot change in phase {}: the throw has started",

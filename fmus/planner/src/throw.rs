@@ -117,6 +117,23 @@ pub const KEEP_OUT_TOL: f64 = 1e-3;
 /// (not yet "as far back as the arm allows").
 pub const LOAD_UP: [f64; N_JOINTS] = [0.0, -0.6, 0.0, 0.6, 0.0, -0.8, 0.0];
 
+/// The release a [`Request`] asks for: what the planner FMU's tunable release parameters
+/// set (the FMU reads and writes them as one, `fmu::release` and `fmu::write_release`), and
+/// what a re-plan at the load-up changes; the rest of a request (the load-up, the limits,
+/// the spline, the keep-out) stays. Fields as [`Request`]'s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Release {
+    pub height: f64,
+    pub speed: f64,
+    pub attack: f64,
+    pub heading: f64,
+    pub elevation: f64,
+    pub max_tumble: Option<f64>,
+    pub max_roll: Option<f64>,
+    pub spin: Option<f64>,
+    pub min_duration: f64,
+}
+
 impl Request {
     /// A throw from [`LOAD_UP`] along +x, released horizontally at `height` (m) and `speed`
     /// (m/s) with the attack angle `attack` (rad), limits enforced, release at s = 0.6, ten
@@ -141,26 +158,37 @@ impl Request {
         }
     }
 
-    /// Takes `from`'s release (height, speed, attack, heading, elevation, tumble, roll and spin
-    /// limits, shortest duration: what the planner FMU's tunable release parameters set),
-    /// keeping this request's load-up, limits, spline and keep-out.
-    pub fn take_release(&mut self, from: &Request) {
-        self.height = from.height;
-        self.speed = from.speed;
-        self.attack = from.attack;
-        self.heading = from.heading;
-        self.elevation = from.elevation;
-        self.max_tumble = from.max_tumble;
-        self.max_roll = from.max_roll;
-        self.spin = from.spin;
-        self.min_duration = from.min_duration;
+    /// This request's release ([`Release`]).
+    pub fn release(&self) -> Release {
+        Release {
+            height: self.height,
+            speed: self.speed,
+            attack: self.attack,
+            heading: self.heading,
+            elevation: self.elevation,
+            max_tumble: self.max_tumble,
+            max_roll: self.max_roll,
+            spin: self.spin,
+            min_duration: self.min_duration,
+        }
     }
 
-    /// Whether `other` asks for the same release ([`Request::take_release`]'s fields).
-    pub fn same_release(&self, other: &Request) -> bool {
-        let mut with = self.clone();
-        with.take_release(other);
-        with == *self
+    /// Takes the release `r`, keeping this request's load-up, limits, spline and keep-out.
+    pub fn take_release(&mut self, r: &Release) {
+        self.height = r.height;
+        self.speed = r.speed;
+        self.attack = r.attack;
+        self.heading = r.heading;
+        self.elevation = r.elevation;
+        self.max_tumble = r.max_tumble;
+        self.max_roll = r.max_roll;
+        self.spin = r.spin;
+        self.min_duration = r.min_duration;
+    }
+
+    /// Whether this request asks for the release `r`.
+    pub fn same_release(&self, r: &Release) -> bool {
+        self.release() == *r
     }
 
     pub fn velocity(&self) -> Vector3<f64> {
@@ -334,7 +362,7 @@ struct Iterate {
 }
 
 /// The state at release.
-struct Release {
+struct ReleaseState {
     /// Grasp point and its velocity.
     p: Vector3<f64>,
     v: Vector3<f64>,
@@ -344,11 +372,17 @@ struct Release {
     w: Vector3<f64>,
 }
 
-fn release(kin: &Kinematics, spline: &Spline, cp: &[[f64; N_JOINTS]], s_r: f64, t: f64) -> Release {
+fn release(
+    kin: &Kinematics,
+    spline: &Spline,
+    cp: &[[f64; N_JOINTS]],
+    s_r: f64,
+    t: f64,
+) -> ReleaseState {
     let [q, dq, _] = spline.eval(cp, s_r);
     let (pose, j) = kin.jacobian(&q);
     let v6 = j * SVector::<f64, N_JOINTS>::from_column_slice(&dq) / t;
-    Release {
+    ReleaseState {
         p: pose.translation.vector,
         v: Vector3::new(v6[3], v6[4], v6[5]),
         axis: pose.rotation * Vector3::x(),
@@ -622,7 +656,7 @@ impl<'a> Scp<'a> {
     }
 
     fn residuals(&self, it: &Iterate) -> [f64; NR] {
-        let Release { p, v, axis, w } =
+        let ReleaseState { p, v, axis, w } =
             release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
         let vd = it.s * self.req.direction();
         let nd = self.sign * self.req.normal();
@@ -1157,7 +1191,7 @@ impl<'a> Scp<'a> {
     /// The iterate as a [`Solution`], checked against the full tolerances, the limits sampled
     /// at 1 ms and the keep-out.
     fn solution(&self, it: &Iterate, iterations: usize) -> Solution {
-        let Release { p, v, axis, w } =
+        let ReleaseState { p, v, axis, w } =
             release(self.kin, &self.spline, &it.cp, self.req.release_s, it.t);
         let roll = self.roll_at(it);
         let nd = self.sign * self.req.normal();
@@ -1773,12 +1807,12 @@ mod tests {
             max_roll: Some(0.4),
             ..request(4.0)
         };
-        assert!(!held.same_release(&asked));
+        assert!(!held.same_release(&asked.release()));
         // what is not the release (the load-up, the limits) does not count
         asked.q_load = LOAD_UP;
         let mut taken = held.clone();
-        taken.take_release(&asked);
-        assert!(taken.same_release(&asked));
+        taken.take_release(&asked.release());
+        assert!(taken.same_release(&asked.release()));
         assert_eq!((taken.q_load, taken.limits), (held.q_load, held.limits));
         assert_eq!(
             (taken.speed, taken.spin, taken.max_roll),

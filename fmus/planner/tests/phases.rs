@@ -205,7 +205,7 @@ fn a_held_load_up_takes_a_new_request_and_throws_it() {
             new.speed = 4.0;
             new.height = 0.3;
             new.attack = 10f64.to_radians();
-            m.retarget(t, &new).expect("retarget");
+            m.retarget(t, &new.release()).expect("retarget");
             assert!(m.plan.ok, "{:?}", m.plan.reason);
             m.cfg.hold_at_load_up = false;
         }
@@ -225,5 +225,5 @@ fn a_held_load_up_takes_a_new_request_and_throws_it() {
     // after the throw started the request is refused
     let mut late = m.cfg.throw.clone();
     late.speed = 2.0;
-    assert!(m.retarget(t, &late).is_err());
+    assert!(m.retarget(t, &late.release()).is_err());
 }
