@@ -347,9 +347,18 @@ pub fn read_ssd(path: &Path) -> Result<SystemSpec, SspError> {
 }
 
 /// An `.ssp` archive unpacked, or an `.ssd` read in place; the folder lives as long as this.
+/// The spec is only lent ([`Loaded::spec`]): its FMU paths point into the unpacked folder, so
+/// a spec kept (cloned) must keep its `Loaded` beside it.
 pub struct Loaded {
-    pub spec: SystemSpec,
+    spec: SystemSpec,
     _dir: Option<tempfile::TempDir>,
+}
+
+impl Loaded {
+    /// The system's description, valid while this lives.
+    pub fn spec(&self) -> &SystemSpec {
+        &self.spec
+    }
 }
 
 /// Reads an `.ssp` archive (its `SystemStructure.ssd`) or an `.ssd` file.

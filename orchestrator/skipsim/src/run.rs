@@ -254,7 +254,7 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
         )
     } else if is_ext(&system_path, "ssp") || is_ext(&system_path, "ssd") {
         let loaded = cosim::ssp::load(&system_path).map_err(|e| e.to_string())?;
-        (loaded.spec.clone(), Some(loaded))
+        (loaded.spec().clone(), Some(loaded))
     } else {
         return Err(format!(
             "{}: expected an .fmu, .ssp, .ssd or scenario .toml",

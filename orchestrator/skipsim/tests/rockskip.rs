@@ -96,8 +96,8 @@ fn enumerations_are_set_and_read_by_item_name() {
     use cosim::system::System;
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let loaded = ssp::load(&root.join("target/ssp/launcher.ssp")).unwrap();
-    let sys = System::load(&loaded.spec).unwrap();
-    sys.enter_initialization(&loaded.spec, &[], 0.0, Some(1.0))
+    let sys = System::load(loaded.spec()).unwrap();
+    sys.enter_initialization(loaded.spec(), &[], 0.0, Some(1.0))
         .unwrap();
     let scene = sys.variable_path("arm.scene").unwrap();
     let model = sys.variable_path("water.model").unwrap();
@@ -138,7 +138,7 @@ fn shared_quantities_fan_out_to_every_fmu_that_has_them() {
     use cosim::system::fan_out;
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let loaded = ssp::load(&root.join("target/ssp/launcher.ssp")).unwrap();
-    let sys = System::load(&loaded.spec).unwrap();
+    let sys = System::load(loaded.spec()).unwrap();
     let v = |pairs: &[(&str, f64)]| -> Vec<(String, Value)> {
         pairs
             .iter()
@@ -200,7 +200,7 @@ fn shared_quantities_fan_out_to_every_fmu_that_has_them() {
     assert!(ok.is_ok(), "{ok:?}");
     // System::apply fans out as well: a sweep's branched throw and its `[branch] go` values
     // go through it without a separate fan_out
-    sys.enter_initialization(&loaded.spec, &[], 0.0, None)
+    sys.enter_initialization(loaded.spec(), &[], 0.0, None)
         .unwrap();
     sys.apply(&v(&[("rock.radius", 0.031)])).unwrap();
     for name in ["arm.rock.radius", "water.rock.radius"] {
