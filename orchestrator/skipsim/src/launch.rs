@@ -117,6 +117,33 @@ impl Launch {
         Ok(())
     }
 
+    /// Refuses a launch no stone can have, naming the field as files write it and what is
+    /// accepted: speed in (0, 1000] m/s, angles below the horizontal and of attack in
+    /// [-90, 90] deg, height of the centre in (0, 1000] m above the water, spin and tumble
+    /// within +-10000 rad/s, a finite heading.
+    pub fn check(&self) -> Result<(), String> {
+        let deg = f64::to_degrees;
+        let fields = [
+            ("speed", self.speed, 0.0, false, 1000.0, "m/s"),
+            ("angle_deg", deg(self.angle), -90.0, true, 90.0, "deg"),
+            ("attack_deg", deg(self.attack), -90.0, true, 90.0, "deg"),
+            ("height", self.height, 0.0, false, 1000.0, "m"),
+            ("spin", self.spin, -1e4, true, 1e4, "rad/s"),
+            ("tumble", self.tumble, -1e4, true, 1e4, "rad/s"),
+            ("heading_deg", deg(self.heading), -1e6, true, 1e6, "deg"),
+        ];
+        for (name, x, lo, lo_in, hi, unit) in fields {
+            let above = if lo_in { x >= lo } else { x > lo };
+            if !(above && x <= hi) {
+                let open = if lo_in { '[' } else { '(' };
+                return Err(format!(
+                    "{name} = {x:?} {unit}: expected {open}{lo:?}, {hi:?}] {unit}"
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The rock's initial state: position, quaternion (w, x, y, z), velocity, angular
     /// velocity.
     pub fn state(&self) -> ([f64; 3], [f64; 4], [f64; 3], [f64; 3]) {
@@ -172,6 +199,59 @@ fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A launch no stone can have is refused naming the field; the default is accepted.
+    #[test]
+    fn impossible_launches_are_refused_by_field() {
+        assert!(Launch::default().check().is_ok());
+        for (l, field) in [
+            (
+                Launch {
+                    speed: -4.0,
+                    ..Launch::default()
+                },
+                "speed = -4.0",
+            ),
+            (
+                Launch {
+                    speed: 1e308,
+                    ..Launch::default()
+                },
+                "speed = 1e308",
+            ),
+            (
+                Launch {
+                    speed: f64::NAN,
+                    ..Launch::default()
+                },
+                "speed = NaN",
+            ),
+            (
+                Launch {
+                    height: -1.0,
+                    ..Launch::default()
+                },
+                "height = -1.0",
+            ),
+            (
+                Launch {
+                    attack: 2.0,
+                    ..Launch::default()
+                },
+                "attack_deg",
+            ),
+            (
+                Launch {
+                    spin: f64::INFINITY,
+                    ..Launch::default()
+                },
+                "spin = inf",
+            ),
+        ] {
+            let e = l.check().unwrap_err();
+            assert!(e.contains(field), "{e}");
+        }
+    }
 
     /// The launch state: speed and angle below the horizontal, the face normal pitched back
     /// by the attack angle (its leading edge up), the spin about the normal.

@@ -63,6 +63,23 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // a panic is a bug: say so, where, and how to report it (no input should get one)
+    std::panic::set_hook(Box::new(|info| {
+        let at = info
+            .location()
+            .map_or(String::new(), |l| format!(" at {}:{}", l.file(), l.line()));
+        let what = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        eprintln!(
+            "skipsim: internal error (a bug, not your input's fault){at}: {what}\n  please report \
+             it with the command line and the files it read at {}/issues",
+            env!("CARGO_PKG_REPOSITORY")
+        );
+    }));
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info { fmu } => {
@@ -126,6 +143,9 @@ fn main() -> ExitCode {
     }
 }
 
+/// The longest `--step-timeout` (s): a week.
+const MAX_STEP_TIMEOUT_S: f64 = 7.0 * 24.0 * 3600.0;
+
 fn run(args: &skipsim::run::RunArgs) -> ExitCode {
     use skipsim::run;
     let file = args.file.clone().unwrap_or_else(run::default_scenario);
@@ -141,12 +161,19 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
     job.no_events = args.no_events;
     job.fmu_log = args.fmu_log;
     match args.step_timeout {
-        Some(t) if !(t.is_finite() && t > 0.0) => {
-            eprintln!("skipsim: --step-timeout {t}: expected a positive number of seconds");
+        // a week at most: a longer wait for one fmi2DoStep is no timeout
+        Some(t) if !(t > 0.0 && t <= MAX_STEP_TIMEOUT_S) => {
+            eprintln!(
+                "skipsim: --step-timeout {t:?}: expected a number of seconds above 0 and at most {MAX_STEP_TIMEOUT_S:?} (a week)"
+            );
             return ExitCode::FAILURE;
         }
         Some(t) => job.step_timeout = Some(std::time::Duration::from_secs_f64(t)),
         None => {}
+    }
+    if let Err(e) = run::output_folder(&args.out) {
+        eprintln!("skipsim: {e}");
+        return ExitCode::FAILURE;
     }
     let show = !(args.quiet || args.json);
     let bar = indicatif::ProgressBar::hidden();
@@ -258,6 +285,10 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
         None => (1, 1),
     };
     let sw = sweep::Sweep::load(&args.file, args.samples)?;
+    if args.jobs == Some(0) {
+        return Err("--jobs 0: expected at least 1 worker".into());
+    }
+    skipsim::run::output_folder(&args.out)?;
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

@@ -225,6 +225,9 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
             ));
         }
         if let Some(l) = &sc.launch {
+            l.launch()
+                .check()
+                .map_err(|e| format!("{}: [launch] {e}", file.display()))?;
             let state = l.launch().parameters();
             if let Some(k) = sc
                 .parameters
@@ -502,6 +505,15 @@ pub fn outcome_summary(
     summary
 }
 
+/// The most steps a run may take (its finest step over its length): 1e8 steps of the default
+/// system's 61 recorded columns would be about 70 GB of results.csv.
+pub const MAX_STEPS: f64 = 1e8;
+
+/// The distance from `x` to the next double.
+fn ulp(x: f64) -> f64 {
+    f64::from_bits(x.to_bits() + 1) - x
+}
+
 /// The run settings of a job on a loaded system, and the initialisation order.
 pub fn settings(
     job: &Job,
@@ -520,9 +532,12 @@ pub fn settings(
         .or(sc.and_then(|s| s.stop_time))
         .or(job.spec.stop_time)
         .ok_or("no stop time: give --stop-time (the system has no default experiment)")?;
+    if !start.is_finite() {
+        return Err(format!("start_time {start:?} s: expected a finite time"));
+    }
     if !(stop.is_finite() && stop > start) {
         return Err(format!(
-            "stop time {stop} s is not after the start {start} s"
+            "stop time {stop:?} s is not after the start {start:?} s"
         ));
     }
     let default_step = if job.spec.components.len() == 1 {
@@ -536,18 +551,37 @@ pub fn settings(
     };
     let size = step_override.or(st.size).or(default_step).unwrap_or(1e-3);
     if !(size.is_finite() && size > 0.0) {
-        return Err(format!("step {size} s must be positive"));
+        return Err(format!("step {size:?} s must be positive"));
     }
     let stepping = match st.mode.as_deref().unwrap_or("fixed") {
         "fixed" => Stepping::Fixed { step: size },
         "adaptive" if step_override.is_some() => Stepping::Fixed { step: size },
-        "adaptive" => Stepping::Adaptive(AdaptiveStep {
-            initial: size,
-            min: st.min.unwrap_or(size * 1e-3),
-            max: st.max.unwrap_or(size * 100.0),
-            rtol: st.rtol.unwrap_or(1e-3),
-            atol: st.atol.unwrap_or(1e-6),
-        }),
+        "adaptive" => {
+            let a = AdaptiveStep {
+                initial: size,
+                min: st.min.unwrap_or(size * 1e-3),
+                max: st.max.unwrap_or(size * 100.0),
+                rtol: st.rtol.unwrap_or(1e-3),
+                atol: st.atol.unwrap_or(1e-6),
+            };
+            for (name, x) in [
+                ("step.min", a.min),
+                ("step.max", a.max),
+                ("step.rtol", a.rtol),
+                ("step.atol", a.atol),
+            ] {
+                if !(x.is_finite() && x > 0.0) {
+                    return Err(format!("{name} = {x:?}: expected a positive number"));
+                }
+            }
+            if !(a.min <= a.initial && a.initial <= a.max) {
+                return Err(format!(
+                    "step.min {:?} s <= step.size {:?} s <= step.max {:?} s does not hold",
+                    a.min, a.initial, a.max
+                ));
+            }
+            Stepping::Adaptive(a)
+        }
         other => return Err(format!("step.mode `{other}`: expected fixed or adaptive")),
     };
     let coupling = match st.coupling.as_deref().unwrap_or("gauss-seidel") {
@@ -632,7 +666,9 @@ pub fn settings(
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             let tolerance = st.event_tolerance.unwrap_or(1e-6);
-            let active_step = st.active_step.unwrap_or(size);
+            let declared = st.active_step.unwrap_or(size);
+            // never coarser than the base step (a finer `--step` refines the contacts too)
+            let active_step = declared.min(size);
             for (name, x) in [
                 ("step.event_tolerance", tolerance),
                 ("step.active_step", active_step),
@@ -640,6 +676,12 @@ pub fn settings(
                 if !(x.is_finite() && x > 0.0) {
                     return Err(format!("{name} = {x} s: expected a positive time"));
                 }
+            }
+            if tolerance >= declared {
+                return Err(format!(
+                    "step.event_tolerance = {tolerance:?} s: an event is located to within less \
+                     than the step near it (step.active_step = {declared:?} s)"
+                ));
             }
             if let Some(x) = st.active_rtol
                 && !(x.is_finite() && x > 0.0)
@@ -657,6 +699,31 @@ pub fn settings(
         }
         _ => None,
     };
+    // the finest step the run can take, and what that means in steps and in results.csv
+    let finest = match &stepping {
+        Stepping::Fixed { step } => *step,
+        Stepping::Adaptive(a) => a.min,
+    };
+    let finest = events
+        .as_ref()
+        .map_or(finest, |e| finest.min(e.active_step));
+    let steps = (stop - start) / finest;
+    if steps > MAX_STEPS {
+        let cells = steps * (record.len() + 1) as f64;
+        return Err(format!(
+            "{steps:.3e} steps of {finest:?} s from {start:?} to {stop:?} s (about {:.1e} bytes \
+             of results.csv): at most {MAX_STEPS:e} steps; a shorter run or a coarser step",
+            12.0 * cells
+        ));
+    }
+    let far = start.abs().max(stop.abs());
+    if (start + finest) - start < 0.5 * finest || (stop - finest) == stop {
+        return Err(format!(
+            "a step of {finest:?} s cannot advance the time near {far:?} s (a double's \
+             resolution there is {:?} s): start the run nearer t = 0",
+            ulp(far)
+        ));
+    }
     let order_used = order.unwrap_or_else(|| sys.derived_order());
     Ok((
         Settings {
@@ -756,6 +823,23 @@ fn summary(sys: &System, job: &Job, s: &Settings, rec: &Record, init_iterations:
         scene: None,
         sweep_point: None,
     }
+}
+
+/// Checks, before any work, that `dir` is a folder the results can be written into
+/// (creating it if missing): a file of that name or a folder that cannot be written is
+/// refused at once instead of after the simulation.
+pub fn output_folder(dir: &Path) -> Result<(), String> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!(
+            "--out {}: is a file; expected a folder (created if missing)",
+            dir.display()
+        ));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("--out {}: {e}", dir.display()))?;
+    let probe = dir.join(".skipsim-write-test");
+    std::fs::write(&probe, b"")
+        .and_then(|()| std::fs::remove_file(&probe))
+        .map_err(|e| format!("--out {}: cannot be written: {e}", dir.display()))
 }
 
 /// Writes the outcome into `dir` (created): results.csv, summary.json, and with a sampled

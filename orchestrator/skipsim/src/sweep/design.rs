@@ -86,11 +86,19 @@ pub(super) fn number(v: &toml::Value) -> Option<f64> {
 
 pub(super) fn factor(name: &str, v: &toml::Value) -> Result<Factor, String> {
     match v {
-        toml::Value::Array(a) if !a.is_empty() => Ok(Factor::Levels(
-            a.iter()
+        toml::Value::Array(a) if !a.is_empty() => {
+            let levels: Vec<Value> = a
+                .iter()
                 .map(|x| run::toml_value(name, x))
-                .collect::<Result<_, _>>()?,
-        )),
+                .collect::<Result<_, _>>()?;
+            if let Some(x) = levels
+                .iter()
+                .find(|v| matches!(v, Value::Real(x) if !x.is_finite()))
+            {
+                return Err(format!("factor `{name}`: level {x} is not a finite number"));
+            }
+            Ok(Factor::Levels(levels))
+        }
         toml::Value::Table(t) => {
             for k in t.keys() {
                 if !["min", "max", "levels", "unit"].contains(&k.as_str()) {
@@ -106,7 +114,9 @@ pub(super) fn factor(name: &str, v: &toml::Value) -> Result<Factor, String> {
             };
             let (min, max) = (get("min")?, get("max")?);
             if !(min.is_finite() && max.is_finite() && min <= max) {
-                return Err(format!("factor `{name}`: min {min} > max {max}"));
+                return Err(format!(
+                    "factor `{name}`: min {min:?}, max {max:?}: expected finite numbers with min <= max"
+                ));
             }
             let levels = match t.get("levels") {
                 Some(toml::Value::Integer(n)) if *n >= 1 => Some(*n as usize),
@@ -163,6 +173,17 @@ pub(super) fn grid_levels(name: &str, f: &Factor) -> Result<Vec<Value>, String> 
 }
 
 /// The points of a design: one value per factor (in `names` order).
+/// The most points a design may have (one shard's table and journal hold them in memory;
+/// split a larger study into sweeps).
+pub const MAX_POINTS: usize = 10_000_000;
+
+fn too_many(count: f64) -> String {
+    format!(
+        "the design has {count:.3e} points: at most {MAX_POINTS} per sweep (a larger study is \
+         several sweeps, each sharded as it needs)"
+    )
+}
+
 pub fn design_points(
     names: &[String],
     factors: &[Factor],
@@ -172,6 +193,18 @@ pub fn design_points(
 ) -> Result<Vec<Vec<Value>>, String> {
     match design {
         Design::Grid => {
+            // counted before anything is allocated
+            let count: f64 = names
+                .iter()
+                .zip(factors)
+                .map(|(_, f)| match f {
+                    Factor::Levels(l) => l.len() as f64,
+                    Factor::Range { levels, .. } => levels.unwrap_or(1) as f64,
+                })
+                .product();
+            if count > MAX_POINTS as f64 {
+                return Err(too_many(count));
+            }
             let levels: Vec<Vec<Value>> = names
                 .iter()
                 .zip(factors)
@@ -192,6 +225,9 @@ pub fn design_points(
             Ok(points)
         }
         Design::Random => {
+            if samples > MAX_POINTS {
+                return Err(too_many(samples as f64));
+            }
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             Ok((0..samples)
                 .map(|_| {

@@ -258,6 +258,14 @@ impl Sweep {
             sys.variable_path(&b.when)
                 .map_err(|e| at(format!("branch.when: {e}")))?;
         }
+        // every point's launch, before any throw
+        if sweep.names.iter().any(|n| n.starts_with("launch.")) || sweep.spec.launch.is_some() {
+            for k in 0..sweep.points.len() {
+                sweep
+                    .point_values(k)
+                    .map_err(|e| at(format!("point {k}: {e}")))?;
+            }
+        }
         for n in &sweep.extra_end {
             sys.variable_path(n)
                 .map_err(|e| at(format!("end_when: {e}")))?;
@@ -290,6 +298,7 @@ impl Sweep {
             }
         }
         if uses_launch {
+            launch.check().map_err(|e| format!("the launch: {e}"))?;
             out.extend(launch.parameters());
         }
         Ok(out)

@@ -149,8 +149,18 @@ pub fn merge(tables: &[Table]) -> Result<(Table, Vec<usize>), String> {
             let k: usize = r[0]
                 .parse()
                 .map_err(|_| format!("table {}: bad index `{}`", i + 1, r[0]))?;
+            if k >= super::MAX_POINTS {
+                return Err(format!(
+                    "table {}: index {k} is beyond any sweep's (at most {} points)",
+                    i + 1,
+                    super::MAX_POINTS
+                ));
+            }
             rows.push((k, r.clone()));
         }
+    }
+    if rows.is_empty() {
+        return Err("the tables have no throws (a header only): nothing to merge".into());
     }
     rows.sort_by_key(|r| r.0);
     for w in rows.windows(2) {
@@ -161,9 +171,13 @@ pub fn merge(tables: &[Table]) -> Result<(Table, Vec<usize>), String> {
             ));
         }
     }
-    let max = rows.last().map_or(0, |r| r.0);
-    let present: std::collections::HashSet<usize> = rows.iter().map(|r| r.0).collect();
-    let missing = (0..=max).filter(|k| !present.contains(k)).collect();
+    // the gaps of the sorted indices
+    let mut missing = Vec::new();
+    let mut next = 0;
+    for &(k, _) in &rows {
+        missing.extend(next..k);
+        next = k + 1;
+    }
     Ok((
         Table {
             header: first.header.clone(),

@@ -1,0 +1,144 @@
+//! Bad command lines and files (issue 31), each refused before any simulation: a non-zero
+//! exit, a message on stderr that names what was wrong, and never a panic (the panic hook
+//! would say "internal error"), a hang (each is given 30 s, and none needs more than a
+//! fraction of one) or a result.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Runs `skipsim args` in `dir` and returns its stderr, checking that it was refused.
+fn refused(dir: &Path, args: &[&str], says: &str) -> String {
+    let start = Instant::now();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_skipsim"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(30) {
+            child.kill().unwrap();
+            panic!("{args:?} hung");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{args:?} was accepted: {err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("internal error"),
+        "{args:?} panicked: {err}"
+    );
+    assert!(err.contains(says), "{args:?}: expected {says:?} in: {err}");
+    err
+}
+
+#[test]
+fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
+    let root = root();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let default = root.join("scenarios/default.toml");
+    let default = default.to_str().unwrap();
+    let launcher = root.join("scenarios/launcher.toml");
+    let launcher = launcher.to_str().unwrap();
+    let ssp = root.join("target/ssp/launcher.ssp");
+    let ssp = ssp.to_str().unwrap();
+    std::fs::write(dir.join("a-file"), "").unwrap();
+    let write = |name: &str, text: String| std::fs::write(dir.join(name), text).unwrap();
+    write(
+        "late.toml",
+        format!("system = \"{ssp}\"\nstart_time = 1e15\nstop_time = 1.0000000000001e15\n"),
+    );
+    write(
+        "neg.toml",
+        format!("system = \"{ssp}\"\nstop_time = 1.0\n[launch]\nspeed = -4\n"),
+    );
+    write(
+        "adaptive.toml",
+        format!(
+            "system = \"{ssp}\"\nstop_time = 0.1\n[step]\nmode = \"adaptive\"\nsize = 1e-3\nmin = 1e-2\nmax = 1e-4\n"
+        ),
+    );
+    let sweep = |name: &str, factors: &str| {
+        write(
+            name,
+            format!("scenario = \"{launcher}\"\ndesign = \"grid\"\n[factors]\n{factors}\n"),
+        )
+    };
+    sweep("nan.toml", "\"launch.speed\" = [3.0, nan]");
+    sweep("one.toml", "\"launch.speed\" = [3.0]");
+    sweep("huge.toml", "\"launch.speed\" = [3.0, 1e308]");
+    sweep(
+        "grid.toml",
+        &["speed", "attack_deg", "height", "spin"]
+            .map(|f| format!("\"launch.{f}\" = {{ min = 0.1, max = 0.2, levels = 1000000 }}"))
+            .join("\n"),
+    );
+    write("header.csv", "index,launch.speed,status\n".into());
+    write(
+        "index.csv",
+        "index,launch.speed,status\n100000000000,3,ok\n".into(),
+    );
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["run", default, "--step-timeout", "1e300"],
+            "--step-timeout 1e300",
+        ),
+        (
+            &["run", default, "--step-timeout", "nan"],
+            "--step-timeout NaN",
+        ),
+        (&["run", default, "--step", "1e-300"], "at most 1e8 steps"),
+        (
+            &["run", default, "--stop-time", "1e300"],
+            "at most 1e8 steps",
+        ),
+        (&["run", default, "--step", "0"], "must be positive"),
+        (
+            &["run", default, "--stop-time", "inf"],
+            "is not after the start",
+        ),
+        (&["run", default, "--step", "abc"], "invalid value 'abc'"),
+        (
+            &["run", default, "--out", "a-file"],
+            "is a file; expected a folder",
+        ),
+        (&["run", "late.toml"], "cannot advance the time"),
+        (&["run", "neg.toml"], "[launch] speed = -4.0 m/s"),
+        (&["run", "adaptive.toml"], "step.min"),
+        (
+            &["run", default, "--set", "water.model=bogus"],
+            "has no item `bogus` (its items: seed, nagahiro, bocquet, rosellini)",
+        ),
+        (
+            &["sweep", "nan.toml", "--out", "o"],
+            "is not a finite number",
+        ),
+        (&["sweep", "huge.toml", "--out", "o"], "speed = 1e308 m/s"),
+        (&["sweep", "grid.toml", "--out", "o"], "1.000e24 points"),
+        (
+            &["sweep", "one.toml", "--jobs", "0", "--out", "o"],
+            "--jobs 0",
+        ),
+        (&["merge", "header.csv", "--out", "m"], "no throws"),
+        (&["merge", "index.csv", "--out", "m"], "beyond any sweep"),
+    ];
+    for (args, says) in cases {
+        let err = refused(dir, args, says);
+        println!("{args:?}\n  -> {}", err.trim());
+    }
+    // nothing was written for any of them
+    for out in ["o", "m"] {
+        assert!(
+            !dir.join(out).join("sweep.csv").exists(),
+            "{out}/sweep.csv written"
+        );
+    }
+}
