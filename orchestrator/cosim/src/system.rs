@@ -511,6 +511,63 @@ impl System {
         order
     }
 
+    /// Checks that every parameter that components of different models (FMUs) both declare
+    /// has one value in all of them: such a name is one quantity of the system, as in the
+    /// project's systems (the stone's size and mass, the robot, the hand, the limits;
+    /// `tests/contract.rs` checks they start equal), and a system whose arm and planner were
+    /// given different robots is refused, naming both settings, instead of simulating an arm
+    /// the planner does not plan for. Instances of one model (two masses of a split
+    /// oscillator) are separate bodies and may differ. Call it once the parameters are set
+    /// (initialisation mode).
+    pub fn shared_parameters_agree(&self) -> Result<(), SystemError> {
+        let mut by_name: std::collections::BTreeMap<&str, Vec<VarRef>> = Default::default();
+        let mut models = std::collections::BTreeMap::<&str, Vec<&str>>::new();
+        for c in &self.components {
+            models
+                .entry(c.description().model_name.as_str())
+                .or_default()
+                .push(c.name.as_str());
+        }
+        for c in &self.components {
+            // one instance per model takes part
+            if models[c.description().model_name.as_str()][0] != c.name {
+                continue;
+            }
+            for v in &c.description().model_variables.variables {
+                if v.causality() == "parameter" {
+                    by_name
+                        .entry(v.name.as_str())
+                        .or_default()
+                        .push(self.variable(&c.name, &v.name)?);
+                }
+            }
+        }
+        for (name, vars) in by_name.iter().filter(|(_, v)| v.len() > 1) {
+            let shown = |var: &VarRef| -> Result<(String, String), SystemError> {
+                let value = match self.get_enumeration(var) {
+                    Ok(item) => item,
+                    Err(_) => {
+                        let c = &self.components[var.component];
+                        format!("{:?}", self.get_f64(var).map_err(fmu_err(&c.name))?)
+                    }
+                };
+                Ok((var.name.clone(), value))
+            };
+            let first = shown(&vars[0])?;
+            for var in &vars[1..] {
+                let other = shown(var)?;
+                if other.1 != first.1 {
+                    return Err(SystemError::Value(format!(
+                        "`{}` = {} but `{}` = {}: `{name}` is one quantity of the system; set it \
+                         once, as `{name}`",
+                        first.0, first.1, other.0, other.1
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Sets parameters (`component.variable` = value) and start values, refusing unknown
     /// names with the component's variables in the message. A name without a component
     /// (`rock.mass`) is a shared quantity, set in every component that has it ([`fan_out`]):

@@ -469,6 +469,7 @@ pub fn initialise(
     // own setting is refused before any FMU is touched
     let values = fan_out(sys, &values)?;
     sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))?;
+    sys.shared_parameters_agree()?;
     Ok(sys.exit_initialization(init_order)?)
 }
 

@@ -74,6 +74,7 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
     };
     sweep("nan.toml", "\"launch.speed\" = [3.0, nan]");
     sweep("one.toml", "\"launch.speed\" = [3.0]");
+    sweep("output.toml", "\"water.skips\" = [1, 2]");
     sweep("huge.toml", "\"launch.speed\" = [3.0, 1e308]");
     sweep(
         "grid.toml",
@@ -126,6 +127,14 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
         (
             &["sweep", "one.toml", "--jobs", "0", "--out", "o"],
             "--jobs 0",
+        ),
+        (
+            &["sweep", "output.toml", "--out", "o"],
+            "`water.skips` is an output",
+        ),
+        (
+            &["run", default, "--set", "planner.robot=iiwa14"],
+            "`arm.robot` = iiwa7 but `planner.robot` = iiwa14",
         ),
         (&["merge", "header.csv", "--out", "m"], "no throws"),
         (&["merge", "index.csv", "--out", "m"], "beyond any sweep"),

@@ -237,6 +237,26 @@ impl Sweep {
             // `component.variable`, or a shared quantity in every component that has it
             let held = sys.holders(n).map_err(|e| at(format!("factor: {e}")))?;
             for var in &held {
+                let c = &sys.components[var.component];
+                let causality = c
+                    .description()
+                    .variable(&var.name[c.name.len() + 1..])
+                    .map(|v| v.causality().to_string())
+                    .unwrap_or_default();
+                if !matches!(causality.as_str(), "parameter" | "input") {
+                    return Err(at(format!(
+                        "factor `{n}`: `{}` is {} {causality}, which a throw cannot set (a factor is \
+                         a parameter or an input)",
+                        var.name,
+                        if causality.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                            "an"
+                        } else {
+                            "a"
+                        }
+                    )));
+                }
+            }
+            for var in &held {
                 if sweep.no_branch.is_some() {
                     break;
                 }
