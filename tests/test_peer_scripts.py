@@ -6,6 +6,7 @@ problem data and the project's own answers come from `planner --example peer`.""
 import importlib.util
 import json
 import math
+import subprocess
 import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -13,6 +14,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "models" / "data"
 DRAKE = "{http://drake.mit.edu}"
+
+
+EXAMPLES = ROOT / "target" / "release" / "examples"
 
 
 def script(name):
@@ -23,9 +27,19 @@ def script(name):
     return mod
 
 
+def built(example, args, stdin=None):
+    """The example `cargo test --workspace --release` built, run as the script's `cargo run`
+    would (that one resolves the crate's own features and rebuilds it: minutes in CI)."""
+    exe = EXAMPLES / example
+    assert exe.is_file(), f"{exe} missing: cargo test --workspace --release builds it"
+    return subprocess.run([str(exe), *args], cwd=ROOT, input=stdin, capture_output=True,
+                          text=True, check=True).stdout
+
+
 def test_the_mujoco_model_has_the_urdfs_bodies_joints_limits_and_masses():
     bench = script("bench-arm-vs-mujoco")
     stone = [0.055, 0.035, 0.006]
+    bench.rust = lambda args: json.loads(built("swing", args))
     desc = bench.rust(["--describe", "--stone", ",".join(map(str, stone))])
     scene = tomllib.loads((DATA / "scene.toml").read_text())
     model = ET.fromstring(bench.mjcf(desc, scene, stone, 1e-3))
@@ -69,6 +83,7 @@ def test_the_mujoco_model_has_the_urdfs_bodies_joints_limits_and_masses():
 
 def test_drakes_requests_and_our_answers_come_from_the_peer_example():
     bench = script("bench-planner-vs-drake")
+    bench.peer = lambda args, stdin=None: built("peer", args, stdin)
     desc = json.loads(bench.peer(["describe"]))
     for robot in ("iiwa7", "iiwa14"):
         d = desc[robot]
