@@ -205,16 +205,6 @@ pub struct Scene {
     pub phases: Vec<PhaseItem>,
 }
 
-impl Scene {
-    /// The name of the phase item whose value is `v` (a recorded value).
-    pub fn phase_name(&self, v: f64) -> Option<&str> {
-        self.phases
-            .iter()
-            .find(|p| f64::from(p.value) == v)
-            .map(|p| p.name.as_str())
-    }
-}
-
 impl Default for Scene {
     /// The full scene with the shipped robot, stone and table, the water at z = 0.
     fn default() -> Scene {

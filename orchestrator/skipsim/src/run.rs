@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use cosim::master::{self, AdaptiveStep, Coupling, End, Record, Settings, Stepping};
 use cosim::record::{Timing, write_csv};
 use cosim::ssp::{SystemSpec, Value};
-use cosim::system::{System, fan_out};
+use cosim::system::System;
 
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
@@ -465,9 +465,8 @@ pub fn initialise(
 ) -> Result<usize, String> {
     let mut values = job.overrides.clone();
     values.extend_from_slice(extra);
-    // fanned out here as well, so that a shared quantity that disagrees with a component's
-    // own setting is refused before any FMU is touched
-    let values = fan_out(sys, &values)?;
+    // shared quantities are fanned out (and a component's disagreeing setting refused) by
+    // System::apply inside enter_initialization
     sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))?;
     sys.shared_parameters_agree()?;
     Ok(sys.exit_initialization(init_order)?)
