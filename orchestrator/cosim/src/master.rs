@@ -158,6 +158,24 @@ pub enum End {
     /// A step failed: the component, the time and its message, as typed fields (its
     /// `Display` is the sentence the summaries write).
     Failed(StepFailure),
+    /// The caller's [`Watch`] asked the run to stop (Ctrl-C): the record holds every step
+    /// accepted until then.
+    Interrupted,
+}
+
+/// What the caller of [`run_watched`] sees after every accepted step: the time and the record
+/// so far (to show progress, or to stream the rows to disk as they are produced). Returning
+/// `ControlFlow::Break` ends the run there with [`End::Interrupted`]. A closure of the time
+/// is a `Watch` that never stops the run.
+pub trait Watch {
+    fn accepted(&mut self, t: f64, rec: &Record) -> std::ops::ControlFlow<()>;
+}
+
+impl<F: FnMut(f64)> Watch for F {
+    fn accepted(&mut self, t: f64, _rec: &Record) -> std::ops::ControlFlow<()> {
+        self(t);
+        std::ops::ControlFlow::Continue(())
+    }
 }
 
 /// A run's record and statistics.
@@ -811,7 +829,12 @@ fn read_row(
 
 /// Runs an initialised system from `settings.start` to the stop time or the end condition.
 /// On a failure the record up to the failure is kept and `end` says what failed.
-pub fn run(sys: &System, settings: &Settings, mut progress: impl FnMut(f64)) -> Record {
+pub fn run(sys: &System, settings: &Settings, progress: impl FnMut(f64)) -> Record {
+    run_watched(sys, settings, progress)
+}
+
+/// [`run`], with `watch` told of every accepted step and able to stop the run.
+pub fn run_watched(sys: &System, settings: &Settings, mut progress: impl Watch) -> Record {
     let wall = Instant::now();
     let order = settings
         .order
@@ -891,7 +914,7 @@ fn run_fixed(
     settings: &Settings,
     order: &[usize],
     h: f64,
-    progress: &mut impl FnMut(f64),
+    progress: &mut impl Watch,
 ) -> Result<End, StepFailure> {
     let eps = 1e-12 * settings.stop.abs().max(1.0);
     let mut t = settings.start;
@@ -923,7 +946,7 @@ fn run_adaptive(
     settings: &Settings,
     order: &[usize],
     control: AdaptiveStep,
-    progress: &mut impl FnMut(f64),
+    progress: &mut impl Watch,
 ) -> Result<End, StepFailure> {
     let AdaptiveStep {
         initial,
@@ -1051,7 +1074,7 @@ fn run_events(
     order: &[usize],
     ev: &Events,
     step: f64,
-    progress: &mut impl FnMut(f64),
+    progress: &mut impl Watch,
 ) -> Result<End, StepFailure> {
     let sys = r.sys;
     let t0 = settings.start;
@@ -1206,13 +1229,15 @@ fn accept(
     settings: &Settings,
     t: f64,
     h: f64,
-    progress: &mut impl FnMut(f64),
+    progress: &mut impl Watch,
 ) -> Result<Option<End>, StepFailure> {
     rec.steps += 1;
     rec.smallest_step = rec.smallest_step.min(h);
     rec.largest_step = rec.largest_step.max(h);
     r.record_row(rec, t)?;
-    progress(t);
+    if progress.accepted(t, rec).is_break() {
+        return Ok(Some(End::Interrupted));
+    }
     end_condition(r.sys, settings, t)
 }
 

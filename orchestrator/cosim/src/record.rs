@@ -76,13 +76,26 @@ pub fn write_table(
     values: &[f64],
 ) -> Result<(), WriteError> {
     let mut s = String::with_capacity(times.len() * (names.len() + 1) * 12);
+    csv_header(&mut s, names);
+    csv_rows(&mut s, names.len(), times, values);
+    std::fs::write(path, s).map_err(|source| WriteError {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn csv_header(s: &mut String, names: &[String]) {
     s.push_str("time");
     for n in names {
         s.push(',');
         s.push_str(n);
     }
     s.push('\n');
-    let (mut buf, w) = (ryu::Buffer::new(), names.len());
+}
+
+/// Appends the rows at `times` (`w` values each in `values`) to `s`.
+fn csv_rows(s: &mut String, w: usize, times: &[f64], values: &[f64]) {
+    let mut buf = ryu::Buffer::new();
     for (i, t) in times.iter().enumerate() {
         s.push_str(csv_number(&mut buf, *t));
         for &v in &values[i * w..(i + 1) * w] {
@@ -91,10 +104,81 @@ pub fn write_table(
         }
         s.push('\n');
     }
-    std::fs::write(path, s).map_err(|source| WriteError {
-        path: path.to_path_buf(),
-        source,
-    })
+}
+
+/// `results.csv` written while the run produces it: [`CsvStream::append`] writes the rows
+/// recorded since the last call, so that a run that is killed leaves every row up to then
+/// on disk; the file is byte for byte what [`write_csv`] writes for the same record.
+pub struct CsvStream {
+    path: std::path::PathBuf,
+    file: std::fs::File,
+    width: usize,
+    rows: usize,
+    text: String,
+}
+
+impl CsvStream {
+    /// Creates (or truncates) `path` and writes the header for `names`.
+    pub fn create(path: &Path, names: &[String]) -> Result<CsvStream, WriteError> {
+        let err = |source| WriteError {
+            path: path.to_path_buf(),
+            source,
+        };
+        let file = std::fs::File::create(path).map_err(err)?;
+        let mut s = CsvStream {
+            path: path.to_path_buf(),
+            file,
+            width: names.len(),
+            rows: 0,
+            text: String::new(),
+        };
+        csv_header(&mut s.text, names);
+        s.flush_text()?;
+        Ok(s)
+    }
+
+    /// Writes the rows of `rec` not yet written. `rec` must be the record whose names made
+    /// the stream, grown since (rows are only ever appended to a record).
+    pub fn append(&mut self, rec: &Record) -> Result<(), WriteError> {
+        let n = rec.times.len();
+        if n > self.rows {
+            let w = self.width;
+            csv_rows(
+                &mut self.text,
+                w,
+                &rec.times[self.rows..n],
+                &rec.values[self.rows * w..n * w],
+            );
+            self.rows = n;
+            self.flush_text()?;
+        }
+        Ok(())
+    }
+
+    /// Writes the remaining rows and makes them durable (fsync); returns the path.
+    pub fn finish(mut self, rec: &Record) -> Result<std::path::PathBuf, WriteError> {
+        self.append(rec)?;
+        self.file.sync_all().map_err(|source| WriteError {
+            path: self.path.clone(),
+            source,
+        })?;
+        Ok(self.path)
+    }
+
+    /// The rows written so far.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    fn flush_text(&mut self) -> Result<(), WriteError> {
+        use std::io::Write;
+        let r = self.file.write_all(self.text.as_bytes());
+        self.text.clear();
+        r.map_err(|source| WriteError {
+            path: self.path.clone(),
+            source,
+        })
+    }
 }
 
 /// The values of the columns `cols` in `row`, in that order.
@@ -289,5 +373,36 @@ mod tests {
                 "{a:e} -> {b:e}"
             );
         }
+    }
+
+    /// Rows streamed as they are recorded (in uneven batches, some empty) give the same bytes
+    /// as the record written whole, and what was streamed before a kill is on disk.
+    #[test]
+    fn a_streamed_csv_is_the_whole_csv() {
+        let names: Vec<String> = vec!["a".into(), "b[1]".into()];
+        let mut rec = Record::empty(names.clone(), vec![None; 2], 0.0);
+        let dir = tempfile::tempdir().unwrap();
+        let streamed = dir.path().join("streamed.csv");
+        let mut stream = CsvStream::create(&streamed, &names).unwrap();
+        let mut x = 0.1f64;
+        for batch in [0usize, 1, 7, 0, 30, 2] {
+            for _ in 0..batch {
+                rec.times.push(rec.times.len() as f64 * 1e-3);
+                x = 3.7 * x * (1.0 - x);
+                rec.values.extend([x, -x / 3.0]);
+            }
+            stream.append(&rec).unwrap();
+            let on_disk = std::fs::read_to_string(&streamed).unwrap();
+            assert_eq!(on_disk.lines().count(), 1 + rec.times.len());
+        }
+        rec.times.push(1.0);
+        rec.values.extend([f64::NAN, f64::INFINITY]);
+        assert_eq!(stream.finish(&rec).unwrap(), streamed);
+        let whole = dir.path().join("whole.csv");
+        write_csv(&whole, &rec).unwrap();
+        assert_eq!(
+            std::fs::read(&streamed).unwrap(),
+            std::fs::read(&whole).unwrap()
+        );
     }
 }

@@ -257,7 +257,7 @@ pub const FIXED_STEP: f64 = 1e-4;
 /// `skipsim accuracy`: the grid and the convergence study into `args.out`.
 pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
     let job = run::job(&args.scenario, &[])?;
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let _folder = crate::output::Folder::claim(&args.out, "skipsim accuracy")?;
     let mut lines = Vec::new();
     // the grid: speeds x angles x water models, at the fixed 0.1 ms step and with the
     // scenario's event location
@@ -296,7 +296,7 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
             }
         }
     }
-    std::fs::write(args.out.join("grid.csv"), &csv).map_err(|e| e.to_string())?;
+    crate::output::write_atomic(&args.out.join("grid.csv"), csv.as_bytes())?;
     lines.push(format!(
         "grid ({} water models x 4 speeds x 3 angles against RK4 at {} ms): fixed {} ms: skip count equal in {} of {n}, largest distance error {:.3} %, {} steps; event location: equal in {} of {n}, largest error {:.3} %, {} steps ({:.1} % of the fixed step's)",
         models().len(),
@@ -352,7 +352,7 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
         let c = cosim_events(&job, &t, 10.0, Some(rtol))?;
         event_pts.push(row("events", rtol, &c));
     }
-    std::fs::write(args.out.join("convergence.csv"), &conv).map_err(|e| e.to_string())?;
+    crate::output::write_atomic(&args.out.join("convergence.csv"), conv.as_bytes())?;
     lines.push(format!(
         "convergence (seed model, 6 m/s, {} skips, {:.3} m in the reference): fixed steps 4 ms .. 25 us, adaptive rtol 0.1 .. 3e-4 and event location active_rtol 0.1 .. 1e-3 in convergence.csv",
         r.skips, r.distance_m
@@ -386,7 +386,7 @@ pub fn least_speed(model: WaterModel, attack: f64) -> Result<Option<f64>, String
 
 /// `skipsim clanet`: the least skipping speed against the attack angle per water model.
 pub fn clanet(args: &ClanetArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let _folder = crate::output::Folder::claim(&args.out, "skipsim clanet")?;
     let attacks: Vec<f64> = (1..=12).map(|k| 5.0 * k as f64).collect();
     let mut csv = String::from("model,attack_deg,least_speed_mps\n");
     let mut lines = Vec::new();
@@ -413,7 +413,7 @@ pub fn clanet(args: &ClanetArgs, progress: impl Fn(&str)) -> Result<Vec<String>,
         });
         series.push((name.to_string(), pts));
     }
-    std::fs::write(args.out.join("clanet.csv"), &csv).map_err(|e| e.to_string())?;
+    crate::output::write_atomic(&args.out.join("clanet.csv"), csv.as_bytes())?;
     let files = crate::plots::clanet(&args.out, &series)?;
     lines.push(format!("{} plots in {}", files.len(), args.out.display()));
     Ok(lines)
@@ -503,7 +503,7 @@ pub fn spin_rows(progress: impl Fn(&str)) -> Result<Vec<SpinRow>, String> {
 /// `skipsim spin`: writes spin.csv and the plots of the attack angle error at the first
 /// contact and of the skips against the spin.
 pub fn spin(args: &SpinArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let _folder = crate::output::Folder::claim(&args.out, "skipsim spin")?;
     let rows = spin_rows(progress)?;
     let mut csv = String::from(
         "spin_rev_s,force_point,first_attack_deg,attack_error_deg,first_swing_deg,skips,distance_m\n",
@@ -520,7 +520,7 @@ pub fn spin(args: &SpinArgs, progress: impl Fn(&str)) -> Result<Vec<String>, Str
             r.distance_m
         ));
     }
-    std::fs::write(args.out.join("spin.csv"), &csv).map_err(|e| e.to_string())?;
+    crate::output::write_atomic(&args.out.join("spin.csv"), csv.as_bytes())?;
     let files = crate::plots::spin(&args.out, &rows)?;
     let mut lines = Vec::new();
     for point in ["com", "centroid"] {

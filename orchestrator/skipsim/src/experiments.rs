@@ -700,7 +700,7 @@ pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Ve
             args.out.display()
         ));
     }
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    let _folder = crate::output::Folder::claim(&args.out, "skipsim experiments")?;
     let reference = compute(Engine::Reference, model, &progress)?;
     let cosim = match &job {
         Some(job) => Some(compute(Engine::CoSim(job), model, &progress)?),
@@ -763,12 +763,14 @@ pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Ve
         "model": format!("{model:?}"),
         "facts": json,
     });
-    write_atomic(&args.out.join("table.csv"), &csv)?;
-    write_atomic(
+    crate::output::write_atomic(&args.out.join("table.csv"), csv.as_bytes())?;
+    crate::output::write_atomic(
         &args.out.join("table.json"),
-        &serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?,
+        serde_json::to_string_pretty(&summary)
+            .map_err(|e| e.to_string())?
+            .as_bytes(),
     )?;
-    write_atomic(&args.out.join("least_speed.csv"), &curve)?;
+    crate::output::write_atomic(&args.out.join("least_speed.csv"), curve.as_bytes())?;
     let series: Vec<(String, Vec<(f64, f64)>)> = engines
         .iter()
         .map(|(name, c)| {
@@ -802,12 +804,4 @@ pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Ve
         args.out.display()
     ));
     Ok(lines)
-}
-
-/// Writes `text` to `path` through a temporary file in the same folder and a rename, so that
-/// a reader never sees a half-written table.
-fn write_atomic(path: &std::path::Path, text: &str) -> Result<(), String> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -8,6 +8,7 @@
 //!   shards, the journal, the table);
 //! - [`accuracy`], [`reference`]: the launcher studies against the monolithic RK4 reference;
 //! - [`experiments`]: the water model against the published skipping experiments;
+//! - [`output`]: output folders: locked, committed whole, never two runs mixed;
 //! - [`report`]: what a rock-skipping run achieved (phases, release, skips, distance);
 //! - [`plots`]: PNG/SVG plots of runs and sweeps;
 //! - [`replay`]: the 3-D replay page;
@@ -19,6 +20,7 @@
 pub mod accuracy;
 pub mod experiments;
 pub mod launch;
+pub mod output;
 pub mod plan;
 pub mod plots;
 pub mod reference;

@@ -107,7 +107,9 @@ fn main() -> ExitCode {
         Command::Sweep(args) => return report(sweep(&args)),
         Command::Merge(args) => return report(merge(&args)),
         Command::Replay { dir } => {
-            return report(skipsim::replay::build(&dir).map(|p| println!("{}", p.display())));
+            let built = skipsim::output::Folder::claim(&dir, "skipsim replay")
+                .and_then(|_folder| skipsim::replay::build(&dir));
+            return report(built.map(|p| println!("{}", p.display())));
         }
         Command::Accuracy(args) => {
             return report(study(|p| skipsim::accuracy::accuracy(&args, p)));
@@ -171,10 +173,13 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
         Some(t) => job.step_timeout = Some(std::time::Duration::from_secs_f64(t)),
         None => {}
     }
-    if let Err(e) = run::output_folder(&args.out) {
-        eprintln!("skipsim: {e}");
-        return ExitCode::FAILURE;
-    }
+    let folder = match skipsim::output::Folder::claim(&args.out, "skipsim run") {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("skipsim: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
     let show = !(args.quiet || args.json);
     let bar = indicatif::ProgressBar::hidden();
     let stop_hint = args
@@ -193,14 +198,26 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
         );
         bar.set_message(job.spec.name.clone());
     }
-    let mut last = 0u64;
-    let result = run::execute(&job, args.stop_time, args.step, &args.outputs, |t| {
-        let ms = (t * 1000.0) as u64;
-        if ms > last + 9 {
-            last = ms;
-            bar.set_position(ms);
+    // Ctrl-C or a termination signal: the run stops at the next step and writes what it has
+    // (a second one ends the process at once)
+    static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            std::process::exit(130);
         }
     });
+    let mut stream = None;
+    let mut stream_error = None;
+    let watch = RunWatch {
+        bar: &bar,
+        last_ms: 0,
+        path: folder.partial_results(),
+        stream: &mut stream,
+        error: &mut stream_error,
+        flushed: std::time::Instant::now(),
+        stop: &STOP,
+    };
+    let result = run::execute(&job, args.stop_time, args.step, &args.outputs, watch);
     bar.finish_and_clear();
     let (_sys, outcome) = match result {
         Ok(x) => x,
@@ -209,14 +226,21 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let replay = match run::write(&args.out, &outcome) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("skipsim: {e}");
+    let streamed = match (stream, stream_error) {
+        (_, Some(e)) => {
+            eprintln!("skipsim: results could not be written as the run went: {e}");
             return ExitCode::FAILURE;
         }
+        (Some(s), None) => match s.finish(&outcome.record) {
+            Ok(_) => true,
+            Err(e) => {
+                eprintln!("skipsim: {e}");
+                return ExitCode::FAILURE;
+            }
+        },
+        (None, None) => false,
     };
-    match run::plots(&args.out, &outcome) {
+    match run::plots(folder.staging(), &outcome) {
         Ok(files) if !files.is_empty() && show => {
             eprintln!(
                 "skipsim: {} plots written to {}",
@@ -227,6 +251,14 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
         Ok(_) => {}
         Err(e) => eprintln!("skipsim: plots skipped: {e}"),
     }
+    let replay = match run::write(&folder, &outcome, streamed) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("skipsim: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    drop(folder);
     let s = &outcome.summary;
     let failed = s.status == skipsim::run::Status::Failed;
     if args.json {
@@ -271,10 +303,65 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
             }
         }
     }
+    if s.status == skipsim::run::Status::Interrupted {
+        eprintln!(
+            "skipsim: interrupted at t = {:?} s; the results up to then are in {} (summary.json says `interrupted`)",
+            s.end_s,
+            args.out.display()
+        );
+        return ExitCode::from(130);
+    }
     if failed {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+/// What `skipsim run` does at every accepted step: moves the progress bar, streams the new
+/// rows to results.partial.csv every half second (so that a killed run leaves them on
+/// disk), and stops the run on Ctrl-C.
+struct RunWatch<'a> {
+    bar: &'a indicatif::ProgressBar,
+    last_ms: u64,
+    path: PathBuf,
+    stream: &'a mut Option<cosim::record::CsvStream>,
+    error: &'a mut Option<cosim::record::WriteError>,
+    flushed: std::time::Instant,
+    stop: &'static std::sync::atomic::AtomicBool,
+}
+
+impl cosim::master::Watch for RunWatch<'_> {
+    fn accepted(&mut self, t: f64, rec: &cosim::master::Record) -> std::ops::ControlFlow<()> {
+        use std::ops::ControlFlow;
+        let ms = (t * 1000.0) as u64;
+        if ms > self.last_ms + 9 {
+            self.last_ms = ms;
+            self.bar.set_position(ms);
+        }
+        if self.stream.is_none() {
+            match cosim::record::CsvStream::create(&self.path, &rec.names) {
+                Ok(s) => *self.stream = Some(s),
+                Err(e) => {
+                    *self.error = Some(e);
+                    return ControlFlow::Break(());
+                }
+            }
+        }
+        if self.flushed.elapsed().as_secs_f64() >= 0.5 {
+            self.flushed = std::time::Instant::now();
+            if let Some(s) = self.stream.as_mut()
+                && let Err(e) = s.append(rec)
+            {
+                *self.error = Some(e);
+                return ControlFlow::Break(());
+            }
+        }
+        if self.stop.load(std::sync::atomic::Ordering::Relaxed) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
     }
 }
 
@@ -288,7 +375,7 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
     if args.jobs == Some(0) {
         return Err("--jobs 0: expected at least 1 worker".into());
     }
-    skipsim::run::output_folder(&args.out)?;
+    let _folder = skipsim::output::Folder::claim(&args.out, "skipsim sweep")?;
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -398,6 +485,8 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
         "base_run_wall_s": out.branch.as_ref().map(|b| b.wall_s),
         "wall_s": out.wall_s,
         "wall_per_throw_s": per_throw,
+        // what `merge` checks the shards against: the same design, scenario and FMUs
+        "origin": sweep::Origin::of(&fingerprint),
     });
     if out.resumed > 0 {
         summary["resumed_throws"] = out.resumed.into();
@@ -446,11 +535,14 @@ fn merge(args: &skipsim::sweep::MergeArgs) -> Result<(), String> {
         .iter()
         .map(|p| sweep::read_table(p))
         .collect::<Result<Vec<_>, _>>()?;
+    let origin = sweep::Origin::agree(&args.tables)?;
+    let _folder = skipsim::output::Folder::claim(&args.out, "skipsim merge")?;
     let (table, missing) = sweep::merge(&tables)?;
     let mut info = serde_json::json!({
         "merged": args.tables.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
         "throws": table.rows.len(),
         "missing_indices": missing,
+        "origin": origin,
     });
     let files = sweep::write(&args.out, &table, &mut info)?;
     println!(

@@ -174,12 +174,41 @@ where
 
 /// Writes `stem.png` and `stem.svg`.
 pub fn write(dir: &Path, stem: &str, c: &Chart) -> Result<Vec<PathBuf>, String> {
+    pair(dir, stem, |png, svg| {
+        draw(BitMapBackend::new(png, (960, 540)).into_drawing_area(), c)?;
+        draw(SVGBackend::new(svg, (960, 540)).into_drawing_area(), c)
+    })
+}
+
+/// `stem.png` and `stem.svg` in `dir`, drawn by `paint` into temporary files beside them
+/// (with the extensions the backends need) and renamed: a plot appears whole or not at all.
+fn pair(
+    dir: &Path,
+    stem: &str,
+    paint: impl FnOnce(&Path, &Path) -> Result<(), String>,
+) -> Result<Vec<PathBuf>, String> {
     font()?;
-    let png = dir.join(format!("{stem}.png"));
-    let svg = dir.join(format!("{stem}.svg"));
-    draw(BitMapBackend::new(&png, (960, 540)).into_drawing_area(), c)?;
-    draw(SVGBackend::new(&svg, (960, 540)).into_drawing_area(), c)?;
-    Ok(vec![png, svg])
+    let pid = std::process::id();
+    let finals = [
+        dir.join(format!("{stem}.png")),
+        dir.join(format!("{stem}.svg")),
+    ];
+    let tmps = [
+        dir.join(format!(".{stem}.{pid}.tmp.png")),
+        dir.join(format!(".{stem}.{pid}.tmp.svg")),
+    ];
+    let painted = paint(&tmps[0], &tmps[1]).and_then(|()| {
+        for (t, f) in tmps.iter().zip(&finals) {
+            std::fs::rename(t, f).map_err(|e| format!("{}: {e}", f.display()))?;
+        }
+        Ok(())
+    });
+    if painted.is_err() {
+        for t in &tmps {
+            let _ = std::fs::remove_file(t);
+        }
+    }
+    painted.map(|()| finals.to_vec())
 }
 
 fn series(rec: &Record, x: Option<usize>, y: usize, from: usize, to: usize) -> Vec<(f64, f64)> {
@@ -715,12 +744,10 @@ where
 
 /// Writes `stem.png` and `stem.svg` of a heat map.
 pub fn write_heat(dir: &Path, stem: &str, h: &Heat) -> Result<Vec<PathBuf>, String> {
-    font()?;
-    let png = dir.join(format!("{stem}.png"));
-    let svg = dir.join(format!("{stem}.svg"));
-    draw_heat(BitMapBackend::new(&png, (960, 540)).into_drawing_area(), h)?;
-    draw_heat(SVGBackend::new(&svg, (960, 540)).into_drawing_area(), h)?;
-    Ok(vec![png, svg])
+    pair(dir, stem, |png, svg| {
+        draw_heat(BitMapBackend::new(png, (960, 540)).into_drawing_area(), h)?;
+        draw_heat(SVGBackend::new(svg, (960, 540)).into_drawing_area(), h)
+    })
 }
 
 /// The convergence plot: relative distance error against the number of communication steps,

@@ -286,17 +286,33 @@ pub fn read_track(path: &Path) -> Result<Sampled, String> {
 pub fn build(dir: &Path) -> Result<PathBuf, String> {
     let track = read_track(&dir.join(TRACK))?;
     let summary_path = dir.join("summary.json");
-    let summary: PageSummary = serde_json::from_str(
+    let summary: Json = serde_json::from_str(
         &std::fs::read_to_string(&summary_path)
             .map_err(|e| format!("{}: {e}", summary_path.display()))?,
     )
     .map_err(|e| format!("{}: {e}", summary_path.display()))?;
     let title = dir
-        .file_name()
-        .map_or("run".to_string(), |n| n.to_string_lossy().into_owned());
-    let html = page(&track, &summary, &title)?;
+        .canonicalize()
+        .ok()
+        .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "run".into());
+    write_page(dir, &track, &summary, &title)
+        .map_err(|e| e.replace("the summary", &summary_path.display().to_string()))
+}
+
+/// Writes `dir/replay.html` (atomically) for `track` and the run's summary (summary.json's
+/// content), titled `title`.
+pub fn write_page(
+    dir: &Path,
+    track: &Sampled,
+    summary: &Json,
+    title: &str,
+) -> Result<PathBuf, String> {
+    let summary: PageSummary =
+        serde_json::from_value(summary.clone()).map_err(|e| format!("the summary: {e}"))?;
+    let html = page(track, &summary, title)?;
     let path = dir.join(PAGE);
-    std::fs::write(&path, html).map_err(|e| format!("{}: {e}", path.display()))?;
+    crate::output::write_atomic(&path, html.as_bytes())?;
     Ok(path)
 }
 

@@ -284,7 +284,7 @@ pub struct Outcome {
 }
 
 /// How a run ended: summary.json's `status` and a sweep table's `status` column, in the
-/// same words (`ok`, `no-throw`, `failed`).
+/// same words (`ok`, `no-throw`, `failed`, `interrupted`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Status {
@@ -295,6 +295,8 @@ pub enum Status {
     NoThrow,
     /// A component failed (the record is kept up to the failure).
     Failed,
+    /// Stopped by Ctrl-C or a termination signal (the record is kept up to then).
+    Interrupted,
 }
 
 impl Status {
@@ -305,6 +307,7 @@ impl Status {
             End::StopTime => (Status::Ok, "stop time reached".to_string()),
             End::Condition(c) => (Status::Ok, c.clone()),
             End::Failed(f) => (Status::Failed, f.to_string()),
+            End::Interrupted => (Status::Interrupted, "interrupted".to_string()),
         };
         match (status, plan_ok) {
             (Status::Ok, Some(false)) => (Status::NoThrow, why),
@@ -318,14 +321,20 @@ impl Status {
             Status::Ok => "ok",
             Status::NoThrow => "no-throw",
             Status::Failed => "failed",
+            Status::Interrupted => "interrupted",
         }
     }
 
     /// The status a file wrote (`None` for another word).
     pub fn from_name(s: &str) -> Option<Status> {
-        [Status::Ok, Status::NoThrow, Status::Failed]
-            .into_iter()
-            .find(|x| x.name() == s)
+        [
+            Status::Ok,
+            Status::NoThrow,
+            Status::Failed,
+            Status::Interrupted,
+        ]
+        .into_iter()
+        .find(|x| x.name() == s)
     }
 }
 
@@ -425,7 +434,7 @@ pub fn execute(
     stop_override: Option<f64>,
     step_override: Option<f64>,
     outputs: &[String],
-    progress: impl FnMut(f64),
+    watch: impl master::Watch,
 ) -> Result<(System, Outcome), String> {
     let log = fmi2::import::InstantiateOptions {
         logging_on: job.fmu_log,
@@ -441,7 +450,7 @@ pub fn execute(
         settings.sample = crate::replay::sampling(&sys);
     }
     let iterations = initialise(job, &sys, &settings, &init_order, &[])?;
-    let mut rec = master::run(&sys, &settings, progress);
+    let mut rec = master::run_watched(&sys, &settings, watch);
     fmu_names(job, &sys, &mut rec);
     let summary = outcome_summary(&sys, job, &settings, &rec, iterations);
     Ok((
@@ -825,42 +834,52 @@ fn summary(sys: &System, job: &Job, s: &Settings, rec: &Record, init_iterations:
     }
 }
 
-/// Checks, before any work, that `dir` is a folder the results can be written into
-/// (creating it if missing): a file of that name or a folder that cannot be written is
-/// refused at once instead of after the simulation.
-pub fn output_folder(dir: &Path) -> Result<(), String> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(format!(
-            "--out {}: is a file; expected a folder (created if missing)",
-            dir.display()
-        ));
+/// Writes the outcome into `folder`: results.csv (the partial results the run streamed, if
+/// `streamed`, or written now), and with a sampled track replay.csv and replay.html, beside
+/// whatever is already staged (the plots); then summary.json, listing the files, and the
+/// commit that moves them in ([`crate::output::Folder::commit`]). Returns the replay page.
+pub fn write(
+    folder: &crate::output::Folder,
+    out: &Outcome,
+    streamed: bool,
+) -> Result<Option<PathBuf>, String> {
+    let stage = folder.staging();
+    if !streamed {
+        write_csv(&stage.join("results.csv"), &out.record)?;
     }
-    std::fs::create_dir_all(dir).map_err(|e| format!("--out {}: {e}", dir.display()))?;
-    let probe = dir.join(".skipsim-write-test");
-    std::fs::write(&probe, b"")
-        .and_then(|()| std::fs::remove_file(&probe))
-        .map_err(|e| format!("--out {}: cannot be written: {e}", dir.display()))
-}
-
-/// Writes the outcome into `dir` (created): results.csv, summary.json, and with a sampled
-/// track replay.csv and replay.html (returned).
-pub fn write(dir: &Path, out: &Outcome) -> Result<Option<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    write_csv(&dir.join("results.csv"), &out.record)?;
-    let json = serde_json::to_string_pretty(&out.summary).map_err(|e| e.to_string())?;
-    std::fs::write(dir.join("summary.json"), json + "\n")
-        .map_err(|e| format!("{}: {e}", dir.display()))?;
-    match &out.record.sampled {
+    let mut summary = serde_json::to_value(&out.summary).map_err(|e| e.to_string())?;
+    let page = match &out.record.sampled {
         Some(track) if !track.times.is_empty() => {
-            crate::replay::write_track(dir, track)?;
-            // from the files just written, as `skipsim replay` builds it: the same page
-            crate::replay::build(dir).map(Some)
+            crate::replay::write_track(stage, track)?;
+            let title = folder
+                .dir()
+                .canonicalize()
+                .ok()
+                .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
+                .unwrap_or_else(|| "run".into());
+            crate::replay::write_page(stage, track, &summary, &title)?;
+            Some(folder.dir().join(crate::replay::PAGE))
         }
-        _ => Ok(None),
-    }
+        _ => None,
+    };
+    summary["files"] = serde_json::json!(folder.files()?);
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    crate::output::write_atomic(
+        &stage.join(crate::output::SUMMARY),
+        (json + "\n").as_bytes(),
+    )?;
+    folder.commit()?;
+    Ok(page)
 }
 
-/// The plots of a rock-skipping run into `dir` (PNG and SVG); nothing for other systems.
+/// [`write`] into `dir`, claimed for the time of the writing.
+pub fn write_to(dir: &Path, out: &Outcome) -> Result<Option<PathBuf>, String> {
+    let folder = crate::output::Folder::claim(dir, "skipsim")?;
+    write(&folder, out, false)
+}
+
+/// The plots of a rock-skipping run into `dir` (PNG and SVG; a run's folder's staging, for
+/// [`write`] to commit); nothing for other systems.
 pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
     let Some(r) = &out.summary.rockskip else {
         return Ok(Vec::new());

@@ -463,7 +463,7 @@ fn an_fmu_failing_mid_run_keeps_the_record_and_says_who_when_and_what() {
     assert!(f.contains("fail_at"), "{f}");
     // recorded up to the failure: t = 0 .. 0.5
     assert_eq!(o.record.times.len(), 6);
-    run::write(dir.path(), &o).unwrap();
+    run::write_to(dir.path(), &o).unwrap();
     let csv = std::fs::read_to_string(dir.path().join("results.csv")).unwrap();
     assert_eq!(csv.lines().count(), 7);
     let summary: serde_json::Value =

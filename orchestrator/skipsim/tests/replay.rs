@@ -121,7 +121,9 @@ fn the_poses_the_page_draws_put_the_grasp_frame_where_the_arm_reports_it() {
     outputs.extend((1..=3).map(|i| format!("arm.ee.p[{i}]")));
     let (_, o) = run::execute(&job, Some(3.0), None, &outputs, |_| {}).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let page = run::write(dir.path(), &o).unwrap().expect("a replay page");
+    let page = run::write_to(dir.path(), &o)
+        .unwrap()
+        .expect("a replay page");
     let data = page_data(&std::fs::read_to_string(page).unwrap());
     let scene = o.summary.scene.as_ref().expect("the scene");
     let mut models_scene = models::Scene::load(models::data_dir()).unwrap();

@@ -60,7 +60,7 @@ fn the_default_throw_skips_with_the_limits_enforced() {
     assert!(slip > 0.0 && slip < 1e-3, "{slip} m");
     // summary.json reads back as the same summary
     let dir = tempfile::tempdir().unwrap();
-    run::write(dir.path(), &out).unwrap();
+    run::write_to(dir.path(), &out).unwrap();
     let text = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
     let back: run::Summary = serde_json::from_str(&text).unwrap();
     assert_eq!(back.rockskip, s.rockskip);

@@ -30,6 +30,7 @@ pub(super) fn run_to_branch(
             settings.stop, b.when
         )),
         End::Failed(f) => Err(format!("the base run failed before the branch point: {f}")),
+        End::Interrupted => Err("the base run was interrupted".into()),
     }
 }
 

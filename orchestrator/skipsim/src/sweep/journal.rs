@@ -20,6 +20,75 @@ pub struct Fingerprint {
     pub fmus: Vec<(String, String)>,
 }
 
+/// Which sweep a table is from: its fingerprint without the shard, written to each shard's
+/// sweep.json (`origin`), so that `merge` joins only shards of one sweep.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Origin {
+    pub design: String,
+    pub scenario: String,
+    pub fmus: Vec<(String, String)>,
+}
+
+impl Origin {
+    pub fn of(f: &Fingerprint) -> Origin {
+        Origin {
+            design: f.design.clone(),
+            scenario: f.scenario.clone(),
+            fmus: f.fmus.clone(),
+        }
+    }
+
+    /// The origin recorded in the sweep.json beside `table` (`None`: no sweep.json, or one
+    /// written before origins were recorded).
+    pub fn beside(table: &Path) -> Result<Option<Origin>, String> {
+        let json = table.with_file_name("sweep.json");
+        let Ok(text) = std::fs::read_to_string(&json) else {
+            return Ok(None);
+        };
+        let v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))?;
+        match v.get("origin") {
+            None => Ok(None),
+            Some(o) => serde_json::from_value(o.clone())
+                .map(Some)
+                .map_err(|e| format!("{}: `origin`: {e}", json.display())),
+        }
+    }
+
+    /// Refuses tables whose sweep.json files say they come from different sweeps, naming
+    /// what differs (a table without an origin is taken as it is); returns their origin.
+    pub fn agree(tables: &[std::path::PathBuf]) -> Result<Option<Origin>, String> {
+        let mut first: Option<(&Path, Origin)> = None;
+        for t in tables {
+            let Some(o) = Origin::beside(t)? else {
+                continue;
+            };
+            match &first {
+                None => first = Some((t, o)),
+                Some((p, f)) => {
+                    let what = if f.design != o.design {
+                        Some("design (factors or points)")
+                    } else if f.scenario != o.scenario {
+                        Some("scenario or sweep settings")
+                    } else if f.fmus != o.fmus {
+                        Some("FMUs")
+                    } else {
+                        None
+                    };
+                    if let Some(what) = what {
+                        return Err(format!(
+                            "{} and {} are shards of different sweeps (their {what} differ, as                              their sweep.json files record it): merge shards of one sweep",
+                            p.display(),
+                            t.display()
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(first.map(|(_, o)| o))
+    }
+}
+
 impl Fingerprint {
     pub fn of(sweep: &Sweep, shard: (usize, usize)) -> Result<Fingerprint, String> {
         let hex = |h: u64| format!("{h:016x}");
@@ -149,21 +218,27 @@ impl Journal {
     ) -> Result<Journal, String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let json_path = dir.join(JOURNAL_JSON);
-        std::fs::write(
+        crate::output::write_atomic(
             &json_path,
-            serde_json::to_string_pretty(fingerprint).expect("serialisable"),
-        )
-        .map_err(|e| format!("{}: {e}", json_path.display()))?;
-        // rewritten from the rows kept, so a partial last line does not stay in the middle
+            serde_json::to_string_pretty(fingerprint)
+                .expect("serialisable")
+                .as_bytes(),
+        )?;
+        // rewritten from the rows kept, so a partial last line does not stay in the middle;
+        // written beside it and renamed, so that a kill while rewriting loses no finished row
         let csv_path = dir.join(JOURNAL_CSV);
-        let mut w = csv::Writer::from_path(&csv_path)
-            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(header).map_err(|e| e.to_string())?;
         for r in done {
             w.write_record(r).map_err(|e| e.to_string())?;
         }
-        w.flush()
+        let text = w.into_inner().map_err(|e| e.to_string())?;
+        crate::output::write_atomic(&csv_path, &text)?;
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
             .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        let w = csv::Writer::from_writer(file);
         Ok(Journal {
             writer: Mutex::new(w),
         })

@@ -645,5 +645,5 @@ pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Stri
         record: rec,
         summary,
     };
-    run::write(dir, &out)?.ok_or_else(|| format!("--replay {k}: nothing was recorded"))
+    run::write_to(dir, &out)?.ok_or_else(|| format!("--replay {k}: nothing was recorded"))
 }

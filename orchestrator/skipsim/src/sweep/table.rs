@@ -98,14 +98,15 @@ pub fn header(sweep: &Sweep) -> Vec<String> {
     header
 }
 
-/// Writes `sweep.csv`.
+/// Writes `sweep.csv` (atomically: whole or not at all).
 pub fn write_table(path: &Path, t: &Table) -> Result<(), String> {
-    let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(&t.header).map_err(|e| e.to_string())?;
     for r in &t.rows {
         w.write_record(r).map_err(|e| e.to_string())?;
     }
-    w.flush().map_err(|e| format!("{}: {e}", path.display()))
+    let text = w.into_inner().map_err(|e| e.to_string())?;
+    crate::output::write_atomic(path, &text)
 }
 
 /// Reads a sweep table.
@@ -233,8 +234,7 @@ pub fn write(dir: &Path, t: &Table, info: &mut serde_json::Value) -> Result<Vec<
         info["failed"] = serde_json::json!(count(Status::Failed));
     }
     let json = serde_json::to_string_pretty(info).map_err(|e| e.to_string())?;
-    std::fs::write(dir.join("sweep.json"), json + "\n")
-        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    crate::output::write_atomic(&dir.join("sweep.json"), (json + "\n").as_bytes())?;
     crate::plots::sweep(dir, t)
 }
 
