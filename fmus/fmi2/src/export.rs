@@ -447,52 +447,9 @@ impl<M: Model> Instance<M> {
     }
 }
 
-/// A value against its variable's declared range (finite reals, integer bounds, enumeration
-/// items), as set and as restored from a state.
+/// [`ModelInfo::check_value`] as a refusal (fmi2Error).
 fn check_range(info: &ModelInfo, v: &crate::model::Variable, value: &Value) -> Result<(), Refusal> {
-    match (&v.kind, value) {
-        (Kind::Real { min, max, unit, .. }, Value::Real(x)) => {
-            if !x.is_finite() {
-                return refuse(format!("`{}` = {x} refused: not a finite number", v.name));
-            }
-            if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) {
-                return refuse(format!(
-                    "`{}` = {x} {unit} refused: outside its range [{}, {}] {unit}",
-                    v.name,
-                    min.map_or("-inf".into(), |m| m.to_string()),
-                    max.map_or("inf".into(), |m| m.to_string()),
-                ));
-            }
-        }
-        (Kind::Integer { min, max, .. }, Value::Integer(x))
-            if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) =>
-        {
-            return refuse(format!(
-                "`{}` = {x} refused: outside its range [{}, {}]",
-                v.name,
-                min.map_or("-inf".into(), |m| m.to_string()),
-                max.map_or("inf".into(), |m| m.to_string()),
-            ));
-        }
-        (Kind::Enumeration { type_name, .. }, Value::Integer(x)) => {
-            let t = info.enum_type_of(v).expect("checked by finish()");
-            if t.name_of(*x).is_none() {
-                let items: Vec<String> = t
-                    .items
-                    .iter()
-                    .enumerate()
-                    .map(|(i, (n, _))| format!("{} = {n}", i + 1))
-                    .collect();
-                return refuse(format!(
-                    "`{}` = {x} refused: not an item of {type_name} ({})",
-                    v.name,
-                    items.join(", ")
-                ));
-            }
-        }
-        _ => {}
-    }
-    Ok(())
+    info.check_value(v, value).or_else(refuse)
 }
 
 /// A snapshot decoded from bytes, checked like a fresh initialisation before it may replace

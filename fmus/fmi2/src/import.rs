@@ -94,19 +94,41 @@ impl Default for UnpackLimits {
 }
 
 impl UnpackLimits {
-    /// The defaults with the environment's overrides (unparsable values are ignored).
-    pub fn from_env() -> Self {
-        let get = |k: &str| {
-            std::env::var(k)
-                .ok()
-                .and_then(|v| v.trim().parse::<u64>().ok())
+    /// The defaults with the environment's overrides; a value that is not a whole number
+    /// above 0 (`abc`, `-1`, `nan`, `0`) or too large is refused naming the variable.
+    pub fn from_env() -> Result<Self, String> {
+        let get = |k: &str| -> Result<Option<u64>, String> {
+            match std::env::var(k) {
+                Err(std::env::VarError::NotPresent) => Ok(None),
+                Err(std::env::VarError::NotUnicode(v)) => {
+                    Err(format!("{k} = {v:?}: expected a whole number above 0"))
+                }
+                Ok(v) => match v.trim().parse::<u64>() {
+                    Ok(n) if n > 0 => Ok(Some(n)),
+                    _ => Err(format!("{k} = `{v}`: expected a whole number above 0")),
+                },
+            }
         };
         let d = UnpackLimits::default();
-        UnpackLimits {
-            max_bytes: get("SKIPSIM_UNPACK_MAX_MB").map_or(d.max_bytes, |mb| mb << 20),
-            max_entries: get("SKIPSIM_UNPACK_MAX_ENTRIES").map_or(d.max_entries, |n| n as usize),
-            max_ratio: get("SKIPSIM_UNPACK_MAX_RATIO").unwrap_or(d.max_ratio),
-        }
+        let max_bytes = match get("SKIPSIM_UNPACK_MAX_MB")? {
+            None => d.max_bytes,
+            Some(mb) => mb.checked_mul(1 << 20).ok_or_else(|| {
+                format!(
+                    "SKIPSIM_UNPACK_MAX_MB = {mb}: expected at most {} (MB)",
+                    u64::MAX >> 20
+                )
+            })?,
+        };
+        let max_entries = match get("SKIPSIM_UNPACK_MAX_ENTRIES")? {
+            None => d.max_entries,
+            Some(n) => usize::try_from(n)
+                .map_err(|_| format!("SKIPSIM_UNPACK_MAX_ENTRIES = {n}: too large"))?,
+        };
+        Ok(UnpackLimits {
+            max_bytes,
+            max_entries,
+            max_ratio: get("SKIPSIM_UNPACK_MAX_RATIO")?.unwrap_or(d.max_ratio),
+        })
     }
 }
 
@@ -406,7 +428,8 @@ impl Fmu {
                 .prefix("skipsim-fmu-")
                 .tempdir()
                 .map_err(|e| open_err(format!("cannot create a temporary folder: {e}")))?;
-            unpack(&mut zip, dir.path(), &UnpackLimits::from_env())
+            let limits = UnpackLimits::from_env().map_err(open_err)?;
+            unpack(&mut zip, dir.path(), &limits)
                 .map_err(|e| open_err(format!("cannot unpack: {e}")))?;
             (dir.path().to_path_buf(), Some(dir))
         };
@@ -415,7 +438,12 @@ impl Fmu {
             .map_err(|e| open_err(format!("no readable modelDescription.xml: {e}")))?;
         let description =
             ModelDescription::from_xml(&xml).map_err(|source| ImportError::Description {
-                path: md_path.clone(),
+                // the user's file, not the temporary folder it was unpacked into
+                path: if unpacked.is_some() {
+                    path.join("modelDescription.xml")
+                } else {
+                    md_path.clone()
+                },
                 source,
             })?;
         let Some(cs) = &description.co_simulation else {

@@ -602,6 +602,60 @@ impl ModelInfo {
         self.variables.iter().find(|v| v.name == name)
     }
 
+    /// A value against its variable's declared range (finite reals, integer bounds,
+    /// enumeration items), as the FMUs check what they are set and restore, in the words
+    /// they log; the CLI checks its options with it too.
+    pub fn check_value(&self, v: &Variable, value: &Value) -> Result<(), String> {
+        match (&v.kind, value) {
+            (Kind::Real { min, max, unit, .. }, Value::Real(x)) => {
+                if !x.is_finite() {
+                    return Err(format!(
+                        "`{}` = {} refused: not a finite number",
+                        v.name,
+                        number(*x)
+                    ));
+                }
+                if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) {
+                    return Err(format!(
+                        "`{}` = {} {unit} refused: outside its range [{}, {}] {unit}",
+                        v.name,
+                        number(*x),
+                        min.map_or("-inf".into(), number),
+                        max.map_or("inf".into(), number),
+                    ));
+                }
+            }
+            (Kind::Integer { min, max, .. }, Value::Integer(x))
+                if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) =>
+            {
+                return Err(format!(
+                    "`{}` = {x} refused: outside its range [{}, {}]",
+                    v.name,
+                    min.map_or("-inf".into(), |m| m.to_string()),
+                    max.map_or("inf".into(), |m| m.to_string()),
+                ));
+            }
+            (Kind::Enumeration { type_name, .. }, Value::Integer(x)) => {
+                let t = self.enum_type_of(v).expect("checked by finish()");
+                if t.name_of(*x).is_none() {
+                    let items: Vec<String> = t
+                        .items
+                        .iter()
+                        .enumerate()
+                        .map(|(i, (n, _))| format!("{} = {n}", i + 1))
+                        .collect();
+                    return Err(format!(
+                        "`{}` = {x} refused: not an item of {type_name} ({})",
+                        v.name,
+                        items.join(", ")
+                    ));
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
     pub fn enum_type_of(&self, v: &Variable) -> Option<&EnumType> {
         match &v.kind {
             Kind::Enumeration { type_name, .. } => {
@@ -901,6 +955,18 @@ impl ModelInfo {
                 }),
             },
         }
+    }
+}
+
+/// A number as people read it in a message: as Rust prints it (the shortest text that reads
+/// back as itself) between 1e-5 and 1e16, and in exponent form outside (`1e300`, not 301
+/// digits).
+pub fn number(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 || !a.is_finite() || (1e-5..1e16).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
     }
 }
 

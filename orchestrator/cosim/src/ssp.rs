@@ -22,7 +22,7 @@ pub enum Value {
 impl std::fmt::Display for Value {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Value::Real(x) => write!(f, "{x}"),
+            Value::Real(x) => f.write_str(&fmi2::model::number(*x)),
             Value::Integer(x) => write!(f, "{x}"),
             Value::Boolean(x) => write!(f, "{x}"),
             Value::String(x) => write!(f, "\"{x}\""),
@@ -351,13 +351,27 @@ pub fn read_ssd(path: &Path) -> Result<SystemSpec, SspError> {
 /// a spec kept (cloned) must keep its `Loaded` beside it.
 pub struct Loaded {
     spec: SystemSpec,
-    _dir: Option<tempfile::TempDir>,
+    /// The archive and the temporary folder it was unpacked into.
+    unpacked: Option<(PathBuf, tempfile::TempDir)>,
 }
 
 impl Loaded {
     /// The system's description, valid while this lives.
     pub fn spec(&self) -> &SystemSpec {
         &self.spec
+    }
+
+    /// A file of the system as its user knows it: inside an `.ssp` archive, the archive's
+    /// path and the entry (`target/ssp/rockskip.ssp/resources/arm.fmu`), not the temporary
+    /// folder it was unpacked into.
+    pub fn user_path(&self, p: &Path) -> PathBuf {
+        match &self.unpacked {
+            Some((archive, dir)) => match p.strip_prefix(dir.path()) {
+                Ok(inside) => archive.join(inside),
+                Err(_) => p.to_path_buf(),
+            },
+            None => p.to_path_buf(),
+        }
     }
 }
 
@@ -369,26 +383,23 @@ pub fn load(path: &Path) -> Result<Loaded, SspError> {
     if !is_ssp {
         return Ok(Loaded {
             spec: read_ssd(path)?,
-            _dir: None,
+            unpacked: None,
         });
     }
     let file = std::fs::File::open(path).map_err(|e| err(path, e.to_string()))?;
     let mut zip =
         zip::ZipArchive::new(file).map_err(|e| err(path, format!("not an SSP archive: {e}")))?;
     let dir = tempfile::tempdir().map_err(|e| err(path, e.to_string()))?;
-    fmi2::import::unpack(
-        &mut zip,
-        dir.path(),
-        &fmi2::import::UnpackLimits::from_env(),
-    )
-    .map_err(|e| err(path, format!("cannot unpack: {e}")))?;
+    let limits = fmi2::import::UnpackLimits::from_env().map_err(|e| err(path, e))?;
+    fmi2::import::unpack(&mut zip, dir.path(), &limits)
+        .map_err(|e| err(path, format!("cannot unpack: {e}")))?;
     let ssd = dir.path().join("SystemStructure.ssd");
     if !ssd.is_file() {
         return Err(err(path, "no SystemStructure.ssd in the archive"));
     }
     Ok(Loaded {
         spec: read_ssd(&ssd)?,
-        _dir: Some(dir),
+        unpacked: Some((path.to_path_buf(), dir)),
     })
 }
 

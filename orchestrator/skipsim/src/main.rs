@@ -312,6 +312,16 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
         return ExitCode::from(130);
     }
     if failed {
+        // a step no FMU takes (`--step 20` where the arm and planner take at most 10 s): say
+        // which option chose it
+        if s.steps == 0
+            && let Some(h) = args.step
+        {
+            eprintln!(
+                "skipsim: --step {}: refused at the first step (above); choose a smaller step",
+                fmi2::model::number(h)
+            );
+        }
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS

@@ -38,7 +38,7 @@ pub struct PlanArgs {
     /// spinner's to give (the swing is planned without it).
     #[arg(long, value_enum, default_value = "wsg50")]
     pub hand: HandArg,
-    /// Release speed (m/s, 0.1-100).
+    /// Release speed (m/s; the planner FMU's release.speed range).
     #[arg(long)]
     pub speed: f64,
     /// Release height of the rock's centre (m).
@@ -75,28 +75,42 @@ pub struct PlanArgs {
     pub free_load_up: bool,
 }
 
-fn finite(name: &str, x: f64, lo: f64, hi: f64) -> Result<f64, String> {
-    if x.is_finite() && (lo..=hi).contains(&x) {
-        Ok(x)
-    } else {
-        Err(format!("--{name} {x} is outside [{lo}, {hi}]"))
-    }
+/// Checks `--option x` (in the unit people type, `to_si` converting it) as the planner FMU
+/// checks its parameter `var`: refused in the FMU's own words, so that `skipsim plan` accepts
+/// exactly what the FMU would be set.
+fn planner_value(
+    info: &fmi2::model::ModelInfo,
+    option: &str,
+    var: &str,
+    x: f64,
+    to_si: f64,
+) -> Result<f64, String> {
+    let v = info
+        .by_name(var)
+        .ok_or_else(|| format!("the planner FMU has no `{var}`"))?;
+    let si = x * to_si;
+    info.check_value(v, &fmi2::model::Value::Real(si))
+        .map_err(|e| format!("--{option} {}: {e}", fmi2::model::number(x)))?;
+    Ok(si)
 }
 
 /// Plans the throw and returns the JSON text.
 pub fn run(args: &PlanArgs) -> Result<String, String> {
-    // as the planner FMU's release.speed: a throw releases the stone at some speed
-    let speed = finite("speed", args.speed, 0.1, 100.0)?;
-    let height = finite("height", args.height, 0.0, 2.0)?;
-    let attack = finite("attack", args.attack, -80.0, 80.0)?.to_radians();
-    let heading = finite("heading", args.heading, -180.0, 180.0)?.to_radians();
-    let elevation = finite("elevation", args.elevation, -60.0, 60.0)?.to_radians();
+    let info = planner::fmu::info();
+    let deg = 1f64.to_radians();
+    let check =
+        |option: &str, var: &str, x: f64, to_si: f64| planner_value(&info, option, var, x, to_si);
+    let speed = check("speed", "release.speed", args.speed, 1.0)?;
+    let height = check("height", "release.height", args.height, 1.0)?;
+    let attack = check("attack", "release.attack", args.attack, deg)?;
+    let heading = check("heading", "release.heading", args.heading, deg)?;
+    let elevation = check("elevation", "release.elevation", args.elevation, deg)?;
     let max_roll = match args.max_roll {
-        Some(r) => Some(finite("max-roll", r, 0.0, 180.0)?.to_radians()),
+        Some(r) => Some(check("max-roll", "release.max_roll", r, deg)?),
         None => None,
     };
     let spin = match args.spin {
-        Some(w) => Some(finite("spin", w, -30.0, 30.0)? * std::f64::consts::TAU),
+        Some(w) => Some(check("spin", "release.spin", w, std::f64::consts::TAU)?),
         None => None,
     };
     let mut scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;

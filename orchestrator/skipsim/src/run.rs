@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use cosim::master::{self, AdaptiveStep, Coupling, End, Record, Settings, Stepping};
 use cosim::record::{Timing, write_csv};
 use cosim::ssp::{SystemSpec, Value};
-use cosim::system::System;
+use cosim::system::{System, VarRef};
 
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
@@ -210,6 +210,17 @@ fn is_ext(p: &Path, ext: &str) -> bool {
     p.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext))
 }
 
+impl Job {
+    /// A file of the job's system as the user knows it (inside an `.ssp`: the archive's path
+    /// and the entry, not the temporary folder it was unpacked into).
+    pub fn user_path(&self, p: &Path) -> PathBuf {
+        match &self._keep {
+            Some(l) => l.user_path(p),
+            None => p.to_path_buf(),
+        }
+    }
+}
+
 /// Reads FILE: an FMU (a system of one component named after its model identifier), an SSP,
 /// or a scenario naming one of those.
 pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
@@ -247,8 +258,18 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
     } else {
         file.to_path_buf()
     };
+    // a --set overrides the scenario's value; the same key set twice on the command line is
+    // a mistake, not an order to rely on
+    let mut given: Vec<(String, &str)> = Vec::new();
     for s in sets {
-        overrides.push(parse_set(s)?);
+        let (k, v) = parse_set(s)?;
+        if let Some((_, earlier)) = given.iter().find(|(g, _)| *g == k) {
+            return Err(format!(
+                "--set `{k}` is given twice (`{earlier}` and `{s}`): give it once"
+            ));
+        }
+        given.push((k.clone(), s.as_str()));
+        overrides.push((k, v));
     }
     let (spec, keep) = if is_ext(&system_path, "fmu") {
         (
@@ -523,6 +544,38 @@ fn ulp(x: f64) -> f64 {
     f64::from_bits(x.to_bits() + 1) - x
 }
 
+/// Refuses, for `field`, a variable the model never changes during a run (a constant or a
+/// parameter): an end condition or an event on it would never fire.
+fn can_change(sys: &System, v: &VarRef, field: &str) -> Result<(), String> {
+    let c = &sys.components[v.component];
+    let name = v
+        .name
+        .strip_prefix(&format!("{}.", c.name))
+        .unwrap_or(&v.name);
+    let Some(var) = c
+        .description()
+        .model_variables
+        .variables
+        .iter()
+        .find(|x| x.name == name)
+    else {
+        return Ok(());
+    };
+    match (var.causality(), var.variability()) {
+        (_, "constant") => Err(format!(
+            "{field} `{}` is a constant, which never changes: expected an output or a local \
+             variable",
+            v.name
+        )),
+        (c @ ("parameter" | "calculatedParameter"), variability) => Err(format!(
+            "{field} `{}` is a {variability} {c}, which changes only when it is set, never by \
+             the model during a run: expected an output or a local variable",
+            v.name
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// The run settings of a job on a loaded system, and the initialisation order.
 pub fn settings(
     job: &Job,
@@ -631,8 +684,18 @@ pub fn settings(
         .map(OneOrMany::names)
         .unwrap_or_default()
         .iter()
-        .map(|p| sys.variable_path(p).map_err(|e| format!("end_when: {e}")))
-        .collect::<Result<Vec<_>, _>>()?;
+        .map(|p| {
+            let v = sys.variable_path(p).map_err(|e| format!("end_when: {e}"))?;
+            if v.ty != cosim::system::VarType::Boolean {
+                return Err(format!(
+                    "end_when `{p}` is {:?}: expected a Boolean (the run ends when it becomes true)",
+                    v.ty
+                ));
+            }
+            can_change(sys, &v, "end_when")?;
+            Ok(v)
+        })
+        .collect::<Result<Vec<_>, String>>()?;
     let single = (job.spec.components.len() == 1).then(|| job.spec.components[0].name.clone());
     let qualified: Vec<String> = outputs
         .iter()
@@ -670,10 +733,13 @@ pub fn settings(
             let indicators = list
                 .iter()
                 .map(|p| {
-                    sys.variable_path(p)
-                        .map_err(|e| format!("step.events: {e}"))
+                    let v = sys
+                        .variable_path(p)
+                        .map_err(|e| format!("step.events: {e}"))?;
+                    can_change(sys, &v, "step.events")?;
+                    Ok(v)
                 })
-                .collect::<Result<Vec<_>, _>>()?;
+                .collect::<Result<Vec<_>, String>>()?;
             let tolerance = st.event_tolerance.unwrap_or(1e-6);
             let declared = st.active_step.unwrap_or(size);
             // never coarser than the base step (a finer `--step` refines the contacts too)
@@ -791,7 +857,7 @@ fn summary(sys: &System, job: &Job, s: &Settings, rec: &Record, init_iterations:
             .zip(&job.spec.components)
             .map(|(c, spec)| ComponentSummary {
                 name: c.name.clone(),
-                fmu: spec.source.display().to_string(),
+                fmu: job.user_path(&spec.source).display().to_string(),
                 model: c.description().model_name.clone(),
                 guid: c.description().guid.clone(),
             })

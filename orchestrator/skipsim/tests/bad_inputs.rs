@@ -82,6 +82,16 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
             .map(|f| format!("\"launch.{f}\" = {{ min = 0.1, max = 0.2, levels = 1000000 }}"))
             .join("\n"),
     );
+    write(
+        "ends-never.toml",
+        format!("system = \"{ssp}\"\nstop_time = 1.0\nend_when = \"water.rho\"\n"),
+    );
+    write(
+        "event-fixed.toml",
+        format!(
+            "system = \"{ssp}\"\nstop_time = 1.0\n[step]\nsize = 1e-3\nevents = [\"water.model\"]\n"
+        ),
+    );
     write("header.csv", "index,launch.speed,status\n".into());
     write(
         "index.csv",
@@ -102,6 +112,10 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
             "at most 1e8 steps",
         ),
         (&["run", default, "--step", "0"], "must be positive"),
+        (
+            &["run", default, "--step", "20"],
+            "--step 20: refused at the first step (above); choose a smaller step",
+        ),
         (
             &["run", default, "--stop-time", "inf"],
             "is not after the start",
@@ -136,12 +150,69 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
             &["run", default, "--set", "planner.robot=iiwa14"],
             "`arm.robot` = iiwa7 but `planner.robot` = iiwa14",
         ),
+        (
+            &[
+                "run",
+                default,
+                "--set",
+                "water.rho=1100",
+                "--set",
+                "water.rho=1200",
+            ],
+            "--set `water.rho` is given twice",
+        ),
+        (
+            &["run", default, "--set", "water.rho=1e300"],
+            "`water.rho` = 1e300: water: fmi2SetReal returned fmi2Error: fmi2SetReal: `rho` = 1e300 kg/m3 refused: outside its range [500, 2000] kg/m3",
+        ),
+        (
+            &["run", "ends-never.toml"],
+            "end_when `water.rho` is Real: expected a Boolean",
+        ),
+        (
+            &["run", "event-fixed.toml"],
+            "step.events `water.model` is a tunable parameter, which changes only when it is set, never by the model during a run",
+        ),
+        (
+            &["plan", "--speed", "3", "--height", "1e300"],
+            "--height 1e300: `release.height` = 1e300 m refused: outside its range [0.05, 1.5] m",
+        ),
+        (
+            &["plan", "--speed", "3", "--attack", "100"],
+            "--attack 100: `release.attack` = 1.7453292519943295 rad refused: outside its range [-1.2, 1.2] rad",
+        ),
+        (
+            &["plan", "--speed", "0"],
+            "--speed 0: `release.speed` = 0 m/s refused: outside its range [0.1, 50] m/s",
+        ),
         (&["merge", "header.csv", "--out", "m"], "no throws"),
         (&["merge", "index.csv", "--out", "m"], "beyond any sweep"),
     ];
     for (args, says) in cases {
         let err = refused(dir, args, says);
         println!("{args:?}\n  -> {}", err.trim());
+    }
+    // the unpacking limits from the environment: refused, naming the variable
+    let fmu = root.join("target/fmu/water.fmu");
+    for bad in ["abc", "-1", "nan", "0", "1e3", "99999999999999999999"] {
+        let start = Instant::now();
+        let out = Command::new(env!("CARGO_BIN_EXE_skipsim"))
+            .args(["info", fmu.to_str().unwrap()])
+            .env("SKIPSIM_UNPACK_MAX_MB", bad)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success(),
+            "SKIPSIM_UNPACK_MAX_MB={bad} accepted"
+        );
+        assert!(
+            err.contains(&format!(
+                "SKIPSIM_UNPACK_MAX_MB = `{bad}`: expected a whole number above 0"
+            )),
+            "{bad}: {err}"
+        );
+        assert!(start.elapsed() < Duration::from_secs(30));
     }
     // nothing was written for any of them
     for out in ["o", "m"] {

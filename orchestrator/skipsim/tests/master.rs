@@ -437,6 +437,21 @@ fn broken_fmus_and_wrong_guids_are_refused() {
     println!("wrong GUID: {e}");
     assert!(e.contains("GUID"), "{e}");
     assert!(e.contains("dahlquist"), "{e}");
+    // a description that is not XML: the error names the user's file, not the temporary
+    // folder it was unpacked into
+    let broken = dir.path().join("broken.fmu");
+    let mut zout = zip::ZipWriter::new(std::fs::File::create(&broken).unwrap());
+    zout.start_file(
+        "modelDescription.xml",
+        zip::write::SimpleFileOptions::default(),
+    )
+    .unwrap();
+    std::io::Write::write_all(&mut zout, b"<fmiModelDescription fmiVersion=\"2.0\"").unwrap();
+    zout.finish().unwrap();
+    let e = refusal(&broken, &[]);
+    println!("broken XML: {e}");
+    assert!(e.contains("broken.fmu/modelDescription.xml"), "{e}");
+    assert!(!e.contains("skipsim-fmu-"), "{e}");
 }
 
 #[test]
