@@ -107,8 +107,20 @@ fn main() -> ExitCode {
         Command::Sweep(args) => return report(sweep(&args)),
         Command::Merge(args) => return report(merge(&args)),
         Command::Replay { dir } => {
-            let built = skipsim::output::Folder::claim(&dir, "skipsim replay")
-                .and_then(|_folder| skipsim::replay::build(&dir));
+            let built = if !dir.is_dir() {
+                Err(format!(
+                    "{}: not a folder (expected the results folder of a `skipsim run`)",
+                    dir.display()
+                ))
+            } else if !dir.join(skipsim::output::SUMMARY).is_file() {
+                Err(format!(
+                    "{}: no summary.json: not the folder of a finished `skipsim run`",
+                    dir.display()
+                ))
+            } else {
+                skipsim::output::Folder::claim(&dir, "skipsim replay")
+                    .and_then(|_folder| skipsim::replay::build(&dir))
+            };
             return report(built.map(|p| println!("{}", p.display())));
         }
         Command::Accuracy(args) => {
@@ -382,13 +394,28 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
         None => (1, 1),
     };
     let sw = sweep::Sweep::load(&args.file, args.samples)?;
-    if args.jobs == Some(0) {
-        return Err("--jobs 0: expected at least 1 worker".into());
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // each worker holds its own instances of every FMU: far more workers than cores only
+    // costs memory
+    let max_jobs = (4 * cores).max(256);
+    match args.jobs {
+        Some(j) if j == 0 || j > max_jobs => {
+            return Err(format!(
+                "--jobs {j}: expected 1 to {max_jobs} workers (this machine has {cores} cores)"
+            ));
+        }
+        _ => {}
+    }
+    if let Some(&k) = args.replay.iter().find(|&&k| k >= sw.points.len()) {
+        let n = sw.points.len();
+        return Err(format!(
+            "--replay {k}: the design has {n} point{} (indices 0 to {})",
+            if n == 1 { "" } else { "s" },
+            n - 1
+        ));
     }
     let _folder = skipsim::output::Folder::claim(&args.out, "skipsim sweep")?;
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let jobs = args.jobs.unwrap_or(cores);
     // the journal: finished throws of an unfinished run into this folder are kept
     let fingerprint = sweep::Fingerprint::of(&sw, shard)?;
     let done = if args.fresh {

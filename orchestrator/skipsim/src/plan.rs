@@ -29,6 +29,8 @@ pub enum HandArg {
 }
 
 #[derive(Debug, Clone, Args)]
+// a negative number is a value, not an option: `--heading -10` (checked like any other)
+#[command(allow_negative_numbers = true)]
 pub struct PlanArgs {
     /// Arm model.
     #[arg(long, value_enum, default_value = "iiwa7")]

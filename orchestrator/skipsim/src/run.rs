@@ -12,6 +12,8 @@ use cosim::ssp::{SystemSpec, Value};
 use cosim::system::{System, VarRef};
 
 #[derive(Debug, Clone, Args)]
+// a negative number is a value, not an option: `--heading -10` (checked like any other)
+#[command(allow_negative_numbers = true)]
 pub struct RunArgs {
     /// An .fmu, an .ssp/.ssd, or a scenario .toml (default: the rock-skipping scenario,
     /// scenarios/default.toml).

@@ -185,6 +185,35 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
             &["plan", "--speed", "0"],
             "--speed 0: `release.speed` = 0 m/s refused: outside its range [0.1, 50] m/s",
         ),
+        (
+            &["run", default, "--stop-time", "-1"],
+            "stop time -1.0 s is not after the start 0.0 s",
+        ),
+        (
+            &["run", default, "--step", "-1"],
+            "step -1.0 s must be positive",
+        ),
+        (
+            &["plan", "--speed", "3", "--heading", "-100"],
+            "--heading -100: `release.heading` = -1.7453292519943295 rad refused",
+        ),
+        (
+            &["sweep", "one.toml", "--jobs", "100000", "--out", "o"],
+            "--jobs 100000: expected 1 to",
+        ),
+        (
+            &["sweep", "one.toml", "--samples", "3", "--out", "o"],
+            "--samples 3: only a random design has samples",
+        ),
+        (
+            &["sweep", "one.toml", "--replay", "7", "--out", "o"],
+            "--replay 7: the design has 1 point (indices 0 to 0)",
+        ),
+        (&["replay", "a-file"], "a-file: not a folder"),
+        (
+            &["replay", "."],
+            "no summary.json: not the folder of a finished `skipsim run`",
+        ),
         (&["merge", "header.csv", "--out", "m"], "no throws"),
         (&["merge", "index.csv", "--out", "m"], "beyond any sweep"),
     ];

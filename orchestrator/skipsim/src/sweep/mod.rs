@@ -51,6 +51,8 @@ use cosim::ssp::Value;
 use cosim::system::System;
 
 #[derive(Debug, Clone, Args)]
+// a negative number is a value, not an option: `--heading -10` (checked like any other)
+#[command(allow_negative_numbers = true)]
 pub struct SweepArgs {
     /// The sweep file (TOML).
     pub file: PathBuf,
@@ -186,9 +188,28 @@ impl Sweep {
             .map(|(n, f)| in_own_unit(&sys, n, f))
             .collect::<Result<_, _>>()
             .map_err(at)?;
+        if spec.design != Design::Random {
+            if let Some(n) = samples {
+                return Err(format!(
+                    "--samples {n}: only a random design has samples ({} is a {:?} design)",
+                    file.display(),
+                    spec.design
+                ));
+            }
+            if spec.samples.is_some() {
+                return Err(at(format!(
+                    "`samples` is for a random design; this one is {:?}",
+                    spec.design
+                )));
+            }
+        }
         let samples = samples.or(spec.samples);
-        if spec.design == Design::Random && samples.is_none() {
-            return Err(at("a random design needs `samples`".into()));
+        match samples {
+            None if spec.design == Design::Random => {
+                return Err(at("a random design needs `samples`".into()));
+            }
+            Some(0) => return Err(at("samples = 0: expected at least 1".into())),
+            _ => {}
         }
         let points = design_points(
             &names,
