@@ -9,7 +9,7 @@ use serde::Deserialize;
 /// `spin` about the face normal (rad/s), `tumble` (rad/s, the face pitching leading edge up
 /// about the horizontal axis across the heading), `height` of the centre above the water (m)
 /// and `heading_deg` from +x towards +y. Unset fields keep [`Launch::default`]'s.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaunchSpec {
     pub speed: Option<f64>,

@@ -4,6 +4,8 @@
 //! - [`run`]: `skipsim run` (an FMU, an SSP or a scenario): scenarios, settings, results.csv
 //!   and summary.json;
 //! - [`launch`]: the launcher's throw (a rock set free above the water);
+//! - [`optimize`]: `skipsim optimize`: CMA-ES (or random search) over co-simulated throws
+//!   for the one that scores best, robustly over perturbations;
 //! - [`sweep`]: `skipsim sweep` and `merge` (its [`design`](sweep::design_points), branching,
 //!   shards, the journal, the table);
 //! - [`accuracy`], [`reference`]: the launcher studies against the monolithic RK4 reference;
@@ -20,6 +22,7 @@
 pub mod accuracy;
 pub mod experiments;
 pub mod launch;
+pub mod optimize;
 pub mod output;
 pub mod plan;
 pub mod plots;

@@ -39,6 +39,11 @@ enum Command {
     Sweep(skipsim::sweep::SweepArgs),
     /// Join the sweep.csv tables of shards into one table with its plots.
     Merge(skipsim::sweep::MergeArgs),
+    /// Search the co-simulation for the throw that scores best (most skips, longest distance
+    /// or least effort), each candidate scored over perturbed throws near it: CMA-ES (or
+    /// random search) within a budget of throws, branched from the load-up state, resumable;
+    /// writes evaluations.csv, candidates.csv, optimize.json, best.toml and the convergence plot.
+    Optimize(skipsim::optimize::OptimizeArgs),
     /// (Re)build a run's 3-D replay, DIR/replay.html, from its DIR/replay.csv and
     /// DIR/summary.json (`skipsim run` writes all three).
     Replay {
@@ -106,6 +111,7 @@ fn main() -> ExitCode {
         Command::Run(args) => return run(&args),
         Command::Sweep(args) => return report(sweep(&args)),
         Command::Merge(args) => return report(merge(&args)),
+        Command::Optimize(args) => return optimize(&args),
         Command::Replay { dir } => {
             let built = if !dir.is_dir() {
                 Err(format!(
@@ -595,6 +601,35 @@ fn merge(args: &skipsim::sweep::MergeArgs) -> Result<(), String> {
         files.len()
     );
     Ok(())
+}
+
+fn optimize(args: &skipsim::optimize::OptimizeArgs) -> ExitCode {
+    static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    // Ctrl-C: no new candidates; what was thrown is in the journal (a second Ctrl-C kills)
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+    });
+    match skipsim::optimize::optimize(args, &STOP) {
+        Ok(out) => {
+            for l in &out.lines {
+                println!("skipsim: {l}");
+            }
+            if out.interrupted {
+                eprintln!(
+                    "skipsim: interrupted: what was found so far is written, and every throw is                      kept in {}; run the same command again to resume",
+                    args.out.join("optimize.journal.csv").display()
+                );
+                return ExitCode::from(130);
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("skipsim: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }
 
 fn report(r: Result<(), String>) -> ExitCode {

@@ -150,7 +150,18 @@ fn an_interrupted_run_keeps_its_results_and_a_killed_one_its_rows() {
 fn a_folder_in_use_is_locked() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("busy");
-    // a run long enough to be found running (a 10 us step: about ten times the default's)
+    // a finished run in the folder (for `replay`), then one long enough to be found running
+    // (a 10 us step: about ten times the default's)
+    let o = skipsim(&[
+        "run",
+        "scenarios/launcher.toml",
+        "--out",
+        s(&out),
+        "--quiet",
+    ])
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let mut child = skipsim(&[
         "run",
         "scenarios/default.toml",

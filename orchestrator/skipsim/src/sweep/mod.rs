@@ -165,6 +165,11 @@ impl Sweep {
         let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
         let spec: SweepSpec =
             toml::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
+        Sweep::build(spec, file, samples)
+    }
+
+    /// The sweep of `spec`, read from `file` (its paths are relative to it; errors name it).
+    pub fn build(spec: SweepSpec, file: &Path, samples: Option<usize>) -> Result<Sweep, String> {
         let at = |e: String| format!("{}: {e}", file.display());
         let scenario = file.parent().unwrap_or(Path::new(".")).join(&spec.scenario);
         let mut job = run::job(&scenario, &[])?;
@@ -303,7 +308,7 @@ impl Sweep {
         if sweep.names.iter().any(|n| n.starts_with("launch.")) || sweep.spec.launch.is_some() {
             for k in 0..sweep.points.len() {
                 sweep
-                    .point_values(k)
+                    .values_of(&sweep.points[k])
                     .map_err(|e| at(format!("point {k}: {e}")))?;
             }
         }
@@ -315,7 +320,9 @@ impl Sweep {
     }
 
     /// The values of point `k`: the launcher's initial state or the factor values.
-    fn point_values(&self, k: usize) -> Result<Vec<(String, Value)>, String> {
+    /// The values a throw of `point` (one value per factor, in `names` order) sets: the
+    /// factors, with the `launch.*` ones turned into the launch's initial state.
+    pub fn values_of(&self, point: &[Value]) -> Result<Vec<(String, Value)>, String> {
         // the sweep's [launch] over the scenario's, over the defaults
         let base = self.job.scenario.as_ref().and_then(|s| s.launch);
         let mut spec = base.unwrap_or_default();
@@ -325,7 +332,7 @@ impl Sweep {
         let mut launch = spec.launch();
         let mut uses_launch = self.spec.launch.is_some();
         let mut out = Vec::new();
-        for (n, v) in self.names.iter().zip(&self.points[k]) {
+        for (n, v) in self.names.iter().zip(point) {
             if n.starts_with("launch.") {
                 let x = match v {
                     Value::Real(x) => *x,
@@ -513,7 +520,7 @@ pub fn execute_with(
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&k) = indices.get(i) else { break };
                     let t0 = Instant::now();
-                    let row = throw(sweep, &mut w, branch.as_ref(), k);
+                    let row = throw(sweep, &mut w, branch.as_ref(), &sweep.points[k]);
                     let wall_s = t0.elapsed().as_secs_f64();
                     let cells = match row {
                         Ok(rec) => w.result(&rec, wall_s),
@@ -569,31 +576,104 @@ pub fn execute_with(
     })
 }
 
-/// One throw: from the saved state, or the whole scenario.
+/// Throws on demand, for a search that chooses its points as it goes (`skipsim optimize`):
+/// the branch point computed once and `workers` systems kept ready, each call taking a free
+/// one (callers on as many threads as there are workers never wait).
+pub struct Thrower<'s> {
+    sweep: &'s Sweep,
+    branch: Option<BranchPoint>,
+    free: Mutex<Vec<Worker>>,
+    returned: std::sync::Condvar,
+}
+
+impl<'s> Thrower<'s> {
+    /// Runs the base run to the branch point (if the sweep branches) and makes `workers`
+    /// systems, in parallel.
+    pub fn new(sweep: &'s Sweep, workers: usize) -> Result<Thrower<'s>, String> {
+        let branch = match sweep.no_branch {
+            None => Some(branch_point(sweep)?),
+            Some(_) => None,
+        };
+        let made: Vec<Result<Worker, String>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..workers.max(1))
+                .map(|_| {
+                    s.spawn(|| {
+                        let mut w = Worker::new(sweep)?;
+                        if branch.is_some() {
+                            w.initialise(&sweep.job, &sweep.hold)?;
+                        }
+                        Ok(w)
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into())))
+                .collect()
+        });
+        Ok(Thrower {
+            sweep,
+            branch,
+            free: Mutex::new(made.into_iter().collect::<Result<_, _>>()?),
+            returned: std::sync::Condvar::new(),
+        })
+    }
+
+    /// The branch point the throws start from (none: each runs the whole scenario).
+    pub fn branch(&self) -> Option<&BranchPoint> {
+        self.branch.as_ref()
+    }
+
+    /// Throws `point` (one value per factor) and returns its result cells, as a sweep
+    /// table's [`RESULT_COLUMNS`]; a throw that fails is a `failed` row, not an error.
+    pub fn throw(&self, point: &[Value]) -> Vec<String> {
+        let mut w = {
+            let mut free = self.free.lock().expect("lock");
+            loop {
+                if let Some(w) = free.pop() {
+                    break w;
+                }
+                free = self.returned.wait(free).expect("lock");
+            }
+        };
+        let t0 = Instant::now();
+        let row = throw(self.sweep, &mut w, self.branch.as_ref(), point);
+        let wall_s = t0.elapsed().as_secs_f64();
+        let cells = match row {
+            Ok(rec) => w.result(&rec, wall_s),
+            Err(e) => result_row(Err(&e), None, None, 0.0, wall_s),
+        };
+        self.free.lock().expect("lock").push(w);
+        self.returned.notify_one();
+        cells
+    }
+}
+
+/// One throw of `point`: from the saved state, or the whole scenario.
 fn throw(
     sweep: &Sweep,
     w: &mut Worker,
     branch: Option<&BranchPoint>,
-    k: usize,
+    point: &[Value],
 ) -> Result<master::Record, String> {
     match branch {
         Some(b) => {
             w.restore(&b.states)?;
-            throw_at(sweep, w, Some(b.time), k)
+            throw_at(sweep, w, Some(b.time), point)
         }
-        None => throw_at(sweep, w, None, k),
+        None => throw_at(sweep, w, None, point),
     }
 }
 
-/// Throw `k` in `w`: from the branch point at `branched` (the FMUs already there), or the
-/// whole scenario.
+/// A throw of `point` in `w`: from the branch point at `branched` (the FMUs already there),
+/// or the whole scenario.
 fn throw_at(
     sweep: &Sweep,
     w: &mut Worker,
     branched: Option<f64>,
-    k: usize,
+    point: &[Value],
 ) -> Result<master::Record, String> {
-    let values = sweep.point_values(k)?;
+    let values = sweep.values_of(point)?;
     let mut settings = w.settings.clone();
     match branched {
         Some(time) => {
@@ -636,9 +716,9 @@ pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Stri
         let base =
             run_to_branch(sweep, &mut w, settings).map_err(|e| format!("--replay {k}: {e}"))?;
         base_track = base.sampled;
-        throw_at(sweep, &mut w, Some(base.end_time), k)?
+        throw_at(sweep, &mut w, Some(base.end_time), &sweep.points[k])?
     } else {
-        throw_at(sweep, &mut w, None, k)?
+        throw_at(sweep, &mut w, None, &sweep.points[k])?
     };
     if let (Some(base), Some(point)) = (base_track, rec.sampled.take()) {
         // the point's first row is the base run's last (the branch point)

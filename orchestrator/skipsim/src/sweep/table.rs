@@ -83,7 +83,7 @@ impl Columns for Table {
     }
 }
 
-pub(super) fn value_cell(v: &Value) -> String {
+pub fn value_cell(v: &Value) -> String {
     match v {
         Value::String(s) => s.clone(),
         other => other.to_string(),

@@ -1,0 +1,1165 @@
+//! `skipsim optimize`: the search for the throw that scores best, over real co-simulated
+//! throws.
+//!
+//! A problem file (TOML) is a sweep's (the scenario, `[branch]`, `throw_time`, `[launch]`,
+//! `[parameters]`) with decision `[variables]` instead of factors, an `[objective]` and a
+//! `[search]`:
+//!
+//! - a variable is a range `{ min, max, unit }` (continuous; any release factor the planner
+//!   takes, a shared parameter such as the stone's `rock.radius`, a `launch.*` value) or a
+//!   list of levels (discrete: the hand, the robot): the search runs once per combination of
+//!   the discrete levels, the budget split evenly between them;
+//! - the objective: `skips` (the most skips that every perturbed throw makes, then the
+//!   longest mean distance), `distance` (the longest mean distance) or `effort` with `skips =
+//!   N` (the least planned release speed whose perturbed throws all make N skips);
+//! - a candidate is scored over itself and `perturbations` throws near it (each continuous
+//!   variable moved uniformly within `perturb` of its range, 1 % by default: about the
+//!   planner's own tolerance on the release's height and attack; seeded by the point itself,
+//!   so a candidate always gets the same neighbours): throws are chaotic at the few-per-cent
+//!   level, and a throw that skips only when it is lucky is not an answer;
+//! - the search: CMA-ES (the `cmaes` crate; in coordinates scaled to [0, 1] per variable,
+//!   started at the middle with a step of 0.3, out-of-bounds candidates thrown at the nearest
+//!   bound and penalised by their distance to it), or uniform random search, with a budget of
+//!   throws and a seed.
+//!
+//! Every throw branches from the load-up state where the variables allow (as sweeps do, by
+//! [`sweep::Thrower`]), a refused request costs one planning step (the planner reports it at
+//! once) and is an infeasible candidate. Every throw is appended to a journal keyed by its
+//! exact values: a killed run, rerun, replays the same search from the journal and ends with
+//! the same result.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use cosim::record::Columns;
+use cosim::ssp::Value;
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+use crate::launch::LaunchSpec;
+use crate::run::OneOrMany;
+use crate::sweep::{self, Branch, Sweep, SweepSpec, Thrower};
+
+#[derive(Debug, Clone, Args)]
+// a negative number is a value, not an option
+#[command(allow_negative_numbers = true)]
+pub struct OptimizeArgs {
+    /// The problem file (TOML).
+    pub file: PathBuf,
+    /// Output folder (evaluations.csv, candidates.csv, optimize.json, best.toml, plots).
+    #[arg(long, default_value = "results/optimize")]
+    pub out: PathBuf,
+    /// Throws to spend (over the problem's `search.budget`).
+    #[arg(long)]
+    pub budget: Option<usize>,
+    /// Seed of the search (over the problem's `search.seed`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// The search method (over the problem's `search.method`).
+    #[arg(long, value_enum)]
+    pub method: Option<Method>,
+    /// Also run random search with the same budget and seed, for comparison (the
+    /// convergence plot and optimize.json).
+    #[arg(long)]
+    pub compare_random: bool,
+    /// A grid sweep's table (sweep.csv) over the same variables: its best throw, scored by
+    /// the same objective on its single throws, is drawn as a line and reported.
+    #[arg(long)]
+    pub grid: Option<PathBuf>,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Start over even if the folder holds the journal of an earlier run of this problem.
+    #[arg(long)]
+    pub fresh: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Deserialize, Serialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    #[default]
+    Cmaes,
+    Random,
+}
+
+/// What a throw is worth.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(tag = "goal", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Objective {
+    /// The most skips every perturbed throw makes, then the longest mean distance.
+    Skips,
+    /// The longest mean distance to the last contact.
+    Distance,
+    /// The least planned release speed whose perturbed throws all make `skips` skips.
+    Effort { skips: i32 },
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Search {
+    /// Throws to spend in all (each candidate costs 1 + `perturbations`).
+    pub budget: usize,
+    pub seed: u64,
+    pub method: Method,
+    /// Perturbed throws per candidate, beside the candidate itself.
+    pub perturbations: usize,
+    /// How far each perturbation moves a continuous variable, as a fraction of its range.
+    pub perturb: f64,
+    /// CMA-ES population (default: its own, 4 + 3 ln n).
+    pub population: Option<usize>,
+}
+
+impl Default for Search {
+    fn default() -> Self {
+        Search {
+            budget: 200,
+            seed: 1,
+            method: Method::Cmaes,
+            perturbations: 2,
+            perturb: 0.01,
+            population: None,
+        }
+    }
+}
+
+/// The problem file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemSpec {
+    pub description: Option<String>,
+    /// The base scenario, relative to the problem file.
+    pub scenario: PathBuf,
+    pub branch: Option<Branch>,
+    pub throw_time: Option<f64>,
+    pub stop_time: Option<f64>,
+    pub end_when: Option<OneOrMany>,
+    pub launch: Option<LaunchSpec>,
+    #[serde(default)]
+    pub parameters: toml::Table,
+    /// Variable name -> `{ min, max, unit }` or a list of levels.
+    pub variables: toml::Table,
+    pub objective: Objective,
+    #[serde(default)]
+    pub search: Search,
+}
+
+/// A decision variable, in SI (the variable's own unit).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Var {
+    Continuous { min: f64, max: f64 },
+    Discrete(Vec<Value>),
+}
+
+/// A loaded problem: its variables and the sweep that throws for it.
+pub struct Problem {
+    pub file: PathBuf,
+    pub spec: ProblemSpec,
+    pub sweep: Sweep,
+    /// Per name of `sweep.names`.
+    pub vars: Vec<Var>,
+    /// Every combination of the discrete variables' levels (one empty one without any).
+    pub combos: Vec<Vec<Value>>,
+}
+
+impl Problem {
+    pub fn load(file: &Path) -> Result<Problem, String> {
+        let at = |e: String| format!("{}: {e}", file.display());
+        let text = std::fs::read_to_string(file).map_err(|e| at(e.to_string()))?;
+        let spec: ProblemSpec = toml::from_str(&text).map_err(|e| at(e.to_string()))?;
+        if spec.variables.is_empty() {
+            return Err(at("no [variables]".into()));
+        }
+        let mut factors = toml::Table::new();
+        for (name, v) in &spec.variables {
+            let f = match v {
+                toml::Value::Table(t) => {
+                    if let Some(k) = t
+                        .keys()
+                        .find(|k| !["min", "max", "unit"].contains(&k.as_str()))
+                    {
+                        return Err(at(format!(
+                            "variable `{name}`: unknown key `{k}` (a range is {{ min, max, unit }}; \
+                             the search chooses the values)"
+                        )));
+                    }
+                    let mut t = t.clone();
+                    t.insert("levels".into(), toml::Value::Integer(2));
+                    toml::Value::Table(t)
+                }
+                other => other.clone(),
+            };
+            factors.insert(name.clone(), f);
+        }
+        let s = &spec.search;
+        if s.budget == 0 || s.budget > 1_000_000 {
+            return Err(at(format!(
+                "search.budget = {}: expected 1 to 1000000 throws",
+                s.budget
+            )));
+        }
+        if s.perturbations > 50 {
+            return Err(at(format!(
+                "search.perturbations = {}: expected 0 to 50",
+                s.perturbations
+            )));
+        }
+        if !(0.0..=0.5).contains(&s.perturb) {
+            return Err(at(format!(
+                "search.perturb = {}: expected a fraction of each range in [0, 0.5]",
+                fmi2::model::number(s.perturb)
+            )));
+        }
+        if let Some(p) = s.population
+            && !(2..=1000).contains(&p)
+        {
+            return Err(at(format!("search.population = {p}: expected 2 to 1000")));
+        }
+        if let Objective::Effort { skips } = spec.objective
+            && !(0..=1000).contains(&skips)
+        {
+            return Err(at(format!("objective.skips = {skips}: expected 0 to 1000")));
+        }
+        let sweep_spec = SweepSpec {
+            description: spec.description.clone(),
+            scenario: spec.scenario.clone(),
+            design: sweep::Design::Grid,
+            samples: None,
+            seed: 0,
+            branch: spec.branch.clone(),
+            throw_time: spec.throw_time,
+            stop_time: spec.stop_time,
+            end_when: spec.end_when.clone(),
+            launch: spec.launch,
+            factors,
+            parameters: spec.parameters.clone(),
+        };
+        // the sweep of the bounds' corners: every name, unit and bound checked as a sweep's
+        let sweep = Sweep::build(sweep_spec, file, None)?;
+        let vars: Vec<Var> = sweep
+            .names
+            .iter()
+            .enumerate()
+            .map(|(i, name)| {
+                let column = sweep.points.iter().map(|p| &p[i]);
+                if matches!(spec.variables.get(name), Some(toml::Value::Array(_))) {
+                    let mut levels: Vec<Value> = Vec::new();
+                    for v in column {
+                        if !levels.contains(v) {
+                            levels.push(v.clone());
+                        }
+                    }
+                    Var::Discrete(levels)
+                } else {
+                    let xs: Vec<f64> = column
+                        .filter_map(|v| match v {
+                            Value::Real(x) => Some(*x),
+                            _ => None,
+                        })
+                        .collect();
+                    Var::Continuous {
+                        min: xs.iter().copied().fold(f64::INFINITY, f64::min),
+                        max: xs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                    }
+                }
+            })
+            .collect();
+        let mut combos = vec![Vec::new()];
+        for v in &vars {
+            if let Var::Discrete(levels) = v {
+                combos = combos
+                    .iter()
+                    .flat_map(|c| {
+                        levels.iter().map(move |l| {
+                            let mut c = c.clone();
+                            c.push(l.clone());
+                            c
+                        })
+                    })
+                    .collect();
+            }
+        }
+        let cost = 1 + s.perturbations;
+        if s.budget < cost * combos.len() {
+            return Err(at(format!(
+                "search.budget = {}: too few for one candidate of each of the {} combinations of \
+                 the discrete variables ({cost} throws each)",
+                s.budget,
+                combos.len()
+            )));
+        }
+        Ok(Problem {
+            file: file.to_path_buf(),
+            spec,
+            sweep,
+            vars,
+            combos,
+        })
+    }
+
+    /// The number of continuous variables (the search's dimension).
+    pub fn dim(&self) -> usize {
+        self.vars
+            .iter()
+            .filter(|v| matches!(v, Var::Continuous { .. }))
+            .count()
+    }
+
+    /// The point (one value per variable) of scaled coordinates `u` (clamped to [0, 1]) and
+    /// the discrete combination `combo`.
+    pub fn point(&self, u: &[f64], combo: usize) -> Vec<Value> {
+        let (mut j, mut d) = (0, 0);
+        self.vars
+            .iter()
+            .map(|v| match v {
+                Var::Continuous { min, max } => {
+                    let x = min + (max - min) * u[j].clamp(0.0, 1.0);
+                    j += 1;
+                    Value::Real(x)
+                }
+                Var::Discrete(_) => {
+                    d += 1;
+                    self.combos[combo][d - 1].clone()
+                }
+            })
+            .collect()
+    }
+
+    /// The `k`-th perturbation of `point` (0: the point itself): each continuous variable
+    /// moved uniformly within `perturb` of its range, clamped to its bounds, by a generator
+    /// seeded with the point's values and `k`.
+    pub fn perturbed(&self, point: &[Value], k: usize) -> Vec<Value> {
+        if k == 0 {
+            return point.to_vec();
+        }
+        let key = format!("{}#{k}", key(point));
+        let mut rng =
+            rand_chacha::ChaCha8Rng::seed_from_u64(fmi2::fnv1a(fmi2::FNV_OFFSET, key.as_bytes()));
+        let f = self.spec.search.perturb;
+        point
+            .iter()
+            .zip(&self.vars)
+            .map(|(v, var)| match (v, var) {
+                (Value::Real(x), Var::Continuous { min, max }) => {
+                    let r: f64 = rng.random::<f64>() * 2.0 - 1.0;
+                    Value::Real((x + r * f * (max - min)).clamp(*min, *max))
+                }
+                (other, _) => other.clone(),
+            })
+            .collect()
+    }
+}
+
+/// A point's cells as the tables write them, joined: the journal's key.
+fn key(point: &[Value]) -> String {
+    point
+        .iter()
+        .map(sweep::value_cell)
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// A candidate's throws and what they score.
+#[derive(Debug, Clone, Serialize)]
+pub struct Scored {
+    pub method: Method,
+    /// The discrete combination and the generation (CMA-ES) or batch (random) it came from.
+    pub combo: usize,
+    pub generation: usize,
+    #[serde(skip)]
+    pub point: Vec<Value>,
+    pub values: serde_json::Map<String, serde_json::Value>,
+    /// Every throw planned and thrown.
+    pub feasible: bool,
+    pub score: f64,
+    pub skips_min: i32,
+    pub skips_mean: f64,
+    pub skips_max: i32,
+    pub distance_mean_m: f64,
+    pub distance_sd_m: f64,
+    pub release_planned_mps: f64,
+    /// The result cells of each throw (the candidate, then its perturbations).
+    #[serde(skip)]
+    pub throws: Vec<(Vec<Value>, Vec<String>)>,
+}
+
+fn column(name: &str) -> usize {
+    sweep::RESULT_COLUMNS
+        .iter()
+        .position(|c| *c == name)
+        .expect("a result column")
+}
+
+/// What the throws of one candidate score under `objective` (higher is better): for
+/// `skips`, the fewest skips of its throws plus their mean distance / 100 m (distances are
+/// far below 100 m, so skips come first); for `distance`, the mean distance; for `effort`,
+/// minus the mean release speed (the planner's, or a launcher's launch) when every throw makes
+/// the skips asked for (worse than
+/// -100 when one does not). A candidate the planner refuses, or whose throw fails, scores
+/// -1000.
+pub fn score(objective: Objective, throws: &[Vec<String>]) -> (bool, f64, [f64; 6]) {
+    let (st, sk, di, sp, sa) = (
+        column("status"),
+        column("skips"),
+        column("distance_m"),
+        column("release_planned_mps"),
+        column("release_achieved_mps"),
+    );
+    let num = |r: &Vec<String>, c: usize| r[c].parse::<f64>().unwrap_or(f64::NAN);
+    // the release speed asked of the planner; a launcher's throw has no planner: its launch
+    let speed_of = |r: &Vec<String>| {
+        let p = num(r, sp);
+        if p.is_finite() { p } else { num(r, sa) }
+    };
+    let feasible = throws.iter().all(|r| {
+        run_ok(&r[st])
+            && num(r, sk).is_finite()
+            && num(r, di).is_finite()
+            && speed_of(r).is_finite()
+    });
+    let n = throws.len().max(1) as f64;
+    let skips: Vec<f64> = throws.iter().map(|r| num(r, sk)).collect();
+    let dist: Vec<f64> = throws.iter().map(|r| num(r, di)).collect();
+    let smin = skips.iter().copied().fold(f64::INFINITY, f64::min);
+    let smax = skips.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let smean = skips.iter().sum::<f64>() / n;
+    let dmean = dist.iter().sum::<f64>() / n;
+    let dsd = (dist.iter().map(|d| (d - dmean).powi(2)).sum::<f64>() / n).sqrt();
+    let speed = throws.iter().map(speed_of).sum::<f64>() / n;
+    let stats = [smin, smean, smax, dmean, dsd, speed];
+    if !feasible {
+        return (false, -1000.0, stats);
+    }
+    let s = match objective {
+        Objective::Skips => smin + dmean / 100.0,
+        Objective::Distance => dmean,
+        Objective::Effort { skips } if smin >= f64::from(skips) => -speed,
+        Objective::Effort { skips } => -100.0 - (f64::from(skips) - smin),
+    };
+    (true, s, stats)
+}
+
+fn run_ok(status: &str) -> bool {
+    crate::run::Status::from_name(status) == Some(crate::run::Status::Ok)
+}
+
+/// The journal of every throw (`optimize.journal.csv`, keyed by the point's values) and the
+/// fingerprint of what makes a throw's result (`optimize.journal.json`).
+struct Journal {
+    cache: HashMap<String, Vec<String>>,
+    file: Option<Mutex<csv::Writer<std::fs::File>>>,
+}
+
+const JOURNAL_CSV: &str = "optimize.journal.csv";
+const JOURNAL_JSON: &str = "optimize.journal.json";
+
+impl Journal {
+    fn open(dir: &Path, problem: &Problem, fresh: bool) -> Result<Journal, String> {
+        let fp = sweep::Fingerprint::of(&problem.sweep, (1, 1))?;
+        // a throw's result depends on the scenario and the FMUs, not on the bounds
+        let origin = serde_json::to_string_pretty(&serde_json::json!({
+            "scenario": fp.scenario,
+            "fmus": fp.fmus,
+            "variables": problem.sweep.names,
+        }))
+        .map_err(|e| e.to_string())?;
+        let csv_path = dir.join(JOURNAL_CSV);
+        let json_path = dir.join(JOURNAL_JSON);
+        let width = problem.sweep.names.len();
+        let mut cache = HashMap::new();
+        if !fresh && csv_path.exists() {
+            let earlier = std::fs::read_to_string(&json_path).unwrap_or_default();
+            if earlier != origin {
+                return Err(format!(
+                    "{}: the journal there is of another problem (scenario, FMUs or variables \
+                     differ): --fresh starts over",
+                    dir.display()
+                ));
+            }
+            let mut r = csv::ReaderBuilder::new()
+                .flexible(true)
+                .from_path(&csv_path)
+                .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+            for row in r.records() {
+                // a line cut by a kill is dropped
+                let Ok(row) = row else { continue };
+                if row.len() != width + sweep::RESULT_COLUMNS.len() {
+                    continue;
+                }
+                let cells: Vec<String> = row.iter().map(str::to_string).collect();
+                cache.insert(cells[..width].join(","), cells[width..].to_vec());
+            }
+        }
+        // rewritten from what was kept (whole lines only), then appended to
+        let mut w = csv::Writer::from_writer(Vec::new());
+        let mut header: Vec<String> = problem.sweep.names.clone();
+        header.extend(sweep::RESULT_COLUMNS.iter().map(|s| s.to_string()));
+        w.write_record(&header).map_err(|e| e.to_string())?;
+        for (k, cells) in &cache {
+            let mut row: Vec<String> = split_key(k, width);
+            row.extend(cells.iter().cloned());
+            w.write_record(&row).map_err(|e| e.to_string())?;
+        }
+        let text = w.into_inner().map_err(|e| e.to_string())?;
+        crate::output::write_atomic(&json_path, origin.as_bytes())?;
+        crate::output::write_atomic(&csv_path, &text)?;
+        let f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        Ok(Journal {
+            cache,
+            file: Some(Mutex::new(csv::Writer::from_writer(f))),
+        })
+    }
+
+    fn append(&self, point: &[Value], cells: &[String]) -> Result<(), String> {
+        let Some(f) = &self.file else { return Ok(()) };
+        let mut row: Vec<String> = point.iter().map(sweep::value_cell).collect();
+        row.extend(cells.iter().cloned());
+        let mut w = f.lock().expect("lock");
+        w.write_record(&row).map_err(|e| e.to_string())?;
+        w.flush().map_err(|e| e.to_string())
+    }
+
+    fn finish(dir: &Path) {
+        let _ = std::fs::remove_file(dir.join(JOURNAL_CSV));
+        let _ = std::fs::remove_file(dir.join(JOURNAL_JSON));
+    }
+}
+
+/// The journal's key back into cells (values never contain a comma: numbers, booleans and
+/// enumeration items).
+fn split_key(k: &str, width: usize) -> Vec<String> {
+    let cells: Vec<String> = k.split(',').map(str::to_string).collect();
+    debug_assert_eq!(cells.len(), width);
+    cells
+}
+
+/// Evaluates candidates: throws (or finds in the journal) each one's perturbed throws.
+struct Evaluator<'p> {
+    problem: &'p Problem,
+    thrower: Thrower<'p>,
+    journal: Journal,
+    /// Throws spent (found in the journal or thrown now) and thrown now.
+    spent: AtomicUsize,
+    thrown: AtomicUsize,
+    stop: &'p AtomicBool,
+    error: Mutex<Option<String>>,
+    progress: Box<dyn Fn(usize) + Sync + 'p>,
+}
+
+impl Evaluator<'_> {
+    fn candidate(&self, method: Method, combo: usize, generation: usize, u: &[f64]) -> Scored {
+        let p = self.problem;
+        let point = p.point(u, combo);
+        let k_all = 1 + p.spec.search.perturbations;
+        let mut throws = Vec::with_capacity(k_all);
+        for k in 0..k_all {
+            let q = p.perturbed(&point, k);
+            let key = key(&q);
+            let cells = match self.journal.cache.get(&key) {
+                Some(c) => c.clone(),
+                None => {
+                    let c = self.thrower.throw(&q);
+                    if let Err(e) = self.journal.append(&q, &c) {
+                        self.error.lock().expect("lock").get_or_insert(e);
+                        self.stop.store(true, Ordering::Relaxed);
+                    }
+                    self.thrown.fetch_add(1, Ordering::Relaxed);
+                    c
+                }
+            };
+            (self.progress)(self.spent.fetch_add(1, Ordering::Relaxed) + 1);
+            throws.push((q, cells));
+        }
+        let cells: Vec<Vec<String>> = throws.iter().map(|t| t.1.clone()).collect();
+        let (feasible, score, s) = score(p.spec.objective, &cells);
+        Scored {
+            method,
+            combo,
+            generation,
+            values: p
+                .sweep
+                .names
+                .iter()
+                .zip(&point)
+                .map(|(n, v)| (n.clone(), serde_json::json!(sweep::value_cell(v))))
+                .collect(),
+            point,
+            feasible,
+            score,
+            skips_min: s[0] as i32,
+            skips_mean: s[1],
+            skips_max: s[2] as i32,
+            distance_mean_m: s[3],
+            distance_sd_m: s[4],
+            release_planned_mps: s[5],
+            throws,
+        }
+    }
+
+    fn stopped(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+/// One search: CMA-ES or random over each discrete combination with its share of `budget`.
+fn search(
+    ev: &Evaluator<'_>,
+    method: Method,
+    budget: usize,
+    seed: u64,
+    pool: &rayon::ThreadPool,
+) -> Result<Vec<Scored>, String> {
+    let p = ev.problem;
+    let cost = 1 + p.spec.search.perturbations;
+    let share = budget / p.combos.len();
+    let n = p.dim();
+    let mut all = Vec::new();
+    for combo in 0..p.combos.len() {
+        let candidates = (share / cost).max(1);
+        let seed = seed.wrapping_add(combo as u64);
+        if n == 0 {
+            all.push(ev.candidate(method, combo, 0, &[]));
+            continue;
+        }
+        match method {
+            Method::Random => {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+                let us: Vec<Vec<f64>> = (0..candidates)
+                    .map(|_| (0..n).map(|_| rng.random::<f64>()).collect())
+                    .collect();
+                // in batches of the workers' count, so that Ctrl-C stops soon
+                for (b, batch) in us.chunks(pool.current_num_threads().max(1)).enumerate() {
+                    if ev.stopped() {
+                        break;
+                    }
+                    let scored: Vec<Scored> = pool.install(|| {
+                        use rayon::prelude::*;
+                        batch
+                            .par_iter()
+                            .map(|u| ev.candidate(method, combo, b, u))
+                            .collect()
+                    });
+                    all.extend(scored);
+                }
+            }
+            Method::Cmaes => {
+                let generation = AtomicUsize::new(0);
+                let found: Mutex<Vec<Scored>> = Mutex::new(Vec::new());
+                let objective = |x: &cmaes::DVector<f64>| -> f64 {
+                    let u: Vec<f64> = x.iter().copied().collect();
+                    let outside: f64 = u
+                        .iter()
+                        .map(|v| (v - v.clamp(0.0, 1.0)).powi(2))
+                        .sum::<f64>();
+                    let s = ev.candidate(method, combo, generation.load(Ordering::Relaxed), &u);
+                    let f = -s.score + 10.0 * outside;
+                    found.lock().expect("lock").push(s);
+                    f
+                };
+                // restarts (each with a seed of its own) until the budget is spent: CMA-ES
+                // stops itself once its distribution has shrunk (a few dozen throws in two
+                // dimensions), and a fresh start from the middle may find another optimum
+                let mut spent = 0;
+                for restart in 0u64.. {
+                    if spent >= share || ev.stopped() {
+                        break;
+                    }
+                    let mut options = cmaes::CMAESOptions::new(vec![0.5; n], 0.3)
+                        .seed(seed.wrapping_add(restart.wrapping_mul(7919)));
+                    if let Some(l) = p.spec.search.population {
+                        options = options.population_size(l);
+                    }
+                    let mut cma = options
+                        .build(&objective)
+                        .map_err(|e| format!("CMA-ES: {e:?}"))?;
+                    let per_generation = cma.parameters().lambda() * cost;
+                    while spent + per_generation <= share.max(per_generation) && !ev.stopped() {
+                        let done = pool.install(|| cma.next_parallel());
+                        spent += per_generation;
+                        generation.fetch_add(1, Ordering::Relaxed);
+                        if done.is_some() {
+                            break; // converged (one of the algorithm's termination criteria)
+                        }
+                    }
+                    if spent + per_generation > share {
+                        break;
+                    }
+                }
+                let mut found = found.into_inner().expect("lock");
+                // the order the parallel evaluations finished in is not the search's: sort
+                // each generation by its points, so that the record is the same every run
+                found.sort_by(|a, b| {
+                    (a.generation, key(&a.point)).cmp(&(b.generation, key(&b.point)))
+                });
+                all.extend(found);
+            }
+        }
+    }
+    Ok(all)
+}
+
+/// The best of `scored` (highest score; ties: the first).
+fn best(scored: &[Scored]) -> Option<&Scored> {
+    scored.iter().fold(None, |b: Option<&Scored>, s| match b {
+        Some(b) if b.score >= s.score => Some(b),
+        _ => Some(s),
+    })
+}
+
+/// The best-so-far score against the throws spent, from the first feasible candidate on.
+fn convergence(scored: &[Scored], cost: usize) -> Vec<(f64, f64)> {
+    let mut best: Option<f64> = None;
+    let mut points = Vec::new();
+    for (i, s) in scored.iter().enumerate() {
+        if s.feasible {
+            best = Some(best.map_or(s.score, |b| b.max(s.score)));
+        }
+        if let Some(b) = best {
+            points.push((((i + 1) * cost) as f64, b));
+        }
+    }
+    points
+}
+
+/// The best throw of a sweep table over the problem's variables, scored by the objective on
+/// its single throws.
+fn grid_best(problem: &Problem, table: &Path) -> Result<(f64, serde_json::Value), String> {
+    let t = sweep::read_table(table)?;
+    for n in &problem.sweep.names {
+        if t.column(n).is_none() {
+            return Err(format!(
+                "--grid {}: no column `{n}` (a sweep over other variables)",
+                table.display()
+            ));
+        }
+    }
+    let first = t.header.len() - sweep::RESULT_COLUMNS.len();
+    let mut best: Option<(f64, usize)> = None;
+    for (i, r) in t.rows.iter().enumerate() {
+        let (_, s, _) = score(problem.spec.objective, &[r[first..].to_vec()]);
+        if best.is_none_or(|(b, _)| s > b) {
+            best = Some((s, i));
+        }
+    }
+    let (s, i) = best.ok_or_else(|| format!("--grid {}: no throws", table.display()))?;
+    let row: serde_json::Map<String, serde_json::Value> = t
+        .header
+        .iter()
+        .zip(&t.rows[i])
+        .map(|(h, v)| (h.clone(), serde_json::json!(v)))
+        .collect();
+    Ok((
+        s,
+        serde_json::json!({ "table": table.display().to_string(), "throws": t.rows.len(), "score": s, "row": row }),
+    ))
+}
+
+/// What `skipsim optimize` found.
+pub struct Outcome {
+    pub best: Option<Scored>,
+    pub lines: Vec<String>,
+    pub interrupted: bool,
+}
+
+/// Runs `skipsim optimize`.
+pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, String> {
+    let mut problem = Problem::load(&args.file)?;
+    if let Some(b) = args.budget {
+        problem.spec.search.budget = b;
+    }
+    if let Some(s) = args.seed {
+        problem.spec.search.seed = s;
+    }
+    if let Some(m) = args.method {
+        problem.spec.search.method = m;
+    }
+    let search_spec = problem.spec.search.clone();
+    let cost = 1 + search_spec.perturbations;
+    if search_spec.budget == 0 || search_spec.budget < cost * problem.combos.len() {
+        return Err(format!(
+            "--budget {}: expected at least {} throws ({cost} per candidate, {} combinations of \
+             the discrete variables)",
+            search_spec.budget,
+            cost * problem.combos.len(),
+            problem.combos.len()
+        ));
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let max_jobs = (4 * cores).max(256);
+    let jobs = match args.jobs {
+        Some(j) if j == 0 || j > max_jobs => {
+            return Err(format!(
+                "--jobs {j}: expected 1 to {max_jobs} workers (this machine has {cores} cores)"
+            ));
+        }
+        Some(j) => j,
+        None => cores,
+    };
+    let grid = match &args.grid {
+        Some(t) => Some(grid_best(&problem, t)?),
+        None => None,
+    };
+    let folder = crate::output::Folder::claim(&args.out, "skipsim optimize")?;
+    let journal = Journal::open(&args.out, &problem, args.fresh)?;
+    let resumed = journal.cache.len();
+    let runs = if args.compare_random && search_spec.method != Method::Random {
+        vec![search_spec.method, Method::Random]
+    } else {
+        vec![search_spec.method]
+    };
+    let total = search_spec.budget * runs.len();
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(total as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} throws [{bar:40}] {pos}/{len} {msg} {elapsed} ({eta} left)",
+            )
+            .expect("template")
+            .progress_chars("=> "),
+        );
+        b
+    };
+    let wall = Instant::now();
+    let thrower = Thrower::new(&problem.sweep, jobs)?;
+    let branch = thrower.branch().map(|b| b.time);
+    let offset = AtomicUsize::new(0);
+    let ev = Evaluator {
+        problem: &problem,
+        thrower,
+        journal,
+        spent: AtomicUsize::new(0),
+        thrown: AtomicUsize::new(0),
+        stop,
+        error: Mutex::new(None),
+        progress: Box::new(|n| bar.set_position((offset.load(Ordering::Relaxed) + n) as u64)),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| e.to_string())?;
+    let mut results: Vec<(Method, Vec<Scored>)> = Vec::new();
+    for (i, &m) in runs.iter().enumerate() {
+        bar.set_message(format!("({m:?})").to_lowercase());
+        offset.store(i * search_spec.budget, Ordering::Relaxed);
+        ev.spent.store(0, Ordering::Relaxed);
+        let scored = search(&ev, m, search_spec.budget, search_spec.seed, &pool)?;
+        results.push((m, scored));
+        if ev.stopped() {
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    if let Some(e) = ev.error.lock().expect("lock").take() {
+        return Err(e);
+    }
+    let interrupted = stop.load(Ordering::Relaxed);
+    let wall_s = wall.elapsed().as_secs_f64();
+    let thrown = ev.thrown.load(Ordering::Relaxed);
+    drop(ev);
+    let stage = folder.staging();
+    write_tables(stage, &problem, &results)?;
+    let main = &results[0].1;
+    let best_main = best(main).cloned();
+    // the convergence plot: best-so-far against throws spent
+    let mut series: Vec<crate::plots::Series> = results
+        .iter()
+        .map(|(m, s)| crate::plots::Series {
+            name: match m {
+                Method::Cmaes => "CMA-ES".into(),
+                Method::Random => "random search".into(),
+            },
+            points: convergence(s, cost),
+        })
+        .collect();
+    series.retain(|s| !s.points.is_empty());
+    let hlines = grid
+        .as_ref()
+        .map(|(s, g)| {
+            vec![(
+                *s,
+                format!(
+                    "grid sweep's best ({} throws)",
+                    g["throws"].as_u64().unwrap_or(0)
+                ),
+            )]
+        })
+        .unwrap_or_default();
+    let y_label = match problem.spec.objective {
+        Objective::Skips => "score: fewest skips + mean distance / 100 m",
+        Objective::Distance => "score: mean distance (m)",
+        Objective::Effort { .. } => "score: - planned release speed (m/s)",
+    };
+    let title = format!(
+        "Best so far: {}",
+        problem
+            .spec
+            .description
+            .clone()
+            .unwrap_or_else(|| args.file.display().to_string())
+    );
+    if let Err(e) = crate::plots::write(
+        stage,
+        "convergence",
+        &crate::plots::Chart {
+            title: &title,
+            x_label: "throws spent",
+            y_label,
+            series,
+            hlines,
+            marks: Vec::new(),
+            equal_aspect: false,
+            y_names: vec![],
+        },
+    ) {
+        eprintln!("skipsim: plots skipped: {e}");
+    }
+    let mut lines = Vec::new();
+    if let Some(b) = &best_main {
+        write_best_toml(&stage.join("best.toml"), &problem, &args.out, b)?;
+        lines.push(describe("best", b));
+    }
+    let mut summary = serde_json::json!({
+        "problem": args.file.display().to_string(),
+        "description": problem.spec.description,
+        "objective": problem.spec.objective,
+        "search": search_spec,
+        "variables": problem.sweep.names.iter().zip(&problem.vars).map(|(n, v)| match v {
+            Var::Continuous { min, max } => serde_json::json!({ "name": n, "min": min, "max": max }),
+            Var::Discrete(l) => serde_json::json!({ "name": n, "levels": l.iter().map(sweep::value_cell).collect::<Vec<_>>() }),
+        }).collect::<Vec<_>>(),
+        "branch_time_s": branch,
+        "workers": jobs,
+        "throws_spent": results.iter().map(|(_, s)| s.len() * cost).sum::<usize>(),
+        "throws_run": thrown,
+        "throws_from_journal": resumed,
+        "wall_s": wall_s,
+        "interrupted": interrupted,
+        "best": best_main,
+    });
+    for (m, s) in results.iter().skip(1) {
+        if let Some(b) = best(s) {
+            summary[format!("{m:?}_best").to_lowercase()] = serde_json::json!(b);
+            lines.push(describe(&format!("{m:?} search's best").to_lowercase(), b));
+        }
+    }
+    if let Some((s, g)) = &grid {
+        summary["grid_best"] = g.clone();
+        lines.push(format!(
+            "grid sweep's best ({} throws): score {}",
+            g["throws"],
+            fmi2::model::number(*s)
+        ));
+    }
+    crate::output::write_atomic(
+        &stage.join("optimize.json"),
+        (serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n").as_bytes(),
+    )?;
+    folder.commit()?;
+    if !interrupted {
+        Journal::finish(&args.out);
+    }
+    lines.push(format!(
+        "{} throws ({thrown} run now, the rest from the journal) in {wall_s:.1} s on {jobs} workers; results in {}",
+        results.iter().map(|(_, s)| s.len() * cost).sum::<usize>(),
+        args.out.display()
+    ));
+    Ok(Outcome {
+        best: best_main,
+        lines,
+        interrupted,
+    })
+}
+
+fn describe(what: &str, b: &Scored) -> String {
+    let values: Vec<String> = b
+        .values
+        .iter()
+        .map(|(k, v)| format!("{k} = {}", v.as_str().unwrap_or_default()))
+        .collect();
+    format!(
+        "{what}: {}; skips {}-{} (mean {:.2}) over {} throws, distance {:.3} +- {:.3} m, release {:.3} m/s{}",
+        values.join(", "),
+        b.skips_min,
+        b.skips_max,
+        b.skips_mean,
+        b.throws.len(),
+        b.distance_mean_m,
+        b.distance_sd_m,
+        b.release_planned_mps,
+        if b.feasible { "" } else { " (infeasible)" }
+    )
+}
+
+/// evaluations.csv (every throw) and candidates.csv (every candidate with its score).
+fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> Result<(), String> {
+    let mut ev = csv::Writer::from_writer(Vec::new());
+    let mut cand = csv::Writer::from_writer(Vec::new());
+    let mut h = vec!["method", "combo", "generation", "candidate", "perturbation"]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+    h.extend(p.sweep.names.iter().cloned());
+    h.extend(sweep::RESULT_COLUMNS.iter().map(|s| s.to_string()));
+    ev.write_record(&h).map_err(|e| e.to_string())?;
+    let mut h = vec!["method", "combo", "generation", "candidate"]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+    h.extend(p.sweep.names.iter().cloned());
+    h.extend(
+        [
+            "feasible",
+            "score",
+            "skips_min",
+            "skips_mean",
+            "skips_max",
+            "distance_mean_m",
+            "distance_sd_m",
+            "release_planned_mps",
+        ]
+        .map(String::from),
+    );
+    cand.write_record(&h).map_err(|e| e.to_string())?;
+    for (m, scored) in results {
+        let m = format!("{m:?}").to_lowercase();
+        for (i, s) in scored.iter().enumerate() {
+            let lead = [
+                m.clone(),
+                s.combo.to_string(),
+                s.generation.to_string(),
+                i.to_string(),
+            ];
+            for (k, (q, cells)) in s.throws.iter().enumerate() {
+                let mut row: Vec<String> = lead.to_vec();
+                row.push(k.to_string());
+                row.extend(q.iter().map(sweep::value_cell));
+                row.extend(cells.iter().cloned());
+                ev.write_record(&row).map_err(|e| e.to_string())?;
+            }
+            let mut row: Vec<String> = lead.to_vec();
+            row.extend(s.point.iter().map(sweep::value_cell));
+            row.extend([
+                s.feasible.to_string(),
+                s.score.to_string(),
+                s.skips_min.to_string(),
+                s.skips_mean.to_string(),
+                s.skips_max.to_string(),
+                s.distance_mean_m.to_string(),
+                s.distance_sd_m.to_string(),
+                s.release_planned_mps.to_string(),
+            ]);
+            cand.write_record(&row).map_err(|e| e.to_string())?;
+        }
+    }
+    crate::output::write_atomic(
+        &dir.join("evaluations.csv"),
+        &ev.into_inner().map_err(|e| e.to_string())?,
+    )?;
+    crate::output::write_atomic(
+        &dir.join("candidates.csv"),
+        &cand.into_inner().map_err(|e| e.to_string())?,
+    )
+}
+
+/// `best.toml`: the problem's scenario with its parameters and launch, and the best
+/// candidate's values, so that `skipsim run OUT/best.toml` throws it (the whole mission, with
+/// its replay and plots).
+fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(), String> {
+    let base = p
+        .file
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(&p.spec.scenario);
+    let text = std::fs::read_to_string(&base).map_err(|e| format!("{}: {e}", base.display()))?;
+    let mut t: toml::Table =
+        toml::from_str(&text).map_err(|e| format!("{}: {e}", base.display()))?;
+    // the system, as the scenario names it, from where best.toml lives
+    if let Some(toml::Value::String(sys)) = t.get("system") {
+        let abs = base.parent().unwrap_or(Path::new(".")).join(sys);
+        t.insert(
+            "system".into(),
+            toml::Value::String(relative(&abs, out).display().to_string()),
+        );
+    }
+    t.insert(
+        "description".into(),
+        toml::Value::String(format!(
+            "the best throw skipsim optimize found for {} ({})",
+            p.file.display(),
+            describe("best", b)
+        )),
+    );
+    let params = t
+        .entry("parameters")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let toml::Value::Table(params) = params else {
+        return Err(format!("{}: `parameters` is not a table", base.display()));
+    };
+    for (k, v) in &p.spec.parameters {
+        params.insert(k.clone(), v.clone());
+    }
+    let mut launch = toml::Table::new();
+    if let Some(toml::Value::Table(l)) = t.get("launch") {
+        launch = l.clone();
+    }
+    if let Some(l) = &p.spec.launch {
+        let extra = toml::Value::try_from(l).map_err(|e| e.to_string())?;
+        if let toml::Value::Table(e) = extra {
+            launch.extend(e);
+        }
+    }
+    for (n, v) in p.sweep.names.iter().zip(&b.point) {
+        let value = match v {
+            Value::Real(x) => toml::Value::Float(*x),
+            Value::Integer(i) => toml::Value::Integer(*i),
+            Value::Boolean(x) => toml::Value::Boolean(*x),
+            Value::String(s) => toml::Value::String(s.clone()),
+        };
+        match n.strip_prefix("launch.") {
+            Some(field) => {
+                launch.insert(field.to_string(), value);
+            }
+            None => {
+                let toml::Value::Table(params) = t.get_mut("parameters").expect("inserted") else {
+                    unreachable!("a table")
+                };
+                params.insert(n.clone(), value);
+            }
+        }
+    }
+    if !launch.is_empty() {
+        t.insert("launch".into(), toml::Value::Table(launch));
+    }
+    let text = toml::to_string(&t).map_err(|e| e.to_string())?;
+    crate::output::write_atomic(path, text.as_bytes())
+}
+
+/// `path` relative to the folder `from` (both made absolute): how a file written into `from`
+/// names it. Written here because it is four lines on canonical paths.
+fn relative(path: &Path, from: &Path) -> PathBuf {
+    let (Ok(p), Ok(f)) = (path.canonicalize(), from.canonicalize()) else {
+        return path.to_path_buf();
+    };
+    let common = p
+        .components()
+        .zip(f.components())
+        .take_while(|(a, b)| a == b)
+        .count();
+    let mut r = PathBuf::new();
+    for _ in f.components().skip(common) {
+        r.push("..");
+    }
+    r.extend(p.components().skip(common));
+    r
+}

@@ -1,0 +1,220 @@
+//! `skipsim optimize` end to end on launcher throws (issue 32): the least speed at which
+//! Clanet's disc skips, searched over the speed and the attack angle, checked against a grid
+//! of throws this test runs itself; and a killed run that resumes to the same answer.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Clanet, Hersen & Bocquet's disc (aluminium, R 2.5 cm, e 2.75 mm, 14.6 g) launched at an
+/// impact angle of 20 deg, spun at 65 rev/s, its centre 20 mm above the water.
+fn clanet_problem(dir: &Path, extra: &str) -> PathBuf {
+    let mass = 2700.0 * std::f64::consts::PI * 0.025f64.powi(2) * 0.00275;
+    let text = format!(
+        r#"description = "Clanet's disc: the least speed that skips"
+scenario = "{}"
+
+[parameters]
+"rock.mass" = {mass}
+"rock.radius" = 0.025
+"rock.thickness" = 0.00275
+
+[launch]
+angle_deg = 20.0
+spin = {spin}
+height = 0.02
+
+[variables]
+"launch.speed" = {{ min = 1.5, max = 4.0 }}
+"launch.attack_deg" = {{ min = 5.0, max = 40.0 }}
+
+[objective]
+goal = "effort"
+skips = 1
+{extra}"#,
+        root().join("scenarios/launcher.toml").display(),
+        spin = 65.0 * std::f64::consts::TAU,
+    );
+    let p = dir.join("clanet.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn skipsim(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_skipsim"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+fn num(v: &serde_json::Value) -> f64 {
+    v.as_str().unwrap().parse().unwrap()
+}
+
+#[test]
+fn the_least_skipping_speed_of_clanets_disc_is_found() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let problem = clanet_problem(d, "[search]\nbudget = 240\nseed = 3\nperturbations = 0\n");
+    let out = d.join("out");
+    let o = skipsim(&[
+        "optimize",
+        problem.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{err}");
+    println!("{said}");
+    let summary = json(&out.join("optimize.json"));
+    let best = &summary["best"];
+    assert_eq!(best["feasible"], true, "{best}");
+    assert!(best["skips_min"].as_i64().unwrap() >= 1);
+    let speed = num(&best["values"]["launch.speed"]);
+    let attack = num(&best["values"]["launch.attack_deg"]);
+    // Clanet et al.'s magic angle: the least speed is lowest near 20 deg (docs/water.md: 17.5
+    // to 20 deg in this model, and flat there)
+    assert!((10.0..=30.0).contains(&attack), "attack {attack} deg");
+    // the least speed at that attack, from a grid of throws at 5 mm/s below the answer: the
+    // optimiser's speed is within 2 % of the slowest that skips
+    let levels: Vec<String> = (0..=24)
+        .map(|i| format!("{}", speed * (1.0 - 0.005 * f64::from(i))))
+        .collect();
+    let grid = d.join("grid.toml");
+    let mass = 2700.0 * std::f64::consts::PI * 0.025f64.powi(2) * 0.00275;
+    std::fs::write(
+        &grid,
+        format!(
+            "scenario = \"{}\"\ndesign = \"grid\"\n[parameters]\n\"rock.mass\" = {mass}\n\"rock.radius\" = 0.025\n\"rock.thickness\" = 0.00275\n[launch]\nangle_deg = 20.0\nspin = {}\nheight = 0.02\nattack_deg = {attack}\n[factors]\n\"launch.speed\" = [{}]\n",
+            root().join("scenarios/launcher.toml").display(),
+            65.0 * std::f64::consts::TAU,
+            levels.join(", ")
+        ),
+    )
+    .unwrap();
+    let g = d.join("grid");
+    let o = skipsim(&[
+        "sweep",
+        grid.to_str().unwrap(),
+        "--out",
+        g.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut r = csv::Reader::from_path(g.join("sweep.csv")).unwrap();
+    let h = r.headers().unwrap().clone();
+    let (vs, sk) = (
+        h.iter().position(|c| c == "launch.speed").unwrap(),
+        h.iter().position(|c| c == "skips").unwrap(),
+    );
+    let least = r
+        .records()
+        .map(|x| x.unwrap())
+        .filter(|x| x[sk].parse::<i32>().unwrap() >= 1)
+        .map(|x| x[vs].parse::<f64>().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    println!(
+        "optimiser: {speed:.4} m/s at {attack:.2} deg; the grid's least that skips {least:.4} m/s"
+    );
+    assert!(least <= speed + 1e-12);
+    assert!(
+        speed - least <= 0.02 * speed,
+        "{speed} m/s is more than 2 % above the least speed {least} m/s"
+    );
+    // the files a user looks at
+    for f in [
+        "evaluations.csv",
+        "candidates.csv",
+        "best.toml",
+        "convergence.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    assert!(!out.join("optimize.journal.csv").exists());
+}
+
+/// A run killed midway and run again replays its journal and ends with the same candidates,
+/// value for value, as a run never stopped.
+#[test]
+fn a_killed_optimisation_resumes_to_the_same_answer() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let problem = clanet_problem(d, "[search]\nbudget = 90\nseed = 5\n");
+    let p = problem.to_str().unwrap();
+    let whole = d.join("whole");
+    let o = skipsim(&[
+        "optimize",
+        p,
+        "--out",
+        whole.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cut = d.join("cut");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_skipsim"))
+        .args([
+            "optimize",
+            p,
+            "--out",
+            cut.to_str().unwrap(),
+            "--quiet",
+            "--jobs",
+            "2",
+        ])
+        .current_dir(root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let journal = cut.join("optimize.journal.csv");
+    let start = Instant::now();
+    loop {
+        let n = std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count());
+        if n > 30 {
+            break;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "finished before it could be killed"
+        );
+        assert!(start.elapsed() < Duration::from_secs(120), "no journal");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let o = skipsim(&[
+        "optimize",
+        p,
+        "--out",
+        cut.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "2",
+    ]);
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(said.contains("the rest from the journal"), "{said}");
+    let resumed = json(&cut.join("optimize.json"));
+    assert!(
+        resumed["throws_from_journal"].as_u64().unwrap() >= 30,
+        "{resumed}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(whole.join("candidates.csv")).unwrap(),
+        std::fs::read_to_string(cut.join("candidates.csv")).unwrap()
+    );
+    assert_eq!(json(&whole.join("optimize.json"))["best"], resumed["best"]);
+}
