@@ -249,6 +249,79 @@ def main():
     else:
         out += ["(not run)", ""]
 
+    # --- the best throws
+    out += ["## The best throw (`skipsim optimize`, docs/optimize.md)", ""]
+    problems = [("default", "the default throw: speed x attack x height (optimize/default.toml)"),
+                ("thrower-spin", "the throwing hand: spin x speed x attack (optimize/thrower-spin.toml)"),
+                ("stone", "the stone: radius x thickness x mass, the default release (optimize/stone.toml)"),
+                ("arms", "both arms: robot x speed x attack (optimize/arms.toml)")]
+    body = []
+    answers = []
+    for name, what in problems:
+        s = load_json(RES / f"optimize-{name}" / "optimize.json")
+        if not s or not s.get("best"):
+            continue
+        b = s["best"]
+        units = {v["name"]: v for v in s["variables"]}
+        def show(k, v):
+            x = v
+            try:
+                x = float(v)
+                if "attack" in k or "heading" in k or "elevation" in k:
+                    return f"{k} {math.degrees(x):.1f} deg"
+                if k.endswith(".spin"):
+                    return f"{k} {x / math.tau:.1f} rev/s"
+                return f"{k} {x:.3g}"
+            except (TypeError, ValueError):
+                return f"{k} {x}"
+        values = ", ".join(show(k, v) for k, v in b["values"].items())
+        run = load_json(RES / f"optimize-{name}" / "best-run" / "summary.json") or {}
+        body.append([what, values, f"{b['skips_min']}-{b['skips_max']} ({b['skips_mean']:.2f})",
+                     f"{b['distance_mean_m']:.2f} +- {b['distance_sd_m']:.2f}",
+                     run.get("skips", "-"), num(run.get("distance_m"), "{:.2f}"),
+                     f"{s['throws_spent']} in {s['wall_s']:.0f} s"])
+        rb = s.get("random_best")
+        gb = s.get("grid_best_perturbed")
+        if rb:
+            answers.append(f"On {name}, random search with the same {s['search']['budget']} throws "
+                           f"and seed scores {rb['score']:.4f} against CMA-ES's {b['score']:.4f} "
+                           f"(skips {rb['skips_min']}-{rb['skips_max']}, {rb['distance_mean_m']:.2f} m).")
+        if gb:
+            g = s["grid_best"]
+            answers.append(f"The {g['throws']}-throw grid sweep's best (its one throw "
+                           f"{g['row'].get('skips')} skips, {num(g['row'].get('distance_m'), '{:.2f}')} m), "
+                           f"thrown again with the same perturbations, makes "
+                           f"{gb['skips_min']}-{gb['skips_max']} skips, {gb['distance_mean_m']:.2f} m: "
+                           f"score {gb['score']:.4f}, "
+                           + ("so the optimiser's 200 throws did at least as well."
+                              if b["score"] >= gb["score"] else
+                              "better than the optimiser's best in 200 throws."))
+    if body:
+        out += ["Each candidate is scored over itself and its perturbed neighbours (the fewest "
+                "skips, then the mean distance); the best is then run as a scenario "
+                "(`skipsim run OUT/best.toml`, the whole mission).", ""]
+        out += table(["problem", "best values (SI, angles in deg)", "skips over its throws: "
+                      "fewest-most (mean)", "distance (m)", "run as a scenario: skips",
+                      "distance (m)", "throws, wall"], body)
+        out += [" ".join(answers), ""]
+        out += plot(RES / "optimize-default", "convergence",
+                    "best score so far against throws: CMA-ES, random search, the grid's best")
+        shot = ROOT / "docs" / "results" / "replay-best-default.png"
+        if shot.is_file():
+            out += ["![The default problem's best throw at its first contact]"
+                    "(results/replay-best-default.png)", ""]
+        bench = RES / "optimize-bench" / "bench.csv"
+        if bench.is_file():
+            out += ["Five seeds (`scripts/bench-optimize.sh`, `results/optimize-bench/bench.csv`):", ""]
+            rs = rows(bench)
+            out += table(["seed", "method", "fewest skips", "mean skips", "mean distance (m)",
+                          "score", "grid's best, perturbed", "as good as the grid"],
+                         [[r["seed"], r["method"], r["skips_min"], r["skips_mean"],
+                           r["distance_mean_m"], r["score"], r["grid_score_perturbed"],
+                           r["as_good_as_grid"]] for r in rs])
+    else:
+        out += ["(not run)", ""]
+
     # --- launcher sweep
     out += ["## Launcher sweep (`sweeps/launcher.toml`, no robot)", ""]
     info = load_json(RES / "sweep-launcher" / "sweep.json")

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every study of docs/results.md and regenerates that page: the default throw, the
-# paper's experiments (seed), the 1000-throw sweep of the default throw, the launcher sweep,
-# the WSG 50's throw, the water model against the experiments, the accuracy study, Clanet's check, what spin buys the default throw, the two hands and the thrower's spinner. About 3 minutes on 2 cores (3 before issue 12, 15-20 before the throw
+# paper's experiments (seed), the 1000-throw sweep of the default throw, the best throws (skipsim optimize), the launcher sweep,
+# the WSG 50's throw, the water model against the experiments, the accuracy study, Clanet's check, what spin buys the default throw, the two hands and the thrower's spinner. About 9 minutes on 2 cores (the optimiser's problems 6 of them; 3 before issue 12, 15-20 before the throw
 # optimiser was rewritten).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,6 +29,19 @@ $S sweep sweeps/hands-fast.toml --out results/hands-fast
 $S sweep sweeps/spinner.toml --out results/spinner
 $S sweep sweeps/hand-spin.toml --out results/hand-spin
 $S sweep sweeps/default.toml --out results/sweep-default
+# the best throws (docs/optimize.md): each problem's search, then its best thrown as a scenario
+$S optimize optimize/default.toml --out results/optimize-default --fresh --quiet \
+    --grid results/sweep-default/sweep.csv --compare-random
+for p in thrower-spin stone arms; do
+    $S optimize "optimize/$p.toml" --out "results/optimize-$p" --fresh --quiet
+done
+for p in default thrower-spin stone arms; do
+    $S run "results/optimize-$p/best.toml" --out "results/optimize-$p/best-run" --quiet
+done
+if [ -x .venv/bin/python ] && [ -x /usr/bin/chromium ]; then
+    .venv/bin/python scripts/replay-screenshot.py results/optimize-default/best-run \
+        docs/results/replay-best-default.png --event "contact 1" --after 0.12
+fi
 $S sweep sweeps/launcher.toml --out results/sweep-launcher
 $S accuracy --out results/accuracy
 $S clanet --out results/clanet

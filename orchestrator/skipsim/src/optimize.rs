@@ -166,6 +166,9 @@ pub struct Problem {
     pub vars: Vec<Var>,
     /// Every combination of the discrete variables' levels (one empty one without any).
     pub combos: Vec<Vec<Value>>,
+    /// Per variable, the unit its range was written in and how to get there from SI
+    /// (`display = (si - offset) / scale`), for what is printed.
+    pub display: Vec<Option<(String, f64, f64)>>,
 }
 
 impl Problem {
@@ -294,13 +297,42 @@ impl Problem {
                 combos.len()
             )));
         }
+        let sys = cosim::system::System::load(&sweep.job.spec)?;
+        let display = sweep
+            .names
+            .iter()
+            .map(|n| {
+                let unit = spec.variables.get(n)?.get("unit")?.as_str()?.to_string();
+                let var = sys.holders(n).ok()?.into_iter().next()?;
+                let md = sys.components[var.component].description();
+                let si = |x| cosim::system::from_display(md, var.unit.as_deref(), x, &unit).ok();
+                let (zero, one) = (si(0.0)?, si(1.0)?);
+                Some((unit, one - zero, zero))
+            })
+            .collect();
         Ok(Problem {
             file: file.to_path_buf(),
             spec,
             sweep,
             vars,
             combos,
+            display,
         })
+    }
+
+    /// `name = value` as a person reads it: in the unit the range was written in.
+    pub fn show(&self, i: usize, v: &Value) -> String {
+        match (v, &self.display[i]) {
+            (Value::Real(x), Some((unit, scale, offset))) => {
+                format!(
+                    "{} = {:.4} {unit}",
+                    self.sweep.names[i],
+                    (x - offset) / scale
+                )
+            }
+            (Value::Real(x), None) => format!("{} = {x:.6}", self.sweep.names[i]),
+            (other, _) => format!("{} = {}", self.sweep.names[i], sweep::value_cell(other)),
+        }
     }
 
     /// The number of continuous variables (the search's dimension).
@@ -327,6 +359,22 @@ impl Problem {
                     d += 1;
                     self.combos[combo][d - 1].clone()
                 }
+            })
+            .collect()
+    }
+
+    /// The scaled coordinates of `point`'s continuous variables (the inverse of
+    /// [`Problem::point`]).
+    pub fn coords(&self, point: &[Value]) -> Vec<f64> {
+        point
+            .iter()
+            .zip(&self.vars)
+            .filter_map(|(v, var)| match (v, var) {
+                (Value::Real(x), Var::Continuous { min, max }) if max > min => {
+                    Some((x - min) / (max - min))
+                }
+                (_, Var::Continuous { .. }) => Some(0.5),
+                _ => None,
             })
             .collect()
     }
@@ -368,7 +416,8 @@ fn key(point: &[Value]) -> String {
 /// A candidate's throws and what they score.
 #[derive(Debug, Clone, Serialize)]
 pub struct Scored {
-    pub method: Method,
+    /// `cmaes`, `random`, or `grid` (a grid sweep's best, thrown again with perturbations).
+    pub method: String,
     /// The discrete combination and the generation (CMA-ES) or batch (random) it came from.
     pub combo: usize,
     pub generation: usize,
@@ -557,8 +606,14 @@ struct Evaluator<'p> {
 
 impl Evaluator<'_> {
     fn candidate(&self, method: Method, combo: usize, generation: usize, u: &[f64]) -> Scored {
+        let point = self.problem.point(u, combo);
+        let name = format!("{method:?}").to_lowercase();
+        self.scored(name, combo, generation, point)
+    }
+
+    /// Throws `point` and its perturbations and scores them.
+    fn scored(&self, method: String, combo: usize, generation: usize, point: Vec<Value>) -> Scored {
         let p = self.problem;
-        let point = p.point(u, combo);
         let k_all = 1 + p.spec.search.perturbations;
         let mut throws = Vec::with_capacity(k_all);
         for k in 0..k_all {
@@ -632,28 +687,31 @@ fn search(
         }
         match method {
             Method::Random => {
-                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-                let us: Vec<Vec<f64>> = (0..candidates)
-                    .map(|_| (0..n).map(|_| rng.random::<f64>()).collect())
-                    .collect();
-                // in batches of the workers' count, so that Ctrl-C stops soon
-                for (b, batch) in us.chunks(pool.current_num_threads().max(1)).enumerate() {
-                    if ev.stopped() {
-                        break;
-                    }
-                    let scored: Vec<Scored> = pool.install(|| {
-                        use rayon::prelude::*;
-                        batch
-                            .par_iter()
-                            .map(|u| ev.candidate(method, combo, b, u))
-                            .collect()
-                    });
-                    all.extend(scored);
-                }
+                let us = uniform(seed, candidates, n);
+                all.extend(in_batches(ev, pool, method, combo, &us));
             }
             Method::Cmaes => {
-                let generation = AtomicUsize::new(0);
-                let found: Mutex<Vec<Scored>> = Mutex::new(Vec::new());
+                // a third of the candidates spread uniformly over the box first: the score is
+                // a step function of the variables (skips), with narrow regions of many
+                // skips, and CMA-ES started from the middle finds the nearest plateau, not the
+                // best; each CMA-ES run then starts from one of the best of them, in turn
+                // (a stream of its own: not random search's points with the same seed)
+                let explore = uniform(seed ^ 0x00c0_ffee, (candidates / 3).max(1), n);
+                let mut spread = in_batches(ev, pool, method, combo, &explore);
+                // the uniform start is generation 0; CMA-ES's generations count from 1
+                for s in &mut spread {
+                    s.generation = 0;
+                }
+                let mut starts: Vec<Vec<f64>> = {
+                    let mut ranked: Vec<&Scored> = spread.iter().collect();
+                    ranked.sort_by(|a, b| b.score.total_cmp(&a.score));
+                    ranked.iter().map(|s| p.coords(&s.point)).collect()
+                };
+                if starts.is_empty() {
+                    starts.push(vec![0.5; n]);
+                }
+                let generation = AtomicUsize::new(1);
+                let found: Mutex<Vec<Scored>> = Mutex::new(std::mem::take(&mut spread));
                 let objective = |x: &cmaes::DVector<f64>| -> f64 {
                     let u: Vec<f64> = x.iter().copied().collect();
                     let outside: f64 = u
@@ -668,21 +726,28 @@ fn search(
                 // restarts (each with a seed of its own) until the budget is spent: CMA-ES
                 // stops itself once its distribution has shrunk (a few dozen throws in two
                 // dimensions), and a fresh start from the middle may find another optimum
-                let mut spent = 0;
+                let mut spent = found.lock().expect("lock").len() * cost;
                 for restart in 0u64.. {
                     if spent >= share || ev.stopped() {
                         break;
                     }
-                    let mut options = cmaes::CMAESOptions::new(vec![0.5; n], 0.3)
-                        .seed(seed.wrapping_add(restart.wrapping_mul(7919)));
-                    if let Some(l) = p.spec.search.population {
-                        options = options.population_size(l);
+                    // CMA-ES's own population (4 + 3 ln n), or the problem's, or what the
+                    // budget left allows (at least 2)
+                    let default = 4 + (3.0 * (n as f64).ln()).floor() as usize;
+                    let lambda = p.spec.search.population.unwrap_or(default);
+                    let lambda = lambda.min((share - spent) / cost);
+                    if lambda < 2 {
+                        break;
                     }
+                    let start = starts[restart as usize % starts.len()].clone();
+                    let options = cmaes::CMAESOptions::new(start, START_STEP)
+                        .seed(seed.wrapping_add(restart.wrapping_mul(7919)))
+                        .population_size(lambda);
                     let mut cma = options
                         .build(&objective)
                         .map_err(|e| format!("CMA-ES: {e:?}"))?;
                     let per_generation = cma.parameters().lambda() * cost;
-                    while spent + per_generation <= share.max(per_generation) && !ev.stopped() {
+                    while spent + per_generation <= share && !ev.stopped() {
                         let done = pool.install(|| cma.next_parallel());
                         spent += per_generation;
                         generation.fetch_add(1, Ordering::Relaxed);
@@ -705,6 +770,44 @@ fn search(
         }
     }
     Ok(all)
+}
+
+/// CMA-ES's first step, in the box's [0, 1] coordinates, around one of the best points of the
+/// uniform start.
+const START_STEP: f64 = 0.15;
+
+/// `count` points uniform in the [0, 1]^n box (ChaCha8 from `seed`).
+fn uniform(seed: u64, count: usize, n: usize) -> Vec<Vec<f64>> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..count)
+        .map(|_| (0..n).map(|_| rng.random::<f64>()).collect())
+        .collect()
+}
+
+/// Scores the candidates at `us` in batches of the workers' count (so that Ctrl-C stops
+/// soon), each batch's index its generation.
+fn in_batches(
+    ev: &Evaluator<'_>,
+    pool: &rayon::ThreadPool,
+    method: Method,
+    combo: usize,
+    us: &[Vec<f64>],
+) -> Vec<Scored> {
+    let mut all = Vec::new();
+    for (b, batch) in us.chunks(pool.current_num_threads().max(1)).enumerate() {
+        if ev.stopped() {
+            break;
+        }
+        let scored: Vec<Scored> = pool.install(|| {
+            use rayon::prelude::*;
+            batch
+                .par_iter()
+                .map(|u| ev.candidate(method, combo, b, u))
+                .collect()
+        });
+        all.extend(scored);
+    }
+    all
 }
 
 /// The best of `scored` (highest score; ties: the first).
@@ -732,17 +835,24 @@ fn convergence(scored: &[Scored], cost: usize) -> Vec<(f64, f64)> {
 
 /// The best throw of a sweep table over the problem's variables, scored by the objective on
 /// its single throws.
-fn grid_best(problem: &Problem, table: &Path) -> Result<(f64, serde_json::Value), String> {
+fn grid_best(
+    problem: &Problem,
+    table: &Path,
+) -> Result<(f64, serde_json::Value, Vec<Value>), String> {
     let t = sweep::read_table(table)?;
-    for n in &problem.sweep.names {
-        if t.column(n).is_none() {
-            return Err(format!(
-                "--grid {}: no column `{n}` (a sweep over other variables)",
-                table.display()
-            ));
-        }
+    let first = t.header.len().saturating_sub(sweep::RESULT_COLUMNS.len());
+    // a sweep over exactly the problem's variables (its factors: between `index` and the
+    // result columns)
+    let mut factors: Vec<&String> = t.header.get(1..first).unwrap_or_default().iter().collect();
+    let mut names: Vec<&String> = problem.sweep.names.iter().collect();
+    factors.sort();
+    names.sort();
+    if factors != names {
+        return Err(format!(
+            "--grid {}: a sweep over {factors:?}, not over the problem's variables {names:?}",
+            table.display()
+        ));
     }
-    let first = t.header.len() - sweep::RESULT_COLUMNS.len();
     let mut best: Option<(f64, usize)> = None;
     for (i, r) in t.rows.iter().enumerate() {
         let (_, s, _) = score(problem.spec.objective, &[r[first..].to_vec()]);
@@ -757,9 +867,38 @@ fn grid_best(problem: &Problem, table: &Path) -> Result<(f64, serde_json::Value)
         .zip(&t.rows[i])
         .map(|(h, v)| (h.clone(), serde_json::json!(v)))
         .collect();
+    // its point, to throw it again with the perturbations the candidates get
+    let point = problem
+        .sweep
+        .names
+        .iter()
+        .zip(&problem.vars)
+        .map(|(n, var)| {
+            let cell = &t.rows[i][t.column(n).expect("checked")];
+            match var {
+                Var::Continuous { .. } => cell.parse::<f64>().map(Value::Real).map_err(|_| {
+                    format!(
+                        "--grid {}: `{n}` = `{cell}` is not a number",
+                        table.display()
+                    )
+                }),
+                Var::Discrete(levels) => levels
+                    .iter()
+                    .find(|l| sweep::value_cell(l) == *cell)
+                    .cloned()
+                    .ok_or_else(|| {
+                        format!(
+                            "--grid {}: `{n}` = `{cell}` is not one of the problem's levels",
+                            table.display()
+                        )
+                    }),
+            }
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     Ok((
         s,
         serde_json::json!({ "table": table.display().to_string(), "throws": t.rows.len(), "score": s, "row": row }),
+        point,
     ))
 }
 
@@ -859,6 +998,28 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
             break;
         }
     }
+    // the grid sweep's best, thrown again with the perturbations a candidate gets: is it a
+    // throw that skips reliably, or a lucky one?
+    let grid_again = match &grid {
+        Some((_, _, point)) if !ev.stopped() => {
+            let combo = problem
+                .combos
+                .iter()
+                .position(|c| {
+                    let mut d = 0;
+                    problem.vars.iter().zip(point).all(|(v, x)| match v {
+                        Var::Discrete(_) => {
+                            d += 1;
+                            c[d - 1] == *x
+                        }
+                        _ => true,
+                    })
+                })
+                .unwrap_or(0);
+            Some(ev.scored("grid".into(), combo, 0, point.clone()))
+        }
+        _ => None,
+    };
     bar.finish_and_clear();
     if let Some(e) = ev.error.lock().expect("lock").take() {
         return Err(e);
@@ -883,16 +1044,18 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
         })
         .collect();
     series.retain(|s| !s.points.is_empty());
+    // the grid's best as a candidate is scored (with its perturbations), else on its one throw
     let hlines = grid
         .as_ref()
-        .map(|(s, g)| {
-            vec![(
-                *s,
-                format!(
-                    "grid sweep's best ({} throws)",
-                    g["throws"].as_u64().unwrap_or(0)
-                ),
-            )]
+        .map(|(s, g, _)| {
+            let throws = g["throws"].as_u64().unwrap_or(0);
+            match &grid_again {
+                Some(a) => vec![(
+                    a.score,
+                    format!("grid sweep's best ({throws} throws), perturbed"),
+                )],
+                None => vec![(*s, format!("grid sweep's best ({throws} throws)"))],
+            }
         })
         .unwrap_or_default();
     let y_label = match problem.spec.objective {
@@ -927,7 +1090,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
     let mut lines = Vec::new();
     if let Some(b) = &best_main {
         write_best_toml(&stage.join("best.toml"), &problem, &args.out, b)?;
-        lines.push(describe("best", b));
+        lines.push(describe(&problem, "best", b));
     }
     let mut summary = serde_json::json!({
         "problem": args.file.display().to_string(),
@@ -941,6 +1104,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
         "branch_time_s": branch,
         "workers": jobs,
         "throws_spent": results.iter().map(|(_, s)| s.len() * cost).sum::<usize>(),
+        "throws_on_the_grid_best": grid_again.as_ref().map(|_| cost),
         "throws_run": thrown,
         "throws_from_journal": resumed,
         "wall_s": wall_s,
@@ -950,15 +1114,27 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
     for (m, s) in results.iter().skip(1) {
         if let Some(b) = best(s) {
             summary[format!("{m:?}_best").to_lowercase()] = serde_json::json!(b);
-            lines.push(describe(&format!("{m:?} search's best").to_lowercase(), b));
+            lines.push(describe(
+                &problem,
+                &format!("{m:?} search's best").to_lowercase(),
+                b,
+            ));
         }
     }
-    if let Some((s, g)) = &grid {
+    if let Some((s, g, _)) = &grid {
         summary["grid_best"] = g.clone();
         lines.push(format!(
-            "grid sweep's best ({} throws): score {}",
+            "grid sweep's best ({} throws): score {} on its one throw",
             g["throws"],
             fmi2::model::number(*s)
+        ));
+    }
+    if let Some(again) = &grid_again {
+        summary["grid_best_perturbed"] = serde_json::json!(again);
+        lines.push(describe(
+            &problem,
+            "grid sweep's best thrown again with the perturbations",
+            again,
         ));
     }
     crate::output::write_atomic(
@@ -969,9 +1145,15 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
     if !interrupted {
         Journal::finish(&args.out);
     }
+    let spent: usize = results.iter().map(|(_, s)| s.len() * cost).sum();
+    let extra = if grid_again.is_some() {
+        format!(" and {cost} on the grid's best")
+    } else {
+        String::new()
+    };
     lines.push(format!(
-        "{} throws ({thrown} run now, the rest from the journal) in {wall_s:.1} s on {jobs} workers; results in {}",
-        results.iter().map(|(_, s)| s.len() * cost).sum::<usize>(),
+        "{spent} throws on the search{extra} ({thrown} run now, the rest from the journal) in \
+         {wall_s:.1} s on {jobs} workers; results in {}",
         args.out.display()
     ));
     Ok(Outcome {
@@ -981,11 +1163,12 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
     })
 }
 
-fn describe(what: &str, b: &Scored) -> String {
+fn describe(p: &Problem, what: &str, b: &Scored) -> String {
     let values: Vec<String> = b
-        .values
+        .point
         .iter()
-        .map(|(k, v)| format!("{k} = {}", v.as_str().unwrap_or_default()))
+        .enumerate()
+        .map(|(i, v)| p.show(i, v))
         .collect();
     format!(
         "{what}: {}; skips {}-{} (mean {:.2}) over {} throws, distance {:.3} +- {:.3} m, release {:.3} m/s{}",
@@ -1097,7 +1280,7 @@ fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(
         toml::Value::String(format!(
             "the best throw skipsim optimize found for {} ({})",
             p.file.display(),
-            describe("best", b)
+            describe(p, "best", b)
         )),
     );
     let params = t

@@ -175,11 +175,14 @@ impl Drop for Folder {
 }
 
 /// The files the run whose summary is at `summary` wrote: its `files` list (plain names only),
-/// or for a summary from before the list the files every run writes.
+/// for a summary from before the list the files every run writes, and nothing without a
+/// summary (a folder that holds no run, or another command's results).
 fn previous_files(summary: &Path) -> Vec<String> {
-    let listed = std::fs::read_to_string(summary)
+    let Ok(text) = std::fs::read_to_string(summary) else {
+        return Vec::new();
+    };
+    let listed = serde_json::from_str::<serde_json::Value>(&text)
         .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .and_then(|v| v.get("files").cloned())
         .and_then(|f| serde_json::from_value::<Vec<String>>(f).ok());
     match listed {
