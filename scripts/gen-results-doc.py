@@ -304,6 +304,29 @@ def main():
                       "fewest-most (mean)", "distance (m)", "run as a scenario: skips",
                       "distance (m)", "throws, wall"], body)
         out += [" ".join(answers), ""]
+        # the users' question in words, from the best throws found
+        speeds, attacks, heights = [], [], []
+        for name, _ in problems:
+            s = load_json(RES / f"optimize-{name}" / "optimize.json")
+            if not s or not s.get("best"):
+                continue
+            v = s["best"]["values"]
+            for key, into in [("planner.release.speed", speeds),
+                              ("planner.release.attack", attacks),
+                              ("planner.release.height", heights)]:
+                if key in v:
+                    into.append(float(v[key]))
+        def rng(xs, f):
+            lo, hi = f.format(min(xs)), f.format(max(xs))
+            return lo if lo == hi else f"{lo}-{hi}"
+        if speeds and attacks:
+            words = (f"What makes a throw skip more, as these searches answer it: the best throws "
+                     f"found release the stone at {rng(speeds, '{:.2f}')} m/s with its face pitched up "
+                     f"{rng([math.degrees(a) for a in attacks], '{:.0f}')} deg")
+            if heights:
+                words += f", from {rng(heights, '{:.2f}')} m"
+            out += [words + "; each is scored by the fewest skips its perturbed throws make, so "
+                    "these are throws that skip reliably, not lucky ones.", ""]
         out += plot(RES / "optimize-default", "convergence",
                     "best score so far against throws: CMA-ES, random search, the grid's best")
         shot = ROOT / "docs" / "results" / "replay-best-default.png"

@@ -93,6 +93,21 @@ impl Default for Launch {
 
 impl Launch {
     /// Sets the field of a `launch.*` factor (angles in degrees, as the files write them).
+    /// The value of the launcher factor `name` (`launch.speed`, ...), in the unit its name
+    /// says: the inverse of [`Launch::set`].
+    pub(crate) fn get(&self, name: &str) -> Option<f64> {
+        Some(match name {
+            "launch.speed" => self.speed,
+            "launch.angle_deg" => self.angle.to_degrees(),
+            "launch.attack_deg" => self.attack.to_degrees(),
+            "launch.spin" => self.spin,
+            "launch.tumble" => self.tumble,
+            "launch.height" => self.height,
+            "launch.heading_deg" => self.heading.to_degrees(),
+            _ => return None,
+        })
+    }
+
     pub(crate) fn set(&mut self, name: &str, x: f64) -> Result<(), String> {
         match name {
             "launch.speed" => self.speed = x,

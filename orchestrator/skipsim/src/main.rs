@@ -400,18 +400,7 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
         None => (1, 1),
     };
     let sw = sweep::Sweep::load(&args.file, args.samples)?;
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    // each worker holds its own instances of every FMU: far more workers than cores only
-    // costs memory
-    let max_jobs = (4 * cores).max(256);
-    match args.jobs {
-        Some(j) if j == 0 || j > max_jobs => {
-            return Err(format!(
-                "--jobs {j}: expected 1 to {max_jobs} workers (this machine has {cores} cores)"
-            ));
-        }
-        _ => {}
-    }
+    let jobs = sweep::workers(args.jobs)?;
     if let Some(&k) = args.replay.iter().find(|&&k| k >= sw.points.len()) {
         let n = sw.points.len();
         return Err(format!(
@@ -421,7 +410,6 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
         ));
     }
     let _folder = skipsim::output::Folder::claim(&args.out, "skipsim sweep")?;
-    let jobs = args.jobs.unwrap_or(cores);
     // the journal: finished throws of an unfinished run into this folder are kept
     let fingerprint = sweep::Fingerprint::of(&sw, shard)?;
     let done = if args.fresh {

@@ -169,6 +169,10 @@ pub struct Problem {
     /// Per variable, the unit its range was written in and how to get there from SI
     /// (`display = (si - offset) / scale`), for what is printed.
     pub display: Vec<Option<(String, f64, f64)>>,
+    /// The scenario's own throw in the box's [0, 1] coordinates (its values of the continuous
+    /// variables, clamped into the bounds; the middle for one it does not set): where a
+    /// search may start, since it is a throw someone chose.
+    pub incumbent: Vec<f64>,
 }
 
 impl Problem {
@@ -310,6 +314,35 @@ impl Problem {
                 Some((unit, one - zero, zero))
             })
             .collect();
+        let launch = {
+            let base = sweep.job.scenario.as_ref().and_then(|s| s.launch);
+            let base = base.unwrap_or_default();
+            match &spec.launch {
+                Some(l) => base.merged(l),
+                None => base,
+            }
+            .launch()
+        };
+        let incumbent = sweep
+            .names
+            .iter()
+            .zip(&vars)
+            .filter_map(|(n, v)| match v {
+                Var::Continuous { min, max } => Some((n, *min, *max)),
+                Var::Discrete(_) => None,
+            })
+            .map(|(n, min, max)| {
+                let x = if n.starts_with("launch.") {
+                    launch.get(n)
+                } else {
+                    scenario_value(&sys, &sweep.job.overrides, n)
+                };
+                match x {
+                    Some(x) if max > min => ((x - min) / (max - min)).clamp(0.0, 1.0),
+                    _ => 0.5,
+                }
+            })
+            .collect();
         Ok(Problem {
             file: file.to_path_buf(),
             spec,
@@ -317,6 +350,7 @@ impl Problem {
             vars,
             combos,
             display,
+            incumbent,
         })
     }
 
@@ -401,6 +435,33 @@ impl Problem {
                 (other, _) => other.clone(),
             })
             .collect()
+    }
+}
+
+/// The value the scenario gives `name` (in SI): its (or the problem's) parameter value, the
+/// last one set, or the FMU's start value.
+fn scenario_value(
+    sys: &cosim::system::System,
+    overrides: &[(String, Value)],
+    name: &str,
+) -> Option<f64> {
+    let var = sys.holders(name).ok()?.into_iter().next()?;
+    let c = &sys.components[var.component];
+    let md = c.description();
+    match overrides
+        .iter()
+        .rev()
+        .find(|(k, _)| k == name)
+        .map(|(_, v)| v)
+    {
+        Some(Value::Real(x)) => Some(*x),
+        Some(Value::Integer(i)) => Some(*i as f64),
+        Some(Value::String(q)) => cosim::system::quantity(md, var.unit.as_deref(), q).ok(),
+        Some(Value::Boolean(_)) => None,
+        None => match &md.variable(&var.name[c.name.len() + 1..])?.kind {
+            fmi2::description::VariableKind::Real(r) => r.start,
+            _ => None,
+        },
     }
 }
 
@@ -696,7 +757,9 @@ fn search(
                 // skips, and CMA-ES started from the middle finds the nearest plateau, not the
                 // best; each CMA-ES run then starts from one of the best of them, in turn
                 // (a stream of its own: not random search's points with the same seed)
-                let explore = uniform(seed ^ 0x00c0_ffee, (candidates / 3).max(1), n);
+                // and the scenario's own throw first
+                let mut explore = vec![p.incumbent.clone()];
+                explore.extend(uniform(seed ^ 0x00c0_ffee, (candidates / 3).max(1), n));
                 let mut spread = in_batches(ev, pool, method, combo, &explore);
                 // the uniform start is generation 0; CMA-ES's generations count from 1
                 for s in &mut spread {
@@ -932,17 +995,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
             problem.combos.len()
         ));
     }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let max_jobs = (4 * cores).max(256);
-    let jobs = match args.jobs {
-        Some(j) if j == 0 || j > max_jobs => {
-            return Err(format!(
-                "--jobs {j}: expected 1 to {max_jobs} workers (this machine has {cores} cores)"
-            ));
-        }
-        Some(j) => j,
-        None => cores,
-    };
+    let jobs = sweep::workers(args.jobs)?;
     let grid = match &args.grid {
         Some(t) => Some(grid_best(&problem, t)?),
         None => None,

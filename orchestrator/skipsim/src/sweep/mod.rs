@@ -420,6 +420,20 @@ impl Worker {
     }
 }
 
+/// The workers `--jobs` asks for (default: one per core), checked: each holds its own
+/// instances of every FMU, so far more workers than cores only costs memory.
+pub fn workers(jobs: Option<usize>) -> Result<usize, String> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let max = (4 * cores).max(256);
+    match jobs {
+        Some(j) if j == 0 || j > max => Err(format!(
+            "--jobs {j}: expected 1 to {max} workers (this machine has {cores} cores)"
+        )),
+        Some(j) => Ok(j),
+        None => Ok(cores),
+    }
+}
+
 /// What a sweep did.
 pub struct Outcome {
     pub table: Table,
