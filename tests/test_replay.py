@@ -341,4 +341,4 @@ go = {{ "planner.hold_at_load_up" = false }}
     assert (out / "replay-1" / "replay.html").stat().st_size > 1e6
     r = subprocess.run([str(SKIPSIM), "sweep", str(spec), "--out", str(out), "--quiet", "--replay", "7"],
                        capture_output=True, text=True)
-    assert r.returncode != 0 and "points 0 to 1" in r.stderr
+    assert r.returncode != 0 and "indices 0 to 1" in r.stderr

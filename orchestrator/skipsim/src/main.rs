@@ -227,6 +227,7 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
     let mut stream = None;
     let mut stream_error = None;
     let watch = RunWatch {
+        job: &job,
         bar: &bar,
         last_ms: 0,
         path: folder.partial_results(),
@@ -350,6 +351,7 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
 /// rows to results.partial.csv every half second (so that a killed run leaves them on
 /// disk), and stops the run on Ctrl-C.
 struct RunWatch<'a> {
+    job: &'a skipsim::run::Job,
     bar: &'a indicatif::ProgressBar,
     last_ms: u64,
     path: PathBuf,
@@ -368,7 +370,10 @@ impl cosim::master::Watch for RunWatch<'_> {
             self.bar.set_position(ms);
         }
         if self.stream.is_none() {
-            match cosim::record::CsvStream::create(&self.path, &rec.names) {
+            // the names results.csv gives them (a single FMU's own), as the run's record
+            // gets them when it ends
+            let names = skipsim::run::own_names(self.job, &rec.names);
+            match cosim::record::CsvStream::create(&self.path, &names) {
                 Ok(s) => *self.stream = Some(s),
                 Err(e) => {
                     *self.error = Some(e);

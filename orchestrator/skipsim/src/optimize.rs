@@ -760,6 +760,7 @@ fn search(
                 // and the scenario's own throw first
                 let mut explore = vec![p.incumbent.clone()];
                 explore.extend(uniform(seed ^ 0x00c0_ffee, (candidates / 3).max(1), n));
+                explore.truncate(candidates); // never more than the budget
                 let mut spread = in_batches(ev, pool, method, combo, &explore);
                 // the uniform start is generation 0; CMA-ES's generations count from 1
                 for s in &mut spread {
@@ -798,7 +799,7 @@ fn search(
                     // budget left allows (at least 2)
                     let default = 4 + (3.0 * (n as f64).ln()).floor() as usize;
                     let lambda = p.spec.search.population.unwrap_or(default);
-                    let lambda = lambda.min((share - spent) / cost);
+                    let lambda = lambda.min(share.saturating_sub(spent) / cost);
                     if lambda < 2 {
                         break;
                     }
@@ -987,12 +988,14 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
     let search_spec = problem.spec.search.clone();
     let cost = 1 + search_spec.perturbations;
     if search_spec.budget == 0 || search_spec.budget < cost * problem.combos.len() {
+        let combos = match problem.combos.len() {
+            1 => String::new(),
+            n => format!(", one for each of {n} combinations of the discrete variables"),
+        };
         return Err(format!(
-            "--budget {}: expected at least {} throws ({cost} per candidate, {} combinations of \
-             the discrete variables)",
+            "--budget {}: expected at least {} throws ({cost} per candidate{combos})",
             search_spec.budget,
             cost * problem.combos.len(),
-            problem.combos.len()
         ));
     }
     let jobs = sweep::workers(args.jobs)?;

@@ -474,7 +474,7 @@ pub fn execute(
     }
     let iterations = initialise(job, &sys, &settings, &init_order, &[])?;
     let mut rec = master::run_watched(&sys, &settings, watch);
-    fmu_names(job, &sys, &mut rec);
+    fmu_names(job, &mut rec);
     let summary = outcome_summary(&sys, job, &settings, &rec, iterations);
     Ok((
         sys,
@@ -506,14 +506,22 @@ pub fn initialise(
 
 /// A single FMU's record with its variables' own names, as fmpy records them (the
 /// component's prefix removed); a system's record is left as it is.
-pub fn fmu_names(job: &Job, sys: &System, rec: &mut Record) {
-    if job.spec.components.len() == 1 {
-        let prefix = format!("{}.", sys.components[0].name);
-        for n in &mut rec.names {
-            if let Some(s) = n.strip_prefix(&prefix) {
-                *n = s.to_string();
-            }
+pub fn fmu_names(job: &Job, rec: &mut Record) {
+    rec.names = own_names(job, &rec.names);
+}
+
+/// The names `results.csv` gives the recorded `names`: for a single FMU its variables' own
+/// (the component's prefix removed), else as they are.
+pub fn own_names(job: &Job, names: &[String]) -> Vec<String> {
+    match job.spec.components.as_slice() {
+        [only] => {
+            let prefix = format!("{}.", only.name);
+            names
+                .iter()
+                .map(|n| n.strip_prefix(&prefix).unwrap_or(n).to_string())
+                .collect()
         }
+        _ => names.to_vec(),
     }
 }
 

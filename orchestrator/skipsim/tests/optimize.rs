@@ -218,3 +218,50 @@ fn a_killed_optimisation_resumes_to_the_same_answer() {
     );
     assert_eq!(json(&whole.join("optimize.json"))["best"], resumed["best"]);
 }
+
+/// However small the budget, no more throws are spent than it allows (a CMA-ES generation
+/// that would not fit is made smaller, or not thrown).
+#[test]
+fn the_budget_is_never_exceeded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let problem = clanet_problem(d, "[search]\nperturbations = 1\n");
+    for budget in ["2", "3", "7", "20"] {
+        let out = d.join(format!("b{budget}"));
+        let o = skipsim(&[
+            "optimize",
+            problem.to_str().unwrap(),
+            "--budget",
+            budget,
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = json(&out.join("optimize.json"));
+        let b: u64 = budget.parse().unwrap();
+        assert!(
+            s["throws_spent"].as_u64().unwrap() <= b,
+            "budget {budget}: {s}"
+        );
+        assert!(
+            s["throws_run"].as_u64().unwrap() <= b,
+            "budget {budget}: {s}"
+        );
+        assert!(
+            s["throws_spent"].as_u64().unwrap() >= 2,
+            "budget {budget}: {s}"
+        );
+    }
+    // a budget below one candidate's throws is refused
+    let o = skipsim(&[
+        "optimize",
+        problem.to_str().unwrap(),
+        "--budget",
+        "1",
+        "--out",
+        d.join("b1").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--budget 1: expected at least 2 throws"));
+}

@@ -745,7 +745,7 @@ pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Stri
         rec.sampled = Some(joined);
     }
     let settings = w.settings.clone();
-    run::fmu_names(&sweep.job, &w.sys, &mut rec);
+    run::fmu_names(&sweep.job, &mut rec);
     let mut summary = run::outcome_summary(&w.sys, &sweep.job, &settings, &rec, 0);
     summary.sweep_point = Some(run::SweepPoint {
         index: k,
