@@ -10,34 +10,27 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Clanet, Hersen & Bocquet's disc (aluminium, R 2.5 cm, e 2.75 mm, 14.6 g) launched at an
-/// impact angle of 20 deg, spun at 65 rev/s, its centre 20 mm above the water.
-fn clanet_problem(dir: &Path, extra: &str) -> PathBuf {
+/// Clanet, Hersen & Bocquet's disc (aluminium, R 2.5 cm, e 2.75 mm, 14.6 g) on the launcher,
+/// launched at an impact angle of 20 deg, spun at 65 rev/s, its centre 20 mm above the water:
+/// the lines a problem and a sweep share (`extra_launch` more [launch] lines).
+fn clanet_disc(extra_launch: &str) -> String {
     let mass = 2700.0 * std::f64::consts::PI * 0.025f64.powi(2) * 0.00275;
-    let text = format!(
-        r#"description = "Clanet's disc: the least speed that skips"
-scenario = "{}"
-
-[parameters]
-"rock.mass" = {mass}
-"rock.radius" = 0.025
-"rock.thickness" = 0.00275
-
-[launch]
-angle_deg = 20.0
-spin = {spin}
-height = 0.02
-
-[variables]
-"launch.speed" = {{ min = 1.5, max = 4.0 }}
-"launch.attack_deg" = {{ min = 5.0, max = 40.0 }}
-
-[objective]
-goal = "effort"
-skips = 1
-{extra}"#,
+    format!(
+        "scenario = \"{}\"\n[parameters]\n\"rock.mass\" = {mass}\n\"rock.radius\" = 0.025\n\
+         \"rock.thickness\" = 0.00275\n[launch]\nangle_deg = 20.0\nspin = {}\nheight = 0.02\n{extra_launch}",
         root().join("scenarios/launcher.toml").display(),
-        spin = 65.0 * std::f64::consts::TAU,
+        65.0 * std::f64::consts::TAU,
+    )
+}
+
+/// The problem: the least launch speed of Clanet's disc with one skip, over the speed and the
+/// attack angle (`extra`: more tables, as `[search]`).
+fn clanet_problem(dir: &Path, extra: &str) -> PathBuf {
+    let text = format!(
+        "description = \"Clanet's disc: the least speed that skips\"\n{}\n[variables]\n\
+         \"launch.speed\" = {{ min = 1.5, max = 4.0 }}\n\"launch.attack_deg\" = {{ min = 5.0, max = 40.0 }}\n\
+         [objective]\ngoal = \"effort\"\nskips = 1\n{extra}",
+        clanet_disc("")
     );
     let p = dir.join("clanet.toml");
     std::fs::write(&p, text).unwrap();
@@ -92,13 +85,11 @@ fn the_least_skipping_speed_of_clanets_disc_is_found() {
         .map(|i| format!("{}", speed * (1.0 - 0.005 * f64::from(i))))
         .collect();
     let grid = d.join("grid.toml");
-    let mass = 2700.0 * std::f64::consts::PI * 0.025f64.powi(2) * 0.00275;
     std::fs::write(
         &grid,
         format!(
-            "scenario = \"{}\"\ndesign = \"grid\"\n[parameters]\n\"rock.mass\" = {mass}\n\"rock.radius\" = 0.025\n\"rock.thickness\" = 0.00275\n[launch]\nangle_deg = 20.0\nspin = {}\nheight = 0.02\nattack_deg = {attack}\n[factors]\n\"launch.speed\" = [{}]\n",
-            root().join("scenarios/launcher.toml").display(),
-            65.0 * std::f64::consts::TAU,
+            "design = \"grid\"\n{}[factors]\n\"launch.speed\" = [{}]\n",
+            clanet_disc(&format!("attack_deg = {attack}\n")),
             levels.join(", ")
         ),
     )
