@@ -606,26 +606,21 @@ impl Journal {
                 cache.insert(cells[..width].join(","), cells[width..].to_vec());
             }
         }
-        // rewritten from what was kept (whole lines only), then appended to
-        let mut w = csv::Writer::from_writer(Vec::new());
         let mut header: Vec<String> = problem.sweep.names.clone();
         header.extend(sweep::RESULT_COLUMNS.iter().map(|s| s.to_string()));
-        w.write_record(&header).map_err(|e| e.to_string())?;
-        for (k, cells) in &cache {
-            let mut row: Vec<String> = split_key(k, width);
-            row.extend(cells.iter().cloned());
-            w.write_record(&row).map_err(|e| e.to_string())?;
-        }
-        let text = w.into_inner().map_err(|e| e.to_string())?;
+        let kept: Vec<Vec<String>> = cache
+            .iter()
+            .map(|(k, cells)| {
+                let mut row = split_key(k, width);
+                row.extend(cells.iter().cloned());
+                row
+            })
+            .collect();
         crate::output::write_atomic(&json_path, origin.as_bytes())?;
-        crate::output::write_atomic(&csv_path, &text)?;
-        let f = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&csv_path)
-            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        let w = crate::output::rewrite_journal(&csv_path, &header, kept.iter().map(Vec::as_slice))?;
         Ok(Journal {
             cache,
-            file: Some(Mutex::new(csv::Writer::from_writer(f))),
+            file: Some(Mutex::new(w)),
         })
     }
 

@@ -215,6 +215,28 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     r.map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// A journal (CSV) rewritten from `header` and the `rows` kept, atomically (so that a kill
+/// while rewriting loses no finished row and a partial last line does not stay in the
+/// middle), then opened to append to.
+pub fn rewrite_journal<'r>(
+    path: &Path,
+    header: &[String],
+    rows: impl IntoIterator<Item = &'r [String]>,
+) -> Result<csv::Writer<File>, String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header).map_err(|e| e.to_string())?;
+    for r in rows {
+        w.write_record(r).map_err(|e| e.to_string())?;
+    }
+    let text = w.into_inner().map_err(|e| e.to_string())?;
+    write_atomic(path, &text)?;
+    let file = File::options()
+        .append(true)
+        .open(path)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(csv::Writer::from_writer(file))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -224,21 +224,11 @@ impl Journal {
                 .expect("serialisable")
                 .as_bytes(),
         )?;
-        // rewritten from the rows kept, so a partial last line does not stay in the middle;
-        // written beside it and renamed, so that a kill while rewriting loses no finished row
-        let csv_path = dir.join(JOURNAL_CSV);
-        let mut w = csv::Writer::from_writer(Vec::new());
-        w.write_record(header).map_err(|e| e.to_string())?;
-        for r in done {
-            w.write_record(r).map_err(|e| e.to_string())?;
-        }
-        let text = w.into_inner().map_err(|e| e.to_string())?;
-        crate::output::write_atomic(&csv_path, &text)?;
-        let file = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&csv_path)
-            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
-        let w = csv::Writer::from_writer(file);
+        let w = crate::output::rewrite_journal(
+            &dir.join(JOURNAL_CSV),
+            header,
+            done.iter().map(Vec::as_slice),
+        )?;
         Ok(Journal {
             writer: Mutex::new(w),
         })
