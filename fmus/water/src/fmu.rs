@@ -202,10 +202,10 @@ pub fn info() -> ModelInfo {
         .tunable()
         .doc("Kinematic viscosity of the water, for the skin friction's Reynolds number (20 deg C: 1.0e-6)");
     m.real(ROSELLINI_PILE_UP, "rosellini.pile_up", Parameter, "1")
-        .start(std::f64::consts::FRAC_PI_2)
+        .start(crate::hydro::WAGNER_3D)
         .range(1.0, 3.0)
         .tunable()
-        .doc("How far up the face the water rises ahead of it, in the undisturbed surface's wetted length (Wagner: pi/2; 1: no rise)");
+        .doc("How far up the face the water rises ahead of it, in the undisturbed surface's wetted length (Wagner in 3-D: 4/pi; in 2-D: pi/2; 1: no rise)");
     m.real(ROCK_RADIUS, "rock.radius", Parameter, "m")
         .start(0.035)
         .range(0.001, 1.0)

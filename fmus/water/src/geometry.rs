@@ -50,7 +50,7 @@ pub struct Wetted {
 impl Wetted {
     /// The area and centroid of the segment that reaches `k` times as far up the face as the
     /// water's undisturbed surface does (capped at the whole face): the wetted part when the
-    /// water rises ahead of the face (Wagner's water-entry theory: k = pi/2). `k = 1` gives
+    /// water rises ahead of the face (Wagner's water-entry theory: k = 4/pi in 3-D, pi/2 in 2-D). `k = 1` gives
     /// `area` and `centroid`.
     pub fn grown(&self, k: f64) -> (f64, Vector3<f64>) {
         if self.area <= 0.0 || self.up == Vector3::zeros() {

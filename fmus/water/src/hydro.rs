@@ -56,12 +56,20 @@ pub enum WaterModel {
 
 /// The Rosellini model's coefficients as docs/water.md sources them: the pressure law as
 /// Rosellini et al. measured it (C_p = 1), water at 20 deg C (nu = 1.0e-6 m^2/s) and
-/// Wagner's rise of the water ahead of the face (pile_up = pi/2).
+/// Wagner's rise of the water ahead of the face in three dimensions ([`WAGNER_3D`]).
 pub const ROSELLINI: WaterModel = WaterModel::Rosellini {
     c_p: 1.0,
     nu: 1.0e-6,
-    pile_up: std::f64::consts::FRAC_PI_2,
+    pile_up: WAGNER_3D,
 };
+
+/// Wagner's rise of the water for a flat-sided body whose wetted region is three-dimensional:
+/// a cone entering the water is wetted out to `4/pi` times the radius where it cuts the
+/// undisturbed surface (the axisymmetric Wagner condition, `h = c tan(deadrise) * pi/4`),
+/// against `pi/2` for the two-dimensional wedge. A tilted disc's wetted segment lies between a
+/// wide strip (2-D) and a region as long as it is wide (3-D); docs/water.md says why the 3-D
+/// value is taken and what each gives.
+pub const WAGNER_3D: f64 = 4.0 * std::f64::consts::FRAC_1_PI;
 
 /// The skin-friction coefficient of a flat plate at Reynolds number `re`: the ITTC-1957
 /// model-ship correlation line `0.075 / (log10 Re - 2)^2`, the line naval architects use for
@@ -382,7 +390,7 @@ mod tests {
         assert!((spun - base).norm() < 1e-12 * base.norm());
         // rotation about +y lowers the +x edge and raises the trailing (-x) side: less push
         let pitch = 2.0;
-        let (s, c) = w.grown(std::f64::consts::FRAC_PI_2);
+        let (s, c) = w.grown(WAGNER_3D);
         let extra = (Vector3::new(0.0, pitch, 0.0).cross(&(c - p))).dot(&n);
         assert!(extra > 0.0, "the trailing side rises");
         let pitched = at(Vector3::new(0.0, pitch, 0.0));

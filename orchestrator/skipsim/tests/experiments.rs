@@ -10,10 +10,9 @@ fn model() -> water::WaterModel {
 }
 
 /// Clanet et al. 2004 / Rosellini et al. 2005: the least speed of their disc at 20 deg
-/// (65 rev/s, impact 20 deg) is 2.5-2.6 m/s and lowest near 20 deg. The model's 2.23 m/s is
-/// 11 % under 2.5 (docs/water.md: the one-coefficient trade against the contact time); the
-/// test holds it within 15 % and the magic angle within 15-25 deg, the attack angles either
-/// side needing more speed.
+/// (65 rev/s, impact 20 deg) is 2.5-2.6 m/s and lowest near 20 deg: the model's (2.38 m/s)
+/// within 10 % of that range (the target), the attack angles either side needing
+/// more speed.
 #[test]
 fn the_least_speed_is_lowest_near_the_magic_angle() {
     let curve = experiments::least_speed_curve(
@@ -26,7 +25,7 @@ fn the_least_speed_is_lowest_near_the_magic_angle() {
     .unwrap();
     let v: Vec<f64> = curve.iter().map(|c| c.1.unwrap()).collect();
     println!("least speeds at 10/20/30 deg: {v:?} m/s");
-    assert!(v[1] > 0.85 * 2.5 && v[1] < 1.1 * 2.6, "{}", v[1]);
+    assert!(v[1] > 0.9 * 2.5 && v[1] < 1.1 * 2.6, "{}", v[1]);
     assert!(v[0] > v[1] && v[2] > v[1], "{v:?}");
 }
 
@@ -88,8 +87,8 @@ fn spin_holds_the_attitude() {
     assert!(fast.skips >= 1 && deg(&fast) < 5.0);
 }
 
-/// Clanet et al. 2004 at 3.5 m/s, attack 20 deg: an impact of 30 deg skips; 50 deg does not
-/// (the measured domain ends at about 45 deg; the model's at 45.6 deg, docs/water.md).
+/// Clanet et al. 2004 at 3.5 m/s, attack 20 deg: an impact of 30 deg skips; 45 deg does not
+/// (the measured domain ends at about 45 deg; the model's at 43.9 deg, docs/water.md).
 #[test]
 fn steep_impacts_do_not_skip() {
     let skips = |beta| {
@@ -101,7 +100,7 @@ fn steep_impacts_do_not_skip() {
         .unwrap()
     };
     assert!(skips(30.0));
-    assert!(!skips(50.0));
+    assert!(!skips(45.0));
 }
 
 /// The reference's step is converged for these facts: halving it moves the least speed at

@@ -153,7 +153,12 @@ go = {{ "planner.hold_at_load_up" = false }}
 
 /// The sweep's branch point: one base run held at the load-up, its state saved and
 /// serialised; a throw restored from it with another release speed matches the same throw
-/// simulated from t = 0 (skips within one, release speed within 0.5 %, distance within 5 %).
+/// simulated from t = 0: skips within one, release speed within 0.5 %, the stone's impact
+/// angle at its first contact within 0.5 deg and its attack angle within 1 deg (0.03 and
+/// 0.62 deg measured: the spun stone's attitude at the water carries the hand's tumble at
+/// release, which the planner limits but does not zero). (Not the distance: after a few
+/// hops it is chaotic in the release; the branched release 0.07 % slower than the whole
+/// run's lands 2.19 m against 2.51 m with the default water model.)
 #[test]
 fn a_branched_throw_matches_the_whole_run() {
     let text = format!(
@@ -192,15 +197,24 @@ go = {{ "planner.hold_at_load_up" = false }}
         s.release_achieved_mps,
         s.distance_m
     );
-    // the spun stone's last skip is marginal: the branched release, 0.07 % slower, has made 2
-    // skips to the whole run's 3 (2.49 against 2.40 m); more than one apart is a fault
+    // the spun stone's last skip can be marginal (with the water model before issue 29's
+    // 3-D rise the branched release made 2 skips to the whole run's 3); more than one apart
+    // is a fault
     let skips = s.skips.unwrap() as f64;
     assert!((col("skips").unwrap() - skips).abs() <= 1.0);
     let v = s.release_achieved_mps.unwrap();
     assert!((col("release_achieved_mps").unwrap() - v).abs() < 0.005 * v);
     assert!((col("release_planned_mps").unwrap() - 3.9).abs() < 0.05);
-    let d = s.distance_m.unwrap();
-    assert!((col("distance_m").unwrap() - d).abs() < 0.05 * d);
+    let first = &s.contacts.as_ref().unwrap()[0];
+    println!(
+        "first contact: impact {:?} / {} deg, attack {:?} / {} deg",
+        col("first_impact_angle_deg"),
+        first.impact_angle_deg,
+        col("first_attack_angle_deg"),
+        first.attack_angle_deg
+    );
+    assert!((col("first_impact_angle_deg").unwrap() - first.impact_angle_deg).abs() < 0.5);
+    assert!((col("first_attack_angle_deg").unwrap() - first.attack_angle_deg).abs() < 1.0);
 }
 
 /// The paper's trend from its water model, without the robot (sweeps/seed-launch.toml: the
