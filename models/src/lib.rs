@@ -260,6 +260,14 @@ impl Hand {
         }
     }
 
+    /// Whether `c`, a collision of the hand's body (not of a finger), is one of its back
+    /// stop's faces: the thrower's collisions with a friction of their own (its rollers; the
+    /// URDF gives no other collision of the hand one). The arm FMU and the check of the file
+    /// against [`BackStop`] both pick the faces out by this rule.
+    pub fn is_back_stop_face(self, c: &Collision) -> bool {
+        self.back_stop().is_some() && c.friction.is_some()
+    }
+
     /// The hand's spinner discs (`thrower.urdf`'s; a test checks the file against it).
     pub fn spinner(self) -> Option<SpinnerDiscs> {
         match self {

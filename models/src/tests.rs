@@ -363,7 +363,7 @@ fn the_back_stop_faces_touch_the_seated_stone_where_the_design_says() {
     let faces: Vec<_> = body
         .collisions
         .iter()
-        .filter(|c| c.friction.is_some())
+        .filter(|c| Hand::Thrower.is_back_stop_face(c))
         .collect();
     assert_eq!(faces.len(), 2);
     let mut angles = Vec::new();
@@ -391,7 +391,11 @@ fn the_back_stop_faces_touch_the_seated_stone_where_the_design_says() {
         assert!((a - want).abs() < 1e-8, "{a} vs {want}");
     }
     // the palm and the stem (axis-aligned boxes) end behind the stone's near rim
-    for c in body.collisions.iter().filter(|c| c.friction.is_none()) {
+    for c in body
+        .collisions
+        .iter()
+        .filter(|c| !Hand::Thrower.is_back_stop_face(c))
+    {
         let Shape::Box { half_extents: h } = c.shape else {
             panic!("a box")
         };

@@ -282,10 +282,7 @@ pub fn build(
 ) -> World {
     let mut bodies = RigidBodySet::new();
     let mut colliders = ColliderSet::new();
-    let mut stops = Vec::new();
-    let mut multibody_joints = MultibodyJointSet::new();
     let robot = &arm.robot;
-    let poses = arm.link_poses(&[0.0; N_JOINTS], [0.0, 0.0]);
     let fingers: Vec<usize> = arm
         .finger_joints
         .iter()
@@ -295,10 +292,93 @@ pub fn build(
     // fingers' pads
     let disc_joints: Vec<usize> = arm.spinner.iter().flat_map(|s| s.joints()).collect();
     let discs: Vec<usize> = disc_joints.iter().map(|j| robot.joints[*j].child).collect();
-    // A link welded to its parent (the gripper body on link 7) is part of its parent's
-    // rigid body, not a link of its own: every multibody link costs a term of the mass
-    // matrix and of its Jacobians each step (docs/arm.md), and a fixed joint of a reduced-
-    // coordinate multibody is exactly such a merge.
+    let links = link_bodies(arm, &mut bodies);
+    let stops = link_colliders(arm, &links, &fingers, &discs, &mut bodies, &mut colliders);
+    let (multibody_joints, handles) = robot_joints(arm, &links);
+    let mut multibody_joints = multibody_joints;
+    let joint_handle = |k: usize| handles.iter().find(|(i, _)| *i == k).expect("inserted").1;
+    let joints: [MultibodyJointHandle; N_COORDS] =
+        std::array::from_fn(|i| joint_handle(joint_index(arm, i)));
+    let spinner = arm
+        .spinner
+        .map(|s| spinner_joints(arm, &s, physics, &joint_handle));
+    let all_joints: Vec<(usize, MultibodyJointHandle)> = (0..N_COORDS)
+        .map(|i| (joint_index(arm, i), joints[i]))
+        .chain(disc_joints.iter().map(|&j| (j, joint_handle(j))))
+        .collect();
+    // armature and damping per degree of freedom
+    for (j, h) in all_joints {
+        let jd = &robot.joints[j];
+        let (mb, link_id) = multibody_joints.get_mut(h).expect("inserted");
+        let dof = mb.link(link_id).expect("link").assembly_id();
+        mb.armature_mut()[dof] = jd.armature;
+        mb.damping_mut()[dof] = jd.damping;
+    }
+    let (rock, rock_collider) = table_and_rock(scene, &mut bodies, &mut colliders);
+    let link_body = links.body;
+    let finger_colliders: [Vec<ColliderHandle>; 2] = std::array::from_fn(|i| {
+        let mut c = vec![bodies[link_body[fingers[i]]].colliders()[0]];
+        if let Some(d) = discs.get(i) {
+            c.extend_from_slice(bodies[link_body[*d]].colliders());
+        }
+        c
+    });
+    let grasp_friction = GraspFriction::new(
+        &colliders,
+        rock_collider,
+        &finger_colliders,
+        stops,
+        physics.anchored_friction,
+    );
+    let mut world = World {
+        params: integration_parameters(physics),
+        islands: IslandManager::new(),
+        broad_phase: BroadPhaseBvh::new(),
+        narrow_phase: NarrowPhase::new(),
+        bodies,
+        colliders,
+        impulse_joints: ImpulseJointSet::new(),
+        multibody_joints,
+        ccd: CCDSolver::new(),
+        pipeline: PhysicsPipeline::new(),
+        link_body,
+        frame_in_body: links.frame_in_owner,
+        joints,
+        rock,
+        rock_collider,
+        grasp_friction,
+        finger_colliders,
+        gravity: Vector3::new(0.0, 0.0, -9.81),
+        applied: [0.0; N_COORDS],
+        spinner,
+        spin_torque: 0.0,
+        spin_integral: 0.0,
+        finger_setpoint: None,
+        subtrees: std::array::from_fn(|i| subtree(robot, robot.joints[joint_index(arm, i)].child)),
+    };
+    let mut all = [0.0; N_COORDS];
+    all[..N_JOINTS].copy_from_slice(q0);
+    all[F1] = width0 / 2.0;
+    all[F2] = width0 / 2.0;
+    world.set_coordinates(&all);
+    world
+}
+
+/// The robot's rigid bodies: one per link that is not welded to its parent.
+struct LinkBodies {
+    /// Each link's body (a welded link's is its parent's).
+    body: Vec<RigidBodyHandle>,
+    /// Each link's frame in its body's.
+    frame_in_owner: Vec<Isometry3<f64>>,
+}
+
+/// Inserts the robot's bodies at the zero posture. A link welded to its parent (the gripper
+/// body on link 7) is part of its parent's rigid body, not a link of its own: every
+/// multibody link costs a term of the mass matrix and of its Jacobians each step
+/// (docs/arm.md), and a fixed joint of a reduced-coordinate multibody is exactly such a merge.
+fn link_bodies(arm: &Arm, bodies: &mut RigidBodySet) -> LinkBodies {
+    let robot = &arm.robot;
+    let poses = arm.link_poses(&[0.0; N_JOINTS], [0.0, 0.0]);
     let mut owner: Vec<usize> = (0..robot.links.len()).collect();
     let mut frame_in_owner = vec![Isometry3::identity(); robot.links.len()];
     for j in &robot.joints {
@@ -331,11 +411,27 @@ pub fn build(
         );
         link_body[i] = Some(body);
     }
-    let link_body: Vec<RigidBodyHandle> = (0..robot.links.len())
-        .map(|l| link_body[owner[l]].expect("every owner has a body"))
-        .collect();
-    for (i, link) in robot.links.iter().enumerate() {
-        let body = link_body[i];
+    LinkBodies {
+        body: (0..robot.links.len())
+            .map(|l| link_body[owner[l]].expect("every owner has a body"))
+            .collect(),
+        frame_in_owner,
+    }
+}
+
+/// Inserts every link's collision shapes on its body; returns the back stop's faces
+/// ([`models::Hand::is_back_stop_face`]).
+fn link_colliders(
+    arm: &Arm,
+    links: &LinkBodies,
+    fingers: &[usize],
+    discs: &[usize],
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+) -> Vec<ColliderHandle> {
+    let mut stops = Vec::new();
+    for (i, link) in arm.robot.links.iter().enumerate() {
+        let body = links.body[i];
         let is_finger = fingers.contains(&i) || discs.contains(&i);
         let (member, filter) = if is_finger {
             (FINGERS, ROCK | TABLE)
@@ -369,7 +465,7 @@ pub fn build(
             };
             let handle = colliders.insert_with_parent(
                 shape
-                    .position(to_pose(&(frame_in_owner[i] * c.origin * local)))
+                    .position(to_pose(&(links.frame_in_owner[i] * c.origin * local)))
                     .density(0.0)
                     // the URDF's own (the thrower's roller faces), the pair's coefficient
                     // unless the other surface's is lower; else the pads' 1.0 and the arm's
@@ -386,19 +482,29 @@ pub fn build(
                         InteractionTestMode::And,
                     )),
                 body,
-                &mut bodies,
+                bodies,
             );
-            // the back stop's faces: the hand body's collisions with a friction of their
-            // own (the thrower's rollers; models checks the file's faces against BackStop)
-            if c.friction.is_some() && !is_finger && arm.hand.back_stop().is_some() {
+            if !is_finger && arm.hand.is_back_stop_face(c) {
                 stops.push(handle);
             }
         }
     }
+    stops
+}
+
+/// The robot's joints as one reduced-coordinate multibody (welded links merged into their
+/// parents' bodies), with the published position limits and the finger stroke as joint stops
+/// and self-contacts off; returns the set and each model joint's handle by its index.
+fn robot_joints(
+    arm: &Arm,
+    links: &LinkBodies,
+) -> (MultibodyJointSet, Vec<(usize, MultibodyJointHandle)>) {
+    let robot = &arm.robot;
+    let mut multibody_joints = MultibodyJointSet::new();
     let mut handles = Vec::new();
     for (k, j) in robot.joints.iter().enumerate() {
         if j.kind == JointKind::Fixed {
-            continue; // merged above
+            continue; // merged into the parent's body
         }
         // joint frame: X along the URDF axis (child coordinates)
         let r_axis =
@@ -406,7 +512,7 @@ pub fn build(
                 UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
             });
         let frame2 = Isometry3::from_parts(nalgebra::Translation3::identity(), r_axis);
-        let frame1 = frame_in_owner[j.parent] * j.origin * frame2;
+        let frame1 = links.frame_in_owner[j.parent] * j.origin * frame2;
         let locked = match j.kind {
             JointKind::Revolute => JointAxesMask::LOCKED_REVOLUTE_AXES,
             JointKind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
@@ -416,7 +522,6 @@ pub fn build(
             .local_frame1(to_pose(&frame1))
             .local_frame2(to_pose(&frame2))
             .contacts_enabled(false);
-        // published position limits (arm) and the finger stroke, as joint stops
         builder = match j.kind {
             // a continuous joint (the spinner's discs) has none
             JointKind::Revolute if j.limits.lower.is_finite() && j.limits.upper.is_finite() => {
@@ -430,60 +535,58 @@ pub fn build(
         };
         let joint = builder.build();
         let h = multibody_joints
-            .insert(link_body[j.parent], link_body[j.child], joint, true)
+            .insert(links.body[j.parent], links.body[j.child], joint, true)
             .expect("the models tree is a tree");
         handles.push((k, h));
     }
-    let joint_handle = |k: usize| handles.iter().find(|(i, _)| *i == k).expect("inserted").1;
-    let joints: [MultibodyJointHandle; N_COORDS] =
-        std::array::from_fn(|i| joint_handle(joint_index(arm, i)));
-    // armature and damping per degree of freedom, self-contacts off
     let mb_index = multibody_joints
-        .rigid_body_link(link_body[robot.root])
+        .rigid_body_link(links.body[robot.root])
         .expect("the root is part of the multibody")
         .multibody;
     multibody_joints
         .get_multibody_mut(mb_index)
         .expect("multibody")
         .set_self_contacts_enabled(false);
-    let spinner = arm.spinner.map(|s| {
-        let driven = &robot.joints[s.driven];
-        // the drive's speed loop, a PI as a motor controller's (explicit, as the servo): the
-        // stiffest proportional gain the explicit loop allows, the one at which a step brings
-        // the disc turning alone exactly to its target (gain dt / rotor inertia = 1; 2 is
-        // unstable). Holding the stone (3.4e-5 kg m^2 for the default one) its time constant
-        // is then 12 ms at a 1 ms physics step and 3 ms at 0.25 ms. Stiffness is what holds a
-        // seated stone's turn against the swing's angular acceleration: with the gain capped
-        // at 100 rad/s for disc and stone (3.7e-3 N m s, as before) the seed throw's disc
-        // lagged the hand by 18 rad/s and the stone left at +18.7 rad/s about its axis instead
-        // of the hand's -28, having rolled 13 mm along the V (docs/arm.md, "The spinner").
-        // The integral, overdamped, takes out the speed lost to the V's rollers.
-        let rotor = driven.armature + robot.links[driven.child].mass.inertia[(0, 0)];
-        let gain = rotor / physics.step;
-        let integral_gain = gain * 2.0;
-        SpinnerJoints {
-            driven: joint_handle(s.driven),
-            idler: joint_handle(s.idler),
-            driven_joint: s.driven,
-            gain,
-            integral_gain,
-            effort: driven.limits.effort,
-            speed: driven.limits.velocity,
-        }
-    });
-    let all_joints: Vec<(usize, MultibodyJointHandle)> = (0..N_COORDS)
-        .map(|i| (joint_index(arm, i), joints[i]))
-        .chain(disc_joints.iter().map(|&j| (j, joint_handle(j))))
-        .collect();
-    for (j, h) in all_joints {
-        let jd = &robot.joints[j];
-        let (mb, link_id) = multibody_joints.get_mut(h).expect("inserted");
-        let dof = mb.link(link_id).expect("link").assembly_id();
-        mb.armature_mut()[dof] = jd.armature;
-        mb.damping_mut()[dof] = jd.damping;
-    }
+    (multibody_joints, handles)
+}
 
-    // table and rock
+/// The spinner's joints and its drive's speed loop, a PI as a motor controller's (explicit, as
+/// the servo): the stiffest proportional gain the explicit loop allows, the one at which a
+/// step brings the disc turning alone exactly to its target (gain dt / rotor inertia = 1; 2 is
+/// unstable). Holding the stone (3.4e-5 kg m^2 for the default one) its time constant is then
+/// 12 ms at a 1 ms physics step and 3 ms at 0.25 ms. Stiffness is what holds a seated stone's
+/// turn against the swing's angular acceleration: with the gain capped at 100 rad/s for disc
+/// and stone (3.7e-3 N m s, as before) the seed throw's disc lagged the hand by 18 rad/s and
+/// the stone left at +18.7 rad/s about its axis instead of the hand's -28, having rolled 13 mm
+/// along the V (docs/arm.md, "The spinner"). The integral, overdamped, takes out the speed
+/// lost to the V's rollers.
+fn spinner_joints(
+    arm: &Arm,
+    s: &models::Spinner,
+    physics: &Physics,
+    joint_handle: &impl Fn(usize) -> MultibodyJointHandle,
+) -> SpinnerJoints {
+    let driven = &arm.robot.joints[s.driven];
+    let rotor = driven.armature + arm.robot.links[driven.child].mass.inertia[(0, 0)];
+    let gain = rotor / physics.step;
+    SpinnerJoints {
+        driven: joint_handle(s.driven),
+        idler: joint_handle(s.idler),
+        driven_joint: s.driven,
+        gain,
+        integral_gain: gain * 2.0,
+        effort: driven.limits.effort,
+        speed: driven.limits.velocity,
+    }
+}
+
+/// Inserts the table (fixed) and the rock (a dynamic cylinder with continuous collision
+/// detection); returns the rock's body and collider.
+fn table_and_rock(
+    scene: &Scene,
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+) -> (RigidBodyHandle, ColliderHandle) {
     let t = &scene.table;
     let table_body = bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
         t.center[0],
@@ -499,7 +602,7 @@ pub fn build(
                 InteractionTestMode::And,
             )),
         table_body,
-        &mut bodies,
+        bodies,
     );
     let r = &scene.rock;
     let rock = bodies.insert(
@@ -522,16 +625,13 @@ pub fn build(
                 InteractionTestMode::And,
             )),
         rock,
-        &mut bodies,
+        bodies,
     );
-    let finger_colliders: [Vec<ColliderHandle>; 2] = std::array::from_fn(|i| {
-        let mut c = vec![bodies[link_body[fingers[i]]].colliders()[0]];
-        if let Some(d) = discs.get(i) {
-            c.extend_from_slice(bodies[link_body[*d]].colliders());
-        }
-        c
-    });
+    (rock, rock_collider)
+}
 
+/// rapier's integration parameters for `physics`.
+fn integration_parameters(physics: &Physics) -> IntegrationParameters {
     let mut params = IntegrationParameters {
         dt: physics.step,
         num_solver_iterations: physics.solver_iterations,
@@ -544,59 +644,7 @@ pub fn build(
     // 5 cm: at the scale of a gripper that made fingers push on a rock 10-20 mm away and
     // stall the fingers there. Every pair is updated every step instead.
     params.contact_recycling = false;
-    // each side's first collider is its pad, on the finger's body
-    let frames: Vec<RigidBodyHandle> = finger_colliders
-        .iter()
-        .flat_map(|side| {
-            let pad = colliders_parent(&colliders, side[0]);
-            side.iter().map(move |_| pad)
-        })
-        .collect();
-    let mut world = World {
-        params,
-        islands: IslandManager::new(),
-        broad_phase: BroadPhaseBvh::new(),
-        narrow_phase: NarrowPhase::new(),
-        bodies,
-        colliders,
-        impulse_joints: ImpulseJointSet::new(),
-        multibody_joints,
-        ccd: CCDSolver::new(),
-        pipeline: PhysicsPipeline::new(),
-        link_body,
-        frame_in_body: frame_in_owner,
-        joints,
-        rock,
-        rock_collider,
-        grasp_friction: GraspFriction {
-            rock: rock_collider,
-            anchors: vec![None; finger_colliders.iter().map(Vec::len).sum()],
-            fingers: finger_colliders.iter().flatten().copied().collect(),
-            frames,
-            centre_only: finger_colliders
-                .iter()
-                .flat_map(|side| side.iter().enumerate().map(|(k, _)| k > 0))
-                .collect(),
-            anchored: physics.anchored_friction,
-            stops,
-            stop_normals: Vec::new(),
-            rate: 0.0,
-        },
-        finger_colliders,
-        gravity: Vector3::new(0.0, 0.0, -9.81),
-        applied: [0.0; N_COORDS],
-        spinner,
-        spin_torque: 0.0,
-        spin_integral: 0.0,
-        finger_setpoint: None,
-        subtrees: std::array::from_fn(|i| subtree(robot, robot.joints[joint_index(arm, i)].child)),
-    };
-    let mut all = [0.0; N_COORDS];
-    all[..N_JOINTS].copy_from_slice(q0);
-    all[F1] = width0 / 2.0;
-    all[F2] = width0 / 2.0;
-    world.set_coordinates(&all);
-    world
+    params
 }
 
 fn colliders_parent(colliders: &ColliderSet, c: ColliderHandle) -> RigidBodyHandle {
@@ -1163,6 +1211,40 @@ const SLIDING: f64 = 0.999;
 const TOUCHING: f64 = 1e-4;
 
 impl GraspFriction {
+    /// The grasp's friction between the rock and `fingers` (each side's colliders, its pad
+    /// first, then its spinner disc's), with the back stop's faces `stops`; `anchored` off
+    /// leaves plain velocity-level friction.
+    fn new(
+        colliders: &ColliderSet,
+        rock: ColliderHandle,
+        fingers: &[Vec<ColliderHandle>; 2],
+        stops: Vec<ColliderHandle>,
+        anchored: bool,
+    ) -> GraspFriction {
+        // each side's first collider is its pad, on the finger's body
+        let frames: Vec<RigidBodyHandle> = fingers
+            .iter()
+            .flat_map(|side| {
+                let pad = colliders_parent(colliders, side[0]);
+                side.iter().map(move |_| pad)
+            })
+            .collect();
+        GraspFriction {
+            rock,
+            anchors: vec![None; fingers.iter().map(Vec::len).sum()],
+            fingers: fingers.iter().flatten().copied().collect(),
+            frames,
+            centre_only: fingers
+                .iter()
+                .flat_map(|side| side.iter().enumerate().map(|(k, _)| k > 0))
+                .collect(),
+            anchored,
+            stops,
+            stop_normals: Vec::new(),
+            rate: 0.0,
+        }
+    }
+
     /// Which pad a collider pair is and whether the rock is the pair's second collider.
     fn pad(&self, c1: ColliderHandle, c2: ColliderHandle) -> Option<(usize, bool)> {
         let (finger, rock_second) = if c2 == self.rock {

@@ -335,6 +335,10 @@ pub struct Instance<M: Model> {
     /// Each value reference's type (`None`: no variable), compact, for the getters' check of
     /// every value (the variables themselves are large and spread over memory).
     types: Vec<Option<Ty>>,
+    /// A setter's converted values, checked before any is stored; kept between calls, so a
+    /// setter converts each value once and allocates only when a call sets more values than
+    /// any before it.
+    staged: Vec<Value>,
 }
 
 #[derive(Clone, Serialize, Deserialize)]
@@ -774,6 +778,7 @@ pub unsafe fn instantiate<M: Model>(
             outputs_stale: true,
             strings: Vec::new(),
             types,
+            staged: Vec::new(),
         });
         Box::into_raw(inst) as fmi2Component
     }));
@@ -1008,14 +1013,19 @@ macro_rules! setter {
                 with_instance::<M>(c, $c_name, allowed::SET, |inst| {
                     let vrs = c_slice(vr, n, "vr")?;
                     let vals = c_slice(value, n, "value")?;
-                    // all values checked before any is stored (a refused call changes
-                    // nothing), without collecting them: no allocation per call for numbers
+                    // each value converted once and checked before any is stored (a
+                    // refused call changes nothing), staged in the instance's own buffer
+                    let mut staged = std::mem::take(&mut inst.staged);
+                    staged.clear();
                     for (r, v) in vrs.iter().zip(vals) {
-                        inst.check_value(*r, $ty, &$conv(*v)?)?;
+                        let x = $conv(*v)?;
+                        inst.check_value(*r, $ty, &x)?;
+                        staged.push(x);
                     }
-                    for (r, v) in vrs.iter().zip(vals) {
-                        inst.values.put(*r, $conv(*v)?);
+                    for (r, x) in vrs.iter().zip(staged.drain(..)) {
+                        inst.values.put(*r, x);
                     }
+                    inst.staged = staged;
                     inst.outputs_stale = true;
                     Ok(fmi2OK)
                 })

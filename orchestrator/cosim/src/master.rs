@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use fmi2::import::{FmuState, StepOutcome};
 
-use crate::system::{System, VarRef, VarType};
+use crate::system::{Stopwatch, System, VarRef, VarType};
 
 /// How the components exchange values within a communication step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -395,19 +395,13 @@ struct Runner<'a> {
 #[derive(Default)]
 struct Clock {
     on: bool,
-    exchange: std::cell::Cell<std::time::Duration>,
-    record: std::cell::Cell<std::time::Duration>,
+    exchange: Stopwatch,
+    record: Stopwatch,
 }
 
 impl Clock {
     fn start(&self) -> Option<Instant> {
-        self.on.then(Instant::now)
-    }
-
-    fn add(cell: &std::cell::Cell<std::time::Duration>, start: Option<Instant>) {
-        if let Some(s) = start {
-            cell.set(cell.get() + s.elapsed());
-        }
+        Stopwatch::start(self.on)
     }
 }
 
@@ -415,21 +409,21 @@ impl Runner<'_> {
     fn read_outputs(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
         let start = self.clock.start();
         let r = self.read_outputs_untimed(c, time);
-        Clock::add(&self.clock.exchange, start);
+        self.clock.exchange.stop(start);
         r
     }
 
     fn write_inputs(&mut self, c: usize, time: f64) -> Result<(), StepFailure> {
         let start = self.clock.start();
         let r = self.write_inputs_untimed(c, time);
-        Clock::add(&self.clock.exchange, start);
+        self.clock.exchange.stop(start);
         r
     }
 
     fn copy_other(&self, time: f64, into: Option<usize>) -> Result<(), StepFailure> {
         let start = self.clock.start();
         let r = self.copy_other_untimed(time, into);
-        Clock::add(&self.clock.exchange, start);
+        self.clock.exchange.stop(start);
         r
     }
 
@@ -440,7 +434,7 @@ impl Runner<'_> {
         rec.times.push(t);
         let r = read_row(self.sys, &self.p.rec, &mut self.outbuf, &mut rec.values, t)
             .and_then(|_| self.sample(t));
-        Clock::add(&self.clock.record, start);
+        self.clock.record.stop(start);
         r
     }
 
@@ -900,8 +894,8 @@ pub fn run_watched(sys: &System, settings: &Settings, mut progress: impl Watch) 
     };
     rec.end_time = rec.times.last().copied().unwrap_or(settings.start);
     rec.wall_s = wall.elapsed().as_secs_f64();
-    rec.exchange_s = r.clock.exchange.get().as_secs_f64();
-    rec.record_s = r.clock.record.get().as_secs_f64();
+    rec.exchange_s = r.clock.exchange.seconds();
+    rec.record_s = r.clock.record.seconds();
     rec.sampled = r.finish_sample();
     rec
 }

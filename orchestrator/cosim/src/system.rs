@@ -74,17 +74,57 @@ pub struct Component {
     pub timing: Timing,
 }
 
+/// Wall time added up from many timed spans: the one stopwatch of `skipsim run --timing`,
+/// for the FMUs' calls ([`Timing`]) and the master's own work (exchanging and recording).
+/// Whoever owns it says whether timing is on, so that a span costs nothing when it is off (two
+/// clock reads per call cost 40-50 ns, a quarter of the master's own cost per step on a
+/// trivial FMU). An atomic, so that the calls that add to it may take `&self`.
+#[derive(Debug, Default)]
+pub struct Stopwatch(std::sync::atomic::AtomicU64);
+
+impl Stopwatch {
+    /// A span's start: now if timing is `on`, else none.
+    pub fn start(on: bool) -> Option<std::time::Instant> {
+        on.then(std::time::Instant::now)
+    }
+
+    /// Adds the time since `start` (nothing for none).
+    pub fn stop(&self, start: Option<std::time::Instant>) {
+        if let Some(s) = start {
+            self.0.fetch_add(
+                s.elapsed().as_nanos() as u64,
+                std::sync::atomic::Ordering::Relaxed,
+            );
+        }
+    }
+
+    /// Runs `f`, adding its wall time if timing is `on`.
+    pub fn time<T>(&self, on: bool, f: impl FnOnce() -> T) -> T {
+        let start = Stopwatch::start(on);
+        let out = f();
+        self.stop(start);
+        out
+    }
+
+    /// The time added up (s).
+    pub fn seconds(&self) -> f64 {
+        self.0.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
+    }
+
+    /// Back to zero.
+    pub fn reset(&self) {
+        self.0.store(0, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
 /// Wall time spent inside one FMU's calls, split by phase, for `skipsim run --timing`: the
 /// initialisation (fmi2SetupExperiment, fmi2EnterInitializationMode,
-/// fmi2ExitInitializationMode) and fmi2DoStep. Off unless enabled ([`System::enable_timing`]):
-/// two clock reads per call cost 40-50 ns, a quarter of the master's own cost per step on a
-/// trivial FMU. Atomics, so that the calls that read and add to it take `&self`, as the
-/// component's other calls do.
+/// fmi2ExitInitializationMode) and fmi2DoStep. Off unless enabled ([`System::enable_timing`]).
 #[derive(Debug, Default)]
 pub struct Timing {
     enabled: std::sync::atomic::AtomicBool,
-    init_ns: std::sync::atomic::AtomicU64,
-    step_ns: std::sync::atomic::AtomicU64,
+    init: Stopwatch,
+    step: Stopwatch,
 }
 
 impl Timing {
@@ -95,39 +135,23 @@ impl Timing {
 
     /// Runs `f`, adding its wall time to the initialisation's.
     pub fn init<T>(&self, f: impl FnOnce() -> T) -> T {
-        self.add(&self.init_ns, f)
+        self.init.time(self.enabled(), f)
     }
 
     /// Runs `f`, adding its wall time to the stepping's.
     pub fn step<T>(&self, f: impl FnOnce() -> T) -> T {
-        self.add(&self.step_ns, f)
-    }
-
-    fn add<T>(&self, counter: &std::sync::atomic::AtomicU64, f: impl FnOnce() -> T) -> T {
-        if !self.enabled() {
-            return f();
-        }
-        let start = std::time::Instant::now();
-        let out = f();
-        counter.fetch_add(
-            start.elapsed().as_nanos() as u64,
-            std::sync::atomic::Ordering::Relaxed,
-        );
-        out
+        self.step.time(self.enabled(), f)
     }
 
     /// Seconds spent initialising and stepping.
     pub fn seconds(&self) -> (f64, f64) {
-        let s = |c: &std::sync::atomic::AtomicU64| {
-            c.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
-        };
-        (s(&self.init_ns), s(&self.step_ns))
+        (self.init.seconds(), self.step.seconds())
     }
 
     /// Back to zero (a sweep's next throw).
     pub fn reset(&self) {
-        self.init_ns.store(0, std::sync::atomic::Ordering::Relaxed);
-        self.step_ns.store(0, std::sync::atomic::Ordering::Relaxed);
+        self.init.reset();
+        self.step.reset();
     }
 }
 
@@ -622,38 +646,41 @@ impl System {
             }
             let src = &self.components[c.from.component];
             let dst = &self.components[c.to.component];
+            // one value at a time into arrays on the stack, as the stepping copies: no
+            // allocation per connection (strings, which no connection here carries, are copied)
+            let (from, to) = ([c.from.vr], [c.to.vr]);
             match c.from.ty {
                 VarType::Real => {
-                    let x = src
-                        .instance
-                        .get_real(&[c.from.vr])
-                        .map_err(fmu_err(&src.name))?[0];
-                    let y = c.scale * x + c.offset;
-                    let old = dst
-                        .instance
-                        .get_real(&[c.to.vr])
-                        .map_err(fmu_err(&dst.name))?[0];
+                    let (mut x, mut old) = ([0.0], [0.0]);
+                    src.instance
+                        .get_real_into(&from, &mut x)
+                        .map_err(fmu_err(&src.name))?;
+                    let y = c.scale * x[0] + c.offset;
+                    dst.instance
+                        .get_real_into(&to, &mut old)
+                        .map_err(fmu_err(&dst.name))?;
+                    let old = old[0];
                     change = change.max((y - old).abs() / (1e-12 + y.abs().max(old.abs())));
                     dst.instance
-                        .set_real(&[c.to.vr], &[y])
+                        .set_real(&to, &[y])
                         .map_err(fmu_err(&dst.name))?;
                 }
                 VarType::Integer => {
-                    let x = src
-                        .instance
-                        .get_integer(&[c.from.vr])
+                    let mut x = [0];
+                    src.instance
+                        .get_integer_into(&from, &mut x)
                         .map_err(fmu_err(&src.name))?;
                     dst.instance
-                        .set_integer(&[c.to.vr], &x)
+                        .set_integer(&to, &x)
                         .map_err(fmu_err(&dst.name))?;
                 }
                 VarType::Boolean => {
-                    let x = src
-                        .instance
-                        .get_boolean(&[c.from.vr])
+                    let mut x = [false];
+                    src.instance
+                        .get_boolean_into(&from, &mut x)
                         .map_err(fmu_err(&src.name))?;
                     dst.instance
-                        .set_boolean(&[c.to.vr], &x)
+                        .set_boolean(&to, &x)
                         .map_err(fmu_err(&dst.name))?;
                 }
                 VarType::String => {

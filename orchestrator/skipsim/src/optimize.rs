@@ -248,7 +248,11 @@ impl Problem {
             parameters: spec.parameters.clone(),
         };
         // the sweep of the bounds' corners: every name, unit and bound checked as a sweep's
-        let sweep = Sweep::build(sweep_spec, file, None)?;
+        // (whose messages name a sweep's factors: here they are the problem's variables)
+        let sweep = Sweep::build(sweep_spec, file, None).map_err(|e| {
+            e.replace("factor `", "variable `")
+                .replace("factor:", "variable:")
+        })?;
         let vars: Vec<Var> = sweep
             .names
             .iter()
@@ -494,16 +498,9 @@ pub struct Scored {
     pub distance_mean_m: f64,
     pub distance_sd_m: f64,
     pub release_planned_mps: f64,
-    /// The result cells of each throw (the candidate, then its perturbations).
+    /// The result of each throw (the candidate, then its perturbations).
     #[serde(skip)]
-    pub throws: Vec<(Vec<Value>, Vec<String>)>,
-}
-
-fn column(name: &str) -> usize {
-    sweep::RESULT_COLUMNS
-        .iter()
-        .position(|c| *c == name)
-        .expect("a result column")
+    pub throws: Vec<(Vec<Value>, sweep::Row)>,
 }
 
 /// What the throws of one candidate score under `objective` (higher is better): for
@@ -513,29 +510,20 @@ fn column(name: &str) -> usize {
 /// the skips asked for (worse than
 /// -100 when one does not). A candidate the planner refuses, or whose throw fails, scores
 /// -1000.
-pub fn score(objective: Objective, throws: &[Vec<String>]) -> (bool, f64, [f64; 6]) {
-    let (st, sk, di, sp, sa) = (
-        column("status"),
-        column("skips"),
-        column("distance_m"),
-        column("release_planned_mps"),
-        column("release_achieved_mps"),
-    );
-    let num = |r: &Vec<String>, c: usize| r[c].parse::<f64>().unwrap_or(f64::NAN);
+pub fn score(objective: Objective, throws: &[&sweep::Row]) -> (bool, f64, [f64; 6]) {
+    let num = |x: Option<f64>| x.unwrap_or(f64::NAN);
     // the release speed asked of the planner; a launcher's throw has no planner: its launch
-    let speed_of = |r: &Vec<String>| {
-        let p = num(r, sp);
-        if p.is_finite() { p } else { num(r, sa) }
-    };
+    let speed_of = |r: &&sweep::Row| num(r.release_planned_mps.or(r.release_achieved_mps));
+    let skips_of = |r: &&sweep::Row| r.skips.map_or(f64::NAN, |s| s as f64);
     let feasible = throws.iter().all(|r| {
-        run_ok(&r[st])
-            && num(r, sk).is_finite()
-            && num(r, di).is_finite()
+        r.thrown()
+            && skips_of(r).is_finite()
+            && num(r.distance_m).is_finite()
             && speed_of(r).is_finite()
     });
     let n = throws.len().max(1) as f64;
-    let skips: Vec<f64> = throws.iter().map(|r| num(r, sk)).collect();
-    let dist: Vec<f64> = throws.iter().map(|r| num(r, di)).collect();
+    let skips: Vec<f64> = throws.iter().map(skips_of).collect();
+    let dist: Vec<f64> = throws.iter().map(|r| num(r.distance_m)).collect();
     let smin = skips.iter().copied().fold(f64::INFINITY, f64::min);
     let smax = skips.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let smean = skips.iter().sum::<f64>() / n;
@@ -555,14 +543,10 @@ pub fn score(objective: Objective, throws: &[Vec<String>]) -> (bool, f64, [f64; 
     (true, s, stats)
 }
 
-fn run_ok(status: &str) -> bool {
-    crate::run::Status::from_name(status) == Some(crate::run::Status::Ok)
-}
-
 /// The journal of every throw (`optimize.journal.csv`, keyed by the point's values) and the
 /// fingerprint of what makes a throw's result (`optimize.journal.json`).
 struct Journal {
-    cache: HashMap<String, Vec<String>>,
+    cache: HashMap<String, sweep::Row>,
     file: Option<Mutex<csv::Writer<std::fs::File>>>,
 }
 
@@ -599,20 +583,24 @@ impl Journal {
             for row in r.records() {
                 // a line cut by a kill is dropped
                 let Ok(row) = row else { continue };
-                if row.len() != width + sweep::RESULT_COLUMNS.len() {
+                let cells: Vec<String> = row.iter().map(str::to_string).collect();
+                if cells.len() != width + sweep::RESULT_COLUMNS.len() {
                     continue;
                 }
-                let cells: Vec<String> = row.iter().map(str::to_string).collect();
-                cache.insert(cells[..width].join(","), cells[width..].to_vec());
+                // as is one cut inside a cell (it is thrown again)
+                let Ok(result) = sweep::Row::from_cells(&cells[width..]) else {
+                    continue;
+                };
+                cache.insert(cells[..width].join(","), result);
             }
         }
         let mut header: Vec<String> = problem.sweep.names.clone();
         header.extend(sweep::RESULT_COLUMNS.iter().map(|s| s.to_string()));
         let kept: Vec<Vec<String>> = cache
             .iter()
-            .map(|(k, cells)| {
+            .map(|(k, result)| {
                 let mut row = split_key(k, width);
-                row.extend(cells.iter().cloned());
+                row.extend(result.cells());
                 row
             })
             .collect();
@@ -624,10 +612,10 @@ impl Journal {
         })
     }
 
-    fn append(&self, point: &[Value], cells: &[String]) -> Result<(), String> {
+    fn append(&self, point: &[Value], result: &sweep::Row) -> Result<(), String> {
         let Some(f) = &self.file else { return Ok(()) };
         let mut row: Vec<String> = point.iter().map(sweep::value_cell).collect();
-        row.extend(cells.iter().cloned());
+        row.extend(result.cells());
         let mut w = f.lock().expect("lock");
         w.write_record(&row).map_err(|e| e.to_string())?;
         w.flush().map_err(|e| e.to_string())
@@ -675,23 +663,23 @@ impl Evaluator<'_> {
         for k in 0..k_all {
             let q = p.perturbed(&point, k);
             let key = key(&q);
-            let cells = match self.journal.cache.get(&key) {
-                Some(c) => c.clone(),
+            let result = match self.journal.cache.get(&key) {
+                Some(r) => r.clone(),
                 None => {
-                    let c = self.thrower.throw(&q);
-                    if let Err(e) = self.journal.append(&q, &c) {
+                    let r = self.thrower.throw(&q);
+                    if let Err(e) = self.journal.append(&q, &r) {
                         self.error.lock().expect("lock").get_or_insert(e);
                         self.stop.store(true, Ordering::Relaxed);
                     }
                     self.thrown.fetch_add(1, Ordering::Relaxed);
-                    c
+                    r
                 }
             };
             (self.progress)(self.spent.fetch_add(1, Ordering::Relaxed) + 1);
-            throws.push((q, cells));
+            throws.push((q, result));
         }
-        let cells: Vec<Vec<String>> = throws.iter().map(|t| t.1.clone()).collect();
-        let (feasible, score, s) = score(p.spec.objective, &cells);
+        let results: Vec<&sweep::Row> = throws.iter().map(|t| &t.1).collect();
+        let (feasible, score, s) = score(p.spec.objective, &results);
         Scored {
             method,
             combo,
@@ -899,10 +887,12 @@ fn grid_best(
     table: &Path,
 ) -> Result<(f64, serde_json::Value, Vec<Value>), String> {
     let t = sweep::read_table(table)?;
-    let first = t.header.len().saturating_sub(sweep::RESULT_COLUMNS.len());
-    // a sweep over exactly the problem's variables (its factors: between `index` and the
-    // result columns)
-    let mut factors: Vec<&String> = t.header.get(1..first).unwrap_or_default().iter().collect();
+    // a sweep over exactly the problem's variables (its factors: the columns but the index
+    // and the results)
+    let mut factors: Vec<&String> = t.header[1..]
+        .iter()
+        .filter(|h| !sweep::RESULT_COLUMNS.contains(&h.as_str()))
+        .collect();
     let mut names: Vec<&String> = problem.sweep.names.iter().collect();
     factors.sort();
     names.sort();
@@ -913,19 +903,17 @@ fn grid_best(
         ));
     }
     let mut best: Option<(f64, usize)> = None;
-    for (i, r) in t.rows.iter().enumerate() {
-        let (_, s, _) = score(problem.spec.objective, &[r[first..].to_vec()]);
+    for i in 0..t.rows.len() {
+        let r = t
+            .result(i)
+            .map_err(|e| format!("--grid {}: {e}", table.display()))?;
+        let (_, s, _) = score(problem.spec.objective, &[&r]);
         if best.is_none_or(|(b, _)| s > b) {
             best = Some((s, i));
         }
     }
     let (s, i) = best.ok_or_else(|| format!("--grid {}: no throws", table.display()))?;
-    let row: serde_json::Map<String, serde_json::Value> = t
-        .header
-        .iter()
-        .zip(&t.rows[i])
-        .map(|(h, v)| (h.clone(), serde_json::json!(v)))
-        .collect();
+    let row = t.object(i);
     // its point, to throw it again with the perturbations the candidates get
     let point = problem
         .sweep
@@ -998,7 +986,8 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
         Some(t) => Some(grid_best(&problem, t)?),
         None => None,
     };
-    let folder = crate::output::Folder::claim(&args.out, "skipsim optimize")?;
+    let folder =
+        crate::output::Folder::claim(&args.out, "skipsim optimize")?.summary("optimize.json");
     let journal = Journal::open(&args.out, &problem, args.fresh)?;
     let resumed = journal.cache.len();
     let runs = if args.compare_random && search_spec.method != Method::Random {
@@ -1188,6 +1177,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
             again,
         ));
     }
+    summary["files"] = serde_json::json!(folder.files()?);
     crate::output::write_atomic(
         &stage.join("optimize.json"),
         (serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n").as_bytes(),
@@ -1274,11 +1264,11 @@ fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> R
                 s.generation.to_string(),
                 i.to_string(),
             ];
-            for (k, (q, cells)) in s.throws.iter().enumerate() {
+            for (k, (q, result)) in s.throws.iter().enumerate() {
                 let mut row: Vec<String> = lead.to_vec();
                 row.push(k.to_string());
                 row.extend(q.iter().map(sweep::value_cell));
-                row.extend(cells.iter().cloned());
+                row.extend(result.cells());
                 ev.write_record(&row).map_err(|e| e.to_string())?;
             }
             let mut row: Vec<String> = lead.to_vec();

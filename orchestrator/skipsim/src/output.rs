@@ -24,7 +24,8 @@ pub const LOCK: &str = ".skipsim.lock";
 pub const STAGING: &str = ".incoming";
 /// `results.csv` while the run is producing it.
 pub const PARTIAL_RESULTS: &str = "results.partial.csv";
-/// The summary of a run, moved in last.
+/// The summary of a run, moved in last (another command's summary, optimize.json, is named
+/// with [`Folder::summary`]).
 pub const SUMMARY: &str = "summary.json";
 /// What a run folder may hold from before summaries listed their files (removed when the
 /// new run does not write them).
@@ -35,6 +36,8 @@ const RUN_FILES: [&str; 4] = ["results.csv", "summary.json", "replay.csv", "repl
 pub struct Folder {
     dir: PathBuf,
     staging: PathBuf,
+    /// The file moved in last, which lists the others ([`SUMMARY`] unless named otherwise).
+    summary: &'static str,
     _lock: File,
 }
 
@@ -93,8 +96,16 @@ impl Folder {
         Ok(Folder {
             dir: dir.to_path_buf(),
             staging,
+            summary: SUMMARY,
             _lock: lock,
         })
+    }
+
+    /// The folder with `name` as its summary, the file [`Folder::commit`] moves in last and
+    /// whose `files` list says what the folder holds.
+    pub fn summary(mut self, name: &'static str) -> Folder {
+        self.summary = name;
+        self
     }
 
     /// The folder.
@@ -125,7 +136,7 @@ impl Folder {
         if self.partial_results().exists() || names.iter().any(|n| n == "results.csv") {
             names.push("results.csv".into());
         }
-        names.push(SUMMARY.into());
+        names.push(self.summary.into());
         names.sort();
         names.dedup();
         Ok(names)
@@ -137,7 +148,7 @@ impl Folder {
     pub fn commit(&self) -> Result<Vec<String>, String> {
         let io = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
         let new = self.files()?;
-        let summary = self.dir.join(SUMMARY);
+        let summary = self.dir.join(self.summary);
         let previous = previous_files(&summary);
         if summary.exists() {
             std::fs::remove_file(&summary).map_err(|e| io(&summary, e))?;
@@ -147,7 +158,7 @@ impl Folder {
             let to = self.dir.join("results.csv");
             std::fs::rename(&partial, &to).map_err(|e| io(&to, e))?;
         }
-        for name in new.iter().filter(|n| *n != SUMMARY) {
+        for name in new.iter().filter(|n| *n != self.summary) {
             let from = self.staging.join(name);
             if from.exists() {
                 let to = self.dir.join(name);
@@ -160,7 +171,7 @@ impl Folder {
                 std::fs::remove_file(&path).map_err(|e| io(&path, e))?;
             }
         }
-        let staged = self.staging.join(SUMMARY);
+        let staged = self.staging.join(self.summary);
         if staged.exists() {
             std::fs::rename(&staged, &summary).map_err(|e| io(&summary, e))?;
         }

@@ -92,12 +92,23 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
             "system = \"{ssp}\"\nstop_time = 1.0\n[step]\nsize = 1e-3\nevents = [\"water.model\"]\n"
         ),
     );
+    write(
+        "backwards.toml",
+        format!(
+            "scenario = \"{launcher}\"\n[variables]\n\"launch.speed\" = {{ min = 4.0, max = 2.0 }}\n[objective]\ngoal = \"skips\"\n"
+        ),
+    );
     write("header.csv", "index,launch.speed,status\n".into());
     write(
         "index.csv",
         "index,launch.speed,status\n100000000000,3,ok\n".into(),
     );
     let cases: &[(&[&str], &str)] = &[
+        // a problem's variables are named as variables, not as the sweep's factors they become
+        (
+            &["optimize", "backwards.toml"],
+            "variable `launch.speed`: min 4, max 2: expected finite numbers with min <= max",
+        ),
         (
             &["run", default, "--step-timeout", "1e300"],
             "--step-timeout 1e300",

@@ -115,7 +115,9 @@ pub(super) fn factor(name: &str, v: &toml::Value) -> Result<Factor, String> {
             let (min, max) = (get("min")?, get("max")?);
             if !(min.is_finite() && max.is_finite() && min <= max) {
                 return Err(format!(
-                    "factor `{name}`: min {min:?}, max {max:?}: expected finite numbers with min <= max"
+                    "factor `{name}`: min {}, max {}: expected finite numbers with min <= max",
+                    fmi2::model::number(min),
+                    fmi2::model::number(max)
                 ));
             }
             let levels = match t.get("levels") {

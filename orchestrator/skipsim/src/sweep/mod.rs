@@ -407,10 +407,10 @@ impl Worker {
         Ok(())
     }
 
-    fn result(&self, rec: &master::Record, wall: f64) -> Vec<String> {
+    fn result(&self, rec: &master::Record, wall: f64) -> Row {
         let report = crate::report::rockskip(&self.sys, rec);
         let plan_ok = run::plan_ok(&self.sys);
-        result_row(
+        Row::of(
             Ok(&rec.end),
             report.as_ref(),
             plan_ok,
@@ -489,7 +489,6 @@ pub fn execute_with(
 ) -> Result<Outcome, String> {
     let wall = Instant::now();
     let failed = AtomicUsize::new(0);
-    let status_column = 1 + sweep.names.len();
     let already: std::collections::HashSet<usize> = done_rows
         .iter()
         .filter_map(|r| r.first().and_then(|k| k.parse().ok()))
@@ -536,13 +535,13 @@ pub fn execute_with(
                     let t0 = Instant::now();
                     let row = throw(sweep, &mut w, branch.as_ref(), &sweep.points[k]);
                     let wall_s = t0.elapsed().as_secs_f64();
-                    let cells = match row {
+                    let result = match row {
                         Ok(rec) => w.result(&rec, wall_s),
-                        Err(e) => result_row(Err(&e), None, None, 0.0, wall_s),
+                        Err(e) => Row::of(Err(&e), None, None, 0.0, wall_s),
                     };
                     let mut line = vec![k.to_string()];
                     line.extend(sweep.points[k].iter().map(value_cell));
-                    line.extend(cells);
+                    line.extend(result.cells());
                     if let Some(j) = journal
                         && let Err(e) = j.append(&line)
                     {
@@ -552,11 +551,7 @@ pub fn execute_with(
                             .get_or_insert(format!("the sweep's journal: {e}"));
                         stop.store(true, Ordering::Relaxed);
                     }
-                    let failed_row = line
-                        .get(status_column)
-                        .and_then(|s| run::Status::from_name(s))
-                        == Some(run::Status::Failed);
-                    let failures = if failed_row {
+                    let failures = if result.status == run::Status::Failed {
                         failed.fetch_add(1, Ordering::Relaxed) + 1
                     } else {
                         failed.load(Ordering::Relaxed)
@@ -638,9 +633,9 @@ impl<'s> Thrower<'s> {
         self.branch.as_ref()
     }
 
-    /// Throws `point` (one value per factor) and returns its result cells, as a sweep
-    /// table's [`RESULT_COLUMNS`]; a throw that fails is a `failed` row, not an error.
-    pub fn throw(&self, point: &[Value]) -> Vec<String> {
+    /// Throws `point` (one value per factor) and returns its result, a sweep table's
+    /// [`Row`]; a throw that fails is a `failed` row, not an error.
+    pub fn throw(&self, point: &[Value]) -> Row {
         let mut w = {
             let mut free = self.free.lock().expect("lock");
             loop {
@@ -653,13 +648,13 @@ impl<'s> Thrower<'s> {
         let t0 = Instant::now();
         let row = throw(self.sweep, &mut w, self.branch.as_ref(), point);
         let wall_s = t0.elapsed().as_secs_f64();
-        let cells = match row {
+        let result = match row {
             Ok(rec) => w.result(&rec, wall_s),
-            Err(e) => result_row(Err(&e), None, None, 0.0, wall_s),
+            Err(e) => Row::of(Err(&e), None, None, 0.0, wall_s),
         };
         self.free.lock().expect("lock").push(w);
         self.returned.notify_one();
-        cells
+        result
     }
 }
 

@@ -28,53 +28,181 @@ pub const RESULT_COLUMNS: [&str; 14] = [
     "wall_s",
 ];
 
-/// One throw's result row (values as written): from how its run ended, or why it could not
-/// run (`Err`).
-pub(super) fn result_row(
-    summary_end: Result<&End, &str>,
-    report: Option<&crate::report::Rockskip>,
-    plan_ok: Option<bool>,
-    sim_s: f64,
-    wall_s: f64,
-) -> Vec<String> {
-    let (status, end) = match summary_end {
-        Ok(end) => Status::of(end, plan_ok),
-        Err(e) => (Status::Failed, e.to_string()),
-    };
-    // numbers as JSON wrote them (a NaN, which JSON has not, as an empty cell)
-    let cell = |x: Option<f64>| {
-        x.filter(|x| x.is_finite())
-            .map_or(String::new(), |x| format!("{x}"))
-    };
-    let f = |k: fn(&crate::report::Rockskip) -> Option<f64>| cell(report.and_then(k));
-    let contacts = report.and_then(|r| r.contacts.as_deref());
-    let first = contacts.and_then(<[_]>::first);
-    let fc = |k: fn(&crate::report::Contact) -> f64| cell(first.map(k));
-    let contacts = contacts.map_or(String::new(), |c| c.len().to_string());
-    vec![
-        status.name().to_string(),
-        end.replace([',', '\n'], ";"),
-        report
-            .and_then(|r| r.skips)
-            .map_or(String::new(), |s| s.to_string()),
-        f(|r| r.distance_m),
-        f(|r| r.release_planned_mps),
-        f(|r| r.release_achieved_mps),
-        f(|r| r.release_height_m),
-        f(|r| r.throw_slip_m),
-        fc(|c| c.impact_angle_deg),
-        fc(|c| c.attack_angle_deg),
-        contacts,
-        plan_ok.map_or(String::new(), |b| b.to_string()),
-        format!("{sim_s}"),
-        format!("{wall_s}"),
-    ]
+/// The result columns of one throw's row, typed: what [`RESULT_COLUMNS`] holds after the
+/// index and the factors. [`Row::cell`] and [`Row::parse`] pair each column's name with its
+/// field, so no reader or writer depends on the columns' order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub status: Status,
+    /// How the run ended, in summary.json's words (commas and line breaks as `;`, for CSV).
+    pub end: String,
+    pub skips: Option<i64>,
+    pub distance_m: Option<f64>,
+    pub release_planned_mps: Option<f64>,
+    pub release_achieved_mps: Option<f64>,
+    pub release_height_m: Option<f64>,
+    pub throw_slip_m: Option<f64>,
+    pub first_impact_angle_deg: Option<f64>,
+    pub first_attack_angle_deg: Option<f64>,
+    pub contacts: Option<usize>,
+    pub plan_ok: Option<bool>,
+    /// Simulated time of the throw (s).
+    pub sim_s: f64,
+    /// Wall time of the throw (s).
+    pub wall_s: f64,
+}
+
+impl Row {
+    /// One throw's row: from how its run ended, or why it could not run (`Err`).
+    pub fn of(
+        summary_end: Result<&End, &str>,
+        report: Option<&crate::report::Rockskip>,
+        plan_ok: Option<bool>,
+        sim_s: f64,
+        wall_s: f64,
+    ) -> Row {
+        let (status, end) = match summary_end {
+            Ok(end) => Status::of(end, plan_ok),
+            Err(e) => (Status::Failed, e.to_string()),
+        };
+        let f = |k: fn(&crate::report::Rockskip) -> Option<f64>| report.and_then(k);
+        let contacts = report.and_then(|r| r.contacts.as_deref());
+        let first = contacts.and_then(<[_]>::first);
+        Row {
+            status,
+            end: end.replace([',', '\n'], ";"),
+            skips: report.and_then(|r| r.skips),
+            distance_m: f(|r| r.distance_m),
+            release_planned_mps: f(|r| r.release_planned_mps),
+            release_achieved_mps: f(|r| r.release_achieved_mps),
+            release_height_m: f(|r| r.release_height_m),
+            throw_slip_m: f(|r| r.throw_slip_m),
+            first_impact_angle_deg: first.map(|c| c.impact_angle_deg),
+            first_attack_angle_deg: first.map(|c| c.attack_angle_deg),
+            contacts: contacts.map(<[_]>::len),
+            plan_ok,
+            sim_s,
+            wall_s,
+        }
+    }
+
+    /// The cell of result column `column` as the table writes it (a number as JSON writes
+    /// it; a missing or non-finite one, which JSON has not, as an empty cell); `None` for a
+    /// name that is not a result column.
+    pub fn cell(&self, column: &str) -> Option<String> {
+        let num = |x: Option<f64>| {
+            x.filter(|x| x.is_finite())
+                .map_or(String::new(), |x| format!("{x}"))
+        };
+        let opt = |x: Option<String>| x.unwrap_or_default();
+        Some(match column {
+            "status" => self.status.name().to_string(),
+            "end" => self.end.clone(),
+            "skips" => opt(self.skips.map(|s| s.to_string())),
+            "distance_m" => num(self.distance_m),
+            "release_planned_mps" => num(self.release_planned_mps),
+            "release_achieved_mps" => num(self.release_achieved_mps),
+            "release_height_m" => num(self.release_height_m),
+            "throw_slip_m" => num(self.throw_slip_m),
+            "first_impact_angle_deg" => num(self.first_impact_angle_deg),
+            "first_attack_angle_deg" => num(self.first_attack_angle_deg),
+            "contacts" => opt(self.contacts.map(|c| c.to_string())),
+            "plan_ok" => opt(self.plan_ok.map(|b| b.to_string())),
+            "sim_s" => format!("{}", self.sim_s),
+            "wall_s" => format!("{}", self.wall_s),
+            _ => return None,
+        })
+    }
+
+    /// The result cells in [`RESULT_COLUMNS`]' order.
+    pub fn cells(&self) -> Vec<String> {
+        RESULT_COLUMNS
+            .iter()
+            .map(|c| self.cell(c).expect("every result column has a cell"))
+            .collect()
+    }
+
+    /// The row a table wrote: `get` gives the cell of a result column by name. An unknown
+    /// status, or a cell that is not a number where one belongs, is an error naming the column.
+    pub fn parse<'a>(get: impl Fn(&str) -> Option<&'a str>) -> Result<Row, String> {
+        let cell = |c: &str| get(c).ok_or_else(|| format!("no `{c}` column"));
+        fn opt<T: std::str::FromStr>(c: &str, s: &str) -> Result<Option<T>, String> {
+            if s.is_empty() {
+                return Ok(None);
+            }
+            s.parse()
+                .map(Some)
+                .map_err(|_| format!("`{c}` = `{s}` is not a valid value"))
+        }
+        let o = |c: &str| opt::<f64>(c, cell(c)?);
+        let status = cell("status")?;
+        Ok(Row {
+            status: Status::from_name(status).ok_or_else(|| {
+                format!("`status` = `{status}`: expected ok, no-throw, failed or interrupted")
+            })?,
+            end: cell("end")?.to_string(),
+            skips: opt("skips", cell("skips")?)?,
+            distance_m: o("distance_m")?,
+            release_planned_mps: o("release_planned_mps")?,
+            release_achieved_mps: o("release_achieved_mps")?,
+            release_height_m: o("release_height_m")?,
+            throw_slip_m: o("throw_slip_m")?,
+            first_impact_angle_deg: o("first_impact_angle_deg")?,
+            first_attack_angle_deg: o("first_attack_angle_deg")?,
+            contacts: opt("contacts", cell("contacts")?)?,
+            plan_ok: opt("plan_ok", cell("plan_ok")?)?,
+            sim_s: o("sim_s")?.unwrap_or(f64::NAN),
+            wall_s: o("wall_s")?.unwrap_or(f64::NAN),
+        })
+    }
+
+    /// The row of result cells in [`RESULT_COLUMNS`]' order (as [`Row::cells`] writes them).
+    pub fn from_cells(cells: &[String]) -> Result<Row, String> {
+        if cells.len() != RESULT_COLUMNS.len() {
+            return Err(format!(
+                "{} result cells, expected {}",
+                cells.len(),
+                RESULT_COLUMNS.len()
+            ));
+        }
+        Row::parse(|c| {
+            RESULT_COLUMNS
+                .iter()
+                .position(|&k| k == c)
+                .map(|i| cells[i].as_str())
+        })
+    }
+
+    /// The run ended as asked and the planner, if any, threw.
+    pub fn thrown(&self) -> bool {
+        self.status == Status::Ok
+    }
 }
 
 /// A finished sweep (or shard).
 pub struct Table {
     pub header: Vec<String>,
     pub rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    /// The result columns of row `i`, read by name.
+    pub fn result(&self, i: usize) -> Result<Row, String> {
+        let r = &self.rows[i];
+        Row::parse(|c| self.column(c).map(|k| r[k].as_str()))
+            .map_err(|e| format!("row {}: {e}", i + 1))
+    }
+
+    /// Row `i` as a JSON object, column name to cell (as sweep.json's `best` writes it).
+    pub fn object(&self, i: usize) -> serde_json::Value {
+        serde_json::Value::Object(
+            self.header
+                .iter()
+                .zip(&self.rows[i])
+                .map(|(h, v)| (h.clone(), serde_json::json!(v)))
+                .collect(),
+        )
+    }
 }
 
 impl Columns for Table {
@@ -213,13 +341,7 @@ pub fn write(dir: &Path, t: &Table, info: &mut serde_json::Value) -> Result<Vec<
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     write_table(&dir.join("sweep.csv"), t)?;
     if let Some(b) = best(t) {
-        let obj: serde_json::Map<String, serde_json::Value> = t
-            .header
-            .iter()
-            .zip(&t.rows[b])
-            .map(|(h, v)| (h.clone(), serde_json::json!(v)))
-            .collect();
-        info["best"] = serde_json::Value::Object(obj);
+        info["best"] = t.object(b);
     }
     let status = t.column("status");
     if let Some(s) = status {
@@ -243,10 +365,10 @@ mod tests {
     use super::*;
 
     /// A throw's status and end in a sweep's row are the run's (`Status::of`), in the words
-    /// summary.json writes; every row has the result columns.
+    /// summary.json writes; every result column has a cell, and a row reads back as written.
     #[test]
     fn a_rows_status_is_the_runs() {
-        let row = |end: Result<&End, &str>, ok| result_row(end, None, ok, 1.0, 2.0);
+        let row = |end: Result<&End, &str>, ok| Row::of(end, None, ok, 1.0, 2.0).cells();
         assert_eq!(
             row(Ok(&End::StopTime), Some(true))[..2],
             ["ok", "stop time reached"]
@@ -254,12 +376,59 @@ mod tests {
         assert_eq!(row(Ok(&End::StopTime), Some(false))[0], "no-throw");
         let sunk = End::Condition("water.sunk became true".into());
         assert_eq!(row(Ok(&sunk), None)[..2], ["ok", "water.sunk became true"]);
-        assert_eq!(row(Err("no FMU"), Some(true))[..2], ["failed", "no FMU"]);
+        assert_eq!(
+            row(Err("no FMU, here"), Some(true))[..2],
+            ["failed", "no FMU; here"]
+        );
         assert_eq!(row(Ok(&End::StopTime), None).len(), RESULT_COLUMNS.len());
         for s in [Status::Ok, Status::NoThrow, Status::Failed] {
             assert_eq!(Status::from_name(s.name()), Some(s));
             assert_eq!(serde_json::to_value(s).unwrap(), s.name());
         }
+    }
+
+    /// Every field goes out and comes back by its column's name, in whatever order the
+    /// table holds the columns; a cell that is not a number where one belongs is refused.
+    #[test]
+    fn a_row_reads_back_by_name() {
+        let r = Row {
+            status: Status::NoThrow,
+            end: "stop time reached".into(),
+            skips: Some(3),
+            distance_m: Some(2.5127585000684802),
+            release_planned_mps: Some(3.9),
+            release_achieved_mps: None,
+            release_height_m: Some(0.549),
+            throw_slip_m: Some(1.7e-4),
+            first_impact_angle_deg: Some(39.8),
+            first_attack_angle_deg: Some(-16.1),
+            contacts: Some(4),
+            plan_ok: Some(false),
+            sim_s: 22.75,
+            wall_s: 0.21,
+        };
+        assert_eq!(Row::from_cells(&r.cells()).unwrap(), r);
+        // the columns reversed, with a factor among them
+        let mut header: Vec<String> = RESULT_COLUMNS.iter().rev().map(|s| s.to_string()).collect();
+        header.insert(3, "planner.release.speed".into());
+        let mut cells: Vec<String> = header
+            .iter()
+            .map(|c| r.cell(c).unwrap_or("4".into()))
+            .collect();
+        let t = Table {
+            header: header.clone(),
+            rows: vec![cells.clone()],
+        };
+        assert_eq!(t.result(0).unwrap(), r);
+        let k = header.iter().position(|c| c == "distance_m").unwrap();
+        cells[k] = "far".into();
+        let t = Table {
+            header,
+            rows: vec![cells],
+        };
+        let e = t.result(0).unwrap_err();
+        assert!(e.contains("`distance_m` = `far`"), "{e}");
+        assert!(r.cell("planner.release.speed").is_none());
     }
 
     fn table(indices: &[usize]) -> Table {
