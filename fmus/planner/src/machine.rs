@@ -322,41 +322,122 @@ pub const TOLERANCES: Tolerances = Tolerances {
     seat_timeout: 1.5,
 };
 
-/// Where a phase is: the move it is making or the condition it waits for. Every phase
-/// begins at `Start`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// Where a phase is: the move it is making or the condition it waits for, one enumeration
+/// per phase (a step of one phase cannot stand for another's). Every phase begins at its
+/// `Start` ([`Step::start`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 enum Step {
-    /// The phase was entered: start its first move or command.
+    Approach(ApproachStep),
+    Drag(DragStep),
+    PreGrasp(PreGraspStep),
+    Grasp(GraspStep),
+    Lift(LiftStep),
+    LoadUp(LoadUpStep),
+    /// Throw, Released and Idle have no steps.
+    None,
+}
+
+impl Step {
+    /// The first step of `phase`.
+    fn start(phase: Phase) -> Step {
+        match phase {
+            Phase::Approach => Step::Approach(ApproachStep::Start),
+            Phase::Drag => Step::Drag(DragStep::Start),
+            Phase::PreGrasp => Step::PreGrasp(PreGraspStep::Start),
+            Phase::Grasp => Step::Grasp(GraspStep::Start),
+            Phase::Lift => Step::Lift(LiftStep::Start),
+            Phase::LoadUp => Step::LoadUp(LoadUpStep::Start),
+            Phase::Throw | Phase::Released | Phase::Idle => Step::None,
+        }
+    }
+}
+
+/// Approach: the phase entered, moving above the rock's rim, moving down around it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+enum ApproachStep {
     Start,
-    /// Approach: moving above the rock's rim.
     AboveRim,
-    /// Approach: moving down around the rim.
     DownToRim,
-    /// Drag: squeezing the rim, waiting for the grip.
+}
+
+/// Drag: the phase entered, squeezing the rim (waiting for the grip), sliding the rock to
+/// the corner, opening the fingers off the rim, lifting the hand off the rock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+enum DragStep {
+    Start,
     Gripping,
-    /// Drag: sliding the rock to the corner.
     Sliding,
-    /// Drag: opening the fingers off the rim.
     Opening,
-    /// Drag: lifting the hand off the rock.
     Clearing,
-    /// Pre-grasp: the joint move above the pre-grasp pose.
+}
+
+/// Pre-grasp: the phase entered, the joint move above the pre-grasp pose, down to it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+enum PreGraspStep {
+    Start,
     High,
-    /// Pre-grasp: down to the pre-grasp pose.
     Down,
-    /// Grasp: in along the bisector.
+}
+
+/// Grasp: the phase entered, in along the bisector, closing on the faces (waiting for the
+/// grip).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+enum GraspStep {
+    Start,
     In,
-    /// Grasp: closing on the faces, waiting for the grip.
     Closing,
-    /// Lift, load-up: the phase's one move.
+}
+
+/// Lift: the phase entered, its one move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+enum LiftStep {
+    Start,
     Moving,
-    /// Load-up with a back stop: to the seating posture (the approach pointing up).
-    ToSeat,
-    /// Load-up with a back stop: the fingers opened to a cage, the stone sliding onto the
-    /// back stop.
-    Seating,
-    /// Load-up with a back stop: squeezing the seated stone again.
+}
+
+/// Load-up: the phase entered, seating the stone on a hand's back stop ([`SeatStep`]), the
+/// move to the throw's start posture.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+enum LoadUpStep {
+    Start,
+    Seat(SeatStep),
+    Moving,
+}
+
+/// Seating the stone on the back stop, a machine of its own inside the load-up: to the
+/// seating posture (the approach pointing up), the fingers opened to a cage while the stone
+/// slides onto the back stop (`since`: when it came within `seated` of the seat), squeezing
+/// the seated stone again.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+enum SeatStep {
+    ToPosture,
+    Caged { since: Option<f64> },
     Squeezing,
+}
+
+/// Each phase's step is a [`Step`] of that phase.
+macro_rules! steps_of_phases {
+    ($($phase:ident: $step:ty),*) => {
+        $(impl From<$step> for Step {
+            fn from(s: $step) -> Step {
+                Step::$phase(s)
+            }
+        })*
+    };
+}
+steps_of_phases!(
+    Approach: ApproachStep,
+    Drag: DragStep,
+    PreGrasp: PreGraspStep,
+    Grasp: GraspStep,
+    Lift: LiftStep,
+    LoadUp: LoadUpStep
+);
+
+/// The refusal of a step that is not of the phase handling it (a fault of the machine, not
+/// of the run: reported and the machine goes idle, never taken for another step).
+fn wrong_step(phase: Phase, step: Step) -> String {
+    format!("internal: step {step:?} in phase {}", phase.name())
 }
 
 /// Gain of the drift correction of the Cartesian moves (1/s).
@@ -400,8 +481,6 @@ pub struct Machine {
     spinning: bool,
     /// The posture the stone is seated in, for a hand with a back stop (`None`: no seating).
     seat_posture: Option<[f64; N_JOINTS]>,
-    /// Since when the stone has been within `seated` of the seat (s).
-    seated_since: Option<f64>,
 }
 
 /// Where a hand with a back stop seats the stone: the load-up posture with the wrist's
@@ -478,7 +557,7 @@ impl Machine {
             geometry,
             plan,
             phase: Phase::Approach,
-            step: Step::Start,
+            step: Step::start(Phase::Approach),
             motion: Motion::Hold,
             step_t0: 0.0,
             started: false,
@@ -492,7 +571,6 @@ impl Machine {
             width_still_since: 0.0,
             rock_mass: scene.rock.mass,
             seat_posture: seat,
-            seated_since: None,
             payload: None,
             held: held_now,
             loaded: false,
@@ -554,14 +632,14 @@ impl Machine {
 
     fn enter(&mut self, time: f64, phase: Phase) {
         self.phase = phase;
-        self.step = Step::Start;
+        self.step = Step::start(phase);
         self.step_t0 = time;
         self.log(time, format!("enter {}", phase.name()));
     }
 
     /// Goes on to `step` of the current phase.
-    fn go(&mut self, time: f64, step: Step) {
-        self.step = step;
+    fn go(&mut self, time: f64, step: impl Into<Step>) {
+        self.step = step.into();
         self.step_t0 = time;
     }
 
@@ -759,8 +837,11 @@ impl Machine {
     /// Approach: above the rock, then down around its rim.
     fn approach(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
         let tol = &TOLERANCES;
-        match self.step {
-            Step::Start => {
+        let Step::Approach(step) = self.step else {
+            return Err(wrong_step(self.phase, self.step));
+        };
+        match step {
+            ApproachStep::Start => {
                 if self.arrived(t, inp) == Arrival::NotYet {
                     return Ok(()); // a retry waits for the hand to back off
                 }
@@ -781,20 +862,20 @@ impl Machine {
                     t,
                     Isometry3::from_parts((rim.translation.vector + up).into(), rim.rotation),
                 )?;
-                self.go(t, Step::AboveRim);
+                self.go(t, ApproachStep::AboveRim);
             }
-            Step::AboveRim => match self.arrived(t, inp) {
+            ApproachStep::AboveRim => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     let rim = self.geometry.rim_grasp(&inp.rock_p, &self.drag_dir);
                     self.move_to(t, rim)?;
-                    self.go(t, Step::DownToRim);
+                    self.go(t, ApproachStep::DownToRim);
                 }
                 Arrival::TimedOut => {
                     return Err("approach: hand did not reach above the rock".into());
                 }
                 Arrival::NotYet => {}
             },
-            _ => match self.arrived(t, inp) {
+            ApproachStep::DownToRim => match self.arrived(t, inp) {
                 Arrival::Yes => self.enter(t, Phase::Drag),
                 Arrival::TimedOut => {
                     return Err("approach: hand did not reach the rock's rim".into());
@@ -809,14 +890,17 @@ impl Machine {
     fn drag(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
         let tol = &TOLERANCES;
         let diameter = 2.0 * self.geometry.rock_radius;
-        match self.step {
-            Step::Start => {
+        let Step::Drag(step) = self.step else {
+            return Err(wrong_step(self.phase, self.step));
+        };
+        match step {
+            DragStep::Start => {
                 self.cmd.width = diameter - tol.rim_squeeze;
                 self.cmd.force_limit = self.cfg.grip_force;
                 self.watch_fingers(t, inp.width);
-                self.go(t, Step::Gripping);
+                self.go(t, DragStep::Gripping);
             }
-            Step::Gripping => {
+            DragStep::Gripping => {
                 let still = self.fingers_still(t, inp);
                 if inp.width < diameter - tol.rim_missed {
                     self.fail(
@@ -834,7 +918,7 @@ impl Machine {
                     let g = &self.geometry;
                     let target = g.rim_grasp(&g.rock_target, &self.drag_dir);
                     self.move_to(t, target)?;
-                    self.go(t, Step::Sliding);
+                    self.go(t, DragStep::Sliding);
                 } else if t - self.step_t0 > tol.grip_timeout {
                     self.fail(
                         t,
@@ -847,21 +931,21 @@ impl Machine {
                     );
                 }
             }
-            Step::Sliding => match self.arrived(t, inp) {
+            DragStep::Sliding => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     self.cmd.width = diameter + tol.rim_clearance;
-                    self.go(t, Step::Opening);
+                    self.go(t, DragStep::Opening);
                 }
                 Arrival::TimedOut => return Err("drag: hand did not reach the corner".into()),
                 Arrival::NotYet => {}
             },
-            Step::Opening => {
+            DragStep::Opening => {
                 if inp.width >= diameter + tol.rim_opened || t - self.step_t0 > tol.open_timeout {
                     self.move_up(t)?;
-                    self.go(t, Step::Clearing);
+                    self.go(t, DragStep::Clearing);
                 }
             }
-            _ => match self.arrived(t, inp) {
+            DragStep::Clearing => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     let target = self.geometry.rock_target;
                     let off = (inp.rock_p - target).xy().norm();
@@ -893,8 +977,11 @@ impl Machine {
     fn pre_grasp(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
         let tol = &TOLERANCES;
         let g = self.geometry.clone();
-        match self.step {
-            Step::Start => {
+        let Step::PreGrasp(step) = self.step else {
+            return Err(wrong_step(self.phase, self.step));
+        };
+        match step {
+            PreGraspStep::Start => {
                 if self.arrived(t, inp) == Arrival::NotYet {
                     return Ok(()); // a retry waits for the hand to back off
                 }
@@ -910,21 +997,21 @@ impl Machine {
                 let up = Vector3::z() * self.cfg.clearance;
                 let high = self.ik(Isometry3::from_parts((pre + up).into(), grasp.rotation))?;
                 self.joint_to(t, high);
-                self.go(t, Step::High);
+                self.go(t, PreGraspStep::High);
             }
-            Step::High => match self.arrived(t, inp) {
+            PreGraspStep::High => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     let grasp = g.face_grasp(&inp.rock_p);
                     let pre = grasp.translation.vector + self.cfg.clearance * g.outward;
                     self.move_to(t, Isometry3::from_parts(pre.into(), grasp.rotation))?;
-                    self.go(t, Step::Down);
+                    self.go(t, PreGraspStep::Down);
                 }
                 Arrival::TimedOut => {
                     return Err("pre-grasp: arm did not reach the pre-grasp posture".into());
                 }
                 Arrival::NotYet => {}
             },
-            _ => match self.arrived(t, inp) {
+            PreGraspStep::Down => match self.arrived(t, inp) {
                 Arrival::Yes => self.enter(t, Phase::Grasp),
                 Arrival::TimedOut => {
                     return Err("pre-grasp: hand did not reach the pre-grasp pose".into());
@@ -938,23 +1025,26 @@ impl Machine {
     /// Grasp: in along the bisector, close on the flat faces.
     fn grasp(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
         let tol = &TOLERANCES;
-        match self.step {
-            Step::Start => {
+        let Step::Grasp(step) = self.step else {
+            return Err(wrong_step(self.phase, self.step));
+        };
+        match step {
+            GraspStep::Start => {
                 let grasp = self.geometry.face_grasp(&inp.rock_p);
                 self.move_to(t, grasp)?;
-                self.go(t, Step::In);
+                self.go(t, GraspStep::In);
             }
-            Step::In => match self.arrived(t, inp) {
+            GraspStep::In => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     self.cmd.width = 0.0;
                     self.cmd.force_limit = self.cfg.grip_force;
                     self.watch_fingers(t, inp.width);
-                    self.go(t, Step::Closing);
+                    self.go(t, GraspStep::Closing);
                 }
                 Arrival::TimedOut => return Err("grasp: hand did not reach the grasp pose".into()),
                 Arrival::NotYet => {}
             },
-            _ => {
+            GraspStep::Closing => {
                 let still = self.fingers_still(t, inp);
                 let th = self.geometry.rock_thickness;
                 if inp.width < th - tol.face_missed {
@@ -1004,12 +1094,15 @@ impl Machine {
     /// Lift: straight up; the rock must come along.
     fn lift(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
         let tol = &TOLERANCES;
-        match self.step {
-            Step::Start => {
+        let Step::Lift(step) = self.step else {
+            return Err(wrong_step(self.phase, self.step));
+        };
+        match step {
+            LiftStep::Start => {
                 self.move_up(t)?;
-                self.go(t, Step::Moving);
+                self.go(t, LiftStep::Moving);
             }
-            _ => match self.arrived(t, inp) {
+            LiftStep::Moving => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     let g = &self.geometry;
                     let offset = self.rock_in_hand(inp);
@@ -1041,50 +1134,95 @@ impl Machine {
         Ok(())
     }
 
-    /// Load-up: to the throw's start posture, at rest; then the throw (or a hold, or idle
-    /// when no throw is feasible).
+    /// Load-up: to the throw's start posture, at rest, seating the stone on the way for a
+    /// hand with a back stop; then the throw (or a hold, or idle when no throw is feasible).
     fn load_up(&mut self, t: f64, inp: &Inputs) -> Result<(), String> {
-        let tol = &TOLERANCES;
-        match self.step {
-            Step::Start => match self.seat_posture {
+        let Step::LoadUp(step) = self.step else {
+            return Err(wrong_step(self.phase, self.step));
+        };
+        match step {
+            LoadUpStep::Start => match self.seat_posture {
                 Some(q) => {
                     self.joint_to(t, q);
-                    self.go(t, Step::ToSeat);
+                    self.go(t, LoadUpStep::Seat(SeatStep::ToPosture));
                 }
                 None => {
                     self.joint_to(t, self.cfg.throw.q_load);
-                    self.go(t, Step::Moving);
+                    self.go(t, LoadUpStep::Moving);
                 }
             },
-            Step::ToSeat => match self.arrived(t, inp) {
+            LoadUpStep::Seat(seat) => self.seat(t, inp, seat)?,
+            LoadUpStep::Moving => match self.arrived(t, inp) {
+                Arrival::Yes if self.cfg.hold_at_load_up => {
+                    if !self.loaded {
+                        self.loaded = true;
+                        self.motion = Motion::Hold;
+                        self.log(t, "at the load-up posture; holding".into());
+                    }
+                }
+                Arrival::Yes => {
+                    self.loaded = false;
+                    if self.plan.ok {
+                        self.motion = Motion::Throw { t0: t };
+                        self.enter(t, Phase::Throw);
+                    } else {
+                        let reason = format!(
+                            "no throw: {} (largest feasible speed {:.2} m/s)",
+                            self.plan.reason.clone().unwrap_or_default(),
+                            self.plan.max_speed
+                        );
+                        self.log(t, reason);
+                        self.motion = Motion::Hold;
+                        self.enter(t, Phase::Idle);
+                    }
+                }
+                Arrival::TimedOut => {
+                    return Err("load-up: arm did not come to rest at the load-up posture".into());
+                }
+                Arrival::NotYet => {}
+            },
+        }
+        Ok(())
+    }
+
+    /// Seating, the load-up's sub-machine for a hand with a back stop: to the seating
+    /// posture, the fingers opened to a cage until the stone has rested on the back stop for
+    /// `seated_time`, then squeezed again, re-planned for where it sits and spun up on the way
+    /// to the load-up posture.
+    fn seat(&mut self, t: f64, inp: &Inputs, step: SeatStep) -> Result<(), String> {
+        let tol = &TOLERANCES;
+        match step {
+            SeatStep::ToPosture => match self.arrived(t, inp) {
                 Arrival::Yes => {
                     // the gap between the spinner's discs, where the hand has them
                     let proud = self.kin.arm.hand.spinner().map_or(0.0, |s| s.proud);
                     let cage = self.geometry.rock_thickness + tol.seat_gap + 2.0 * proud;
                     self.cmd.width = cage;
-                    self.seated_since = None;
                     self.log(
                         t,
                         format!("seating: approach up, fingers open to {:.1} mm", cage * 1e3),
                     );
-                    self.go(t, Step::Seating);
+                    self.go(t, LoadUpStep::Seat(SeatStep::Caged { since: None }));
                 }
                 Arrival::TimedOut => {
                     return Err("load-up: arm did not reach the seating posture".into());
                 }
                 Arrival::NotYet => {}
             },
-            Step::Seating => {
+            SeatStep::Caged { since } => {
                 let seat = self.held.tool.y;
                 let offset = self.rock_in_hand(inp);
                 if (offset.y - seat).abs() <= tol.seated {
-                    let since = *self.seated_since.get_or_insert(t);
+                    let since = since.unwrap_or(t);
                     if t - since >= tol.seated_time {
                         self.cmd.width = 0.0;
-                        self.go(t, Step::Squeezing);
+                        self.go(t, LoadUpStep::Seat(SeatStep::Squeezing));
+                    } else {
+                        // the same step, its clock (the step's start) kept
+                        self.step = LoadUpStep::Seat(SeatStep::Caged { since: Some(since) }).into();
                     }
                 } else {
-                    self.seated_since = None;
+                    self.step = LoadUpStep::Seat(SeatStep::Caged { since: None }).into();
                     if t - self.step_t0 > tol.seat_timeout {
                         self.cmd.width = 0.0;
                         return Err(format!(
@@ -1095,7 +1233,7 @@ impl Machine {
                     }
                 }
             }
-            Step::Squeezing => {
+            SeatStep::Squeezing => {
                 if t - self.step_t0 >= tol.fingers_still_time * 4.0 {
                     let offset = self.rock_in_hand(inp);
                     self.log(
@@ -1130,38 +1268,9 @@ impl Machine {
                         );
                     }
                     self.joint_to(t, self.cfg.throw.q_load);
-                    self.go(t, Step::Moving);
+                    self.go(t, LoadUpStep::Moving);
                 }
             }
-            _ => match self.arrived(t, inp) {
-                Arrival::Yes if self.cfg.hold_at_load_up => {
-                    if !self.loaded {
-                        self.loaded = true;
-                        self.motion = Motion::Hold;
-                        self.log(t, "at the load-up posture; holding".into());
-                    }
-                }
-                Arrival::Yes => {
-                    self.loaded = false;
-                    if self.plan.ok {
-                        self.motion = Motion::Throw { t0: t };
-                        self.enter(t, Phase::Throw);
-                    } else {
-                        let reason = format!(
-                            "no throw: {} (largest feasible speed {:.2} m/s)",
-                            self.plan.reason.clone().unwrap_or_default(),
-                            self.plan.max_speed
-                        );
-                        self.log(t, reason);
-                        self.motion = Motion::Hold;
-                        self.enter(t, Phase::Idle);
-                    }
-                }
-                Arrival::TimedOut => {
-                    return Err("load-up: arm did not come to rest at the load-up posture".into());
-                }
-                Arrival::NotYet => {}
-            },
         }
         Ok(())
     }

@@ -1116,52 +1116,16 @@ fn run_events(
         let first_change = |gn: &[f64]| (0..n).any(|k| changed(ev, k, g[k], gn[k]));
         if first_change(&g_new) {
             if saved {
-                // bracket [lo, hi]: no change at lo, a change at hi; the FMUs are at hi
-                let (mut lo, mut hi) = (0.0, h);
-                // the Real indicator that changed, for the secant's guesses
-                let k = (0..n)
-                    .find(|&k| changed(ev, k, g[k], g_new[k]))
-                    .unwrap_or(0);
-                let real = ev.indicators[k].ty == VarType::Real;
-                let (mut g_lo, mut g_hi) = (g[k], g_new[k]);
-                let mut side = 0i8; // Illinois: which end was kept last
-                let mut at_hi = true;
-                let mut trials = 0;
-                while hi - lo > ev.tolerance && trials < MAX_EVENT_TRIALS {
-                    let mut s = 0.5 * (lo + hi);
-                    if real && g_hi != g_lo {
-                        let secant = lo - g_lo * (hi - lo) / (g_hi - g_lo);
-                        // keep the trial inside the bracket, off its ends
-                        let margin = 0.05 * (hi - lo);
-                        s = secant.clamp(lo + margin, hi - margin);
-                    }
-                    before.restore(r, t, "event location: rollback")?;
-                    r.step_or_fail(settings.coupling, order, t, s)?;
-                    trials += 1;
-                    indicators(r, ev, t + s, &mut g_trial)?;
-                    if first_change(&g_trial) {
-                        hi = s;
-                        g_hi = g_trial[k];
-                        at_hi = true;
-                        if side == 1 {
-                            g_lo *= 0.5;
-                        }
-                        side = 1;
-                    } else {
-                        lo = s;
-                        g_lo = g_trial[k];
-                        at_hi = false;
-                        if side == -1 {
-                            g_hi *= 0.5;
-                        }
-                        side = -1;
-                    }
-                }
-                if !at_hi {
-                    before.restore(r, t, "event location: rollback")?;
-                    r.step_or_fail(settings.coupling, order, t, hi)?;
-                    trials += 1;
-                }
+                let (hi, trials) = locate(
+                    r,
+                    &before,
+                    settings,
+                    order,
+                    ev,
+                    (t, h),
+                    (&g, &g_new),
+                    &mut g_trial,
+                )?;
                 indicators(r, ev, t + hi, &mut g_new)?;
                 rec.events += 1;
                 rec.event_trials += trials;
@@ -1174,26 +1138,21 @@ fn run_events(
             rate[k] = (g_new[k] - g[k]) / h_acc;
         }
         if let Some(rtol) = ev.active_rtol {
-            if active {
-                let mut change = 0.0f64;
-                for (k, size) in sizes.iter_mut().enumerate() {
-                    if !held[k] {
-                        continue;
-                    }
-                    let (a, b) = (before.slots[k], r.slots[k]);
-                    *size = size.max(a.abs()).max(b.abs());
-                    change = change.max((b - a).abs() / (ACTIVE_ATOL + rtol * *size));
-                }
-                let factor = if change > 0.0 {
-                    (0.9 / change).clamp(0.2, 2.0)
-                } else {
-                    2.0
-                };
-                h_on = (h_acc * factor).clamp(ev.active_step, step);
+            h_on = if active {
+                signal_step(
+                    r,
+                    &before,
+                    &held,
+                    &mut sizes,
+                    rtol,
+                    h_acc,
+                    ev.active_step,
+                    step,
+                )
             } else {
                 // entering: start from the shortest
-                h_on = ev.active_step;
-            }
+                ev.active_step
+            };
         }
         std::mem::swap(&mut g, &mut g_new);
         if active || h_acc != h {
@@ -1213,6 +1172,104 @@ fn run_events(
         }
     }
     Ok(End::StopTime)
+}
+
+/// Locates the first change of an indicator within the step `[t, t + h]` that changed one,
+/// the FMUs now at `t + h` and their states at `t` in `before`: the bracket `[lo, hi]` (no
+/// change at `lo`, a change at `hi`) narrowed by rollback to `ev.tolerance`, Illinois
+/// secant guesses on the Real indicator that changed (bisection for a discrete one), the
+/// trials' indicators read into `g_trial` (the run's buffer: no allocation). Leaves the FMUs
+/// at `t + hi`; returns `hi` and the trial steps taken.
+#[allow(clippy::too_many_arguments)]
+fn locate<'a>(
+    r: &mut Runner<'a>,
+    before: &Checkpoint<'a>,
+    settings: &Settings,
+    order: &[usize],
+    ev: &Events,
+    (t, h): (f64, f64),
+    (g, g_new): (&[f64], &[f64]),
+    g_trial: &mut Vec<f64>,
+) -> Result<(f64, usize), StepFailure> {
+    let n = ev.indicators.len();
+    let first_change = |gn: &[f64]| (0..n).any(|k| changed(ev, k, g[k], gn[k]));
+    let (mut lo, mut hi) = (0.0, h);
+    let k = (0..n)
+        .find(|&k| changed(ev, k, g[k], g_new[k]))
+        .unwrap_or(0);
+    let real = ev.indicators[k].ty == VarType::Real;
+    let (mut g_lo, mut g_hi) = (g[k], g_new[k]);
+    let mut side = 0i8; // Illinois: which end was kept last
+    let mut at_hi = true;
+    let mut trials = 0;
+    while hi - lo > ev.tolerance && trials < MAX_EVENT_TRIALS {
+        let mut s = 0.5 * (lo + hi);
+        if real && g_hi != g_lo {
+            let secant = lo - g_lo * (hi - lo) / (g_hi - g_lo);
+            // keep the trial inside the bracket, off its ends
+            let margin = 0.05 * (hi - lo);
+            s = secant.clamp(lo + margin, hi - margin);
+        }
+        before.restore(r, t, "event location: rollback")?;
+        r.step_or_fail(settings.coupling, order, t, s)?;
+        trials += 1;
+        indicators(r, ev, t + s, g_trial)?;
+        if first_change(g_trial) {
+            hi = s;
+            g_hi = g_trial[k];
+            at_hi = true;
+            if side == 1 {
+                g_lo *= 0.5;
+            }
+            side = 1;
+        } else {
+            lo = s;
+            g_lo = g_trial[k];
+            at_hi = false;
+            if side == -1 {
+                g_hi *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    if !at_hi {
+        before.restore(r, t, "event location: rollback")?;
+        r.step_or_fail(settings.coupling, order, t, hi)?;
+        trials += 1;
+    }
+    Ok((hi, trials))
+}
+
+/// The next step while an indicator is on, from how much the held signals changed over the
+/// accepted step `h_acc` (the slots saved in `before` against the FMUs' now): each against
+/// `ACTIVE_ATOL + rtol` times its largest size so far (`sizes`), the step scaled by
+/// `0.9 / change` within [0.2, 2] and kept within [`active_step`, `step`].
+#[allow(clippy::too_many_arguments)]
+fn signal_step(
+    r: &Runner<'_>,
+    before: &Checkpoint<'_>,
+    held: &[bool],
+    sizes: &mut [f64],
+    rtol: f64,
+    h_acc: f64,
+    active_step: f64,
+    step: f64,
+) -> f64 {
+    let mut change = 0.0f64;
+    for (k, size) in sizes.iter_mut().enumerate() {
+        if !held[k] {
+            continue;
+        }
+        let (a, b) = (before.slots[k], r.slots[k]);
+        *size = size.max(a.abs()).max(b.abs());
+        change = change.max((b - a).abs() / (ACTIVE_ATOL + rtol * *size));
+    }
+    let factor = if change > 0.0 {
+        (0.9 / change).clamp(0.2, 2.0)
+    } else {
+        2.0
+    };
+    (h_acc * factor).clamp(active_step, step)
 }
 
 /// The one accept step of every stepping: books an accepted step of `h` ending at `t`,

@@ -465,66 +465,13 @@ pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<Strin
     let skips = ints("water.skips");
     let sunk = ints("water.sunk");
     let phase = ints("planner.phase");
-
-    // the arm: every link's pose at every row
     let scene_full = sc.is_none_or(|s| s.full);
-    let q = vec_column::<N_JOINTS>(track, "arm.q");
-    let mut arm = Json::Null;
-    let mut meshes = serde_json::Map::new();
-    let mut table = Json::Null;
-    let mut water_shore = 0.0;
-    if scene_full {
-        let mut scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
-        if let Some(hand) = sc.and_then(|s| s.hand.as_deref()) {
-            scene.gripper.hand = models::Hand::from_name(hand);
-        }
-        if let Some(h) = sc.and_then(|s| s.table_height_m) {
-            scene.table.center[2] = h / 2.0;
-            scene.table.size[2] = h;
-        }
-        water_shore = scene.water.shore_x;
-        table = json!({"center": scene.table.center, "size": scene.table.size});
-        if let Some(q) = &q {
-            let model = models::ArmModel::from_name(
-                sc.and_then(|s| s.robot.as_deref()).unwrap_or_default(),
-            );
-            let a = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
-            let width = column(track, "arm.gripper.width").unwrap_or_else(|| vec![0.0; n]);
-            let mut poses = Vec::with_capacity(n * a.robot.links.len() * 7);
-            for i in 0..n {
-                let qi: [f64; N_JOINTS] = std::array::from_fn(|k| q[k][i]);
-                let f = width[i] / 2.0;
-                for pose in a.link_poses(&qi, [f, f]) {
-                    pose_json(&pose, &mut poses);
-                }
-            }
-            let links = visuals(&a);
-            for l in &links {
-                for v in l["visuals"].as_array().into_iter().flatten() {
-                    if let Some(m) = v["mesh"].as_str()
-                        && !meshes.contains_key(m)
-                    {
-                        let bytes = MESHES
-                            .iter()
-                            .find(|(k, _)| *k == m)
-                            .ok_or_else(|| format!("no mesh `{m}`"))?
-                            .1;
-                        meshes.insert(
-                            m.to_string(),
-                            json!(base64::engine::general_purpose::STANDARD.encode(bytes)),
-                        );
-                    }
-                }
-            }
-            arm = json!({"model": model.name(), "links": links, "poses": poses});
-        }
-    }
-
-    // the release: the planned point and velocity (the planner's), else the stone's start
-    let last = n - 1;
-    let planned_p = vec_column::<3>(track, "planner.release.planned_p");
-    let planned_v = vec_column::<3>(track, "planner.release.planned_v");
-    let v0 = vec_column::<3>(track, "arm.rock.v");
+    let world = if scene_full {
+        Some(world(track, sc)?)
+    } else {
+        None
+    };
+    // the release: the planner's, else the stone's start
     let release_t = report
         .and_then(|r| r.release_time_s)
         .or(if phase.is_none() {
@@ -532,42 +479,12 @@ pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<Strin
         } else {
             None
         });
-    let release = match (&planned_p, &planned_v, &v0) {
-        (Some(pp), Some(pv), _) => json!({
-            "t": release_t,
-            "p": [pp[0][last], pp[1][last], pp[2][last]],
-            "v": [pv[0][last], pv[1][last], pv[2][last]],
-        }),
-        (_, _, Some(v)) => json!({
-            "t": release_t,
-            "p": [p[0][0], p[1][0], p[2][0]],
-            "v": [v[0][0], v[1][0], v[2][0]],
-        }),
-        _ => Json::Null,
+    let release = release(track, &p, release_t);
+    let events = events(track, release_t, contact.as_deref(), sunk.as_deref());
+    let (arm, meshes, table, water_shore) = match world {
+        Some(w) => (w.arm, w.meshes, w.table, json!(w.water_shore)),
+        None => (Json::Null, serde_json::Map::new(), Json::Null, Json::Null),
     };
-
-    // events: the release, each entry into the water, the sinking
-    let mut events = Vec::new();
-    if let Some(t) = release_t {
-        events.push(json!({"name": "release", "t": t}));
-    }
-    if let Some(c) = &contact {
-        let mut k = 0;
-        for i in 0..n {
-            if c[i] != 0 && (i == 0 || c[i - 1] == 0) {
-                k += 1;
-                events.push(
-                    json!({"name": format!("contact {k}"), "t": track.times[i], "contact": k}),
-                );
-            }
-        }
-    }
-    if let Some(s) = &sunk
-        && let Some(i) = s.iter().position(|x| *x != 0)
-    {
-        events.push(json!({"name": "sunk", "t": track.times[i]}));
-    }
-
     let data = json!({
         "title": title,
         "system": summary.system,
@@ -590,12 +507,134 @@ pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<Strin
         "release": release,
         "events": events,
         "table": table,
-        "water": {"z": sc.map_or(0.0, |s| s.water_surface_m), "shore_x": if scene_full { json!(water_shore) } else { Json::Null }},
+        "water": {"z": sc.map_or(0.0, |s| s.water_surface_m), "shore_x": water_shore},
         "arm": arm,
         "meshes": meshes,
     });
+    fill_template(title, &data)
+}
+
+/// The robot, table and shore of a full scene, for the page.
+struct World {
+    /// The arm: its model, its links' visuals and every link's pose at every row (or null
+    /// without the joint angles).
+    arm: Json,
+    /// The meshes the links use, base64.
+    meshes: serde_json::Map<String, Json>,
+    table: Json,
+    water_shore: f64,
+}
+
+/// The scene of the run (its hand, robot and table height) posed at every row of `track`.
+fn world(track: &Sampled, sc: Option<&Scene>) -> Result<World, String> {
+    let n = track.times.len();
+    let mut scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+    if let Some(hand) = sc.and_then(|s| s.hand.as_deref()) {
+        scene.gripper.hand = models::Hand::from_name(hand);
+    }
+    if let Some(h) = sc.and_then(|s| s.table_height_m) {
+        scene.table.center[2] = h / 2.0;
+        scene.table.size[2] = h;
+    }
+    let mut w = World {
+        arm: Json::Null,
+        meshes: serde_json::Map::new(),
+        table: json!({"center": scene.table.center, "size": scene.table.size}),
+        water_shore: scene.water.shore_x,
+    };
+    let Some(q) = vec_column::<N_JOINTS>(track, "arm.q") else {
+        return Ok(w);
+    };
+    let model =
+        models::ArmModel::from_name(sc.and_then(|s| s.robot.as_deref()).unwrap_or_default());
+    let a = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
+    let width = column(track, "arm.gripper.width").unwrap_or_else(|| vec![0.0; n]);
+    let mut poses = Vec::with_capacity(n * a.robot.links.len() * 7);
+    for i in 0..n {
+        let qi: [f64; N_JOINTS] = std::array::from_fn(|k| q[k][i]);
+        let f = width[i] / 2.0;
+        for pose in a.link_poses(&qi, [f, f]) {
+            pose_json(&pose, &mut poses);
+        }
+    }
+    let links = visuals(&a);
+    for l in &links {
+        for v in l["visuals"].as_array().into_iter().flatten() {
+            if let Some(m) = v["mesh"].as_str()
+                && !w.meshes.contains_key(m)
+            {
+                let bytes = MESHES
+                    .iter()
+                    .find(|(k, _)| *k == m)
+                    .ok_or_else(|| format!("no mesh `{m}`"))?
+                    .1;
+                w.meshes.insert(
+                    m.to_string(),
+                    json!(base64::engine::general_purpose::STANDARD.encode(bytes)),
+                );
+            }
+        }
+    }
+    w.arm = json!({"model": model.name(), "links": links, "poses": poses});
+    Ok(w)
+}
+
+/// The release the page marks: the planned point and velocity (the planner's last), else
+/// the stone's start (`p` its position columns).
+fn release(track: &Sampled, p: &[Vec<f64>], release_t: Option<f64>) -> Json {
+    let last = track.times.len() - 1;
+    let planned_p = vec_column::<3>(track, "planner.release.planned_p");
+    let planned_v = vec_column::<3>(track, "planner.release.planned_v");
+    let v0 = vec_column::<3>(track, "arm.rock.v");
+    match (&planned_p, &planned_v, &v0) {
+        (Some(pp), Some(pv), _) => json!({
+            "t": release_t,
+            "p": [pp[0][last], pp[1][last], pp[2][last]],
+            "v": [pv[0][last], pv[1][last], pv[2][last]],
+        }),
+        (_, _, Some(v)) => json!({
+            "t": release_t,
+            "p": [p[0][0], p[1][0], p[2][0]],
+            "v": [v[0][0], v[1][0], v[2][0]],
+        }),
+        _ => Json::Null,
+    }
+}
+
+/// The events a user seeks to: the release, each entry into the water, the sinking.
+fn events(
+    track: &Sampled,
+    release_t: Option<f64>,
+    contact: Option<&[i64]>,
+    sunk: Option<&[i64]>,
+) -> Vec<Json> {
+    let mut events = Vec::new();
+    if let Some(t) = release_t {
+        events.push(json!({"name": "release", "t": t}));
+    }
+    if let Some(c) = contact {
+        let mut k = 0;
+        for i in 0..c.len() {
+            if c[i] != 0 && (i == 0 || c[i - 1] == 0) {
+                k += 1;
+                events.push(
+                    json!({"name": format!("contact {k}"), "t": track.times[i], "contact": k}),
+                );
+            }
+        }
+    }
+    if let Some(s) = sunk
+        && let Some(i) = s.iter().position(|x| *x != 0)
+    {
+        events.push(json!({"name": "sunk", "t": track.times[i]}));
+    }
+    events
+}
+
+/// The page: the template with the title, the style, three.js, the data and the app.
+fn fill_template(title: &str, data: &Json) -> Result<String, String> {
     // inside a <script> element, `</` would end it
-    let data = serde_json::to_string(&data)
+    let data = serde_json::to_string(data)
         .map_err(|e| e.to_string())?
         .replace("</", "<\\/");
     let title_html = title

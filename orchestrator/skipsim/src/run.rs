@@ -586,7 +586,9 @@ fn can_change(sys: &System, v: &VarRef, field: &str) -> Result<(), String> {
     }
 }
 
-/// The run settings of a job on a loaded system, and the initialisation order.
+/// The run settings of a job on a loaded system, and the initialisation order: the times,
+/// the stepping and coupling, the orders, the end conditions, what is recorded and the events,
+/// each checked where it is read ([`times`], [`stepping`], ...), and the run's size as a whole.
 pub fn settings(
     job: &Job,
     sys: &System,
@@ -596,6 +598,63 @@ pub fn settings(
 ) -> Result<(Settings, Vec<usize>), String> {
     let sc = job.scenario.as_ref();
     let st = sc.map(|s| s.step.clone()).unwrap_or_default();
+    let (start, stop) = times(job, stop_override)?;
+    let default_step = if job.spec.components.len() == 1 {
+        sys.components[0]
+            .description()
+            .default_experiment
+            .as_ref()
+            .and_then(|d| d.step_size)
+    } else {
+        None
+    };
+    let size = step_override.or(st.size).or(default_step).unwrap_or(1e-3);
+    if !(size.is_finite() && size > 0.0) {
+        return Err(format!("step {size:?} s must be positive"));
+    }
+    let stepping = stepping(&st, size, step_override)?;
+    let coupling = match st.coupling.as_deref().unwrap_or("gauss-seidel") {
+        "gauss-seidel" => Coupling::GaussSeidel,
+        "jacobi" => Coupling::Jacobi,
+        other => {
+            return Err(format!(
+                "step.coupling `{other}`: expected gauss-seidel or jacobi"
+            ));
+        }
+    };
+    let order = component_order(sys, &st.order).map_err(|e| format!("step.order: {e}"))?;
+    let init_order = component_order(sys, &st.init_order)
+        .map_err(|e| format!("step.init_order: {e}"))?
+        .unwrap_or_else(|| (0..sys.components.len()).collect());
+    let end_when = end_conditions(sc, sys)?;
+    let record = recorded(job, sys, outputs)?;
+    let events = match &st.events {
+        Some(list) if !list.is_empty() && !job.no_events => Some(events(sys, &st, list, size)?),
+        _ => None,
+    };
+    check_size(start, stop, &stepping, events.as_ref(), record.len())?;
+    let order_used = order.unwrap_or_else(|| sys.derived_order());
+    Ok((
+        Settings {
+            start,
+            stop,
+            coupling,
+            stepping,
+            order: Some(order_used),
+            end_when,
+            record,
+            step_timeout: job.step_timeout,
+            sample: None,
+            events,
+        },
+        init_order,
+    ))
+}
+
+/// The run's start and stop times (s): `--stop-time`, the scenario's, the system's default
+/// experiment; a finite start before the stop.
+fn times(job: &Job, stop_override: Option<f64>) -> Result<(f64, f64), String> {
+    let sc = job.scenario.as_ref();
     let start = sc
         .and_then(|s| s.start_time)
         .or(job.spec.start_time)
@@ -612,20 +671,13 @@ pub fn settings(
             "stop time {stop:?} s is not after the start {start:?} s"
         ));
     }
-    let default_step = if job.spec.components.len() == 1 {
-        sys.components[0]
-            .description()
-            .default_experiment
-            .as_ref()
-            .and_then(|d| d.step_size)
-    } else {
-        None
-    };
-    let size = step_override.or(st.size).or(default_step).unwrap_or(1e-3);
-    if !(size.is_finite() && size > 0.0) {
-        return Err(format!("step {size:?} s must be positive"));
-    }
-    let stepping = match st.mode.as_deref().unwrap_or("fixed") {
+    Ok((start, stop))
+}
+
+/// The scenario's `[step] mode` at the base step `size`: fixed, or adaptive within its bounds
+/// (a `--step` turns an adaptive scenario into fixed steps of that size).
+fn stepping(st: &StepSpec, size: f64, step_override: Option<f64>) -> Result<Stepping, String> {
+    Ok(match st.mode.as_deref().unwrap_or("fixed") {
         "fixed" => Stepping::Fixed { step: size },
         "adaptive" if step_override.is_some() => Stepping::Fixed { step: size },
         "adaptive" => {
@@ -655,42 +707,31 @@ pub fn settings(
             Stepping::Adaptive(a)
         }
         other => return Err(format!("step.mode `{other}`: expected fixed or adaptive")),
-    };
-    let coupling = match st.coupling.as_deref().unwrap_or("gauss-seidel") {
-        "gauss-seidel" => Coupling::GaussSeidel,
-        "jacobi" => Coupling::Jacobi,
-        other => {
-            return Err(format!(
-                "step.coupling `{other}`: expected gauss-seidel or jacobi"
-            ));
-        }
-    };
-    let names = |list: &Option<Vec<String>>| -> Result<Option<Vec<usize>>, String> {
-        match list {
-            Some(names) => {
-                let idx = names
-                    .iter()
-                    .map(|n| sys.component(n))
-                    .collect::<Result<Vec<_>, _>>()?;
-                let mut sorted = idx.clone();
-                sorted.sort_unstable();
-                sorted.dedup();
-                if sorted.len() != sys.components.len() || idx.len() != sorted.len() {
-                    return Err(format!(
-                        "order {names:?} must name every component exactly once"
-                    ));
-                }
-                Ok(Some(idx))
-            }
-            None => Ok(None),
-        }
-    };
-    let order = names(&st.order).map_err(|e| format!("step.order: {e}"))?;
-    let init_order = names(&st.init_order)
-        .map_err(|e| format!("step.init_order: {e}"))?
-        .unwrap_or_else(|| (0..sys.components.len()).collect());
-    let end_when = sc
-        .and_then(|s| s.end_when.as_ref())
+    })
+}
+
+/// The components of an order (`step.order`, `step.init_order`) by index; every component
+/// exactly once.
+fn component_order(sys: &System, list: &Option<Vec<String>>) -> Result<Option<Vec<usize>>, String> {
+    let Some(names) = list else { return Ok(None) };
+    let idx = names
+        .iter()
+        .map(|n| sys.component(n))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut sorted = idx.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if sorted.len() != sys.components.len() || idx.len() != sorted.len() {
+        return Err(format!(
+            "order {names:?} must name every component exactly once"
+        ));
+    }
+    Ok(Some(idx))
+}
+
+/// The scenario's `end_when`: Booleans that can change during the run.
+fn end_conditions(sc: Option<&Scenario>, sys: &System) -> Result<Vec<VarRef>, String> {
+    sc.and_then(|s| s.end_when.as_ref())
         .map(OneOrMany::names)
         .unwrap_or_default()
         .iter()
@@ -705,7 +746,14 @@ pub fn settings(
             can_change(sys, &v, "end_when")?;
             Ok(v)
         })
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect()
+}
+
+/// What is recorded: the `--output`s (a single FMU's by its own names), else the scenario's
+/// `outputs`, else every output of an unconnected system's components, else the connected
+/// outputs.
+fn recorded(job: &Job, sys: &System, outputs: &[String]) -> Result<Vec<VarRef>, String> {
+    let sc = job.scenario.as_ref();
     let single = (job.spec.components.len() == 1).then(|| job.spec.components[0].name.clone());
     let qualified: Vec<String> = outputs
         .iter()
@@ -719,7 +767,7 @@ pub fn settings(
     } else {
         Some(qualified)
     };
-    let record = match chosen.as_ref() {
+    Ok(match chosen.as_ref() {
         Some(list) => list
             .iter()
             .map(|p| sys.variable_path(p).map_err(|e| format!("outputs: {e}")))
@@ -737,64 +785,77 @@ pub fn settings(
             v
         }
         None => master::connected_outputs(sys),
-    };
-    let events = match &st.events {
-        Some(list) if !list.is_empty() && !job.no_events => {
-            let indicators = list
-                .iter()
-                .map(|p| {
-                    let v = sys
-                        .variable_path(p)
-                        .map_err(|e| format!("step.events: {e}"))?;
-                    can_change(sys, &v, "step.events")?;
-                    Ok(v)
-                })
-                .collect::<Result<Vec<_>, String>>()?;
-            let tolerance = st.event_tolerance.unwrap_or(1e-6);
-            let declared = st.active_step.unwrap_or(size);
-            // never coarser than the base step (a finer `--step` refines the contacts too)
-            let active_step = declared.min(size);
-            for (name, x) in [
-                ("step.event_tolerance", tolerance),
-                ("step.active_step", active_step),
-            ] {
-                if !(x.is_finite() && x > 0.0) {
-                    return Err(format!("{name} = {x} s: expected a positive time"));
-                }
-            }
-            if tolerance >= declared {
-                return Err(format!(
-                    "step.event_tolerance = {tolerance:?} s: an event is located to within less \
-                     than the step near it (step.active_step = {declared:?} s)"
-                ));
-            }
-            if let Some(x) = st.active_rtol
-                && !(x.is_finite() && x > 0.0)
-            {
-                return Err(format!(
-                    "step.active_rtol = {x}: expected a positive number"
-                ));
-            }
-            Some(master::Events {
-                indicators,
-                tolerance,
-                active_step,
-                active_rtol: st.active_rtol,
-            })
+    })
+}
+
+/// Event location on the indicators `list` (`step.events`), with the scenario's tolerance
+/// and active step (never coarser than the base step `size`: a finer `--step` refines the
+/// contacts too).
+fn events(
+    sys: &System,
+    st: &StepSpec,
+    list: &[String],
+    size: f64,
+) -> Result<master::Events, String> {
+    let indicators = list
+        .iter()
+        .map(|p| {
+            let v = sys
+                .variable_path(p)
+                .map_err(|e| format!("step.events: {e}"))?;
+            can_change(sys, &v, "step.events")?;
+            Ok(v)
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let tolerance = st.event_tolerance.unwrap_or(1e-6);
+    let declared = st.active_step.unwrap_or(size);
+    let active_step = declared.min(size);
+    for (name, x) in [
+        ("step.event_tolerance", tolerance),
+        ("step.active_step", active_step),
+    ] {
+        if !(x.is_finite() && x > 0.0) {
+            return Err(format!("{name} = {x} s: expected a positive time"));
         }
-        _ => None,
-    };
-    // the finest step the run can take, and what that means in steps and in results.csv
-    let finest = match &stepping {
+    }
+    if tolerance >= declared {
+        return Err(format!(
+            "step.event_tolerance = {tolerance:?} s: an event is located to within less \
+             than the step near it (step.active_step = {declared:?} s)"
+        ));
+    }
+    if let Some(x) = st.active_rtol
+        && !(x.is_finite() && x > 0.0)
+    {
+        return Err(format!(
+            "step.active_rtol = {x}: expected a positive number"
+        ));
+    }
+    Ok(master::Events {
+        indicators,
+        tolerance,
+        active_step,
+        active_rtol: st.active_rtol,
+    })
+}
+
+/// The run is bounded: at most [`MAX_STEPS`] of its finest step (what that means in
+/// results.csv is said), and a step that can advance the time where the run is.
+fn check_size(
+    start: f64,
+    stop: f64,
+    stepping: &Stepping,
+    events: Option<&master::Events>,
+    recorded: usize,
+) -> Result<(), String> {
+    let finest = match stepping {
         Stepping::Fixed { step } => *step,
         Stepping::Adaptive(a) => a.min,
     };
-    let finest = events
-        .as_ref()
-        .map_or(finest, |e| finest.min(e.active_step));
+    let finest = events.map_or(finest, |e| finest.min(e.active_step));
     let steps = (stop - start) / finest;
     if steps > MAX_STEPS {
-        let cells = steps * (record.len() + 1) as f64;
+        let cells = steps * (recorded + 1) as f64;
         return Err(format!(
             "{steps:.3e} steps of {finest:?} s from {start:?} to {stop:?} s (about {:.1e} bytes \
              of results.csv): at most {MAX_STEPS:e} steps; a shorter run or a coarser step",
@@ -809,22 +870,7 @@ pub fn settings(
             ulp(far)
         ));
     }
-    let order_used = order.unwrap_or_else(|| sys.derived_order());
-    Ok((
-        Settings {
-            start,
-            stop,
-            coupling,
-            stepping,
-            order: Some(order_used),
-            end_when,
-            record,
-            step_timeout: job.step_timeout,
-            sample: None,
-            events,
-        },
-        init_order,
-    ))
+    Ok(())
 }
 
 fn summary(sys: &System, job: &Job, s: &Settings, rec: &Record, init_iterations: usize) -> Summary {
