@@ -506,28 +506,10 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
             args.out.join(sweep::JOURNAL_CSV).display()
         ));
     }
-    let per_throw = out.wall_s / out.throws.max(1) as f64;
-    let mut summary = serde_json::json!({
-        "sweep": args.file.display().to_string(),
-        "description": sw.spec.description,
-        "design": format!("{:?}", sw.spec.design).to_lowercase(),
-        "points": sw.points.len(),
-        "shard": format!("{}/{}", shard.0, shard.1),
-        "throws": out.throws,
-        "workers": out.workers,
-        "branching": sw.no_branch.is_none(),
-        "no_branch_reason": sw.no_branch,
-        "branch_time_s": out.branch.as_ref().map(|b| b.time),
-        "base_run_wall_s": out.branch.as_ref().map(|b| b.wall_s),
-        "wall_s": out.wall_s,
-        "wall_per_throw_s": per_throw,
-        // what `merge` checks the shards against: the same design, scenario and FMUs
-        "origin": sweep::Origin::of(&fingerprint),
-    });
-    if out.resumed > 0 {
-        summary["resumed_throws"] = out.resumed.into();
-    }
-    let files = sweep::write(&args.out, &out.table, &mut summary)?;
+    let run = sweep::SweepRun::of(&args.file, &sw, shard, &out, &fingerprint);
+    let per_throw = run.wall_per_throw_s;
+    let summary = sweep::Summary::of(&out.table, sweep::Made::Sweep(run));
+    let files = sweep::write(&args.out, &out.table, &summary)?;
     drop(journal);
     sweep::Journal::finish(&args.out);
     println!(
@@ -540,9 +522,9 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
             " (branched at t = {:.3} s after a {:.1} s base run)",
             b.time, b.wall_s
         )),
-        summary["ok"],
-        summary["no_throw"],
-        summary["failed"],
+        summary.ok,
+        summary.no_throw,
+        summary.failed,
         args.out.display(),
         files.len()
     );
@@ -550,7 +532,7 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
         let page = sweep::replay_point(&sw, k, &args.out.join(format!("replay-{k}")))?;
         println!("  3-D replay of point {k}: {}", page.display());
     }
-    if let Some(b) = summary["best"].as_object() {
+    if let Some(b) = summary.best.as_ref().and_then(|b| b.as_object()) {
         let parts: Vec<String> = b
             .iter()
             .filter(|(k, _)| {
@@ -574,13 +556,17 @@ fn merge(args: &skipsim::sweep::MergeArgs) -> Result<(), String> {
     let origin = sweep::Origin::agree(&args.tables)?;
     let _folder = skipsim::output::Folder::claim(&args.out, "skipsim merge")?;
     let (table, missing) = sweep::merge(&tables)?;
-    let mut info = serde_json::json!({
-        "merged": args.tables.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
-        "throws": table.rows.len(),
-        "missing_indices": missing,
-        "origin": origin,
+    let made = sweep::Made::Merge(sweep::Merged {
+        merged: args
+            .tables
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect(),
+        throws: table.rows.len(),
+        missing_indices: missing.clone(),
+        origin,
     });
-    let files = sweep::write(&args.out, &table, &mut info)?;
+    let files = sweep::write(&args.out, &table, &sweep::Summary::of(&table, made))?;
     println!(
         "skipsim: merged {} tables: {} throws{}; results in {} ({} plots)",
         tables.len(),
@@ -611,7 +597,8 @@ fn optimize(args: &skipsim::optimize::OptimizeArgs) -> ExitCode {
             }
             if out.interrupted {
                 eprintln!(
-                    "skipsim: interrupted: what was found so far is written, and every throw is                      kept in {}; run the same command again to resume",
+                    "skipsim: interrupted: what was found so far is written, and every throw is \
+                     kept in {}; run the same command again to resume",
                     args.out.join("optimize.journal.csv").display()
                 );
                 return ExitCode::from(130);

@@ -90,12 +90,22 @@ fn launcher_shards_merge_into_the_whole_sweep() {
     }
     // the table and plots are written
     let out = tempfile::tempdir().unwrap();
-    let files = sweep::write(out.path(), &whole.table, &mut serde_json::json!({})).unwrap();
+    let fp = sweep::Fingerprint::of(&sw, (1, 1)).unwrap();
+    let run = sweep::SweepRun::of(&file, &sw, (1, 1), &whole, &fp);
+    let summary = sweep::Summary::of(&whole.table, sweep::Made::Sweep(run));
+    let files = sweep::write(out.path(), &whole.table, &summary).unwrap();
     assert!(out.path().join("sweep.csv").is_file());
     let info: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.path().join("sweep.json")).unwrap())
             .unwrap();
     assert_eq!(info["ok"], 8);
+    assert_eq!(
+        (&info["points"], &info["shard"]),
+        (&8.into(), &"1/1".into())
+    );
+    assert_eq!(info["branching"], false);
+    assert!(info["origin"]["scenario"].is_string(), "{info}");
+    assert!(info["best"]["skips"].is_string(), "{info}");
     if !files.is_empty() {
         assert!(out.path().join("skips_heatmap.png").is_file());
     }

@@ -335,27 +335,118 @@ pub fn best(t: &Table) -> Option<usize> {
         })
 }
 
-/// Writes the table, its JSON summary and plots into `dir`. `info` gets the best throw and
-/// the counts per status added, as written to `sweep.json`.
-pub fn write(dir: &Path, t: &Table, info: &mut serde_json::Value) -> Result<Vec<PathBuf>, String> {
+/// What `sweep.json` holds: how the table was made, its best throw (the row as written) and
+/// its throws per status.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Summary {
+    #[serde(flatten)]
+    pub made: Made,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub best: Option<serde_json::Value>,
+    pub ok: usize,
+    pub no_throw: usize,
+    pub failed: usize,
+}
+
+/// How a sweep table was made: a sweep's run (or a shard's), or a merge of shards.
+#[derive(Debug, Clone, serde::Serialize)]
+#[serde(untagged)]
+pub enum Made {
+    Sweep(SweepRun),
+    Merge(Merged),
+}
+
+/// A sweep's run, as `sweep.json` says it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SweepRun {
+    /// The sweep file.
+    pub sweep: String,
+    pub description: Option<String>,
+    pub design: String,
+    pub points: usize,
+    /// `k/n`.
+    pub shard: String,
+    /// Throws run now (not counting the resumed ones).
+    pub throws: usize,
+    pub workers: usize,
+    pub branching: bool,
+    pub no_branch_reason: Option<String>,
+    pub branch_time_s: Option<f64>,
+    pub base_run_wall_s: Option<f64>,
+    pub wall_s: f64,
+    pub wall_per_throw_s: f64,
+    /// What `merge` checks the shards against: the same design, scenario and FMUs.
+    pub origin: super::Origin,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resumed_throws: Option<usize>,
+}
+
+impl SweepRun {
+    /// The run `out` of `sweep` (its file `file`, shard `shard`, fingerprint `fp`).
+    pub fn of(
+        file: &Path,
+        sweep: &Sweep,
+        shard: (usize, usize),
+        out: &super::Outcome,
+        fp: &super::Fingerprint,
+    ) -> SweepRun {
+        SweepRun {
+            sweep: file.display().to_string(),
+            description: sweep.spec.description.clone(),
+            design: format!("{:?}", sweep.spec.design).to_lowercase(),
+            points: sweep.points.len(),
+            shard: format!("{}/{}", shard.0, shard.1),
+            throws: out.throws,
+            workers: out.workers,
+            branching: sweep.no_branch.is_none(),
+            no_branch_reason: sweep.no_branch.clone(),
+            branch_time_s: out.branch.as_ref().map(|b| b.time),
+            base_run_wall_s: out.branch.as_ref().map(|b| b.wall_s),
+            wall_s: out.wall_s,
+            wall_per_throw_s: out.wall_s / out.throws.max(1) as f64,
+            origin: super::Origin::of(fp),
+            resumed_throws: (out.resumed > 0).then_some(out.resumed),
+        }
+    }
+}
+
+/// A merge of shard tables, as `sweep.json` says it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Merged {
+    pub merged: Vec<String>,
+    pub throws: usize,
+    /// Indices no shard had (a shard not run).
+    pub missing_indices: Vec<usize>,
+    /// The shards' common origin (none for tables from before sweeps recorded it).
+    pub origin: Option<super::Origin>,
+}
+
+impl Summary {
+    /// The summary of table `t`, made as `made` says.
+    pub fn of(t: &Table, made: Made) -> Summary {
+        let count = |x: Status| {
+            t.column("status").map_or(0, |s| {
+                t.rows
+                    .iter()
+                    .filter(|r| Status::from_name(&r[s]) == Some(x))
+                    .count()
+            })
+        };
+        Summary {
+            made,
+            best: best(t).map(|b| t.object(b)),
+            ok: count(Status::Ok),
+            no_throw: count(Status::NoThrow),
+            failed: count(Status::Failed),
+        }
+    }
+}
+
+/// Writes the table, its summary (`sweep.json`) and plots into `dir`; returns the plots.
+pub fn write(dir: &Path, t: &Table, summary: &Summary) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     write_table(&dir.join("sweep.csv"), t)?;
-    if let Some(b) = best(t) {
-        info["best"] = t.object(b);
-    }
-    let status = t.column("status");
-    if let Some(s) = status {
-        let count = |x: Status| {
-            t.rows
-                .iter()
-                .filter(|r| Status::from_name(&r[s]) == Some(x))
-                .count()
-        };
-        info["ok"] = serde_json::json!(count(Status::Ok));
-        info["no_throw"] = serde_json::json!(count(Status::NoThrow));
-        info["failed"] = serde_json::json!(count(Status::Failed));
-    }
-    let json = serde_json::to_string_pretty(info).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
     crate::output::write_atomic(&dir.join("sweep.json"), (json + "\n").as_bytes())?;
     crate::plots::sweep(dir, t)
 }
