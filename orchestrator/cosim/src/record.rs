@@ -54,13 +54,6 @@ pub struct WriteError {
     pub source: std::io::Error,
 }
 
-/// Applications whose errors are messages take the library's through `?`.
-impl From<WriteError> for String {
-    fn from(e: WriteError) -> String {
-        e.to_string()
-    }
-}
-
 /// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`
 /// and `read_csv` use) with every value at full precision.
 pub fn write_csv(path: &Path, rec: &Record) -> Result<(), WriteError> {

@@ -218,13 +218,6 @@ pub enum SystemError {
     },
 }
 
-/// Applications whose errors are messages take the library's through `?`.
-impl From<SystemError> for String {
-    fn from(e: SystemError) -> String {
-        e.to_string()
-    }
-}
-
 fn fmu_err(component: &str) -> impl Fn(ImportError) -> SystemError + '_ {
     move |source| SystemError::Fmu {
         component: component.to_string(),
@@ -877,6 +870,24 @@ fn var_ref(
     })
 }
 
+/// Why a number with a unit cannot be read in a variable's unit.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum QuantityError {
+    #[error("a value in `{display}` for a variable without a unit")]
+    NoUnit { display: String },
+    #[error("unknown unit `{display}` (the variable is in {unit}; write it in {})", .known.join(" or "))]
+    UnknownUnit {
+        display: String,
+        unit: String,
+        /// The variable's unit and its display units.
+        known: Vec<String>,
+    },
+    #[error("expected a number and its unit, as \"15 deg\"")]
+    NoNumberAndUnit,
+    #[error("`{0}` is not a number")]
+    NotANumber(String),
+}
+
 /// A number given in `display` (the variable's own unit `unit` or one of its display units
 /// in the model description's UnitDefinitions, e.g. `deg` of `rad`) in the variable's unit:
 /// FMI's `value(display) = factor * value(unit) + offset`, inverted.
@@ -885,11 +896,11 @@ pub fn from_display(
     unit: Option<&str>,
     x: f64,
     display: &str,
-) -> Result<f64, String> {
+) -> Result<f64, QuantityError> {
     let Some(unit) = unit else {
-        return Err(format!(
-            "a value in `{display}` for a variable without a unit"
-        ));
+        return Err(QuantityError::NoUnit {
+            display: display.to_string(),
+        });
     };
     if display == unit {
         return Ok(x);
@@ -903,26 +914,30 @@ pub fn from_display(
         .collect();
     match displays.iter().find(|d| d.name == display) {
         Some(d) => Ok((x - d.offset.unwrap_or(0.0)) / d.factor.unwrap_or(1.0)),
-        None => {
-            let mut known = vec![unit];
-            known.extend(displays.iter().map(|d| d.name.as_str()));
-            Err(format!(
-                "unknown unit `{display}` (the variable is in {unit}; write it in {})",
-                known.join(" or ")
-            ))
-        }
+        None => Err(QuantityError::UnknownUnit {
+            display: display.to_string(),
+            unit: unit.to_string(),
+            known: std::iter::once(unit)
+                .chain(displays.iter().map(|d| d.name.as_str()))
+                .map(str::to_string)
+                .collect(),
+        }),
     }
 }
 
 /// `"<number> <unit>"` (`"15 deg"`, `"0.26 rad"`) in the variable's unit ([`from_display`]).
-pub fn quantity(md: &ModelDescription, unit: Option<&str>, text: &str) -> Result<f64, String> {
+pub fn quantity(
+    md: &ModelDescription,
+    unit: Option<&str>,
+    text: &str,
+) -> Result<f64, QuantityError> {
     let t = text.trim();
     let (number, display) = t
         .split_once(char::is_whitespace)
-        .ok_or_else(|| "expected a number and its unit, as \"15 deg\"".to_string())?;
+        .ok_or(QuantityError::NoNumberAndUnit)?;
     let x: f64 = number
         .parse()
-        .map_err(|_| format!("`{number}` is not a number"))?;
+        .map_err(|_| QuantityError::NotANumber(number.to_string()))?;
     from_display(md, unit, x, display.trim())
 }
 
@@ -1036,7 +1051,9 @@ mod tests {
         assert_eq!(quantity(&md, Some("rad"), " 0.25 rad ").unwrap(), 0.25);
         let k = from_display(&md, Some("K"), 32.0, "degF").unwrap();
         assert!((k - 273.15).abs() < 1e-12, "{k}");
-        let e = quantity(&md, Some("rad"), "15 degs").unwrap_err();
+        let e = quantity(&md, Some("rad"), "15 degs")
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("unknown unit `degs`") && e.contains("rad or deg"),
             "{e}"
@@ -1044,16 +1061,19 @@ mod tests {
         assert!(
             quantity(&md, Some("rad"), "15")
                 .unwrap_err()
+                .to_string()
                 .contains("\"15 deg\"")
         );
         assert!(
             quantity(&md, Some("rad"), "x deg")
                 .unwrap_err()
+                .to_string()
                 .contains("`x`")
         );
         assert!(
             quantity(&md, None, "1 deg")
                 .unwrap_err()
+                .to_string()
                 .contains("without a unit")
         );
     }

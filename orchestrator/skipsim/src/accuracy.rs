@@ -12,6 +12,7 @@
 //!   its axis (the reference integration, force at the centre of mass and at the wetted
 //!   centroid): the attack angle at the first contact and the skips.
 
+use crate::error::Error;
 use std::path::PathBuf;
 
 use clap::Args;
@@ -103,7 +104,7 @@ impl CoSim {
 }
 
 /// Runs `throw` through the launcher system of `job` with `stepping` and no event location.
-pub fn cosim(job: &Job, throw: &Throw, stepping: Stepping, stop: f64) -> Result<CoSim, String> {
+pub fn cosim(job: &Job, throw: &Throw, stepping: Stepping, stop: f64) -> Result<CoSim, Error> {
     cosim_with(job, throw, stop, |s| {
         s.stepping = stepping;
         s.events = None;
@@ -117,10 +118,12 @@ pub fn cosim_events(
     throw: &Throw,
     stop: f64,
     active_rtol: Option<f64>,
-) -> Result<CoSim, String> {
+) -> Result<CoSim, Error> {
     let events = job.scenario.as_ref().and_then(|s| s.step.events.as_ref());
     if events.is_none_or(|e| e.is_empty()) {
-        return Err("the launcher scenario has no [step] events".into());
+        return Err(Error::scenario(
+            "the launcher scenario has no [step] events",
+        ));
     }
     cosim_with(job, throw, stop, |s| {
         if let (Some(ev), Some(rtol)) = (s.events.as_mut(), active_rtol) {
@@ -157,14 +160,14 @@ pub fn launcher_run(
     throw: &Throw,
     stop: f64,
     adjust: impl FnOnce(&mut master::Settings),
-) -> Result<(System, master::Record), String> {
+) -> Result<(System, master::Record), Error> {
     let sys = System::load(&job.spec)?;
     let (mut settings, init_order) = run::settings(job, &sys, Some(stop), None, &[])?;
     adjust(&mut settings);
     run::initialise(job, &sys, &settings, &init_order, &launcher_values(throw))?;
     let rec = master::run(&sys, &settings, |_| {});
     if let End::Failed(f) = &rec.end {
-        return Err(f.to_string());
+        return Err(Error::run(f));
     }
     Ok((sys, rec))
 }
@@ -175,10 +178,10 @@ pub fn cosim_with(
     throw: &Throw,
     stop: f64,
     adjust: impl FnOnce(&mut master::Settings),
-) -> Result<CoSim, String> {
+) -> Result<CoSim, Error> {
     let (sys, rec) = launcher_run(job, throw, stop, adjust)?;
-    let r =
-        crate::report::rockskip(&sys, &rec).ok_or("the record has no rock and water columns")?;
+    let r = crate::report::rockskip(&sys, &rec)
+        .ok_or_else(|| Error::scenario("the record has no rock and water columns"))?;
     Ok(CoSim {
         skips: r.skips.map_or(-1, |s| s as i32),
         distance_m: r.distance_m.unwrap_or(f64::NAN),
@@ -255,7 +258,7 @@ pub fn models() -> [(&'static str, WaterModel); 4] {
 pub const FIXED_STEP: f64 = 1e-4;
 
 /// `skipsim accuracy`: the grid and the convergence study into `args.out`.
-pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
+pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<String>, Error> {
     let job = run::job(&args.scenario, &[])?;
     let _folder = crate::output::Folder::claim(&args.out, "skipsim accuracy")?;
     let mut lines = Vec::new();
@@ -275,7 +278,7 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
                     ..launcher_launch()
                 };
                 let t = stone(launch, model);
-                let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
+                let r = reference::integrate(&t, REFERENCE_STEP, 10.0).map_err(Error::run)?;
                 let f = cosim(&job, &t, Stepping::Fixed { step: FIXED_STEP }, 10.0)?;
                 let e = cosim_events(&job, &t, 10.0, None)?;
                 let (err_f, err_e) = (fixed.add(&f, &r), events.add(&e, &r));
@@ -316,7 +319,7 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
         ..launcher_launch()
     };
     let t = stone(launch, models()[0].1);
-    let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
+    let r = reference::integrate(&t, REFERENCE_STEP, 10.0).map_err(Error::run)?;
     let mut conv = String::from("mode,setting,steps,mean_step_s,skips,distance_m,distance_error\n");
     let (mut fixed_pts, mut adaptive_pts, mut event_pts) = (Vec::new(), Vec::new(), Vec::new());
     let mut row = |mode: &str, setting: f64, c: &CoSim| {
@@ -357,7 +360,8 @@ pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<Stri
         "convergence (seed model, 6 m/s, {} skips, {:.3} m in the reference): fixed steps 4 ms .. 25 us, adaptive rtol 0.1 .. 3e-4 and event location active_rtol 0.1 .. 1e-3 in convergence.csv",
         r.skips, r.distance_m
     ));
-    let files = crate::plots::convergence(&args.out, &fixed_pts, &adaptive_pts, &event_pts)?;
+    let files = crate::plots::convergence(&args.out, &fixed_pts, &adaptive_pts, &event_pts)
+        .map_err(Error::output)?;
     lines.push(format!("{} plots in {}", files.len(), args.out.display()));
     Ok(lines)
 }
@@ -376,7 +380,7 @@ pub fn clanet_disc() -> (Disk, f64) {
 /// 65 rev/s, released with its lowest point 1 mm above the water (bisection to 1 mm/s in
 /// [0.2, 30] m/s on the reference, as `skipsim experiments` does); None if even 30 m/s does
 /// not.
-pub fn least_speed(model: WaterModel, attack: f64) -> Result<Option<f64>, String> {
+pub fn least_speed(model: WaterModel, attack: f64) -> Result<Option<f64>, Error> {
     let shot = Shot {
         alpha: attack,
         ..Shot::clanet(30.0, 20.0, 0.0, 65.0)
@@ -385,7 +389,7 @@ pub fn least_speed(model: WaterModel, attack: f64) -> Result<Option<f64>, String
 }
 
 /// `skipsim clanet`: the least skipping speed against the attack angle per water model.
-pub fn clanet(args: &ClanetArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
+pub fn clanet(args: &ClanetArgs, progress: impl Fn(&str)) -> Result<Vec<String>, Error> {
     let _folder = crate::output::Folder::claim(&args.out, "skipsim clanet")?;
     let attacks: Vec<f64> = (1..=12).map(|k| 5.0 * k as f64).collect();
     let mut csv = String::from("model,attack_deg,least_speed_mps\n");
@@ -414,7 +418,7 @@ pub fn clanet(args: &ClanetArgs, progress: impl Fn(&str)) -> Result<Vec<String>,
         series.push((name.to_string(), pts));
     }
     crate::output::write_atomic(&args.out.join("clanet.csv"), csv.as_bytes())?;
-    let files = crate::plots::clanet(&args.out, &series)?;
+    let files = crate::plots::clanet(&args.out, &series).map_err(Error::output)?;
     lines.push(format!("{} plots in {}", files.len(), args.out.display()));
     Ok(lines)
 }
@@ -468,13 +472,13 @@ pub struct SpinRow {
 }
 
 /// The rows of `skipsim spin`, every spin level for both force points.
-pub fn spin_rows(progress: impl Fn(&str)) -> Result<Vec<SpinRow>, String> {
+pub fn spin_rows(progress: impl Fn(&str)) -> Result<Vec<SpinRow>, Error> {
     let mut rows = Vec::new();
     for (point, name) in [(ForcePoint::Com, "com"), (ForcePoint::Centroid, "centroid")] {
         for spin in SPIN_LEVELS {
             progress(&format!("force at {name}: {spin} rev/s"));
             let t = default_throw(spin, point);
-            let r = reference::integrate(&t, REFERENCE_STEP, 10.0)?;
+            let r = reference::integrate(&t, REFERENCE_STEP, 10.0).map_err(Error::run)?;
             let first = r
                 .attack_in
                 .first()
@@ -502,7 +506,7 @@ pub fn spin_rows(progress: impl Fn(&str)) -> Result<Vec<SpinRow>, String> {
 
 /// `skipsim spin`: writes spin.csv and the plots of the attack angle error at the first
 /// contact and of the skips against the spin.
-pub fn spin(args: &SpinArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
+pub fn spin(args: &SpinArgs, progress: impl Fn(&str)) -> Result<Vec<String>, Error> {
     let _folder = crate::output::Folder::claim(&args.out, "skipsim spin")?;
     let rows = spin_rows(progress)?;
     let mut csv = String::from(
@@ -521,7 +525,7 @@ pub fn spin(args: &SpinArgs, progress: impl Fn(&str)) -> Result<Vec<String>, Str
         ));
     }
     crate::output::write_atomic(&args.out.join("spin.csv"), csv.as_bytes())?;
-    let files = crate::plots::spin(&args.out, &rows)?;
+    let files = crate::plots::spin(&args.out, &rows).map_err(Error::output)?;
     let mut lines = Vec::new();
     for point in ["com", "centroid"] {
         let of = |spin: f64| rows.iter().find(|r| r.point == point && r.spin_rev == spin);

@@ -12,6 +12,7 @@
 //! 1 mm above it, so the impact angle is the launch angle to within a few hundredths of a
 //! degree.
 
+use crate::error::Error;
 use std::path::PathBuf;
 
 use clap::Args;
@@ -127,11 +128,11 @@ pub fn fly(
     model: WaterModel,
     stop: f64,
     skips: i32,
-) -> Result<Bounce, String> {
+) -> Result<Bounce, Error> {
     let throw = shot.throw(model);
     match engine {
         Engine::Reference => {
-            let r = reference::integrate_until(&throw, STEP, stop, skips)?;
+            let r = reference::integrate_until(&throw, STEP, stop, skips).map_err(Error::run)?;
             Ok(Bounce {
                 skips: r.skips,
                 first_contact_s: match (r.contacts.first(), r.exits.first()) {
@@ -150,16 +151,17 @@ const RECORDED: [&str; 3] = ["water.contact", "water.attack_angle", "water.skips
 
 /// The launcher system's throw, read from its record: skips, the first contact's length and
 /// the attack angle's swing in it.
-fn cosim(job: &Job, throw: &Throw, stop: f64) -> Result<Bounce, String> {
+fn cosim(job: &Job, throw: &Throw, stop: f64) -> Result<Bounce, Error> {
     let (_, rec) = accuracy::launcher_run(job, throw, stop, |_| {})?;
     let col = |name: &str| {
-        rec.column(name)
-            .ok_or_else(|| format!("the launcher scenario does not record `{name}`"))
+        rec.column(name).ok_or_else(|| {
+            Error::scenario(format!("the launcher scenario does not record `{name}`"))
+        })
     };
     let [c_contact, c_attack, c_skips] = [col(RECORDED[0])?, col(RECORDED[1])?, col(RECORDED[2])?];
     let n = rec.times.len();
     if n == 0 {
-        return Err("the co-simulation recorded nothing".into());
+        return Err(Error::run("the co-simulation recorded nothing"));
     }
     let (mut entry, mut exit, mut a0, mut swing) = (None, None, 0.0, None::<f64>);
     for i in 0..n {
@@ -190,7 +192,7 @@ fn cosim(job: &Job, throw: &Throw, stop: f64) -> Result<Bounce, String> {
 const BOUNCE_STOP: f64 = 0.8;
 
 /// Whether `shot` skips at least once.
-pub fn skips(engine: Engine, shot: &Shot, model: WaterModel) -> Result<bool, String> {
+pub fn skips(engine: Engine, shot: &Shot, model: WaterModel) -> Result<bool, Error> {
     Ok(fly(engine, shot, model, BOUNCE_STOP, 1)?.skips >= 1)
 }
 
@@ -201,8 +203,8 @@ fn edge(
     (mut lo, mut hi): (f64, f64),
     tol: f64,
     holds_high: bool,
-    at: impl Fn(f64) -> Result<bool, String>,
-) -> Result<f64, String> {
+    at: impl Fn(f64) -> Result<bool, Error>,
+) -> Result<f64, Error> {
     while hi - lo > tol {
         let mid = 0.5 * (lo + hi);
         if at(mid)? == holds_high {
@@ -222,7 +224,7 @@ pub fn least_speed(
     model: WaterModel,
     (lo, hi): (f64, f64),
     tol: f64,
-) -> Result<Option<f64>, String> {
+) -> Result<Option<f64>, Error> {
     let at = |v: f64| skips(engine, &Shot { speed: v, ..*shot }, model);
     if !at(hi)? {
         return Ok(None);
@@ -240,7 +242,7 @@ pub fn steepest_impact(
     shot: &Shot,
     model: WaterModel,
     (lo, hi): (f64, f64),
-) -> Result<Option<f64>, String> {
+) -> Result<Option<f64>, Error> {
     let at = |b: f64| {
         let beta = f64::to_radians(b);
         skips(engine, &Shot { beta, ..*shot }, model)
@@ -305,7 +307,7 @@ pub fn least_speed_curve(
     attacks: &[f64],
     tol: f64,
     progress: &dyn Fn(&str),
-) -> Result<Vec<(f64, Option<f64>)>, String> {
+) -> Result<Vec<(f64, Option<f64>)>, Error> {
     attacks
         .iter()
         .map(|&a| {
@@ -359,12 +361,13 @@ pub fn compute(
     engine: Engine,
     model: WaterModel,
     progress: &dyn Fn(&str),
-) -> Result<Computed, String> {
+) -> Result<Computed, Error> {
     let tol = match engine {
         Engine::Reference => 2e-3,
         Engine::CoSim(_) => 1e-2,
     };
-    let curve = least_speed_curve(engine, model, &ATTACKS, tol, progress)?;
+    let curve =
+        least_speed_curve(engine, model, &ATTACKS, tol, progress).map_err(Error::scenario)?;
     let mut cells = Vec::new();
     // 1. least speed at 20 deg
     let at20 = curve.iter().find(|c| c.0 == 20.0).and_then(|c| c.1);
@@ -429,7 +432,7 @@ pub fn compute(
     ));
     // 5. the first contact's length at 3.5 m/s, 20/20 deg
     progress(&format!("{}: contact times", engine.name()));
-    let tau = |speed: f64, alpha: f64| -> Result<Option<f64>, String> {
+    let tau = |speed: f64, alpha: f64| -> Result<Option<f64>, Error> {
         Ok(fly(
             engine,
             &Shot::clanet(speed, 20.0, alpha, 65.0),
@@ -487,7 +490,7 @@ pub fn compute(
     // 8. without spin, 35/20 deg: it tumbles and does not skip; 9. at 10 rev/s, 20/20 deg:
     // it still bounces
     progress(&format!("{}: spin", engine.name()));
-    let attitude = |alpha: f64, spin_rev: f64| -> Result<(String, Bounce, f64), String> {
+    let attitude = |alpha: f64, spin_rev: f64| -> Result<(String, Bounce, f64), Error> {
         let shot = Shot::clanet(3.5, 20.0, alpha, spin_rev);
         let b = fly(engine, &shot, model, BOUNCE_STOP, 1)?;
         let swing = b.first_swing.unwrap_or(0.0).to_degrees();
@@ -620,7 +623,7 @@ pub fn facts() -> Vec<Row> {
 /// The table with the model's cells of each engine filled in.
 /// The table with the model's cells of each engine filled in, matched by the facts' ids; an
 /// error if a fact has no cell or a cell no fact.
-pub fn table(computed: &[&Computed]) -> Result<Vec<Row>, String> {
+pub fn table(computed: &[&Computed]) -> Result<Vec<Row>, Error> {
     let mut rows = facts();
     for c in computed {
         if let Some(stray) = c
@@ -628,16 +631,18 @@ pub fn table(computed: &[&Computed]) -> Result<Vec<Row>, String> {
             .iter()
             .find(|cell| !rows.iter().any(|r| r.id == cell.0))
         {
-            return Err(format!("a computed cell `{}` has no fact", stray.0));
+            return Err(Error::scenario(format!(
+                "a computed cell `{}` has no fact",
+                stray.0
+            )));
         }
     }
     for r in &mut rows {
         for c in computed {
-            let (_, value, verdict) = c
-                .cells
-                .iter()
-                .find(|cell| cell.0 == r.id)
-                .ok_or_else(|| format!("the fact `{}` was not computed", r.id))?;
+            let (_, value, verdict) =
+                c.cells.iter().find(|cell| cell.0 == r.id).ok_or_else(|| {
+                    Error::scenario(format!("the fact `{}` was not computed", r.id))
+                })?;
             r.model.push((value.clone(), *verdict));
         }
     }
@@ -661,13 +666,14 @@ fn csv_field(s: &str) -> String {
 }
 
 /// `skipsim experiments`: table.csv, table.json, least_speed.csv and the plot in `args.out`.
-pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Vec<String>, String> {
+pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Vec<String>, Error> {
     let model = Params::default().model;
     // every input checked before any work: the scenario loads, the folder can be made
     let job = if args.reference_only {
         None
     } else {
-        let job = run::job(&args.scenario, &[]).map_err(|e| format!("--scenario: {e}"))?;
+        let job = run::job(&args.scenario, &[])
+            .map_err(|e| Error::scenario(format!("--scenario: {e}")))?;
         let names: Vec<&str> = job
             .spec
             .components
@@ -675,30 +681,30 @@ pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Ve
             .map(|c| c.name.as_str())
             .collect();
         if names.len() != 2 || !names.contains(&"arm") || !names.contains(&"water") {
-            return Err(format!(
+            return Err(Error::scenario(format!(
                 "--scenario {}: a launcher system is needed (the components `arm` and `water`, as scenarios/launcher.toml); this one has {}",
                 args.scenario.display(),
                 names.join(", ")
-            ));
+            )));
         }
         let recorded = job.scenario.as_ref().and_then(|s| s.outputs.as_ref());
         if let Some(missing) = RECORDED
             .iter()
             .find(|n| recorded.is_some_and(|r| !r.iter().any(|o| o == *n)))
         {
-            return Err(format!(
+            return Err(Error::scenario(format!(
                 "--scenario {}: its outputs do not record `{missing}`, which the experiments read (they need {})",
                 args.scenario.display(),
                 RECORDED.join(", ")
-            ));
+            )));
         }
         Some(job)
     };
     if args.out.exists() && !args.out.is_dir() {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "--out {}: a file, not a folder (give a folder to write the tables and the plot into)",
             args.out.display()
-        ));
+        )));
     }
     let _folder = crate::output::Folder::claim(&args.out, "skipsim experiments")?;
     let reference = compute(Engine::Reference, model, &progress)?;
@@ -766,9 +772,7 @@ pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Ve
     crate::output::write_atomic(&args.out.join("table.csv"), csv.as_bytes())?;
     crate::output::write_atomic(
         &args.out.join("table.json"),
-        serde_json::to_string_pretty(&summary)
-            .map_err(|e| e.to_string())?
-            .as_bytes(),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     crate::output::write_atomic(&args.out.join("least_speed.csv"), curve.as_bytes())?;
     let series: Vec<(String, Vec<(f64, f64)>)> = engines
@@ -783,7 +787,7 @@ pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Ve
             )
         })
         .collect();
-    let files = crate::plots::experiments(&args.out, &series)?;
+    let files = crate::plots::experiments(&args.out, &series).map_err(Error::output)?;
     let mut lines = Vec::new();
     for r in &rows {
         let cells: Vec<String> = engines

@@ -1,6 +1,7 @@
 //! skipsim, the rock-skipping application on the [`cosim`] co-simulation library: what a
 //! scenario is, what a throw achieved, and the `skipsim` program's commands.
 //!
+//! - [`error`]: the application's [`Error`], a message with its [`Kind`];
 //! - [`run`]: `skipsim run` (an FMU, an SSP or a scenario): scenarios, settings, results.csv
 //!   and summary.json;
 //! - [`launch`]: the launcher's throw (a rock set free above the water);
@@ -20,6 +21,7 @@
 //! FMI, SSP, systems, stepping and recording are [`cosim`]'s; nothing here calls FMI itself.
 
 pub mod accuracy;
+pub mod error;
 pub mod experiments;
 pub mod launch;
 pub mod optimize;
@@ -34,14 +36,16 @@ pub mod sweep;
 
 use std::path::Path;
 
+pub use error::{Error, Kind};
+
 /// Checks an SSP system (`.ssp` or `.ssd`): loads every FMU, validates every connection,
 /// instantiates, initialises and takes one communication step of `step` seconds.
-pub fn check_system(path: &Path, step: f64) -> Result<String, String> {
+pub fn check_system(path: &Path, step: f64) -> Result<String, Error> {
     let job = run::job(path, &[])?;
     let start = job.spec.start_time.unwrap_or(0.0);
     let (sys, out) = run::execute(&job, Some(start + step), Some(step), &[], |_| {})?;
     if let cosim::master::End::Failed(f) = &out.record.end {
-        return Err(f.to_string());
+        return Err(Error::run(f));
     }
     Ok(format!(
         "{}: system `{}`: {} components ({}), {} connections validated, instantiated, initialised, stepped {step} s",

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use skipsim::{Error, Kind};
 
 #[derive(Parser)]
 #[command(
@@ -87,9 +88,9 @@ fn main() -> ExitCode {
     }));
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Info { fmu } => {
-            fmi2::import::Fmu::open(&fmu).map(|f| print!("{}", cosim::describe(&f.description)))
-        }
+        Command::Info { fmu } => fmi2::import::Fmu::open(&fmu)
+            .map(|f| print!("{}", cosim::describe(&f.description)))
+            .map_err(Error::from),
         Command::Check { fmu } => {
             let system = fmu
                 .extension()
@@ -106,7 +107,9 @@ fn main() -> ExitCode {
                     }
                 };
             }
-            cosim::check(&fmu).map(|r| println!("{r}"))
+            cosim::check(&fmu)
+                .map(|r| println!("{r}"))
+                .map_err(Error::from)
         }
         Command::Run(args) => return run(&args),
         Command::Sweep(args) => return report(sweep(&args)),
@@ -114,15 +117,15 @@ fn main() -> ExitCode {
         Command::Optimize(args) => return optimize(&args),
         Command::Replay { dir } => {
             let built = if !dir.is_dir() {
-                Err(format!(
+                Err(Error::scenario(format!(
                     "{}: not a folder (expected the results folder of a `skipsim run`)",
                     dir.display()
-                ))
+                )))
             } else if !dir.join(skipsim::output::SUMMARY).is_file() {
-                Err(format!(
+                Err(Error::scenario(format!(
                     "{}: no summary.json: not the folder of a finished `skipsim run`",
                     dir.display()
-                ))
+                )))
             } else {
                 skipsim::output::Folder::claim(&dir, "skipsim replay")
                     .and_then(|_folder| skipsim::replay::build(&dir))
@@ -154,13 +157,7 @@ fn main() -> ExitCode {
             };
         }
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("skipsim: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    report(result)
 }
 
 /// The longest `--step-timeout` (s): a week.
@@ -398,7 +395,7 @@ impl cosim::master::Watch for RunWatch<'_> {
     }
 }
 
-fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
+fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), Error> {
     use skipsim::sweep;
     let shard = match &args.shard {
         Some(s) => sweep::parse_shard(s)?,
@@ -408,11 +405,11 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
     let jobs = sweep::workers(args.jobs)?;
     if let Some(&k) = args.replay.iter().find(|&&k| k >= sw.points.len()) {
         let n = sw.points.len();
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "--replay {k}: the design has {n} point{} (indices 0 to {})",
             if n == 1 { "" } else { "s" },
             n - 1
-        ));
+        )));
     }
     let _folder = skipsim::output::Folder::claim(&args.out, "skipsim sweep")?;
     // the journal: finished throws of an unfinished run into this folder are kept
@@ -498,13 +495,13 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
     })?;
     bar.finish_and_clear();
     if out.interrupted {
-        return Err(format!(
+        return Err(Error::interrupted(format!(
             "interrupted: {} throws done ({} of them now); they are kept in {}: run the same \
              command again to resume",
             out.table.rows.len(),
             out.throws,
             args.out.join(sweep::JOURNAL_CSV).display()
-        ));
+        )));
     }
     let run = sweep::SweepRun::of(&args.file, &sw, shard, &out, &fingerprint);
     let per_throw = run.wall_per_throw_s;
@@ -546,7 +543,7 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn merge(args: &skipsim::sweep::MergeArgs) -> Result<(), String> {
+fn merge(args: &skipsim::sweep::MergeArgs) -> Result<(), Error> {
     use skipsim::sweep;
     let tables = args
         .tables
@@ -612,18 +609,24 @@ fn optimize(args: &skipsim::optimize::OptimizeArgs) -> ExitCode {
     }
 }
 
-fn report(r: Result<(), String>) -> ExitCode {
+/// Prints an error; the exit code says its kind to a script: 130 for an interruption (as a
+/// shell reports SIGINT), 1 for everything else.
+fn report(r: Result<(), Error>) -> ExitCode {
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("skipsim: {e}");
-            ExitCode::FAILURE
+            if e.kind == Kind::Interrupted {
+                ExitCode::from(130)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
 
 /// Runs a study with a spinner showing what it does, and prints its result lines.
-fn study(f: impl FnOnce(&dyn Fn(&str)) -> Result<Vec<String>, String>) -> Result<(), String> {
+fn study(f: impl FnOnce(&dyn Fn(&str)) -> Result<Vec<String>, Error>) -> Result<(), Error> {
     let bar = indicatif::ProgressBar::new_spinner();
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     let lines = f(&|m: &str| bar.set_message(m.to_string()));

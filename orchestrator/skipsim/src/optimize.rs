@@ -28,6 +28,7 @@
 //! exact values: a killed run, rerun, replays the same search from the journal and ends with
 //! the same result.
 
+use crate::error::Error;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -176,8 +177,8 @@ pub struct Problem {
 }
 
 impl Problem {
-    pub fn load(file: &Path) -> Result<Problem, String> {
-        let at = |e: String| format!("{}: {e}", file.display());
+    pub fn load(file: &Path) -> Result<Problem, Error> {
+        let at = |e: String| Error::scenario(format!("{}: {e}", file.display()));
         let text = std::fs::read_to_string(file).map_err(|e| at(e.to_string()))?;
         let spec: ProblemSpec = toml::from_str(&text).map_err(|e| at(e.to_string()))?;
         if spec.variables.is_empty() {
@@ -249,9 +250,12 @@ impl Problem {
         };
         // the sweep of the bounds' corners: every name, unit and bound checked as a sweep's
         // (whose messages name a sweep's factors: here they are the problem's variables)
-        let sweep = Sweep::build(sweep_spec, file, None).map_err(|e| {
-            e.replace("factor `", "variable `")
-                .replace("factor:", "variable:")
+        let sweep = Sweep::build(sweep_spec, file, None).map_err(|e| Error {
+            message: e
+                .message
+                .replace("factor `", "variable `")
+                .replace("factor:", "variable:"),
+            ..e
         })?;
         let vars: Vec<Var> = sweep
             .names
@@ -554,15 +558,14 @@ const JOURNAL_CSV: &str = "optimize.journal.csv";
 const JOURNAL_JSON: &str = "optimize.journal.json";
 
 impl Journal {
-    fn open(dir: &Path, problem: &Problem, fresh: bool) -> Result<Journal, String> {
+    fn open(dir: &Path, problem: &Problem, fresh: bool) -> Result<Journal, Error> {
         let fp = sweep::Fingerprint::of(&problem.sweep, (1, 1))?;
         // a throw's result depends on the scenario and the FMUs, not on the bounds
         let origin = serde_json::to_string_pretty(&serde_json::json!({
             "scenario": fp.scenario,
             "fmus": fp.fmus,
             "variables": problem.sweep.names,
-        }))
-        .map_err(|e| e.to_string())?;
+        }))?;
         let csv_path = dir.join(JOURNAL_CSV);
         let json_path = dir.join(JOURNAL_JSON);
         let width = problem.sweep.names.len();
@@ -570,16 +573,16 @@ impl Journal {
         if !fresh && csv_path.exists() {
             let earlier = std::fs::read_to_string(&json_path).unwrap_or_default();
             if earlier != origin {
-                return Err(format!(
+                return Err(Error::scenario(format!(
                     "{}: the journal there is of another problem (scenario, FMUs or variables \
                      differ): --fresh starts over",
                     dir.display()
-                ));
+                )));
             }
             let mut r = csv::ReaderBuilder::new()
                 .flexible(true)
                 .from_path(&csv_path)
-                .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+                .map_err(|e| Error::scenario(format!("{}: {e}", csv_path.display())))?;
             for row in r.records() {
                 // a line cut by a kill is dropped
                 let Ok(row) = row else { continue };
@@ -612,13 +615,13 @@ impl Journal {
         })
     }
 
-    fn append(&self, point: &[Value], result: &sweep::Row) -> Result<(), String> {
+    fn append(&self, point: &[Value], result: &sweep::Row) -> Result<(), Error> {
         let Some(f) = &self.file else { return Ok(()) };
         let mut row: Vec<String> = point.iter().map(sweep::value_cell).collect();
         row.extend(result.cells());
         let mut w = f.lock().expect("lock");
-        w.write_record(&row).map_err(|e| e.to_string())?;
-        w.flush().map_err(|e| e.to_string())
+        w.write_record(&row)?;
+        Ok(w.flush()?)
     }
 
     fn finish(dir: &Path) {
@@ -644,7 +647,7 @@ struct Evaluator<'p> {
     spent: AtomicUsize,
     thrown: AtomicUsize,
     stop: &'p AtomicBool,
-    error: Mutex<Option<String>>,
+    error: Mutex<Option<Error>>,
     progress: Box<dyn Fn(usize) + Sync + 'p>,
 }
 
@@ -716,7 +719,7 @@ fn search(
     budget: usize,
     seed: u64,
     pool: &rayon::ThreadPool,
-) -> Result<Vec<Scored>, String> {
+) -> Result<Vec<Scored>, Error> {
     let p = ev.problem;
     let cost = 1 + p.spec.search.perturbations;
     let share = budget / p.combos.len();
@@ -792,7 +795,7 @@ fn search(
                         .population_size(lambda);
                     let mut cma = options
                         .build(&objective)
-                        .map_err(|e| format!("CMA-ES: {e:?}"))?;
+                        .map_err(|e| Error::scenario(format!("CMA-ES: {e:?}")))?;
                     let per_generation = cma.parameters().lambda() * cost;
                     while spent + per_generation <= share && !ev.stopped() {
                         let done = pool.install(|| cma.next_parallel());
@@ -885,7 +888,7 @@ fn convergence(scored: &[Scored], cost: usize) -> Vec<(f64, f64)> {
 fn grid_best(
     problem: &Problem,
     table: &Path,
-) -> Result<(f64, serde_json::Value, Vec<Value>), String> {
+) -> Result<(f64, serde_json::Value, Vec<Value>), Error> {
     let t = sweep::read_table(table)?;
     // a sweep over exactly the problem's variables (its factors: the columns but the index
     // and the results)
@@ -897,22 +900,23 @@ fn grid_best(
     factors.sort();
     names.sort();
     if factors != names {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "--grid {}: a sweep over {factors:?}, not over the problem's variables {names:?}",
             table.display()
-        ));
+        )));
     }
     let mut best: Option<(f64, usize)> = None;
     for i in 0..t.rows.len() {
         let r = t
             .result(i)
-            .map_err(|e| format!("--grid {}: {e}", table.display()))?;
+            .map_err(|e| Error::scenario(format!("--grid {}: {e}", table.display())))?;
         let (_, s, _) = score(problem.spec.objective, &[&r]);
         if best.is_none_or(|(b, _)| s > b) {
             best = Some((s, i));
         }
     }
-    let (s, i) = best.ok_or_else(|| format!("--grid {}: no throws", table.display()))?;
+    let (s, i) =
+        best.ok_or_else(|| Error::scenario(format!("--grid {}: no throws", table.display())))?;
     let row = t.object(i);
     // its point, to throw it again with the perturbations the candidates get
     let point = problem
@@ -941,7 +945,8 @@ fn grid_best(
                     }),
             }
         })
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(Error::scenario)?;
     Ok((
         s,
         serde_json::json!({ "table": table.display().to_string(), "throws": t.rows.len(), "score": s, "row": row }),
@@ -957,7 +962,7 @@ pub struct Outcome {
 }
 
 /// Runs `skipsim optimize`.
-pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, String> {
+pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error> {
     let mut problem = Problem::load(&args.file)?;
     if let Some(b) = args.budget {
         problem.spec.search.budget = b;
@@ -975,11 +980,11 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
             1 => String::new(),
             n => format!(", one for each of {n} combinations of the discrete variables"),
         };
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "--budget {}: expected at least {} throws ({cost} per candidate{combos})",
             search_spec.budget,
             cost * problem.combos.len(),
-        ));
+        )));
     }
     let jobs = sweep::workers(args.jobs)?;
     let grid = match &args.grid {
@@ -1026,7 +1031,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| Error::run(format!("the worker threads: {e}")))?;
     let mut results: Vec<(Method, Vec<Scored>)> = Vec::new();
     for (i, &m) in runs.iter().enumerate() {
         bar.set_message(format!("({m:?})").to_lowercase());
@@ -1180,7 +1185,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Strin
     summary["files"] = serde_json::json!(folder.files()?);
     crate::output::write_atomic(
         &stage.join("optimize.json"),
-        (serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n").as_bytes(),
+        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
     )?;
     folder.commit()?;
     if !interrupted {
@@ -1226,7 +1231,7 @@ fn describe(p: &Problem, what: &str, b: &Scored) -> String {
 }
 
 /// evaluations.csv (every throw) and candidates.csv (every candidate with its score).
-fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> Result<(), String> {
+fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> Result<(), Error> {
     let mut ev = csv::Writer::from_writer(Vec::new());
     let mut cand = csv::Writer::from_writer(Vec::new());
     let mut h = vec!["method", "combo", "generation", "candidate", "perturbation"]
@@ -1235,7 +1240,7 @@ fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> R
         .collect::<Vec<_>>();
     h.extend(p.sweep.names.iter().cloned());
     h.extend(sweep::RESULT_COLUMNS.iter().map(|s| s.to_string()));
-    ev.write_record(&h).map_err(|e| e.to_string())?;
+    ev.write_record(&h)?;
     let mut h = vec!["method", "combo", "generation", "candidate"]
         .into_iter()
         .map(String::from)
@@ -1254,7 +1259,7 @@ fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> R
         ]
         .map(String::from),
     );
-    cand.write_record(&h).map_err(|e| e.to_string())?;
+    cand.write_record(&h)?;
     for (m, scored) in results {
         let m = format!("{m:?}").to_lowercase();
         for (i, s) in scored.iter().enumerate() {
@@ -1269,7 +1274,7 @@ fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> R
                 row.push(k.to_string());
                 row.extend(q.iter().map(sweep::value_cell));
                 row.extend(result.cells());
-                ev.write_record(&row).map_err(|e| e.to_string())?;
+                ev.write_record(&row)?;
             }
             let mut row: Vec<String> = lead.to_vec();
             row.extend(s.point.iter().map(sweep::value_cell));
@@ -1283,31 +1288,26 @@ fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> R
                 s.distance_sd_m.to_string(),
                 s.release_planned_mps.to_string(),
             ]);
-            cand.write_record(&row).map_err(|e| e.to_string())?;
+            cand.write_record(&row)?;
         }
     }
-    crate::output::write_atomic(
-        &dir.join("evaluations.csv"),
-        &ev.into_inner().map_err(|e| e.to_string())?,
-    )?;
-    crate::output::write_atomic(
-        &dir.join("candidates.csv"),
-        &cand.into_inner().map_err(|e| e.to_string())?,
-    )
+    crate::output::write_atomic(&dir.join("evaluations.csv"), &ev.into_inner()?)?;
+    crate::output::write_atomic(&dir.join("candidates.csv"), &cand.into_inner()?)
 }
 
 /// `best.toml`: the problem's scenario with its parameters and launch, and the best
 /// candidate's values, so that `skipsim run OUT/best.toml` throws it (the whole mission, with
 /// its replay and plots).
-fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(), String> {
+fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(), Error> {
     let base = p
         .file
         .parent()
         .unwrap_or(Path::new("."))
         .join(&p.spec.scenario);
-    let text = std::fs::read_to_string(&base).map_err(|e| format!("{}: {e}", base.display()))?;
+    let text = std::fs::read_to_string(&base)
+        .map_err(|e| Error::scenario(format!("{}: {e}", base.display())))?;
     let mut t: toml::Table =
-        toml::from_str(&text).map_err(|e| format!("{}: {e}", base.display()))?;
+        toml::from_str(&text).map_err(|e| Error::scenario(format!("{}: {e}", base.display())))?;
     // the system, as the scenario names it, from where best.toml lives
     if let Some(toml::Value::String(sys)) = t.get("system") {
         let abs = base.parent().unwrap_or(Path::new(".")).join(sys);
@@ -1328,7 +1328,10 @@ fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(
         .entry("parameters")
         .or_insert_with(|| toml::Value::Table(toml::Table::new()));
     let toml::Value::Table(params) = params else {
-        return Err(format!("{}: `parameters` is not a table", base.display()));
+        return Err(Error::scenario(format!(
+            "{}: `parameters` is not a table",
+            base.display()
+        )));
     };
     for (k, v) in &p.spec.parameters {
         params.insert(k.clone(), v.clone());
@@ -1338,7 +1341,7 @@ fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(
         launch = l.clone();
     }
     if let Some(l) = &p.spec.launch {
-        let extra = toml::Value::try_from(l).map_err(|e| e.to_string())?;
+        let extra = toml::Value::try_from(l)?;
         if let toml::Value::Table(e) = extra {
             launch.extend(e);
         }
@@ -1365,7 +1368,7 @@ fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(
     if !launch.is_empty() {
         t.insert("launch".into(), toml::Value::Table(launch));
     }
-    let text = toml::to_string(&t).map_err(|e| e.to_string())?;
+    let text = toml::to_string(&t)?;
     crate::output::write_atomic(path, text.as_bytes())
 }
 

@@ -18,6 +18,8 @@ use std::fs::{File, TryLockError};
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
+use crate::error::Error;
+
 /// The lock file of an output folder.
 pub const LOCK: &str = ".skipsim.lock";
 /// Where a run's files wait until they are committed.
@@ -44,14 +46,15 @@ pub struct Folder {
 impl Folder {
     /// Checks that `dir` can take the results (creating it if missing), before any work, and
     /// locks it. `what` names the command for the lock holder's message (`skipsim run`).
-    pub fn claim(dir: &Path, what: &str) -> Result<Folder, String> {
+    pub fn claim(dir: &Path, what: &str) -> Result<Folder, Error> {
         if dir.exists() && !dir.is_dir() {
-            return Err(format!(
+            return Err(Error::output(format!(
                 "--out {}: is a file; expected a folder (created if missing)",
                 dir.display()
-            ));
+            )));
         }
-        std::fs::create_dir_all(dir).map_err(|e| format!("--out {}: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Error::output(format!("--out {}: {e}", dir.display())))?;
         let path = dir.join(LOCK);
         let mut lock = File::options()
             .read(true)
@@ -59,14 +62,16 @@ impl Folder {
             .create(true)
             .truncate(false)
             .open(&path)
-            .map_err(|e| format!("--out {}: cannot be written: {e}", dir.display()))?;
+            .map_err(|e| {
+                Error::output(format!("--out {}: cannot be written: {e}", dir.display()))
+            })?;
         match lock.try_lock() {
             Ok(()) => {}
             Err(TryLockError::WouldBlock) => {
                 let mut holder = String::new();
                 let _ = lock.read_to_string(&mut holder);
                 let holder = holder.trim();
-                return Err(format!(
+                return Err(Error::output(format!(
                     "--out {}: in use by another skipsim ({}); wait for it to finish or choose \
                      another folder",
                     dir.display(),
@@ -75,10 +80,13 @@ impl Folder {
                     } else {
                         holder
                     }
-                ));
+                )));
             }
             Err(TryLockError::Error(e)) => {
-                return Err(format!("--out {}: cannot be locked: {e}", dir.display()));
+                return Err(Error::output(format!(
+                    "--out {}: cannot be locked: {e}",
+                    dir.display()
+                )));
             }
         }
         let note = format!("{what}, process {}", std::process::id());
@@ -89,10 +97,12 @@ impl Folder {
         // a staging folder left by a killed run holds nothing committed: start clean
         let staging = dir.join(STAGING);
         if staging.exists() {
-            std::fs::remove_dir_all(&staging).map_err(|e| format!("{}: {e}", staging.display()))?;
+            std::fs::remove_dir_all(&staging)
+                .map_err(|e| Error::output(format!("{}: {e}", staging.display())))?;
         }
-        std::fs::create_dir(&staging)
-            .map_err(|e| format!("--out {}: cannot be written: {e}", dir.display()))?;
+        std::fs::create_dir(&staging).map_err(|e| {
+            Error::output(format!("--out {}: cannot be written: {e}", dir.display()))
+        })?;
         Ok(Folder {
             dir: dir.to_path_buf(),
             staging,
@@ -125,12 +135,12 @@ impl Folder {
 
     /// The names of the files staged so far and, if present, `results.csv` (from the
     /// partial results): the files the run will leave, in a stable order.
-    pub fn files(&self) -> Result<Vec<String>, String> {
+    pub fn files(&self) -> Result<Vec<String>, Error> {
         let mut names = Vec::new();
         for e in std::fs::read_dir(&self.staging)
-            .map_err(|e| format!("{}: {e}", self.staging.display()))?
+            .map_err(|e| Error::output(format!("{}: {e}", self.staging.display())))?
         {
-            let e = e.map_err(|e| format!("{}: {e}", self.staging.display()))?;
+            let e = e.map_err(|e| Error::output(format!("{}: {e}", self.staging.display())))?;
             names.push(e.file_name().to_string_lossy().into_owned());
         }
         if self.partial_results().exists() || names.iter().any(|n| n == "results.csv") {
@@ -145,8 +155,8 @@ impl Folder {
     /// Moves the staged files (and the partial results, as `results.csv`) into the folder:
     /// the previous run's summary removed first, the new summary moved in last, and the
     /// previous run's files that this run did not write removed. Returns the files moved in.
-    pub fn commit(&self) -> Result<Vec<String>, String> {
-        let io = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
+    pub fn commit(&self) -> Result<Vec<String>, Error> {
+        let io = |p: &Path, e: std::io::Error| Error::output(format!("{}: {e}", p.display()));
         let new = self.files()?;
         let summary = self.dir.join(self.summary);
         let previous = previous_files(&summary);
@@ -209,7 +219,7 @@ fn plain_name(n: &str) -> bool {
 
 /// Writes `bytes` to `path` whole or not at all: into a temporary file beside it, made
 /// durable, then renamed over `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     let name = path
         .file_name()
         .map_or("out".into(), |n| n.to_string_lossy().into_owned());
@@ -223,7 +233,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     if r.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    r.map_err(|e| format!("{}: {e}", path.display()))
+    r.map_err(|e| Error::output(format!("{}: {e}", path.display())))
 }
 
 /// A journal (CSV) rewritten from `header` and the `rows` kept, atomically (so that a kill
@@ -233,18 +243,18 @@ pub fn rewrite_journal<'r>(
     path: &Path,
     header: &[String],
     rows: impl IntoIterator<Item = &'r [String]>,
-) -> Result<csv::Writer<File>, String> {
+) -> Result<csv::Writer<File>, Error> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(header).map_err(|e| e.to_string())?;
+    w.write_record(header)?;
     for r in rows {
-        w.write_record(r).map_err(|e| e.to_string())?;
+        w.write_record(r)?;
     }
-    let text = w.into_inner().map_err(|e| e.to_string())?;
+    let text = w.into_inner()?;
     write_atomic(path, &text)?;
     let file = File::options()
         .append(true)
         .open(path)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| Error::output(format!("{}: {e}", path.display())))?;
     Ok(csv::Writer::from_writer(file))
 }
 
@@ -256,7 +266,9 @@ mod tests {
     fn a_folder_in_use_is_refused_naming_the_holder() {
         let dir = tempfile::tempdir().unwrap();
         let first = Folder::claim(dir.path(), "skipsim sweep").unwrap();
-        let err = Folder::claim(dir.path(), "skipsim run").unwrap_err();
+        let err = Folder::claim(dir.path(), "skipsim run")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("in use by another skipsim"), "{err}");
         assert!(err.contains("skipsim sweep, process"), "{err}");
         drop(first);
@@ -268,7 +280,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("f");
         std::fs::write(&file, "x").unwrap();
-        let err = Folder::claim(&file, "skipsim run").unwrap_err();
+        let err = Folder::claim(&file, "skipsim run").unwrap_err().to_string();
         assert!(err.contains("is a file; expected a folder"), "{err}");
     }
 
@@ -330,7 +342,9 @@ mod tests {
         write_atomic(&p, b"[]").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"[]");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
-        let err = write_atomic(&dir.path().join("missing/a.json"), b"").unwrap_err();
+        let err = write_atomic(&dir.path().join("missing/a.json"), b"")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("missing/a.json"), "{err}");
     }
 }

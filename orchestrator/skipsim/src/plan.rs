@@ -1,5 +1,6 @@
 //! `skipsim plan`: the throw planner as a command, without simulating.
 
+use crate::error::Error;
 use std::time::Instant;
 
 use clap::{Args, ValueEnum};
@@ -86,18 +87,18 @@ fn planner_value(
     var: &str,
     x: f64,
     to_si: f64,
-) -> Result<f64, String> {
+) -> Result<f64, Error> {
     let v = info
         .by_name(var)
-        .ok_or_else(|| format!("the planner FMU has no `{var}`"))?;
+        .ok_or_else(|| Error::scenario(format!("the planner FMU has no `{var}`")))?;
     let si = x * to_si;
     info.check_value(v, &fmi2::model::Value::Real(si))
-        .map_err(|e| format!("--{option} {}: {e}", fmi2::model::number(x)))?;
+        .map_err(|e| Error::scenario(format!("--{option} {}: {e}", fmi2::model::number(x))))?;
     Ok(si)
 }
 
 /// Plans the throw and returns the JSON text.
-pub fn run(args: &PlanArgs) -> Result<String, String> {
+pub fn run(args: &PlanArgs) -> Result<String, Error> {
     let info = planner::fmu::info();
     let deg = 1f64.to_radians();
     let check =
@@ -115,7 +116,7 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         Some(w) => Some(check("spin", "release.spin", w, std::f64::consts::TAU)?),
         None => None,
     };
-    let mut scene = Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+    let mut scene = Scene::load(models::data_dir()).map_err(Error::output)?;
     scene.gripper.hand = match args.hand {
         HandArg::Wsg50 => Hand::Wsg50,
         HandArg::Thrower => Hand::Thrower,
@@ -124,7 +125,7 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
         Robot::Iiwa7 => ArmModel::Iiwa7,
         Robot::Iiwa14 => ArmModel::Iiwa14,
     };
-    let kin = Kinematics::new(Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?);
+    let kin = Kinematics::new(Arm::load(&scene, Some(model)).map_err(Error::output)?);
     let req = Request {
         heading,
         elevation,
@@ -199,5 +200,5 @@ pub fn run(args: &PlanArgs) -> Result<String, String> {
             "{reason}; the reported release is the closest attempt"
         ));
     }
-    serde_json::to_string_pretty(&json).map_err(|e| e.to_string())
+    Ok(serde_json::to_string_pretty(&json)?)
 }

@@ -9,6 +9,7 @@
 //! here from the joint angles with the same kinematic tree the arm FMU is built from
 //! (`models::Arm::link_poses`), so the page does no kinematics of its own.
 
+use crate::error::Error;
 use std::path::{Path, PathBuf};
 
 use base64::Engine;
@@ -234,15 +235,15 @@ pub struct PageSummary {
 
 /// Writes the sampled track as `dir/replay.csv` (header `time` then the signal names; every
 /// value at full precision).
-pub fn write_track(dir: &Path, track: &Sampled) -> Result<PathBuf, String> {
+pub fn write_track(dir: &Path, track: &Sampled) -> Result<PathBuf, Error> {
     let path = dir.join(TRACK);
     cosim::record::write_table(&path, &track.names, &track.times, &track.values)?;
     Ok(path)
 }
 
 /// Reads a track written by [`write_track`].
-pub fn read_track(path: &Path) -> Result<Sampled, String> {
-    let err = |e: String| format!("{}: {e}", path.display());
+pub fn read_track(path: &Path) -> Result<Sampled, Error> {
+    let err = |e: String| Error::output(format!("{}: {e}", path.display()));
     let mut r = csv::Reader::from_path(path).map_err(|e| err(e.to_string()))?;
     let header = r.headers().map_err(|e| err(e.to_string()))?.clone();
     if header.get(0) != Some("time") {
@@ -283,21 +284,25 @@ pub fn read_track(path: &Path) -> Result<Sampled, String> {
 }
 
 /// (Re)builds `dir/replay.html` from `dir/replay.csv` and `dir/summary.json`.
-pub fn build(dir: &Path) -> Result<PathBuf, String> {
+pub fn build(dir: &Path) -> Result<PathBuf, Error> {
     let track = read_track(&dir.join(TRACK))?;
     let summary_path = dir.join("summary.json");
     let summary: Json = serde_json::from_str(
         &std::fs::read_to_string(&summary_path)
-            .map_err(|e| format!("{}: {e}", summary_path.display()))?,
+            .map_err(|e| Error::output(format!("{}: {e}", summary_path.display())))?,
     )
-    .map_err(|e| format!("{}: {e}", summary_path.display()))?;
+    .map_err(|e| Error::output(format!("{}: {e}", summary_path.display())))?;
     let title = dir
         .canonicalize()
         .ok()
         .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
         .unwrap_or_else(|| "run".into());
-    write_page(dir, &track, &summary, &title)
-        .map_err(|e| e.replace("the summary", &summary_path.display().to_string()))
+    write_page(dir, &track, &summary, &title).map_err(|e| Error {
+        message: e
+            .message
+            .replace("the summary", &summary_path.display().to_string()),
+        ..e
+    })
 }
 
 /// Writes `dir/replay.html` (atomically) for `track` and the run's summary (summary.json's
@@ -307,9 +312,9 @@ pub fn write_page(
     track: &Sampled,
     summary: &Json,
     title: &str,
-) -> Result<PathBuf, String> {
-    let summary: PageSummary =
-        serde_json::from_value(summary.clone()).map_err(|e| format!("the summary: {e}"))?;
+) -> Result<PathBuf, Error> {
+    let summary: PageSummary = serde_json::from_value(summary.clone())
+        .map_err(|e| Error::output(format!("the summary: {e}")))?;
     let html = page(track, &summary, title)?;
     let path = dir.join(PAGE);
     crate::output::write_atomic(&path, html.as_bytes())?;
@@ -446,12 +451,14 @@ fn shape_json(c: &models::Collision, colour: &str) -> Json {
 }
 
 /// The page of `track` with `summary` (the run's summary.json).
-pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<String, String> {
+pub fn page(track: &Sampled, summary: &PageSummary, title: &str) -> Result<String, Error> {
     let n = track.times.len();
     let sc = summary.scene.as_ref();
     let report = summary.rockskip.as_ref();
-    let p = vec_column::<3>(track, "arm.rock.p").ok_or("the track has no arm.rock.p")?;
-    let quat = vec_column::<4>(track, "arm.rock.quat").ok_or("the track has no arm.rock.quat")?;
+    let p = vec_column::<3>(track, "arm.rock.p")
+        .ok_or_else(|| Error::output("the track has no arm.rock.p"))?;
+    let quat = vec_column::<4>(track, "arm.rock.quat")
+        .ok_or_else(|| Error::output("the track has no arm.rock.quat"))?;
     let mut rock_p = Vec::with_capacity(3 * n);
     let mut rock_q = Vec::with_capacity(4 * n);
     for i in 0..n {
@@ -526,9 +533,9 @@ struct World {
 }
 
 /// The scene of the run (its hand, robot and table height) posed at every row of `track`.
-fn world(track: &Sampled, sc: Option<&Scene>) -> Result<World, String> {
+fn world(track: &Sampled, sc: Option<&Scene>) -> Result<World, Error> {
     let n = track.times.len();
-    let mut scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
+    let mut scene = models::Scene::load(models::data_dir()).map_err(Error::output)?;
     if let Some(hand) = sc.and_then(|s| s.hand.as_deref()) {
         scene.gripper.hand = models::Hand::from_name(hand);
     }
@@ -547,7 +554,7 @@ fn world(track: &Sampled, sc: Option<&Scene>) -> Result<World, String> {
     };
     let model =
         models::ArmModel::from_name(sc.and_then(|s| s.robot.as_deref()).unwrap_or_default());
-    let a = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
+    let a = models::Arm::load(&scene, Some(model)).map_err(Error::output)?;
     let width = column(track, "arm.gripper.width").unwrap_or_else(|| vec![0.0; n]);
     let mut poses = Vec::with_capacity(n * a.robot.links.len() * 7);
     for i in 0..n {
@@ -566,7 +573,7 @@ fn world(track: &Sampled, sc: Option<&Scene>) -> Result<World, String> {
                 let bytes = MESHES
                     .iter()
                     .find(|(k, _)| *k == m)
-                    .ok_or_else(|| format!("no mesh `{m}`"))?
+                    .ok_or_else(|| Error::output(format!("no mesh `{m}`")))?
                     .1;
                 w.meshes.insert(
                     m.to_string(),
@@ -632,11 +639,9 @@ fn events(
 }
 
 /// The page: the template with the title, the style, three.js, the data and the app.
-fn fill_template(title: &str, data: &Json) -> Result<String, String> {
+fn fill_template(title: &str, data: &Json) -> Result<String, Error> {
     // inside a <script> element, `</` would end it
-    let data = serde_json::to_string(data)
-        .map_err(|e| e.to_string())?
-        .replace("</", "<\\/");
+    let data = serde_json::to_string(data)?.replace("</", "<\\/");
     let title_html = title
         .replace('&', "&amp;")
         .replace('<', "&lt;")
@@ -648,14 +653,18 @@ fn fill_template(title: &str, data: &Json) -> Result<String, String> {
         let end = rest[start..]
             .find("}}")
             .map(|e| start + e)
-            .ok_or("replay.html template: unclosed {{")?;
+            .ok_or_else(|| Error::output("replay.html template: unclosed {{"))?;
         html.push_str(match &rest[start + 2..end] {
             "TITLE" => &title_html,
             "STYLE" => STYLE,
             "THREE" => THREE,
             "DATA" => &data,
             "APP" => APP,
-            other => return Err(format!("replay.html template: unknown {{{{{other}}}}}")),
+            other => {
+                return Err(Error::output(format!(
+                    "replay.html template: unknown {{{{{other}}}}}"
+                )));
+            }
         });
         rest = &rest[end + 2..];
     }
@@ -773,9 +782,9 @@ mod tests {
         ] {
             std::fs::write(&p, text).unwrap();
             let e = read_track(&p).unwrap_err();
-            assert!(e.contains(says), "{text:?}: {e}");
+            assert!(e.message.contains(says), "{text:?}: {e}");
         }
         let e = build(dir.path()).unwrap_err();
-        assert!(e.contains("replay.csv"), "{e}");
+        assert!(e.message.contains("replay.csv"), "{e}");
     }
 }

@@ -6,10 +6,11 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde::{Deserialize, Serialize};
 
+use crate::error::Error;
 use cosim::master::{self, AdaptiveStep, Coupling, End, Record, Settings, Stepping};
 use cosim::record::{Timing, write_csv};
 use cosim::ssp::{SystemSpec, Value};
-use cosim::system::{System, VarRef};
+use cosim::system::{System, SystemError, VarRef};
 
 #[derive(Debug, Clone, Args)]
 // a negative number is a value, not an option: `--heading -10` (checked like any other)
@@ -225,32 +226,35 @@ impl Job {
 
 /// Reads FILE: an FMU (a system of one component named after its model identifier), an SSP,
 /// or a scenario naming one of those.
-pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
+pub fn job(file: &Path, sets: &[String]) -> Result<Job, Error> {
     let mut scenario = None;
     let mut overrides = Vec::new();
     let system_path = if is_ext(file, "toml") {
-        let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
-        let sc: Scenario = toml::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
+        let text = std::fs::read_to_string(file)
+            .map_err(|e| Error::scenario(format!("{}: {e}", file.display())))?;
+        let sc: Scenario = toml::from_str(&text)
+            .map_err(|e| Error::scenario(format!("{}: {e}", file.display())))?;
         for (k, v) in &sc.parameters {
             overrides.push((
                 k.clone(),
-                toml_value(k, v).map_err(|e| format!("{}: {e}", file.display()))?,
+                toml_value(k, v)
+                    .map_err(|e| Error::scenario(format!("{}: {e}", file.display())))?,
             ));
         }
         if let Some(l) = &sc.launch {
             l.launch()
                 .check()
-                .map_err(|e| format!("{}: [launch] {e}", file.display()))?;
+                .map_err(|e| Error::scenario(format!("{}: [launch] {e}", file.display())))?;
             let state = l.launch().parameters();
             if let Some(k) = sc
                 .parameters
                 .keys()
                 .find(|k| state.iter().any(|(n, _)| n == *k))
             {
-                return Err(format!(
+                return Err(Error::scenario(format!(
                     "{}: `{k}` and [launch] both set the rock's initial state: keep one",
                     file.display()
-                ));
+                )));
             }
             overrides.extend(state);
         }
@@ -264,28 +268,25 @@ pub fn job(file: &Path, sets: &[String]) -> Result<Job, String> {
     // a mistake, not an order to rely on
     let mut given: Vec<(String, &str)> = Vec::new();
     for s in sets {
-        let (k, v) = parse_set(s)?;
+        let (k, v) = parse_set(s).map_err(Error::scenario)?;
         if let Some((_, earlier)) = given.iter().find(|(g, _)| *g == k) {
-            return Err(format!(
+            return Err(Error::scenario(format!(
                 "--set `{k}` is given twice (`{earlier}` and `{s}`): give it once"
-            ));
+            )));
         }
         given.push((k.clone(), s.as_str()));
         overrides.push((k, v));
     }
     let (spec, keep) = if is_ext(&system_path, "fmu") {
-        (
-            SystemSpec::of_fmu(&system_path).map_err(|e| e.to_string())?,
-            None,
-        )
+        (SystemSpec::of_fmu(&system_path)?, None)
     } else if is_ext(&system_path, "ssp") || is_ext(&system_path, "ssd") {
-        let loaded = cosim::ssp::load(&system_path).map_err(|e| e.to_string())?;
+        let loaded = cosim::ssp::load(&system_path)?;
         (loaded.spec().clone(), Some(loaded))
     } else {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "{}: expected an .fmu, .ssp, .ssd or scenario .toml",
             system_path.display()
-        ));
+        )));
     };
     Ok(Job {
         spec,
@@ -458,7 +459,7 @@ pub fn execute(
     step_override: Option<f64>,
     outputs: &[String],
     watch: impl master::Watch,
-) -> Result<(System, Outcome), String> {
+) -> Result<(System, Outcome), Error> {
     let log = fmi2::import::InstantiateOptions {
         logging_on: job.fmu_log,
         echo_log: job.fmu_log,
@@ -494,14 +495,16 @@ pub fn initialise(
     settings: &Settings,
     init_order: &[usize],
     extra: &[(String, Value)],
-) -> Result<usize, String> {
+) -> Result<usize, Error> {
     let mut values = job.overrides.clone();
     values.extend_from_slice(extra);
     // shared quantities are fanned out (and a component's disagreeing setting refused) by
     // System::apply inside enter_initialization
-    sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))?;
+    let given = |e: SystemError| Error::refused_values(e);
+    sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))
+        .map_err(given)?;
     sys.shared_parameters_agree()?;
-    Ok(sys.exit_initialization(init_order)?)
+    sys.exit_initialization(init_order).map_err(given)
 }
 
 /// A single FMU's record with its variables' own names, as fmpy records them (the
@@ -556,7 +559,7 @@ fn ulp(x: f64) -> f64 {
 
 /// Refuses, for `field`, a variable the model never changes during a run (a constant or a
 /// parameter): an end condition or an event on it would never fire.
-fn can_change(sys: &System, v: &VarRef, field: &str) -> Result<(), String> {
+fn can_change(sys: &System, v: &VarRef, field: &str) -> Result<(), Error> {
     let c = &sys.components[v.component];
     let name = v
         .name
@@ -572,16 +575,16 @@ fn can_change(sys: &System, v: &VarRef, field: &str) -> Result<(), String> {
         return Ok(());
     };
     match (var.causality(), var.variability()) {
-        (_, "constant") => Err(format!(
+        (_, "constant") => Err(Error::scenario(format!(
             "{field} `{}` is a constant, which never changes: expected an output or a local \
              variable",
             v.name
-        )),
-        (c @ ("parameter" | "calculatedParameter"), variability) => Err(format!(
+        ))),
+        (c @ ("parameter" | "calculatedParameter"), variability) => Err(Error::scenario(format!(
             "{field} `{}` is a {variability} {c}, which changes only when it is set, never by \
              the model during a run: expected an output or a local variable",
             v.name
-        )),
+        ))),
         _ => Ok(()),
     }
 }
@@ -595,7 +598,7 @@ pub fn settings(
     stop_override: Option<f64>,
     step_override: Option<f64>,
     outputs: &[String],
-) -> Result<(Settings, Vec<usize>), String> {
+) -> Result<(Settings, Vec<usize>), Error> {
     let sc = job.scenario.as_ref();
     let st = sc.map(|s| s.step.clone()).unwrap_or_default();
     let (start, stop) = times(job, stop_override)?;
@@ -610,21 +613,22 @@ pub fn settings(
     };
     let size = step_override.or(st.size).or(default_step).unwrap_or(1e-3);
     if !(size.is_finite() && size > 0.0) {
-        return Err(format!("step {size:?} s must be positive"));
+        return Err(Error::scenario(format!("step {size:?} s must be positive")));
     }
     let stepping = stepping(&st, size, step_override)?;
     let coupling = match st.coupling.as_deref().unwrap_or("gauss-seidel") {
         "gauss-seidel" => Coupling::GaussSeidel,
         "jacobi" => Coupling::Jacobi,
         other => {
-            return Err(format!(
+            return Err(Error::scenario(format!(
                 "step.coupling `{other}`: expected gauss-seidel or jacobi"
-            ));
+            )));
         }
     };
-    let order = component_order(sys, &st.order).map_err(|e| format!("step.order: {e}"))?;
+    let order =
+        component_order(sys, &st.order).map_err(|e| Error::scenario(format!("step.order: {e}")))?;
     let init_order = component_order(sys, &st.init_order)
-        .map_err(|e| format!("step.init_order: {e}"))?
+        .map_err(|e| Error::scenario(format!("step.init_order: {e}")))?
         .unwrap_or_else(|| (0..sys.components.len()).collect());
     let end_when = end_conditions(sc, sys)?;
     let record = recorded(job, sys, outputs)?;
@@ -653,7 +657,7 @@ pub fn settings(
 
 /// The run's start and stop times (s): `--stop-time`, the scenario's, the system's default
 /// experiment; a finite start before the stop.
-fn times(job: &Job, stop_override: Option<f64>) -> Result<(f64, f64), String> {
+fn times(job: &Job, stop_override: Option<f64>) -> Result<(f64, f64), Error> {
     let sc = job.scenario.as_ref();
     let start = sc
         .and_then(|s| s.start_time)
@@ -662,21 +666,25 @@ fn times(job: &Job, stop_override: Option<f64>) -> Result<(f64, f64), String> {
     let stop = stop_override
         .or(sc.and_then(|s| s.stop_time))
         .or(job.spec.stop_time)
-        .ok_or("no stop time: give --stop-time (the system has no default experiment)")?;
+        .ok_or_else(|| {
+            Error::scenario("no stop time: give --stop-time (the system has no default experiment)")
+        })?;
     if !start.is_finite() {
-        return Err(format!("start_time {start:?} s: expected a finite time"));
+        return Err(Error::scenario(format!(
+            "start_time {start:?} s: expected a finite time"
+        )));
     }
     if !(stop.is_finite() && stop > start) {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "stop time {stop:?} s is not after the start {start:?} s"
-        ));
+        )));
     }
     Ok((start, stop))
 }
 
 /// The scenario's `[step] mode` at the base step `size`: fixed, or adaptive within its bounds
 /// (a `--step` turns an adaptive scenario into fixed steps of that size).
-fn stepping(st: &StepSpec, size: f64, step_override: Option<f64>) -> Result<Stepping, String> {
+fn stepping(st: &StepSpec, size: f64, step_override: Option<f64>) -> Result<Stepping, Error> {
     Ok(match st.mode.as_deref().unwrap_or("fixed") {
         "fixed" => Stepping::Fixed { step: size },
         "adaptive" if step_override.is_some() => Stepping::Fixed { step: size },
@@ -695,24 +703,30 @@ fn stepping(st: &StepSpec, size: f64, step_override: Option<f64>) -> Result<Step
                 ("step.atol", a.atol),
             ] {
                 if !(x.is_finite() && x > 0.0) {
-                    return Err(format!("{name} = {x:?}: expected a positive number"));
+                    return Err(Error::scenario(format!(
+                        "{name} = {x:?}: expected a positive number"
+                    )));
                 }
             }
             if !(a.min <= a.initial && a.initial <= a.max) {
-                return Err(format!(
+                return Err(Error::scenario(format!(
                     "step.min {:?} s <= step.size {:?} s <= step.max {:?} s does not hold",
                     a.min, a.initial, a.max
-                ));
+                )));
             }
             Stepping::Adaptive(a)
         }
-        other => return Err(format!("step.mode `{other}`: expected fixed or adaptive")),
+        other => {
+            return Err(Error::scenario(format!(
+                "step.mode `{other}`: expected fixed or adaptive"
+            )));
+        }
     })
 }
 
 /// The components of an order (`step.order`, `step.init_order`) by index; every component
 /// exactly once.
-fn component_order(sys: &System, list: &Option<Vec<String>>) -> Result<Option<Vec<usize>>, String> {
+fn component_order(sys: &System, list: &Option<Vec<String>>) -> Result<Option<Vec<usize>>, Error> {
     let Some(names) = list else { return Ok(None) };
     let idx = names
         .iter()
@@ -722,26 +736,26 @@ fn component_order(sys: &System, list: &Option<Vec<String>>) -> Result<Option<Ve
     sorted.sort_unstable();
     sorted.dedup();
     if sorted.len() != sys.components.len() || idx.len() != sorted.len() {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "order {names:?} must name every component exactly once"
-        ));
+        )));
     }
     Ok(Some(idx))
 }
 
 /// The scenario's `end_when`: Booleans that can change during the run.
-fn end_conditions(sc: Option<&Scenario>, sys: &System) -> Result<Vec<VarRef>, String> {
+fn end_conditions(sc: Option<&Scenario>, sys: &System) -> Result<Vec<VarRef>, Error> {
     sc.and_then(|s| s.end_when.as_ref())
         .map(OneOrMany::names)
         .unwrap_or_default()
         .iter()
         .map(|p| {
-            let v = sys.variable_path(p).map_err(|e| format!("end_when: {e}"))?;
+            let v = sys.variable_path(p).map_err(|e| Error::scenario(format!("end_when: {e}")))?;
             if v.ty != cosim::system::VarType::Boolean {
-                return Err(format!(
+                return Err(Error::scenario(format!(
                     "end_when `{p}` is {:?}: expected a Boolean (the run ends when it becomes true)",
                     v.ty
-                ));
+                )));
             }
             can_change(sys, &v, "end_when")?;
             Ok(v)
@@ -752,7 +766,7 @@ fn end_conditions(sc: Option<&Scenario>, sys: &System) -> Result<Vec<VarRef>, St
 /// What is recorded: the `--output`s (a single FMU's by its own names), else the scenario's
 /// `outputs`, else every output of an unconnected system's components, else the connected
 /// outputs.
-fn recorded(job: &Job, sys: &System, outputs: &[String]) -> Result<Vec<VarRef>, String> {
+fn recorded(job: &Job, sys: &System, outputs: &[String]) -> Result<Vec<VarRef>, Error> {
     let sc = job.scenario.as_ref();
     let single = (job.spec.components.len() == 1).then(|| job.spec.components[0].name.clone());
     let qualified: Vec<String> = outputs
@@ -770,7 +784,10 @@ fn recorded(job: &Job, sys: &System, outputs: &[String]) -> Result<Vec<VarRef>, 
     Ok(match chosen.as_ref() {
         Some(list) => list
             .iter()
-            .map(|p| sys.variable_path(p).map_err(|e| format!("outputs: {e}")))
+            .map(|p| {
+                sys.variable_path(p)
+                    .map_err(|e| Error::scenario(format!("outputs: {e}")))
+            })
             .collect::<Result<Vec<_>, _>>()?,
         None if job.spec.connections.is_empty() => {
             // every output of every component
@@ -796,17 +813,17 @@ fn events(
     st: &StepSpec,
     list: &[String],
     size: f64,
-) -> Result<master::Events, String> {
+) -> Result<master::Events, Error> {
     let indicators = list
         .iter()
         .map(|p| {
             let v = sys
                 .variable_path(p)
-                .map_err(|e| format!("step.events: {e}"))?;
+                .map_err(|e| Error::scenario(format!("step.events: {e}")))?;
             can_change(sys, &v, "step.events")?;
             Ok(v)
         })
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect::<Result<Vec<_>, Error>>()?;
     let tolerance = st.event_tolerance.unwrap_or(1e-6);
     let declared = st.active_step.unwrap_or(size);
     let active_step = declared.min(size);
@@ -815,21 +832,23 @@ fn events(
         ("step.active_step", active_step),
     ] {
         if !(x.is_finite() && x > 0.0) {
-            return Err(format!("{name} = {x} s: expected a positive time"));
+            return Err(Error::scenario(format!(
+                "{name} = {x} s: expected a positive time"
+            )));
         }
     }
     if tolerance >= declared {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "step.event_tolerance = {tolerance:?} s: an event is located to within less \
              than the step near it (step.active_step = {declared:?} s)"
-        ));
+        )));
     }
     if let Some(x) = st.active_rtol
         && !(x.is_finite() && x > 0.0)
     {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "step.active_rtol = {x}: expected a positive number"
-        ));
+        )));
     }
     Ok(master::Events {
         indicators,
@@ -847,7 +866,7 @@ fn check_size(
     stepping: &Stepping,
     events: Option<&master::Events>,
     recorded: usize,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     let finest = match stepping {
         Stepping::Fixed { step } => *step,
         Stepping::Adaptive(a) => a.min,
@@ -856,19 +875,19 @@ fn check_size(
     let steps = (stop - start) / finest;
     if steps > MAX_STEPS {
         let cells = steps * (recorded + 1) as f64;
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "{steps:.3e} steps of {finest:?} s from {start:?} to {stop:?} s (about {:.1e} bytes \
              of results.csv): at most {MAX_STEPS:e} steps; a shorter run or a coarser step",
             12.0 * cells
-        ));
+        )));
     }
     let far = start.abs().max(stop.abs());
     if (start + finest) - start < 0.5 * finest || (stop - finest) == stop {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "a step of {finest:?} s cannot advance the time near {far:?} s (a double's \
              resolution there is {:?} s): start the run nearer t = 0",
             ulp(far)
-        ));
+        )));
     }
     Ok(())
 }
@@ -964,28 +983,28 @@ pub fn write(
     folder: &crate::output::Folder,
     out: &Outcome,
     streamed: bool,
-) -> Result<Option<PathBuf>, String> {
+) -> Result<Option<PathBuf>, Error> {
     let stage = folder.staging();
     if !streamed {
         write_csv(&stage.join("results.csv"), &out.record)?;
     }
-    let mut summary = serde_json::to_value(&out.summary).map_err(|e| e.to_string())?;
+    let mut summary = serde_json::to_value(&out.summary).map_err(Error::output)?;
     let page = match &out.record.sampled {
         Some(track) if !track.times.is_empty() => {
-            crate::replay::write_track(stage, track)?;
+            crate::replay::write_track(stage, track).map_err(Error::output)?;
             let title = folder
                 .dir()
                 .canonicalize()
                 .ok()
                 .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
                 .unwrap_or_else(|| "run".into());
-            crate::replay::write_page(stage, track, &summary, &title)?;
+            crate::replay::write_page(stage, track, &summary, &title).map_err(Error::output)?;
             Some(folder.dir().join(crate::replay::PAGE))
         }
         _ => None,
     };
     summary["files"] = serde_json::json!(folder.files()?);
-    let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(&summary).map_err(Error::output)?;
     crate::output::write_atomic(
         &stage.join(crate::output::SUMMARY),
         (json + "\n").as_bytes(),
@@ -995,20 +1014,20 @@ pub fn write(
 }
 
 /// [`write`] into `dir`, claimed for the time of the writing.
-pub fn write_to(dir: &Path, out: &Outcome) -> Result<Option<PathBuf>, String> {
+pub fn write_to(dir: &Path, out: &Outcome) -> Result<Option<PathBuf>, Error> {
     let folder = crate::output::Folder::claim(dir, "skipsim")?;
     write(&folder, out, false)
 }
 
 /// The plots of a rock-skipping run into `dir` (PNG and SVG; a run's folder's staging, for
 /// [`write`] to commit); nothing for other systems.
-pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
+pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, Error> {
     let Some(r) = &out.summary.rockskip else {
         return Ok(Vec::new());
     };
     let model = models::ArmModel::from_name(r.robot.as_deref().unwrap_or_default());
-    let scene = models::Scene::load(models::data_dir()).map_err(|e| e.to_string())?;
-    let arm = models::Arm::load(&scene, Some(model)).map_err(|e| e.to_string())?;
+    let scene = models::Scene::load(models::data_dir()).map_err(Error::output)?;
+    let arm = models::Arm::load(&scene, Some(model)).map_err(Error::output)?;
     let phase_names: Vec<(f64, String)> = out
         .summary
         .scene
@@ -1017,4 +1036,5 @@ pub fn plots(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, String> {
         .map(|p| (f64::from(p.value), p.name.clone()))
         .collect();
     crate::plots::rockskip(dir, &out.record, r, &phase_names, &arm.arm_limits())
+        .map_err(Error::output)
 }

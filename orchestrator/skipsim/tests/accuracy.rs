@@ -183,7 +183,9 @@ fn a_launch_set_twice_or_in_radians_is_refused() {
     let refused = |text: String| {
         let p = dir.path().join("s.toml");
         std::fs::write(&p, text).unwrap();
-        run::job(&p, &[]).err().unwrap()
+        let e = run::job(&p, &[]).err().unwrap();
+        assert_eq!(e.kind, skipsim::Kind::Scenario, "{e}");
+        e.to_string()
     };
     let twice = text.replace("[launch]", "\"arm.rock.v0[1]\" = 3.0\n[launch]");
     let e = refused(twice);

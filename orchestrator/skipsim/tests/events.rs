@@ -47,11 +47,11 @@ outputs = ["mass.x"]
     path
 }
 
-fn execute(file: &Path) -> Result<run::Outcome, String> {
+fn execute(file: &Path) -> Result<run::Outcome, skipsim::Error> {
     let job = run::job(file, &[])?;
     let (_, o) = run::execute(&job, None, None, &[], |_| {})?;
     if let cosim::master::End::Failed(f) = &o.record.end {
-        return Err(f.to_string());
+        return Err(skipsim::Error::run(f));
     }
     Ok(o)
 }
@@ -170,7 +170,10 @@ fn systems_that_cannot_locate_events_are_refused_with_the_reason() {
         let file = oscillator(dir.path(), &patched, "size = 0.1\nevents = [\"mass.x\"]");
         let e = execute(&file).err().expect("refused");
         println!("{attr}: {e}");
-        assert!(e.contains(says) && e.contains("`mass`"), "{e}");
+        assert!(
+            e.message.contains(says) && e.message.contains("`mass`"),
+            "{e}"
+        );
     }
     let file = oscillator(
         dir.path(),
@@ -178,7 +181,7 @@ fn systems_that_cannot_locate_events_are_refused_with_the_reason() {
         "mode = \"adaptive\"\nsize = 0.1\nevents = [\"mass.x\"]",
     );
     let e = execute(&file).err().expect("refused");
-    assert!(e.contains("fixed step"), "{e}");
+    assert!(e.message.contains("fixed step"), "{e}");
     for (step, says) in [
         ("size = 0.1\nevents = [\"mass.nope\"]", "nope"),
         (
@@ -196,6 +199,6 @@ fn systems_that_cannot_locate_events_are_refused_with_the_reason() {
     ] {
         let file = oscillator(dir.path(), &fmu, step);
         let e = execute(&file).err().expect("refused");
-        assert!(e.contains(says), "{step}: {e}");
+        assert!(e.message.contains(says), "{step}: {e}");
     }
 }

@@ -30,7 +30,7 @@ fn run_file(
     sets: &[&str],
     stop: Option<f64>,
     step: Option<f64>,
-) -> Result<Outcome, String> {
+) -> Result<Outcome, skipsim::Error> {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let job = run::job(file, &sets)?;
     run::execute(&job, stop, step, &[], |_| {}).map(|(_, o)| o)
@@ -303,7 +303,7 @@ fn refusal(file: &Path, sets: &[&str]) -> String {
             End::Failed(f) => f.to_string(),
             e => panic!("accepted: {e:?}"),
         },
-        Err(e) => e,
+        Err(e) => e.to_string(),
     }
 }
 

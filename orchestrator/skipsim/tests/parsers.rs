@@ -81,7 +81,12 @@ fn mutate(rng: &mut impl Rng, text: &str) -> String {
 }
 
 /// Runs `parse` on mutants of `text` for the time budget; returns (mutants, accepted).
-fn fuzz(name: &str, text: &str, seed: u64, parse: impl Fn(&str) -> Result<(), String>) {
+fn fuzz<E: std::fmt::Display>(
+    name: &str,
+    text: &str,
+    seed: u64,
+    parse: impl Fn(&str) -> Result<(), E>,
+) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let end = Instant::now() + budget();
     let (mut n, mut ok) = (0u64, 0u64);
@@ -89,7 +94,10 @@ fn fuzz(name: &str, text: &str, seed: u64, parse: impl Fn(&str) -> Result<(), St
         let m = mutate(&mut rng, text);
         match catch_unwind(AssertUnwindSafe(|| parse(&m))) {
             Ok(Ok(())) => ok += 1,
-            Ok(Err(e)) => assert!(!e.trim().is_empty(), "{name}: an empty error for {m:?}"),
+            Ok(Err(e)) => assert!(
+                !e.to_string().trim().is_empty(),
+                "{name}: an empty error for {m:?}"
+            ),
             Err(_) => panic!("{name}: the parser panicked on mutant {n} (seed {seed}):\n{m}"),
         }
         n += 1;

@@ -249,7 +249,11 @@ fn the_thrower_seats_and_throws_the_default_stone_and_refuses_one_it_cannot_seat
 
     let job = run::job(&scenario, &sets("rock.radius=0.04")).unwrap();
     let err = match run::execute(&job, None, None, &[], |_| {}) {
-        Err(e) => e,
+        Err(e) => {
+            // the arm FMU refuses the radius at initialisation: the scenario's fault
+            assert_eq!(e.kind, skipsim::Kind::Scenario, "{e}");
+            e.to_string()
+        }
         Ok((_, out)) => format!("{:?}", out.summary.status),
     };
     assert!(

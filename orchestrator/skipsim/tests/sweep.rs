@@ -111,28 +111,35 @@ fn launcher_shards_merge_into_the_whole_sweep() {
     }
 }
 
+/// The message of a sweep file's refusal, which is the scenario's kind of error.
+fn refused(file: &std::path::Path) -> String {
+    let e = Sweep::load(file, None).err().unwrap();
+    assert_eq!(e.kind, skipsim::Kind::Scenario, "{e}");
+    e.message
+}
+
 #[test]
 fn bad_sweeps_are_refused_by_name() {
     let text = launcher_sweep().replace("\"water.model\"", "\"water.no_such\"");
     let (_d, file) = sweep_file("bad.toml", &text);
-    let e = Sweep::load(&file, None).err().unwrap();
+    let e = refused(&file);
     assert!(e.contains("no_such"), "{e}");
     let text = launcher_sweep().replace("\"launch.attack_deg\"", "\"launch.pitch\"");
     let (_d, file) = sweep_file("bad.toml", &text);
-    let e = Sweep::load(&file, None).err().unwrap();
+    let e = refused(&file);
     assert!(e.contains("launch.pitch"), "{e}");
     // the radian names of earlier sweep files are refused with the degree name to use
     let text = launcher_sweep().replace("\"launch.attack_deg\"", "\"launch.attack\"");
     let (_d, file) = sweep_file("bad.toml", &text);
-    let e = Sweep::load(&file, None).err().unwrap();
+    let e = refused(&file);
     assert!(e.contains("as `launch.attack_deg`"), "{e}");
     let text = launcher_sweep().replace("angle_deg = 10.0", "angle = 0.17");
     let (_d, file) = sweep_file("bad.toml", &text);
-    let e = Sweep::load(&file, None).err().unwrap();
+    let e = refused(&file);
     assert!(e.contains("angle"), "{e}");
     let text = launcher_sweep().replace("design = \"grid\"", "design = \"random\"");
     let (_d, file) = sweep_file("bad.toml", &text);
-    let e = Sweep::load(&file, None).err().unwrap();
+    let e = refused(&file);
     assert!(e.contains("samples"), "{e}");
 }
 
@@ -366,7 +373,7 @@ fn factors_in_degrees_are_radians_in_the_design() {
             &root().join("scenarios").display().to_string(),
         );
     let (_d, file) = sweep_file("bad.toml", &text);
-    let e = Sweep::load(&file, None).err().unwrap();
+    let e = refused(&file);
     assert!(
         e.contains("planner.release.attack") && e.contains("unknown unit `grad`"),
         "{e}"

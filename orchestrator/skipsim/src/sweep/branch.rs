@@ -1,6 +1,7 @@
 //! Branching: the base scenario run once to the `[branch] when` output, every component's
 //! state saved there, and each throw restored from it.
 
+use crate::error::Error;
 use cosim::master::{self, End, Settings};
 
 use super::{Sweep, Worker};
@@ -18,23 +19,25 @@ pub(super) fn run_to_branch(
     sweep: &Sweep,
     w: &mut Worker,
     mut settings: Settings,
-) -> Result<master::Record, String> {
+) -> Result<master::Record, Error> {
     let b = sweep.spec.branch.as_ref().expect("branch");
     w.initialise(&sweep.job, &sweep.hold)?;
     settings.end_when = vec![w.sys.variable_path(&b.when)?];
     let rec = master::run(&w.sys, &settings, |_| {});
     match &rec.end {
         End::Condition(_) => Ok(rec),
-        End::StopTime => Err(format!(
+        End::StopTime => Err(Error::run(format!(
             "the base run reached its stop time {} s without `{}` becoming true",
             settings.stop, b.when
-        )),
-        End::Failed(f) => Err(format!("the base run failed before the branch point: {f}")),
-        End::Interrupted => Err("the base run was interrupted".into()),
+        ))),
+        End::Failed(f) => Err(Error::run(format!(
+            "the base run failed before the branch point: {f}"
+        ))),
+        End::Interrupted => Err(Error::interrupted("the base run was interrupted")),
     }
 }
 
-pub(super) fn branch_point(sweep: &Sweep) -> Result<BranchPoint, String> {
+pub(super) fn branch_point(sweep: &Sweep) -> Result<BranchPoint, Error> {
     let mut w = Worker::new(sweep)?;
     let mut settings = w.settings.clone();
     settings.record = Vec::new();
@@ -44,11 +47,11 @@ pub(super) fn branch_point(sweep: &Sweep) -> Result<BranchPoint, String> {
         let s = c
             .instance
             .get_state()
-            .map_err(|e| format!("{}: {e}", c.name))?;
+            .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?;
         states.push(
             c.instance
                 .serialize_state(&s)
-                .map_err(|e| format!("{}: {e}", c.name))?,
+                .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?,
         );
     }
     Ok(BranchPoint {

@@ -1,6 +1,7 @@
 //! A sweep's design: its factors (levels, ranges, units), the grid or random points they
 //! span, and the shards that split them.
 
+use crate::error::Error;
 use cosim::ssp::Value;
 use cosim::system::System;
 use rand::{Rng, SeedableRng};
@@ -20,12 +21,12 @@ pub enum Design {
 /// as quantities (`"15 deg"`) of a Real variable, converted through the FMU's unit
 /// definitions (so the table, its plots and the sweep's hash see SI numbers). The launcher's
 /// factors carry their unit in their names (`launch.attack_deg`).
-pub(super) fn in_own_unit(sys: &System, name: &str, f: Factor) -> Result<Factor, String> {
+pub(super) fn in_own_unit(sys: &System, name: &str, f: Factor) -> Result<Factor, Error> {
     if name.starts_with("launch.") {
         if let Factor::Range { unit: Some(u), .. } = &f {
-            return Err(format!(
+            return Err(Error::scenario(format!(
                 "factor `{name}`: the launcher's factors are in the units their names say, not `{u}`"
-            ));
+            )));
         }
         return Ok(f);
     }
@@ -35,7 +36,7 @@ pub(super) fn in_own_unit(sys: &System, name: &str, f: Factor) -> Result<Factor,
     };
     let md = sys.components[var.component].description();
     let unit = var.unit.as_deref();
-    let at = |e: String| format!("factor `{name}`: {e}");
+    let at = |e: &dyn std::fmt::Display| Error::scenario(format!("factor `{name}`: {e}"));
     Ok(match f {
         Factor::Range {
             min,
@@ -43,8 +44,8 @@ pub(super) fn in_own_unit(sys: &System, name: &str, f: Factor) -> Result<Factor,
             levels,
             unit: Some(u),
         } => Factor::Range {
-            min: cosim::system::from_display(md, unit, min, &u).map_err(at)?,
-            max: cosim::system::from_display(md, unit, max, &u).map_err(at)?,
+            min: cosim::system::from_display(md, unit, min, &u).map_err(|e| at(&e))?,
+            max: cosim::system::from_display(md, unit, max, &u).map_err(|e| at(&e))?,
             levels,
             unit: None,
         },
@@ -53,7 +54,7 @@ pub(super) fn in_own_unit(sys: &System, name: &str, f: Factor) -> Result<Factor,
                 .map(|v| match v {
                     Value::String(s) => cosim::system::quantity(md, unit, &s)
                         .map(Value::Real)
-                        .map_err(|e| at(format!("\"{s}\": {e}"))),
+                        .map_err(|e| at(&format!("\"{s}\": {e}"))),
                     other => Ok(other),
                 })
                 .collect::<Result<_, _>>()?,
@@ -84,57 +85,60 @@ pub(super) fn number(v: &toml::Value) -> Option<f64> {
     }
 }
 
-pub(super) fn factor(name: &str, v: &toml::Value) -> Result<Factor, String> {
+pub(super) fn factor(name: &str, v: &toml::Value) -> Result<Factor, Error> {
     match v {
         toml::Value::Array(a) if !a.is_empty() => {
             let levels: Vec<Value> = a
                 .iter()
                 .map(|x| run::toml_value(name, x))
-                .collect::<Result<_, _>>()?;
+                .collect::<Result<_, _>>()
+                .map_err(Error::scenario)?;
             if let Some(x) = levels
                 .iter()
                 .find(|v| matches!(v, Value::Real(x) if !x.is_finite()))
             {
-                return Err(format!("factor `{name}`: level {x} is not a finite number"));
+                return Err(Error::scenario(format!(
+                    "factor `{name}`: level {x} is not a finite number"
+                )));
             }
             Ok(Factor::Levels(levels))
         }
         toml::Value::Table(t) => {
             for k in t.keys() {
                 if !["min", "max", "levels", "unit"].contains(&k.as_str()) {
-                    return Err(format!(
+                    return Err(Error::scenario(format!(
                         "factor `{name}`: unknown key `{k}` (expected min, max, levels, unit)"
-                    ));
+                    )));
                 }
             }
             let get = |k: &str| {
-                t.get(k)
-                    .and_then(number)
-                    .ok_or_else(|| format!("factor `{name}`: `{k}` must be a number"))
+                t.get(k).and_then(number).ok_or_else(|| {
+                    Error::scenario(format!("factor `{name}`: `{k}` must be a number"))
+                })
             };
             let (min, max) = (get("min")?, get("max")?);
             if !(min.is_finite() && max.is_finite() && min <= max) {
-                return Err(format!(
+                return Err(Error::scenario(format!(
                     "factor `{name}`: min {}, max {}: expected finite numbers with min <= max",
                     fmi2::model::number(min),
                     fmi2::model::number(max)
-                ));
+                )));
             }
             let levels = match t.get("levels") {
                 Some(toml::Value::Integer(n)) if *n >= 1 => Some(*n as usize),
                 Some(other) => {
-                    return Err(format!(
+                    return Err(Error::scenario(format!(
                         "factor `{name}`: levels must be a positive integer, not {other}"
-                    ));
+                    )));
                 }
                 None => None,
             };
             let unit = match t.get("unit") {
                 Some(toml::Value::String(u)) => Some(u.clone()),
                 Some(other) => {
-                    return Err(format!(
+                    return Err(Error::scenario(format!(
                         "factor `{name}`: unit must be a string (\"deg\"), not {other}"
-                    ));
+                    )));
                 }
                 None => None,
             };
@@ -145,21 +149,23 @@ pub(super) fn factor(name: &str, v: &toml::Value) -> Result<Factor, String> {
                 unit,
             })
         }
-        other => Err(format!(
+        other => Err(Error::scenario(format!(
             "factor `{name}`: expected a non-empty list of levels or {{ min, max, levels }}, got {other}"
-        )),
+        ))),
     }
 }
 
-pub(super) fn grid_levels(name: &str, f: &Factor) -> Result<Vec<Value>, String> {
+pub(super) fn grid_levels(name: &str, f: &Factor) -> Result<Vec<Value>, Error> {
     match f {
         Factor::Levels(l) => Ok(l.clone()),
         Factor::Range {
             min, max, levels, ..
         } => {
-            let n = levels.ok_or_else(|| {
-                format!("factor `{name}`: a grid needs `levels` for a range (or a list)")
-            })?;
+            let n = levels
+                .ok_or_else(|| {
+                    format!("factor `{name}`: a grid needs `levels` for a range (or a list)")
+                })
+                .map_err(Error::scenario)?;
             Ok((0..n)
                 .map(|i| {
                     let s = if n == 1 {
@@ -179,11 +185,11 @@ pub(super) fn grid_levels(name: &str, f: &Factor) -> Result<Vec<Value>, String> 
 /// split a larger study into sweeps).
 pub const MAX_POINTS: usize = 10_000_000;
 
-fn too_many(count: f64) -> String {
-    format!(
+fn too_many(count: f64) -> Error {
+    Error::scenario(format!(
         "the design has {count:.3e} points: at most {MAX_POINTS} per sweep (a larger study is \
          several sweeps, each sharded as it needs)"
-    )
+    ))
 }
 
 pub fn design_points(
@@ -192,7 +198,7 @@ pub fn design_points(
     design: Design,
     samples: usize,
     seed: u64,
-) -> Result<Vec<Vec<Value>>, String> {
+) -> Result<Vec<Vec<Value>>, Error> {
     match design {
         Design::Grid => {
             // counted before anything is allocated
@@ -249,8 +255,8 @@ pub fn design_points(
 }
 
 /// Parses `i/n` (1-based).
-pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
-    let bad = || format!("--shard `{s}`: expected i/n with 1 <= i <= n");
+pub fn parse_shard(s: &str) -> Result<(usize, usize), Error> {
+    let bad = || Error::scenario(format!("--shard `{s}`: expected i/n with 1 <= i <= n"));
     let (i, n) = s.split_once('/').ok_or_else(bad)?;
     let (i, n): (usize, usize) = (
         i.trim().parse().map_err(|_| bad())?,

@@ -1,6 +1,7 @@
 //! The sweep's journal: every finished throw appended as it ends, with the fingerprint of
 //! what produced it, so that a killed sweep resumes with the same result.
 
+use crate::error::Error;
 use std::path::Path;
 use std::sync::Mutex;
 
@@ -40,24 +41,24 @@ impl Origin {
 
     /// The origin recorded in the sweep.json beside `table` (`None`: no sweep.json, or one
     /// written before origins were recorded).
-    pub fn beside(table: &Path) -> Result<Option<Origin>, String> {
+    pub fn beside(table: &Path) -> Result<Option<Origin>, Error> {
         let json = table.with_file_name("sweep.json");
         let Ok(text) = std::fs::read_to_string(&json) else {
             return Ok(None);
         };
-        let v: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| Error::output(format!("{}: {e}", json.display())))?;
         match v.get("origin") {
             None => Ok(None),
             Some(o) => serde_json::from_value(o.clone())
                 .map(Some)
-                .map_err(|e| format!("{}: `origin`: {e}", json.display())),
+                .map_err(|e| Error::output(format!("{}: `origin`: {e}", json.display()))),
         }
     }
 
     /// Refuses tables whose sweep.json files say they come from different sweeps, naming
     /// what differs (a table without an origin is taken as it is); returns their origin.
-    pub fn agree(tables: &[std::path::PathBuf]) -> Result<Option<Origin>, String> {
+    pub fn agree(tables: &[std::path::PathBuf]) -> Result<Option<Origin>, Error> {
         let mut first: Option<(&Path, Origin)> = None;
         for t in tables {
             let Some(o) = Origin::beside(t)? else {
@@ -76,11 +77,11 @@ impl Origin {
                         None
                     };
                     if let Some(what) = what {
-                        return Err(format!(
+                        return Err(Error::output(format!(
                             "{} and {} are shards of different sweeps (their {what} differ, as                              their sweep.json files record it): merge shards of one sweep",
                             p.display(),
                             t.display()
-                        ));
+                        )));
                     }
                 }
             }
@@ -90,7 +91,7 @@ impl Origin {
 }
 
 impl Fingerprint {
-    pub fn of(sweep: &Sweep, shard: (usize, usize)) -> Result<Fingerprint, String> {
+    pub fn of(sweep: &Sweep, shard: (usize, usize)) -> Result<Fingerprint, Error> {
         let hex = |h: u64| format!("{h:016x}");
         let design = fmi2::fnv1a(
             fmi2::FNV_OFFSET,
@@ -122,7 +123,7 @@ impl Fingerprint {
             .map(|c| {
                 std::fs::read(&c.source)
                     .map(|b| (c.name.clone(), hex(fmi2::fnv1a(fmi2::FNV_OFFSET, &b))))
-                    .map_err(|e| format!("{}: {e}", c.source.display()))
+                    .map_err(|e| Error::output(format!("{}: {e}", c.source.display())))
             })
             .collect::<Result<_, _>>()?;
         Ok(Fingerprint {
@@ -175,28 +176,27 @@ pub const JOURNAL_JSON: &str = "sweep.journal.json";
 impl Journal {
     /// The rows a journal in `dir` already holds, if it was started under `fingerprint`;
     /// an error naming what changed if it was not. Empty when there is no journal.
-    pub fn done(dir: &Path, fingerprint: &Fingerprint) -> Result<Vec<Vec<String>>, String> {
+    pub fn done(dir: &Path, fingerprint: &Fingerprint) -> Result<Vec<Vec<String>>, Error> {
         let (csv_path, json_path) = (dir.join(JOURNAL_CSV), dir.join(JOURNAL_JSON));
         if !csv_path.is_file() {
             return Ok(Vec::new());
         }
-        let old: Fingerprint = std::fs::read_to_string(&json_path)
-            .map_err(|e| e.to_string())
-            .and_then(|t| serde_json::from_str(&t).map_err(|e| e.to_string()))
-            .map_err(|e| format!("{}: {e}", json_path.display()))?;
+        let at = |e: &dyn std::fmt::Display| Error::output(format!("{}: {e}", json_path.display()));
+        let text = std::fs::read_to_string(&json_path).map_err(|e| at(&e))?;
+        let old: Fingerprint = serde_json::from_str(&text).map_err(|e| at(&e))?;
         if let Some(what) = fingerprint.difference(&old) {
-            return Err(format!(
+            return Err(Error::scenario(format!(
                 "{}: the unfinished sweep in this folder was started with a different {what}; \
                  resume it with what it was started with, or remove {} to start over",
                 dir.display(),
                 csv_path.display()
-            ));
+            )));
         }
         let mut r = csv::ReaderBuilder::new()
             .flexible(true)
             .from_path(&csv_path)
-            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
-        let width = r.headers().map_err(|e| e.to_string())?.len();
+            .map_err(|e| Error::output(format!("{}: {e}", csv_path.display())))?;
+        let width = r.headers()?.len();
         let mut rows = Vec::new();
         for rec in r.records() {
             // a process killed mid-write leaves at most a partial last line: not a throw
@@ -215,8 +215,9 @@ impl Journal {
         header: &[String],
         fingerprint: &Fingerprint,
         done: &[Vec<String>],
-    ) -> Result<Journal, String> {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    ) -> Result<Journal, Error> {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Error::output(format!("{}: {e}", dir.display())))?;
         let json_path = dir.join(JOURNAL_JSON);
         crate::output::write_atomic(
             &json_path,
@@ -234,10 +235,10 @@ impl Journal {
         })
     }
 
-    pub(super) fn append(&self, row: &[String]) -> Result<(), String> {
+    pub(super) fn append(&self, row: &[String]) -> Result<(), Error> {
         let mut w = self.writer.lock().expect("lock");
-        w.write_record(row).map_err(|e| e.to_string())?;
-        w.flush().map_err(|e| e.to_string())
+        w.write_record(row)?;
+        Ok(w.flush()?)
     }
 
     /// Removes the journal once the sweep's results are written.

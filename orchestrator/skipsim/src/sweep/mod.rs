@@ -36,6 +36,7 @@ pub use design::*;
 pub use journal::*;
 pub use table::*;
 
+use crate::error::Error;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -153,31 +154,32 @@ pub struct Sweep {
     go: Vec<(String, Value)>,
 }
 
-fn table_values(t: &toml::Table) -> Result<Vec<(String, Value)>, String> {
+fn table_values(t: &toml::Table) -> Result<Vec<(String, Value)>, Error> {
     t.iter()
-        .map(|(k, v)| Ok((k.clone(), run::toml_value(k, v)?)))
+        .map(|(k, v)| Ok((k.clone(), run::toml_value(k, v).map_err(Error::scenario)?)))
         .collect()
 }
 
 impl Sweep {
     /// Reads the sweep file and its scenario and lays out the design.
-    pub fn load(file: &Path, samples: Option<usize>) -> Result<Sweep, String> {
-        let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
-        let spec: SweepSpec =
-            toml::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
+    pub fn load(file: &Path, samples: Option<usize>) -> Result<Sweep, Error> {
+        let text = std::fs::read_to_string(file)
+            .map_err(|e| Error::scenario(format!("{}: {e}", file.display())))?;
+        let spec: SweepSpec = toml::from_str(&text)
+            .map_err(|e| Error::scenario(format!("{}: {e}", file.display())))?;
         Sweep::build(spec, file, samples)
     }
 
     /// The sweep of `spec`, read from `file` (its paths are relative to it; errors name it).
-    pub fn build(spec: SweepSpec, file: &Path, samples: Option<usize>) -> Result<Sweep, String> {
-        let at = |e: String| format!("{}: {e}", file.display());
+    pub fn build(spec: SweepSpec, file: &Path, samples: Option<usize>) -> Result<Sweep, Error> {
+        let at = |e: Error| e.context(file.display());
         let scenario = file.parent().unwrap_or(Path::new(".")).join(&spec.scenario);
         let mut job = run::job(&scenario, &[])?;
         job.overrides
             .extend(table_values(&spec.parameters).map_err(at)?);
         let names: Vec<String> = spec.factors.keys().cloned().collect();
         if names.is_empty() {
-            return Err(at("no factors".into()));
+            return Err(at(Error::scenario("no factors")));
         }
         let factors: Vec<Factor> = spec
             .factors
@@ -195,25 +197,25 @@ impl Sweep {
             .map_err(at)?;
         if spec.design != Design::Random {
             if let Some(n) = samples {
-                return Err(format!(
+                return Err(Error::scenario(format!(
                     "--samples {n}: only a random design has samples ({} is a {:?} design)",
                     file.display(),
                     spec.design
-                ));
+                )));
             }
             if spec.samples.is_some() {
-                return Err(at(format!(
+                return Err(at(Error::scenario(format!(
                     "`samples` is for a random design; this one is {:?}",
                     spec.design
-                )));
+                ))));
             }
         }
         let samples = samples.or(spec.samples);
         match samples {
             None if spec.design == Design::Random => {
-                return Err(at("a random design needs `samples`".into()));
+                return Err(at(Error::scenario("a random design needs `samples`")));
             }
-            Some(0) => return Err(at("samples = 0: expected at least 1".into())),
+            Some(0) => return Err(at(Error::scenario("samples = 0: expected at least 1"))),
             _ => {}
         }
         let points = design_points(
@@ -257,11 +259,16 @@ impl Sweep {
         // check every name against the system once, and whether branching is valid
         for n in &sweep.names {
             if n.starts_with("launch.") {
-                Launch::default().set(n, 0.0).map_err(at)?;
+                Launch::default()
+                    .set(n, 0.0)
+                    .map_err(|e| at(Error::scenario(e)))?;
                 continue;
             }
             // `component.variable`, or a shared quantity in every component that has it
-            let held = sys.holders(n).map_err(|e| at(format!("factor: {e}")))?;
+            let held = sys
+                .holders(n)
+                .map_err(|e| at(Error::scenario(format!("factor: {e}"))))
+                .map_err(Error::scenario)?;
             for var in &held {
                 let c = &sys.components[var.component];
                 let causality = c
@@ -270,7 +277,7 @@ impl Sweep {
                     .map(|v| v.causality().to_string())
                     .unwrap_or_default();
                 if !matches!(causality.as_str(), "parameter" | "input") {
-                    return Err(at(format!(
+                    return Err(at(Error::scenario(format!(
                         "factor `{n}`: `{}` is {} {causality}, which a throw cannot set (a factor is \
                          a parameter or an input)",
                         var.name,
@@ -279,7 +286,7 @@ impl Sweep {
                         } else {
                             "a"
                         }
-                    )));
+                    ))));
                 }
             }
             for var in &held {
@@ -302,19 +309,22 @@ impl Sweep {
         }
         if let Some(b) = &sweep.spec.branch {
             sys.variable_path(&b.when)
-                .map_err(|e| at(format!("branch.when: {e}")))?;
+                .map_err(|e| at(Error::scenario(format!("branch.when: {e}"))))
+                .map_err(Error::scenario)?;
         }
         // every point's launch, before any throw
         if sweep.names.iter().any(|n| n.starts_with("launch.")) || sweep.spec.launch.is_some() {
             for k in 0..sweep.points.len() {
                 sweep
                     .values_of(&sweep.points[k])
-                    .map_err(|e| at(format!("point {k}: {e}")))?;
+                    .map_err(|e| at(Error::scenario(format!("point {k}: {e}"))))
+                    .map_err(Error::scenario)?;
             }
         }
         for n in &sweep.extra_end {
             sys.variable_path(n)
-                .map_err(|e| at(format!("end_when: {e}")))?;
+                .map_err(|e| at(Error::scenario(format!("end_when: {e}"))))
+                .map_err(Error::scenario)?;
         }
         Ok(sweep)
     }
@@ -322,7 +332,7 @@ impl Sweep {
     /// The values of point `k`: the launcher's initial state or the factor values.
     /// The values a throw of `point` (one value per factor, in `names` order) sets: the
     /// factors, with the `launch.*` ones turned into the launch's initial state.
-    pub fn values_of(&self, point: &[Value]) -> Result<Vec<(String, Value)>, String> {
+    pub fn values_of(&self, point: &[Value]) -> Result<Vec<(String, Value)>, Error> {
         // the sweep's [launch] over the scenario's, over the defaults
         let base = self.job.scenario.as_ref().and_then(|s| s.launch);
         let mut spec = base.unwrap_or_default();
@@ -337,16 +347,18 @@ impl Sweep {
                 let x = match v {
                     Value::Real(x) => *x,
                     Value::Integer(i) => *i as f64,
-                    other => return Err(format!("`{n}` = {other}: not a number")),
+                    other => return Err(Error::scenario(format!("`{n}` = {other}: not a number"))),
                 };
-                launch.set(n, x)?;
+                launch.set(n, x).map_err(Error::scenario)?;
                 uses_launch = true;
             } else {
                 out.push((n.clone(), v.clone()));
             }
         }
         if uses_launch {
-            launch.check().map_err(|e| format!("the launch: {e}"))?;
+            launch
+                .check()
+                .map_err(|e| Error::scenario(format!("the launch: {e}")))?;
             out.extend(launch.parameters());
         }
         Ok(out)
@@ -361,7 +373,7 @@ struct Worker {
     fresh: bool,
 }
 
-fn with_extra_end(sys: &System, settings: &mut Settings, extra: &[String]) -> Result<(), String> {
+fn with_extra_end(sys: &System, settings: &mut Settings, extra: &[String]) -> Result<(), Error> {
     for n in extra {
         settings.end_when.push(sys.variable_path(n)?);
     }
@@ -369,7 +381,7 @@ fn with_extra_end(sys: &System, settings: &mut Settings, extra: &[String]) -> Re
 }
 
 impl Worker {
-    fn new(sweep: &Sweep) -> Result<Worker, String> {
+    fn new(sweep: &Sweep) -> Result<Worker, Error> {
         let sys = System::load(&sweep.job.spec)?;
         let (mut settings, init_order) =
             run::settings(&sweep.job, &sys, sweep.spec.stop_time, None, &[])?;
@@ -383,10 +395,12 @@ impl Worker {
     }
 
     /// Initialises every component with the job's values and `extra`.
-    fn initialise(&mut self, job: &Job, extra: &[(String, Value)]) -> Result<(), String> {
+    fn initialise(&mut self, job: &Job, extra: &[(String, Value)]) -> Result<(), Error> {
         if !self.fresh {
             for c in &self.sys.components {
-                c.instance.reset().map_err(|e| format!("{}: {e}", c.name))?;
+                c.instance
+                    .reset()
+                    .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?;
             }
         }
         self.fresh = false;
@@ -394,15 +408,15 @@ impl Worker {
         Ok(())
     }
 
-    fn restore(&self, states: &[Vec<u8>]) -> Result<(), String> {
+    fn restore(&self, states: &[Vec<u8>]) -> Result<(), Error> {
         for (c, bytes) in self.sys.components.iter().zip(states) {
             let s = c
                 .instance
                 .deserialize_state(bytes)
-                .map_err(|e| format!("{}: {e}", c.name))?;
+                .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?;
             c.instance
                 .set_state(&s)
-                .map_err(|e| format!("{}: {e}", c.name))?;
+                .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?;
         }
         Ok(())
     }
@@ -422,13 +436,13 @@ impl Worker {
 
 /// The workers `--jobs` asks for (default: one per core), checked: each holds its own
 /// instances of every FMU, so far more workers than cores only costs memory.
-pub fn workers(jobs: Option<usize>) -> Result<usize, String> {
+pub fn workers(jobs: Option<usize>) -> Result<usize, Error> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let max = (4 * cores).max(256);
     match jobs {
-        Some(j) if j == 0 || j > max => Err(format!(
+        Some(j) if j == 0 || j > max => Err(Error::scenario(format!(
             "--jobs {j}: expected 1 to {max} workers (this machine has {cores} cores)"
-        )),
+        ))),
         Some(j) => Ok(j),
         None => Ok(cores),
     }
@@ -455,7 +469,7 @@ pub fn execute(
     shard: (usize, usize),
     jobs: usize,
     progress: impl Fn(usize) + Sync,
-) -> Result<Outcome, String> {
+) -> Result<Outcome, Error> {
     execute_with(
         sweep,
         shard,
@@ -486,7 +500,7 @@ pub fn execute_with(
     journal: Option<&Journal>,
     stop: &AtomicBool,
     progress: impl Fn(Progress) + Sync,
-) -> Result<Outcome, String> {
+) -> Result<Outcome, Error> {
     let wall = Instant::now();
     let failed = AtomicUsize::new(0);
     let already: std::collections::HashSet<usize> = done_rows
@@ -508,7 +522,7 @@ pub fn execute_with(
             .filter_map(|r| Some((r.first()?.parse().ok()?, r.clone())))
             .collect(),
     );
-    let first_error: Mutex<Option<String>> = Mutex::new(None);
+    let first_error: Mutex<Option<Error>> = Mutex::new(None);
     let workers = jobs.max(1).min(indices.len().max(1));
     std::thread::scope(|s| {
         for _ in 0..workers {
@@ -537,7 +551,7 @@ pub fn execute_with(
                     let wall_s = t0.elapsed().as_secs_f64();
                     let result = match row {
                         Ok(rec) => w.result(&rec, wall_s),
-                        Err(e) => Row::of(Err(&e), None, None, 0.0, wall_s),
+                        Err(e) => Row::of(Err(&e.message), None, None, 0.0, wall_s),
                     };
                     let mut line = vec![k.to_string()];
                     line.extend(sweep.points[k].iter().map(value_cell));
@@ -548,7 +562,7 @@ pub fn execute_with(
                         first_error
                             .lock()
                             .expect("lock")
-                            .get_or_insert(format!("the sweep's journal: {e}"));
+                            .get_or_insert(e.context("the sweep's journal"));
                         stop.store(true, Ordering::Relaxed);
                     }
                     let failures = if result.status == run::Status::Failed {
@@ -598,12 +612,12 @@ pub struct Thrower<'s> {
 impl<'s> Thrower<'s> {
     /// Runs the base run to the branch point (if the sweep branches) and makes `workers`
     /// systems, in parallel.
-    pub fn new(sweep: &'s Sweep, workers: usize) -> Result<Thrower<'s>, String> {
+    pub fn new(sweep: &'s Sweep, workers: usize) -> Result<Thrower<'s>, Error> {
         let branch = match sweep.no_branch {
             None => Some(branch_point(sweep)?),
             Some(_) => None,
         };
-        let made: Vec<Result<Worker, String>> = std::thread::scope(|s| {
+        let made: Vec<Result<Worker, Error>> = std::thread::scope(|s| {
             let handles: Vec<_> = (0..workers.max(1))
                 .map(|_| {
                     s.spawn(|| {
@@ -617,7 +631,10 @@ impl<'s> Thrower<'s> {
                 .collect();
             handles
                 .into_iter()
-                .map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into())))
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|_| Err(Error::run("a worker panicked")))
+                })
                 .collect()
         });
         Ok(Thrower {
@@ -650,7 +667,7 @@ impl<'s> Thrower<'s> {
         let wall_s = t0.elapsed().as_secs_f64();
         let result = match row {
             Ok(rec) => w.result(&rec, wall_s),
-            Err(e) => Row::of(Err(&e), None, None, 0.0, wall_s),
+            Err(e) => Row::of(Err(&e.message), None, None, 0.0, wall_s),
         };
         self.free.lock().expect("lock").push(w);
         self.returned.notify_one();
@@ -664,7 +681,7 @@ fn throw(
     w: &mut Worker,
     branch: Option<&BranchPoint>,
     point: &[Value],
-) -> Result<master::Record, String> {
+) -> Result<master::Record, Error> {
     match branch {
         Some(b) => {
             w.restore(&b.states)?;
@@ -681,7 +698,7 @@ fn throw_at(
     w: &mut Worker,
     branched: Option<f64>,
     point: &[Value],
-) -> Result<master::Record, String> {
+) -> Result<master::Record, Error> {
     let values = sweep.values_of(point)?;
     let mut settings = w.settings.clone();
     match branched {
@@ -708,22 +725,23 @@ fn throw_at(
 /// into `dir` (results.csv, summary.json, replay.csv, replay.html). With a branch point the
 /// base run is recorded too and the two tracks joined, so the replay shows the whole pick and
 /// throw. Returns the page.
-pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, String> {
+pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Error> {
     if k >= sweep.points.len() {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "--replay {k}: the design has points 0 to {}",
             sweep.points.len().saturating_sub(1)
-        ));
+        )));
     }
     let mut w = Worker::new(sweep)?;
-    let sample = crate::replay::sampling(&w.sys)
-        .ok_or("--replay: the sweep's system has no stone (arm.rock.p) to show")?;
+    let sample = crate::replay::sampling(&w.sys).ok_or_else(|| {
+        Error::scenario("--replay: the sweep's system has no stone (arm.rock.p) to show")
+    })?;
     w.settings.sample = Some(sample);
     let mut base_track = None;
     let mut rec = if sweep.no_branch.is_none() {
         let settings = w.settings.clone();
-        let base =
-            run_to_branch(sweep, &mut w, settings).map_err(|e| format!("--replay {k}: {e}"))?;
+        let base = run_to_branch(sweep, &mut w, settings)
+            .map_err(|e| Error::scenario(format!("--replay {k}: {e}")))?;
         base_track = base.sampled;
         throw_at(sweep, &mut w, Some(base.end_time), &sweep.points[k])?
     } else {
@@ -755,5 +773,6 @@ pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Stri
         record: rec,
         summary,
     };
-    run::write_to(dir, &out)?.ok_or_else(|| format!("--replay {k}: nothing was recorded"))
+    run::write_to(dir, &out)?
+        .ok_or_else(|| Error::scenario(format!("--replay {k}: nothing was recorded")))
 }

@@ -1,6 +1,7 @@
 //! A sweep's table: one row per throw (`RESULT_COLUMNS` after the factors), written and
 //! read as CSV, merged from shards, its best throw, and the files a sweep writes.
 
+use crate::error::Error;
 use std::path::{Path, PathBuf};
 
 use cosim::master::End;
@@ -124,21 +125,23 @@ impl Row {
 
     /// The row a table wrote: `get` gives the cell of a result column by name. An unknown
     /// status, or a cell that is not a number where one belongs, is an error naming the column.
-    pub fn parse<'a>(get: impl Fn(&str) -> Option<&'a str>) -> Result<Row, String> {
-        let cell = |c: &str| get(c).ok_or_else(|| format!("no `{c}` column"));
-        fn opt<T: std::str::FromStr>(c: &str, s: &str) -> Result<Option<T>, String> {
+    pub fn parse<'a>(get: impl Fn(&str) -> Option<&'a str>) -> Result<Row, Error> {
+        let cell = |c: &str| get(c).ok_or_else(|| Error::scenario(format!("no `{c}` column")));
+        fn opt<T: std::str::FromStr>(c: &str, s: &str) -> Result<Option<T>, Error> {
             if s.is_empty() {
                 return Ok(None);
             }
             s.parse()
                 .map(Some)
-                .map_err(|_| format!("`{c}` = `{s}` is not a valid value"))
+                .map_err(|_| Error::scenario(format!("`{c}` = `{s}` is not a valid value")))
         }
         let o = |c: &str| opt::<f64>(c, cell(c)?);
         let status = cell("status")?;
         Ok(Row {
             status: Status::from_name(status).ok_or_else(|| {
-                format!("`status` = `{status}`: expected ok, no-throw, failed or interrupted")
+                Error::scenario(format!(
+                    "`status` = `{status}`: expected ok, no-throw, failed or interrupted"
+                ))
             })?,
             end: cell("end")?.to_string(),
             skips: opt("skips", cell("skips")?)?,
@@ -157,13 +160,13 @@ impl Row {
     }
 
     /// The row of result cells in [`RESULT_COLUMNS`]' order (as [`Row::cells`] writes them).
-    pub fn from_cells(cells: &[String]) -> Result<Row, String> {
+    pub fn from_cells(cells: &[String]) -> Result<Row, Error> {
         if cells.len() != RESULT_COLUMNS.len() {
-            return Err(format!(
+            return Err(Error::scenario(format!(
                 "{} result cells, expected {}",
                 cells.len(),
                 RESULT_COLUMNS.len()
-            ));
+            )));
         }
         Row::parse(|c| {
             RESULT_COLUMNS
@@ -187,10 +190,10 @@ pub struct Table {
 
 impl Table {
     /// The result columns of row `i`, read by name.
-    pub fn result(&self, i: usize) -> Result<Row, String> {
+    pub fn result(&self, i: usize) -> Result<Row, Error> {
         let r = &self.rows[i];
         Row::parse(|c| self.column(c).map(|k| r[k].as_str()))
-            .map_err(|e| format!("row {}: {e}", i + 1))
+            .map_err(|e| e.context(format!("row {}", i + 1)))
     }
 
     /// Row `i` as a JSON object, column name to cell (as sweep.json's `best` writes it).
@@ -227,34 +230,35 @@ pub fn header(sweep: &Sweep) -> Vec<String> {
 }
 
 /// Writes `sweep.csv` (atomically: whole or not at all).
-pub fn write_table(path: &Path, t: &Table) -> Result<(), String> {
+pub fn write_table(path: &Path, t: &Table) -> Result<(), Error> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(&t.header).map_err(|e| e.to_string())?;
+    w.write_record(&t.header)?;
     for r in &t.rows {
-        w.write_record(r).map_err(|e| e.to_string())?;
+        w.write_record(r)?;
     }
-    let text = w.into_inner().map_err(|e| e.to_string())?;
+    let text = w.into_inner()?;
     crate::output::write_atomic(path, &text)
 }
 
 /// Reads a sweep table.
-pub fn read_table(path: &Path) -> Result<Table, String> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn read_table(path: &Path) -> Result<Table, Error> {
+    let mut r = csv::Reader::from_path(path)
+        .map_err(|e| Error::scenario(format!("{}: {e}", path.display())))?;
     let header: Vec<String> = r
         .headers()
-        .map_err(|e| format!("{}: {e}", path.display()))?
+        .map_err(|e| Error::scenario(format!("{}: {e}", path.display())))?
         .iter()
         .map(str::to_string)
         .collect();
     if header.first().map(String::as_str) != Some("index") {
-        return Err(format!(
+        return Err(Error::scenario(format!(
             "{}: not a sweep table (no index column)",
             path.display()
-        ));
+        )));
     }
     let mut rows = Vec::new();
     for rec in r.records() {
-        let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+        let rec = rec.map_err(|e| Error::scenario(format!("{}: {e}", path.display())))?;
         rows.push(rec.iter().map(str::to_string).collect());
     }
     Ok(Table { header, rows })
@@ -262,42 +266,46 @@ pub fn read_table(path: &Path) -> Result<Table, String> {
 
 /// Joins shard tables: the same columns, no index twice; sorted by index. Missing indices
 /// (a shard not run) are reported, not invented.
-pub fn merge(tables: &[Table]) -> Result<(Table, Vec<usize>), String> {
-    let first = tables.first().ok_or("no tables to merge")?;
+pub fn merge(tables: &[Table]) -> Result<(Table, Vec<usize>), Error> {
+    let first = tables
+        .first()
+        .ok_or_else(|| Error::scenario("no tables to merge"))?;
     let mut rows: Vec<(usize, Vec<String>)> = Vec::new();
     for (i, t) in tables.iter().enumerate() {
         if t.header != first.header {
-            return Err(format!(
+            return Err(Error::scenario(format!(
                 "table {} has other columns than table 1: {:?} vs {:?}",
                 i + 1,
                 t.header,
                 first.header
-            ));
+            )));
         }
         for r in &t.rows {
             let k: usize = r[0]
                 .parse()
-                .map_err(|_| format!("table {}: bad index `{}`", i + 1, r[0]))?;
+                .map_err(|_| Error::scenario(format!("table {}: bad index `{}`", i + 1, r[0])))?;
             if k >= super::MAX_POINTS {
-                return Err(format!(
+                return Err(Error::scenario(format!(
                     "table {}: index {k} is beyond any sweep's (at most {} points)",
                     i + 1,
                     super::MAX_POINTS
-                ));
+                )));
             }
             rows.push((k, r.clone()));
         }
     }
     if rows.is_empty() {
-        return Err("the tables have no throws (a header only): nothing to merge".into());
+        return Err(Error::scenario(
+            "the tables have no throws (a header only): nothing to merge",
+        ));
     }
     rows.sort_by_key(|r| r.0);
     for w in rows.windows(2) {
         if w[0].0 == w[1].0 {
-            return Err(format!(
+            return Err(Error::scenario(format!(
                 "index {} appears twice (overlapping shards)",
                 w[0].0
-            ));
+            )));
         }
     }
     // the gaps of the sorted indices
@@ -443,12 +451,12 @@ impl Summary {
 }
 
 /// Writes the table, its summary (`sweep.json`) and plots into `dir`; returns the plots.
-pub fn write(dir: &Path, t: &Table, summary: &Summary) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+pub fn write(dir: &Path, t: &Table, summary: &Summary) -> Result<Vec<PathBuf>, Error> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::output(format!("{}: {e}", dir.display())))?;
     write_table(&dir.join("sweep.csv"), t)?;
-    let json = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(summary)?;
     crate::output::write_atomic(&dir.join("sweep.json"), (json + "\n").as_bytes())?;
-    crate::plots::sweep(dir, t)
+    crate::plots::sweep(dir, t).map_err(Error::output)
 }
 
 #[cfg(test)]
@@ -518,7 +526,7 @@ mod tests {
             rows: vec![cells],
         };
         let e = t.result(0).unwrap_err();
-        assert!(e.contains("`distance_m` = `far`"), "{e}");
+        assert!(e.message.contains("`distance_m` = `far`"), "{e}");
         assert!(r.cell("planner.release.speed").is_none());
     }
 
