@@ -115,6 +115,12 @@ pub struct Search {
     pub perturb: f64,
     /// CMA-ES population (default: its own, 4 + 3 ln n).
     pub population: Option<usize>,
+    /// Throw a candidate's perturbations only when its own throw could still make it the
+    /// best ([`Evaluator::scored`]): a refused or failed throw, or (most skips) fewer skips
+    /// than the best candidate so far makes on every throw, cannot, so the candidate costs
+    /// one throw instead of 1 + `perturbations`. Exact: it never drops a candidate that
+    /// could have won; only the spread of hopeless ones goes unmeasured.
+    pub screen: bool,
 }
 
 impl Default for Search {
@@ -126,6 +132,7 @@ impl Default for Search {
             perturbations: 2,
             perturb: 0.01,
             population: None,
+            screen: true,
         }
     }
 }
@@ -495,6 +502,9 @@ pub struct Scored {
     pub values: serde_json::Map<String, serde_json::Value>,
     /// Every throw planned and thrown.
     pub feasible: bool,
+    /// Only the candidate's own throw was thrown: it could not beat the best so far (its
+    /// score is that one throw's, an upper bound of what its perturbations would give).
+    pub screened: bool,
     pub score: f64,
     pub skips_min: i32,
     pub skips_mean: f64,
@@ -649,21 +659,74 @@ struct Evaluator<'p> {
     stop: &'p AtomicBool,
     error: Mutex<Option<Error>>,
     progress: Box<dyn Fn(usize) + Sync + 'p>,
+    /// The fewest skips of the best fully thrown candidate before the current batch or
+    /// generation (`i32::MIN`: none yet): a candidate whose own throw skips less cannot
+    /// beat it. Set between batches only, so that a batch's candidates, thrown in
+    /// parallel, are screened against the same bar whatever order they finish in.
+    bar: std::sync::atomic::AtomicI32,
 }
 
 impl Evaluator<'_> {
     fn candidate(&self, method: Method, combo: usize, generation: usize, u: &[f64]) -> Scored {
         let point = self.problem.point(u, combo);
         let name = format!("{method:?}").to_lowercase();
-        self.scored(name, combo, generation, point)
+        self.scored(
+            name,
+            combo,
+            generation,
+            point,
+            self.problem.spec.search.screen,
+        )
     }
 
-    /// Throws `point` and its perturbations and scores them.
-    fn scored(&self, method: String, combo: usize, generation: usize, point: Vec<Value>) -> Scored {
+    /// Whether a candidate whose own throw gave `first` can still be the best: not when the
+    /// throw was refused or failed (the candidate is infeasible whatever its perturbations
+    /// do), nor, for the most skips, when it skipped less than the bar (its fewest skips can
+    /// only be lower, and the distance term is below one skip).
+    fn worth_perturbing(&self, first: &sweep::Row) -> bool {
+        let (feasible, _, _) = score(self.problem.spec.objective, &[first]);
+        if !feasible {
+            return false;
+        }
+        match self.problem.spec.objective {
+            Objective::Skips => {
+                first.skips.unwrap_or(i64::MIN) >= i64::from(self.bar.load(Ordering::Relaxed))
+            }
+            Objective::Distance | Objective::Effort { .. } => true,
+        }
+    }
+
+    /// Raises the bar to the best fully thrown candidate of `scored` (between batches).
+    fn raise_bar(&self, scored: &[Scored]) {
+        if let Some(m) = scored
+            .iter()
+            .filter(|s| s.feasible && !s.screened)
+            .map(|s| s.skips_min)
+            .max()
+        {
+            self.bar.fetch_max(m, Ordering::Relaxed);
+        }
+    }
+
+    /// Throws `point` and its perturbations and scores them; with `screen`, the
+    /// perturbations only if the point's own throw is [worth perturbing](Self::worth_perturbing).
+    fn scored(
+        &self,
+        method: String,
+        combo: usize,
+        generation: usize,
+        point: Vec<Value>,
+        screen: bool,
+    ) -> Scored {
         let p = self.problem;
         let k_all = 1 + p.spec.search.perturbations;
-        let mut throws = Vec::with_capacity(k_all);
+        let mut throws: Vec<(Vec<Value>, sweep::Row)> = Vec::with_capacity(k_all);
+        let mut screened = false;
         for k in 0..k_all {
+            if k == 1 && screen && !self.worth_perturbing(&throws[0].1) {
+                screened = true;
+                break;
+            }
             let q = p.perturbed(&point, k);
             let key = key(&q);
             let result = match self.journal.cache.get(&key) {
@@ -696,6 +759,7 @@ impl Evaluator<'_> {
                 .collect(),
             point,
             feasible,
+            screened,
             score,
             skips_min: s[0] as i32,
             skips_mean: s[1],
@@ -712,7 +776,10 @@ impl Evaluator<'_> {
     }
 }
 
-/// One search: CMA-ES or random over each discrete combination with its share of `budget`.
+/// One search: CMA-ES or random over each discrete combination with its share of `budget`
+/// throws. A batch or generation starts only if the share still holds it at the full price
+/// of every candidate (1 + perturbations), so the budget is never overspent; screened
+/// candidates cost one throw, which leaves more for the search.
 fn search(
     ev: &Evaluator<'_>,
     method: Method,
@@ -726,28 +793,38 @@ fn search(
     let n = p.dim();
     let mut all = Vec::new();
     for combo in 0..p.combos.len() {
-        let candidates = (share / cost).max(1);
         let seed = seed.wrapping_add(combo as u64);
+        let start = ev.spent.load(Ordering::Relaxed);
+        let spent = || ev.spent.load(Ordering::Relaxed) - start;
         if n == 0 {
             all.push(ev.candidate(method, combo, 0, &[]));
             continue;
         }
         match method {
             Method::Random => {
-                let us = uniform(seed, candidates, n);
-                all.extend(in_batches(ev, pool, method, combo, &us));
+                let mut points = uniform(seed, n);
+                all.extend(in_batches(
+                    ev,
+                    pool,
+                    method,
+                    combo,
+                    &mut points,
+                    share,
+                    &spent,
+                ));
             }
             Method::Cmaes => {
-                // a third of the candidates spread uniformly over the box first: the score is
-                // a step function of the variables (skips), with narrow regions of many
-                // skips, and CMA-ES started from the middle finds the nearest plateau, not the
-                // best; each CMA-ES run then starts from one of the best of them, in turn
-                // (a stream of its own: not random search's points with the same seed)
-                // and the scenario's own throw first
-                let mut explore = vec![p.incumbent.clone()];
-                explore.extend(uniform(seed ^ 0x00c0_ffee, (candidates / 3).max(1), n));
-                explore.truncate(candidates); // never more than the budget
-                let mut spread = in_batches(ev, pool, method, combo, &explore);
+                // a third of the share's throws on candidates spread uniformly over the box
+                // first (screened ones cost one throw, so most of this third goes on new
+                // points): the score is a step function of the variables (skips), with
+                // narrow regions of many skips, and CMA-ES started from the middle finds the
+                // nearest plateau, not the best; each CMA-ES run then starts from one of the
+                // best of them, in turn (a stream of its own: not random search's points with
+                // the same seed) and the scenario's own throw first
+                let mut explore =
+                    std::iter::once(p.incumbent.clone()).chain(uniform(seed ^ 0x00c0_ffee, n));
+                let third = (share / 3).max(cost);
+                let mut spread = in_batches(ev, pool, method, combo, &mut explore, third, &spent);
                 // the uniform start is generation 0; CMA-ES's generations count from 1
                 for s in &mut spread {
                     s.generation = 0;
@@ -761,6 +838,7 @@ fn search(
                     starts.push(vec![0.5; n]);
                 }
                 let generation = AtomicUsize::new(1);
+                let uniform_start = spread.len();
                 let found: Mutex<Vec<Scored>> = Mutex::new(std::mem::take(&mut spread));
                 let objective = |x: &cmaes::DVector<f64>| -> f64 {
                     let u: Vec<f64> = x.iter().copied().collect();
@@ -776,16 +854,15 @@ fn search(
                 // restarts (each with a seed of its own) until the budget is spent: CMA-ES
                 // stops itself once its distribution has shrunk (a few dozen throws in two
                 // dimensions), and a fresh start from the middle may find another optimum
-                let mut spent = found.lock().expect("lock").len() * cost;
                 for restart in 0u64.. {
-                    if spent >= share || ev.stopped() {
+                    if spent() >= share || ev.stopped() {
                         break;
                     }
                     // CMA-ES's own population (4 + 3 ln n), or the problem's, or what the
-                    // budget left allows (at least 2)
+                    // budget left allows at full price (at least 2)
                     let default = 4 + (3.0 * (n as f64).ln()).floor() as usize;
                     let lambda = p.spec.search.population.unwrap_or(default);
-                    let lambda = lambda.min(share.saturating_sub(spent) / cost);
+                    let lambda = lambda.min(share.saturating_sub(spent()) / cost);
                     if lambda < 2 {
                         break;
                     }
@@ -797,22 +874,25 @@ fn search(
                         .build(&objective)
                         .map_err(|e| Error::scenario(format!("CMA-ES: {e:?}")))?;
                     let per_generation = cma.parameters().lambda() * cost;
-                    while spent + per_generation <= share && !ev.stopped() {
+                    let mut converged = false;
+                    while spent() + per_generation <= share && !ev.stopped() {
                         let done = pool.install(|| cma.next_parallel());
-                        spent += per_generation;
                         generation.fetch_add(1, Ordering::Relaxed);
+                        ev.raise_bar(&found.lock().expect("lock"));
                         if done.is_some() {
-                            break; // converged (one of the algorithm's termination criteria)
+                            converged = true; // one of the algorithm's termination criteria
+                            break;
                         }
                     }
-                    if spent + per_generation > share {
+                    if !converged && spent() + per_generation > share {
                         break;
                     }
                 }
                 let mut found = found.into_inner().expect("lock");
                 // the order the parallel evaluations finished in is not the search's: sort
                 // each generation by its points, so that the record is the same every run
-                found.sort_by(|a, b| {
+                // (the uniform start is in its batches' order already)
+                found[uniform_start..].sort_by(|a, b| {
                     (a.generation, key(&a.point)).cmp(&(b.generation, key(&b.point)))
                 });
                 all.extend(found);
@@ -826,26 +906,31 @@ fn search(
 /// uniform start.
 const START_STEP: f64 = 0.15;
 
-/// `count` points uniform in the [0, 1]^n box (ChaCha8 from `seed`).
-fn uniform(seed: u64, count: usize, n: usize) -> Vec<Vec<f64>> {
+/// Points uniform in the [0, 1]^n box, without end (ChaCha8 from `seed`).
+fn uniform(seed: u64, n: usize) -> impl Iterator<Item = Vec<f64>> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    (0..count)
-        .map(|_| (0..n).map(|_| rng.random::<f64>()).collect())
-        .collect()
+    std::iter::repeat_with(move || (0..n).map(|_| rng.random::<f64>()).collect())
 }
 
-/// Scores the candidates at `us` in batches of the workers' count (so that Ctrl-C stops
-/// soon), each batch's index its generation.
+/// Scores the candidates of `points` in batches of the workers' count (so that Ctrl-C stops
+/// soon), each batch's index its generation, while `share` throws still pay for a batch at
+/// full price ([`search`]); the screening bar is raised after each batch.
 fn in_batches(
     ev: &Evaluator<'_>,
     pool: &rayon::ThreadPool,
     method: Method,
     combo: usize,
-    us: &[Vec<f64>],
+    points: &mut dyn Iterator<Item = Vec<f64>>,
+    share: usize,
+    spent: &dyn Fn() -> usize,
 ) -> Vec<Scored> {
+    let cost = 1 + ev.problem.spec.search.perturbations;
+    let workers = pool.current_num_threads().max(1);
     let mut all = Vec::new();
-    for (b, batch) in us.chunks(pool.current_num_threads().max(1)).enumerate() {
-        if ev.stopped() {
+    for b in 0.. {
+        let fits = share.saturating_sub(spent()) / cost;
+        let batch: Vec<Vec<f64>> = points.take(workers.min(fits)).collect();
+        if batch.is_empty() || ev.stopped() {
             break;
         }
         let scored: Vec<Scored> = pool.install(|| {
@@ -855,6 +940,7 @@ fn in_batches(
                 .map(|u| ev.candidate(method, combo, b, u))
                 .collect()
         });
+        ev.raise_bar(&scored);
         all.extend(scored);
     }
     all
@@ -868,19 +954,27 @@ fn best(scored: &[Scored]) -> Option<&Scored> {
     })
 }
 
-/// The best-so-far score against the throws spent, from the first feasible candidate on.
-fn convergence(scored: &[Scored], cost: usize) -> Vec<(f64, f64)> {
+/// The best-so-far score against the throws spent (a screened candidate costs its one
+/// throw), from the first feasible candidate on.
+fn convergence(scored: &[Scored]) -> Vec<(f64, f64)> {
     let mut best: Option<f64> = None;
     let mut points = Vec::new();
-    for (i, s) in scored.iter().enumerate() {
+    let mut spent = 0;
+    for s in scored {
+        spent += s.throws.len();
         if s.feasible {
             best = Some(best.map_or(s.score, |b| b.max(s.score)));
         }
         if let Some(b) = best {
-            points.push((((i + 1) * cost) as f64, b));
+            points.push((spent as f64, b));
         }
     }
     points
+}
+
+/// The throws `scored` spent.
+fn throws_of(scored: &[Scored]) -> usize {
+    scored.iter().map(|s| s.throws.len()).sum()
 }
 
 /// The best throw of a sweep table over the problem's variables, scored by the objective on
@@ -1027,6 +1121,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
         stop,
         error: Mutex::new(None),
         progress: Box::new(|n| bar.set_position((offset.load(Ordering::Relaxed) + n) as u64)),
+        bar: std::sync::atomic::AtomicI32::new(i32::MIN),
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
@@ -1037,6 +1132,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
         bar.set_message(format!("({m:?})").to_lowercase());
         offset.store(i * search_spec.budget, Ordering::Relaxed);
         ev.spent.store(0, Ordering::Relaxed);
+        ev.bar.store(i32::MIN, Ordering::Relaxed); // each method on its own findings
         let scored = search(&ev, m, search_spec.budget, search_spec.seed, &pool)?;
         results.push((m, scored));
         if ev.stopped() {
@@ -1061,7 +1157,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
                     })
                 })
                 .unwrap_or(0);
-            Some(ev.scored("grid".into(), combo, 0, point.clone()))
+            Some(ev.scored("grid".into(), combo, 0, point.clone(), false))
         }
         _ => None,
     };
@@ -1085,7 +1181,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
                 Method::Cmaes => "CMA-ES".into(),
                 Method::Random => "random search".into(),
             },
-            points: convergence(s, cost),
+            points: convergence(s),
         })
         .collect();
     series.retain(|s| !s.points.is_empty());
@@ -1148,7 +1244,8 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
         }).collect::<Vec<_>>(),
         "branch_time_s": branch,
         "workers": jobs,
-        "throws_spent": results.iter().map(|(_, s)| s.len() * cost).sum::<usize>(),
+        "throws_spent": results.iter().map(|(_, s)| throws_of(s)).sum::<usize>(),
+        "candidates_screened": results.iter().map(|(_, s)| s.iter().filter(|c| c.screened).count()).sum::<usize>(),
         "throws_on_the_grid_best": grid_again.as_ref().map(|_| cost),
         "throws_run": thrown,
         "throws_from_journal": resumed,
@@ -1191,7 +1288,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
     if !interrupted {
         Journal::finish(&args.out);
     }
-    let spent: usize = results.iter().map(|(_, s)| s.len() * cost).sum();
+    let spent: usize = results.iter().map(|(_, s)| throws_of(s)).sum();
     let extra = if grid_again.is_some() {
         format!(" and {cost} on the grid's best")
     } else {
@@ -1249,6 +1346,7 @@ fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> R
     h.extend(
         [
             "feasible",
+            "screened",
             "score",
             "skips_min",
             "skips_mean",
@@ -1280,6 +1378,7 @@ fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> R
             row.extend(s.point.iter().map(sweep::value_cell));
             row.extend([
                 s.feasible.to_string(),
+                s.screened.to_string(),
                 s.score.to_string(),
                 s.skips_min.to_string(),
                 s.skips_mean.to_string(),

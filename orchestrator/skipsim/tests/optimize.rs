@@ -256,3 +256,88 @@ fn the_budget_is_never_exceeded() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--budget 1: expected at least 2 throws"));
 }
+
+/// Screening is exact: a candidate thrown once, without its perturbations, is one whose own
+/// throw was refused or failed, or skipped less than a fully thrown candidate before it; the
+/// best is always fully thrown; and the throws the tables list are the ones spent.
+#[test]
+fn screened_candidates_are_the_ones_that_could_not_win() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let text = format!(
+        "{}\n[variables]\n\"launch.speed\" = {{ min = 1.5, max = 6.0 }}\n\
+         \"launch.attack_deg\" = {{ min = 0.0, max = 45.0 }}\n[objective]\ngoal = \"skips\"\n\
+         [search]\nbudget = 60\nseed = 2\nperturbations = 2\n",
+        clanet_disc("")
+    );
+    let problem = d.join("skips.toml");
+    std::fs::write(&problem, text).unwrap();
+    let out = d.join("out");
+    let o = skipsim(&[
+        "optimize",
+        problem.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--compare-random",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = json(&out.join("optimize.json"));
+    let mut c = csv::Reader::from_path(out.join("candidates.csv")).unwrap();
+    let h = c.headers().unwrap().clone();
+    let col = |n: &str| h.iter().position(|x| x == n).unwrap();
+    let (method, cand, feasible, screened, smin, smax) = (
+        col("method"),
+        col("candidate"),
+        col("feasible"),
+        col("screened"),
+        col("skips_min"),
+        col("skips_max"),
+    );
+    let rows: Vec<csv::StringRecord> = c.records().map(|r| r.unwrap()).collect();
+    let mut e = csv::Reader::from_path(out.join("evaluations.csv")).unwrap();
+    let eh = e.headers().unwrap().clone();
+    let (em, ec) = (
+        eh.iter().position(|x| x == "method").unwrap(),
+        eh.iter().position(|x| x == "candidate").unwrap(),
+    );
+    let throws: Vec<(String, String)> = e
+        .records()
+        .map(|r| r.unwrap())
+        .map(|r| (r[em].to_string(), r[ec].to_string()))
+        .collect();
+    let mut n_screened = 0;
+    for m in ["cmaes", "random"] {
+        // the best fully thrown candidate's fewest skips so far, in the order they were thrown
+        // (a batch is screened against the bar before it, so a screened candidate skips less
+        // than the best of all fully thrown candidates listed before it, or is infeasible)
+        let mut best_before = i64::MIN;
+        for r in rows.iter().filter(|r| &r[method] == m) {
+            let n = throws.iter().filter(|t| t.0 == m && t.1 == r[cand]).count();
+            if &r[screened] == "true" {
+                n_screened += 1;
+                assert_eq!(n, 1, "{r:?}");
+                let skips: i64 = r[smax].parse().unwrap();
+                assert!(&r[feasible] == "false" || skips < best_before, "{r:?}");
+            } else {
+                assert_eq!(n, 3, "{r:?}");
+                if &r[feasible] == "true" {
+                    best_before = best_before.max(r[smin].parse().unwrap());
+                }
+            }
+        }
+    }
+    assert!(n_screened > 0, "nothing screened: {s}");
+    assert_eq!(s["best"]["screened"], false, "{}", s["best"]);
+    assert_eq!(s["candidates_screened"].as_u64().unwrap(), n_screened);
+    assert_eq!(
+        s["throws_spent"].as_u64().unwrap() as usize,
+        throws.len(),
+        "{s}"
+    );
+    assert!(
+        throws.len() <= 120,
+        "two searches of 60 throws: {}",
+        throws.len()
+    );
+}
