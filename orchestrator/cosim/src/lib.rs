@@ -8,11 +8,13 @@
 //! - [`master`]: fixed-step (Gauss-Seidel, Jacobi), adaptive stepping with rollback (and
 //!   retries of discarded steps), event location, sampled recording;
 //! - [`record`]: results.csv (round-trip exact) and the per-component timing;
+//! - [`parquet`]: the same tables as Parquet (zstd), typed by column;
 //! - [`describe`], [`check`]: one FMU's description and a smoke run.
 //!
 //! All FMI calls go through `fmi2::import` (the only crate with `unsafe`).
 
 pub mod master;
+pub mod parquet;
 pub mod record;
 pub mod ssp;
 pub mod system;

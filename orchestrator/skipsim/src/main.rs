@@ -160,36 +160,10 @@ fn main() -> ExitCode {
     report(result)
 }
 
-/// The longest `--step-timeout` (s): a week.
-const MAX_STEP_TIMEOUT_S: f64 = 7.0 * 24.0 * 3600.0;
-
 fn run(args: &skipsim::run::RunArgs) -> ExitCode {
     use skipsim::run;
-    let file = args.file.clone().unwrap_or_else(run::default_scenario);
-    let mut job = match run::job(&file, &args.set) {
-        Ok(j) => j,
-        Err(e) => {
-            eprintln!("skipsim: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    job.timing = args.timing;
-    job.replay = !args.no_replay;
-    job.no_events = args.no_events;
-    job.fmu_log = args.fmu_log;
-    match args.step_timeout {
-        // a week at most: a longer wait for one fmi2DoStep is no timeout
-        Some(t) if !(t > 0.0 && t <= MAX_STEP_TIMEOUT_S) => {
-            eprintln!(
-                "skipsim: --step-timeout {t:?}: expected a number of seconds above 0 and at most {MAX_STEP_TIMEOUT_S:?} (a week)"
-            );
-            return ExitCode::FAILURE;
-        }
-        Some(t) => job.step_timeout = Some(std::time::Duration::from_secs_f64(t)),
-        None => {}
-    }
-    let folder = match skipsim::output::Folder::claim(&args.out, "skipsim run") {
-        Ok(f) => f,
+    let prepared = match run::request::prepare(&run::request::Request::of_args(args)) {
+        Ok(p) => p,
         Err(e) => {
             eprintln!("skipsim: {e}");
             return ExitCode::FAILURE;
@@ -197,11 +171,7 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
     };
     let show = !(args.quiet || args.json);
     let bar = indicatif::ProgressBar::hidden();
-    let stop_hint = args
-        .stop_time
-        .or(job.scenario.as_ref().and_then(|s| s.stop_time))
-        .or(job.spec.stop_time);
-    if show && let Some(stop) = stop_hint {
+    if show && let Some(stop) = prepared.stop_hint() {
         bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
         bar.set_length((stop * 1000.0).ceil() as u64);
         bar.set_style(
@@ -211,7 +181,7 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
             .expect("template")
             .progress_chars("=> "),
         );
-        bar.set_message(job.spec.name.clone());
+        bar.set_message(prepared.job.spec.name.clone());
     }
     // Ctrl-C or a termination signal: the run stops at the next step and writes what it has
     // (a second one ends the process at once)
@@ -221,61 +191,37 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
             std::process::exit(130);
         }
     });
-    let mut stream = None;
-    let mut stream_error = None;
-    let watch = RunWatch {
-        job: &job,
-        bar: &bar,
-        last_ms: 0,
-        path: folder.partial_results(),
-        stream: &mut stream,
-        error: &mut stream_error,
-        flushed: std::time::Instant::now(),
-        stop: &STOP,
-    };
-    let result = run::execute(&job, args.stop_time, args.step, &args.outputs, watch);
+    let mut last_ms = 0;
+    let done = prepared.perform(|t| {
+        let ms = (t * 1000.0) as u64;
+        if ms > last_ms + 9 {
+            last_ms = ms;
+            bar.set_position(ms);
+        }
+        if STOP.load(std::sync::atomic::Ordering::Relaxed) {
+            std::ops::ControlFlow::Break(())
+        } else {
+            std::ops::ControlFlow::Continue(())
+        }
+    });
     bar.finish_and_clear();
-    let (_sys, outcome) = match result {
-        Ok(x) => x,
-        Err(e) => {
-            eprintln!("skipsim: {}: {e}", file.display());
-            return ExitCode::FAILURE;
-        }
-    };
-    let streamed = match (stream, stream_error) {
-        (_, Some(e)) => {
-            eprintln!("skipsim: results could not be written as the run went: {e}");
-            return ExitCode::FAILURE;
-        }
-        (Some(s), None) => match s.finish(&outcome.record) {
-            Ok(_) => true,
-            Err(e) => {
-                eprintln!("skipsim: {e}");
-                return ExitCode::FAILURE;
-            }
-        },
-        (None, None) => false,
-    };
-    match run::plots(folder.staging(), &outcome) {
-        Ok(files) if !files.is_empty() && show => {
-            eprintln!(
-                "skipsim: {} plots written to {}",
-                files.len(),
-                args.out.display()
-            )
-        }
-        Ok(_) => {}
-        Err(e) => eprintln!("skipsim: plots skipped: {e}"),
-    }
-    let replay = match run::write(&folder, &outcome, streamed) {
-        Ok(r) => r,
+    let done = match done {
+        Ok(d) => d,
         Err(e) => {
             eprintln!("skipsim: {e}");
             return ExitCode::FAILURE;
         }
     };
-    drop(folder);
-    let s = &outcome.summary;
+    if let Some(why) = &done.plots_skipped {
+        eprintln!("skipsim: plots skipped: {why}");
+    } else if !done.plots.is_empty() && show {
+        eprintln!(
+            "skipsim: {} plots written to {}",
+            done.plots.len(),
+            args.out.display()
+        );
+    }
+    let s = &done.outcome.summary;
     let failed = s.status == skipsim::run::Status::Failed;
     if args.json {
         println!("{}", serde_json::to_string_pretty(s).unwrap_or_default());
@@ -304,7 +250,7 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
             }
         }
         if !args.quiet
-            && let Some(p) = &replay
+            && let Some(p) = &done.replay
         {
             println!(
                 "  3-D replay: {} (opens in a browser from disk)",
@@ -341,57 +287,6 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
-    }
-}
-
-/// What `skipsim run` does at every accepted step: moves the progress bar, streams the new
-/// rows to results.partial.csv every half second (so that a killed run leaves them on
-/// disk), and stops the run on Ctrl-C.
-struct RunWatch<'a> {
-    job: &'a skipsim::run::Job,
-    bar: &'a indicatif::ProgressBar,
-    last_ms: u64,
-    path: PathBuf,
-    stream: &'a mut Option<cosim::record::CsvStream>,
-    error: &'a mut Option<cosim::record::WriteError>,
-    flushed: std::time::Instant,
-    stop: &'static std::sync::atomic::AtomicBool,
-}
-
-impl cosim::master::Watch for RunWatch<'_> {
-    fn accepted(&mut self, t: f64, rec: &cosim::master::Record) -> std::ops::ControlFlow<()> {
-        use std::ops::ControlFlow;
-        let ms = (t * 1000.0) as u64;
-        if ms > self.last_ms + 9 {
-            self.last_ms = ms;
-            self.bar.set_position(ms);
-        }
-        if self.stream.is_none() {
-            // the names results.csv gives them (a single FMU's own), as the run's record
-            // gets them when it ends
-            let names = skipsim::run::own_names(self.job, &rec.names);
-            match cosim::record::CsvStream::create(&self.path, &names) {
-                Ok(s) => *self.stream = Some(s),
-                Err(e) => {
-                    *self.error = Some(e);
-                    return ControlFlow::Break(());
-                }
-            }
-        }
-        if self.flushed.elapsed().as_secs_f64() >= 0.5 {
-            self.flushed = std::time::Instant::now();
-            if let Some(s) = self.stream.as_mut()
-                && let Err(e) = s.append(rec)
-            {
-                *self.error = Some(e);
-                return ControlFlow::Break(());
-            }
-        }
-        if self.stop.load(std::sync::atomic::Ordering::Relaxed) {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
     }
 }
 
@@ -506,7 +401,7 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), Error> {
     let run = sweep::SweepRun::of(&args.file, &sw, shard, &out, &fingerprint);
     let per_throw = run.wall_per_throw_s;
     let summary = sweep::Summary::of(&out.table, sweep::Made::Sweep(run));
-    let files = sweep::write(&args.out, &out.table, &summary)?;
+    let files = sweep::write(&args.out, &out.table, &summary, args.format)?;
     drop(journal);
     sweep::Journal::finish(&args.out);
     println!(
@@ -563,7 +458,12 @@ fn merge(args: &skipsim::sweep::MergeArgs) -> Result<(), Error> {
         missing_indices: missing.clone(),
         origin,
     });
-    let files = sweep::write(&args.out, &table, &sweep::Summary::of(&table, made))?;
+    let files = sweep::write(
+        &args.out,
+        &table,
+        &sweep::Summary::of(&table, made),
+        args.format,
+    )?;
     println!(
         "skipsim: merged {} tables: {} throws{}; results in {} ({} plots)",
         tables.len(),

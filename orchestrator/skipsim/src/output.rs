@@ -40,6 +40,9 @@ pub struct Folder {
     staging: PathBuf,
     /// The file moved in last, which lists the others ([`SUMMARY`] unless named otherwise).
     summary: &'static str,
+    /// Whether [`Folder::commit`] keeps the partial results as `results.csv` (not when a
+    /// run asked for Parquet alone: then they are removed once the rest is in).
+    keep_partial: bool,
     _lock: File,
 }
 
@@ -107,6 +110,7 @@ impl Folder {
             dir: dir.to_path_buf(),
             staging,
             summary: SUMMARY,
+            keep_partial: true,
             _lock: lock,
         })
     }
@@ -115,6 +119,14 @@ impl Folder {
     /// whose `files` list says what the folder holds.
     pub fn summary(mut self, name: &'static str) -> Folder {
         self.summary = name;
+        self
+    }
+
+    /// The partial results a run streamed are removed at [`Folder::commit`], after the
+    /// other files are in, instead of becoming `results.csv` (a run that writes its table
+    /// only as Parquet still streams them, so that a killed run leaves its rows).
+    pub fn without_partial(mut self) -> Folder {
+        self.keep_partial = false;
         self
     }
 
@@ -143,7 +155,9 @@ impl Folder {
             let e = e.map_err(|e| Error::output(format!("{}: {e}", self.staging.display())))?;
             names.push(e.file_name().to_string_lossy().into_owned());
         }
-        if self.partial_results().exists() || names.iter().any(|n| n == "results.csv") {
+        if (self.keep_partial && self.partial_results().exists())
+            || names.iter().any(|n| n == "results.csv")
+        {
             names.push("results.csv".into());
         }
         names.push(self.summary.into());
@@ -164,7 +178,7 @@ impl Folder {
             std::fs::remove_file(&summary).map_err(|e| io(&summary, e))?;
         }
         let partial = self.partial_results();
-        if partial.exists() {
+        if self.keep_partial && partial.exists() {
             let to = self.dir.join("results.csv");
             std::fs::rename(&partial, &to).map_err(|e| io(&to, e))?;
         }
@@ -184,6 +198,9 @@ impl Folder {
         let staged = self.staging.join(self.summary);
         if staged.exists() {
             std::fs::rename(&staged, &summary).map_err(|e| io(&summary, e))?;
+        }
+        if !self.keep_partial && partial.exists() {
+            std::fs::remove_file(&partial).map_err(|e| io(&partial, e))?;
         }
         Ok(new)
     }

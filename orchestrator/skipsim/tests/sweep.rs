@@ -93,7 +93,13 @@ fn launcher_shards_merge_into_the_whole_sweep() {
     let fp = sweep::Fingerprint::of(&sw, (1, 1)).unwrap();
     let run = sweep::SweepRun::of(&file, &sw, (1, 1), &whole, &fp);
     let summary = sweep::Summary::of(&whole.table, sweep::Made::Sweep(run));
-    let files = sweep::write(out.path(), &whole.table, &summary).unwrap();
+    let files = sweep::write(
+        out.path(),
+        &whole.table,
+        &summary,
+        skipsim::run::Format::Both,
+    )
+    .unwrap();
     assert!(out.path().join("sweep.csv").is_file());
     let info: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.path().join("sweep.json")).unwrap())

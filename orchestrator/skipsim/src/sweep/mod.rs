@@ -87,6 +87,11 @@ pub struct SweepArgs {
     /// results.csv, summary.json).
     #[arg(long, value_name = "INDEX,...", value_delimiter = ',')]
     pub replay: Vec<usize>,
+    /// The table's formats: sweep.csv is always written (merging, resuming and `optimize
+    /// --grid` read it); `parquet` or `both` add sweep.parquet (zstd; numeric columns typed
+    /// Float64, empty cells null).
+    #[arg(long, value_enum, default_value_t = run::Format::Csv)]
+    pub format: run::Format,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -96,6 +101,11 @@ pub struct MergeArgs {
     /// Output directory of the merged table and its plots.
     #[arg(long, default_value = "results/sweep")]
     pub out: PathBuf,
+    /// The table's formats: sweep.csv is always written (merging, resuming and `optimize
+    /// --grid` read it); `parquet` or `both` add sweep.parquet (zstd; numeric columns typed
+    /// Float64, empty cells null).
+    #[arg(long, value_enum, default_value_t = run::Format::Csv)]
+    pub format: run::Format,
 }
 
 /// The sweep file.

@@ -450,10 +450,20 @@ impl Summary {
     }
 }
 
-/// Writes the table, its summary (`sweep.json`) and plots into `dir`; returns the plots.
-pub fn write(dir: &Path, t: &Table, summary: &Summary) -> Result<Vec<PathBuf>, Error> {
+/// Writes the table (`sweep.csv`, always: merging, resuming and `optimize --grid` read it;
+/// with `format` Parquet or both, `sweep.parquet` beside it), its summary (`sweep.json`) and
+/// plots into `dir`; returns the plots.
+pub fn write(
+    dir: &Path,
+    t: &Table,
+    summary: &Summary,
+    format: crate::run::Format,
+) -> Result<Vec<PathBuf>, Error> {
     std::fs::create_dir_all(dir).map_err(|e| Error::output(format!("{}: {e}", dir.display())))?;
     write_table(&dir.join("sweep.csv"), t)?;
+    if format.parquet() {
+        cosim::parquet::write_cells(&dir.join("sweep.parquet"), &t.header, &t.rows)?;
+    }
     let json = serde_json::to_string_pretty(summary)?;
     crate::output::write_atomic(&dir.join("sweep.json"), (json + "\n").as_bytes())?;
     crate::plots::sweep(dir, t).map_err(Error::output)

@@ -1,6 +1,8 @@
 //! `skipsim run`: a single FMU, an SSP system or a scenario file, run to its stop time or end
 //! condition, recorded to `results.csv` and summarised in `summary.json`.
 
+pub mod request;
+
 use std::path::{Path, PathBuf};
 
 use clap::Args;
@@ -65,6 +67,31 @@ pub struct RunArgs {
     /// call's reason).
     #[arg(long)]
     pub fmu_log: bool,
+    /// How the results table is written: results.csv, results.parquet (zstd; pandas, polars
+    /// and pyarrow read it with its columns typed), or both. A Parquet-only run still
+    /// streams results.partial.csv while it runs, so that a killed run leaves its rows.
+    #[arg(long, value_enum, default_value_t = Format::Csv)]
+    pub format: Format,
+}
+
+/// How a table is written: `results.csv` (or `sweep.csv`), Parquet (`results.parquet`,
+/// zstd; [`cosim::parquet`]), or both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Format {
+    #[default]
+    Csv,
+    Parquet,
+    Both,
+}
+
+impl Format {
+    pub fn csv(self) -> bool {
+        matches!(self, Format::Csv | Format::Both)
+    }
+    pub fn parquet(self) -> bool {
+        matches!(self, Format::Parquet | Format::Both)
+    }
 }
 
 /// The default scenario: `scenarios/default.toml` under the current folder, else in the
@@ -983,10 +1010,20 @@ pub fn write(
     folder: &crate::output::Folder,
     out: &Outcome,
     streamed: bool,
+    format: Format,
 ) -> Result<Option<PathBuf>, Error> {
     let stage = folder.staging();
-    if !streamed {
+    if !streamed && format.csv() {
         write_csv(&stage.join("results.csv"), &out.record)?;
+    }
+    if format.parquet() {
+        let r = &out.record;
+        cosim::parquet::write_record(
+            &stage.join("results.parquet"),
+            &r.names,
+            &r.times,
+            &r.values,
+        )?;
     }
     let mut summary = serde_json::to_value(&out.summary).map_err(Error::output)?;
     let page = match &out.record.sampled {
@@ -1016,7 +1053,7 @@ pub fn write(
 /// [`write`] into `dir`, claimed for the time of the writing.
 pub fn write_to(dir: &Path, out: &Outcome) -> Result<Option<PathBuf>, Error> {
     let folder = crate::output::Folder::claim(dir, "skipsim")?;
-    write(&folder, out, false)
+    write(&folder, out, false, Format::Csv)
 }
 
 /// The plots of a rock-skipping run into `dir` (PNG and SVG; a run's folder's staging, for
