@@ -1,7 +1,7 @@
 //! Tables as Parquet (zstd-compressed, one row group), which pandas, polars and pyarrow read
 //! as typed columns: a run's record (`time` then every recorded variable, Float64, NaN kept)
 //! and a table of text cells (a sweep's), each column Float64 where every cell is a number or
-//! empty (null), Utf8 otherwise.
+//! empty (null), Boolean where every cell is `true`, `false` or empty, Utf8 otherwise.
 //!
 //! Written with the `parquet` crate's column writers, not through its Arrow layer: the
 //! columns here are plain `f64` and text, and the Arrow layer (arrow-array, -select, -cast,
@@ -14,7 +14,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use parquet::basic::{Compression, LogicalType, Repetition, Type as Physical, ZstdLevel};
-use parquet::data_type::{ByteArray, ByteArrayType, DoubleType};
+use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType};
 use parquet::file::properties::WriterProperties;
 use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::Type;
@@ -34,12 +34,12 @@ fn properties() -> Arc<WriterProperties> {
     )
 }
 
-fn column_type(name: &str, text: bool, optional: bool) -> parquet::errors::Result<Arc<Type>> {
-    let physical = if text {
-        Physical::BYTE_ARRAY
-    } else {
-        Physical::DOUBLE
-    };
+fn column_type(
+    name: &str,
+    physical: Physical,
+    optional: bool,
+) -> parquet::errors::Result<Arc<Type>> {
+    let text = physical == Physical::BYTE_ARRAY;
     let mut b = Type::primitive_type_builder(name, physical).with_repetition(if optional {
         Repetition::OPTIONAL
     } else {
@@ -57,6 +57,8 @@ enum Column<'a> {
     Numbers(Vec<f64>),
     /// Numbers with nulls (an empty cell).
     Optional(Vec<Option<f64>>),
+    /// Booleans with nulls.
+    Flags(Vec<Option<bool>>),
     Text(Vec<&'a str>),
 }
 
@@ -85,9 +87,10 @@ fn write_file(
         .iter()
         .zip(&columns)
         .map(|(n, c)| match c {
-            Column::Numbers(_) => column_type(n, false, false),
-            Column::Optional(_) => column_type(n, false, true),
-            Column::Text(_) => column_type(n, true, false),
+            Column::Numbers(_) => column_type(n, Physical::DOUBLE, false),
+            Column::Optional(_) => column_type(n, Physical::DOUBLE, true),
+            Column::Flags(_) => column_type(n, Physical::BOOLEAN, true),
+            Column::Text(_) => column_type(n, Physical::BYTE_ARRAY, false),
         })
         .collect::<parquet::errors::Result<Vec<_>>>()?;
     let schema = Arc::new(
@@ -110,6 +113,12 @@ fn write_file(
                 let levels: Vec<i16> = v.iter().map(|x| i16::from(x.is_some())).collect();
                 let values: Vec<f64> = v.into_iter().flatten().collect();
                 col.typed::<DoubleType>()
+                    .write_batch(&values, Some(&levels), None)?;
+            }
+            Column::Flags(v) => {
+                let levels: Vec<i16> = v.iter().map(|x| i16::from(x.is_some())).collect();
+                let values: Vec<bool> = v.into_iter().flatten().collect();
+                col.typed::<BoolType>()
                     .write_batch(&values, Some(&levels), None)?;
             }
             Column::Text(v) => {
@@ -149,7 +158,8 @@ pub fn write_record(
 }
 
 /// Writes a table of text cells as Parquet: a column whose every cell reads as a number (or
-/// is empty: null) is Float64, any other Utf8, with the cells as they are.
+/// is empty: null) is Float64, one of `true`/`false` (or empty) Boolean, any other Utf8,
+/// with the cells as they are.
 pub fn write_cells(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result<(), WriteError> {
     fn cell(r: &[String], j: usize) -> &str {
         r.get(j).map_or("", String::as_str)
@@ -163,12 +173,22 @@ pub fn write_cells(path: &Path, header: &[String], rows: &[Vec<String>]) -> Resu
                     s => s.parse::<f64>().ok().map(Some),
                 })
                 .collect();
-            match numbers {
-                Some(v) if v.iter().all(Option::is_some) => {
+            let flags: Option<Vec<Option<bool>>> = rows
+                .iter()
+                .map(|r| match cell(r, j) {
+                    "" => Some(None),
+                    "true" => Some(Some(true)),
+                    "false" => Some(Some(false)),
+                    _ => None,
+                })
+                .collect();
+            match (numbers, flags) {
+                (Some(v), _) if v.iter().all(Option::is_some) => {
                     Column::Numbers(v.into_iter().flatten().collect())
                 }
-                Some(v) => Column::Optional(v),
-                None => Column::Text(rows.iter().map(|r| cell(r, j)).collect()),
+                (Some(v), _) => Column::Optional(v),
+                (None, Some(f)) => Column::Flags(f),
+                (None, None) => Column::Text(rows.iter().map(|r| cell(r, j)).collect()),
             }
         })
         .collect();
@@ -239,10 +259,12 @@ mod tests {
     fn cells_are_typed_by_column() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("t.parquet");
-        let header = ["index", "status", "skips"].map(String::from).to_vec();
+        let header = ["index", "status", "skips", "plan_ok"]
+            .map(String::from)
+            .to_vec();
         let rows = vec![
-            ["0", "ok", "3"].map(String::from).to_vec(),
-            ["1", "no-throw", ""].map(String::from).to_vec(),
+            ["0", "ok", "3", "true"].map(String::from).to_vec(),
+            ["1", "no-throw", "", ""].map(String::from).to_vec(),
         ];
         write_cells(&p, &header, &rows).unwrap();
         let (n, got) = read(&p);
@@ -252,7 +274,8 @@ mod tests {
             [
                 Field::Double(0.0),
                 Field::Str("ok".into()),
-                Field::Double(3.0)
+                Field::Double(3.0),
+                Field::Bool(true)
             ]
         );
         assert_eq!(
@@ -260,6 +283,7 @@ mod tests {
             [
                 Field::Double(1.0),
                 Field::Str("no-throw".into()),
+                Field::Null,
                 Field::Null
             ]
         );

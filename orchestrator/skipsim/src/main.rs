@@ -291,30 +291,6 @@ fn run(args: &skipsim::run::RunArgs) -> ExitCode {
 }
 
 fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), Error> {
-    use skipsim::sweep;
-    let shard = match &args.shard {
-        Some(s) => sweep::parse_shard(s)?,
-        None => (1, 1),
-    };
-    let sw = sweep::Sweep::load(&args.file, args.samples)?;
-    let jobs = sweep::workers(args.jobs)?;
-    if let Some(&k) = args.replay.iter().find(|&&k| k >= sw.points.len()) {
-        let n = sw.points.len();
-        return Err(Error::scenario(format!(
-            "--replay {k}: the design has {n} point{} (indices 0 to {})",
-            if n == 1 { "" } else { "s" },
-            n - 1
-        )));
-    }
-    let _folder = skipsim::output::Folder::claim(&args.out, "skipsim sweep")?;
-    // the journal: finished throws of an unfinished run into this folder are kept
-    let fingerprint = sweep::Fingerprint::of(&sw, shard)?;
-    let done = if args.fresh {
-        Vec::new()
-    } else {
-        sweep::Journal::done(&args.out, &fingerprint)?
-    };
-    let journal = sweep::Journal::open(&args.out, &sweep::header(&sw), &fingerprint, &done)?;
     static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
     // Ctrl-C: no new throws; what finished is in the journal (a second Ctrl-C kills)
     let _ = ctrlc::set_handler(|| {
@@ -322,118 +298,51 @@ fn sweep(args: &skipsim::sweep::SweepArgs) -> Result<(), Error> {
             std::process::exit(130);
         }
     });
-    let total = (0..sw.points.len())
-        .filter(|k| k % shard.1 == shard.0 - 1)
-        .count()
-        - done.len();
-    let branching = match &sw.no_branch {
-        None => "every throw branches from the state saved at the branch point".to_string(),
-        Some(why) => format!("no branching: {why}"),
-    };
-    if !args.quiet {
-        eprintln!(
-            "skipsim: sweep {}: {} points ({:?} design), shard {}/{}: {total} throws on {jobs} workers; {branching}",
-            args.file.display(),
-            sw.points.len(),
-            sw.spec.design,
-            shard.0,
-            shard.1
-        );
-    }
-    let bar = if args.quiet || args.progress_json {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(total as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} throws [{bar:40}] {pos}/{len}, {msg} {elapsed} ({per_sec}, {eta} left)",
-            )
-            .expect("template")
-            .progress_chars("=> "),
-        );
-        b.set_message("0 failed,");
-        b
-    };
+    let bar = indicatif::ProgressBar::hidden();
     let started = std::time::Instant::now();
     let last_line = std::sync::Mutex::new(None::<std::time::Instant>);
-    let json_line = |p: sweep::Progress| {
-        let elapsed = started.elapsed().as_secs_f64();
-        let rate = p.done as f64 / elapsed.max(1e-9);
-        let line = serde_json::json!({
-            "done": p.done,
-            "failed": p.failed,
-            "total": total,
-            "throws_per_s": rate,
-            "eta_s": (total - p.done.min(total)) as f64 / rate.max(1e-9),
-            "elapsed_s": elapsed,
-        });
-        eprintln!("{line}");
+    let say = |l: &str| {
+        if !args.quiet {
+            eprintln!("skipsim: {l}");
+        }
     };
-    if !done.is_empty() && !args.quiet {
-        eprintln!(
-            "skipsim: resuming the unfinished run in {}: {} throws done, {total} to go",
-            args.out.display(),
-            done.len()
-        );
-    }
-    let out = sweep::execute_with(&sw, shard, jobs, &done, Some(&journal), &STOP, |p| {
+    let progress = |p: skipsim::sweep::CommandProgress| {
+        if !(args.quiet || args.progress_json) && bar.is_hidden() {
+            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            bar.set_length(p.total as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{spinner} throws [{bar:40}] {pos}/{len}, {msg} {elapsed} ({per_sec}, {eta} left)",
+                )
+                .expect("template")
+                .progress_chars("=> "),
+            );
+        }
         bar.set_position(p.done as u64);
         bar.set_message(format!("{} failed,", p.failed));
         if args.progress_json {
             let mut last = last_line.lock().expect("lock");
-            let due = last.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || p.done == total;
+            let due = last.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || p.done == p.total;
             if due {
                 *last = Some(std::time::Instant::now());
-                json_line(p);
+                let elapsed = started.elapsed().as_secs_f64();
+                let rate = p.done as f64 / elapsed.max(1e-9);
+                let line = serde_json::json!({
+                    "done": p.done,
+                    "failed": p.failed,
+                    "total": p.total,
+                    "throws_per_s": rate,
+                    "eta_s": (p.total - p.done.min(p.total)) as f64 / rate.max(1e-9),
+                    "elapsed_s": elapsed,
+                });
+                eprintln!("{line}");
             }
         }
-    })?;
+    };
+    let done = skipsim::sweep::command(args, &STOP, progress, say);
     bar.finish_and_clear();
-    if out.interrupted {
-        return Err(Error::interrupted(format!(
-            "interrupted: {} throws done ({} of them now); they are kept in {}: run the same \
-             command again to resume",
-            out.table.rows.len(),
-            out.throws,
-            args.out.join(sweep::JOURNAL_CSV).display()
-        )));
-    }
-    let run = sweep::SweepRun::of(&args.file, &sw, shard, &out, &fingerprint);
-    let per_throw = run.wall_per_throw_s;
-    let summary = sweep::Summary::of(&out.table, sweep::Made::Sweep(run));
-    let files = sweep::write(&args.out, &out.table, &summary, args.format)?;
-    drop(journal);
-    sweep::Journal::finish(&args.out);
-    println!(
-        "skipsim: {} throws in {:.1} s wall on {} workers: {:.3} s per throw{}; {} ok, {} without a throw, {} failed; results in {} ({} plots)",
-        out.throws,
-        out.wall_s,
-        out.workers,
-        per_throw,
-        out.branch.as_ref().map_or(String::new(), |b| format!(
-            " (branched at t = {:.3} s after a {:.1} s base run)",
-            b.time, b.wall_s
-        )),
-        summary.ok,
-        summary.no_throw,
-        summary.failed,
-        args.out.display(),
-        files.len()
-    );
-    for &k in &args.replay {
-        let page = sweep::replay_point(&sw, k, &args.out.join(format!("replay-{k}")))?;
-        println!("  3-D replay of point {k}: {}", page.display());
-    }
-    if let Some(b) = summary.best.as_ref().and_then(|b| b.as_object()) {
-        let parts: Vec<String> = b
-            .iter()
-            .filter(|(k, _)| {
-                sw.names.contains(k)
-                    || ["skips", "distance_m", "release_achieved_mps"].contains(&k.as_str())
-            })
-            .map(|(k, v)| format!("{k} = {}", v.as_str().unwrap_or("")))
-            .collect();
-        println!("  most skips: {}", parts.join(", "));
+    for l in done?.lines {
+        println!("{l}");
     }
     Ok(())
 }

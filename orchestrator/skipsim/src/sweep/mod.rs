@@ -27,11 +27,13 @@
 //! this module runs the throws on the workers.
 
 mod branch;
+mod command;
 mod design;
 mod journal;
 mod table;
 
 pub use branch::*;
+pub use command::{CommandProgress, Done as CommandDone, command};
 pub use design::*;
 pub use journal::*;
 pub use table::*;
