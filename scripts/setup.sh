@@ -21,11 +21,9 @@ if [ ! -x .venv/bin/python ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; th
     echo "$want" >"$stamp"
 fi
 
-# the skipsim Python module (orchestrator/python): built with maturin into a wheel (abi3,
-# CPython >= 3.9) from this checkout and installed into the venv, every time (cargo rebuilds
-# only what changed); a user installs the same with `pip install ./orchestrator/python`
-echo "setup: building the skipsim Python module"
-.venv/bin/maturin build --release --quiet -m orchestrator/python/Cargo.toml -o target/wheels \
-    --interpreter .venv/bin/python >/dev/null
-.venv/bin/python -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps \
-    "$(ls -t target/wheels/skipsim-*.whl | head -1)"
+
+# the skipsim Python module, built from this checkout into the venv (scripts/test.sh builds it
+# later itself, after `cargo test` has compiled what it shares: SKIPSIM_SETUP_MODULE=0)
+if [ "${SKIPSIM_SETUP_MODULE:-1}" != 0 ]; then
+    scripts/build-python.sh
+fi

@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # All tests: formatting and lints, the FMUs built and packaged, Rust unit and integration
-# tests, the Python suite (fmpy, libcosimpy), and the valgrind leak check.
+# tests, the skipsim Python module built, the Python suite (fmpy, libcosimpy, the module, the
+# notebook), and the valgrind leak check.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
 step() { printf '\n== %s (%ss)\n' "$1" "$(( $(date +%s) - start ))"; }
 
 step "setup (Debian packages, Python venv)"
-scripts/setup.sh
+SKIPSIM_SETUP_MODULE=0 scripts/setup.sh
 
 step "cargo fmt --check"
 cargo fmt --all --check
@@ -20,6 +21,9 @@ scripts/build-fmus.sh
 
 step "cargo test"
 cargo test --workspace --all-features --release --quiet
+
+step "build the skipsim Python module (on what cargo test compiled)"
+scripts/build-python.sh
 
 step "pytest"
 set +e

@@ -162,9 +162,12 @@ def test_the_gil_is_released_while_a_run_steps():
         done.set()
         t.join()
     during = [x for x in ticks if t0 < x < t1]
-    # the other thread ran all along: with the GIL held it would get a tick at most every
-    # 0.1 s (when the run takes it back for signals) instead of every few milliseconds
-    assert len(during) >= 0.5 * (t1 - t0) / 0.01, (len(during), t1 - t0)
+    # with the GIL held through the run, the other thread could tick only when the run hands
+    # it over, at its signal checks every 0.1 s: at most (t1 - t0) / 0.1 + 2 ticks. It ticked
+    # three times that at least (every 5 ms it wakes; a bound on the handing over, not on the
+    # machine's speed)
+    held_at_most = (t1 - t0) / 0.1 + 2
+    assert len(during) >= 3 * held_at_most, (len(during), t1 - t0)
 
 
 def test_help_says_what_a_user_needs():
