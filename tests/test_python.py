@@ -82,7 +82,7 @@ def test_parquet_tables_equal_the_csv_ones(tmp_path):
 
     for col in c.columns:
         if c[col].dtype.kind == "f" or c[col].dtype.kind == "i":
-            assert p[col].dtype.kind == "f", col
+            assert p[col].dtype.kind in "if", col
             assert np.array_equal(p[col].to_numpy(float), c[col].to_numpy(float), equal_nan=True), col
         else:
             assert cells(p[col]) == cells(c[col]), col

@@ -1,7 +1,8 @@
 //! Tables as Parquet (zstd-compressed, one row group), which pandas, polars and pyarrow read
 //! as typed columns: a run's record (`time` then every recorded variable, Float64, NaN kept)
-//! and a table of text cells (a sweep's), each column Float64 where every cell is a number or
-//! empty (null), Boolean where every cell is `true`, `false` or empty, Utf8 otherwise.
+//! and a table of text cells (a sweep's), each column Int64 where every cell is an integer
+//! or empty (null), Float64 where every cell is a number or empty, Boolean where every cell
+//! is `true`, `false` or empty, Utf8 otherwise.
 //!
 //! Written with the `parquet` crate's column writers, not through its Arrow layer: the
 //! columns here are plain `f64` and text, and the Arrow layer (arrow-array, -select, -cast,
@@ -14,7 +15,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use parquet::basic::{Compression, LogicalType, Repetition, Type as Physical, ZstdLevel};
-use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType};
+use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType, Int64Type};
 use parquet::file::properties::WriterProperties;
 use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::Type;
@@ -57,6 +58,8 @@ enum Column<'a> {
     Numbers(Vec<f64>),
     /// Numbers with nulls (an empty cell).
     Optional(Vec<Option<f64>>),
+    /// Integers with nulls (an index, a count).
+    Integers(Vec<Option<i64>>),
     /// Booleans with nulls.
     Flags(Vec<Option<bool>>),
     Text(Vec<&'a str>),
@@ -89,6 +92,7 @@ fn write_file(
         .map(|(n, c)| match c {
             Column::Numbers(_) => column_type(n, Physical::DOUBLE, false),
             Column::Optional(_) => column_type(n, Physical::DOUBLE, true),
+            Column::Integers(_) => column_type(n, Physical::INT64, true),
             Column::Flags(_) => column_type(n, Physical::BOOLEAN, true),
             Column::Text(_) => column_type(n, Physical::BYTE_ARRAY, false),
         })
@@ -113,6 +117,12 @@ fn write_file(
                 let levels: Vec<i16> = v.iter().map(|x| i16::from(x.is_some())).collect();
                 let values: Vec<f64> = v.into_iter().flatten().collect();
                 col.typed::<DoubleType>()
+                    .write_batch(&values, Some(&levels), None)?;
+            }
+            Column::Integers(v) => {
+                let levels: Vec<i16> = v.iter().map(|x| i16::from(x.is_some())).collect();
+                let values: Vec<i64> = v.into_iter().flatten().collect();
+                col.typed::<Int64Type>()
                     .write_batch(&values, Some(&levels), None)?;
             }
             Column::Flags(v) => {
@@ -157,9 +167,9 @@ pub fn write_record(
     write(path, &all, columns)
 }
 
-/// Writes a table of text cells as Parquet: a column whose every cell reads as a number (or
-/// is empty: null) is Float64, one of `true`/`false` (or empty) Boolean, any other Utf8,
-/// with the cells as they are.
+/// Writes a table of text cells as Parquet: a column whose every cell reads as an integer
+/// (or is empty: null) is Int64, as a number Float64, one of `true`/`false` Boolean, any
+/// other Utf8, with the cells as they are.
 pub fn write_cells(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result<(), WriteError> {
     fn cell(r: &[String], j: usize) -> &str {
         r.get(j).map_or("", String::as_str)
@@ -173,6 +183,13 @@ pub fn write_cells(path: &Path, header: &[String], rows: &[Vec<String>]) -> Resu
                     s => s.parse::<f64>().ok().map(Some),
                 })
                 .collect();
+            let integers: Option<Vec<Option<i64>>> = rows
+                .iter()
+                .map(|r| match cell(r, j) {
+                    "" => Some(None),
+                    s => s.parse::<i64>().ok().map(Some),
+                })
+                .collect();
             let flags: Option<Vec<Option<bool>>> = rows
                 .iter()
                 .map(|r| match cell(r, j) {
@@ -182,13 +199,14 @@ pub fn write_cells(path: &Path, header: &[String], rows: &[Vec<String>]) -> Resu
                     _ => None,
                 })
                 .collect();
-            match (numbers, flags) {
-                (Some(v), _) if v.iter().all(Option::is_some) => {
+            match (integers, numbers, flags) {
+                (Some(i), _, _) => Column::Integers(i),
+                (None, Some(v), _) if v.iter().all(Option::is_some) => {
                     Column::Numbers(v.into_iter().flatten().collect())
                 }
-                (Some(v), _) => Column::Optional(v),
-                (None, Some(f)) => Column::Flags(f),
-                (None, None) => Column::Text(rows.iter().map(|r| cell(r, j)).collect()),
+                (None, Some(v), _) => Column::Optional(v),
+                (None, None, Some(f)) => Column::Flags(f),
+                (None, None, None) => Column::Text(rows.iter().map(|r| cell(r, j)).collect()),
             }
         })
         .collect();
@@ -272,16 +290,16 @@ mod tests {
         assert_eq!(
             got[0],
             [
-                Field::Double(0.0),
+                Field::Long(0),
                 Field::Str("ok".into()),
-                Field::Double(3.0),
+                Field::Long(3),
                 Field::Bool(true)
             ]
         );
         assert_eq!(
             got[1],
             [
-                Field::Double(1.0),
+                Field::Long(1),
                 Field::Str("no-throw".into()),
                 Field::Null,
                 Field::Null
