@@ -174,3 +174,34 @@ def test_help_says_what_a_user_needs():
     for f in [skipsim.run, skipsim.sweep, skipsim.plan, skipsim.optimize]:
         assert f.__doc__ and len(f.__doc__) > 100, f
     assert "ScenarioError" in skipsim.__doc__
+
+
+def test_ctrl_c_interrupts_a_sweep_and_the_same_call_resumes(tmp_path):
+    out = tmp_path / "sweep"
+    sweep = ROOT / "sweeps" / "quick.toml"
+    journal = out / "sweep.journal.csv"
+
+    def interrupt_after_two_throws():
+        # the journal's header and two rows: two throws done, the rest to go
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 120:
+            if journal.is_file() and len(journal.read_text().splitlines()) >= 3:
+                os.kill(os.getpid(), signal.SIGINT)
+                return
+            time.sleep(0.01)
+
+    watcher = threading.Thread(target=interrupt_after_two_throws)
+    watcher.start()
+    with pytest.raises(KeyboardInterrupt):
+        skipsim.sweep(sweep, out=out, jobs=1)
+    watcher.join()
+    kept = len(journal.read_text().splitlines()) - 1
+    assert 2 <= kept < 8, kept
+    assert not (out / "sweep.csv").exists()
+    frame = skipsim.sweep(sweep, out=out, jobs=1)
+    assert len(frame) == 8 and not journal.exists()
+    whole = skipsim.sweep(sweep, out=tmp_path / "whole", jobs=1)
+    for col in [c for c in whole.columns if c != "wall_s"]:
+        assert frame[col].tolist() == whole[col].tolist() or np.array_equal(
+            frame[col].to_numpy(float), whole[col].to_numpy(float), equal_nan=True
+        ), col

@@ -5,9 +5,12 @@
 //! (`python/skipsim/__init__.py`) turns the results into dicts, DataFrames and Arrow tables.
 //!
 //! While a run, sweep or optimisation steps, the GIL is released (`Python::detach`): other
-//! Python threads run. Every tenth of a second the work takes the GIL back for a moment to
-//! let Python handle signals (Ctrl-C raises KeyboardInterrupt in the caller once the work has
-//! stopped and written what it has) and to call the caller's progress function.
+//! Python threads run. Every tenth of a second the calling thread takes the GIL back for a
+//! moment to let Python handle signals (Ctrl-C raises KeyboardInterrupt in the caller once
+//! the work has stopped and written what it has) and to call the caller's progress function.
+//! Python runs signal handlers on its main thread only, so the checks are made on the
+//! calling thread: a run's steps call back on it; a sweep's or an optimisation's work runs on
+//! a thread of its own while the calling thread watches ([`Bridge::watch`]).
 
 use std::ops::ControlFlow;
 use std::sync::Mutex;
@@ -101,6 +104,9 @@ impl Bridge {
 
     /// Called from the work: every `EVERY` (or when `force`), signals and progress.
     fn poll(&self, force: bool, args: impl FnOnce(Python<'_>) -> PyResult<Py<PyAny>>) {
+        if self.stopped() {
+            return; // an exception is pending: the work is stopping
+        }
         {
             let mut last = self.last.lock().expect("lock");
             if !force && last.elapsed() < EVERY {
@@ -122,6 +128,26 @@ impl Bridge {
 
     fn stopped(&self) -> bool {
         self.stop.load(Ordering::Relaxed)
+    }
+
+    /// Runs `work` on a thread of its own while this (the calling, GIL-released) thread
+    /// checks signals and reports `latest()` progress every [`EVERY`], until it ends.
+    fn watch<R: Send>(
+        &self,
+        work: impl FnOnce() -> R + Send,
+        latest: impl Fn(Python<'_>) -> PyResult<Py<PyAny>>,
+    ) -> R {
+        std::thread::scope(|s| {
+            let handle = s.spawn(work);
+            while !handle.is_finished() {
+                std::thread::sleep(Duration::from_millis(10));
+                self.poll(false, &latest);
+            }
+            match handle.join() {
+                Ok(r) => r,
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        })
     }
 
     /// The exception the work was stopped by (a KeyboardInterrupt, or the progress
@@ -227,20 +253,22 @@ fn sweep(
     let args: skipsim::sweep::SweepArgs = parse("sweep", argv)?;
     let bridge = Bridge::new(progress);
     let stop = &bridge.stop;
+    // the throws' workers leave their progress here; the calling thread reports it
+    let latest = Mutex::new((0usize, 0usize, 0usize));
     let done = py.detach(|| {
-        // the throws run on worker threads, which report here; the bridge polls Python from
-        // whichever reports when it is due
-        skipsim::sweep::command(
-            &args,
-            stop,
-            |p| {
-                bridge.poll(p.done == p.total, |py| {
-                    (p.done, p.total, p.failed)
-                        .into_pyobject(py)
-                        .map(|o| o.unbind().into_any())
-                })
+        bridge.watch(
+            || {
+                skipsim::sweep::command(
+                    &args,
+                    stop,
+                    |p| *latest.lock().expect("lock") = (p.done, p.total, p.failed),
+                    |_| {},
+                )
             },
-            |_| {},
+            |py| {
+                let p = *latest.lock().expect("lock");
+                p.into_pyobject(py).map(|o| o.unbind().into_any())
+            },
         )
     });
     if let Some(e) = bridge.take() {
@@ -264,20 +292,10 @@ fn optimize(py: Python<'_>, argv: Vec<String>) -> PyResult<(String, Vec<String>)
     let bridge = Bridge::new(None);
     let stop = &bridge.stop;
     let out = py.detach(|| {
-        // no progress callback here: the optimiser's own workers do not report; signals are
-        // checked by a watcher thread until the search returns
-        let finished = AtomicBool::new(false);
-        std::thread::scope(|s| {
-            s.spawn(|| {
-                while !finished.load(Ordering::Relaxed) {
-                    std::thread::sleep(EVERY);
-                    bridge.poll(true, |py| Ok(py.None()));
-                }
-            });
-            let r = skipsim::optimize::optimize(&args, stop);
-            finished.store(true, Ordering::Relaxed);
-            r
-        })
+        bridge.watch(
+            || skipsim::optimize::optimize(&args, stop),
+            |py| Ok(py.None()),
+        )
     });
     if let Some(e) = bridge.take() {
         return Err(e);
