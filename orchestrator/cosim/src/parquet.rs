@@ -171,42 +171,41 @@ pub fn write_record(
 /// (or is empty: null) is Int64, as a number Float64, one of `true`/`false` Boolean, any
 /// other Utf8, with the cells as they are.
 pub fn write_cells(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result<(), WriteError> {
-    fn cell(r: &[String], j: usize) -> &str {
-        r.get(j).map_or("", String::as_str)
-    }
     let columns = (0..header.len())
         .map(|j| {
-            let numbers: Option<Vec<Option<f64>>> = rows
-                .iter()
-                .map(|r| match cell(r, j) {
-                    "" => Some(None),
-                    s => s.parse::<f64>().ok().map(Some),
-                })
-                .collect();
-            let integers: Option<Vec<Option<i64>>> = rows
-                .iter()
-                .map(|r| match cell(r, j) {
-                    "" => Some(None),
-                    s => s.parse::<i64>().ok().map(Some),
-                })
-                .collect();
-            let flags: Option<Vec<Option<bool>>> = rows
-                .iter()
-                .map(|r| match cell(r, j) {
-                    "" => Some(None),
-                    "true" => Some(Some(true)),
-                    "false" => Some(Some(false)),
-                    _ => None,
-                })
-                .collect();
-            match (integers, numbers, flags) {
-                (Some(i), _, _) => Column::Integers(i),
-                (None, Some(v), _) if v.iter().all(Option::is_some) => {
+            // column j's cells read by `parse` (an empty cell: null), if every one reads
+            fn typed<T>(
+                rows: &[Vec<String>],
+                j: usize,
+                parse: impl Fn(&str) -> Option<T>,
+            ) -> Option<Vec<Option<T>>> {
+                rows.iter()
+                    .map(|r| match r.get(j).map_or("", String::as_str) {
+                        "" => Some(None),
+                        s => parse(s).map(Some),
+                    })
+                    .collect()
+            }
+            if let Some(i) = typed(rows, j, |s| s.parse::<i64>().ok()) {
+                Column::Integers(i)
+            } else if let Some(v) = typed(rows, j, |s| s.parse::<f64>().ok()) {
+                if v.iter().all(Option::is_some) {
                     Column::Numbers(v.into_iter().flatten().collect())
+                } else {
+                    Column::Optional(v)
                 }
-                (None, Some(v), _) => Column::Optional(v),
-                (None, None, Some(f)) => Column::Flags(f),
-                (None, None, None) => Column::Text(rows.iter().map(|r| cell(r, j)).collect()),
+            } else if let Some(f) = typed(rows, j, |s| match s {
+                "true" => Some(true),
+                "false" => Some(false),
+                _ => None,
+            }) {
+                Column::Flags(f)
+            } else {
+                Column::Text(
+                    rows.iter()
+                        .map(|r| r.get(j).map_or("", String::as_str))
+                        .collect(),
+                )
             }
         })
         .collect();

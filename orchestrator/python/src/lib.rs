@@ -102,14 +102,14 @@ impl Bridge {
         }
     }
 
-    /// Called from the work: every `EVERY` (or when `force`), signals and progress.
-    fn poll(&self, force: bool, args: impl FnOnce(Python<'_>) -> PyResult<Py<PyAny>>) {
+    /// Called on the calling thread: every `EVERY`, signals and progress.
+    fn poll(&self, args: impl FnOnce(Python<'_>) -> PyResult<Py<PyAny>>) {
         if self.stopped() {
             return; // an exception is pending: the work is stopping
         }
         {
             let mut last = self.last.lock().expect("lock");
-            if !force && last.elapsed() < EVERY {
+            if last.elapsed() < EVERY {
                 return;
             }
             *last = Instant::now();
@@ -141,7 +141,7 @@ impl Bridge {
             let handle = s.spawn(work);
             while !handle.is_finished() {
                 std::thread::sleep(Duration::from_millis(10));
-                self.poll(false, &latest);
+                self.poll(&latest);
             }
             match handle.join() {
                 Ok(r) => r,
@@ -211,7 +211,7 @@ fn run(
     let bridge = Bridge::new(progress);
     let done = py.detach(|| {
         prepared.perform(|t| {
-            bridge.poll(false, |py| {
+            bridge.poll(|py| {
                 (t, stop_hint)
                     .into_pyobject(py)
                     .map(|o| o.unbind().into_any())

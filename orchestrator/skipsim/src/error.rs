@@ -15,8 +15,7 @@ use cosim::system::SystemError;
 use fmi2::import::ImportError;
 
 /// What kind of failure an [`Error`] is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
     /// What the user gave is wrong: a scenario, sweep or optimize file, an SSP system, a
     /// parameter's value, a command-line value. Nothing was run.
@@ -31,19 +30,6 @@ pub enum Kind {
     Output,
     /// Stopped by Ctrl-C or a termination signal; what was done is kept.
     Interrupted,
-}
-
-impl Kind {
-    /// The kind's name as the Python module's exception and summary.json say it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Kind::Scenario => "scenario",
-            Kind::Fmu => "fmu",
-            Kind::Run => "run",
-            Kind::Output => "output",
-            Kind::Interrupted => "interrupted",
-        }
-    }
 }
 
 /// A failure of the application: its kind and the message the program prints.
@@ -64,10 +50,6 @@ impl Error {
     /// What the user gave is wrong.
     pub fn scenario(message: impl std::fmt::Display) -> Error {
         Error::new(Kind::Scenario, message)
-    }
-    /// An FMU failed.
-    pub fn fmu(message: impl std::fmt::Display) -> Error {
-        Error::new(Kind::Fmu, message)
     }
     /// The simulation failed.
     pub fn run(message: impl std::fmt::Display) -> Error {
@@ -112,24 +94,25 @@ impl Error {
 /// The result of the application's functions.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// The kind of an FMU's failure: a value refused before the FMU was called is the value's
+/// fault; anything else the FMU's.
+fn import_kind(e: &ImportError) -> Kind {
+    match e {
+        ImportError::Argument { .. } => Kind::Scenario,
+        _ => Kind::Fmu,
+    }
+}
+
 impl From<ImportError> for Error {
     fn from(e: ImportError) -> Error {
-        let kind = match &e {
-            // refused before the FMU was called: the value handed to it was wrong
-            ImportError::Argument { .. } => Kind::Scenario,
-            _ => Kind::Fmu,
-        };
-        Error::new(kind, e)
+        Error::new(import_kind(&e), e)
     }
 }
 
 impl From<SystemError> for Error {
     fn from(e: SystemError) -> Error {
         let kind = match &e {
-            SystemError::Fmu { source, .. } => match source {
-                ImportError::Argument { .. } => Kind::Scenario,
-                _ => Kind::Fmu,
-            },
+            SystemError::Fmu { source, .. } => import_kind(source),
             // the system's description, a name or a value the user gave
             SystemError::Spec(_)
             | SystemError::UnknownComponent { .. }

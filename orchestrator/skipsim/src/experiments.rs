@@ -672,8 +672,7 @@ pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Ve
     let job = if args.reference_only {
         None
     } else {
-        let job = run::job(&args.scenario, &[])
-            .map_err(|e| Error::scenario(format!("--scenario: {e}")))?;
+        let job = run::job(&args.scenario, &[]).map_err(|e| e.context("--scenario"))?;
         let names: Vec<&str> = job
             .spec
             .components

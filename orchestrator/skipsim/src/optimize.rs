@@ -1003,7 +1003,7 @@ fn grid_best(
     for i in 0..t.rows.len() {
         let r = t
             .result(i)
-            .map_err(|e| Error::scenario(format!("--grid {}: {e}", table.display())))?;
+            .map_err(|e| e.context(format!("--grid {}", table.display())))?;
         let (_, s, _) = score(problem.spec.objective, &[&r]);
         if best.is_none_or(|(b, _)| s > b) {
             best = Some((s, i));
@@ -1233,6 +1233,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
         write_best_toml(&stage.join("best.toml"), &problem, &args.out, b)?;
         lines.push(describe(&problem, "best", b));
     }
+    let spent: usize = results.iter().map(|(_, s)| throws_of(s)).sum();
     let mut summary = serde_json::json!({
         "problem": args.file.display().to_string(),
         "description": problem.spec.description,
@@ -1244,7 +1245,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
         }).collect::<Vec<_>>(),
         "branch_time_s": branch,
         "workers": jobs,
-        "throws_spent": results.iter().map(|(_, s)| throws_of(s)).sum::<usize>(),
+        "throws_spent": spent,
         "candidates_screened": results.iter().map(|(_, s)| s.iter().filter(|c| c.screened).count()).sum::<usize>(),
         "throws_on_the_grid_best": grid_again.as_ref().map(|_| cost),
         "throws_run": thrown,
@@ -1288,7 +1289,6 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
     if !interrupted {
         Journal::finish(&args.out);
     }
-    let spent: usize = results.iter().map(|(_, s)| throws_of(s)).sum();
     let extra = if grid_again.is_some() {
         format!(" and {cost} on the grid's best")
     } else {

@@ -12,7 +12,7 @@ use crate::error::Error;
 use cosim::master::{self, AdaptiveStep, Coupling, End, Record, Settings, Stepping};
 use cosim::record::{Timing, write_csv};
 use cosim::ssp::{SystemSpec, Value};
-use cosim::system::{System, SystemError, VarRef};
+use cosim::system::{System, VarRef};
 
 #[derive(Debug, Clone, Args)]
 // a negative number is a value, not an option: `--heading -10` (checked like any other)
@@ -527,11 +527,11 @@ pub fn initialise(
     values.extend_from_slice(extra);
     // shared quantities are fanned out (and a component's disagreeing setting refused) by
     // System::apply inside enter_initialization
-    let given = |e: SystemError| Error::refused_values(e);
     sys.enter_initialization(&job.spec, &values, settings.start, Some(settings.stop))
-        .map_err(given)?;
+        .map_err(Error::refused_values)?;
     sys.shared_parameters_agree()?;
-    sys.exit_initialization(init_order).map_err(given)
+    sys.exit_initialization(init_order)
+        .map_err(Error::refused_values)
 }
 
 /// A single FMU's record with its variables' own names, as fmpy records them (the
@@ -652,10 +652,9 @@ pub fn settings(
             )));
         }
     };
-    let order =
-        component_order(sys, &st.order).map_err(|e| Error::scenario(format!("step.order: {e}")))?;
+    let order = component_order(sys, &st.order).map_err(|e| e.context("step.order"))?;
     let init_order = component_order(sys, &st.init_order)
-        .map_err(|e| Error::scenario(format!("step.init_order: {e}")))?
+        .map_err(|e| e.context("step.init_order"))?
         .unwrap_or_else(|| (0..sys.components.len()).collect());
     let end_when = end_conditions(sc, sys)?;
     let record = recorded(job, sys, outputs)?;

@@ -47,11 +47,11 @@ pub(super) fn branch_point(sweep: &Sweep) -> Result<BranchPoint, Error> {
         let s = c
             .instance
             .get_state()
-            .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?;
+            .map_err(|e| Error::from(e).context(&c.name))?;
         states.push(
             c.instance
                 .serialize_state(&s)
-                .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?,
+                .map_err(|e| Error::from(e).context(&c.name))?,
         );
     }
     Ok(BranchPoint {

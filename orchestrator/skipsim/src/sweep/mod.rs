@@ -412,7 +412,7 @@ impl Worker {
             for c in &self.sys.components {
                 c.instance
                     .reset()
-                    .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?;
+                    .map_err(|e| Error::from(e).context(&c.name))?;
             }
         }
         self.fresh = false;
@@ -425,10 +425,10 @@ impl Worker {
             let s = c
                 .instance
                 .deserialize_state(bytes)
-                .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?;
+                .map_err(|e| Error::from(e).context(&c.name))?;
             c.instance
                 .set_state(&s)
-                .map_err(|e| Error::scenario(format!("{}: {e}", c.name)))?;
+                .map_err(|e| Error::from(e).context(&c.name))?;
         }
         Ok(())
     }
@@ -753,7 +753,7 @@ pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Erro
     let mut rec = if sweep.no_branch.is_none() {
         let settings = w.settings.clone();
         let base = run_to_branch(sweep, &mut w, settings)
-            .map_err(|e| Error::scenario(format!("--replay {k}: {e}")))?;
+            .map_err(|e| e.context(format!("--replay {k}")))?;
         base_track = base.sampled;
         throw_at(sweep, &mut w, Some(base.end_time), &sweep.points[k])?
     } else {
