@@ -114,6 +114,14 @@ def test_errors_are_exceptions_by_kind_with_the_programs_messages(tmp_path):
     # the program's parser refuses a value of the wrong type, with its message
     with pytest.raises(skipsim.ScenarioError, match="invalid value 'fast'"):
         skipsim.run(DEFAULT, stop_time="fast")
+    with pytest.raises(skipsim.ScenarioError, match="`water.skips` is asked for twice"):
+        skipsim.run(DEFAULT, outputs=["water.skips", "water.skips"], stop_time=0.1)
+    with pytest.raises(skipsim.ScenarioError, match="invalid value 'xml' for '--format"):
+        skipsim.run(DEFAULT, format="xml", stop_time=0.1)
+    with pytest.raises(TypeError, match="path: expected a path"):
+        skipsim.run(5)
+    with pytest.raises(TypeError, match="out: expected a path"):
+        skipsim.sweep(ROOT / "sweeps" / "quick.toml", out=3.5)
     broken = tmp_path / "broken.fmu"
     broken.write_bytes(b"not a zip archive")
     with pytest.raises(skipsim.FmuError, match="broken.fmu"):

@@ -51,6 +51,18 @@ def _value(v: Any) -> str:
     return str(v)
 
 
+def _path(name: str, value: Any) -> Optional[str]:
+    """A path keyword as text (None stays None); anything else is refused naming it."""
+    if value is None:
+        return None
+    try:
+        return os.fspath(value)
+    except TypeError:
+        raise TypeError(
+            f"{name}: expected a path (str or os.PathLike), not {type(value).__name__}"
+        ) from None
+
+
 def _flag(argv: list, name: str, value: Any) -> None:
     """Appends ``--name value`` (``--name`` alone for True; nothing for None or False)."""
     if value is None or value is False:
@@ -197,12 +209,12 @@ def run(
     ``run`` attribute is the :class:`Run` with what was recorded); Ctrl-C stops the run,
     writes what it has and raises ``KeyboardInterrupt``.
     """
-    argv: list = [] if path is None else [os.fspath(path)]
+    argv: list = [] if path is None else [_path("path", path)]
     for k, v in (set or {}).items():
         argv.extend(["--set", f"{k}={_value(v)}"])
     _flag(argv, "stop_time", stop_time)
     _flag(argv, "step", step)
-    _flag(argv, "out", None if out is None else os.fspath(out))
+    _flag(argv, "out", _path("out", out))
     _flag(argv, "no_replay", not replay)
     _flag(argv, "output", list(outputs or []))
     _flag(argv, "format", format)
@@ -242,8 +254,8 @@ def sweep(
     ``KeyboardInterrupt``."""
     import pandas as pd
 
-    argv = [os.fspath(path)]
-    _flag(argv, "out", os.fspath(out))
+    argv = [_path("path", path)]
+    _flag(argv, "out", _path("out", out))
     _flag(argv, "jobs", jobs)
     _flag(argv, "samples", samples)
     _flag(argv, "shard", shard)
@@ -308,13 +320,13 @@ def optimize(
     """Searches for the best throw of a problem (an optimize .toml), as ``skipsim
     optimize``, into ``out`` (resuming an unfinished run); returns optimize.json as a dict
     (its ``best`` the best candidate with its throws' statistics)."""
-    argv = [os.fspath(path)]
-    _flag(argv, "out", os.fspath(out))
+    argv = [_path("path", path)]
+    _flag(argv, "out", _path("out", out))
     _flag(argv, "budget", budget)
     _flag(argv, "seed", seed)
     _flag(argv, "method", method)
     _flag(argv, "compare_random", compare_random)
-    _flag(argv, "grid", None if grid is None else os.fspath(grid))
+    _flag(argv, "grid", _path("grid", grid))
     _flag(argv, "jobs", jobs)
     _flag(argv, "fresh", fresh)
     argv.append("--quiet")

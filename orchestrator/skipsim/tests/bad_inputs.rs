@@ -133,6 +133,25 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
         ),
         (&["run", default, "--step", "abc"], "invalid value 'abc'"),
         (
+            &[
+                "run",
+                default,
+                "--output",
+                "water.skips",
+                "--output",
+                "water.skips",
+            ],
+            "outputs: `water.skips` is asked for twice (entries 1 and 2): give it once",
+        ),
+        (
+            &["run", default, "--format", "xml"],
+            "invalid value 'xml' for '--format <FORMAT>'",
+        ),
+        (
+            &["run", default, "--format", "csv", "--format", "parquet"],
+            "'--format <FORMAT>' cannot be used multiple times",
+        ),
+        (
             &["run", default, "--out", "a-file"],
             "is a file; expected a folder",
         ),

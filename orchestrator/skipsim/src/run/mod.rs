@@ -807,6 +807,21 @@ fn recorded(job: &Job, sys: &System, outputs: &[String]) -> Result<Vec<VarRef>, 
     } else {
         Some(qualified)
     };
+    // a variable asked for twice would be two identical columns of one name: a mistake, as a
+    // `--set` given twice is
+    if let Some(list) = &chosen
+        && let Some((i, p)) = list
+            .iter()
+            .enumerate()
+            .find(|(i, p)| list[..*i].contains(p))
+    {
+        let first = list.iter().position(|q| q == p).unwrap_or(i);
+        return Err(Error::scenario(format!(
+            "outputs: `{p}` is asked for twice (entries {} and {}): give it once",
+            first + 1,
+            i + 1
+        )));
+    }
     Ok(match chosen.as_ref() {
         Some(list) => list
             .iter()
