@@ -6,7 +6,7 @@
 # results/optimize-bench/bench.csv. About 5 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -p skipsim --bin skipsim >/dev/null
+cargo build --release --workspace --bin skipsim >/dev/null
 S=target/release/skipsim
 grid=results/sweep-default/sweep.csv
 [ -f "$grid" ] || $S sweep sweeps/default.toml --out results/sweep-default --quiet

@@ -13,7 +13,8 @@ if ! command -v valgrind >/dev/null; then
     echo "leak-check: valgrind is not installed (Debian package valgrind)" >&2
     exit 1
 fi
-cargo build --release --quiet -p fmi2 --features import --example cycle
+# the workspace as the other builds select it (scripts/build-fmus.sh): nothing compiled twice
+cargo build --release --quiet --workspace --all-features --example cycle
 for entry in "$target/fmu/water.fmu:$cycles" "$target/test-fmu/dahlquist.fmu:$cycles" \
     "$target/fmu/arm.fmu:$(( (cycles + 9) / 10 ))" \
     "$target/fmu/planner.fmu:$(( (cycles + 499) / 500 ))"; do

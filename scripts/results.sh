@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/build-fmus.sh >/dev/null
-cargo build --release -p skipsim --bin skipsim
+cargo build --release --workspace --bin skipsim
 S=target/release/skipsim
 $S run scenarios/default.toml --out results/default
 if [ -x .venv/bin/python ] && [ -x /usr/bin/chromium ]; then

@@ -9,8 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 target="${CARGO_TARGET_DIR:-target}"
 scripts/debian-packages.sh
-scripts/build-fmus.sh
-cargo build --release --quiet -p skipsim
+scripts/build-fmus.sh  # the FMUs, and the skipsim program with them
 for fmu in "$target"/fmu/*.fmu; do
     "$target/release/skipsim" check "$fmu"
 done

@@ -8,13 +8,13 @@
 #
 #   scripts/slurm/local-cluster.sh [SWEEP]     (default: sweeps/launcher.toml, 330 throws)
 #
-# Needs the FMUs and skipsim built (scripts/build-fmus.sh; cargo build --release -p skipsim).
+# Needs the FMUs and skipsim built (scripts/build-fmus.sh builds both).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 root=$(pwd)
 sweep=${1:-sweeps/launcher.toml}
 skipsim=${SKIPSIM:-$root/target/release/skipsim}
-[ -x "$skipsim" ] || { echo "local-cluster: $skipsim missing: cargo build --release -p skipsim" >&2; exit 1; }
+[ -x "$skipsim" ] || { echo "local-cluster: $skipsim missing: scripts/build-fmus.sh builds it" >&2; exit 1; }
 start=$(date +%s)
 
 if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
