@@ -97,7 +97,7 @@ const MAGIC: u64 = 0x534b_4950_464d_5532; // "SKIPFMU2"
 
 /// An FMI variable type as the get/set functions name it (an Enumeration is an Integer).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Ty {
+pub(crate) enum Ty {
     Real,
     Integer,
     Boolean,
@@ -105,7 +105,7 @@ enum Ty {
 }
 
 impl Ty {
-    fn of(kind: &Kind) -> Ty {
+    pub(crate) fn of(kind: &Kind) -> Ty {
         match kind {
             Kind::Real { .. } => Ty::Real,
             Kind::Integer { .. } | Kind::Enumeration { .. } => Ty::Integer,
@@ -241,13 +241,21 @@ fn checksum(bytes: &[u8]) -> u64 {
     crate::fnv1a(crate::FNV_OFFSET, bytes)
 }
 
+/// The host's logging callback: FMI 2.0's (variadic, printf-style, with the instance name)
+/// or FMI 3.0's (the message as it is).
+#[derive(Clone, Copy)]
+pub(crate) enum Callback {
+    Fmi2(fmi2CallbackLogger),
+    Fmi3(crate::fmi3::ffi::fmi3LogMessageCallback),
+}
+
 /// The host's logger and the instance's logging switches.
 pub struct Logger {
-    callback: fmi2CallbackLogger,
-    env: fmi2ComponentEnvironment,
-    name: CString,
-    on: bool,
-    enabled: [bool; LOG_CATEGORIES.len()],
+    pub(crate) callback: Callback,
+    pub(crate) env: fmi2ComponentEnvironment,
+    pub(crate) name: CString,
+    pub(crate) on: bool,
+    pub(crate) enabled: [bool; LOG_CATEGORIES.len()],
 }
 
 impl Logger {
@@ -260,7 +268,6 @@ impl Logger {
     /// string as it is (ctypes callbacks, which cannot see variadic arguments) both show the
     /// text.
     pub fn log(&self, status: fmi2Status, category: &str, message: &str) {
-        let Some(cb) = self.callback else { return };
         let important = status >= fmi2Warning;
         let wanted = self.on
             && (Self::category_index(category).is_some_and(|i| self.enabled[i])
@@ -268,24 +275,45 @@ impl Logger {
         if !(important || wanted) {
             return;
         }
-        let text = message.replace('%', "%%").replace('\0', " ");
-        let (Ok(msg), Ok(cat)) = (CString::new(text), CString::new(category)) else {
-            return;
-        };
-        // SAFETY: the host gave this function pointer for exactly this call signature; every
-        // string is a valid NUL-terminated C string that outlives the call.
-        unsafe {
-            cb(
-                self.env,
-                self.name.as_ptr(),
-                status,
-                cat.as_ptr(),
-                msg.as_ptr(),
-            )
-        };
+        match self.callback {
+            Callback::Fmi2(None) | Callback::Fmi3(None) => {}
+            Callback::Fmi2(Some(cb)) => {
+                let text = message.replace('%', "%%").replace('\0', " ");
+                let (Ok(msg), Ok(cat)) = (CString::new(text), CString::new(category)) else {
+                    return;
+                };
+                // SAFETY: the host gave this function pointer for exactly this call
+                // signature; every string is a valid NUL-terminated C string that outlives
+                // the call.
+                unsafe {
+                    cb(
+                        self.env,
+                        self.name.as_ptr(),
+                        status,
+                        cat.as_ptr(),
+                        msg.as_ptr(),
+                    )
+                };
+            }
+            Callback::Fmi3(Some(cb)) => {
+                // FMI 3.0's logger is not printf-style, and it is not told the instance's
+                // name: the message starts with it
+                let text = format!("{}: {message}", self.name.to_string_lossy()).replace('\0', " ");
+                let (Ok(msg), Ok(cat)) = (CString::new(text), CString::new(category)) else {
+                    return;
+                };
+                // SAFETY: as above, FMI 3.0's signature (instanceEnvironment, status,
+                // category, message).
+                unsafe { cb(self.env, status, cat.as_ptr(), msg.as_ptr()) };
+            }
+        }
     }
 
-    fn refuse(&self, function: &str, r: &Refusal) {
+    pub(crate) fn refuse(&self, function: &str, r: &Refusal) {
+        let function = match self.callback {
+            Callback::Fmi3(_) => crate::fmi3::export::function_name(function),
+            Callback::Fmi2(_) => function,
+        };
         let cat = match r.status {
             fmi2Warning => "logStatusWarning",
             fmi2Discard => "logStatusDiscard",
@@ -309,7 +337,7 @@ pub struct Refusal {
     pub message: String,
 }
 
-fn refuse<T>(message: impl Into<String>) -> Result<T, Refusal> {
+pub(crate) fn refuse<T>(message: impl Into<String>) -> Result<T, Refusal> {
     Err(Refusal {
         status: fmi2Error,
         message: message.into(),
@@ -321,24 +349,27 @@ fn refuse<T>(message: impl Into<String>) -> Result<T, Refusal> {
 #[repr(C)]
 pub struct Instance<M: Model> {
     magic: u64,
-    logger: Logger,
-    info: ModelInfo,
+    pub(crate) logger: Logger,
+    pub(crate) info: ModelInfo,
     ctx: Context,
-    mode: Mode,
-    time: f64,
-    stop_time: Option<f64>,
+    pub(crate) mode: Mode,
+    pub(crate) time: f64,
+    pub(crate) stop_time: Option<f64>,
     model: M,
-    values: Values,
+    pub(crate) values: Values,
     outputs_stale: bool,
     /// Backing store of the pointers the last fmi2GetString returned.
-    strings: Vec<CString>,
+    pub(crate) strings: Vec<CString>,
     /// Each value reference's type (`None`: no variable), compact, for the getters' check of
     /// every value (the variables themselves are large and spread over memory).
     types: Vec<Option<Ty>>,
     /// A setter's converted values, checked before any is stored; kept between calls, so a
     /// setter converts each value once and allocates only when a call sets more values than
     /// any before it.
-    staged: Vec<Value>,
+    pub(crate) staged: Vec<Value>,
+    /// FMI 3.0 instances: each FMI 3.0 value reference's variable (its elements' value
+    /// references are it and the `len - 1` after it); empty for FMI 2.0 instances.
+    pub(crate) arrays: Vec<Option<crate::fmi3::export::Slot>>,
 }
 
 #[derive(Clone, Serialize, Deserialize)]
@@ -377,6 +408,19 @@ impl<M: Model> StateBox<M> {
 }
 
 impl<M: Model> Instance<M> {
+    /// Inputs or parameters were set: outputs are recomputed before they are next read.
+    pub(crate) fn mark_inputs_changed(&mut self) {
+        self.outputs_stale = true;
+    }
+
+    /// A state's name as this instance's standard calls it.
+    pub(crate) fn mode_name(&self, mode: Mode) -> &'static str {
+        match self.logger.callback {
+            Callback::Fmi3(_) => crate::fmi3::export::mode_name(mode),
+            Callback::Fmi2(_) => mode.name(),
+        }
+    }
+
     fn snapshot(&self) -> Snapshot<M> {
         Snapshot {
             mode: self.mode,
@@ -399,7 +443,7 @@ impl<M: Model> Instance<M> {
 
     /// Recomputes outputs if inputs changed since they were last computed (only where the
     /// state machine allows calculation).
-    fn refresh_outputs(&mut self) -> Result<(), Refusal> {
+    pub(crate) fn refresh_outputs(&mut self) -> Result<(), Refusal> {
         if self.outputs_stale && matches!(self.mode, InitializationMode | StepComplete) {
             self.model
                 .update_outputs(&mut self.values, self.time)
@@ -411,7 +455,7 @@ impl<M: Model> Instance<M> {
 
     /// That `vr` is a variable of type `ty` (what a getter needs; [`Self::variable`] says why
     /// not).
-    fn check_type(&self, vr: u32, ty: Ty) -> Result<(), Refusal> {
+    pub(crate) fn check_type(&self, vr: u32, ty: Ty) -> Result<(), Refusal> {
         match self.types.get(vr as usize) {
             Some(Some(t)) if *t == ty => Ok(()),
             _ => self.variable(vr, ty).map(drop),
@@ -434,7 +478,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// Checks a value for a variable before it is stored.
-    fn check_value(&self, vr: u32, ty: Ty, value: &Value) -> Result<(), Refusal> {
+    pub(crate) fn check_value(&self, vr: u32, ty: Ty, value: &Value) -> Result<(), Refusal> {
         let v = self.variable(vr, ty)?;
         v.settable_in(self.mode).or_else(refuse)?;
         check_range(&self.info, v, value)
@@ -510,7 +554,7 @@ fn verify_snapshot<M: Model>(info: &ModelInfo, snap: &Snapshot<M>) -> Result<(),
 ///
 /// # Safety
 /// `c` must be null or a pointer returned by [`instantiate`] for the same `M` and not freed.
-unsafe fn with_instance<M: Model>(
+pub(crate) unsafe fn with_instance<M: Model>(
     c: fmi2Component,
     function: &'static str,
     modes: &[Mode],
@@ -574,10 +618,10 @@ unsafe fn run_on<M: Model>(
             status: fmi2Error,
             message: format!(
                 "not allowed in state {} (allowed in: {})",
-                inst.mode.name(),
+                inst.mode_name(inst.mode),
                 modes
                     .iter()
-                    .map(|m| m.name())
+                    .map(|m| inst.mode_name(*m))
                     .collect::<Vec<_>>()
                     .join(", ")
             ),
@@ -616,7 +660,11 @@ unsafe fn run_on<M: Model>(
 ///
 /// # Safety
 /// If non-null, `ptr` must point to `n` readable elements.
-unsafe fn c_slice<'a, T>(ptr: *const T, n: usize, what: &str) -> Result<&'a [T], Refusal> {
+pub(crate) unsafe fn c_slice<'a, T>(
+    ptr: *const T,
+    n: usize,
+    what: &str,
+) -> Result<&'a [T], Refusal> {
     if n == 0 {
         return Ok(&[]);
     }
@@ -629,7 +677,11 @@ unsafe fn c_slice<'a, T>(ptr: *const T, n: usize, what: &str) -> Result<&'a [T],
 
 /// # Safety
 /// If non-null, `ptr` must point to `n` writable elements.
-unsafe fn c_slice_mut<'a, T>(ptr: *mut T, n: usize, what: &str) -> Result<&'a mut [T], Refusal> {
+pub(crate) unsafe fn c_slice_mut<'a, T>(
+    ptr: *mut T,
+    n: usize,
+    what: &str,
+) -> Result<&'a mut [T], Refusal> {
     if n == 0 {
         return Ok(&mut []);
     }
@@ -642,7 +694,7 @@ unsafe fn c_slice_mut<'a, T>(ptr: *mut T, n: usize, what: &str) -> Result<&'a mu
 
 /// # Safety
 /// `s` must be null or a NUL-terminated string.
-unsafe fn c_str(s: fmi2String) -> Option<String> {
+pub(crate) unsafe fn c_str(s: fmi2String) -> Option<String> {
     if s.is_null() {
         None
     } else {
@@ -706,7 +758,7 @@ pub unsafe fn instantiate<M: Model>(
         // SAFETY: as above, the host's resource location: NUL-terminated or null.
         let uri = unsafe { c_str(resource_location) };
         let logger = Logger {
-            callback: cb.logger,
+            callback: Callback::Fmi2(cb.logger),
             env: cb.componentEnvironment,
             name: CString::new(
                 name.clone()
@@ -717,72 +769,105 @@ pub unsafe fn instantiate<M: Model>(
             on: logging_on != fmi2False,
             enabled: [true; LOG_CATEGORIES.len()],
         };
-        let fail = |msg: String| -> fmi2Component {
+        if fmu_type != fmi2CoSimulation {
             logger.log(
                 fmi2Error,
                 "logStatusError",
-                &format!("fmi2Instantiate: {msg}"),
+                &format!(
+                    "fmi2Instantiate: fmuType {fmu_type} refused: {} is a Co-Simulation FMU \
+                     only (fmi2CoSimulation = 1)",
+                    M::info().model_identifier
+                ),
             );
-            std::ptr::null_mut()
-        };
-        let Some(name) = name else {
-            return fail("instanceName is NULL".into());
-        };
-        if name.trim().is_empty() {
-            return fail("instanceName is empty (the standard asks for a non-empty name)".into());
+            return std::ptr::null_mut();
         }
-        let info = M::info();
-        if fmu_type != fmi2CoSimulation {
-            return fail(format!(
-                "fmuType {fmu_type} refused: {} is a Co-Simulation FMU only (fmi2CoSimulation = 1)",
-                info.model_identifier
-            ));
-        }
-        let expected = info.guid();
-        match guid {
-            Some(g) if g == expected => {}
-            g => {
-                return fail(format!(
-                    "GUID mismatch: this binary is {expected}, the host passed {} (the \
-                     modelDescription.xml does not belong to this binary)",
-                    g.as_deref().unwrap_or("NULL")
-                ));
-            }
-        }
-        let ctx = resource_context(&name, uri);
-        let model = match M::instantiate(&ctx) {
-            Ok(m) => m,
-            Err(e) => return fail(e),
-        };
-        let values = info.start_values();
-        let n_vr = info
-            .variables
-            .iter()
-            .map(|v| v.vr as usize + 1)
-            .max()
-            .unwrap_or(0);
-        let mut types = vec![None; n_vr];
-        for v in &info.variables {
-            types[v.vr as usize] = Some(Ty::of(&v.kind));
-        }
-        let inst = Box::new(Instance {
-            magic: tag::<M>(),
+        let Some(inst) = create::<M>(
+            "fmi2Instantiate",
+            name,
+            guid,
+            |name| resource_context(name, uri),
             logger,
-            info,
-            ctx,
-            mode: Instantiated,
-            time: 0.0,
-            stop_time: None,
-            model,
-            values,
-            outputs_stale: true,
-            strings: Vec::new(),
-            types,
-            staged: Vec::new(),
-        });
+            false,
+        ) else {
+            return std::ptr::null_mut();
+        };
         Box::into_raw(inst) as fmi2Component
     }));
     result.unwrap_or(std::ptr::null_mut())
+}
+
+/// What fmi2Instantiate and fmi3InstantiateCoSimulation share once the host's arguments are
+/// read: the instance name and the GUID (FMI 3.0: the instantiation token) checked, the model
+/// created, the value store filled with the start values. A refusal is logged through
+/// `logger` as `function`'s and gives `None`.
+pub(crate) fn create<M: Model>(
+    function: &str,
+    name: Option<String>,
+    guid: Option<String>,
+    resources: impl FnOnce(&str) -> Context,
+    logger: Logger,
+    fmi3: bool,
+) -> Option<Box<Instance<M>>> {
+    let fail = |msg: String| {
+        logger.log(fmi2Error, "logStatusError", &format!("{function}: {msg}"));
+        None
+    };
+    let Some(name) = name else {
+        return fail("instanceName is NULL".into());
+    };
+    if name.trim().is_empty() {
+        return fail("instanceName is empty (the standard asks for a non-empty name)".into());
+    }
+    let info = M::info();
+    let expected = info.guid();
+    let what = if fmi3 { "instantiationToken" } else { "GUID" };
+    match guid {
+        Some(g) if g == expected => {}
+        g => {
+            return fail(format!(
+                "{what} mismatch: this binary is {expected}, the host passed {} (the \
+                 modelDescription.xml does not belong to this binary)",
+                g.as_deref().unwrap_or("NULL")
+            ));
+        }
+    }
+    let ctx = resources(&name);
+    let model = match M::instantiate(&ctx) {
+        Ok(m) => m,
+        Err(e) => return fail(e),
+    };
+    let values = info.start_values();
+    let n_vr = info
+        .variables
+        .iter()
+        .map(|v| v.vr as usize + 1)
+        .max()
+        .unwrap_or(0);
+    let mut types = vec![None; n_vr];
+    for v in &info.variables {
+        types[v.vr as usize] = Some(Ty::of(&v.kind));
+    }
+    let arrays = if fmi3 {
+        crate::fmi3::export::slots(&info)
+    } else {
+        Vec::new()
+    };
+    Some(Box::new(Instance {
+        magic: tag::<M>(),
+        logger,
+        info,
+        ctx,
+        mode: Instantiated,
+        time: 0.0,
+        stop_time: None,
+        model,
+        values,
+        outputs_stale: true,
+        strings: Vec::new(),
+        types,
+        staged: Vec::new(),
+        arrays,
+    }))
 }
 
 /// fmi2FreeInstance; NULL, a freed instance and another model's instance are harmless
@@ -872,22 +957,33 @@ pub unsafe fn setup_experiment<M: Model>(
     // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s).
     unsafe {
         with_instance::<M>(c, "fmi2SetupExperiment", allowed::SETUP, |inst| {
-            if !start.is_finite() {
-                return refuse(format!("startTime {start} is not finite"));
-            }
-            let stop = (stop_defined != fmi2False).then_some(stop);
-            if let Some(s) = stop
-                && !(s.is_finite() && s >= start)
-            {
-                return refuse(format!(
-                    "stopTime {s} is not a finite time >= startTime {start}"
-                ));
-            }
-            inst.time = start;
-            inst.stop_time = stop;
-            Ok(fmi2OK)
+            setup(inst, start, stop_defined != fmi2False, stop)
         })
     }
+}
+
+/// The experiment's start and stop times, checked (fmi2SetupExperiment and
+/// fmi3EnterInitializationMode).
+pub(crate) fn setup<M: Model>(
+    inst: &mut Instance<M>,
+    start: f64,
+    stop_defined: bool,
+    stop: f64,
+) -> Result<fmi2Status, Refusal> {
+    if !start.is_finite() {
+        return refuse(format!("startTime {start} is not finite"));
+    }
+    let stop = stop_defined.then_some(stop);
+    if let Some(s) = stop
+        && !(s.is_finite() && s >= start)
+    {
+        return refuse(format!(
+            "stopTime {s} is not a finite time >= startTime {start}"
+        ));
+    }
+    inst.time = start;
+    inst.stop_time = stop;
+    Ok(fmi2OK)
 }
 
 /// # Safety
@@ -900,8 +996,7 @@ pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Statu
             "fmi2EnterInitializationMode",
             allowed::ENTER_INIT,
             |inst| {
-                inst.mode = InitializationMode;
-                inst.outputs_stale = true;
+                enter_initialization(inst);
                 Ok(fmi2OK)
             },
         )
@@ -917,21 +1012,31 @@ pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status
             c,
             "fmi2ExitInitializationMode",
             allowed::EXIT_INIT,
-            |inst| {
-                // A refused parameter combination leaves the instance in initialisation mode, so
-                // the host can correct it and try again.
-                inst.model
-                    .exit_initialization(&inst.values, inst.time, &mut inst.logger)
-                    .or_else(|e| refuse(format!("initialisation refused: {e}")))?;
-                inst.model
-                    .update_outputs(&mut inst.values, inst.time)
-                    .or_else(|e| refuse(format!("cannot compute initial outputs: {e}")))?;
-                inst.outputs_stale = false;
-                inst.mode = StepComplete;
-                Ok(fmi2OK)
-            },
+            |inst| exit_initialization(inst),
         )
     }
+}
+
+/// Initialisation mode entered (fmi2EnterInitializationMode, fmi3EnterInitializationMode).
+pub(crate) fn enter_initialization<M: Model>(inst: &mut Instance<M>) {
+    inst.mode = InitializationMode;
+    inst.outputs_stale = true;
+}
+
+/// Initialisation ended: the model checks its parameters and computes its outputs
+/// (fmi2ExitInitializationMode, fmi3ExitInitializationMode).
+pub(crate) fn exit_initialization<M: Model>(inst: &mut Instance<M>) -> Result<fmi2Status, Refusal> {
+    // A refused parameter combination leaves the instance in initialisation mode, so
+    // the host can correct it and try again.
+    inst.model
+        .exit_initialization(&inst.values, inst.time, &mut inst.logger)
+        .or_else(|e| refuse(format!("initialisation refused: {e}")))?;
+    inst.model
+        .update_outputs(&mut inst.values, inst.time)
+        .or_else(|e| refuse(format!("cannot compute initial outputs: {e}")))?;
+    inst.outputs_stale = false;
+    inst.mode = StepComplete;
+    Ok(fmi2OK)
 }
 
 /// # Safety
@@ -1144,58 +1249,64 @@ pub unsafe fn do_step<M: Model>(
     _no_set_prior: fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: `c` is null or a live instance of this `M` (this function's contract, which is [`with_instance`]'s).
-    unsafe {
-        with_instance::<M>(c, "fmi2DoStep", allowed::DO_STEP, |inst| {
-            if !(h.is_finite() && h > 0.0) {
-                return refuse(format!(
-                    "communication step size {h} is not a positive number"
-                ));
-            }
-            let tol = 1e-9 * inst.time.abs().max(1.0);
-            if !t.is_finite() || (t - inst.time).abs() > tol {
-                return refuse(format!(
-                    "currentCommunicationPoint {t} does not match the instance time {}",
-                    inst.time
-                ));
-            }
-            if let Some(stop) = inst.stop_time
-                && t + h > stop + 1e-9 * stop.abs().max(1.0)
-            {
-                return refuse(format!("step to {} goes past stopTime {stop}", t + h));
-            }
-            // time must advance by the step at double precision (at t = 1e15 a 1 ms step
-            // does not advance it at all)
-            if ((t + h) - t - h).abs() > 1e-6 * h {
-                return refuse(format!(
-                    "a step of {h} s cannot advance the time {t} s at double precision \
-                     (it would advance it by {} s)",
-                    (t + h) - t
-                ));
-            }
-            let outcome = inst.model.do_step(&mut inst.values, t, h, &mut inst.logger);
-            match outcome {
-                Ok(()) => {}
-                Err(ModelError::Discard(e)) => {
-                    inst.mode = StepFailed;
-                    return Err(Refusal {
-                        status: fmi2Discard,
-                        message: format!("step from t = {t} discarded: {e}"),
-                    });
-                }
-                Err(ModelError::Error(e)) => {
-                    inst.mode = Error;
-                    return refuse(format!("step from t = {t} failed: {e}"));
-                }
-            }
-            inst.time = t + h;
-            if let Err(e) = inst.model.update_outputs(&mut inst.values, inst.time) {
-                inst.mode = Error;
-                return refuse(format!("cannot compute outputs at t = {}: {e}", inst.time));
-            }
-            inst.outputs_stale = false;
-            Ok(fmi2OK)
-        })
+    unsafe { with_instance::<M>(c, "fmi2DoStep", allowed::DO_STEP, |inst| step(inst, t, h)) }
+}
+
+/// A communication step from `t` by `h`, its arguments checked first (fmi2DoStep and
+/// fmi3DoStep).
+pub(crate) fn step<M: Model>(
+    inst: &mut Instance<M>,
+    t: f64,
+    h: f64,
+) -> Result<fmi2Status, Refusal> {
+    if !(h.is_finite() && h > 0.0) {
+        return refuse(format!(
+            "communication step size {h} is not a positive number"
+        ));
     }
+    let tol = 1e-9 * inst.time.abs().max(1.0);
+    if !t.is_finite() || (t - inst.time).abs() > tol {
+        return refuse(format!(
+            "currentCommunicationPoint {t} does not match the instance time {}",
+            inst.time
+        ));
+    }
+    if let Some(stop) = inst.stop_time
+        && t + h > stop + 1e-9 * stop.abs().max(1.0)
+    {
+        return refuse(format!("step to {} goes past stopTime {stop}", t + h));
+    }
+    // time must advance by the step at double precision (at t = 1e15 a 1 ms step
+    // does not advance it at all)
+    if ((t + h) - t - h).abs() > 1e-6 * h {
+        return refuse(format!(
+            "a step of {h} s cannot advance the time {t} s at double precision \
+             (it would advance it by {} s)",
+            (t + h) - t
+        ));
+    }
+    let outcome = inst.model.do_step(&mut inst.values, t, h, &mut inst.logger);
+    match outcome {
+        Ok(()) => {}
+        Err(ModelError::Discard(e)) => {
+            inst.mode = StepFailed;
+            return Err(Refusal {
+                status: fmi2Discard,
+                message: format!("step from t = {t} discarded: {e}"),
+            });
+        }
+        Err(ModelError::Error(e)) => {
+            inst.mode = Error;
+            return refuse(format!("step from t = {t} failed: {e}"));
+        }
+    }
+    inst.time = t + h;
+    if let Err(e) = inst.model.update_outputs(&mut inst.values, inst.time) {
+        inst.mode = Error;
+        return refuse(format!("cannot compute outputs at t = {}: {e}", inst.time));
+    }
+    inst.outputs_stale = false;
+    Ok(fmi2OK)
 }
 
 /// # Safety

@@ -619,9 +619,19 @@ fn take_messages(sink: &LogSink) -> Vec<String> {
         .unwrap_or_default()
 }
 
-/// Reads the model description a skipsim FMU library carries
+/// Reads the FMI 2.0 model description a skipsim FMU library carries
 /// (`skipsim_fmi2_model_description`), for the packager.
 pub fn embedded_description(library: &Path) -> Result<String, ImportError> {
+    embedded(library, "skipsim_fmi2_model_description")
+}
+
+/// Reads the FMI 3.0 model description a skipsim FMU library carries
+/// (`skipsim_fmi3_model_description`, from [`crate::export_fmu3!`]), for the packager.
+pub fn embedded_description3(library: &Path) -> Result<String, ImportError> {
+    embedded(library, "skipsim_fmi3_model_description")
+}
+
+fn embedded(library: &Path, symbol: &str) -> Result<String, ImportError> {
     // SAFETY: as in Api::load.
     let lib = unsafe { Library::open(Some(library), RTLD_NOW | RTLD_LOCAL) }.map_err(|e| {
         ImportError::Load {
@@ -632,10 +642,10 @@ pub fn embedded_description(library: &Path) -> Result<String, ImportError> {
     type Describe = unsafe extern "C" fn(*mut c_char, usize) -> usize;
     // SAFETY: the signature the export macro gives this symbol.
     let f: Describe = unsafe {
-        *lib.get::<Describe>(b"skipsim_fmi2_model_description\0")
+        *lib.get::<Describe>(symbol.as_bytes())
             .map_err(|_| ImportError::Symbol {
                 path: library.to_path_buf(),
-                symbol: "skipsim_fmi2_model_description".into(),
+                symbol: symbol.into(),
             })?
     };
     // SAFETY: null buffer asks for the length; then a buffer of length + 1.

@@ -7,6 +7,8 @@
 //!   functions of a Co-Simulation FMU, enforcing the FMI 2.0 call sequence.
 //! - [`description`]: `modelDescription.xml` as serde types, written and read.
 //! - [`uri`]: `fmuResourceLocation` parsing.
+//! - [`fmi3`]: the same models as FMI 3.0 Co-Simulation FMUs ([`export_fmu3!`]) and FMI
+//!   3.0's model description; this crate is the C boundary for both standards.
 //! - [`counting`]: a counting global allocator for allocation tests.
 //! - `import` (feature `import`): open an `.fmu`, load its library, and drive it through a
 //!   safe [`import::Instance`].
@@ -21,6 +23,7 @@ pub mod counting;
 pub mod description;
 pub mod export;
 pub mod ffi;
+pub mod fmi3;
 #[cfg(feature = "import")]
 pub mod import;
 pub mod model;

@@ -12,6 +12,10 @@
 //!   documentation/index.html (variables, units, ranges, capabilities)
 //! ```
 //!
+//! and the same library as an FMI 3.0 FMU (`skipsim_fmi3_model_description`, from
+//! `fmi2::export_fmu3!`) in `<out>3/<name>.fmu` (`target/fmu3`, `target/test-fmu3`), with
+//! the library in `binaries/x86_64-linux/` as FMI 3.0 names the platform.
+//!
 //! `scripts/build-fmus.sh` builds the libraries with cargo and then calls this program.
 
 use std::io::Write;
@@ -57,7 +61,8 @@ fn main() {
         }
         let so = args.target.join("release").join(format!("lib{lib}.so"));
         let dest = args.target.join(out).join(format!("{name}.fmu"));
-        match package(&so, resources.map(|r| root.join(r)).as_deref(), &dest) {
+        let res = resources.map(|r| root.join(r));
+        match package(&so, res.as_deref(), &dest) {
             Ok(md) => println!(
                 "{}: {} variables, GUID {}",
                 dest.display(),
@@ -66,6 +71,22 @@ fn main() {
             ),
             Err(e) => {
                 eprintln!("error: packaging {name}: {e}");
+                failed = true;
+            }
+        }
+        let dest3 = args
+            .target
+            .join(format!("{out}3"))
+            .join(format!("{name}.fmu"));
+        match package3(&so, res.as_deref(), &dest3) {
+            Ok(md) => println!(
+                "{}: {} variables (FMI 3.0), instantiation token {}",
+                dest3.display(),
+                md.model_variables.variables.len(),
+                md.instantiation_token
+            ),
+            Err(e) => {
+                eprintln!("error: packaging {name} as FMI 3.0: {e}");
                 failed = true;
             }
         }
@@ -182,6 +203,107 @@ fn package(so: &Path, resources: Option<&Path>, dest: &Path) -> Result<ModelDesc
     zip.finish().map_err(err)?;
     std::fs::rename(&tmp, dest).map_err(|e| format!("{}: {e}", dest.display()))?;
     Ok(md)
+}
+
+/// The same library as an FMI 3.0 Co-Simulation FMU.
+fn package3(
+    so: &Path,
+    resources: Option<&Path>,
+    dest: &Path,
+) -> Result<fmi2::fmi3::description::ModelDescription, String> {
+    let xml = fmi2::import::embedded_description3(so).map_err(|e| e.to_string())?;
+    let md =
+        fmi2::fmi3::description::ModelDescription::from_xml(&xml).map_err(|e| e.to_string())?;
+    let id = md
+        .co_simulation
+        .as_ref()
+        .ok_or("no CoSimulation element")?
+        .model_identifier
+        .clone();
+    let binary = std::fs::read(so).map_err(|e| format!("{}: {e}", so.display()))?;
+    let mut files = vec![
+        ("modelDescription.xml".to_string(), xml.into_bytes(), 0o644),
+        (format!("binaries/x86_64-linux/{id}.so"), binary, 0o755),
+    ];
+    files.push((
+        "documentation/index.html".to_string(),
+        documentation3(&md).into_bytes(),
+        0o644,
+    ));
+    write_zip(dest, &files, resources)?;
+    Ok(md)
+}
+
+/// Writes `files` (and `resources` as `resources/`) into the archive `dest`, whole or not at
+/// all (a temporary file renamed over it).
+fn write_zip(
+    dest: &Path,
+    files: &[(String, Vec<u8>, u32)],
+    resources: Option<&Path>,
+) -> Result<(), String> {
+    if let Some(parent) = dest.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+    }
+    let tmp = dest.with_extension("fmu.part");
+    let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    for (name, bytes, mode) in files {
+        zip.start_file(name.as_str(), opts.unix_permissions(*mode))
+            .map_err(|e| e.to_string())?;
+        zip.write_all(bytes).map_err(|e| e.to_string())?;
+    }
+    if let Some(dir) = resources {
+        add_tree(&mut zip, dir, "resources", opts.unix_permissions(0o644))?;
+    }
+    zip.finish().map_err(|e| e.to_string())?;
+    std::fs::rename(&tmp, dest).map_err(|e| format!("{}: {e}", dest.display()))
+}
+
+/// The FMI 3.0 FMU's documentation page: its variables with their dimensions.
+fn documentation3(md: &fmi2::fmi3::description::ModelDescription) -> String {
+    let mut rows = String::new();
+    for v in &md.model_variables.variables {
+        let (ty, v) = v.parts();
+        let dims = v
+            .dimensions
+            .iter()
+            .map(|d| d.start.map(|s| s.to_string()).unwrap_or_default())
+            .collect::<Vec<_>>()
+            .join(" x ");
+        let range = match (&v.min, &v.max) {
+            (Some(a), Some(b)) => format!("[{a}, {b}]"),
+            _ => String::new(),
+        };
+        rows.push_str(&format!(
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            esc(&v.name),
+            v.value_reference,
+            v.causality.as_deref().unwrap_or("local"),
+            v.variability.as_deref().unwrap_or(""),
+            ty,
+            esc(&dims),
+            esc(v.unit.as_deref().unwrap_or("")),
+            esc(&format!("{} {range}", v.starts().join(" "))),
+            esc(v.description.as_deref().unwrap_or("")),
+        ));
+    }
+    format!(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title>\n\
+<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}}table{{border-collapse:collapse}}\
+td,th{{border:1px solid #ccc;padding:.2em .5em;text-align:left}}</style></head><body>\n\
+<h1>{name}</h1><p>{desc}</p>\n<p>FMI 3.0 Co-Simulation (the same library as the FMI 2.0 FMU); \
+instantiation token <code>{token}</code>; generated by {tool}. No event mode, no clocks: skips and \
+the release are outputs, handled inside fmi3DoStep. An array is one variable: get or set it by its \
+value reference with all its values.</p>\n\
+<h2>Variables</h2><table><tr><th>name</th><th>vr</th><th>causality</th><th>variability</th>\
+<th>type</th><th>dimensions</th><th>unit</th><th>start [range]</th><th>description</th></tr>\n{rows}</table>\n\
+<p>Part of skipsim. Out-of-range, non-finite or unknown values are refused with a logged reason.</p>\n</body></html>\n",
+        name = esc(&md.model_name),
+        desc = esc(md.description.as_deref().unwrap_or("")),
+        token = esc(&md.instantiation_token),
+        tool = esc(md.generation_tool.as_deref().unwrap_or("")),
+    )
 }
 
 fn add_tree(

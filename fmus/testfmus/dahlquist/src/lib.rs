@@ -22,6 +22,7 @@ pub const VR_DXDT: u32 = 7;
 pub const DISCARD_ABOVE: f64 = 0.01;
 
 fmi2::export_fmu!(crate::Dahlquist);
+fmi2::export_fmu3!(crate::Dahlquist);
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Dahlquist {

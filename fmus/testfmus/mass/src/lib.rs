@@ -34,6 +34,7 @@ pub const VR_X0: u32 = 11;
 pub const VR_V0: u32 = 12;
 
 fmi2::export_fmu!(crate::Mass);
+fmi2::export_fmu3!(crate::Mass);
 
 /// Parameters of one mass.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

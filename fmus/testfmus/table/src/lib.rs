@@ -12,6 +12,7 @@ pub const VR_OFFSET: u32 = 1;
 pub const VR_ROWS: u32 = 2;
 
 fmi2::export_fmu!(crate::Table);
+fmi2::export_fmu3!(crate::Table);
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Table {
