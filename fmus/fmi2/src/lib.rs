@@ -26,6 +26,8 @@ pub mod ffi;
 pub mod fmi3;
 #[cfg(feature = "import")]
 pub mod import;
+#[cfg(feature = "import")]
+pub mod import3;
 pub mod model;
 pub mod uri;
 

@@ -183,7 +183,7 @@ fn free_instance_of_null_is_harmless() {
     let fmu = dahlquist();
     let inst = fmu.instantiate("n").unwrap();
     // SAFETY: the standard requires fmi2FreeInstance(NULL) to be a no-op.
-    unsafe { (inst.api().fmi2FreeInstance)(std::ptr::null_mut()) };
+    unsafe { (inst.api().expect("an FMI 2.0 instance").fmi2FreeInstance)(std::ptr::null_mut()) };
     inst.enter_initialization_mode().unwrap();
 }
 

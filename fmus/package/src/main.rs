@@ -92,7 +92,12 @@ fn main() {
         }
     }
     if args.names.is_empty() {
-        match package_systems(&root.join("systems"), &args.target) {
+        match package_systems(&root.join("systems"), &args.target, "fmu", "ssp")
+            .and_then(|mut a| {
+                // the same systems of the FMI 3.0 FMUs
+                a.extend(package_systems(&root.join("systems"), &args.target, "fmu3", "ssp3")?);
+                Ok(a)
+            }) {
             Ok(list) => {
                 for l in list {
                     println!("{l}");
@@ -110,8 +115,14 @@ fn main() {
 }
 
 /// Packs every `systems/<name>/SystemStructure.ssd` with the product FMUs it names
-/// (`source="resources/<fmu>.fmu"`, taken from `<target>/fmu`) into `<target>/ssp/<name>.ssp`.
-fn package_systems(systems: &Path, target: &Path) -> Result<Vec<String>, String> {
+/// (`source="resources/<fmu>.fmu"`, taken from `<target>/<fmus>`: `fmu` or, for FMI 3.0,
+/// `fmu3`) into `<target>/<out>/<name>.ssp`.
+fn package_systems(
+    systems: &Path,
+    target: &Path,
+    fmus: &str,
+    out: &str,
+) -> Result<Vec<String>, String> {
     let mut done = Vec::new();
     let Ok(entries) = std::fs::read_dir(systems) else {
         return Ok(done);
@@ -137,7 +148,7 @@ fn package_systems(systems: &Path, target: &Path) -> Result<Vec<String>, String>
             .unwrap_or_default()
             .to_string_lossy()
             .to_string();
-        let dest = target.join("ssp").join(format!("{name}.ssp"));
+        let dest = target.join(out).join(format!("{name}.ssp"));
         std::fs::create_dir_all(dest.parent().expect("parent"))
             .map_err(|e| format!("{}: {e}", dest.display()))?;
         let file = std::fs::File::create(&dest).map_err(|e| format!("{}: {e}", dest.display()))?;
@@ -153,7 +164,7 @@ fn package_systems(systems: &Path, target: &Path) -> Result<Vec<String>, String>
                     ssd.display()
                 ));
             };
-            let from = target.join("fmu").join(fmu);
+            let from = target.join(fmus).join(fmu);
             let bytes = std::fs::read(&from).map_err(|e| format!("{}: {e}", from.display()))?;
             zip.start_file(src.as_str(), opts)
                 .map_err(|e| e.to_string())?;
