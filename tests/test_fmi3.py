@@ -4,14 +4,19 @@ fmpy validates and simulates each, with results equal to the FMI 2.0 FMU's bit f
 arrays, types and the ModelStructure are what the FMI 2.0 table says; and a hostile host
 gets a refusal with a logged reason, as in FMI 2.0 (test_hostile_host.py, test_bad_calls.py)."""
 import ctypes
+import json
 import math
+import os
+import pathlib
 import shutil
+import subprocess
+import sys
 import time
 import zipfile
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import extract, read_csv, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 from fmpy.validation import validate_fmu
@@ -373,3 +378,149 @@ def test_model_exchange_instantiation_is_refused():
         assert any("Co-Simulation FMU only" in m for m in messages), messages
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+# ---- the master on FMI 3.0 FMUs --------------------------------------------------------
+
+SKIPSIM = TARGET / "release" / "skipsim"
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def skipsim(*args, env=None):
+    return subprocess.run([str(SKIPSIM), *map(str, args)], capture_output=True, text=True,
+                          env=env, timeout=600)
+
+
+def default_scenario_on(tmp_path, system, name):
+    """The default scenario with its `system` replaced (every other line as it is)."""
+    text = (ROOT / "scenarios" / "default.toml").read_text()
+    old = 'system = "../target/ssp/rockskip.ssp"'
+    assert old in text
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text.replace(old, f'system = "{system}"'))
+    return path
+
+
+@pytest.fixture(scope="module")
+def fmi2_default_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmi2-default")
+    r = skipsim("run", ROOT / "scenarios" / "default.toml", "--out", out, "--quiet",
+                "--no-replay")
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_info_and_check_work_on_fmi3_fmus():
+    r = skipsim("info", fmu3_path("arm"))
+    assert r.returncode == 0, r.stderr
+    assert "arm (FMI 3.0)" in r.stdout and "q_cmd[7]" in r.stdout
+    r = skipsim("check", fmu3_path("planner"))
+    assert r.returncode == 0, r.stderr
+    assert "binaries/x86_64-linux/planner.so" in r.stdout
+
+
+def test_the_fmi3_system_throws_the_fmi2_systems_throw(tmp_path, fmi2_default_run):
+    # the same three models through the FMI 3.0 glue and the importer's FMI 3.0 side: every
+    # recorded column equal, to the last bit
+    scenario = default_scenario_on(tmp_path, TARGET / "ssp3" / "rockskip.ssp", "fmi3")
+    out = tmp_path / "fmi3"
+    r = skipsim("run", scenario, "--out", out, "--quiet", "--no-replay")
+    assert r.returncode == 0, r.stderr
+    assert (out / "results.csv").read_bytes() == (fmi2_default_run / "results.csv").read_bytes()
+    s3 = json.loads((out / "summary.json").read_text())
+    s2 = json.loads((fmi2_default_run / "summary.json").read_text())
+    assert s3["skips"] == s2["skips"] and s3["distance_m"] == s2["distance_m"]
+
+
+def test_an_ssp_may_mix_fmi2_and_fmi3_fmus(tmp_path, fmi2_default_run):
+    # rockskip.ssp with the water as an FMI 3.0 FMU and the arm and planner as FMI 2.0 ones
+    mixed = tmp_path / "mixed.ssp"
+    with zipfile.ZipFile(TARGET / "ssp" / "rockskip.ssp") as src, \
+            zipfile.ZipFile(mixed, "w") as dst:
+        for item in src.namelist():
+            data = src.read(item)
+            if item == "resources/water.fmu":
+                data = pathlib.Path(fmu3_path("water")).read_bytes()
+            dst.writestr(item, data)
+    scenario = default_scenario_on(tmp_path, mixed, "mixed")
+    out = tmp_path / "mixed"
+    r = skipsim("run", scenario, "--out", out, "--quiet", "--no-replay")
+    assert r.returncode == 0, r.stderr
+    assert (out / "results.csv").read_bytes() == (fmi2_default_run / "results.csv").read_bytes()
+
+
+OSCILLATOR = '''
+from pythonfmu3 import Fmi3Slave, Fmi3Causality, Fmi3Variability, Float64, Int32, Boolean
+
+
+class Oscillator(Fmi3Slave):
+    author = "skipsim tests"
+    description = "A damped, driven oscillator, explicit Euler per step"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.k = 4.0
+        self.c = 0.3
+        self.F = 0.0
+        self.x = 1.0
+        self.v = 0.0
+        self.steps = 0
+        self.moving = True
+        self.register_variable(Float64("time", causality=Fmi3Causality.independent,
+                                       variability=Fmi3Variability.continuous))
+        self.register_variable(Float64("k", causality=Fmi3Causality.parameter,
+                                       variability=Fmi3Variability.tunable))
+        self.register_variable(Float64("c", causality=Fmi3Causality.parameter,
+                                       variability=Fmi3Variability.tunable))
+        self.register_variable(Float64("F", causality=Fmi3Causality.input))
+        self.register_variable(Float64("x", causality=Fmi3Causality.output))
+        self.register_variable(Float64("v", causality=Fmi3Causality.output))
+        self.register_variable(Int32("steps", causality=Fmi3Causality.output))
+        self.register_variable(Boolean("moving", causality=Fmi3Causality.output))
+
+    def do_step(self, current_time, step_size):
+        a = -self.k * self.x - self.c * self.v + self.F
+        self.x += step_size * self.v
+        self.v += step_size * a
+        self.steps += 1
+        self.moving = abs(self.v) > 1e-3
+        return True
+'''
+
+
+def libpython():
+    """The interpreter's shared library: a pythonfmu3 FMU calls the Python C API, which a
+    host that is not Python must load first (pythonfmu3's own requirement)."""
+    import sysconfig
+    lib = pathlib.Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    if not lib.is_file():
+        pytest.skip(f"this Python has no shared library ({lib}) for a pythonfmu3 FMU to call")
+    return str(lib)
+
+
+def test_an_fmi3_fmu_from_another_exporter_runs_in_skipsim_as_in_fmpy(tmp_path):
+    # an FMI 3.0 Co-Simulation FMU built by pythonfmu3 (PyPI), not by this project
+    src = tmp_path / "Oscillator.py"
+    src.write_text(OSCILLATOR)
+    r = subprocess.run([sys.executable, "-m", "pythonfmu3", "build", "-f", str(src), "-d",
+                        str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    fmu = tmp_path / "Oscillator.fmu"
+    assert read_model_description(str(fmu)).fmiVersion == "3.0"
+    params = {"k": 9.0, "c": 0.5, "F": 0.25}
+    ref = simulate_fmu(str(fmu), stop_time=2.0, step_size=1e-3, output_interval=1e-3,
+                       start_values=params, output=["x", "v", "steps", "moving"])
+    out = tmp_path / "skipsim"
+    sets = [a for k, v in params.items() for a in ("--set", f"Oscillator.{k}={v}")]
+    env = dict(os.environ, LD_PRELOAD=libpython())
+    r = skipsim("run", fmu, "--stop-time", 2.0, "--step", 1e-3, "--out", out, "--quiet",
+                *sets, env=env)
+    assert r.returncode == 0, r.stderr
+    mine = read_csv(str(out / "results.csv"))
+    assert len(mine) == len(ref) == 2001
+    assert np.array_equal(mine["time"], ref["time"])
+    # Float64 to the last bit; the Int32 and the Boolean as numbers
+    for col in ("x", "v"):
+        assert np.array_equal(mine[col], ref[col]), col
+    assert np.array_equal(mine["steps"], ref["steps"].astype(float))
+    assert np.array_equal(mine["moving"], ref["moving"].astype(float))
