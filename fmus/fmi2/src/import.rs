@@ -228,6 +228,16 @@ pub fn status_name(s: fmi2Status) -> &'static str {
     }
 }
 
+/// A loader error with its cause: libloading's own text is only "dlopen failed", the
+/// reason (`dlerror`: a missing file, an undefined symbol, a wrong architecture) is its
+/// source.
+fn dl_error(e: &libloading::Error) -> String {
+    match std::error::Error::source(e) {
+        Some(cause) => format!("{e}: {cause}"),
+        None => e.to_string(),
+    }
+}
+
 /// Name of an fmi3Status value.
 pub fn status_name3(s: fmi3Status) -> &'static str {
     match s {
@@ -346,7 +356,7 @@ macro_rules! api {
                 // SAFETY: loading a library runs its initialisers; that is what importing an
                 // FMU means. RTLD_LOCAL keeps its symbols apart from other FMUs'.
                 let lib = unsafe { Library::open(Some(path), RTLD_NOW | RTLD_LOCAL) }.map_err(|e| {
-                    ImportError::Load { path: path.to_path_buf(), message: e.to_string() }
+                    ImportError::Load { path: path.to_path_buf(), message: dl_error(&e) }
                 })?;
                 $(
                     // SAFETY: the symbol is declared with its fmi2FunctionTypes.h signature.
@@ -818,7 +828,7 @@ fn embedded(library: &Path, symbol: &str) -> Result<String, ImportError> {
     let lib = unsafe { Library::open(Some(library), RTLD_NOW | RTLD_LOCAL) }.map_err(|e| {
         ImportError::Load {
             path: library.to_path_buf(),
-            message: e.to_string(),
+            message: dl_error(&e),
         }
     })?;
     type Describe = unsafe extern "C" fn(*mut c_char, usize) -> usize;
@@ -1119,8 +1129,10 @@ impl Instance {
                 (api.fmi2EnterInitializationMode)(self.c)
             }),
             Backend::V3(api) => {
-                let (tolerance, start, stop) =
-                    self.v3.as_ref().map_or((None, 0.0, None), |v| v.experiment.get());
+                let (tolerance, start, stop) = self
+                    .v3
+                    .as_ref()
+                    .map_or((None, 0.0, None), |v| v.experiment.get());
                 // SAFETY: valid instance.
                 let r = self.call("fmi3EnterInitializationMode", || unsafe {
                     (api.fmi3EnterInitializationMode)(
@@ -1199,7 +1211,10 @@ impl Instance {
                     let name = v3.layout.vars.get(&s.vr3).map_or("?", |v| v.name.as_str());
                     return Err(self.arg(
                         function,
-                        format!("value reference {vr} (of `{name}`) is an FMI 3.0 {:?}", s.ty),
+                        format!(
+                            "value reference {vr} (of `{name}`) is an FMI 3.0 {:?}",
+                            s.ty
+                        ),
                     ));
                 }
                 Some(_) => {}
@@ -1295,7 +1310,8 @@ impl Instance {
                 .get(*vr as usize)
                 .is_some_and(|s| s.ty == Ty3::Enumeration)
         };
-        let (enums, ints): (Vec<usize>, Vec<usize>) = (0..vrs.len()).partition(|i| is_enum(&vrs[*i]));
+        let (enums, ints): (Vec<usize>, Vec<usize>) =
+            (0..vrs.len()).partition(|i| is_enum(&vrs[*i]));
         if !ints.is_empty() {
             let v: Vec<u32> = ints.iter().map(|i| vrs[*i]).collect();
             let mut o = vec![0i32; v.len()];
@@ -1316,7 +1332,10 @@ impl Instance {
             })?;
             for (i, x) in enums.iter().zip(o) {
                 out[*i] = i32::try_from(x).map_err(|_| {
-                    self.arg("fmi3GetInt64", format!("enumeration value {x} is beyond an Integer"))
+                    self.arg(
+                        "fmi3GetInt64",
+                        format!("enumeration value {x} is beyond an Integer"),
+                    )
                 })?;
             }
         }
@@ -1335,12 +1354,24 @@ impl Instance {
             Backend::V2(api) => api,
             Backend::V3(api) => {
                 let mut bytes = vec![0u8; vrs.len()];
-                self.get3("fmi3GetBoolean", &[Ty3::Boolean], vrs, &mut bytes, |v, b| {
-                    // SAFETY: arrays of the lengths passed.
-                    unsafe {
-                        (api.fmi3GetBoolean)(self.c, v.as_ptr(), v.len(), b.as_mut_ptr(), b.len())
-                    }
-                })?;
+                self.get3(
+                    "fmi3GetBoolean",
+                    &[Ty3::Boolean],
+                    vrs,
+                    &mut bytes,
+                    |v, b| {
+                        // SAFETY: arrays of the lengths passed.
+                        unsafe {
+                            (api.fmi3GetBoolean)(
+                                self.c,
+                                v.as_ptr(),
+                                v.len(),
+                                b.as_mut_ptr(),
+                                b.len(),
+                            )
+                        }
+                    },
+                )?;
                 for (o, b) in out.iter_mut().zip(bytes) {
                     *o = b != 0;
                 }
@@ -1414,8 +1445,7 @@ impl Instance {
     /// must be given).
     fn set3<T: Copy + Default>(
         &self,
-        function: &'static str,
-        ty: &[Ty3],
+        (function, ty): (&'static str, &[Ty3]),
         vrs: &[u32],
         values: &[T],
         current: impl Fn(&[u32], &mut [T]) -> Result<(), ImportError>,
@@ -1479,8 +1509,7 @@ impl Instance {
             Backend::V2(api) => api,
             Backend::V3(api) => {
                 let whole = self.set3(
-                    "fmi3SetFloat64",
-                    &[Ty3::Float64],
+                    ("fmi3SetFloat64", &[Ty3::Float64]),
                     vrs,
                     values,
                     |all, buf| self.get_real_into(all, buf),
@@ -1553,8 +1582,7 @@ impl Instance {
             let v: Vec<u32> = ints.iter().map(|i| vrs[*i]).collect();
             let x: Vec<i32> = ints.iter().map(|i| values[*i]).collect();
             self.set3(
-                "fmi3SetInt32",
-                &[Ty3::Int32],
+                ("fmi3SetInt32", &[Ty3::Int32]),
                 &v,
                 &x,
                 |all, buf| self.get_integer_into(all, buf),
@@ -1569,8 +1597,7 @@ impl Instance {
             let v: Vec<u32> = enums.iter().map(|i| vrs[*i]).collect();
             let x: Vec<i64> = enums.iter().map(|i| i64::from(values[*i])).collect();
             self.set3(
-                "fmi3SetInt64",
-                &[Ty3::Enumeration],
+                ("fmi3SetInt64", &[Ty3::Enumeration]),
                 &v,
                 &x,
                 |all, buf| {
@@ -1600,8 +1627,7 @@ impl Instance {
                 let bytes: Vec<u8> = values.iter().map(|b| u8::from(*b)).collect();
                 return self
                     .set3(
-                        "fmi3SetBoolean",
-                        &[Ty3::Boolean],
+                        ("fmi3SetBoolean", &[Ty3::Boolean]),
                         vrs,
                         &bytes,
                         |all, buf| {
@@ -1616,7 +1642,13 @@ impl Instance {
                         |v, b| {
                             // SAFETY: arrays of the lengths passed.
                             unsafe {
-                                (api.fmi3SetBoolean)(self.c, v.as_ptr(), v.len(), b.as_ptr(), b.len())
+                                (api.fmi3SetBoolean)(
+                                    self.c,
+                                    v.as_ptr(),
+                                    v.len(),
+                                    b.as_ptr(),
+                                    b.len(),
+                                )
                             }
                         },
                     )
@@ -1654,8 +1686,7 @@ impl Instance {
                 .map(drop),
             Backend::V3(api) => self
                 .set3(
-                    f,
-                    &[Ty3::String],
+                    (f, &[Ty3::String]),
                     vrs,
                     &ptrs,
                     |_, _| Err(self.arg(f, "an FMI 3.0 String array is set whole".into())),

@@ -102,9 +102,10 @@ pub fn scalarise(m3: &d3::ModelDescription) -> (ModelDescription, Layout) {
             "Boolean" => Ty::Boolean,
             "String" => Ty::String,
             other => {
-                layout
-                    .left_out
-                    .push(format!("{} ({other}: a type the master does not exchange)", v.name));
+                layout.left_out.push(format!(
+                    "{} ({other}: a type the master does not exchange)",
+                    v.name
+                ));
                 continue;
             }
         };
@@ -222,9 +223,7 @@ pub fn scalarise(m3: &d3::ModelDescription) -> (ModelDescription, Layout) {
             for &index in own {
                 out.push(md::Unknown {
                     index,
-                    dependencies_kind: dep
-                        .as_ref()
-                        .map(|d| vec!["dependent"; d.len()].join(" ")),
+                    dependencies_kind: dep.as_ref().map(|d| vec!["dependent"; d.len()].join(" ")),
                     dependencies: dep.clone().map(md::IndexList),
                 });
             }

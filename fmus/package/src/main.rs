@@ -92,12 +92,18 @@ fn main() {
         }
     }
     if args.names.is_empty() {
-        match package_systems(&root.join("systems"), &args.target, "fmu", "ssp")
-            .and_then(|mut a| {
+        match package_systems(&root.join("systems"), &args.target, "fmu", "ssp").and_then(
+            |mut a| {
                 // the same systems of the FMI 3.0 FMUs
-                a.extend(package_systems(&root.join("systems"), &args.target, "fmu3", "ssp3")?);
+                a.extend(package_systems(
+                    &root.join("systems"),
+                    &args.target,
+                    "fmu3",
+                    "ssp3",
+                )?);
                 Ok(a)
-            }) {
+            },
+        ) {
             Ok(list) => {
                 for l in list {
                     println!("{l}");

@@ -1,4 +1,5 @@
-//! A co-simulation master for FMI 2.0 Co-Simulation FMUs, knowing FMI, SSP, systems, stepping
+//! A co-simulation master for FMI 2.0 and FMI 3.0 Co-Simulation FMUs (an FMI 3.0 FMU seen
+//! scalarised: `fmi2::import3`, docs/fmi3.md), knowing FMI, SSP, systems, stepping
 //! and recording and nothing of any one application (skipsim's rock skipping is built on it):
 //!
 //! - [`ssp`]: SSP 1.0 system structures (`.ssp` archives, `.ssd` files), or one FMU as a

@@ -10,7 +10,7 @@ use skipsim::{Error, Kind};
 #[command(
     name = "skipsim",
     version,
-    about = "Co-simulation of a robot arm skipping stones (FMI 2.0)"
+    about = "Co-simulation of a robot arm skipping stones (FMI 2.0 and 3.0)"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -89,7 +89,14 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info { fmu } => fmi2::import::Fmu::open(&fmu)
-            .map(|f| print!("{}", cosim::describe(&f.description)))
+            .map(|f| {
+                print!("{}", cosim::describe(&f.description));
+                // an FMI 3.0 FMU's variables the scalarised view leaves out
+                let left_out = f.layout.as_ref().map(|l| l.left_out.as_slice());
+                if let Some(l) = left_out.filter(|l| !l.is_empty()) {
+                    println!("  left out ({}): {}", l.len(), l.join("; "));
+                }
+            })
             .map_err(Error::from),
         Command::Check { fmu } => {
             let system = fmu
