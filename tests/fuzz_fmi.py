@@ -139,7 +139,16 @@ class Fmu:
 
 class Sequence:
     """One instance driven through random calls; `possible` is the set of states it can be
-    in given the answers so far."""
+    in given the answers so far. The FMI 3.0 fuzzer (fuzz_fmi3.py) derives from it: the state
+    tables and the FMU-state functions' names are attributes."""
+
+    ALLOWED = ALLOWED
+    AFTER = AFTER
+    # the FMU-state functions (the same shapes in both standards)
+    N = {"get": "fmi2GetFMUstate", "set": "fmi2SetFMUstate", "free": "fmi2FreeFMUstate",
+         "size": "fmi2SerializedFMUstateSize", "serialize": "fmi2SerializeFMUstate",
+         "deserialize": "fmi2DeSerializeFMUstate", "reset": "fmi2Reset",
+         "terminate": "fmi2Terminate", "free_instance": "fmi2FreeInstance"}
 
     def __init__(self, fmu, rng, stats):
         self.f, self.rng, self.stats = fmu, rng, stats
@@ -188,17 +197,17 @@ class Sequence:
         return status
 
     def check(self, name, status):
-        if status in (OK, WARNING) and not (self.possible & ALLOWED[name]):
+        if status in (OK, WARNING) and not (self.possible & self.ALLOWED[name]):
             self.stats["forbidden_ok"] += 1
             if len(self.stats["examples"]) < 5:
                 self.stats["examples"].append(
                     {"seed": self.stats["seed"], "call": name, "states": sorted(self.possible)})
         if status in (OK, WARNING):
-            if name in AFTER:
-                self.possible = {AFTER[name]}
-            elif name == "fmi2SetFMUstate":
+            if name in self.AFTER:
+                self.possible = {self.AFTER[name]}
+            elif name == self.N["set"]:
                 self.possible = ALIVE - {ERROR_STATE} | self.possible
-        elif status == DISCARD and name == "fmi2DoStep":
+        elif status == DISCARD and name.endswith("DoStep"):
             self.possible = {FAILED}
         elif status == ERROR:
             self.possible = self.possible | {ERROR_STATE}
@@ -233,8 +242,8 @@ class Sequence:
         if self.c is not None:
             for s in self.states:
                 p = c_void_p(s)
-                self.f.lib.fmi2FreeFMUstate(c_void_p(self.c), ctypes.byref(p))
-            self.f.lib.fmi2FreeInstance(c_void_p(self.c))
+                getattr(self.f.lib, self.N["free"])(c_void_p(self.c), ctypes.byref(p))
+            getattr(self.f.lib, self.N["free_instance"])(c_void_p(self.c))
             self.stats["calls"] += 1
             self.c = None
 
@@ -272,46 +281,8 @@ class Sequence:
             else:
                 vals = (c_char_p * max(1, len(vs)))(*[r.choice([b"x", b"", None, "\u00e9".encode()]) for _ in vs])
             self.call(f"fmi2Set{kind}", c, vr, c_size_t(len(vs)), vals)
-        elif x < 0.66:
-            p = c_void_p(r.choice(self.states) if self.states and r.random() < 0.3 else None)
-            if self.call("fmi2GetFMUstate", c, ctypes.byref(p)) in (OK, WARNING) and p.value and p.value not in self.states:
-                self.states.append(p.value)
-        elif x < 0.72:
-            choice = r.random()
-            if choice < 0.6 and self.states:
-                s = c_void_p(r.choice(self.states))
-            elif choice < 0.8:
-                s = c_void_p(None)
-            else:
-                s = c_void_p(self.c)  # the instance itself, not a state
-            self.call("fmi2SetFMUstate", c, s)
-        elif x < 0.76 and self.states:
-            s = r.choice(self.states)
-            size = c_size_t(0)
-            if self.call("fmi2SerializedFMUstateSize", c, c_void_p(s), ctypes.byref(size)) in (OK, WARNING):
-                n = size.value if r.random() < 0.9 else max(0, size.value - r.randint(1, 8))
-                buf = (ctypes.c_char * max(1, n))()
-                if self.call("fmi2SerializeFMUstate", c, c_void_p(s), buf, c_size_t(n)) in (OK, WARNING):
-                    self.blobs.append(bytes(buf)[:n])
-        elif x < 0.82 and self.blobs:
-            data = bytearray(r.choice(self.blobs))
-            mode = r.random()
-            if mode < 0.4 and data:
-                for _ in range(r.randint(1, 4)):
-                    data[r.randrange(len(data))] ^= 1 << r.randrange(8)
-            elif mode < 0.55:
-                data = data[: r.randrange(len(data) + 1)]
-            elif mode < 0.65:
-                data += bytes(r.randrange(256) for _ in range(r.randint(1, 16)))
-            p = c_void_p(None)
-            buf = (ctypes.c_char * max(1, len(data))).from_buffer_copy(bytes(data) or b"\0")
-            if self.call("fmi2DeSerializeFMUstate", c, buf, c_size_t(len(data)), ctypes.byref(p)) in (OK, WARNING) and p.value:
-                if p.value not in self.states:
-                    self.states.append(p.value)
-        elif x < 0.85 and self.states:
-            s = self.states.pop(r.randrange(len(self.states)))
-            p = c_void_p(s)
-            self.call("fmi2FreeFMUstate", c, ctypes.byref(p))
+        elif x < 0.85 and self.state_call(x):
+            pass
         elif x < 0.88:
             self.call("fmi2Terminate", c)
         elif x < 0.91:
@@ -334,15 +305,67 @@ class Sequence:
         else:
             self.free()
 
+    def state_call(self, x):
+        """Get, set, serialise, deserialise (corrupted too) and free FMU states, for `x` in
+        [0.60, 0.85); False when there was nothing to call (no state, no serialised one): the
+        caller's choice goes on as if `x` had not matched."""
+        r, c, N = self.rng, c_void_p(self.c), self.N
+        if x < 0.66:
+            p = c_void_p(r.choice(self.states) if self.states and r.random() < 0.3 else None)
+            if self.call(N["get"], c, ctypes.byref(p)) in (OK, WARNING) and p.value and p.value not in self.states:
+                self.states.append(p.value)
+            return True
+        elif x < 0.72:
+            choice = r.random()
+            if choice < 0.6 and self.states:
+                s = c_void_p(r.choice(self.states))
+            elif choice < 0.8:
+                s = c_void_p(None)
+            else:
+                s = c_void_p(self.c)  # the instance itself, not a state
+            self.call(N["set"], c, s)
+            return True
+        elif x < 0.76 and self.states:
+            s = r.choice(self.states)
+            size = c_size_t(0)
+            if self.call(N["size"], c, c_void_p(s), ctypes.byref(size)) in (OK, WARNING):
+                n = size.value if r.random() < 0.9 else max(0, size.value - r.randint(1, 8))
+                buf = (ctypes.c_char * max(1, n))()
+                if self.call(N["serialize"], c, c_void_p(s), buf, c_size_t(n)) in (OK, WARNING):
+                    self.blobs.append(bytes(buf)[:n])
+            return True
+        elif x < 0.82 and self.blobs:
+            data = bytearray(r.choice(self.blobs))
+            mode = r.random()
+            if mode < 0.4 and data:
+                for _ in range(r.randint(1, 4)):
+                    data[r.randrange(len(data))] ^= 1 << r.randrange(8)
+            elif mode < 0.55:
+                data = data[: r.randrange(len(data) + 1)]
+            elif mode < 0.65:
+                data += bytes(r.randrange(256) for _ in range(r.randint(1, 16)))
+            p = c_void_p(None)
+            buf = (ctypes.c_char * max(1, len(data))).from_buffer_copy(bytes(data) or b"\0")
+            if self.call(N["deserialize"], c, buf, c_size_t(len(data)), ctypes.byref(p)) in (OK, WARNING) and p.value:
+                if p.value not in self.states:
+                    self.states.append(p.value)
+            return True
+        elif x < 0.85 and self.states:
+            s = self.states.pop(r.randrange(len(self.states)))
+            p = c_void_p(s)
+            self.call(N["free"], c, ctypes.byref(p))
 
-def main():
+            return True
+        return False
+
+def main(fmu_class=Fmu, sequence_class=Sequence):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("fmu")
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--progress", help="file the current sequence seed is written to")
     args = ap.parse_args()
-    fmu = Fmu(args.fmu)
+    fmu = fmu_class(args.fmu)
     stats = {"fmu": os.path.basename(args.fmu), "sequences": 0, "calls": 0, "forbidden_ok": 0,
              "examples": [], "seed": args.seed, "ok": {}}
     end = time.monotonic() + args.seconds
@@ -353,7 +376,7 @@ def main():
             with open(args.progress, "w") as p:
                 p.write(str(seed))
         rng = random.Random(seed)
-        Sequence(fmu, rng, stats).run(rng.randint(1, 60))
+        sequence_class(fmu, rng, stats).run(rng.randint(1, 60))
         stats["sequences"] += 1
         seed += 1
     stats["log_messages"] = fmu.messages

@@ -524,3 +524,19 @@ def test_an_fmi3_fmu_from_another_exporter_runs_in_skipsim_as_in_fmpy(tmp_path):
         assert np.array_equal(mine[col], ref[col]), col
     assert np.array_equal(mine["steps"], ref["steps"].astype(float))
     assert np.array_equal(mine["moving"], ref["moving"].astype(float))
+
+
+def test_an_array_element_set_alone_sets_that_element_only(tmp_path):
+    # `--set arm.q0[2]=...` before initialisation: the importer sets the FMI 3.0 array q0
+    # whole, its other elements at their start values; the run equals the FMI 2.0 FMU's
+    runs = {}
+    for tag, path in (("fmi2", fmu_path("arm")), ("fmi3", fmu3_path("arm"))):
+        out = tmp_path / tag
+        r = skipsim("run", path, "--stop-time", 0.05, "--step", 1e-3, "--out", out, "--quiet",
+                    "--set", "arm.q0[2]=0.5", "--set", "arm.rock.p0[3]=0.9")
+        assert r.returncode == 0, r.stderr
+        runs[tag] = (out / "results.csv").read_bytes()
+    assert runs["fmi3"] == runs["fmi2"]
+    # and the element took: q[2] starts at 0.5
+    table = read_csv(str(tmp_path / "fmi3" / "results.csv"))
+    assert table["q[2]"][0] == 0.5
