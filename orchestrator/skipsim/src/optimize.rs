@@ -115,6 +115,9 @@ pub struct Search {
     pub perturb: f64,
     /// CMA-ES population (default: its own, 4 + 3 ln n).
     pub population: Option<usize>,
+    /// CMA-ES's first step (its sigma) in the box's [0, 1] coordinates, around its start
+    /// (default [`START_STEP`]).
+    pub step: f64,
     /// Throw a candidate's perturbations only when its own throw could still make it the
     /// best ([`Evaluator::scored`]): a refused or failed throw, or (most skips) fewer skips
     /// than the best candidate so far makes on every throw, cannot, so the candidate costs
@@ -132,6 +135,7 @@ impl Default for Search {
             perturbations: 2,
             perturb: 0.01,
             population: None,
+            step: START_STEP,
             screen: true,
         }
     }
@@ -229,6 +233,12 @@ impl Problem {
             return Err(at(format!(
                 "search.perturb = {}: expected a fraction of each range in [0, 0.5]",
                 fmi2::model::number(s.perturb)
+            )));
+        }
+        if !(s.step > 0.0 && s.step <= 1.0) {
+            return Err(at(format!(
+                "search.step = {}: expected CMA-ES's first step as a fraction of each range, in (0, 1]",
+                fmi2::model::number(s.step)
             )));
         }
         if let Some(p) = s.population
@@ -867,7 +877,7 @@ fn search(
                         break;
                     }
                     let start = starts[restart as usize % starts.len()].clone();
-                    let options = cmaes::CMAESOptions::new(start, START_STEP)
+                    let options = cmaes::CMAESOptions::new(start, p.spec.search.step)
                         .seed(seed.wrapping_add(restart.wrapping_mul(7919)))
                         .population_size(lambda);
                     let mut cma = options

@@ -341,3 +341,35 @@ fn screened_candidates_are_the_ones_that_could_not_win() {
         throws.len()
     );
 }
+
+#[test]
+fn a_cma_es_step_outside_zero_to_one_is_refused_before_any_throw() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for bad in ["0.0", "-0.1", "nan", "inf", "1.5", "1e300"] {
+        let problem = clanet_problem(d, &format!("[search]\nbudget = 10\nstep = {bad}\n"));
+        let out = d.join("out");
+        let o = skipsim(&[
+            "optimize",
+            problem.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "step = {bad} was accepted");
+        assert!(
+            err.contains("search.step = ") && err.contains("in (0, 1]"),
+            "step = {bad}: {err}"
+        );
+        assert!(
+            !out.join("evaluations.csv").exists(),
+            "step = {bad}: thrown anyway"
+        );
+    }
+    // a string is refused by the file's parser, naming the field
+    let problem = clanet_problem(d, "[search]\nstep = \"small\"\n");
+    let o = skipsim(&["optimize", problem.to_str().unwrap(), "--quiet"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("step"));
+}
