@@ -43,8 +43,8 @@ ALLOWED = {
     "fmi3GetBoolean": GETTABLE, "fmi3GetString": GETTABLE,
     "fmi3SetFloat64": SETTABLE, "fmi3SetInt32": SETTABLE, "fmi3SetInt64": SETTABLE,
     "fmi3SetBoolean": SETTABLE, "fmi3SetString": SETTABLE,
-    # types with no variables: OK only for no value references, in any live state
-    "fmi3GetFloat32": ALIVE, "fmi3SetFloat32": ALIVE, "fmi3GetUInt8": ALIVE,
+    # types with no variables: OK only for no value references, where a get or set may be
+    "fmi3GetFloat32": GETTABLE, "fmi3SetFloat32": SETTABLE, "fmi3GetUInt8": GETTABLE,
     "fmi3GetFMUState": ALIVE, "fmi3SetFMUState": ALIVE, "fmi3FreeFMUState": ALIVE,
     "fmi3SerializedFMUStateSize": ALIVE, "fmi3SerializeFMUState": ALIVE,
     "fmi3DeserializeFMUState": ALIVE,

@@ -1601,9 +1601,21 @@ pub unsafe fn get_boolean_status<M: Model>(
 /// # Safety
 /// `buf` null or valid for `size` bytes.
 pub unsafe fn model_description_xml<M: Model>(buf: *mut c_char, size: usize) -> usize {
-    let xml = catch_unwind(|| M::info().description().to_xml())
-        .ok()
-        .and_then(Result::ok);
+    // SAFETY: the caller's contract.
+    unsafe { write_description(|| M::info().description().to_xml(), buf, size) }
+}
+
+/// The XML `make` writes (nothing if it fails or panics), copied into `buf` as
+/// [`model_description_xml`] says, for either standard's description.
+///
+/// # Safety
+/// `buf` null or valid for `size` bytes.
+pub(crate) unsafe fn write_description<E>(
+    make: impl FnOnce() -> Result<String, E> + std::panic::UnwindSafe,
+    buf: *mut c_char,
+    size: usize,
+) -> usize {
+    let xml = catch_unwind(make).ok().and_then(Result::ok);
     let Some(xml) = xml else { return 0 };
     if !buf.is_null() && size > xml.len() {
         // SAFETY: caller contract; size > len so the NUL fits.

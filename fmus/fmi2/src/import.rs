@@ -1350,14 +1350,7 @@ impl Instance {
         let Some(v3) = &self.v3 else {
             return Err(self.arg("fmi3GetInt32", "not an FMI 3.0 instance".into()));
         };
-        let is_enum = |vr: &u32| {
-            v3.layout
-                .scalars
-                .get(*vr as usize)
-                .is_some_and(|s| s.ty == Ty3::Enumeration)
-        };
-        let (enums, ints): (Vec<usize>, Vec<usize>) =
-            (0..vrs.len()).partition(|i| is_enum(&vrs[*i]));
+        let (enums, ints) = v3.layout.split_enumerations(vrs);
         if !ints.is_empty() {
             let v: Vec<u32> = ints.iter().map(|i| vrs[*i]).collect();
             let mut o = vec![0i32; v.len()];
@@ -1618,14 +1611,7 @@ impl Instance {
         let Some(v3) = &self.v3 else {
             return Err(self.arg("fmi3SetInt32", "not an FMI 3.0 instance".into()));
         };
-        let is_enum = |vr: &u32| {
-            v3.layout
-                .scalars
-                .get(*vr as usize)
-                .is_some_and(|s| s.ty == Ty3::Enumeration)
-        };
-        let (enums, ints): (Vec<usize>, Vec<usize>) =
-            (0..vrs.len()).partition(|i| is_enum(&vrs[*i]));
+        let (enums, ints) = v3.layout.split_enumerations(vrs);
         if !ints.is_empty() {
             let v: Vec<u32> = ints.iter().map(|i| vrs[*i]).collect();
             let x: Vec<i32> = ints.iter().map(|i| values[*i]).collect();

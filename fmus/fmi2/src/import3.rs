@@ -65,6 +65,18 @@ pub struct Layout {
     pub left_out: Vec<String>,
 }
 
+impl Layout {
+    /// The positions in `vrs` of the enumerations' scalars and of the others: FMI 3.0 reads
+    /// and writes the one as Int64 and the Int32 ones as Int32, the master both as Integer.
+    pub fn split_enumerations(&self, vrs: &[u32]) -> (Vec<usize>, Vec<usize>) {
+        (0..vrs.len()).partition(|i| {
+            self.scalars
+                .get(vrs[*i] as usize)
+                .is_some_and(|s| s.ty == Ty::Enumeration)
+        })
+    }
+}
+
 /// The element names of an array of dimensions `dims`: `name[1]`.. for one dimension,
 /// `name[i,j,..]` in row-major order for more.
 fn element_names(name: &str, dims: &[usize]) -> Vec<String> {

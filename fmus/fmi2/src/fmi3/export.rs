@@ -873,7 +873,13 @@ pub unsafe fn no_such_type<M: Model>(
     // SAFETY: `c` is null or a live instance of this `M`; `vr` holds `nvr` elements (the
     // contract; `c_slice` refuses null unless empty).
     unsafe {
-        with_instance::<M>(c, function, allowed::ALIVE, |inst| {
+        // where the standard allows a get or a set at all, whatever the type
+        let modes = if function.starts_with("fmi3Get") {
+            allowed::GET
+        } else {
+            allowed::SET
+        };
+        with_instance::<M>(c, function, modes, |inst| {
             let vrs = c_slice(vr, nvr, "valueReferences")?;
             match vrs.first() {
                 None => Ok(fmi3OK),
@@ -910,16 +916,6 @@ pub unsafe fn unsupported<M: Model>(
 /// # Safety
 /// `buf` null or valid for `size` bytes.
 pub unsafe fn model_description_xml<M: Model>(buf: *mut c_char, size: usize) -> usize {
-    let xml = catch_unwind(|| super::description::of(&M::info()).to_xml())
-        .ok()
-        .and_then(Result::ok);
-    let Some(xml) = xml else { return 0 };
-    if !buf.is_null() && size > xml.len() {
-        // SAFETY: caller contract; size > len so the NUL fits.
-        unsafe {
-            std::ptr::copy_nonoverlapping(xml.as_ptr() as *const c_char, buf, xml.len());
-            *buf.add(xml.len()) = 0;
-        }
-    }
-    xml.len()
+    // SAFETY: the caller's contract.
+    unsafe { e::write_description(|| super::description::of(&M::info()).to_xml(), buf, size) }
 }
