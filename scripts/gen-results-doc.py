@@ -11,6 +11,9 @@ import pathlib
 import shutil
 import sys
 
+# the optimiser's methods as people name them (optimize.json's search.method)
+METHOD_NAMES = {"bayes": "Bayesian optimisation", "cmaes": "CMA-ES", "random": "random search"}
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 RES = ROOT / "results"
 DOC = ROOT / "docs" / "results.md"
@@ -284,7 +287,9 @@ def main():
         gb = s.get("grid_best_perturbed")
         if rb:
             answers.append(f"On {name}, random search with the same {s['search']['budget']} throws "
-                           f"and seed scores {rb['score']:.4f} against CMA-ES's {b['score']:.4f} "
+                           f"and seed scores {rb['score']:.4f} against "
+                           f"{METHOD_NAMES.get(s['search']['method'], s['search']['method'])}'s "
+                           f"{b['score']:.4f} "
                            f"(skips {rb['skips_min']}-{rb['skips_max']}, {rb['distance_mean_m']:.2f} m).")
         if gb:
             g = s["grid_best"]
@@ -328,7 +333,7 @@ def main():
             out += [words + "; each is scored by the fewest skips its perturbed throws make, so "
                     "these are throws that skip reliably, not lucky ones.", ""]
         out += plot(RES / "optimize-default", "convergence",
-                    "best score so far against throws: CMA-ES, random search, the grid's best")
+                    "best score so far against throws: the search, random search, the grid's best")
         shot = ROOT / "docs" / "results" / "replay-best-default.png"
         if shot.is_file():
             out += ["![The default problem's best throw at its first contact]"

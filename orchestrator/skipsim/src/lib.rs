@@ -5,8 +5,8 @@
 //! - [`run`]: `skipsim run` (an FMU, an SSP or a scenario): scenarios, settings, results.csv
 //!   and summary.json;
 //! - [`launch`]: the launcher's throw (a rock set free above the water);
-//! - [`optimize`]: `skipsim optimize`: CMA-ES (or random search) over co-simulated throws
-//!   for the one that scores best, robustly over perturbations;
+//! - [`optimize`]: `skipsim optimize`: Bayesian optimisation (or CMA-ES, or random search)
+//!   over co-simulated throws for the one that scores best, robustly over perturbations;
 //! - [`sweep`]: `skipsim sweep` and `merge` (its [`design`](sweep::design_points), branching,
 //!   shards, the journal, the table);
 //! - [`accuracy`], [`reference`]: the launcher studies against the monolithic RK4 reference;
@@ -32,6 +32,7 @@ pub mod reference;
 pub mod replay;
 pub mod report;
 pub mod run;
+pub mod surrogate;
 pub mod sweep;
 
 use std::path::Path;

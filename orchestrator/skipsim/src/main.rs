@@ -41,8 +41,9 @@ enum Command {
     /// Join the sweep.csv tables of shards into one table with its plots.
     Merge(skipsim::sweep::MergeArgs),
     /// Search the co-simulation for the throw that scores best (most skips, longest distance
-    /// or least effort), each candidate scored over perturbed throws near it: CMA-ES (or
-    /// random search) within a budget of throws, branched from the load-up state, resumable;
+    /// or least effort), each candidate scored over perturbed throws near it: Bayesian
+    /// optimisation (or CMA-ES, or random search) within a budget of throws, branched from the
+    /// load-up state, resumable;
     /// writes evaluations.csv, candidates.csv, optimize.json, best.toml and the convergence plot.
     Optimize(skipsim::optimize::OptimizeArgs),
     /// (Re)build a run's 3-D replay, DIR/replay.html, from its DIR/replay.csv and

@@ -17,10 +17,11 @@
 //!   planner's own tolerance on the release's height and attack; seeded by the point itself,
 //!   so a candidate always gets the same neighbours): throws are chaotic at the few-per-cent
 //!   level, and a throw that skips only when it is lucky is not an answer;
-//! - the search: CMA-ES (the `cmaes` crate; in coordinates scaled to [0, 1] per variable,
-//!   started at the middle with a step of 0.3, out-of-bounds candidates thrown at the nearest
-//!   bound and penalised by their distance to it), or uniform random search, with a budget of
-//!   throws and a seed.
+//! - the search, in coordinates scaled to [0, 1] per variable, after a uniform start (a
+//!   third of the budget's throws): Bayesian optimisation (the default; a Gaussian process
+//!   and its expected improvement, [`crate::surrogate`]), CMA-ES (the `cmaes` crate, from the
+//!   start's best points, out-of-bounds candidates thrown at the nearest bound and penalised
+//!   by their distance to it), or uniform random search, with a budget of throws and a seed.
 //!
 //! Every throw branches from the load-up state where the variables allow (as sweeps do, by
 //! [`sweep::Thrower`]), a refused request costs one planning step (the planner reports it at
@@ -85,9 +86,13 @@ pub struct OptimizeArgs {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Deserialize, Serialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
-    #[default]
     Cmaes,
     Random,
+    /// Bayesian optimisation (the default: measured best on the default problem,
+    /// docs/optimize.md): a Gaussian process over the candidates so far, the next batch
+    /// where its expected improvement is highest (`surrogate`).
+    #[default]
+    Bayes,
 }
 
 /// What a throw is worth.
@@ -131,7 +136,7 @@ impl Default for Search {
         Search {
             budget: 200,
             seed: 1,
-            method: Method::Cmaes,
+            method: Method::Bayes,
             perturbations: 2,
             perturb: 0.01,
             population: None,
@@ -502,9 +507,11 @@ fn key(point: &[Value]) -> String {
 /// A candidate's throws and what they score.
 #[derive(Debug, Clone, Serialize)]
 pub struct Scored {
-    /// `cmaes`, `random`, or `grid` (a grid sweep's best, thrown again with perturbations).
+    /// `bayes`, `cmaes`, `random`, or `grid` (a grid sweep's best, thrown again with
+    /// perturbations).
     pub method: String,
-    /// The discrete combination and the generation (CMA-ES) or batch (random) it came from.
+    /// The discrete combination and the generation (CMA-ES) or batch (Bayes, random) it came
+    /// from.
     pub combo: usize,
     pub generation: usize,
     #[serde(skip)]
@@ -786,7 +793,7 @@ impl Evaluator<'_> {
     }
 }
 
-/// One search: CMA-ES or random over each discrete combination with its share of `budget`
+/// One search: Bayesian optimisation, CMA-ES or random over each discrete combination with its share of `budget`
 /// throws. A batch or generation starts only if the share still holds it at the full price
 /// of every candidate (1 + perturbations), so the budget is never overspent; screened
 /// candidates cost one throw, which leaves more for the search.
@@ -822,6 +829,36 @@ fn search(
                     share,
                     &spent,
                 ));
+            }
+            Method::Bayes => {
+                // the same uniform start as CMA-ES's (the scenario's throw first), then
+                // batches of the workers' count where the surrogate expects most
+                let mut explore =
+                    std::iter::once(p.incumbent.clone()).chain(uniform(seed ^ 0x00c0_ffee, n));
+                let third = (share / 3).max(cost);
+                let mut found = in_batches(ev, pool, method, combo, &mut explore, third, &spent);
+                for s in &mut found {
+                    s.generation = 0;
+                }
+                let workers = pool.current_num_threads().max(1);
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x000b_a5e5);
+                for generation in 1.. {
+                    let fits = share.saturating_sub(spent()) / cost;
+                    if fits == 0 || ev.stopped() {
+                        break;
+                    }
+                    let batch = propose(p, &found, workers.min(fits), &mut rng);
+                    let scored: Vec<Scored> = pool.install(|| {
+                        use rayon::prelude::*;
+                        batch
+                            .par_iter()
+                            .map(|u| ev.candidate(method, combo, generation, u))
+                            .collect()
+                    });
+                    ev.raise_bar(&scored);
+                    found.extend(scored);
+                }
+                all.extend(found);
             }
             Method::Cmaes => {
                 // a third of the share's throws on candidates spread uniformly over the box
@@ -915,6 +952,75 @@ fn search(
 /// CMA-ES's first step, in the box's [0, 1] coordinates, around one of the best points of the
 /// uniform start.
 const START_STEP: f64 = 0.15;
+
+/// The surrogate's length scale in the box's [0, 1] coordinates: about the width of the
+/// default problem's regions of many skips (a tenth of each range: docs/optimize.md).
+const LENGTH: f64 = 0.1;
+
+/// The next `q` points for [`Method::Bayes`]: each where the Gaussian process over the
+/// candidates so far (`found`; a refused or failed one, or one short of the skips asked for,
+/// at one below the worst of the others, so that the process learns where not to go without
+/// the -1000 or -100 dwarfing the rest)
+/// predicts the highest expected improvement over the best, among 2000 uniform points and
+/// 1000 near the five best (uniform within 0.05 per coordinate); the batch's later points after the
+/// earlier ones are added at their predicted score (Ginsbourger's kriging believer).
+fn propose(
+    p: &Problem,
+    found: &[Scored],
+    q: usize,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Vec<Vec<f64>> {
+    let n = p.dim();
+    // a candidate that answers the question: thrown, and (least effort) with the skips asked
+    // for; the others' scores (-1000, below -100) are cliffs the process cannot model
+    let answers = |s: &Scored| s.feasible && s.score > -100.0;
+    let worst = found
+        .iter()
+        .filter(|s| answers(s))
+        .map(|s| s.score)
+        .fold(f64::INFINITY, f64::min);
+    let floor = if worst.is_finite() { worst - 1.0 } else { -1.0 };
+    let mut points: Vec<Vec<f64>> = found.iter().map(|s| p.coords(&s.point)).collect();
+    let mut scores: Vec<f64> = found
+        .iter()
+        .map(|s| if answers(s) { s.score } else { floor })
+        .collect();
+    let mut ranked: Vec<usize> = (0..scores.len()).collect();
+    ranked.sort_by(|a, b| scores[*b].total_cmp(&scores[*a]));
+    let mut pool: Vec<Vec<f64>> = (0..2000)
+        .map(|_| (0..n).map(|_| rng.random::<f64>()).collect())
+        .collect();
+    for k in 0..1000 {
+        if let Some(&i) = ranked.get(k % 5) {
+            pool.push(
+                points[i]
+                    .iter()
+                    .map(|x| (x + 0.05 * (2.0 * rng.random::<f64>() - 1.0)).clamp(0.0, 1.0))
+                    .collect(),
+            );
+        }
+    }
+    let mut out = Vec::with_capacity(q);
+    for _ in 0..q {
+        let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let Some(gp) = crate::surrogate::Process::fit(&points, &scores, LENGTH, 1e-4) else {
+            out.push((0..n).map(|_| rng.random::<f64>()).collect());
+            continue;
+        };
+        let pick = pool
+            .iter()
+            .map(|x| gp.expected_improvement(x, best))
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(0, |(i, _)| i);
+        let x = pool.swap_remove(pick);
+        let (mu, _) = gp.predict(&x);
+        points.push(x.clone());
+        scores.push(mu);
+        out.push(x);
+    }
+    out
+}
 
 /// Points uniform in the [0, 1]^n box, without end (ChaCha8 from `seed`).
 fn uniform(seed: u64, n: usize) -> impl Iterator<Item = Vec<f64>> {
@@ -1190,6 +1296,7 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
             name: match m {
                 Method::Cmaes => "CMA-ES".into(),
                 Method::Random => "random search".into(),
+                Method::Bayes => "Bayesian optimisation".into(),
             },
             points: convergence(s),
         })

@@ -55,9 +55,23 @@ fn num(v: &serde_json::Value) -> f64 {
 
 #[test]
 fn the_least_skipping_speed_of_clanets_disc_is_found() {
+    least_skipping_speed_found_by("cmaes");
+}
+
+#[test]
+fn bayesian_optimisation_finds_the_least_skipping_speed_too() {
+    least_skipping_speed_found_by("bayes");
+}
+
+/// The search `method` finds the least speed at which Clanet's disc skips within 2 % (a grid
+/// of throws the test runs itself says so).
+fn least_skipping_speed_found_by(method: &str) {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
-    let problem = clanet_problem(d, "[search]\nbudget = 240\nseed = 3\nperturbations = 0\n");
+    let problem = clanet_problem(
+        d,
+        &format!("[search]\nbudget = 240\nseed = 3\nperturbations = 0\nmethod = \"{method}\"\n"),
+    );
     let out = d.join("out");
     let o = skipsim(&[
         "optimize",
@@ -116,7 +130,7 @@ fn the_least_skipping_speed_of_clanets_disc_is_found() {
         .map(|x| x[vs].parse::<f64>().unwrap())
         .fold(f64::INFINITY, f64::min);
     println!(
-        "optimiser: {speed:.4} m/s at {attack:.2} deg; the grid's least that skips {least:.4} m/s"
+        "{method}: {speed:.4} m/s at {attack:.2} deg; the grid's least that skips {least:.4} m/s"
     );
     assert!(least <= speed + 1e-12);
     assert!(
@@ -307,7 +321,7 @@ fn screened_candidates_are_the_ones_that_could_not_win() {
         .map(|r| (r[em].to_string(), r[ec].to_string()))
         .collect();
     let mut n_screened = 0;
-    for m in ["cmaes", "random"] {
+    for m in ["bayes", "cmaes", "random"] {
         // the best fully thrown candidate's fewest skips so far, in the order they were thrown
         // (a batch is screened against the bar before it, so a screened candidate skips less
         // than the best of all fully thrown candidates listed before it, or is infeasible)
