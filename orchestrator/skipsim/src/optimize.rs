@@ -122,7 +122,7 @@ pub struct Search {
     pub population: Option<usize>,
     /// CMA-ES's first step (its sigma) in the box's [0, 1] coordinates, around its start
     /// (default [`START_STEP`]).
-    pub step: f64,
+    pub step: Option<f64>,
     /// Throw a candidate's perturbations only when its own throw could still make it the
     /// best ([`Evaluator::scored`]): a refused or failed throw, or (most skips) fewer skips
     /// than the best candidate so far makes on every throw, cannot, so the candidate costs
@@ -140,7 +140,7 @@ impl Default for Search {
             perturbations: 2,
             perturb: 0.01,
             population: None,
-            step: START_STEP,
+            step: None,
             screen: true,
         }
     }
@@ -240,10 +240,12 @@ impl Problem {
                 fmi2::model::number(s.perturb)
             )));
         }
-        if !(s.step > 0.0 && s.step <= 1.0) {
+        if let Some(step) = s.step
+            && !(step > 0.0 && step <= 1.0)
+        {
             return Err(at(format!(
                 "search.step = {}: expected CMA-ES's first step as a fraction of each range, in (0, 1]",
-                fmi2::model::number(s.step)
+                fmi2::model::number(step)
             )));
         }
         if let Some(p) = s.population
@@ -914,9 +916,10 @@ fn search(
                         break;
                     }
                     let start = starts[restart as usize % starts.len()].clone();
-                    let options = cmaes::CMAESOptions::new(start, p.spec.search.step)
-                        .seed(seed.wrapping_add(restart.wrapping_mul(7919)))
-                        .population_size(lambda);
+                    let options =
+                        cmaes::CMAESOptions::new(start, p.spec.search.step.unwrap_or(START_STEP))
+                            .seed(seed.wrapping_add(restart.wrapping_mul(7919)))
+                            .population_size(lambda);
                     let mut cma = options
                         .build(&objective)
                         .map_err(|e| Error::scenario(format!("CMA-ES: {e:?}")))?;
@@ -1184,6 +1187,27 @@ pub fn optimize(args: &OptimizeArgs, stop: &AtomicBool) -> Result<Outcome, Error
         problem.spec.search.method = m;
     }
     let search_spec = problem.spec.search.clone();
+    // CMA-ES's own settings with another search would be silently ignored: refused
+    if search_spec.method != Method::Cmaes {
+        let set: Vec<&str> = [
+            ("search.step", search_spec.step.is_some()),
+            ("search.population", search_spec.population.is_some()),
+        ]
+        .iter()
+        .filter(|(_, on)| *on)
+        .map(|(n, _)| *n)
+        .collect();
+        if !set.is_empty() {
+            return Err(Error::scenario(format!(
+                "{}: {} set, but {} CMA-ES's only and the search is `{}` (method = \"cmaes\" \
+                 or --method cmaes to use it)",
+                args.file.display(),
+                set.join(" and "),
+                if set.len() == 1 { "it is" } else { "they are" },
+                format!("{:?}", search_spec.method).to_lowercase()
+            )));
+        }
+    }
     let cost = 1 + search_spec.perturbations;
     if search_spec.budget == 0 || search_spec.budget < cost * problem.combos.len() {
         let combos = match problem.combos.len() {

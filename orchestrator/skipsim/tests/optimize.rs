@@ -361,7 +361,10 @@ fn a_cma_es_step_outside_zero_to_one_is_refused_before_any_throw() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     for bad in ["0.0", "-0.1", "nan", "inf", "1.5", "1e300"] {
-        let problem = clanet_problem(d, &format!("[search]\nbudget = 10\nstep = {bad}\n"));
+        let problem = clanet_problem(
+            d,
+            &format!("[search]\nbudget = 10\nmethod = \"cmaes\"\nstep = {bad}\n"),
+        );
         let out = d.join("out");
         let o = skipsim(&[
             "optimize",
@@ -386,4 +389,21 @@ fn a_cma_es_step_outside_zero_to_one_is_refused_before_any_throw() {
     let o = skipsim(&["optimize", problem.to_str().unwrap(), "--quiet"]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("step"));
+    // CMA-ES's settings with another search would do nothing: refused, naming them and the
+    // search, whether the method comes from the file or the command line
+    let problem = clanet_problem(d, "[search]\nbudget = 10\nstep = 0.1\npopulation = 6\n");
+    for method in [None, Some("random"), Some("bayes")] {
+        let mut args = vec!["optimize", problem.to_str().unwrap(), "--quiet"];
+        if let Some(m) = method {
+            args.extend(["--method", m]);
+        }
+        let o = skipsim(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{method:?}: accepted");
+        assert!(
+            err.contains("search.step and search.population set")
+                && err.contains(&format!("`{}`", method.unwrap_or("bayes"))),
+            "{method:?}: {err}"
+        );
+    }
 }
