@@ -7,6 +7,7 @@ import tempfile
 import numpy as np
 import pytest
 from fmpy import read_model_description, extract, calloc, free
+from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2CallbackFunctions,
@@ -21,12 +22,19 @@ PRODUCT_FMUS = ["water", "arm", "planner"]
 TEST_FMUS = ["dahlquist", "mass", "table"]
 
 
-def fmu_path(name):
+def fmu_path(name, standard="2.0"):
+    """The built FMU `name` (`standard` "3.0": its FMI 3.0 twin in target/fmu3, test-fmu3)."""
     sub = "fmu" if name in PRODUCT_FMUS else "test-fmu"
+    if standard == "3.0":
+        sub += "3"
     p = TARGET / sub / f"{name}.fmu"
     if not p.is_file():
         pytest.fail(f"{p} is missing: run scripts/build-fmus.sh first")
     return str(p)
+
+
+def fmu3_path(name):
+    return fmu_path(name, "3.0")
 
 
 class Captured:
@@ -84,13 +92,61 @@ class Captured:
 
 @pytest.fixture
 def captured():
+    made, make = made_by(Captured)
+    yield make
+    for c in made:
+        c.close()
+
+
+class Captured3(Captured):
+    """Captured's FMI 3.0 twin: an FMU3Slave of the FMI 3.0 FMU `name` (target/fmu3), its log
+    messages in `messages`; `errors` and `close` are Captured's."""
+
+    def __init__(self, name, token=None, instance_name="test3"):
+        path = fmu3_path(name)
+        self.md = read_model_description(path)
+        self.dir = extract(path)
+        self.messages = []
+
+        def log(env, status, category, message):
+            self.messages.append((status, category.decode(), message.decode()))
+
+        self.log = fmi3LogMessageCallback(log)
+        self.fmu = FMU3Slave(
+            guid=token or self.md.instantiationToken,
+            unzipDirectory=self.dir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        self.var = {v.name: v for v in self.md.modelVariables}
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+
+    def instantiate(self, **kw):
+        self.fmu.instantiate(logMessage=self.log, **kw)
+        return self
+
+    def init(self, start=0.0, stop=None):
+        # FMI 3.0 has no fmi3SetupExperiment: the times go with initialisation
+        self.fmu.enterInitializationMode(startTime=start, stopTime=stop)
+        self.fmu.exitInitializationMode()
+        return self
+
+
+def made_by(cls):
+    """A fixture's factory of `cls` instances, each closed at the test's end."""
     made = []
 
     def make(name, **kw):
-        c = Captured(name, **kw)
+        c = cls(name, **kw)
         made.append(c)
         return c
 
+    return made, make
+
+
+@pytest.fixture
+def captured3():
+    made, make = made_by(Captured3)
     yield make
     for c in made:
         c.close()

@@ -18,76 +18,12 @@ import numpy as np
 import pytest
 from fmpy import extract, read_csv, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+from fmpy.fmi3 import fmi3LogMessageCallback
 from fmpy.validation import validate_fmu
 
-from conftest import PRODUCT_FMUS, TARGET, TEST_FMUS, fmu_path
+from conftest import PRODUCT_FMUS, TARGET, TEST_FMUS, fmu3_path, fmu_path
 
 ALL = PRODUCT_FMUS + TEST_FMUS
-
-
-def fmu3_path(name):
-    sub = "fmu3" if name in PRODUCT_FMUS else "test-fmu3"
-    p = TARGET / sub / f"{name}.fmu"
-    if not p.is_file():
-        pytest.fail(f"{p} is missing: run scripts/build-fmus.sh first")
-    return str(p)
-
-
-class Captured3:
-    """An FMU3Slave whose log messages are kept in `messages` as (status, category, text)."""
-
-    def __init__(self, name, token=None, instance_name="test3"):
-        path = fmu3_path(name)
-        self.md = read_model_description(path)
-        self.dir = extract(path)
-        self.messages = []
-
-        def log(env, status, category, message):
-            self.messages.append((status, category.decode(), message.decode()))
-
-        self.log = fmi3LogMessageCallback(log)
-        self.fmu = FMU3Slave(
-            guid=token or self.md.instantiationToken,
-            unzipDirectory=self.dir,
-            modelIdentifier=self.md.coSimulation.modelIdentifier,
-            instanceName=instance_name,
-        )
-        self.var = {v.name: v for v in self.md.modelVariables}
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-
-    def instantiate(self, **kw):
-        self.fmu.instantiate(logMessage=self.log, **kw)
-        return self
-
-    def init(self, start=0.0, stop=None):
-        self.fmu.enterInitializationMode(startTime=start, stopTime=stop)
-        self.fmu.exitInitializationMode()
-        return self
-
-    def errors(self):
-        return [m for s, c, m in self.messages if s >= 3]
-
-    def close(self):
-        try:
-            self.fmu.freeInstance()
-        except Exception:
-            pass
-        shutil.rmtree(self.dir, ignore_errors=True)
-
-
-@pytest.fixture
-def captured3():
-    made = []
-
-    def make(name, **kw):
-        c = Captured3(name, **kw)
-        made.append(c)
-        return c
-
-    yield make
-    for c in made:
-        c.close()
 
 
 def status_of(call, *args):

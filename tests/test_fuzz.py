@@ -12,17 +12,12 @@ import tempfile
 
 import pytest
 
-from conftest import PRODUCT_FMUS, TARGET, TEST_FMUS, fmu_path
+from conftest import PRODUCT_FMUS, TEST_FMUS, fmu3_path, fmu_path
 
 FUZZER = os.path.join(os.path.dirname(__file__), "fuzz_fmi.py")
 FUZZER3 = os.path.join(os.path.dirname(__file__), "fuzz_fmi3.py")
 SECONDS = float(os.environ.get("SKIPSIM_FUZZ_SECONDS", "8"))
 SEED = int(os.environ.get("SKIPSIM_FUZZ_SEED", "1"))
-
-
-def fmu3_path(name):
-    sub = "fmu3" if name in PRODUCT_FMUS else "test-fmu3"
-    return str(TARGET / sub / f"{name}.fmu")
 
 
 @pytest.mark.parametrize("standard", ["2.0", "3.0"])

@@ -713,16 +713,23 @@ pub fn version() -> *const c_char {
 
 /// The resource context for a model from the URI the host passed.
 fn resource_context(name: &str, uri: Option<String>) -> Context {
-    let (resources, resource_error) = match uri {
-        None => (None, Some("fmuResourceLocation is NULL".to_string())),
-        Some(u) => match file_uri_to_path(&u) {
-            Err(e) => (None, Some(e)),
-            Ok(p) if p.is_dir() => (Some(p), None),
-            Ok(p) => (
-                None,
-                Some(format!("resource folder {} does not exist", p.display())),
-            ),
-        },
+    let folder = match uri {
+        None => Err("fmuResourceLocation is NULL".to_string()),
+        Some(u) => file_uri_to_path(&u),
+    };
+    context_of(name, folder)
+}
+
+/// The resource context for a model from the folder the host named (FMI 2.0: its URI, FMI
+/// 3.0: its path), or why there is none: the folder must exist.
+pub(crate) fn context_of(name: &str, folder: Result<std::path::PathBuf, String>) -> Context {
+    let (resources, resource_error) = match folder {
+        Err(e) => (None, Some(e)),
+        Ok(p) if p.is_dir() => (Some(p), None),
+        Ok(p) => (
+            None,
+            Some(format!("resource folder {} does not exist", p.display())),
+        ),
     };
     Context {
         instance_name: name.to_string(),

@@ -237,23 +237,10 @@ fn boolean(x: u8, what: &str) -> Result<bool, Refusal> {
 /// The resource context from FMI 3.0's resourcePath: a native path of the `resources`
 /// folder (with a trailing separator), or NULL when the FMU has none.
 fn resource_context(name: &str, path: Option<String>) -> Context {
-    let (resources, resource_error) = match path {
-        None => (None, Some("resourcePath is NULL".to_string())),
-        Some(p) => {
-            let p = std::path::PathBuf::from(p);
-            if p.is_dir() {
-                (Some(p), None)
-            } else {
-                let e = format!("resource folder {} does not exist", p.display());
-                (None, Some(e))
-            }
-        }
-    };
-    Context {
-        instance_name: name.to_string(),
-        resources,
-        resource_error,
-    }
+    let folder = path
+        .map(std::path::PathBuf::from)
+        .ok_or_else(|| "resourcePath is NULL".to_string());
+    e::context_of(name, folder)
 }
 
 pub fn version() -> *const c_char {
