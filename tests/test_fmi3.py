@@ -476,3 +476,26 @@ def test_an_array_element_set_alone_sets_that_element_only(tmp_path):
     # and the element took: q[2] starts at 0.5
     table = read_csv(str(tmp_path / "fmi3" / "results.csv"))
     assert table["q[2]"][0] == 0.5
+
+
+def test_a_broken_fmi3_description_is_refused_naming_the_standard_and_the_field(tmp_path):
+    # an FMI 3.0 FMU without its instantiation token, and one of an FMI version not read
+    src = zipfile.ZipFile(fmu3_path("water"))
+    for tag, edit, expect in [
+        ("no-token", lambda x: x.replace("instantiationToken=", "instantiationTokn="),
+         ["not valid FMI 3.0 XML", "instantiationToken"]),
+        ("version", lambda x: x.replace('fmiVersion="3.0"', 'fmiVersion="4.0"'),
+         ['unsupported fmiVersion "4.0"', "reads FMI 2.0 and 3.0"]),
+    ]:
+        bad = tmp_path / f"{tag}.fmu"
+        with zipfile.ZipFile(bad, "w") as dst:
+            for item in src.namelist():
+                data = src.read(item)
+                if item == "modelDescription.xml":
+                    data = edit(data.decode()).encode()
+                dst.writestr(item, data)
+        r = skipsim("info", bad)
+        assert r.returncode != 0
+        for e in expect:
+            assert e in r.stderr, (tag, r.stderr)
+        assert "panicked" not in r.stderr

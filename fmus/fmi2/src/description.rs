@@ -603,11 +603,12 @@ impl<'de> Deserialize<'de> for IndexList {
 /// Errors reading or writing a model description.
 #[derive(Debug, thiserror::Error)]
 pub enum DescriptionError {
-    #[error("modelDescription.xml is not valid FMI 2.0 XML: {0}")]
-    Parse(String),
+    /// The standard it was read as ("2.0", "3.0") and what is wrong.
+    #[error("modelDescription.xml is not valid FMI {0} XML: {1}")]
+    Parse(&'static str, String),
     #[error("modelDescription.xml could not be written: {0}")]
     Write(String),
-    #[error("unsupported fmiVersion \"{0}\" (this importer reads FMI 2.0)")]
+    #[error("unsupported fmiVersion \"{0}\" (this importer reads FMI 2.0 and 3.0)")]
     Version(String),
 }
 
@@ -621,12 +622,12 @@ impl ModelDescription {
             #[serde(rename = "@fmiVersion")]
             fmi_version: String,
         }
-        let v: VersionOnly =
-            quick_xml::de::from_str(xml).map_err(|e| DescriptionError::Parse(e.to_string()))?;
+        let v: VersionOnly = quick_xml::de::from_str(xml)
+            .map_err(|e| DescriptionError::Parse("2.0", e.to_string()))?;
         if !v.fmi_version.starts_with("2.") {
             return Err(DescriptionError::Version(v.fmi_version));
         }
-        quick_xml::de::from_str(xml).map_err(|e| DescriptionError::Parse(e.to_string()))
+        quick_xml::de::from_str(xml).map_err(|e| DescriptionError::Parse("2.0", e.to_string()))
     }
 
     /// Writes the XML document, with declaration, indented by two spaces.
@@ -777,7 +778,7 @@ mod tests {
         let truncated = &FOREIGN[..FOREIGN.len() / 2];
         assert!(matches!(
             ModelDescription::from_xml(truncated),
-            Err(DescriptionError::Parse(_))
+            Err(DescriptionError::Parse("2.0", _))
         ));
         let no_vars = FOREIGN.replace("ModelVariables", "ModelVariablesX");
         assert!(ModelDescription::from_xml(&no_vars).is_err());

@@ -402,12 +402,12 @@ impl ModelDescription {
             #[serde(rename = "@fmiVersion")]
             fmi_version: String,
         }
-        let v: VersionOnly =
-            quick_xml::de::from_str(xml).map_err(|e| DescriptionError::Parse(e.to_string()))?;
+        let v: VersionOnly = quick_xml::de::from_str(xml)
+            .map_err(|e| DescriptionError::Parse("3.0", e.to_string()))?;
         if !v.fmi_version.starts_with("3.") {
             return Err(DescriptionError::Version(v.fmi_version));
         }
-        quick_xml::de::from_str(xml).map_err(|e| DescriptionError::Parse(e.to_string()))
+        quick_xml::de::from_str(xml).map_err(|e| DescriptionError::Parse("3.0", e.to_string()))
     }
 
     /// Writes the XML document, with declaration, indented by two spaces.
