@@ -349,12 +349,12 @@ pub(crate) fn refuse<T>(message: impl Into<String>) -> Result<T, Refusal> {
 #[repr(C)]
 pub struct Instance<M: Model> {
     magic: u64,
-    pub(crate) logger: Logger,
+    logger: Logger,
     pub(crate) info: ModelInfo,
     ctx: Context,
-    pub(crate) mode: Mode,
+    mode: Mode,
     pub(crate) time: f64,
-    pub(crate) stop_time: Option<f64>,
+    stop_time: Option<f64>,
     model: M,
     pub(crate) values: Values,
     outputs_stale: bool,

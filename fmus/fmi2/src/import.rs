@@ -712,16 +712,14 @@ impl Fmu {
                 log: take_messages(&sink),
             });
         }
-        Ok(Instance {
-            api: self.api.clone(),
+        Ok(Instance::new(
+            self.api.clone(),
             c,
-            name: name.to_string(),
+            name,
             sink,
-            _callbacks: Some(callbacks),
-            hung: std::cell::Cell::new(false),
-            worker: std::cell::OnceCell::new(),
-            v3: None,
-        })
+            Some(callbacks),
+            None,
+        ))
     }
 
     /// fmi3InstantiateCoSimulation, without event mode or early return (the master has
@@ -777,22 +775,14 @@ impl Fmu {
                 log: take_messages(&sink),
             });
         }
-        Ok(Instance {
-            api: self.api.clone(),
-            c,
-            name: name.to_string(),
-            sink,
-            _callbacks: None,
-            hung: std::cell::Cell::new(false),
-            worker: std::cell::OnceCell::new(),
-            v3: Some(Box::new(V3 {
-                layout: self.layout.clone().unwrap_or_default(),
-                experiment: std::cell::Cell::new((None, 0.0, None)),
-                initialized: std::cell::Cell::new(false),
-                shadow: std::cell::RefCell::new(std::collections::HashMap::new()),
-                plans: std::cell::RefCell::new(std::collections::HashMap::new()),
-            })),
-        })
+        let v3 = Some(Box::new(V3 {
+            layout: self.layout.clone().unwrap_or_default(),
+            experiment: std::cell::Cell::new((None, 0.0, None)),
+            initialized: std::cell::Cell::new(false),
+            shadow: std::cell::RefCell::new(std::collections::HashMap::new()),
+            plans: std::cell::RefCell::new(std::collections::HashMap::new()),
+        }));
+        Ok(Instance::new(self.api.clone(), c, name, sink, None, v3))
     }
 }
 
@@ -1005,6 +995,26 @@ impl Drop for FmuState<'_> {
 type Names = (&'static str, &'static str);
 
 impl Instance {
+    fn new(
+        api: Backend,
+        c: fmi2Component,
+        name: &str,
+        sink: Box<LogSink>,
+        callbacks: Option<Box<fmi2CallbackFunctions>>,
+        v3: Option<Box<V3>>,
+    ) -> Instance {
+        Instance {
+            api,
+            c,
+            name: name.to_string(),
+            sink,
+            _callbacks: callbacks,
+            hung: std::cell::Cell::new(false),
+            worker: std::cell::OnceCell::new(),
+            v3,
+        }
+    }
+
     pub fn name(&self) -> &str {
         &self.name
     }

@@ -884,19 +884,6 @@ pub unsafe fn no_such_type<M: Model>(
     }
 }
 
-/// A function for a capability the FMU declares false, refused with the reason.
-///
-/// # Safety
-/// See [`with_instance`].
-pub unsafe fn unsupported<M: Model>(
-    c: fmi3Instance,
-    function: &'static str,
-    why: &str,
-) -> fmi3Status {
-    // SAFETY: the contract, the FMI 2.0 glue's.
-    unsafe { e::unsupported::<M>(c, function, why) }
-}
-
 /// Writes the FMI 3.0 model description XML into `buf` (NUL-terminated if it fits) and
 /// returns its length without the NUL, as [`e::model_description_xml`] does for FMI 2.0.
 ///

@@ -485,7 +485,8 @@ macro_rules! __fmi3_refused {
             $($arg: $ty),*
         ) -> $crate::fmi3::ffi::fmi3Status {
             $(let _ = $arg;)*
-            unsafe { $crate::fmi3::export::unsupported::<$model>(c, stringify!($name), $why) }
+            // the FMI 2.0 glue's refusal, logged under the FMI 3.0 name
+            unsafe { $crate::export::unsupported::<$model>(c, stringify!($name), $why) }
         }
     };
 }
