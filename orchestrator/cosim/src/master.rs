@@ -148,6 +148,18 @@ impl Sampled {
         let w = self.names.len();
         &self.values[i * w..(i + 1) * w]
     }
+
+    /// Appends the rows of `later` (the same variables), a recording that went on from this
+    /// one's end: its first row is left out when it is at this one's last time.
+    pub fn extend(&mut self, later: &Sampled) {
+        let skip =
+            usize::from(self.times.last().is_some() && self.times.last() == later.times.first());
+        self.times
+            .extend_from_slice(&later.times[skip.min(later.times.len())..]);
+        let w = later.names.len();
+        self.values
+            .extend_from_slice(&later.values[(skip * w).min(later.values.len())..]);
+    }
 }
 
 /// Why a run ended.
@@ -828,7 +840,47 @@ pub fn run(sys: &System, settings: &Settings, progress: impl FnMut(f64)) -> Reco
 }
 
 /// [`run`], with `watch` told of every accepted step and able to stop the run.
-pub fn run_watched(sys: &System, settings: &Settings, mut progress: impl Watch) -> Record {
+pub fn run_watched(sys: &System, settings: &Settings, progress: impl Watch) -> Record {
+    let rec = Record::empty(
+        settings.record.iter().map(|v| v.name.clone()).collect(),
+        settings.record.iter().map(|v| v.unit.clone()).collect(),
+        settings.start,
+    );
+    run_into(sys, settings, rec, false, progress)
+}
+
+/// [`run_watched`] going on from where `earlier` ended (`settings.start` is its end time; the
+/// components may have been changed since, such as parameters set when a condition became
+/// true): the new steps, rows and sampled rows are appended to `earlier`'s and its counts
+/// added up, so that the record reads as one run. `earlier`'s last row stands for the start
+/// (it is not recorded twice); the step grid and the stepping's history start afresh there,
+/// as in a run started from a saved state at that time.
+pub fn run_on(sys: &System, settings: &Settings, earlier: Record, progress: impl Watch) -> Record {
+    let same = earlier.names.len() == settings.record.len()
+        && earlier
+            .names
+            .iter()
+            .zip(&settings.record)
+            .all(|(n, v)| *n == v.name);
+    if !same {
+        let mut rec = earlier;
+        rec.end = End::Failed(StepFailure {
+            time: settings.start,
+            component: sys.name.clone(),
+            message: "a run going on from another records other variables".into(),
+        });
+        return rec;
+    }
+    run_into(sys, settings, earlier, true, progress)
+}
+
+fn run_into(
+    sys: &System,
+    settings: &Settings,
+    mut rec: Record,
+    going_on: bool,
+    mut progress: impl Watch,
+) -> Record {
     let wall = Instant::now();
     let order = settings
         .order
@@ -861,16 +913,14 @@ pub fn run_watched(sys: &System, settings: &Settings, mut progress: impl Watch) 
         }),
     };
     r.slots = vec![0.0; r.p.n_slots];
-    let mut rec = Record::empty(
-        settings.record.iter().map(|v| v.name.clone()).collect(),
-        settings.record.iter().map(|v| v.unit.clone()).collect(),
-        settings.start,
-    );
+    let earlier_sampled = rec.sampled.take();
     let result = (|| -> Result<End, StepFailure> {
         for c in 0..sys.components.len() {
             r.read_outputs(c, settings.start)?;
         }
-        r.record_row(&mut rec, settings.start)?;
+        if !(going_on && rec.times.last() == Some(&settings.start)) {
+            r.record_row(&mut rec, settings.start)?;
+        }
         match (settings.stepping, &settings.events) {
             (Stepping::Fixed { step }, None) => {
                 run_fixed(&mut r, &mut rec, settings, &order, step, &mut progress)
@@ -893,10 +943,16 @@ pub fn run_watched(sys: &System, settings: &Settings, mut progress: impl Watch) 
         Err(f) => End::Failed(f),
     };
     rec.end_time = rec.times.last().copied().unwrap_or(settings.start);
-    rec.wall_s = wall.elapsed().as_secs_f64();
-    rec.exchange_s = r.clock.exchange.seconds();
-    rec.record_s = r.clock.record.seconds();
-    rec.sampled = r.finish_sample();
+    rec.wall_s += wall.elapsed().as_secs_f64();
+    rec.exchange_s += r.clock.exchange.seconds();
+    rec.record_s += r.clock.record.seconds();
+    rec.sampled = match (earlier_sampled, r.finish_sample()) {
+        (Some(mut a), Some(b)) if a.names == b.names => {
+            a.extend(&b);
+            Some(a)
+        }
+        (a, b) => b.or(a),
+    };
     rec
 }
 

@@ -1536,8 +1536,12 @@ fn write_tables(dir: &Path, p: &Problem, results: &[(Method, Vec<Scored>)]) -> R
 }
 
 /// `best.toml`: the problem's scenario with its parameters and launch, and the best
-/// candidate's values, so that `skipsim run OUT/best.toml` throws it (the whole mission, with
-/// its replay and plots).
+/// candidate's values, so that `skipsim run OUT/best.toml` throws it with its replay and
+/// plots: the same throw the search made. Where the search's throws branched from the
+/// load-up, the scenario runs to it with the `hold` values and its own request, and an
+/// `[[on]]` table sets the best values and the `go` values there (`run::on`), the throw
+/// ending `throw_time` later: the search's throw bit for bit (tested). Otherwise the best
+/// values are the scenario's parameters, the whole mission thrown as the search threw it.
 fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(), Error> {
     let base = p
         .file
@@ -1564,14 +1568,34 @@ fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(
             describe(p, "best", b)
         )),
     );
-    let params = t
-        .entry("parameters")
-        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-    let toml::Value::Table(params) = params else {
-        return Err(Error::scenario(format!(
-            "{}: `parameters` is not a table",
-            base.display()
-        )));
+    // the problem's own stop time and end conditions, as its throws had them
+    if let Some(stop) = p.spec.stop_time {
+        t.insert("stop_time".into(), toml::Value::Float(stop));
+    }
+    if let Some(extra) = &p.spec.end_when {
+        let mut names = match t.get("end_when") {
+            Some(toml::Value::String(s)) => vec![s.clone()],
+            Some(toml::Value::Array(a)) => a
+                .iter()
+                .filter_map(|v| v.as_str().map(str::to_string))
+                .collect(),
+            _ => Vec::new(),
+        };
+        names.extend(extra.names());
+        t.insert(
+            "end_when".into(),
+            toml::Value::Array(names.into_iter().map(toml::Value::String).collect()),
+        );
+    }
+    let mut params = match t.remove("parameters") {
+        Some(toml::Value::Table(params)) => params,
+        None => toml::Table::new(),
+        Some(_) => {
+            return Err(Error::scenario(format!(
+                "{}: `parameters` is not a table",
+                base.display()
+            )));
+        }
     };
     for (k, v) in &p.spec.parameters {
         params.insert(k.clone(), v.clone());
@@ -1586,6 +1610,7 @@ fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(
             launch.extend(e);
         }
     }
+    let mut best = toml::Table::new();
     for (n, v) in p.sweep.names.iter().zip(&b.point) {
         let value = match v {
             Value::Real(x) => toml::Value::Float(*x),
@@ -1598,13 +1623,44 @@ fn write_best_toml(path: &Path, p: &Problem, out: &Path, b: &Scored) -> Result<(
                 launch.insert(field.to_string(), value);
             }
             None => {
-                let toml::Value::Table(params) = t.get_mut("parameters").expect("inserted") else {
-                    unreachable!("a table")
-                };
-                params.insert(n.clone(), value);
+                best.insert(n.clone(), value);
             }
         }
     }
+    match (&p.sweep.no_branch, &p.spec.branch) {
+        (None, Some(branch)) => {
+            // the base run as the search's: held at the load-up with the scenario's request
+            params.extend(branch.hold.clone());
+            let mut set = branch.go.clone();
+            set.extend(best);
+            let mut on = toml::Table::new();
+            on.insert("when".into(), toml::Value::String(branch.when.clone()));
+            on.insert("set".into(), toml::Value::Table(set));
+            if let Some(d) = p.spec.throw_time {
+                on.insert("stop_after".into(), toml::Value::Float(d));
+            }
+            t.insert(
+                "on".into(),
+                toml::Value::Array(vec![toml::Value::Table(on)]),
+            );
+        }
+        _ => {
+            params.extend(best);
+            if let Some(d) = p.spec.throw_time {
+                // a whole throw ends `throw_time` after the start (sweep::throw_at)
+                let start = p.sweep.job.scenario.as_ref().and_then(|s| s.start_time);
+                let start = start.or(p.sweep.job.spec.start_time).unwrap_or(0.0);
+                let stop = p
+                    .spec
+                    .stop_time
+                    .or(p.sweep.job.scenario.as_ref().and_then(|s| s.stop_time))
+                    .or(p.sweep.job.spec.stop_time)
+                    .map_or(start + d, |s| s.min(start + d));
+                t.insert("stop_time".into(), toml::Value::Float(stop));
+            }
+        }
+    }
+    t.insert("parameters".into(), toml::Value::Table(params));
     if !launch.is_empty() {
         t.insert("launch".into(), toml::Value::Table(launch));
     }

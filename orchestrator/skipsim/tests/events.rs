@@ -132,6 +132,75 @@ fn a_boolean_indicator_is_located_where_the_real_one_it_follows_is() {
     }
 }
 
+/// A scenario's `[[on]]` table acts after the first accepted step where its condition holds
+/// and the run goes on from there as one run. The launcher's stone at its first water
+/// contact: the water is lowered by a metre there (`water.surface_z`, tunable), so the stone
+/// flies on freely: no water force after the next step, its vertical speed falling at g
+/// exactly (the rigid body's velocity integration is exact under a constant force), and the
+/// run ends `stop_after` later. Up to the contact the run is the plain run's, row for row.
+#[test]
+fn an_on_table_sets_its_values_at_its_condition_and_the_run_goes_on() {
+    let launcher = std::fs::read_to_string(root().join("scenarios/launcher.toml"))
+        .unwrap()
+        .replace("../target/", &format!("{}/", target().display()));
+    let dir = tempfile::tempdir().unwrap();
+    let plain = dir.path().join("plain.toml");
+    std::fs::write(&plain, &launcher).unwrap();
+    let on = dir.path().join("on.toml");
+    std::fs::write(
+        &on,
+        format!(
+            "{launcher}\n[[on]]\nwhen = \"water.contact\"\nset = {{ \"water.surface_z\" = -1.0 }}\n\
+             stop_after = 0.05\n"
+        ),
+    )
+    .unwrap();
+    let a = execute(&plain).unwrap();
+    let b = execute(&on).unwrap();
+    let col = |o: &run::Outcome, name: &str| -> Vec<f64> {
+        let i = o.record.names.iter().position(|n| n == name).unwrap();
+        o.record.rows().map(|r| r[i]).collect()
+    };
+    let contact = col(&a, "water.contact");
+    let k = contact.iter().position(|&c| c > 0.5).expect("a contact");
+    let t_c = a.record.times[k];
+    println!(
+        "contact at {t_c} s; the run with [[on]] ends at {} s",
+        b.record.end_time
+    );
+    // the same run up to the contact, bit for bit
+    assert_eq!(a.record.times[..=k], b.record.times[..=k]);
+    let w = a.record.names.len();
+    assert_eq!(
+        a.record.values[..(k + 1) * w],
+        b.record.values[..(k + 1) * w]
+    );
+    // one record: every time once, in order, ending stop_after later
+    assert!(b.record.times.windows(2).all(|p| p[0] < p[1]));
+    assert!((b.record.end_time - (t_c + 0.05)).abs() < 1e-12);
+    assert_eq!(b.summary.end_s, b.record.end_time);
+    assert!(matches!(b.record.end, cosim::master::End::StopTime));
+    // free flight after the next step
+    let (t, vz, fz, wet) = (
+        &b.record.times,
+        col(&b, "arm.rock.v[3]"),
+        col(&b, "water.rock.f[3]"),
+        col(&b, "water.contact"),
+    );
+    assert!(t.len() > k + 10);
+    for i in k + 2..t.len() {
+        assert_eq!(fz[i], 0.0, "water force at {} s", t[i]);
+        assert_eq!(wet[i], 0.0);
+        let expected = vz[k + 1] - 9.81 * (t[i] - t[k + 1]);
+        assert!(
+            (vz[i] - expected).abs() < 1e-9,
+            "v_z {} against {expected} m/s at {} s",
+            vz[i],
+            t[i]
+        );
+    }
+}
+
 /// `fmu` with its model description's capability `attr` set to false.
 fn without(fmu: &Path, attr: &str, out: &Path) {
     let mut zin = zip::ZipArchive::new(std::fs::File::open(fmu).unwrap()).unwrap();

@@ -181,7 +181,11 @@ go = {{ "planner.hold_at_load_up" = false }}
 /// 0.62 deg measured: the spun stone's attitude at the water carries the hand's tumble at
 /// release, which the planner limits but does not zero). (Not the distance: after a few
 /// hops it is chaotic in the release; the branched release 0.07 % slower than the whole
-/// run's lands 2.19 m against 2.51 m with the default water model.)
+/// run's lands 2.19 m against 2.51 m with the default water model.) A scenario held at the
+/// load-up whose `[[on]]` table sets the same request there (as `skipsim optimize` writes
+/// `best.toml`) is the branched throw itself, to the last bit: the same skips, distance and
+/// release, although it steps on from the base run where the sweep restored a serialised
+/// state into another instance.
 #[test]
 fn a_branched_throw_matches_the_whole_run() {
     let text = format!(
@@ -238,6 +242,46 @@ go = {{ "planner.hold_at_load_up" = false }}
     );
     assert!((col("first_impact_angle_deg").unwrap() - first.impact_angle_deg).abs() < 0.5);
     assert!((col("first_attack_angle_deg").unwrap() - first.attack_angle_deg).abs() < 1.0);
+
+    // the branched throw as a scenario: held at the load-up, the request set there
+    let default = std::fs::read_to_string(root().join("scenarios/default.toml")).unwrap();
+    let system = root().join("target/ssp/rockskip.ssp");
+    let held = default
+        .replace(
+            "system = \"../target/ssp/rockskip.ssp\"",
+            &format!("system = \"{}\"", system.display()),
+        )
+        .replacen(
+            "[parameters]\n",
+            "[parameters]\n\"planner.hold_at_load_up\" = true\n",
+            1,
+        );
+    assert_ne!(held, default);
+    let text = format!(
+        "{held}\n[[on]]\nwhen = \"planner.loaded\"\nset = {{ \"planner.hold_at_load_up\" = false, \
+         \"planner.release.speed\" = 3.9 }}\nstop_after = 10.0\n"
+    );
+    let scenario = _d.path().join("on.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let job = run::job(&scenario, &[]).unwrap();
+    let (_, on) = run::execute(&job, None, None, &[], |_| {}).unwrap();
+    let s = on.summary.rockskip.as_ref().unwrap();
+    println!(
+        "[[on]]: {:?} skips, {:?} m/s, {:?} m, ended at {} s (branch at {} s)",
+        s.skips, s.release_achieved_mps, s.distance_m, on.summary.end_s, b.time
+    );
+    assert_eq!(s.skips.map(|k| k as f64), col("skips"));
+    assert_eq!(s.distance_m, col("distance_m"));
+    assert_eq!(s.release_planned_mps, col("release_planned_mps"));
+    assert_eq!(s.release_achieved_mps, col("release_achieved_mps"));
+    assert_eq!(
+        on.summary.end_s - b.time,
+        col("sim_s").unwrap(),
+        "the throw's part of the run"
+    );
+    // one run's record: every time once, in order
+    let t = &on.record.times;
+    assert!(t.windows(2).all(|w| w[0] < w[1]));
 }
 
 /// The paper's trend from its water model, without the robot (sweeps/seed-launch.toml: the

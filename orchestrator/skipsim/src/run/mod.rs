@@ -1,6 +1,7 @@
 //! `skipsim run`: a single FMU, an SSP system or a scenario file, run to its stop time or end
 //! condition, recorded to `results.csv` and summarised in `summary.json`.
 
+pub mod on;
 pub mod request;
 
 use std::path::{Path, PathBuf};
@@ -164,6 +165,10 @@ pub struct Scenario {
     /// A launcher throw in physical terms (speed, angles in degrees, spin, height), turned into
     /// the arm FMU's rock initial state (`arm.rock.p0`, `quat0`, `v0`, `w0`) by the loader.
     pub launch: Option<crate::launch::LaunchSpec>,
+    /// Values set when a Boolean output first becomes true, the run going on after
+    /// ([`on`]): how a scenario throws a sweep's or a search's branched throw.
+    #[serde(default)]
+    pub on: Vec<on::OnSpec>,
 }
 
 /// One name or a list of names.
@@ -500,8 +505,15 @@ pub fn execute(
     if job.replay {
         settings.sample = crate::replay::sampling(&sys);
     }
+    let ons = on::checked(job.scenario.as_ref().map_or(&[], |s| &s.on), &sys)?;
     let iterations = initialise(job, &sys, &settings, &init_order, &[])?;
-    let mut rec = master::run_watched(&sys, &settings, watch);
+    on::try_values(&sys, &ons)?;
+    let (settings, mut rec) = if ons.is_empty() {
+        let rec = master::run_watched(&sys, &settings, watch);
+        (settings, rec)
+    } else {
+        on::run(&sys, settings, &ons, watch)
+    };
     fmu_names(job, &mut rec);
     let summary = outcome_summary(&sys, job, &settings, &rec, iterations);
     Ok((
@@ -775,17 +787,7 @@ fn end_conditions(sc: Option<&Scenario>, sys: &System) -> Result<Vec<VarRef>, Er
         .map(OneOrMany::names)
         .unwrap_or_default()
         .iter()
-        .map(|p| {
-            let v = sys.variable_path(p).map_err(|e| Error::scenario(format!("end_when: {e}")))?;
-            if v.ty != cosim::system::VarType::Boolean {
-                return Err(Error::scenario(format!(
-                    "end_when `{p}` is {:?}: expected a Boolean (the run ends when it becomes true)",
-                    v.ty
-                )));
-            }
-            can_change(sys, &v, "end_when")?;
-            Ok(v)
-        })
+        .map(|p| on::condition(sys, p, "end_when"))
         .collect()
 }
 

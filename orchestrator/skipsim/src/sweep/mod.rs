@@ -759,14 +759,9 @@ pub fn replay_point(sweep: &Sweep, k: usize, dir: &Path) -> Result<PathBuf, Erro
     } else {
         throw_at(sweep, &mut w, None, &sweep.points[k])?
     };
-    if let (Some(base), Some(point)) = (base_track, rec.sampled.take()) {
+    if let (Some(mut joined), Some(point)) = (base_track, rec.sampled.take()) {
         // the point's first row is the base run's last (the branch point)
-        let mut joined = base;
-        let skip = usize::from(joined.times.last() == point.times.first());
-        joined.times.extend_from_slice(&point.times[skip..]);
-        joined
-            .values
-            .extend_from_slice(&point.values[skip * point.names.len()..]);
+        joined.extend(&point);
         rec.sampled = Some(joined);
     }
     let settings = w.settings.clone();
