@@ -304,7 +304,9 @@ def main():
     if body:
         out += ["Each candidate is scored over itself and its perturbed neighbours (the fewest "
                 "skips, then the mean distance); the best is then run as a scenario "
-                "(`skipsim run OUT/best.toml`, the whole mission).", ""]
+                "(`skipsim run OUT/best.toml`: the whole mission from the pick; where the search's "
+                "throws branched, held at the load-up and the best request set there, which is the "
+                "search's own throw bit for bit: docs/optimize.md).", ""]
         out += table(["problem", "best values (SI, angles in deg)", "skips over its throws: "
                       "fewest-most (mean)", "distance (m)", "run as a scenario: skips",
                       "distance (m)", "throws, wall"], body)

@@ -92,6 +92,43 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
             "system = \"{ssp}\"\nstop_time = 1.0\n[step]\nsize = 1e-3\nevents = [\"water.model\"]\n"
         ),
     );
+    // a scenario's [[on]] tables (run::on): the condition, the values, the time after
+    let on = |name: &str, table: &str| {
+        write(
+            name,
+            format!("system = \"{ssp}\"\nstop_time = 1.0\n[[on]]\n{table}\n"),
+        )
+    };
+    on("on-real.toml", "when = \"water.depth\"");
+    on("on-none.toml", "when = \"water.nothing\"");
+    on("on-param.toml", "when = \"water.rho\"");
+    on(
+        "on-range.toml",
+        "when = \"water.contact\"\nset = { \"water.rho\" = 1e300 }",
+    );
+    on(
+        "on-nan.toml",
+        "when = \"water.contact\"\nset = { \"water.rho\" = nan }",
+    );
+    on(
+        "on-fixed.toml",
+        "when = \"water.contact\"\nset = { \"rock.mass\" = 0.1 }",
+    );
+    on(
+        "on-output.toml",
+        "when = \"water.contact\"\nset = { \"water.skips\" = 3 }",
+    );
+    on(
+        "on-word.toml",
+        "when = \"water.contact\"\nset = { \"water.rho\" = \"heavy\" }",
+    );
+    for (name, t) in [("0", "0"), ("neg", "-1"), ("inf", "inf"), ("huge", "1e300")] {
+        on(
+            &format!("on-after-{name}.toml"),
+            &format!("when = \"water.contact\"\nstop_after = {t}"),
+        );
+    }
+    on("on-key.toml", "when = \"water.contact\"\nstop = 1");
     write(
         "backwards.toml",
         format!(
@@ -194,6 +231,49 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
         (
             &["run", default, "--set", "water.rho=1e300"],
             "`water.rho` = 1e300: water: fmi2SetReal returned fmi2Error: fmi2SetReal: `rho` = 1e300 kg/m3 refused: outside its range [500, 2000] kg/m3",
+        ),
+        (
+            &["run", "on-real.toml"],
+            "[[on]] 1 when `water.depth` is Real: expected a Boolean",
+        ),
+        (
+            &["run", "on-none.toml"],
+            "[[on]] 1 when: component `water` (water) has no variable `nothing`",
+        ),
+        (
+            &["run", "on-param.toml"],
+            "[[on]] 1 when `water.rho` is Real: expected a Boolean",
+        ),
+        (
+            &["run", "on-range.toml"],
+            "[[on]] 1 (when = \"water.contact\") set: `water.rho` = 1e300: water: fmi2SetReal returned fmi2Error: fmi2SetReal: `rho` = 1e300 kg/m3 refused: outside its range [500, 2000] kg/m3",
+        ),
+        (
+            &["run", "on-nan.toml"],
+            "`rho` = NaN refused: not a finite number",
+        ),
+        (
+            &["run", "on-fixed.toml"],
+            "set: `arm.rock.mass` is a fixed parameter, which cannot change after initialisation: set it in [parameters]",
+        ),
+        (
+            &["run", "on-output.toml"],
+            "set: `water.skips` is an output: expected a tunable parameter or an input",
+        ),
+        (
+            &["run", "on-word.toml"],
+            "set: `water.rho` = \"heavy\": expected a number and its unit",
+        ),
+        (
+            &["run", "on-after-0.toml"],
+            "stop_after = 0.0: expected a time in seconds above 0 and at most 3.2e7",
+        ),
+        (&["run", "on-after-neg.toml"], "stop_after = -1.0: expected"),
+        (&["run", "on-after-inf.toml"], "stop_after = inf: expected"),
+        (&["run", "on-after-huge.toml"], "stop_after = 1e300: expected"),
+        (
+            &["run", "on-key.toml"],
+            "unknown field `stop`, expected one of `when`, `set`, `stop_after`",
         ),
         (
             &["run", "ends-never.toml"],

@@ -147,6 +147,98 @@ fn least_skipping_speed_found_by(method: &str) {
         assert!(out.join(f).is_file(), "{f}");
     }
     assert!(!out.join("optimize.journal.csv").exists());
+    // best.toml throws the best throw: a whole throw here (launch.* values), the same one
+    the_best_toml_throws_the_best(&out, best);
+}
+
+/// `skipsim run OUT/best.toml` is the search's best throw itself: the same skips and, to the
+/// last bit, the same distance as its own (unperturbed) throw in evaluations.csv.
+fn the_best_toml_throws_the_best(out: &Path, best: &serde_json::Value) {
+    let run = out.join("best-run");
+    let o = skipsim(&[
+        "run",
+        out.join("best.toml").to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = json(&run.join("summary.json"));
+    // the best candidate (its method's, of the best score) and its own throw
+    let table = |name: &str| {
+        let mut r = csv::Reader::from_path(out.join(name)).unwrap();
+        let h = r.headers().unwrap().clone();
+        let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+        (h, rows)
+    };
+    let (ch, candidates) = table("candidates.csv");
+    let cat = |name: &str| ch.iter().position(|c| c == name).unwrap();
+    let method = best["method"].as_str().unwrap();
+    let score = best["score"].as_f64().unwrap();
+    let c = candidates
+        .iter()
+        .find(|x| &x[cat("method")] == method && x[cat("score")].parse::<f64>().unwrap() == score)
+        .expect("the best candidate in candidates.csv");
+    let (h, evaluations) = table("evaluations.csv");
+    let at = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let own = evaluations
+        .iter()
+        .find(|x| {
+            x[at("method")] == c[cat("method")]
+                && x[at("combo")] == c[cat("combo")]
+                && x[at("candidate")] == c[cat("candidate")]
+                && &x[at("perturbation")] == "0"
+        })
+        .expect("the best candidate's own throw");
+    println!(
+        "best.toml: {} skips, {} m; the search's throw: {} skips, {} m",
+        s["skips"], s["distance_m"], &own[at("skips")], &own[at("distance_m")]
+    );
+    assert_eq!(s["skips"].as_i64().unwrap().to_string(), own[at("skips")]);
+    assert_eq!(
+        s["distance_m"].as_f64().unwrap(),
+        own[at("distance_m")].parse::<f64>().unwrap()
+    );
+}
+
+/// The default problem's throws branch from the load-up; its best.toml holds the whole
+/// mission at the load-up and sets the best request there (`[[on]]`), which is the search's
+/// throw to the last bit (planned at the start instead, the same values are another swing:
+/// docs/optimize.md).
+#[test]
+fn a_branched_searchs_best_toml_throws_its_best() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let text = std::fs::read_to_string(root().join("optimize/default.toml"))
+        .unwrap()
+        .replace(
+            "scenario = \"../scenarios/default.toml\"",
+            &format!(
+                "scenario = \"{}\"",
+                root().join("scenarios/default.toml").display()
+            ),
+        )
+        .replace("perturbations = 2", "perturbations = 0")
+        .replace("budget = 200", "budget = 6");
+    assert!(text.contains("budget = 6") && text.contains("perturbations = 0"));
+    let problem = d.join("default.toml");
+    std::fs::write(&problem, text).unwrap();
+    let out = d.join("out");
+    let o = skipsim(&[
+        "optimize",
+        problem.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = json(&out.join("optimize.json"));
+    assert!(summary["branch_time_s"].as_f64().unwrap() > 10.0);
+    let best = &summary["best"];
+    assert_eq!(best["feasible"], true, "{best}");
+    let toml = std::fs::read_to_string(out.join("best.toml")).unwrap();
+    assert!(toml.contains("[[on]]") && toml.contains("\"planner.hold_at_load_up\" = true"));
+    the_best_toml_throws_the_best(&out, best);
 }
 
 /// A run killed midway and run again replays its journal and ends with the same candidates,
