@@ -66,18 +66,8 @@ enum Column<'a> {
 }
 
 fn write(path: &Path, names: &[String], columns: Vec<Column<'_>>) -> Result<(), WriteError> {
-    let name = path
-        .file_name()
-        .map_or("table".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    let result = write_file(&tmp, names, columns)
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(parquet::errors::ParquetError::from));
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        WriteError {
-            path: path.to_path_buf(),
-            source: std::io::Error::other(e.to_string()),
-        }
+    crate::record::atomically(path, |tmp| {
+        write_file(tmp, names, columns).map_err(|e| std::io::Error::other(e.to_string()))
     })
 }
 

@@ -54,6 +54,30 @@ pub struct WriteError {
     pub source: std::io::Error,
 }
 
+/// Writes `path` whole or not at all: `write` fills a temporary file beside it (named after
+/// it and the process, so that two writers never share one), which is made durable (fsync)
+/// and renamed over `path`; on an error the temporary is removed and `path` left as it was.
+/// The project's outputs are written through this (skipsim's files, the Parquet tables).
+pub fn atomically(
+    path: &Path,
+    write: impl FnOnce(&Path) -> std::io::Result<()>,
+) -> Result<(), WriteError> {
+    let name = path
+        .file_name()
+        .map_or("out".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let r = write(&tmp)
+        .and_then(|()| std::fs::File::open(&tmp)?.sync_all())
+        .and_then(|()| std::fs::rename(&tmp, path));
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r.map_err(|source| WriteError {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 /// Writes `results.csv` (header `time` then the recorded names, as fmpy's `write_csv`
 /// and `read_csv` use) with every value at full precision.
 pub fn write_csv(path: &Path, rec: &Record) -> Result<(), WriteError> {

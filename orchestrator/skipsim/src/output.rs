@@ -237,20 +237,7 @@ fn plain_name(n: &str) -> bool {
 /// Writes `bytes` to `path` whole or not at all: into a temporary file beside it, made
 /// durable, then renamed over `path`.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let name = path
-        .file_name()
-        .map_or("out".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    let r = (|| {
-        let mut f = File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if r.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    r.map_err(|e| Error::output(format!("{}: {e}", path.display())))
+    cosim::record::atomically(path, |tmp| File::create(tmp)?.write_all(bytes)).map_err(Error::from)
 }
 
 /// A journal (CSV) rewritten from `header` and the `rows` kept, atomically (so that a kill

@@ -270,7 +270,10 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
         ),
         (&["run", "on-after-neg.toml"], "stop_after = -1.0: expected"),
         (&["run", "on-after-inf.toml"], "stop_after = inf: expected"),
-        (&["run", "on-after-huge.toml"], "stop_after = 1e300: expected"),
+        (
+            &["run", "on-after-huge.toml"],
+            "stop_after = 1e300: expected",
+        ),
         (
             &["run", "on-key.toml"],
             "unknown field `stop`, expected one of `when`, `set`, `stop_after`",

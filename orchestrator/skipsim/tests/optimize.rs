@@ -192,7 +192,10 @@ fn the_best_toml_throws_the_best(out: &Path, best: &serde_json::Value) {
         .expect("the best candidate's own throw");
     println!(
         "best.toml: {} skips, {} m; the search's throw: {} skips, {} m",
-        s["skips"], s["distance_m"], &own[at("skips")], &own[at("distance_m")]
+        s["skips"],
+        s["distance_m"],
+        &own[at("skips")],
+        &own[at("distance_m")]
     );
     assert_eq!(s["skips"].as_i64().unwrap().to_string(), own[at("skips")]);
     assert_eq!(
