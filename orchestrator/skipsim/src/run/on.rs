@@ -178,8 +178,7 @@ pub fn run(
     };
     with_pending(&mut settings, &pending);
     let mut rec = master::run_watched(sys, &settings, ByRef(&mut watch));
-    'run: loop {
-        let End::Condition(_) = &rec.end else { break };
+    'run: while let End::Condition(_) = &rec.end {
         // which conditions hold now: a scenario's own end condition ends the run
         let holds = |v: &VarRef| sys.get_f64(v).map(|x| x > 0.5);
         match own_end.iter().map(holds).collect::<Result<Vec<_>, _>>() {
