@@ -45,6 +45,25 @@ fn skipsim(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// `skipsim optimize problem --out out --quiet extra...`, which must succeed; its stdout and
+/// optimize.json.
+fn optimized(problem: &Path, out: &Path, extra: &[&str]) -> (String, serde_json::Value) {
+    let mut args = vec![
+        "optimize",
+        problem.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let o = skipsim(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        json(&out.join("optimize.json")),
+    )
+}
+
 fn json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
@@ -73,18 +92,8 @@ fn least_skipping_speed_found_by(method: &str) {
         &format!("[search]\nbudget = 240\nseed = 3\nperturbations = 0\nmethod = \"{method}\"\n"),
     );
     let out = d.join("out");
-    let o = skipsim(&[
-        "optimize",
-        problem.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    let said = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{err}");
+    let (said, summary) = optimized(&problem, &out, &[]);
     println!("{said}");
-    let summary = json(&out.join("optimize.json"));
     let best = &summary["best"];
     assert_eq!(best["feasible"], true, "{best}");
     assert!(best["skips_min"].as_i64().unwrap() >= 1);
@@ -227,15 +236,7 @@ fn a_branched_searchs_best_toml_throws_its_best() {
     let problem = d.join("default.toml");
     std::fs::write(&problem, text).unwrap();
     let out = d.join("out");
-    let o = skipsim(&[
-        "optimize",
-        problem.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = json(&out.join("optimize.json"));
+    let (_, summary) = optimized(&problem, &out, &[]);
     assert!(summary["branch_time_s"].as_f64().unwrap() > 10.0);
     let best = &summary["best"];
     assert_eq!(best["feasible"], true, "{best}");
@@ -253,16 +254,7 @@ fn a_killed_optimisation_resumes_to_the_same_answer() {
     let problem = clanet_problem(d, "[search]\nbudget = 90\nseed = 5\n");
     let p = problem.to_str().unwrap();
     let whole = d.join("whole");
-    let o = skipsim(&[
-        "optimize",
-        p,
-        "--out",
-        whole.to_str().unwrap(),
-        "--quiet",
-        "--jobs",
-        "2",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    optimized(&problem, &whole, &["--jobs", "2"]);
     let cut = d.join("cut");
     let mut child = Command::new(env!("CARGO_BIN_EXE_skipsim"))
         .args([
@@ -295,19 +287,8 @@ fn a_killed_optimisation_resumes_to_the_same_answer() {
     }
     child.kill().unwrap();
     child.wait().unwrap();
-    let o = skipsim(&[
-        "optimize",
-        p,
-        "--out",
-        cut.to_str().unwrap(),
-        "--quiet",
-        "--jobs",
-        "2",
-    ]);
-    let said = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (said, resumed) = optimized(&problem, &cut, &["--jobs", "2"]);
     assert!(said.contains("the rest from the journal"), "{said}");
-    let resumed = json(&cut.join("optimize.json"));
     assert!(
         resumed["throws_from_journal"].as_u64().unwrap() >= 30,
         "{resumed}"
@@ -382,16 +363,7 @@ fn screened_candidates_are_the_ones_that_could_not_win() {
     let problem = d.join("skips.toml");
     std::fs::write(&problem, text).unwrap();
     let out = d.join("out");
-    let o = skipsim(&[
-        "optimize",
-        problem.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--compare-random",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s = json(&out.join("optimize.json"));
+    let (_, s) = optimized(&problem, &out, &["--compare-random"]);
     let mut c = csv::Reader::from_path(out.join("candidates.csv")).unwrap();
     let h = c.headers().unwrap().clone();
     let col = |n: &str| h.iter().position(|x| x == n).unwrap();
