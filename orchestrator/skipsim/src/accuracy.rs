@@ -260,6 +260,8 @@ pub const FIXED_STEP: f64 = 1e-4;
 /// `skipsim accuracy`: the grid and the convergence study into `args.out`.
 pub fn accuracy(args: &AccuracyArgs, progress: impl Fn(&str)) -> Result<Vec<String>, Error> {
     let job = run::job(&args.scenario, &[])?;
+    job.without_on("skipsim accuracy")
+        .map_err(|e| e.context(args.scenario.display()))?;
     let _folder = crate::output::Folder::claim(&args.out, "skipsim accuracy")?;
     let mut lines = Vec::new();
     // the grid: speeds x angles x water models, at the fixed 0.1 ms step and with the

@@ -673,6 +673,8 @@ pub fn experiments(args: &ExperimentsArgs, progress: impl Fn(&str)) -> Result<Ve
         None
     } else {
         let job = run::job(&args.scenario, &[]).map_err(|e| e.context("--scenario"))?;
+        job.without_on("skipsim experiments")
+            .map_err(|e| e.context("--scenario"))?;
         let names: Vec<&str> = job
             .spec
             .components

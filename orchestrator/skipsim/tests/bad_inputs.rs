@@ -129,6 +129,26 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
         );
     }
     on("on-key.toml", "when = \"water.contact\"\nstop = 1");
+    // a sweep's and a search's throws set their own values: a scenario's [[on]] is refused
+    write(
+        "on-launcher.toml",
+        format!(
+            "{}\n[[on]]\nwhen = \"water.contact\"\nset = {{ \"water.surface_z\" = -1.0 }}\n",
+            std::fs::read_to_string(&launcher)
+                .unwrap()
+                .replace("../target/", &format!("{}/", root.join("target").display()))
+        ),
+    );
+    write(
+        "on-sweep.toml",
+        "scenario = \"on-launcher.toml\"\n[factors]\n\"launch.speed\" = [3.0, 4.0]\n".into(),
+    );
+    write(
+        "on-problem.toml",
+        "scenario = \"on-launcher.toml\"\n[variables]\n\"launch.speed\" = { min = 2.0, max = 4.0 }\n\
+         [objective]\ngoal = \"skips\"\n"
+            .into(),
+    );
     write(
         "backwards.toml",
         format!(
@@ -273,6 +293,24 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
         (
             &["run", "on-after-huge.toml"],
             "stop_after = 1e300: expected",
+        ),
+        (
+            &["sweep", "on-sweep.toml", "--out", "on-sweep"],
+            "the scenario has [[on]] tables, which a sweep or a search (skipsim optimize) does not apply",
+        ),
+        (
+            &["optimize", "on-problem.toml", "--out", "on-problem"],
+            "the scenario has [[on]] tables, which a sweep or a search (skipsim optimize) does not apply",
+        ),
+        (
+            &[
+                "accuracy",
+                "--scenario",
+                "on-launcher.toml",
+                "--out",
+                "on-accuracy",
+            ],
+            "the scenario has [[on]] tables, which skipsim accuracy does not apply",
         ),
         (
             &["run", "on-key.toml"],

@@ -246,6 +246,19 @@ fn is_ext(p: &Path, ext: &str) -> bool {
 }
 
 impl Job {
+    /// Refuses a scenario with `[[on]]` tables for `what` (a sweep, a study), whose runs set
+    /// their own values and would not apply them: its throws would silently be other throws.
+    pub fn without_on(&self, what: &str) -> Result<(), Error> {
+        match &self.scenario {
+            Some(sc) if !sc.on.is_empty() => Err(Error::scenario(format!(
+                "the scenario has [[on]] tables, which {what} does not apply (its runs set \
+                 their own values; a sweep or a search sets values at a condition with \
+                 [branch]): give it a scenario without them"
+            ))),
+            _ => Ok(()),
+        }
+    }
+
     /// A file of the job's system as the user knows it (inside an `.ssp`: the archive's path
     /// and the entry, not the temporary folder it was unpacked into).
     pub fn user_path(&self, p: &Path) -> PathBuf {

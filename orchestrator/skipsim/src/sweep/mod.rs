@@ -187,6 +187,14 @@ impl Sweep {
         let at = |e: Error| e.context(file.display());
         let scenario = file.parent().unwrap_or(Path::new(".")).join(&spec.scenario);
         let mut job = run::job(&scenario, &[])?;
+        job.without_on("a sweep or a search (skipsim optimize)")
+            .map_err(|e| {
+                e.context(format!(
+                    "{} (scenario {})",
+                    file.display(),
+                    scenario.display()
+                ))
+            })?;
         job.overrides
             .extend(table_values(&spec.parameters).map_err(at)?);
         let names: Vec<String> = spec.factors.keys().cloned().collect();
