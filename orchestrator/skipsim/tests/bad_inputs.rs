@@ -134,7 +134,7 @@ fn bad_command_lines_are_refused_at_once_naming_what_is_wrong() {
         "on-launcher.toml",
         format!(
             "{}\n[[on]]\nwhen = \"water.contact\"\nset = {{ \"water.surface_z\" = -1.0 }}\n",
-            std::fs::read_to_string(&launcher)
+            std::fs::read_to_string(launcher)
                 .unwrap()
                 .replace("../target/", &format!("{}/", root.join("target").display()))
         ),
