@@ -158,6 +158,14 @@ def default_run(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def default_page(browser, default_run):
+    """The default run's replay, opened once for the tests that read it (it takes most of
+    their time to load with software WebGL); each test sets the state it needs."""
+    out, _ = default_run
+    return Page(browser, out / "replay.html")
+
+
+@pytest.fixture(scope="module")
 def launcher_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("launcher")
     return out, run(ROOT / "scenarios" / "launcher.toml", out)
@@ -205,12 +213,12 @@ def test_launcher_replay_seeks_to_the_release_and_the_first_contact(browser, lau
     assert page.errors == []
 
 
-def test_default_replay_shows_the_arm_throw_and_the_stone_skip(browser, default_run):
+def test_default_replay_shows_the_arm_throw_and_the_stone_skip(default_page, default_run):
     out, summary = default_run
     r = summary["rockskip"]
     size = (out / "replay.html").stat().st_size
     tr = track(out)
-    page = Page(browser, out / "replay.html")
+    page = default_page
     print(f"default replay: {size / 1e6:.2f} MB, opened in {page.open_s:.2f} s "
           f"(page ready {page.page.evaluate('window.skipsim.loadMs'):.0f} ms after navigation)")
     assert size < 6e6
@@ -262,9 +270,8 @@ def test_default_replay_shows_the_arm_throw_and_the_stone_skip(browser, default_
     assert page.errors == []
 
 
-def test_playback_runs_at_the_chosen_speed_and_pauses(browser, default_run):
-    out, _ = default_run
-    page = Page(browser, out / "replay.html")
+def test_playback_runs_at_the_chosen_speed_and_pauses(default_page):
+    page = default_page
     page.key("Home")
     page.page.select_option("#speed", "0.25")
     page.key(" ")
