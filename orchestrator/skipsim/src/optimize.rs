@@ -835,13 +835,7 @@ fn search(
             Method::Bayes => {
                 // the same uniform start as CMA-ES's (the scenario's throw first), then
                 // batches of the workers' count where the surrogate expects most
-                let mut explore =
-                    std::iter::once(p.incumbent.clone()).chain(uniform(seed ^ 0x00c0_ffee, n));
-                let third = (share / 3).max(cost);
-                let mut found = in_batches(ev, pool, method, combo, &mut explore, third, &spent);
-                for s in &mut found {
-                    s.generation = 0;
-                }
+                let mut found = uniform_start(ev, pool, method, combo, seed, share, &spent);
                 let workers = pool.current_num_threads().max(1);
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x000b_a5e5);
                 for generation in 1.. {
@@ -850,15 +844,7 @@ fn search(
                         break;
                     }
                     let batch = propose(p, &found, workers.min(fits), &mut rng);
-                    let scored: Vec<Scored> = pool.install(|| {
-                        use rayon::prelude::*;
-                        batch
-                            .par_iter()
-                            .map(|u| ev.candidate(method, combo, generation, u))
-                            .collect()
-                    });
-                    ev.raise_bar(&scored);
-                    found.extend(scored);
+                    found.extend(scored_batch(ev, pool, method, combo, generation, &batch));
                 }
                 all.extend(found);
             }
@@ -869,15 +855,9 @@ fn search(
                 // narrow regions of many skips, and CMA-ES started from the middle finds the
                 // nearest plateau, not the best; each CMA-ES run then starts from one of the
                 // best of them, in turn (a stream of its own: not random search's points with
-                // the same seed) and the scenario's own throw first
-                let mut explore =
-                    std::iter::once(p.incumbent.clone()).chain(uniform(seed ^ 0x00c0_ffee, n));
-                let third = (share / 3).max(cost);
-                let mut spread = in_batches(ev, pool, method, combo, &mut explore, third, &spent);
-                // the uniform start is generation 0; CMA-ES's generations count from 1
-                for s in &mut spread {
-                    s.generation = 0;
-                }
+                // the same seed) and the scenario's own throw first; the uniform start is
+                // generation 0, CMA-ES's generations count from 1
+                let mut spread = uniform_start(ev, pool, method, combo, seed, share, &spent);
                 let mut starts: Vec<Vec<f64>> = {
                     let mut ranked: Vec<&Scored> = spread.iter().collect();
                     ranked.sort_by(|a, b| b.score.total_cmp(&a.score));
@@ -1052,17 +1032,54 @@ fn in_batches(
         if batch.is_empty() || ev.stopped() {
             break;
         }
-        let scored: Vec<Scored> = pool.install(|| {
-            use rayon::prelude::*;
-            batch
-                .par_iter()
-                .map(|u| ev.candidate(method, combo, b, u))
-                .collect()
-        });
-        ev.raise_bar(&scored);
-        all.extend(scored);
+        all.extend(scored_batch(ev, pool, method, combo, b, &batch));
     }
     all
+}
+
+/// Scores the candidates of `batch` in parallel on `pool` (each candidate's throws on one
+/// worker), then raises the screening bar: between batches, never during one.
+fn scored_batch(
+    ev: &Evaluator<'_>,
+    pool: &rayon::ThreadPool,
+    method: Method,
+    combo: usize,
+    generation: usize,
+    batch: &[Vec<f64>],
+) -> Vec<Scored> {
+    let scored: Vec<Scored> = pool.install(|| {
+        use rayon::prelude::*;
+        batch
+            .par_iter()
+            .map(|u| ev.candidate(method, combo, generation, u))
+            .collect()
+    });
+    ev.raise_bar(&scored);
+    scored
+}
+
+/// The start Bayesian optimisation and CMA-ES share: the scenario's own throw, then points
+/// uniform over the box (a stream of their own, not random search's with the same seed),
+/// until a third of the `share` of throws is spent; every candidate generation 0.
+fn uniform_start(
+    ev: &Evaluator<'_>,
+    pool: &rayon::ThreadPool,
+    method: Method,
+    combo: usize,
+    seed: u64,
+    share: usize,
+    spent: &dyn Fn() -> usize,
+) -> Vec<Scored> {
+    let p = ev.problem;
+    let cost = 1 + p.spec.search.perturbations;
+    let mut explore =
+        std::iter::once(p.incumbent.clone()).chain(uniform(seed ^ 0x00c0_ffee, p.dim()));
+    let third = (share / 3).max(cost);
+    let mut found = in_batches(ev, pool, method, combo, &mut explore, third, spent);
+    for s in &mut found {
+        s.generation = 0;
+    }
+    found
 }
 
 /// The best of `scored` (highest score; ties: the first).
