@@ -814,8 +814,8 @@ pub fn check_connections(
     Ok(connections)
 }
 
-/// "an" before a word that starts with a vowel, else "a".
-fn article(word: &str) -> &'static str {
+/// "an" before a word that starts with a vowel, else "a" (for messages naming a causality).
+pub fn article(word: &str) -> &'static str {
     if word.starts_with(['a', 'e', 'i', 'o', 'u']) {
         "an"
     } else {

@@ -117,11 +117,7 @@ fn settable(sys: &System, name: &str) -> Result<(), String> {
                 return Err(format!(
                     "`{}` is {} {causality}: expected a tunable parameter or an input",
                     var.name,
-                    if causality.starts_with(['a', 'e', 'i', 'o', 'u']) {
-                        "an"
-                    } else {
-                        "a"
-                    }
+                    cosim::system::article(causality)
                 ));
             }
         }

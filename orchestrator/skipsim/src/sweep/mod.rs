@@ -301,11 +301,7 @@ impl Sweep {
                         "factor `{n}`: `{}` is {} {causality}, which a throw cannot set (a factor is \
                          a parameter or an input)",
                         var.name,
-                        if causality.starts_with(['a', 'e', 'i', 'o', 'u']) {
-                            "an"
-                        } else {
-                            "a"
-                        }
+                        cosim::system::article(&causality)
                     ))));
                 }
             }
